@@ -1,0 +1,170 @@
+//! Command-line grammar (clap derive). Joints are numbered from 1, angles are degrees.
+
+use clap::{Args, Parser, Subcommand};
+use kinfault::error::{Error, Result};
+
+#[derive(Parser)]
+#[command(
+    name = "kinfault",
+    version,
+    about = "Joint-failure analysis of redundant serial arms (space manipulators first)",
+    long_about = "Joint-failure analysis of redundant serial arms. Implements the prevention \
+(artificial joint limits), treatment (free-swinging lock angle) and coping strategies of \
+\"Coping Strategy for Multi-Joint Multi-Type Asynchronous Failure of a Space Manipulator\". \
+Joints are numbered from 1; angles are in degrees; lengths in metres."
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand)]
+pub enum Command {
+    /// Describe a model.
+    Model {
+        #[command(subcommand)]
+        action: ModelAction,
+    },
+    /// Tool pose at one configuration.
+    Fk(FkArgs),
+    /// Local indices (singular values, s, k, D, w) of configurations.
+    Indices(IndicesArgs),
+    /// Monte Carlo workspace volumes (W_P, W_OP, W_OF) and global indices.
+    Workspace(WorkspaceArgs),
+}
+
+#[derive(Subcommand)]
+pub enum ModelAction {
+    /// Name, joints (name, axis, limits), tool and reach of a model.
+    Show {
+        #[command(flatten)]
+        model: ModelArgs,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+/// How to pick the arm.
+#[derive(Args, Clone)]
+pub struct ModelArgs {
+    /// A preset (`ssrms`, `ssrms-5m`), a DH table (`*.toml`) or a URDF file (`*.urdf`).
+    #[arg(long, default_value = "ssrms-5m")]
+    pub model: String,
+    /// URDF only: the link that ends the chain (default: the single leaf link).
+    #[arg(long)]
+    pub tip: Option<String>,
+    /// Lock joint J at DEG degrees before anything else (repeatable), e.g. `--lock 2=-15`.
+    #[arg(long = "lock", value_name = "J=DEG")]
+    pub locks: Vec<String>,
+}
+
+#[derive(Args)]
+pub struct FkArgs {
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// Joint values of the moving joints in chain order, degrees (comma-separated).
+    #[arg(long, allow_hyphen_values = true)]
+    pub q: String,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args)]
+pub struct IndicesArgs {
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// One configuration (degrees, comma-separated). Without it, one configuration per line
+    /// is read from standard input (comma- or space-separated) and one result per line written.
+    #[arg(long, allow_hyphen_values = true)]
+    pub q: Option<String>,
+    /// Characteristic length L (m): linear Jacobian rows are divided by L before the SVD.
+    #[arg(long, value_name = "L")]
+    pub length: Option<f64>,
+    /// One JSON object per line: position, rotation, singular_values, min_singular_value,
+    /// condition_number (null when singular), dexterity, manipulability.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Monte Carlo settings shared by every sampling command.
+#[derive(Args, Clone)]
+pub struct SampleArgs {
+    /// Number of joint-space samples N.
+    #[arg(long, default_value_t = 200_000)]
+    pub samples: usize,
+    /// Seed of the sample generator (same seed, same result, whatever the thread count).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Characteristic length L (m): linear Jacobian rows are divided by L (default: none).
+    #[arg(long, value_name = "L")]
+    pub length: Option<f64>,
+    /// Condition numbers above this are clamped before averaging.
+    #[arg(long, default_value_t = 1000.0)]
+    pub condition_cap: f64,
+    /// Full-orientation coverage threshold τ_F, relative to a fully dexterous cell.
+    #[arg(long, default_value_t = 0.95)]
+    pub tau_full: f64,
+    /// Partial-orientation coverage threshold τ_P (< τ_F).
+    #[arg(long, default_value_t = 0.5)]
+    pub tau_partial: f64,
+}
+
+#[derive(Args)]
+pub struct WorkspaceArgs {
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// Range of joint J in degrees instead of its physical limits (repeatable), e.g. `2=-79:79`.
+    #[arg(long = "limits", value_name = "J=MIN:MAX", allow_hyphen_values = true)]
+    pub limits: Vec<String>,
+    #[command(flatten)]
+    pub sampling: SampleArgs,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Parses `J=MIN:MAX` (degrees).
+pub fn parse_limits(spec: &str) -> Result<(usize, f64, f64)> {
+    let bad = |why: &str| Error::invalid("--limits", "value", format!("`{spec}`"), why.to_string());
+    let (j, r) = spec.split_once('=').ok_or_else(|| bad("expected J=MIN:MAX, e.g. 2=-79:79"))?;
+    let joint: usize = j.trim().parse().map_err(|_| bad("the joint must be a number from 1"))?;
+    let (a, b) = r.split_once(':').ok_or_else(|| bad("expected MIN:MAX in degrees"))?;
+    let min: f64 = a.trim().parse().map_err(|_| bad("MIN must be a number of degrees"))?;
+    let max: f64 = b.trim().parse().map_err(|_| bad("MAX must be a number of degrees"))?;
+    if !(min.is_finite() && max.is_finite()) {
+        return Err(bad("the limits must be finite"));
+    }
+    if min > max {
+        return Err(bad("min > max"));
+    }
+    Ok((joint, min, max))
+}
+
+/// Parses `J=DEG`.
+pub fn parse_lock(spec: &str) -> Result<(usize, f64)> {
+    let bad = |why: &str| Error::invalid("--lock", "value", format!("`{spec}`"), why.to_string());
+    let (j, a) = spec.split_once('=').ok_or_else(|| bad("expected J=DEG, e.g. 2=-15"))?;
+    let joint: usize = j.trim().parse().map_err(|_| bad("the joint must be a number from 1"))?;
+    let deg: f64 = a.trim().parse().map_err(|_| bad("the angle must be a number of degrees"))?;
+    if !deg.is_finite() {
+        return Err(bad("the angle must be finite"));
+    }
+    Ok((joint, deg))
+}
+
+/// Parses a list of degrees separated by commas and/or white space.
+pub fn parse_degrees(text: &str, what: &str) -> Result<Vec<f64>> {
+    text.split(|c: char| c == ',' || c.is_whitespace())
+        .filter(|s| !s.is_empty())
+        .map(|s| {
+            let v: f64 = s.parse().map_err(|_| Error::invalid(what, "value", format!("`{s}`"), "not a number"))?;
+            if v.is_finite() {
+                Ok(v)
+            } else {
+                Err(Error::invalid(what, "value", s, "must be finite"))
+            }
+        })
+        .collect()
+}

@@ -1,0 +1,64 @@
+//! Printing helpers and atomic file output.
+
+use kinfault::error::{Error, Result};
+use std::io::Write;
+use std::path::Path;
+
+/// Writes `bytes` to `path` whole or not at all: a temporary file beside it, then a rename.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    kinfault::report::write_atomic(path, bytes)
+}
+
+/// Prints a JSON value on one line to stdout.
+pub fn print_json<T: serde::Serialize>(value: &T) -> Result<()> {
+    let text = serde_json::to_string(value).map_err(|e| Error::Unreachable(format!("cannot encode JSON: {e}")))?;
+    let mut out = std::io::stdout().lock();
+    writeln!(out, "{text}").ok();
+    Ok(())
+}
+
+/// Formats a number with 6 significant digits, `inf` for infinity.
+pub fn num(v: f64) -> String {
+    if v.is_infinite() {
+        "inf".into()
+    } else if v == 0.0 || (v.abs() >= 1e-3 && v.abs() < 1e6) {
+        format!("{:.6}", v).trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        format!("{v:.5e}")
+    }
+}
+
+/// A progress bar on stderr that appears only once a run has taken a second, and never when
+/// stderr is not a terminal.
+pub struct Progress {
+    bar: indicatif::ProgressBar,
+    started: std::time::Instant,
+}
+
+impl Progress {
+    pub fn new(what: &str, total: u64) -> Progress {
+        let bar = indicatif::ProgressBar::with_draw_target(Some(total), indicatif::ProgressDrawTarget::hidden());
+        bar.set_style(
+            indicatif::ProgressStyle::with_template("{msg:>12} [{bar:40}] {pos}/{len} {elapsed}")
+                .expect("valid template")
+                .progress_chars("=> "),
+        );
+        bar.set_message(what.to_string());
+        Progress { bar, started: std::time::Instant::now() }
+    }
+
+    pub fn set_message(&self, what: &str) {
+        self.bar.set_message(what.to_string());
+    }
+
+    pub fn inc(&self) {
+        if self.bar.is_hidden() && self.started.elapsed().as_secs_f64() > 1.0 && std::io::IsTerminal::is_terminal(&std::io::stderr()) {
+            self.bar.set_draw_target(indicatif::ProgressDrawTarget::stderr());
+        }
+        self.bar.inc(1);
+    }
+
+    pub fn finish(&self) {
+        self.bar.finish_and_clear();
+    }
+}

@@ -1,0 +1,268 @@
+//! Forward kinematics and the geometric Jacobian.
+//!
+//! [`Chain`] is the model compiled for hot loops (flat arrays, axis kinds resolved once);
+//! [`Data`] is the per-thread scratch it writes into, in the spirit of Pinocchio's
+//! `Model`/`Data` split. Nothing here allocates after `Data::new`.
+
+use crate::model::Model;
+use nalgebra::{DMatrix, Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
+
+/// Row-major 3×3 matrix.
+pub type M3 = [[f64; 3]; 3];
+pub type V3 = [f64; 3];
+
+pub(crate) const I3: M3 = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+
+#[inline(always)]
+pub(crate) fn mat_mul(a: &M3, b: &M3) -> M3 {
+    let mut c = [[0.0; 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            c[i][j] = a[i][0] * b[0][j] + a[i][1] * b[1][j] + a[i][2] * b[2][j];
+        }
+    }
+    c
+}
+
+#[inline(always)]
+pub(crate) fn mat_vec(a: &M3, v: &V3) -> V3 {
+    [
+        a[0][0] * v[0] + a[0][1] * v[1] + a[0][2] * v[2],
+        a[1][0] * v[0] + a[1][1] * v[1] + a[1][2] * v[2],
+        a[2][0] * v[0] + a[2][1] * v[1] + a[2][2] * v[2],
+    ]
+}
+
+#[inline(always)]
+pub(crate) fn cross(a: &V3, b: &V3) -> V3 {
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+}
+
+#[inline(always)]
+pub(crate) fn add(a: &V3, b: &V3) -> V3 {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+
+/// Axis of a compiled joint; coordinate axes get a cheaper rotation.
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum Axis {
+    X,
+    Y,
+    Z,
+    General(V3),
+}
+
+impl Axis {
+    fn from_vector(v: &Vector3<f64>) -> Axis {
+        let exact = |i: usize| (0..3).all(|k| if k == i { v[k] == 1.0 } else { v[k] == 0.0 });
+        if exact(0) {
+            Axis::X
+        } else if exact(1) {
+            Axis::Y
+        } else if exact(2) {
+            Axis::Z
+        } else {
+            Axis::General([v[0], v[1], v[2]])
+        }
+    }
+
+    pub(crate) fn vector(&self) -> V3 {
+        match *self {
+            Axis::X => [1.0, 0.0, 0.0],
+            Axis::Y => [0.0, 1.0, 0.0],
+            Axis::Z => [0.0, 0.0, 1.0],
+            Axis::General(v) => v,
+        }
+    }
+
+    /// `b · Rot(axis, q)` given `(c, s) = (cos q, sin q)`.
+    #[inline(always)]
+    pub(crate) fn rotate_right(&self, b: &M3, c: f64, s: f64) -> M3 {
+        let col = |m: &M3, j: usize| [m[0][j], m[1][j], m[2][j]];
+        let mut out = *b;
+        let mut set = |j: usize, v: V3| {
+            out[0][j] = v[0];
+            out[1][j] = v[1];
+            out[2][j] = v[2];
+        };
+        let (i, j) = match self {
+            Axis::X => (1, 2),
+            Axis::Y => (2, 0),
+            Axis::Z => (0, 1),
+            Axis::General(a) => {
+                let r = rodrigues(a, c, s);
+                return mat_mul(b, &r);
+            }
+        };
+        let (bi, bj) = (col(b, i), col(b, j));
+        set(i, [c * bi[0] + s * bj[0], c * bi[1] + s * bj[1], c * bi[2] + s * bj[2]]);
+        set(j, [c * bj[0] - s * bi[0], c * bj[1] - s * bi[1], c * bj[2] - s * bi[2]]);
+        out
+    }
+}
+
+/// Rotation matrix about unit axis `a` by the angle with cosine `c` and sine `s`.
+#[inline(always)]
+pub(crate) fn rodrigues(a: &V3, c: f64, s: f64) -> M3 {
+    let t = 1.0 - c;
+    [
+        [c + t * a[0] * a[0], t * a[0] * a[1] - s * a[2], t * a[0] * a[2] + s * a[1]],
+        [t * a[1] * a[0] + s * a[2], c + t * a[1] * a[1], t * a[1] * a[2] - s * a[0]],
+        [t * a[2] * a[0] - s * a[1], t * a[2] * a[1] + s * a[0], c + t * a[2] * a[2]],
+    ]
+}
+
+/// A rigid transform in flat arrays.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Pose {
+    pub r: M3,
+    pub p: V3,
+}
+
+impl Pose {
+    pub const IDENTITY: Pose = Pose { r: I3, p: [0.0; 3] };
+
+    pub fn from_isometry(iso: &Isometry3<f64>) -> Pose {
+        let m = iso.rotation.to_rotation_matrix();
+        let m = m.matrix();
+        let t = iso.translation.vector;
+        Pose { r: [[m[(0, 0)], m[(0, 1)], m[(0, 2)]], [m[(1, 0)], m[(1, 1)], m[(1, 2)]], [m[(2, 0)], m[(2, 1)], m[(2, 2)]]], p: [t[0], t[1], t[2]] }
+    }
+
+    pub fn to_isometry(&self) -> Isometry3<f64> {
+        let r = &self.r;
+        let m = Matrix3::new(r[0][0], r[0][1], r[0][2], r[1][0], r[1][1], r[1][2], r[2][0], r[2][1], r[2][2]);
+        Isometry3::from_parts(
+            Translation3::new(self.p[0], self.p[1], self.p[2]),
+            UnitQuaternion::from_matrix(&m),
+        )
+    }
+
+    #[inline(always)]
+    pub fn compose(&self, other: &Pose) -> Pose {
+        Pose { r: mat_mul(&self.r, &other.r), p: add(&self.p, &mat_vec(&self.r, &other.p)) }
+    }
+
+    /// The inverse transform.
+    pub fn inverse(&self) -> Pose {
+        let rt = [
+            [self.r[0][0], self.r[1][0], self.r[2][0]],
+            [self.r[0][1], self.r[1][1], self.r[2][1]],
+            [self.r[0][2], self.r[1][2], self.r[2][2]],
+        ];
+        let p = mat_vec(&rt, &self.p);
+        Pose { r: rt, p: [-p[0], -p[1], -p[2]] }
+    }
+}
+
+#[derive(Clone, Debug)]
+pub(crate) struct ChainJoint {
+    pub origin: Pose,
+    /// The origin has no rotation, so its matrix product can be skipped.
+    pub pure_translation: bool,
+    pub axis: Axis,
+}
+
+/// A model compiled for evaluation: immutable, shareable across threads.
+#[derive(Clone, Debug)]
+pub struct Chain {
+    pub(crate) joints: Vec<ChainJoint>,
+    pub(crate) tool: Pose,
+}
+
+impl Chain {
+    pub fn new(model: &Model) -> Chain {
+        let joints = model
+            .joints
+            .iter()
+            .map(|j| {
+                let origin = Pose::from_isometry(&j.origin);
+                ChainJoint { pure_translation: origin.r == I3, origin, axis: Axis::from_vector(&j.axis) }
+            })
+            .collect();
+        Chain { joints, tool: Pose::from_isometry(&model.tool) }
+    }
+
+    pub fn dof(&self) -> usize {
+        self.joints.len()
+    }
+
+    /// Frame of joint `i` (after its origin, before its rotation) given the frame before it.
+    #[inline(always)]
+    pub(crate) fn joint_frame(&self, i: usize, prev: &Pose) -> Pose {
+        let j = &self.joints[i];
+        let p = add(&prev.p, &mat_vec(&prev.r, &j.origin.p));
+        let r = if j.pure_translation { prev.r } else { mat_mul(&prev.r, &j.origin.r) };
+        Pose { r, p }
+    }
+
+    /// Tool pose at `q` (radians, one per moving joint), starting from `base`.
+    #[inline]
+    pub fn forward_from(&self, base: &Pose, q: &[f64]) -> Pose {
+        let mut t = *base;
+        for (i, j) in self.joints.iter().enumerate() {
+            let f = self.joint_frame(i, &t);
+            let (s, c) = q[i].sin_cos();
+            t = Pose { r: j.axis.rotate_right(&f.r, c, s), p: f.p };
+        }
+        t.compose(&self.tool)
+    }
+
+    /// Tool pose at `q` in the base frame.
+    #[inline]
+    pub fn forward(&self, q: &[f64]) -> Pose {
+        self.forward_from(&Pose::IDENTITY, q)
+    }
+
+    /// Tool pose and geometric Jacobian at `q`, starting from `base`. Column i of the
+    /// Jacobian is `[z_i × (p_e − p_i); z_i]` (linear rows first), written to `jac`.
+    #[inline]
+    pub fn jacobian_from(&self, base: &Pose, q: &[f64], data: &mut Data) -> Pose {
+        let mut t = *base;
+        for (i, j) in self.joints.iter().enumerate() {
+            let f = self.joint_frame(i, &t);
+            data.axes[i] = mat_vec(&f.r, &j.axis.vector());
+            data.points[i] = f.p;
+            let (s, c) = q[i].sin_cos();
+            t = Pose { r: j.axis.rotate_right(&f.r, c, s), p: f.p };
+        }
+        let tool = t.compose(&self.tool);
+        for i in 0..self.joints.len() {
+            let z = data.axes[i];
+            let d = [tool.p[0] - data.points[i][0], tool.p[1] - data.points[i][1], tool.p[2] - data.points[i][2]];
+            let v = cross(&z, &d);
+            data.jac[i] = [v[0], v[1], v[2], z[0], z[1], z[2]];
+        }
+        tool
+    }
+}
+
+/// Per-thread scratch for [`Chain`]: joint axes and points in the base frame and the Jacobian
+/// columns. Allocated once, reused for every configuration.
+#[derive(Clone, Debug)]
+pub struct Data {
+    pub axes: Vec<V3>,
+    pub points: Vec<V3>,
+    /// Jacobian columns: `jac[i]` is column i, linear part first.
+    pub jac: Vec<[f64; 6]>,
+}
+
+impl Data {
+    pub fn new(chain: &Chain) -> Data {
+        let n = chain.dof();
+        Data { axes: vec![[0.0; 3]; n], points: vec![[0.0; 3]; n], jac: vec![[0.0; 6]; n] }
+    }
+}
+
+/// Tool pose of `model` at `q` (radians).
+pub fn forward_kinematics(model: &Model, q: &[f64]) -> Isometry3<f64> {
+    Chain::new(model).forward(q).to_isometry()
+}
+
+/// The 6 × D_f geometric Jacobian of `model` at `q` (radians), base frame, tool origin.
+pub fn jacobian(model: &Model, q: &[f64]) -> DMatrix<f64> {
+    let chain = Chain::new(model);
+    let mut data = Data::new(&chain);
+    chain.jacobian_from(&Pose::IDENTITY, q, &mut data);
+    DMatrix::from_fn(6, chain.dof(), |r, c| data.jac[c][r])
+}

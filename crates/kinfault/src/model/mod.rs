@@ -1,0 +1,246 @@
+//! The robot model: an immutable serial chain of revolute joints.
+//!
+//! Every importer (DH tables, URDF, the built-in presets) produces this one representation.
+//! Each moving joint carries a fixed `origin` transform from the previous joint frame and a
+//! unit `axis` in its own frame; the joint transform is `origin · Rot(axis, q)`. Locking a
+//! joint folds `origin · Rot(axis, angle)` into the next joint's origin (or the tool), so a
+//! locked model is just a shorter chain. Joint numbers (1-based, as in the paper's J1…Jn)
+//! always refer to the chain as it was imported.
+
+mod dh;
+mod presets;
+mod urdf;
+
+pub use dh::{load_dh_str, DhConvention};
+pub use presets::{preset, PRESETS};
+pub use urdf::load_urdf_str;
+
+use crate::error::{Error, Result};
+use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, Unit, UnitQuaternion, Vector3};
+use serde::Serialize;
+use std::path::Path;
+
+/// A closed interval of joint travel in radians. Unwrapped: a range may exceed one turn.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct JointRange {
+    pub min: f64,
+    pub max: f64,
+}
+
+impl JointRange {
+    /// A range in radians; `min > max` or non-finite bounds are rejected by the callers that
+    /// parse user input, so this constructor only asserts in debug builds.
+    pub fn new(min: f64, max: f64) -> Self {
+        debug_assert!(min <= max && min.is_finite() && max.is_finite());
+        JointRange { min, max }
+    }
+
+    pub fn from_degrees(min: f64, max: f64) -> Self {
+        JointRange::new(min.to_radians(), max.to_radians())
+    }
+
+    pub fn width(&self) -> f64 {
+        self.max - self.min
+    }
+
+    /// True when the range covers at least one full turn (within a micro-radian).
+    pub fn is_full_turn(&self) -> bool {
+        self.width() >= std::f64::consts::TAU - 1e-6
+    }
+
+    pub fn contains(&self, q: f64) -> bool {
+        q >= self.min - 1e-12 && q <= self.max + 1e-12
+    }
+
+    pub fn degrees(&self) -> [f64; 2] {
+        [self.min.to_degrees(), self.max.to_degrees()]
+    }
+}
+
+/// One moving revolute joint of a chain.
+#[derive(Clone, Debug)]
+pub struct Joint {
+    pub name: String,
+    /// 1-based position in the chain as imported (J1…Jn), kept across locking.
+    pub number: usize,
+    /// Fixed transform from the previous joint frame (or the base) to this joint's frame.
+    pub origin: Isometry3<f64>,
+    /// Rotation axis in this joint's frame.
+    pub axis: Unit<Vector3<f64>>,
+    /// Physical limits.
+    pub limits: JointRange,
+}
+
+/// A joint that has been locked and folded into the fixed transforms.
+#[derive(Clone, Debug, Serialize)]
+pub struct LockedJoint {
+    pub number: usize,
+    pub name: String,
+    /// Lock angle in radians.
+    pub angle: f64,
+}
+
+/// An immutable serial chain. Cheap to clone, `Send + Sync`, shared by all threads.
+#[derive(Clone, Debug)]
+pub struct Model {
+    pub name: String,
+    /// Moving joints in chain order.
+    pub joints: Vec<Joint>,
+    /// Fixed transform from the last moving joint's frame to the tool frame.
+    pub tool: Isometry3<f64>,
+    /// Joints locked so far, in the order they were locked.
+    pub locked: Vec<LockedJoint>,
+    /// Number of joints of the chain as imported (moving + locked).
+    pub chain_len: usize,
+    /// The imported chain's last joint axis in the tool frame: the tool's roll axis, used to
+    /// lay out the orientation partition (SPEC §2). Unchanged by locking.
+    pub roll_axis: Unit<Vector3<f64>>,
+}
+
+impl Model {
+    /// Builds a model and checks it: at least one joint, unit axes, ordered finite limits.
+    pub fn new(name: impl Into<String>, joints: Vec<Joint>, tool: Isometry3<f64>) -> Result<Self> {
+        let name = name.into();
+        if joints.is_empty() {
+            return Err(Error::invalid(&name, "joints", "[]", "a model needs at least one joint"));
+        }
+        for j in &joints {
+            let ctx = format!("{}: joint {} ({})", name, j.number, j.name);
+            if !(j.limits.min.is_finite() && j.limits.max.is_finite()) {
+                return Err(Error::invalid(ctx, "limits", format!("{:?}", j.limits.degrees()), "limits must be finite"));
+            }
+            if j.limits.min > j.limits.max {
+                return Err(Error::invalid(ctx, "limits", format!("{:?}", j.limits.degrees()), "min > max"));
+            }
+        }
+        let chain_len = joints.len();
+        let last = joints.last().expect("checked non-empty");
+        let roll_axis = Unit::new_normalize(tool.rotation.inverse() * last.axis.into_inner());
+        Ok(Model { name, joints, tool, locked: Vec::new(), chain_len, roll_axis })
+    }
+
+    /// Number of moving joints, the paper's D_f.
+    pub fn dof(&self) -> usize {
+        self.joints.len()
+    }
+
+    /// Position in `joints` of the moving joint with chain number `number`.
+    pub fn moving_index(&self, number: usize) -> Option<usize> {
+        self.joints.iter().position(|j| j.number == number)
+    }
+
+    /// Physical limits of the moving joints, in chain order.
+    pub fn physical_limits(&self) -> Vec<JointRange> {
+        self.joints.iter().map(|j| j.limits).collect()
+    }
+
+    /// Checks that `number` names a joint of the chain that still moves.
+    pub fn check_moving(&self, number: usize, context: &str) -> Result<usize> {
+        if let Some(i) = self.moving_index(number) {
+            return Ok(i);
+        }
+        let reason = if number == 0 || number > self.chain_len {
+            format!("the model `{}` has joints 1 to {}", self.name, self.chain_len)
+        } else {
+            format!("joint {number} is already locked")
+        };
+        Err(Error::invalid(context, "joint", number, reason))
+    }
+
+    /// A new model with joint `number` locked at `angle` (radians), folded into the fixed
+    /// transforms. The angle need not lie inside the joint's limits (a failure may happen
+    /// anywhere); callers warn about that.
+    pub fn locked_at(&self, number: usize, angle: f64) -> Result<Model> {
+        let i = self.check_moving(number, "lock")?;
+        if !angle.is_finite() {
+            return Err(Error::invalid("lock", "angle", angle, "the lock angle must be finite"));
+        }
+        let mut m = self.clone();
+        let j = m.joints.remove(i);
+        let fixed = j.origin * UnitQuaternion::from_axis_angle(&j.axis, angle);
+        match m.joints.get_mut(i) {
+            Some(next) => next.origin = fixed * next.origin,
+            None => m.tool = fixed * m.tool,
+        }
+        m.locked.push(LockedJoint { number, name: j.name, angle });
+        Ok(m)
+    }
+
+    /// Locks several joints, given as (number, radians).
+    pub fn locked_all(&self, locks: &[(usize, f64)]) -> Result<Model> {
+        let mut m = self.clone();
+        for &(n, a) in locks {
+            m = m.locked_at(n, a)?;
+        }
+        Ok(m)
+    }
+
+    /// Sum of the fixed offsets after the first joint's origin: an upper bound of the distance
+    /// from the first joint to the tool.
+    pub fn link_length_sum(&self) -> f64 {
+        self.joints.iter().skip(1).map(|j| j.origin.translation.vector.norm()).sum::<f64>()
+            + self.tool.translation.vector.norm()
+    }
+
+    /// True when the first moving joint is a full turn of rotation with nothing moving before
+    /// it, so every workspace is a solid of revolution about its axis (SPEC §2).
+    pub fn is_axisymmetric(&self, ranges: &[JointRange]) -> bool {
+        ranges.first().is_some_and(|r| r.is_full_turn())
+    }
+}
+
+/// Builds an isometry from a translation and URDF roll-pitch-yaw (fixed axes x, y, z; radians).
+pub fn isometry_xyz_rpy(xyz: [f64; 3], rpy: [f64; 3]) -> Isometry3<f64> {
+    let rot = Rotation3::from_euler_angles(rpy[0], rpy[1], rpy[2]);
+    Isometry3::from_parts(Translation3::new(xyz[0], xyz[1], xyz[2]), UnitQuaternion::from_rotation_matrix(&rot))
+}
+
+/// Checks a 3-vector axis from a file and normalises it.
+pub(crate) fn unit_axis(v: [f64; 3], context: &str) -> Result<Unit<Vector3<f64>>> {
+    let vec = Vector3::from(v);
+    if !vec.iter().all(|x| x.is_finite()) {
+        return Err(Error::invalid(context, "axis", format!("{v:?}"), "must be finite"));
+    }
+    let n = vec.norm();
+    if n < 1e-9 {
+        return Err(Error::invalid(context, "axis", format!("{v:?}"), "the axis must not be zero"));
+    }
+    Ok(Unit::new_normalize(vec))
+}
+
+/// Rotation part of an isometry as a matrix.
+pub fn rotation_matrix(iso: &Isometry3<f64>) -> Matrix3<f64> {
+    *iso.rotation.to_rotation_matrix().matrix()
+}
+
+/// Loads a model from `--model`: a preset name, a `.toml` DH table or a `.urdf` file
+/// (`tip` selects the URDF chain's end link).
+pub fn load(spec: &str, tip: Option<&str>) -> Result<Model> {
+    let lower = spec.to_ascii_lowercase();
+    let is_file = lower.ends_with(".toml") || lower.ends_with(".urdf");
+    if !is_file {
+        if tip.is_some() {
+            return Err(Error::invalid("--tip", "tip", tip.unwrap_or_default(), "--tip only applies to URDF models"));
+        }
+        return preset(spec);
+    }
+    let path = Path::new(spec);
+    let text = std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
+    if lower.ends_with(".toml") {
+        if tip.is_some() {
+            return Err(Error::invalid("--tip", "tip", tip.unwrap_or_default(), "--tip only applies to URDF models"));
+        }
+        load_dh_str(&text, path)
+    } else {
+        load_urdf_str(&text, path, tip)
+    }
+}
+
+/// Checks that every number of a file field is finite.
+pub(crate) fn finite(values: &[f64], context: &str, field: &str) -> Result<()> {
+    if values.iter().all(|v| v.is_finite()) {
+        Ok(())
+    } else {
+        Err(Error::invalid(context, field, format!("{values:?}"), "must be finite"))
+    }
+}

@@ -1,0 +1,119 @@
+//! URDF import through `urdf-rs`: the chain from the root link to a tip link.
+//!
+//! Fixed joints fold into the next joint's origin (or the tool); joints off the root–tip path
+//! are ignored. Continuous joints are supported as revolute joints with one turn of travel
+//! (−180°…180°), so sweeps and samples see a finite range. Prismatic, planar, floating and
+//! spherical joints and mimic joints on the path are refused: the toolkit's indices and
+//! sweeps are defined for revolute chains (SPEC §1).
+
+use super::{finite, isometry_xyz_rpy, unit_axis, Joint, JointRange, Model};
+use crate::error::{Error, Result};
+use nalgebra::Isometry3;
+use std::collections::{HashMap, HashSet};
+use std::path::Path;
+use urdf_rs::JointType;
+
+/// Parses a URDF document; `path` names the file in errors, `tip` picks the end link.
+pub fn load_urdf_str(text: &str, path: &Path, tip: Option<&str>) -> Result<Model> {
+    let file = path.display().to_string();
+    let robot = urdf_rs::read_from_string(text)
+        .map_err(|e| Error::Parse { path: path.to_path_buf(), message: format!("invalid URDF: {e}") })?;
+    let links: Vec<&str> = robot.links.iter().map(|l| l.name.as_str()).collect();
+    let link_set: HashSet<&str> = links.iter().copied().collect();
+    let mut parent_of: HashMap<&str, &urdf_rs::Joint> = HashMap::new();
+    for j in &robot.joints {
+        for end in [&j.parent.link, &j.child.link] {
+            if !link_set.contains(end.as_str()) {
+                return Err(Error::invalid(
+                    format!("{file}: joint `{}`", j.name),
+                    "parent/child",
+                    end,
+                    "no link of that name",
+                ));
+            }
+        }
+        if parent_of.insert(j.child.link.as_str(), j).is_some() {
+            return Err(Error::invalid(file, "link", &j.child.link, "is the child of two joints"));
+        }
+    }
+    let roots: Vec<&str> = links.iter().copied().filter(|l| !parent_of.contains_key(l)).collect();
+    if roots.len() != 1 {
+        return Err(Error::invalid(file, "root link", roots.join(", "), "a URDF must have exactly one root link"));
+    }
+    let parents: HashSet<&str> = robot.joints.iter().map(|j| j.parent.link.as_str()).collect();
+    let tip = match tip {
+        Some(t) if link_set.contains(t) => t,
+        Some(t) => {
+            return Err(Error::invalid(format!("{file}: --tip"), "tip", t, format!("not a link (links: {})", links.join(", "))))
+        }
+        None => {
+            let leaves: Vec<&str> = links.iter().copied().filter(|l| !parents.contains(l)).collect();
+            match leaves.as_slice() {
+                [one] => *one,
+                _ => {
+                    return Err(Error::invalid(
+                        file,
+                        "tip",
+                        "(none given)",
+                        format!("the tree branches; choose the chain's end with --tip (leaf links: {})", leaves.join(", ")),
+                    ))
+                }
+            }
+        }
+    };
+    // Walk up from the tip, then turn the path root-first.
+    let mut path_joints = Vec::new();
+    let mut link = tip;
+    while let Some(j) = parent_of.get(link) {
+        path_joints.push(*j);
+        link = j.parent.link.as_str();
+    }
+    path_joints.reverse();
+
+    let mut joints = Vec::new();
+    let mut carry = Isometry3::identity();
+    for j in path_joints {
+        let ctx = format!("{file}: joint `{}`", j.name);
+        finite(&j.origin.xyz.0, &ctx, "origin xyz")?;
+        finite(&j.origin.rpy.0, &ctx, "origin rpy")?;
+        let origin = carry * isometry_xyz_rpy(j.origin.xyz.0, j.origin.rpy.0);
+        let limits = match j.joint_type {
+            JointType::Fixed => {
+                carry = origin;
+                continue;
+            }
+            JointType::Revolute => {
+                finite(&[j.limit.lower, j.limit.upper], &ctx, "limit")?;
+                if j.limit.lower > j.limit.upper {
+                    return Err(Error::invalid(ctx, "limit", format!("[{}, {}]", j.limit.lower, j.limit.upper), "lower > upper"));
+                }
+                JointRange::new(j.limit.lower, j.limit.upper)
+            }
+            JointType::Continuous => JointRange::from_degrees(-180.0, 180.0),
+            ref other => {
+                return Err(Error::invalid(
+                    ctx,
+                    "type",
+                    format!("{other:?}").to_lowercase(),
+                    "only revolute, continuous and fixed joints are supported",
+                ))
+            }
+        };
+        if j.mimic.is_some() {
+            return Err(Error::invalid(ctx, "mimic", &j.mimic.as_ref().unwrap().joint, "mimic joints are not supported"));
+        }
+        joints.push(Joint {
+            name: j.name.clone(),
+            number: joints.len() + 1,
+            origin,
+            axis: unit_axis(j.axis.xyz.0, &ctx)?,
+            limits,
+        });
+        carry = Isometry3::identity();
+    }
+    if joints.is_empty() {
+        return Err(Error::invalid(file, "tip", tip, "no revolute joint between the root and this link"));
+    }
+    let name = if robot.name.is_empty() { file.clone() } else { robot.name.clone() };
+    Model::new(name, joints, carry)
+}

@@ -1,0 +1,699 @@
+//! The Monte Carlo workspace engine (paper eqs. 6–15, SPEC §2).
+//!
+//! An evaluation maps the shared joint samples through the arm to *points* (tool position,
+//! an orientation bin, σ_min and k for each sample) and then estimates, from the points:
+//!
+//! * **W_P** (reachable volume): occupied cells of a grid, boundary cells (an empty face
+//!   neighbour) counted as half. The grid is 2-D (radius, height) with ring volumes when the
+//!   arm is axisymmetric (first moving joint a full turn), 3-D voxels otherwise. The cell
+//!   size is chosen so that the number of *occupied* cells is `C(N)` (2-D: `2.5·N^(2/3)`,
+//!   3-D: `N^(3/4)`), by a fixed-point iteration on the cell size. Occupancy per cell then
+//!   grows with N (holes vanish) while the cells shrink (the boundary band vanishes), so the
+//!   estimate converges; a surface or curve keeps shrinking its cells and comes out near zero.
+//! * **W_OP, W_OF** (partial and full orientation workspaces): on a coarser grid of about
+//!   `√N / 2` occupied cells, the orientation coverage ρ of a cell is the fraction of an
+//!   equal-volume partition of SO(3) hit by the cell's samples. The partition has `4b³` bins:
+//!   `b` equal-area bands × `2b` longitudes of the tool's roll axis direction on S², times `2b`
+//!   roll angles about it, with the largest `b` that leaves about 6 samples per bin. Coverage
+//!   is judged against what a cell that reaches every orientation would show with the same
+//!   number of samples, `ρ_ref(n) = 1 − (1 − 1/M)^n`: full when `ρ ≥ τ_F·ρ_ref` (τ_F = 0.95),
+//!   partial when `ρ ≥ τ_P·ρ_ref` (τ_P = 0.5); cells with fewer than `2M` samples cannot be
+//!   judged and count as neither. Boundary cells again count half. An arm with fewer than six
+//!   moving joints reaches, at any position, only a (D_f − 3)-dimensional set of
+//!   orientations, of zero measure: its W_OP and W_OF are zero by definition, not by estimate.
+//! * **Global indices** (eqs. 7–15): integrals over the workspace volume. Each sample weighs
+//!   (its cell's volume) / (samples in the cell), so the means are volume averages rather than
+//!   joint-space averages. The condition number is clamped at `condition_cap` (default 1000)
+//!   before averaging: near a singular set of codimension one, `P(k > K) ~ 1/K`, so the mean
+//!   of k diverges logarithmically and its variance linearly; unclamped Monte Carlo figures
+//!   would be decided by the few samples nearest a singularity. The clamped fraction is
+//!   reported. Plain joint-space means are reported beside the volume-weighted ones.
+//!
+//! Positions and orientations are expressed in the first moving joint's frame, so locking
+//! the base joint at any angle changes no figure (SPEC §2).
+
+use crate::indices::gram_singular_values;
+use crate::kinematics::{cross, mat_vec, Chain, Data, Pose, V3};
+use crate::model::{JointRange, Model};
+use crate::sampling::JointSamples;
+use rayon::prelude::*;
+use serde::Serialize;
+use std::f64::consts::PI;
+
+/// What to compute and with which estimator settings.
+#[derive(Clone, Debug)]
+pub struct EvalOptions {
+    /// Compute σ_min and k per sample (the global indices). Volumes alone need positions only.
+    pub indices: bool,
+    /// Compute the orientation bins (W_OP, W_OF).
+    pub orientation: bool,
+    /// 1 / characteristic length applied to the linear Jacobian rows (1 = no scaling).
+    pub inv_length: f64,
+    /// Condition numbers above this are clamped before averaging.
+    pub condition_cap: f64,
+    /// Full-orientation threshold τ_F (relative to the coverage of a fully dexterous cell).
+    pub tau_full: f64,
+    /// Partial-orientation threshold τ_P.
+    pub tau_partial: f64,
+}
+
+impl Default for EvalOptions {
+    fn default() -> Self {
+        EvalOptions { indices: true, orientation: true, inv_length: 1.0, condition_cap: 1000.0, tau_full: 0.95, tau_partial: 0.5 }
+    }
+}
+
+impl EvalOptions {
+    /// Positions only: the reachable volume.
+    pub fn volume_only() -> Self {
+        EvalOptions { indices: false, orientation: false, ..Default::default() }
+    }
+}
+
+/// Everything one evaluation yields. Volumes in m³.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct WorkspaceResult {
+    pub samples: usize,
+    pub axisymmetric: bool,
+    pub reachable_volume_m3: f64,
+    pub partial_orientation_volume_m3: f64,
+    pub full_orientation_volume_m3: f64,
+    /// s̄_G, eq. 9.
+    pub min_singular_value_mean: f64,
+    /// ŝ_G, eq. 14.
+    pub min_singular_value_std: f64,
+    /// k̄_G, eq. 10.
+    pub condition_number_mean: f64,
+    /// k̂_G, eq. 15.
+    pub condition_number_std: f64,
+    /// Workspace mean of the dexterity D = 1/k.
+    pub dexterity_mean: f64,
+    /// Workspace mean of the manipulability w.
+    pub manipulability_mean: f64,
+    /// Plain means over the joint samples (not volume-weighted).
+    pub joint_space: JointSpaceMeans,
+    /// Fraction of samples whose k was clamped at the cap.
+    pub condition_clamped_fraction: f64,
+    /// Estimator figures: cell size (m), occupied cells, fraction of boundary cells.
+    pub cell_size_m: f64,
+    pub occupied_cells: usize,
+    pub boundary_cell_fraction: f64,
+    pub orientation_cell_size_m: f64,
+    pub orientation_bins: usize,
+}
+
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct JointSpaceMeans {
+    pub min_singular_value_mean: f64,
+    pub min_singular_value_std: f64,
+    pub condition_number_mean: f64,
+    pub condition_number_std: f64,
+}
+
+/// Per-sample points in structure-of-arrays layout, reused across evaluations.
+#[derive(Default, Clone)]
+pub struct Points {
+    /// 2-D: (r, h, 0); 3-D: (x, y, z), in the first moving joint's frame.
+    pub coords: Vec<[f64; 3]>,
+    pub bins: Vec<u32>,
+    pub s: Vec<f64>,
+    pub k: Vec<f64>,
+    pub w: Vec<f64>,
+    pub axisymmetric: bool,
+    pub orientation_bins: usize,
+    /// Moving joints of the arm that made the points.
+    pub dof: usize,
+}
+
+impl Points {
+    /// Sizes every column for `n` samples (unused columns are simply not written).
+    pub fn resize(&mut self, n: usize) {
+        self.coords.resize(n, [0.0; 3]);
+        self.bins.resize(n, 0);
+        self.s.resize(n, 0.0);
+        self.k.resize(n, 0.0);
+        self.w.resize(n, 0.0);
+    }
+
+    pub fn len(&self) -> usize {
+        self.coords.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.coords.is_empty()
+    }
+}
+
+/// The equal-volume orientation partition of SO(3) (see the module docs).
+#[derive(Clone, Copy, Debug)]
+pub struct OrientationPartition {
+    pub b: usize,
+    /// Roll axis and a perpendicular, in the tool frame.
+    roll: V3,
+    perp: V3,
+}
+
+impl OrientationPartition {
+    /// The partition used for `n` samples: about 6 samples per bin in cells of `2√N` samples.
+    pub fn for_samples(n: usize, roll_axis: V3) -> Self {
+        let per_cell = 2.0 * (n as f64).sqrt();
+        let b = ((per_cell / 6.0 / 2.0).cbrt().floor() as usize).max(1);
+        let helper = if roll_axis[0].abs() < 0.9 { [1.0, 0.0, 0.0] } else { [0.0, 1.0, 0.0] };
+        let perp = normalize(cross(&roll_axis, &helper));
+        OrientationPartition { b, roll: roll_axis, perp }
+    }
+
+    pub fn bins(&self) -> usize {
+        2 * self.b * self.b * self.b
+    }
+
+    /// Bin of the orientation whose roll axis points along `d` with the perpendicular at `w`
+    /// (both already in the reference frame).
+    #[inline]
+    fn bin_of(&self, d: &V3, w: &V3) -> u32 {
+        let b = self.b;
+        let band = (((d[2] + 1.0) * 0.5 * b as f64) as usize).min(b - 1);
+        let lon = (((d[1].atan2(d[0]) + PI) / (2.0 * PI) * (2 * b) as f64) as usize).min(2 * b - 1);
+        let k = if d[2].abs() < 0.9 { [0.0, 0.0, 1.0] } else { [1.0, 0.0, 0.0] };
+        let f1 = normalize(cross(&k, d));
+        let f2 = cross(d, &f1);
+        let psi = dot(w, &f2).atan2(dot(w, &f1));
+        let roll = (((psi + PI) / (2.0 * PI) * b as f64) as usize).min(b - 1);
+        (((band * 2 * b) + lon) * b + roll) as u32
+    }
+}
+
+#[inline(always)]
+fn dot(a: &V3, b: &V3) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+#[inline(always)]
+fn normalize(v: V3) -> V3 {
+    let n = dot(&v, &v).sqrt();
+    [v[0] / n, v[1] / n, v[2] / n]
+}
+
+/// Rotates `v` about unit `a` by the angle with cosine `c` and sine `s`.
+#[inline(always)]
+pub(crate) fn rotate_about(a: &V3, v: &V3, c: f64, s: f64) -> V3 {
+    let par = dot(a, v);
+    let x = cross(a, v);
+    [
+        v[0] * c + x[0] * s + a[0] * par * (1.0 - c),
+        v[1] * c + x[1] * s + a[1] * par * (1.0 - c),
+        v[2] * c + x[2] * s + a[2] * par * (1.0 - c),
+    ]
+}
+
+/// How points are expressed: relative to the first moving joint's frame, and for an
+/// axisymmetric arm reduced to (r, h) with orientations turned back by the azimuth.
+#[derive(Clone, Copy, Debug)]
+pub struct Frame {
+    pub axisymmetric: bool,
+    /// First moving joint's axis in its own frame, and two perpendiculars.
+    pub axis: V3,
+    e1: V3,
+    e2: V3,
+    pub partition: OrientationPartition,
+}
+
+impl Frame {
+    pub fn new(model: &Model, ranges: &[JointRange], n: usize) -> Self {
+        let a = model.joints[0].axis;
+        let axis = [a.x, a.y, a.z];
+        let helper = if axis[0].abs() < 0.9 { [1.0, 0.0, 0.0] } else { [0.0, 1.0, 0.0] };
+        let e1 = normalize(cross(&axis, &helper));
+        let e2 = cross(&axis, &e1);
+        let r = model.roll_axis;
+        Frame {
+            axisymmetric: model.is_axisymmetric(ranges),
+            axis,
+            e1,
+            e2,
+            partition: OrientationPartition::for_samples(n, [r.x, r.y, r.z]),
+        }
+    }
+
+    /// Writes the coordinates (and the orientation bin, if asked) of a tool pose given in the
+    /// first moving joint's frame.
+    #[inline]
+    pub fn point(&self, pose: &Pose, orientation: bool) -> ([f64; 3], u32) {
+        let p = pose.p;
+        let (coords, c, s) = if self.axisymmetric {
+            let h = dot(&p, &self.axis);
+            let x1 = dot(&p, &self.e1);
+            let x2 = dot(&p, &self.e2);
+            let r = (x1 * x1 + x2 * x2).sqrt();
+            let (c, s) = if r > 0.0 { (x1 / r, -x2 / r) } else { (1.0, 0.0) };
+            ([r, h, 0.0], c, s)
+        } else {
+            (p, 1.0, 0.0)
+        };
+        if !orientation {
+            return (coords, 0);
+        }
+        let mut d = mat_vec(&pose.r, &self.partition.roll);
+        let mut w = mat_vec(&pose.r, &self.partition.perp);
+        if self.axisymmetric {
+            d = rotate_about(&self.axis, &d, c, s);
+            w = rotate_about(&self.axis, &w, c, s);
+        }
+        (coords, self.partition.bin_of(&d, &w))
+    }
+}
+
+const CHUNK: usize = 2048;
+
+/// Maps the samples through `model` with the moving joints over `ranges`, into `points`.
+/// Parallel over fixed chunks, so the result does not depend on the thread count.
+pub fn fill_points(model: &Model, ranges: &[JointRange], samples: &JointSamples, opts: &EvalOptions, points: &mut Points) -> Frame {
+    let n = samples.len();
+    let frame = Frame::new(model, ranges, n);
+    points.resize(n);
+    points.axisymmetric = frame.axisymmetric;
+    points.orientation_bins = frame.partition.bins();
+    points.dof = model.dof();
+    let chain = Chain::new(model);
+    let start = Pose::from_isometry(&model.joints[0].origin).inverse();
+    let cols: Vec<&[f64]> = model.joints.iter().map(|j| samples.column(j.number)).collect();
+    let dof = chain.dof();
+    let Points { coords, bins, s, k, w, .. } = points;
+    coords
+        .par_chunks_mut(CHUNK)
+        .zip(bins.par_chunks_mut(CHUNK))
+        .zip(s.par_chunks_mut(CHUNK).zip(k.par_chunks_mut(CHUNK)).zip(w.par_chunks_mut(CHUNK)))
+        .enumerate()
+        .for_each_init(
+            || (Data::new(&chain), vec![0.0; dof]),
+            |(data, q), (c, ((coords, bins), ((s, k), w)))| {
+                let base = c * CHUNK;
+                for i in 0..coords.len() {
+                    let idx = base + i;
+                    for (jj, r) in ranges.iter().enumerate() {
+                        q[jj] = r.min + cols[jj][idx] * r.width();
+                    }
+                    if frame.axisymmetric {
+                        q[0] = 0.0;
+                    }
+                    let pose = if opts.indices {
+                        let pose = chain.jacobian_from(&start, q, data);
+                        let mut sv = [0.0; 6];
+                        let m = gram_singular_values(&data.jac, opts.inv_length, &mut sv);
+                        let (smax, smin) = (sv[0], sv[m - 1]);
+                        s[i] = smin;
+                        k[i] = if smin > 1e-12 * smax { smax / smin } else { f64::INFINITY };
+                        w[i] = sv[..m].iter().product();
+                        pose
+                    } else {
+                        chain.forward_from(&start, q)
+                    };
+                    let (xyz, bin) = frame.point(&pose, opts.orientation);
+                    coords[i] = xyz;
+                    bins[i] = bin;
+                }
+            },
+        );
+    frame
+}
+
+/// Reusable scratch of the grid estimators.
+#[derive(Default, Clone)]
+pub struct GridScratch {
+    counts: Vec<u32>,
+    cell_of: Vec<u32>,
+    occupied: Vec<u32>,
+    weight: Vec<f64>,
+    bits: Vec<u64>,
+    ocounts: Vec<u32>,
+    ooccupied: Vec<u32>,
+}
+
+/// A regular grid over the points' bounding box.
+#[derive(Clone, Copy, Debug)]
+struct Grid {
+    dim: usize,
+    delta: f64,
+    lo: [f64; 3],
+    dims: [usize; 3],
+}
+
+impl Grid {
+    fn new(dim: usize, delta: f64, lo: [f64; 3], hi: [f64; 3]) -> Grid {
+        let mut dims = [1usize; 3];
+        for a in 0..dim {
+            dims[a] = ((hi[a] - lo[a]) / delta).floor() as usize + 1;
+        }
+        Grid { dim, delta, lo, dims }
+    }
+
+    fn cells(&self) -> usize {
+        self.dims[0] * self.dims[1] * self.dims[2]
+    }
+
+    #[inline(always)]
+    fn cell(&self, p: &[f64; 3]) -> u32 {
+        let mut idx = 0usize;
+        for a in (0..self.dim).rev() {
+            let i = (((p[a] - self.lo[a]) / self.delta) as usize).min(self.dims[a] - 1);
+            idx = idx * self.dims[a] + i;
+        }
+        idx as u32
+    }
+
+    fn coords_of(&self, cell: u32) -> [usize; 3] {
+        let mut c = cell as usize;
+        let mut out = [0; 3];
+        for a in 0..self.dim {
+            out[a] = c % self.dims[a];
+            c /= self.dims[a];
+        }
+        out
+    }
+
+    fn index(&self, ijk: [usize; 3]) -> usize {
+        (ijk[2] * self.dims[1] + ijk[1]) * self.dims[0] + ijk[0]
+    }
+
+    /// Volume of a cell: a ring for the axisymmetric (r, h) grid, a cube otherwise.
+    fn volume(&self, ijk: [usize; 3], axisymmetric: bool) -> f64 {
+        let d = self.delta;
+        if axisymmetric {
+            PI * (2.0 * (ijk[0] as f64 + self.lo[0] / d) + 1.0) * d * d * d
+        } else {
+            d * d * d
+        }
+    }
+
+    /// Is any face neighbour of `ijk` unoccupied? The (r = 0) side of a 2-D grid is the axis,
+    /// not a boundary.
+    fn is_boundary(&self, ijk: [usize; 3], axisymmetric: bool, occupied: impl Fn(usize) -> bool) -> bool {
+        for a in 0..self.dim {
+            for step in [-1i64, 1] {
+                let v = ijk[a] as i64 + step;
+                if v < 0 {
+                    if axisymmetric && a == 0 && self.lo[0] == 0.0 {
+                        continue;
+                    }
+                    return true;
+                }
+                if v as usize >= self.dims[a] {
+                    return true;
+                }
+                let mut n = ijk;
+                n[a] = v as usize;
+                if !occupied(self.index(n)) {
+                    return true;
+                }
+            }
+        }
+        false
+    }
+}
+
+fn bounding_box(points: &Points, dim: usize, axisymmetric: bool) -> ([f64; 3], [f64; 3]) {
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for p in &points.coords {
+        for a in 0..dim {
+            lo[a] = lo[a].min(p[a]);
+            hi[a] = hi[a].max(p[a]);
+        }
+    }
+    if axisymmetric {
+        lo[0] = 0.0;
+    }
+    for a in dim..3 {
+        lo[a] = 0.0;
+        hi[a] = 0.0;
+    }
+    (lo, hi)
+}
+
+/// Counts points per cell of `grid` into `counts` (must be zero), listing occupied cells.
+fn count_cells(grid: &Grid, points: &Points, counts: &mut Vec<u32>, cell_of: &mut [u32], occupied: &mut Vec<u32>) {
+    if counts.len() < grid.cells() {
+        counts.resize(grid.cells(), 0);
+    }
+    occupied.clear();
+    for (i, p) in points.coords.iter().enumerate() {
+        let c = grid.cell(p);
+        cell_of[i] = c;
+        let slot = &mut counts[c as usize];
+        if *slot == 0 {
+            occupied.push(c);
+        }
+        *slot += 1;
+    }
+}
+
+fn clear_cells(counts: &mut [u32], occupied: &[u32]) {
+    for &c in occupied {
+        counts[c as usize] = 0;
+    }
+}
+
+/// Chooses the cell size so that about `target` cells are occupied (fixed-point iteration),
+/// leaving the counts of the final grid in `counts`.
+fn fit_grid(points: &Points, dim: usize, axisymmetric: bool, target: f64, counts: &mut Vec<u32>, cell_of: &mut [u32], occupied: &mut Vec<u32>) -> Grid {
+    let (lo, hi) = bounding_box(points, dim, axisymmetric);
+    let extent: f64 = (0..dim).map(|a| (hi[a] - lo[a]).max(1e-9)).product();
+    let max_cells = (16 * points.len()).max(1024) as f64;
+    let min_delta = (extent / max_cells).powf(1.0 / dim as f64);
+    let mut delta = (extent / target).powf(1.0 / dim as f64).max(min_delta);
+    let mut grid = Grid::new(dim, delta, lo, hi);
+    for iter in 0..8 {
+        count_cells(&grid, points, counts, cell_of, occupied);
+        let ratio = occupied.len() as f64 / target;
+        if (ratio - 1.0).abs() < 0.05 || iter == 7 {
+            break;
+        }
+        let next = (delta * ratio.powf(1.0 / dim as f64)).max(min_delta);
+        if next == delta {
+            break;
+        }
+        clear_cells(counts, occupied);
+        delta = next;
+        grid = Grid::new(dim, delta, lo, hi);
+    }
+    grid
+}
+
+/// Target number of occupied cells for the volume grid.
+pub fn volume_cells(n: usize, dim: usize) -> f64 {
+    let n = n as f64;
+    if dim == 2 {
+        2.5 * n.powf(2.0 / 3.0)
+    } else {
+        n.powf(0.75)
+    }
+}
+
+/// Estimates every figure from `points`.
+pub fn estimate(points: &Points, opts: &EvalOptions, scratch: &mut GridScratch) -> WorkspaceResult {
+    let n = points.len();
+    let axisym = points.axisymmetric;
+    let dim = if axisym { 2 } else { 3 };
+    let mut out = WorkspaceResult { samples: n, axisymmetric: axisym, ..Default::default() };
+    if n == 0 {
+        return out;
+    }
+    let GridScratch { counts, cell_of, occupied, weight, bits, ocounts, ooccupied } = scratch;
+    cell_of.resize(n, 0);
+    let grid = fit_grid(points, dim, axisym, volume_cells(n, dim), counts, cell_of, occupied);
+    // Cell weights: volume, halved on the boundary.
+    if weight.len() < grid.cells() {
+        weight.resize(grid.cells(), 0.0);
+    }
+    let mut volume = 0.0;
+    let mut boundary = 0usize;
+    for &c in occupied.iter() {
+        let ijk = grid.coords_of(c);
+        let mut v = grid.volume(ijk, axisym);
+        if grid.is_boundary(ijk, axisym, |i| counts[i] > 0) {
+            v *= 0.5;
+            boundary += 1;
+        }
+        weight[c as usize] = v / counts[c as usize] as f64;
+        volume += v;
+    }
+    out.reachable_volume_m3 = volume;
+    out.cell_size_m = grid.delta;
+    out.occupied_cells = occupied.len();
+    out.boundary_cell_fraction = boundary as f64 / occupied.len() as f64;
+
+    if opts.indices {
+        let cap = opts.condition_cap;
+        let (mut sw, mut ss, mut ss2, mut sk, mut sk2, mut sd, mut sm) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+        let (mut js, mut js2, mut jk, mut jk2) = (0.0, 0.0, 0.0, 0.0);
+        let mut clamped = 0usize;
+        for i in 0..n {
+            let wgt = weight[cell_of[i] as usize];
+            let s = points.s[i];
+            let mut k = points.k[i];
+            if !(k <= cap) {
+                k = cap;
+                clamped += 1;
+            }
+            sw += wgt;
+            ss += wgt * s;
+            ss2 += wgt * s * s;
+            sk += wgt * k;
+            sk2 += wgt * k * k;
+            sd += wgt / points.k[i];
+            sm += wgt * points.w[i];
+            js += s;
+            js2 += s * s;
+            jk += k;
+            jk2 += k * k;
+        }
+        let mean_std = |a: f64, a2: f64, w: f64| {
+            let m = a / w;
+            (m, (a2 / w - m * m).max(0.0).sqrt())
+        };
+        (out.min_singular_value_mean, out.min_singular_value_std) = mean_std(ss, ss2, sw);
+        (out.condition_number_mean, out.condition_number_std) = mean_std(sk, sk2, sw);
+        out.dexterity_mean = sd / sw;
+        out.manipulability_mean = sm / sw;
+        let nf = n as f64;
+        let (a, b) = mean_std(js, js2, nf);
+        let (c, d) = mean_std(jk, jk2, nf);
+        out.joint_space = JointSpaceMeans { min_singular_value_mean: a, min_singular_value_std: b, condition_number_mean: c, condition_number_std: d };
+        out.condition_clamped_fraction = clamped as f64 / nf;
+    }
+    for &c in occupied.iter() {
+        weight[c as usize] = 0.0;
+    }
+    clear_cells(counts, occupied);
+
+    if opts.orientation && points.dof >= 6 {
+        let m = points.orientation_bins;
+        let words = m.div_ceil(64);
+        let target = 0.5 * (n as f64).sqrt();
+        let og = fit_grid(points, dim, axisym, target, ocounts, cell_of, ooccupied);
+        if bits.len() < og.cells() * words {
+            bits.resize(og.cells() * words, 0);
+        }
+        for i in 0..n {
+            let c = cell_of[i] as usize;
+            let b = points.bins[i] as usize;
+            bits[c * words + b / 64] |= 1u64 << (b % 64);
+        }
+        // Classify cells: 2 = full, 1 = partial, 0 = neither (kept in the low bits of counts).
+        let min_samples = 2 * m as u32;
+        let q = 1.0 - 1.0 / m as f64;
+        for &c in ooccupied.iter() {
+            let nc = ocounts[c as usize];
+            let hit: u32 = bits[c as usize * words..(c as usize + 1) * words].iter().map(|w| w.count_ones()).sum();
+            let rho = hit as f64 / m as f64;
+            let rho_ref = 1.0 - q.powi(nc as i32);
+            let class = if nc < min_samples {
+                0
+            } else if rho >= opts.tau_full * rho_ref {
+                2
+            } else if rho >= opts.tau_partial * rho_ref {
+                1
+            } else {
+                0
+            };
+            // From here on `ocounts` holds class + 1 for neighbour look-ups (0 = empty cell).
+            ocounts[c as usize] = class + 1;
+        }
+        let (mut full, mut partial) = (0.0, 0.0);
+        for &c in ooccupied.iter() {
+            let cls = ocounts[c as usize] - 1;
+            if cls == 0 {
+                continue;
+            }
+            let ijk = og.coords_of(c);
+            let v = og.volume(ijk, axisym);
+            let full_edge = og.is_boundary(ijk, axisym, |i| ocounts[i] == 3);
+            let partial_edge = og.is_boundary(ijk, axisym, |i| ocounts[i] >= 2);
+            if cls == 2 {
+                full += if full_edge { 0.5 * v } else { v };
+            }
+            partial += if partial_edge { 0.5 * v } else { v };
+        }
+        out.full_orientation_volume_m3 = full;
+        out.partial_orientation_volume_m3 = partial;
+        out.orientation_cell_size_m = og.delta;
+        out.orientation_bins = m;
+        for &c in ooccupied.iter() {
+            bits[c as usize * words..(c as usize + 1) * words].fill(0);
+        }
+        clear_cells(ocounts, ooccupied);
+    }
+    out
+}
+
+/// Points and grid scratch for repeated evaluations without allocation.
+#[derive(Default, Clone)]
+pub struct Evaluator {
+    pub points: Points,
+    pub scratch: GridScratch,
+}
+
+impl Evaluator {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Evaluates `model` with its moving joints over `ranges` on `samples`.
+    pub fn evaluate(&mut self, model: &Model, ranges: &[JointRange], samples: &JointSamples, opts: &EvalOptions) -> WorkspaceResult {
+        fill_points(model, ranges, samples, opts, &mut self.points);
+        estimate(&self.points, opts, &mut self.scratch)
+    }
+}
+
+/// One-shot evaluation over the model's physical limits.
+pub fn evaluate(model: &Model, samples: &JointSamples, opts: &EvalOptions) -> WorkspaceResult {
+    Evaluator::new().evaluate(model, &model.physical_limits(), samples, opts)
+}
+
+/// Convergence record: the figures at N/4, N/2 and N samples.
+#[derive(Clone, Debug, Serialize)]
+pub struct ConvergencePoint {
+    pub samples: usize,
+    pub reachable_volume_m3: f64,
+    pub full_orientation_volume_m3: f64,
+    pub min_singular_value_mean: f64,
+    pub condition_number_mean: f64,
+}
+
+/// The estimates at N/4, N/2 and N (same seed: nested sample sets).
+pub fn convergence(model: &Model, ranges: &[JointRange], samples: &JointSamples, opts: &EvalOptions) -> Vec<ConvergencePoint> {
+    let n = samples.len();
+    let mut ev = Evaluator::new();
+    [n / 4, n / 2, n]
+        .iter()
+        .filter(|&&m| m > 0)
+        .map(|&m| {
+            let r = ev.evaluate(model, ranges, &samples.prefix(m), opts);
+            ConvergencePoint {
+                samples: m,
+                reachable_volume_m3: r.reachable_volume_m3,
+                full_orientation_volume_m3: r.full_orientation_volume_m3,
+                min_singular_value_mean: r.min_singular_value_mean,
+                condition_number_mean: r.condition_number_mean,
+            }
+        })
+        .collect()
+}
+
+/// Largest distance of the tool from the first joint's frame origin over `n` random
+/// configurations within the physical limits.
+pub fn sampled_reach(model: &Model, n: usize, seed: u64) -> f64 {
+    let samples = JointSamples::new(model.chain_len, n, seed);
+    let chain = Chain::new(model);
+    let start = Pose::from_isometry(&model.joints[0].origin).inverse();
+    let mut q = vec![0.0; model.dof()];
+    let mut best: f64 = 0.0;
+    for i in 0..n {
+        for (jj, j) in model.joints.iter().enumerate() {
+            q[jj] = j.limits.min + samples.column(j.number)[i] * j.limits.width();
+        }
+        let p = chain.forward_from(&start, &q).p;
+        best = best.max(dot(&p, &p).sqrt());
+    }
+    best
+}
