@@ -21,3 +21,8 @@ pub mod report;
 pub mod sampling;
 pub mod workspace;
 pub use nalgebra;
+pub mod ckpi;
+pub mod sweep;
+pub mod limits;
+pub mod freeswing;
+pub mod strategy;

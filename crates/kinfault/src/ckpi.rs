@@ -1,0 +1,229 @@
+//! Sub-indices and the comprehensive kinematics performance index (CKPI) by the entropy
+//! method (paper eqs. 16–20, as corrected in SPEC §3).
+//!
+//! For m lock angles and the six sub-indices h (W_P, W_OF, s̄_G, ŝ_G, k̄_G, k̂_G), cost-type
+//! sub-indices are first turned into benefits, then
+//! `P_jh = X_jh / Σ_j X_jh`, `e_h = −(1/ln m) Σ_j P_jh ln P_jh`, `g_h = 1 − e_h`,
+//! `ω_h = g_h / Σ g`, `CI_j = Σ_h ω_h P_jh`. The paper divides by ln 6, which leaves
+//! `e_h ∈ [0, 1]` only for m ≤ 6; dividing by ln m keeps it there for any sweep. A sub-index
+//! constant over the sweep carries no information and weighs 0; when all are constant,
+//! `CI_j = 1/m`. Since `Σ_j CI_j = 1`, the normalised `m·CI_j` (1 = sweep average) is
+//! reported beside it.
+
+use crate::error::{Error, Result};
+use crate::workspace::WorkspaceResult;
+use serde::Serialize;
+
+/// A scalar figure of one workspace evaluation that criteria and the CKPI can use.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SubIndex {
+    /// W_P, m³.
+    ReachableVolume,
+    /// W_OP, m³ (not part of the CKPI).
+    PartialOrientationVolume,
+    /// W_OF, m³.
+    FullOrientationVolume,
+    /// s̄_G.
+    MinSingularValueMean,
+    /// ŝ_G (cost).
+    MinSingularValueStd,
+    /// k̄_G (cost).
+    ConditionNumberMean,
+    /// k̂_G (cost).
+    ConditionNumberStd,
+    /// Workspace mean of D = 1/k (not part of the CKPI).
+    DexterityMean,
+    /// Workspace mean of w (not part of the CKPI).
+    ManipulabilityMean,
+}
+
+/// The six sub-indices of eq. 16, in the paper's order.
+pub const CKPI_SUB_INDICES: [SubIndex; 6] = [
+    SubIndex::ReachableVolume,
+    SubIndex::FullOrientationVolume,
+    SubIndex::MinSingularValueMean,
+    SubIndex::MinSingularValueStd,
+    SubIndex::ConditionNumberMean,
+    SubIndex::ConditionNumberStd,
+];
+
+pub const ALL_SUB_INDICES: [SubIndex; 9] = [
+    SubIndex::ReachableVolume,
+    SubIndex::PartialOrientationVolume,
+    SubIndex::FullOrientationVolume,
+    SubIndex::MinSingularValueMean,
+    SubIndex::MinSingularValueStd,
+    SubIndex::ConditionNumberMean,
+    SubIndex::ConditionNumberStd,
+    SubIndex::DexterityMean,
+    SubIndex::ManipulabilityMean,
+];
+
+impl SubIndex {
+    /// The field name used in JSON (as in `workspace --json`).
+    pub fn field(self) -> &'static str {
+        match self {
+            SubIndex::ReachableVolume => "reachable_volume_m3",
+            SubIndex::PartialOrientationVolume => "partial_orientation_volume_m3",
+            SubIndex::FullOrientationVolume => "full_orientation_volume_m3",
+            SubIndex::MinSingularValueMean => "min_singular_value_mean",
+            SubIndex::MinSingularValueStd => "min_singular_value_std",
+            SubIndex::ConditionNumberMean => "condition_number_mean",
+            SubIndex::ConditionNumberStd => "condition_number_std",
+            SubIndex::DexterityMean => "dexterity_mean",
+            SubIndex::ManipulabilityMean => "manipulability_mean",
+        }
+    }
+
+    /// The paper's symbol.
+    pub fn symbol(self) -> &'static str {
+        match self {
+            SubIndex::ReachableVolume => "W_P",
+            SubIndex::PartialOrientationVolume => "W_OP",
+            SubIndex::FullOrientationVolume => "W_OF",
+            SubIndex::MinSingularValueMean => "s̄_G",
+            SubIndex::MinSingularValueStd => "ŝ_G",
+            SubIndex::ConditionNumberMean => "k̄_G",
+            SubIndex::ConditionNumberStd => "k̂_G",
+            SubIndex::DexterityMean => "D̄_G",
+            SubIndex::ManipulabilityMean => "w̄_G",
+        }
+    }
+
+    /// Names accepted in criteria: the JSON field, or a short alias.
+    pub fn parse(name: &str) -> Option<SubIndex> {
+        let aliases: [(&str, SubIndex); 9] = [
+            ("volume", SubIndex::ReachableVolume),
+            ("partial-orientation-volume", SubIndex::PartialOrientationVolume),
+            ("full-orientation-volume", SubIndex::FullOrientationVolume),
+            ("min-singular-value-mean", SubIndex::MinSingularValueMean),
+            ("min-singular-value-std", SubIndex::MinSingularValueStd),
+            ("condition-number-mean", SubIndex::ConditionNumberMean),
+            ("condition-number-std", SubIndex::ConditionNumberStd),
+            ("dexterity-mean", SubIndex::DexterityMean),
+            ("manipulability-mean", SubIndex::ManipulabilityMean),
+        ];
+        let n = name.replace('_', "-");
+        aliases.iter().find(|(a, s)| *a == n || s.field().replace('_', "-") == n).map(|(_, s)| *s)
+    }
+
+    /// Larger is worse: ŝ_G, k̄_G, k̂_G.
+    pub fn is_cost(self) -> bool {
+        matches!(self, SubIndex::MinSingularValueStd | SubIndex::ConditionNumberMean | SubIndex::ConditionNumberStd)
+    }
+
+    pub fn value(self, r: &WorkspaceResult) -> f64 {
+        match self {
+            SubIndex::ReachableVolume => r.reachable_volume_m3,
+            SubIndex::PartialOrientationVolume => r.partial_orientation_volume_m3,
+            SubIndex::FullOrientationVolume => r.full_orientation_volume_m3,
+            SubIndex::MinSingularValueMean => r.min_singular_value_mean,
+            SubIndex::MinSingularValueStd => r.min_singular_value_std,
+            SubIndex::ConditionNumberMean => r.condition_number_mean,
+            SubIndex::ConditionNumberStd => r.condition_number_std,
+            SubIndex::DexterityMean => r.dexterity_mean,
+            SubIndex::ManipulabilityMean => r.manipulability_mean,
+        }
+    }
+
+    /// Whether evaluating it needs the Jacobian / the orientation bins.
+    pub fn needs(self) -> (bool, bool) {
+        match self {
+            SubIndex::ReachableVolume => (false, false),
+            SubIndex::PartialOrientationVolume | SubIndex::FullOrientationVolume => (false, true),
+            _ => (true, false),
+        }
+    }
+}
+
+/// How a cost-type sub-index becomes a benefit before weighting.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CostTransform {
+    /// `1 / x` (default).
+    Reciprocal,
+    /// `max + min − x`: a mirror image with the same spread.
+    Flip,
+}
+
+impl CostTransform {
+    pub fn parse(s: &str) -> Result<Self> {
+        match s {
+            "reciprocal" => Ok(CostTransform::Reciprocal),
+            "flip" => Ok(CostTransform::Flip),
+            _ => Err(Error::invalid("--cost-transform", "value", s, "expected `reciprocal` or `flip`")),
+        }
+    }
+}
+
+/// The entropy-method table of one sweep.
+#[derive(Clone, Debug, Serialize)]
+pub struct Ckpi {
+    /// Entropies e_h (eq. 18, with ln m).
+    pub entropy: [f64; 6],
+    /// Difference coefficients g_h (eq. 19).
+    pub difference: [f64; 6],
+    /// Weights ω_h (eq. 20); zero for constant sub-indices.
+    pub weights: [f64; 6],
+    /// Proportions P_jh (eq. 17), one row per angle.
+    pub proportions: Vec<[f64; 6]>,
+    /// CI_j (eq. 16).
+    pub ci: Vec<f64>,
+    /// m·CI_j.
+    pub normalized: Vec<f64>,
+}
+
+/// Relative spread below which a sub-index counts as constant over a sweep.
+pub const CONSTANT_TOLERANCE: f64 = 1e-12;
+
+/// The CKPI of a sweep from raw sub-index values `x[j][h]` (order of [`CKPI_SUB_INDICES`]).
+pub fn ckpi(x: &[[f64; 6]], transform: CostTransform) -> Ckpi {
+    let m = x.len();
+    let mut benefit = x.to_vec();
+    for (h, sub) in CKPI_SUB_INDICES.iter().enumerate() {
+        if !sub.is_cost() {
+            continue;
+        }
+        let (lo, hi) = x.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), r| (a.min(r[h]), b.max(r[h])));
+        for row in benefit.iter_mut() {
+            row[h] = match transform {
+                CostTransform::Reciprocal => {
+                    if row[h] > 0.0 {
+                        1.0 / row[h]
+                    } else {
+                        0.0
+                    }
+                }
+                CostTransform::Flip => hi + lo - row[h],
+            };
+        }
+    }
+    let mut proportions = vec![[0.0; 6]; m];
+    let mut entropy = [1.0; 6];
+    let mut difference = [0.0; 6];
+    for h in 0..6 {
+        let col: Vec<f64> = benefit.iter().map(|r| r[h].max(0.0)).collect();
+        let sum: f64 = col.iter().sum();
+        let (lo, hi) = col.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+        let constant = sum <= 0.0 || m < 2 || (hi - lo) <= CONSTANT_TOLERANCE * hi.abs();
+        for j in 0..m {
+            proportions[j][h] = if sum > 0.0 { col[j] / sum } else { 1.0 / m as f64 };
+        }
+        if constant {
+            continue;
+        }
+        let e: f64 = -proportions.iter().map(|p| if p[h] > 0.0 { p[h] * p[h].ln() } else { 0.0 }).sum::<f64>() / (m as f64).ln();
+        entropy[h] = e;
+        difference[h] = 1.0 - e;
+    }
+    let total: f64 = difference.iter().sum();
+    let weights = if total > 0.0 { difference.map(|g| g / total) } else { [0.0; 6] };
+    let ci: Vec<f64> = if total > 0.0 {
+        proportions.iter().map(|p| (0..6).map(|h| weights[h] * p[h]).sum()).collect()
+    } else {
+        vec![1.0 / m as f64; m]
+    };
+    let normalized = ci.iter().map(|c| c * m as f64).collect();
+    Ckpi { entropy, difference, weights, proportions, ci, normalized }
+}
