@@ -31,6 +31,123 @@ pub enum Command {
     Indices(IndicesArgs),
     /// Monte Carlo workspace volumes (W_P, W_OP, W_OF) and global indices.
     Workspace(WorkspaceArgs),
+    /// Lock one joint at every angle of its range: every sub-index, CI and m·CI per angle.
+    Sweep(SweepArgs),
+    /// Prevention strategy: artificial joint limits for a criterion.
+    Limits(LimitsArgs),
+    /// Treatment strategy: the optimal lock angle of a free-swinging joint.
+    Freeswing(FreeswingArgs),
+    /// Coping strategy over a scenario of failure events (TOML).
+    Cope(CopeArgs),
+}
+
+/// Options of the failure-analysis commands.
+#[derive(Args, Clone)]
+pub struct AnalysisArgs {
+    /// Sweep step Δq in degrees.
+    #[arg(long, default_value_t = 1.0)]
+    pub step: f64,
+    /// How cost-type sub-indices (ŝ_G, k̄_G, k̂_G) become benefits in the CKPI: reciprocal or flip.
+    #[arg(long, default_value = "reciprocal")]
+    pub cost_transform: String,
+}
+
+#[derive(Args)]
+pub struct SweepArgs {
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// The joint to lock (1-based).
+    #[arg(long)]
+    pub joint: usize,
+    /// Range of joint J in degrees instead of its physical limits (repeatable).
+    #[arg(long = "limits", value_name = "J=MIN:MAX", allow_hyphen_values = true)]
+    pub limits: Vec<String>,
+    #[command(flatten)]
+    pub analysis: AnalysisArgs,
+    #[command(flatten)]
+    pub sampling: SampleArgs,
+    /// Print JSON.
+    #[arg(long, conflicts_with = "csv")]
+    pub json: bool,
+    /// Print CSV.
+    #[arg(long)]
+    pub csv: bool,
+}
+
+#[derive(Args)]
+pub struct LimitsArgs {
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// `volume:1500` (m³), `volume-ratio:0.4`, `ckpi:0.006`, `<sub-index>:<value>` or
+    /// `<sub-index>-ratio:<value>`.
+    #[arg(long)]
+    pub criterion: String,
+    /// release: healthy joints return to physical limits after a lock; maintain: they keep
+    /// their artificial limits.
+    #[arg(long)]
+    pub mode: String,
+    /// auto (the paper's Table 3), single-pass or iterative.
+    #[arg(long, default_value = "auto")]
+    pub method: String,
+    /// Convergence tolerance ν in degrees.
+    #[arg(long, default_value_t = 1.0)]
+    pub tolerance: f64,
+    /// Largest number of passes K_max.
+    #[arg(long, default_value_t = 10)]
+    pub max_iterations: usize,
+    #[command(flatten)]
+    pub analysis: AnalysisArgs,
+    #[command(flatten)]
+    pub sampling: SampleArgs,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args)]
+pub struct FreeswingArgs {
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// The free-swinging joint (1-based).
+    #[arg(long)]
+    pub joint: usize,
+    /// Angle where the joint came to rest, degrees.
+    #[arg(long, allow_hyphen_values = true)]
+    pub stop: f64,
+    /// What to maximise (`volume`, `ckpi`, a sub-index), optionally with a threshold to judge.
+    #[arg(long, default_value = "ckpi")]
+    pub criterion: String,
+    /// Relative tolerance within which values tie with the best.
+    #[arg(long, default_value_t = 1e-3)]
+    pub tie_tolerance: f64,
+    #[command(flatten)]
+    pub analysis: AnalysisArgs,
+    #[command(flatten)]
+    pub sampling: SampleArgs,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args)]
+pub struct CopeArgs {
+    /// A preset, DH table or URDF file.
+    #[arg(long, default_value = "ssrms-5m")]
+    pub model: String,
+    /// URDF only: the chain's end link.
+    #[arg(long)]
+    pub tip: Option<String>,
+    /// Scenario file (TOML): criterion, mode, step and [[events]].
+    #[arg(long)]
+    pub scenario: String,
+    /// How cost-type sub-indices become benefits in the CKPI: reciprocal or flip.
+    #[arg(long, default_value = "reciprocal")]
+    pub cost_transform: String,
+    #[command(flatten)]
+    pub sampling: SampleArgs,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Subcommand)]

@@ -1,6 +1,14 @@
 //! One function per subcommand.
 
-use crate::args::{parse_degrees, parse_limits, parse_lock, Cli, Command, FkArgs, IndicesArgs, ModelAction, ModelArgs, SampleArgs, WorkspaceArgs};
+use crate::args::{
+    parse_degrees, parse_limits, parse_lock, AnalysisArgs, Cli, Command, CopeArgs, FkArgs, FreeswingArgs, IndicesArgs, LimitsArgs, ModelAction,
+    ModelArgs, SampleArgs, SweepArgs, WorkspaceArgs,
+};
+use kinfault::ckpi::{CostTransform, ALL_SUB_INDICES, CKPI_SUB_INDICES};
+use kinfault::freeswing::optimal_lock_angle;
+use kinfault::limits::{artificial_limits, Criterion, LimitsOptions, LimitsResult, Method, Mode};
+use kinfault::strategy::{cope, CopingOptions, CopingStep, FailureEvent, Scenario};
+use kinfault::sweep::{sweep, Invariance};
 use crate::output::{num, print_json, Progress};
 use kinfault::model::JointRange;
 use kinfault::sampling::JointSamples;
@@ -19,7 +27,227 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Fk(a) => fk(&a),
         Command::Indices(a) => indices(&a),
         Command::Workspace(a) => workspace(&a),
+        Command::Sweep(a) => sweep_cmd(&a),
+        Command::Limits(a) => limits_cmd(&a),
+        Command::Freeswing(a) => freeswing_cmd(&a),
+        Command::Cope(a) => cope_cmd(&a),
     }
+}
+
+fn step_radians(a: &AnalysisArgs) -> Result<f64> {
+    if !(a.step.is_finite() && a.step > 0.0 && a.step <= 360.0) {
+        return Err(Error::invalid("--step", "DEG", a.step, "must be a positive number of degrees up to 360"));
+    }
+    Ok(a.step.to_radians())
+}
+
+fn deg(r: f64) -> f64 {
+    (r.to_degrees() * 1e9).round() / 1e9
+}
+
+fn sweep_cmd(a: &SweepArgs) -> Result<()> {
+    let m = load_model(&a.model)?;
+    let ranges = joint_ranges(&m, &a.limits)?;
+    let i = m.check_moving(a.joint, "--joint")?;
+    let step = step_radians(&a.analysis)?;
+    let transform = CostTransform::parse(&a.analysis.cost_transform)?;
+    let opts = eval_options(&a.sampling)?;
+    let samples = JointSamples::new(m.chain_len, a.sampling.samples, a.sampling.seed);
+    let started = Instant::now();
+    let sw = sweep(&m, &ranges, a.joint, ranges[i], step, &samples, &opts)?;
+    let c = sw.ckpi(transform);
+    if sw.invariance != Invariance::None {
+        eprintln!("note: J{} is invariant ({:?}): evaluated once for all {} angles", a.joint, sw.invariance, sw.angles.len());
+    }
+    let rows: Vec<serde_json::Value> = sw
+        .angles
+        .iter()
+        .zip(&sw.results)
+        .enumerate()
+        .map(|(j, (ang, r))| {
+            let mut o = serde_json::Map::new();
+            o.insert("angle".into(), json!(deg(*ang)));
+            for sub in ALL_SUB_INDICES {
+                o.insert(sub.field().into(), json!(sub.value(r)));
+            }
+            o.insert("ckpi".into(), json!(c.ci[j]));
+            o.insert("ckpi_normalized".into(), json!(c.normalized[j]));
+            serde_json::Value::Object(o)
+        })
+        .collect();
+    let weights: serde_json::Map<String, serde_json::Value> = CKPI_SUB_INDICES.iter().zip(c.weights).map(|(s, w)| (s.field().to_string(), json!(w))).collect();
+    if a.json {
+        return print_json(&json!({"joint": a.joint, "step": a.analysis.step, "samples": a.sampling.samples, "seed": a.sampling.seed,
+            "model": m.name, "invariance": sw.invariance, "rows": rows, "weights": weights, "entropy": c.entropy, "seconds": started.elapsed().as_secs_f64()}));
+    }
+    let mut head: Vec<&str> = vec!["angle"];
+    head.extend(ALL_SUB_INDICES.iter().map(|s| s.field()));
+    head.extend(["ckpi", "ckpi_normalized"]);
+    if a.csv {
+        println!("{}", head.join(","));
+        for r in &rows {
+            println!("{}", head.iter().map(|h| r[*h].to_string()).collect::<Vec<_>>().join(","));
+        }
+        return Ok(());
+    }
+    println!("sweep of J{} on {} (step {}°, N = {}, seed {})", a.joint, m.name, num(a.analysis.step), a.sampling.samples, a.sampling.seed);
+    println!("{:>8} {:>11} {:>11} {:>11} {:>9} {:>9} {:>9} {:>9} {:>10} {:>8}", "angle", "W_P", "W_OP", "W_OF", "s̄_G", "ŝ_G", "k̄_G", "k̂_G", "CI", "m·CI");
+    for (j, r) in sw.results.iter().enumerate() {
+        println!(
+            "{:>8} {:>11} {:>11} {:>11} {:>9} {:>9} {:>9} {:>9} {:>10.6} {:>8.4}",
+            num(deg(sw.angles[j])),
+            num(r.reachable_volume_m3),
+            num(r.partial_orientation_volume_m3),
+            num(r.full_orientation_volume_m3),
+            num(r.min_singular_value_mean),
+            num(r.min_singular_value_std),
+            num(r.condition_number_mean),
+            num(r.condition_number_std),
+            c.ci[j],
+            c.normalized[j]
+        );
+    }
+    println!("weights: {}", CKPI_SUB_INDICES.iter().zip(c.weights).map(|(s, w)| format!("{} {:.4}", s.symbol(), w)).collect::<Vec<_>>().join(", "));
+    Ok(())
+}
+
+fn limits_json(m: &Model, r: &LimitsResult, criterion: &Criterion, mode: &str) -> serde_json::Value {
+    let joints: Vec<_> = r.joints.iter().map(|j| json!({"joint": j.joint, "name": j.name, "min": deg(j.limits.min), "max": deg(j.limits.max),
+        "full_range": j.full_range, "threshold": j.threshold, "invariance": j.invariance,
+        "runs": j.runs.iter().map(|x| [deg(x[0]), deg(x[1])]).collect::<Vec<_>>(),
+        "curve": j.angles.iter().zip(&j.values).map(|(a, v)| json!([deg(*a), v])).collect::<Vec<_>>()})).collect();
+    let history: Vec<_> = r.history.iter().map(|h| h.iter().zip(&m.joints).map(|(x, j)| json!({"joint": j.number, "min": deg(x.min), "max": deg(x.max)})).collect::<Vec<_>>()).collect();
+    json!({"criterion": criterion.to_string(), "mode": mode, "method": r.method, "converged": r.converged.unwrap_or(true),
+        "iterations": r.iterations, "joints": joints, "history": history, "reference": r.reference.iter().filter(|v| v.is_finite()).collect::<Vec<_>>()})
+}
+
+fn progress_fn(p: &Progress) -> impl Fn(&str) + Sync + '_ {
+    move |msg: &str| {
+        p.set_message(msg);
+        p.inc();
+    }
+}
+
+fn limits_cmd(a: &LimitsArgs) -> Result<()> {
+    let m = load_model(&a.model)?;
+    let criterion = Criterion::parse(&a.criterion)?;
+    let mode = Mode::parse(&a.mode)?;
+    let method = Method::parse(&a.method)?;
+    if !(a.tolerance.is_finite() && a.tolerance >= 0.0) {
+        return Err(Error::invalid("--tolerance", "DEG", a.tolerance, "must be a non-negative number of degrees"));
+    }
+    if a.max_iterations == 0 {
+        return Err(Error::invalid("--max-iterations", "K", 0, "must be at least 1"));
+    }
+    let opts = LimitsOptions {
+        criterion,
+        mode,
+        method,
+        step: step_radians(&a.analysis)?,
+        tolerance: a.tolerance.to_radians(),
+        max_iterations: a.max_iterations,
+        transform: CostTransform::parse(&a.analysis.cost_transform)?,
+        eval: eval_options(&a.sampling)?,
+    };
+    let samples = JointSamples::new(m.chain_len, a.sampling.samples, a.sampling.seed);
+    let progress = Progress::new("limits", (m.dof() * a.max_iterations) as u64);
+    let started = Instant::now();
+    let r = artificial_limits(&m, &samples, &opts, &progress_fn(&progress));
+    progress.finish();
+    let r = r?;
+    if a.json {
+        let mut v = limits_json(&m, &r, &criterion, &a.mode);
+        v["seconds"] = json!(started.elapsed().as_secs_f64());
+        v["samples"] = json!(a.sampling.samples);
+        v["seed"] = json!(a.sampling.seed);
+        v["step"] = json!(a.analysis.step);
+        return print_json(&v);
+    }
+    println!("artificial limits of {} for {} ({} mode, {:?} method, {} pass(es){}), N = {}, Δq = {}°",
+        m.name, criterion, a.mode, r.method, r.iterations,
+        match r.converged { Some(true) => ", converged", Some(false) => ", not converged", None => "" },
+        a.sampling.samples, num(a.analysis.step));
+    for j in &r.joints {
+        let runs: Vec<String> = j.runs.iter().map(|x| format!("[{}, {}]", num(deg(x[0])), num(deg(x[1])))).collect();
+        println!("  J{} {:<16} [{:>8}, {:>8}]{}  admissible runs: {}", j.joint, j.name, num(deg(j.limits.min)), num(deg(j.limits.max)),
+            if j.full_range { " (full range)" } else { "" }, if runs.is_empty() { "-".into() } else { runs.join(" ") });
+    }
+    println!("took {:.1} s", started.elapsed().as_secs_f64());
+    Ok(())
+}
+
+fn freeswing_cmd(a: &FreeswingArgs) -> Result<()> {
+    let m = load_model(&a.model)?;
+    let criterion = Criterion::parse(&a.criterion)?;
+    let i = m.check_moving(a.joint, "--joint")?;
+    if !m.joints[i].limits.contains(a.stop.to_radians()) {
+        return Err(Error::invalid("--stop", "DEG", a.stop, format!("outside joint {}'s physical range {:?}", a.joint, m.joints[i].limits.degrees())));
+    }
+    if !(a.tie_tolerance.is_finite() && a.tie_tolerance >= 0.0) {
+        return Err(Error::invalid("--tie-tolerance", "value", a.tie_tolerance, "must be a non-negative number"));
+    }
+    let samples = JointSamples::new(m.chain_len, a.sampling.samples, a.sampling.seed);
+    let r = optimal_lock_angle(&m, &m.physical_limits(), a.joint, a.stop.to_radians(), &criterion, step_radians(&a.analysis)?,
+        &samples, &eval_options(&a.sampling)?, CostTransform::parse(&a.analysis.cost_transform)?, a.tie_tolerance)?;
+    let threshold = criterion.threshold_value(|| kinfault::limits::reference_value(&m, &m.physical_limits(), &samples, &criterion, &eval_options(&a.sampling).unwrap()));
+    let pass = threshold.map(|t| criterion.satisfied(r.value, t));
+    if a.json {
+        return print_json(&json!({"joint": a.joint, "stop": a.stop, "lock_angle": deg(r.lock_angle), "value": r.value,
+            "tied": r.tied.iter().map(|x| deg(*x)).collect::<Vec<_>>(), "criterion": criterion.to_string(), "threshold": threshold, "pass": pass,
+            "curve": r.angles.iter().zip(&r.values).map(|(x, v)| json!([deg(*x), v])).collect::<Vec<_>>()}));
+    }
+    println!("J{} free-swinging, stopped at {}°: lock at {}° ({} = {})", a.joint, num(a.stop), num(deg(r.lock_angle)), criterion, num(r.value));
+    println!("  tied angles: {}", r.tied.iter().map(|x| format!("{}°", num(deg(*x)))).collect::<Vec<_>>().join(", "));
+    if let (Some(t), Some(p)) = (threshold, pass) {
+        println!("  threshold {}: {}", num(t), if p { "pass" } else { "FAIL" });
+    }
+    Ok(())
+}
+
+fn cope_cmd(a: &CopeArgs) -> Result<()> {
+    let m = model::load(&a.model, a.tip.as_deref())?;
+    let path = std::path::Path::new(&a.scenario);
+    let text = std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
+    let sc = Scenario::from_toml(&text, path, &m)?;
+    let samples = JointSamples::new(m.chain_len, a.sampling.samples, a.sampling.seed);
+    let o = CopingOptions { eval: eval_options(&a.sampling)?, transform: CostTransform::parse(&a.cost_transform)? };
+    let progress = Progress::new("cope", 100);
+    let r = cope(&m, &sc, &samples, &o, &progress_fn(&progress));
+    progress.finish();
+    let r = r?;
+    let step_json = |s: &CopingStep| {
+        json!({"event": s.event.map(|e| match e {
+                FailureEvent::Locked { joint, angle } => json!({"kind": "locked", "joint": joint, "angle": deg(angle)}),
+                FailureEvent::FreeSwinging { joint, stop } => json!({"kind": "free-swinging", "joint": joint, "stop": deg(stop)}),
+            }),
+            "moving_joints": s.moving_joints, "artificial_limits": s.artificial,
+            "limits": s.limits.iter().map(|l| json!({"joint": l.joint, "min": deg(l.limits.min), "max": deg(l.limits.max)})).collect::<Vec<_>>(),
+            "lock_angle": s.lock_angle.map(deg), "value": s.value, "threshold": s.threshold, "pass": s.pass,
+            "worst_within_limits": s.worst_within_limits, "worst_without_limits": s.worst_without_limits, "warnings": s.warnings})
+    };
+    if a.json {
+        return print_json(&json!({"criterion": sc.criterion.to_string(), "mode": sc.mode, "initial": step_json(&r.initial),
+            "events": r.events.iter().map(step_json).collect::<Vec<_>>()}));
+    }
+    let show_limits = |s: &CopingStep| s.limits.iter().map(|l| format!("J{} [{}, {}]", l.joint, num(deg(l.limits.min)), num(deg(l.limits.max)))).collect::<Vec<_>>().join(" ");
+    println!("coping with {} events on {} for {} ({:?} mode)", r.events.len(), m.name, sc.criterion, sc.mode);
+    println!("start: D_f = {}, {} limits: {}", r.initial.moving_joints, if r.initial.artificial { "artificial" } else { "physical" }, show_limits(&r.initial));
+    for s in &r.events {
+        let e = s.event.unwrap();
+        let what = match e {
+            FailureEvent::Locked { joint, angle } => format!("J{joint} locked at {}°", num(deg(angle))),
+            FailureEvent::FreeSwinging { joint, stop } => format!("J{joint} free-swinging (stopped at {}°), locked at {}°", num(deg(stop)), num(deg(s.lock_angle.unwrap()))),
+        };
+        println!("{what}: value {} vs threshold {} -> {}", num(s.value.unwrap()), num(s.threshold.unwrap()), if s.pass.unwrap() { "pass" } else { "FAIL" });
+        if let (Some(wi), Some(wa)) = (s.worst_within_limits, s.worst_without_limits) {
+            println!("  worst case inside the limits in force {}; without artificial limits {}", num(wi), num(wa));
+        }
+        for w in &s.warnings {
+            println!("  warning: {w}");
+        }
+        println!("  now D_f = {}, {} limits: {}", s.moving_joints, if s.artificial { "artificial" } else { "physical" }, show_limits(s));
+    }
+    Ok(())
 }
 
 /// Checks the sampling options and turns them into estimator options.

@@ -2,12 +2,6 @@
 
 use kinfault::error::{Error, Result};
 use std::io::Write;
-use std::path::Path;
-
-/// Writes `bytes` to `path` whole or not at all: a temporary file beside it, then a rename.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    kinfault::report::write_atomic(path, bytes)
-}
 
 /// Prints a JSON value on one line to stdout.
 pub fn print_json<T: serde::Serialize>(value: &T) -> Result<()> {

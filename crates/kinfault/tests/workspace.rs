@@ -1,0 +1,103 @@
+//! The workspace engine against closed forms, invariances and determinism.
+
+mod common;
+use common::{example, shell};
+use kinfault::model::preset;
+use kinfault::sampling::JointSamples;
+use kinfault::workspace::{evaluate, EvalOptions, Evaluator};
+
+#[test]
+fn elbow_3r_shell_within_3_percent() {
+    let m = example("elbow-3r.toml");
+    let s = JointSamples::new(3, 200_000, 1);
+    let r = evaluate(&m, &s, &EvalOptions::volume_only());
+    let exact = shell(0.4, 1.6);
+    assert!(r.axisymmetric);
+    assert!((r.reachable_volume_m3 / exact - 1.0).abs() < 0.03, "{} vs {exact}", r.reachable_volume_m3);
+}
+
+#[test]
+fn elbow_3r_locked_elbow_is_a_surface() {
+    let m = example("elbow-3r.toml");
+    let s = JointSamples::new(3, 200_000, 2);
+    let full = shell(0.4, 1.6);
+    for deg in [0.0f64, 45.0, 120.0, 179.0] {
+        let locked = m.locked_at(3, deg.to_radians()).unwrap();
+        let r = evaluate(&locked, &s, &EvalOptions::volume_only());
+        assert!(r.reachable_volume_m3 < 0.01 * full, "elbow {deg}°: {} m³", r.reachable_volume_m3);
+    }
+}
+
+#[test]
+fn spherical_wrist_6r_volumes() {
+    let m = example("spherical-6r.toml");
+    let s = JointSamples::new(6, 200_000, 3);
+    let r = evaluate(&m, &s, &EvalOptions::default());
+    let wp = shell(0.0, 2.1);
+    let wof = shell(0.5, 1.5);
+    assert!((r.reachable_volume_m3 / wp - 1.0).abs() < 0.02, "W_P {} vs {wp}", r.reachable_volume_m3);
+    // Stated accuracy of the orientation estimator at N = 200,000 (docs/ESTIMATORS.md):
+    // W_OF is overestimated by about 15-20 %, never underestimated by more than 5 %.
+    let rel = r.full_orientation_volume_m3 / wof - 1.0;
+    assert!(rel > -0.05 && rel < 0.25, "W_OF {} vs {wof} ({:+.1} %)", r.full_orientation_volume_m3, 100.0 * rel);
+    assert!(r.full_orientation_volume_m3 <= r.partial_orientation_volume_m3);
+    assert!(r.partial_orientation_volume_m3 <= r.reachable_volume_m3 * 1.01);
+}
+
+/// Elbow locked at θ: the wrist centre lies on the sphere of radius ρ(θ) = |a2 + a3·e^{iθ}|
+/// and the full wrist fills the shell [ρ − d, ρ + d].
+#[test]
+fn spherical_wrist_6r_locked_elbow_thin_shell() {
+    let m = example("spherical-6r.toml");
+    let s = JointSamples::new(6, 200_000, 4);
+    for deg in [0.0f64, 60.0, 90.0, 150.0] {
+        let t = deg.to_radians();
+        // The forearm (d4 = 0.8 along z3) is perpendicular to the upper arm (a2 = 1) at θ = 0
+        // and stretched at θ = 90°: ρ² = a2² + d4² + 2·a2·d4·sin θ.
+        let rho = (1.0f64 + 0.64 + 2.0 * 0.8 * t.sin()).sqrt();
+        let exact = shell(rho - 0.3, rho + 0.3);
+        let r = evaluate(&m.locked_at(3, t).unwrap(), &s, &EvalOptions::volume_only());
+        assert!((r.reachable_volume_m3 / exact - 1.0).abs() < 0.05, "elbow {deg}°: {} vs {exact}", r.reachable_volume_m3);
+        assert_eq!(r.full_orientation_volume_m3, 0.0);
+    }
+}
+
+#[test]
+fn base_lock_changes_nothing() {
+    let m = preset("ssrms-5m").unwrap();
+    let s = JointSamples::new(7, 20_000, 5);
+    let mut ev = Evaluator::new();
+    let opts = EvalOptions::default();
+    let reference = ev.evaluate(&m.locked_at(1, 0.0).unwrap(), &m.physical_limits()[1..], &s, &opts);
+    for deg in [-170.0f64, -33.0, 90.0, 179.0] {
+        let r = ev.evaluate(&m.locked_at(1, deg.to_radians()).unwrap(), &m.physical_limits()[1..], &s, &opts);
+        let (a, b) = (serde_json::to_value(&r).unwrap(), serde_json::to_value(&reference).unwrap());
+        assert_eq!(a, b, "base locked at {deg}°");
+    }
+}
+
+#[test]
+fn same_seed_same_result_any_thread_count() {
+    let m = preset("ssrms").unwrap();
+    let s = JointSamples::new(7, 30_000, 9);
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| serde_json::to_value(evaluate(&m, &s, &EvalOptions::default())).unwrap())
+    };
+    let one = run(1);
+    assert_eq!(one, run(2));
+    assert_eq!(one, run(5));
+    let again = JointSamples::new(7, 30_000, 9);
+    assert_eq!(one, serde_json::to_value(evaluate(&m, &again, &EvalOptions::default())).unwrap());
+}
+
+#[test]
+fn volume_converges_with_samples() {
+    let m = example("elbow-3r.toml");
+    let exact = shell(0.4, 1.6);
+    let errs: Vec<f64> = [20_000, 400_000]
+        .iter()
+        .map(|&n| (evaluate(&m, &JointSamples::new(3, n, 6), &EvalOptions::volume_only()).reachable_volume_m3 / exact - 1.0).abs())
+        .collect();
+    assert!(errs[1] < errs[0].max(0.004), "{errs:?}");
+}
