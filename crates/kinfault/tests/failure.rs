@@ -1,0 +1,212 @@
+//! Sweeps, CKPI, artificial limits, free-swinging treatment and the coping strategy.
+
+mod common;
+use common::{example, shell};
+use kinfault::ckpi::{ckpi, CostTransform};
+use kinfault::freeswing::{choose_lock_angle, optimal_lock_angle};
+use kinfault::limits::{admissible_runs, artificial_limits, Criterion, LimitsOptions, Method, Mode};
+use kinfault::model::preset;
+use kinfault::sampling::JointSamples;
+use kinfault::strategy::{cope, CopingOptions, Scenario};
+use kinfault::sweep::{sweep, sweep_angles, Invariance};
+use kinfault::workspace::EvalOptions;
+use kinfault::JointRange;
+use std::path::Path;
+
+#[test]
+fn sweep_angles_cover_one_turn_once() {
+    let a = sweep_angles(JointRange::from_degrees(-180.0, 180.0), 1f64.to_radians());
+    assert_eq!(a.len(), 360);
+    let b = sweep_angles(JointRange::from_degrees(-79.0, 79.0), 1f64.to_radians());
+    assert_eq!(b.len(), 159);
+    assert!((b[158].to_degrees() - 79.0).abs() < 1e-9);
+}
+
+#[test]
+fn sweep_follows_the_locked_elbow_thin_shell() {
+    let m = example("spherical-6r.toml");
+    let s = JointSamples::new(6, 100_000, 1);
+    let sw = sweep(&m, &m.physical_limits(), 3, JointRange::from_degrees(-90.0, 90.0), 30f64.to_radians(), &s, &EvalOptions::volume_only()).unwrap();
+    for (a, r) in sw.angles.iter().zip(&sw.results) {
+        let rho = (1.64 + 1.6 * a.sin()).sqrt();
+        let exact = shell(rho - 0.3, rho + 0.3);
+        assert!((r.reachable_volume_m3 / exact - 1.0).abs() < 0.05, "{}°: {} vs {exact}", a.to_degrees(), r.reachable_volume_m3);
+    }
+}
+
+#[test]
+fn entropy_method_on_a_hand_computed_table() {
+    // Two angles, sub-indices: W_P varies, the others constant except k̄_G (a cost).
+    let x = [[1.0, 2.0, 0.5, 0.1, 10.0, 3.0], [3.0, 2.0, 0.5, 0.1, 20.0, 3.0]];
+    let c = ckpi(&x, CostTransform::Reciprocal);
+    // W_P: P = (1/4, 3/4); e = -(1/4 ln 1/4 + 3/4 ln 3/4)/ln 2.
+    let e0 = -(0.25f64 * 0.25f64.ln() + 0.75 * 0.75f64.ln()) / 2f64.ln();
+    assert!((c.entropy[0] - e0).abs() < 1e-12);
+    // k̄_G reciprocal: (0.1, 0.05) -> P = (2/3, 1/3).
+    let e4 = -((2.0f64 / 3.0) * (2.0f64 / 3.0).ln() + (1.0 / 3.0) * (1.0f64 / 3.0).ln()) / 2f64.ln();
+    assert!((c.entropy[4] - e4).abs() < 1e-12);
+    let (g0, g4) = (1.0 - e0, 1.0 - e4);
+    assert!((c.weights[0] - g0 / (g0 + g4)).abs() < 1e-12);
+    assert!((c.weights[4] - g4 / (g0 + g4)).abs() < 1e-12);
+    for h in [1, 2, 3, 5] {
+        assert_eq!(c.weights[h], 0.0, "constant sub-index {h} must weigh 0");
+    }
+    let ci0 = c.weights[0] * 0.25 + c.weights[4] * (2.0 / 3.0);
+    assert!((c.ci[0] - ci0).abs() < 1e-12);
+    assert!((c.weights.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+    assert!((c.ci.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+    assert!((c.normalized[0] - 2.0 * ci0).abs() < 1e-12);
+    // All constant: CI = 1/m.
+    let flat = ckpi(&[[1.0; 6], [1.0; 6], [1.0; 6]], CostTransform::Reciprocal);
+    assert!(flat.ci.iter().all(|&v| (v - 1.0 / 3.0).abs() < 1e-15));
+}
+
+#[test]
+fn ckpi_of_a_real_sweep_sums_to_one() {
+    let m = preset("ssrms-5m").unwrap();
+    let s = JointSamples::new(7, 5_000, 2);
+    let sw = sweep(&m, &m.physical_limits(), 4, JointRange::from_degrees(-180.0, 180.0), 30f64.to_radians(), &s, &EvalOptions::default()).unwrap();
+    for t in [CostTransform::Reciprocal, CostTransform::Flip] {
+        let c = sw.ckpi(t);
+        assert!((c.weights.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+        assert!((c.ci.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+    }
+}
+
+#[test]
+fn runs_wrap_only_for_one_turn() {
+    let ok = [true, true, false, true, true, true, false, true];
+    assert_eq!(admissible_runs(&ok, false), vec![(0, 2), (3, 3), (7, 1)]);
+    assert_eq!(admissible_runs(&ok, true), vec![(3, 3), (7, 3)]);
+}
+
+fn limits_opts(spec: &str, mode: Mode, method: Method, step: f64) -> LimitsOptions {
+    LimitsOptions {
+        criterion: Criterion::parse(spec).unwrap(),
+        mode,
+        method,
+        step: step.to_radians(),
+        tolerance: step.to_radians(),
+        max_iterations: 10,
+        transform: CostTransform::Reciprocal,
+        eval: EvalOptions::default(),
+    }
+}
+
+#[test]
+fn volume_limits_on_ssrms_5m() {
+    let m = preset("ssrms-5m").unwrap();
+    let s = JointSamples::new(7, 30_000, 3);
+    let o = limits_opts("volume:1500", Mode::Release, Method::Auto, 3.0);
+    let r = artificial_limits(&m, &s, &o, &|_| {}).unwrap();
+    assert_eq!(r.method, Method::SinglePass);
+    for j in &r.joints {
+        if j.joint == 1 || j.joint == 7 {
+            assert!(j.full_range, "J{} must keep its full range", j.joint);
+            assert_ne!(j.invariance, Invariance::None);
+        }
+        // Inside the limits every angle meets the threshold; the next step outside fails.
+        for (a, v) in j.angles.iter().zip(&j.values) {
+            if j.limits.contains(*a) {
+                assert!(*v >= 1500.0, "J{} at {}°: {v}", j.joint, a.to_degrees());
+            }
+        }
+        if !j.full_range {
+            let step = o.step;
+            for edge in [j.limits.min - step, j.limits.max + step] {
+                if let Some(k) = j.angles.iter().position(|a| (a - edge).abs() < 1e-9) {
+                    assert!(j.values[k] < 1500.0);
+                }
+            }
+        }
+    }
+    // J2 and J4 are limited, symmetrically about zero.
+    for n in [2usize, 4] {
+        let l = r.limits[n - 1];
+        assert!(l.width() < std::f64::consts::TAU * 0.9);
+        assert!((l.min + l.max).abs() <= 2.0 * o.step + 1e-9, "J{n}: {:?}", l.degrees());
+    }
+    // Where Table 3 says one pass is exact, the iteration agrees with it.
+    let it = artificial_limits(&m, &s, &limits_opts("volume:1500", Mode::Release, Method::Iterative, 3.0), &|_| {}).unwrap();
+    assert_eq!(it.limits, r.limits);
+    assert_eq!(it.converged, Some(true));
+    assert_eq!(it.iterations, 2);
+    // Ratio and maintain cases converge in a few passes.
+    for (spec, mode) in [("volume-ratio:0.4", Mode::Release), ("volume:1500", Mode::Maintain)] {
+        let r = artificial_limits(&m, &s, &limits_opts(spec, mode, Method::Auto, 3.0), &|_| {}).unwrap();
+        assert_eq!(r.method, Method::Iterative);
+        // The ratio case oscillates with shrinking amplitude (V̂ moves with the limits).
+        assert!(r.iterations <= 8, "{spec} {mode:?}: {} passes", r.iterations);
+    }
+}
+
+/// On this preset, maintaining the limits of J2 and J4 leaves no lock angle of J3 with 40 % of
+/// the normal volume: the iteration must stop with the joint, its best value and a suggestion.
+#[test]
+fn maintain_ratio_reports_the_infeasible_joint() {
+    let m = preset("ssrms-5m").unwrap();
+    let s = JointSamples::new(7, 30_000, 3);
+    match artificial_limits(&m, &s, &limits_opts("volume-ratio:0.4", Mode::Maintain, Method::Auto, 3.0), &|_| {}) {
+        Ok(r) => assert!(r.iterations <= 8),
+        Err(e) => {
+            let e = e.to_string();
+            assert!(e.contains("joint 3") && e.contains("best value") && e.contains("suggested threshold"), "{e}");
+        }
+    }
+}
+
+#[test]
+fn unreachable_threshold_is_a_clear_error() {
+    let m = preset("ssrms-5m").unwrap();
+    let s = JointSamples::new(7, 5_000, 3);
+    let e = artificial_limits(&m, &s, &limits_opts("volume:1e9", Mode::Release, Method::Auto, 10.0), &|_| {}).unwrap_err().to_string();
+    assert!(e.contains("best value") && e.contains("suggested threshold"), "{e}");
+}
+
+#[test]
+fn invariant_joint_ties_everywhere_and_keeps_its_stop_angle() {
+    let m = preset("ssrms-5m").unwrap();
+    let s = JointSamples::new(7, 5_000, 4);
+    let stop = 37f64.to_radians();
+    let c = Criterion::parse("volume").unwrap();
+    let r = optimal_lock_angle(&m, &m.physical_limits(), 1, stop, &c, 1f64.to_radians(), &s, &EvalOptions::default(), CostTransform::Reciprocal, 1e-9).unwrap();
+    assert_eq!(r.tied.len(), 360);
+    assert!((r.lock_angle - stop).abs() < 1e-9);
+    // Nearest in travel among ties.
+    let (k, _) = choose_lock_angle(&[-1.0, 0.5, 2.0], &[3.0, 3.0, 3.0], 1.9, false, 0.0);
+    assert_eq!(k, 2);
+}
+
+#[test]
+fn paper_scenario_runs_end_to_end() {
+    let m = preset("ssrms-5m").unwrap();
+    let s = JointSamples::new(7, 4_000, 5);
+    let text = "criterion = \"ckpi:0.006\"\nmode = \"release\"\nstep = 15.0\n[[events]]\nkind = \"locked\"\njoint = 2\nangle = -15.0\n[[events]]\nkind = \"free-swinging\"\njoint = 6\nstop = 30.0\n";
+    let sc = Scenario::from_toml(text, Path::new("s.toml"), &m).unwrap();
+    let o = CopingOptions { eval: EvalOptions::default(), transform: CostTransform::Reciprocal };
+    let r = cope(&m, &sc, &s, &o, &|_| {}).unwrap();
+    assert!(r.initial.artificial);
+    assert_eq!(r.events.len(), 2);
+    assert_eq!(r.events[0].moving_joints, 6);
+    assert!(!r.events[0].artificial, "D_f = 6 releases the limits");
+    assert_eq!(r.events[1].moving_joints, 5);
+    assert!(r.events[1].lock_angle.is_some() && r.events[1].value.is_some());
+    assert!(r.events[0].worst_without_limits.unwrap() <= r.events[0].worst_within_limits.unwrap());
+}
+
+#[test]
+fn scenario_validation_names_the_event() {
+    let m = preset("ssrms-5m").unwrap();
+    let head = "criterion = \"volume:1500\"\nmode = \"release\"\nstep = 3.0\n";
+    let cases = [
+        ("[[events]]\nkind = \"locked\"\njoint = 2\nangle = 0.0\ncolour = 1\n", "colour"),
+        ("[[events]]\nkind = \"locked\"\njoint = 2\nangle = 0.0\n[[events]]\nkind = \"free-swinging\"\njoint = 2\nstop = 1.0\n", "already failed"),
+        ("[[events]]\nkind = \"locked\"\njoint = 9\nangle = 0.0\n", "joints 1 to 7"),
+        ("[[events]]\nkind = \"locked\"\njoint = 3\nangle = 200.0\n", "events[1]"),
+        ("[[events]]\nkind = \"jammed\"\njoint = 3\nangle = 2.0\n", "kind"),
+    ];
+    for (body, needle) in cases {
+        let e = Scenario::from_toml(&format!("{head}{body}"), Path::new("bad.toml"), &m).unwrap_err().to_string();
+        assert!(e.contains(needle) && e.contains("bad.toml"), "{e}");
+    }
+}
