@@ -1,25 +1,25 @@
 //! One function per subcommand.
 
 use crate::args::{
-    parse_degrees, parse_limits, parse_lock, AnalysisArgs, Cli, Command, CopeArgs, FkArgs, FreeswingArgs, IndicesArgs, LimitsArgs, ModelAction,
-    ModelArgs, SampleArgs, SweepArgs, WorkspaceArgs,
+    parse_degrees, parse_limits, parse_lock, AnalysisArgs, Cli, Command, CopeArgs, FkArgs, FreeswingArgs, IndicesArgs, LimitsArgs,
+    ModelAction, ModelArgs, SampleArgs, SweepArgs, WorkspaceArgs,
 };
-use kinfault::ckpi::{CostTransform, ALL_SUB_INDICES, CKPI_SUB_INDICES};
-use kinfault::freeswing::optimal_lock_angle;
-use kinfault::limits::{artificial_limits, Criterion, LimitsOptions, LimitsResult, Method, Mode};
-use kinfault::strategy::{cope, CopingOptions, CopingStep, FailureEvent, Scenario};
-use kinfault::sweep::{sweep, Invariance};
 use crate::output::{num, print_json, Progress};
-use kinfault::model::JointRange;
-use kinfault::sampling::JointSamples;
-use kinfault::workspace::{convergence, ConvergencePoint, EvalOptions, Evaluator};
-use std::time::Instant;
+use kinfault::ckpi::{CostTransform, ALL_SUB_INDICES, CKPI_SUB_INDICES};
 use kinfault::error::{Error, Result};
+use kinfault::freeswing::optimal_lock_angle;
 use kinfault::indices::{local_indices, scale_linear_rows};
 use kinfault::kinematics::{forward_kinematics, jacobian};
+use kinfault::limits::{artificial_limits, Criterion, LimitsOptions, LimitsResult, Method, Mode};
+use kinfault::model::JointRange;
 use kinfault::model::{self, Model};
+use kinfault::sampling::JointSamples;
+use kinfault::strategy::{cope, CopingOptions, CopingStep, FailureEvent, Scenario};
+use kinfault::sweep::{sweep, Invariance};
+use kinfault::workspace::{convergence, ConvergencePoint, EvalOptions, Evaluator};
 use serde_json::json;
 use std::io::BufRead;
+use std::time::Instant;
 
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
@@ -75,7 +75,8 @@ fn sweep_cmd(a: &SweepArgs) -> Result<()> {
             serde_json::Value::Object(o)
         })
         .collect();
-    let weights: serde_json::Map<String, serde_json::Value> = CKPI_SUB_INDICES.iter().zip(c.weights).map(|(s, w)| (s.field().to_string(), json!(w))).collect();
+    let weights: serde_json::Map<String, serde_json::Value> =
+        CKPI_SUB_INDICES.iter().zip(c.weights).map(|(s, w)| (s.field().to_string(), json!(w))).collect();
     if a.json {
         return print_json(&json!({"joint": a.joint, "step": a.analysis.step, "samples": a.sampling.samples, "seed": a.sampling.seed,
             "model": m.name, "invariance": sw.invariance, "rows": rows, "weights": weights, "entropy": c.entropy, "seconds": started.elapsed().as_secs_f64()}));
@@ -91,7 +92,10 @@ fn sweep_cmd(a: &SweepArgs) -> Result<()> {
         return Ok(());
     }
     println!("sweep of J{} on {} (step {}°, N = {}, seed {})", a.joint, m.name, num(a.analysis.step), a.sampling.samples, a.sampling.seed);
-    println!("{:>8} {:>11} {:>11} {:>11} {:>9} {:>9} {:>9} {:>9} {:>10} {:>8}", "angle", "W_P", "W_OP", "W_OF", "s̄_G", "ŝ_G", "k̄_G", "k̂_G", "CI", "m·CI");
+    println!(
+        "{:>8} {:>11} {:>11} {:>11} {:>9} {:>9} {:>9} {:>9} {:>10} {:>8}",
+        "angle", "W_P", "W_OP", "W_OF", "s̄_G", "ŝ_G", "k̄_G", "k̂_G", "CI", "m·CI"
+    );
     for (j, r) in sw.results.iter().enumerate() {
         println!(
             "{:>8} {:>11} {:>11} {:>11} {:>9} {:>9} {:>9} {:>9} {:>10.6} {:>8.4}",
@@ -107,16 +111,29 @@ fn sweep_cmd(a: &SweepArgs) -> Result<()> {
             c.normalized[j]
         );
     }
-    println!("weights: {}", CKPI_SUB_INDICES.iter().zip(c.weights).map(|(s, w)| format!("{} {:.4}", s.symbol(), w)).collect::<Vec<_>>().join(", "));
+    println!(
+        "weights: {}",
+        CKPI_SUB_INDICES.iter().zip(c.weights).map(|(s, w)| format!("{} {:.4}", s.symbol(), w)).collect::<Vec<_>>().join(", ")
+    );
     Ok(())
 }
 
 fn limits_json(m: &Model, r: &LimitsResult, criterion: &Criterion, mode: &str) -> serde_json::Value {
-    let joints: Vec<_> = r.joints.iter().map(|j| json!({"joint": j.joint, "name": j.name, "min": deg(j.limits.min), "max": deg(j.limits.max),
+    let joints: Vec<_> = r
+        .joints
+        .iter()
+        .map(|j| {
+            json!({"joint": j.joint, "name": j.name, "min": deg(j.limits.min), "max": deg(j.limits.max),
         "full_range": j.full_range, "threshold": j.threshold, "invariance": j.invariance,
         "runs": j.runs.iter().map(|x| [deg(x[0]), deg(x[1])]).collect::<Vec<_>>(),
-        "curve": j.angles.iter().zip(&j.values).map(|(a, v)| json!([deg(*a), v])).collect::<Vec<_>>()})).collect();
-    let history: Vec<_> = r.history.iter().map(|h| h.iter().zip(&m.joints).map(|(x, j)| json!({"joint": j.number, "min": deg(x.min), "max": deg(x.max)})).collect::<Vec<_>>()).collect();
+        "curve": j.angles.iter().zip(&j.values).map(|(a, v)| json!([deg(*a), v])).collect::<Vec<_>>()})
+        })
+        .collect();
+    let history: Vec<_> = r
+        .history
+        .iter()
+        .map(|h| h.iter().zip(&m.joints).map(|(x, j)| json!({"joint": j.number, "min": deg(x.min), "max": deg(x.max)})).collect::<Vec<_>>())
+        .collect();
     json!({"criterion": criterion.to_string(), "mode": mode, "method": r.method, "converged": r.converged.unwrap_or(true),
         "iterations": r.iterations, "joints": joints, "history": history, "reference": r.reference.iter().filter(|v| v.is_finite()).collect::<Vec<_>>()})
 }
@@ -163,14 +180,32 @@ fn limits_cmd(a: &LimitsArgs) -> Result<()> {
         v["step"] = json!(a.analysis.step);
         return print_json(&v);
     }
-    println!("artificial limits of {} for {} ({} mode, {:?} method, {} pass(es){}), N = {}, Δq = {}°",
-        m.name, criterion, a.mode, r.method, r.iterations,
-        match r.converged { Some(true) => ", converged", Some(false) => ", not converged", None => "" },
-        a.sampling.samples, num(a.analysis.step));
+    println!(
+        "artificial limits of {} for {} ({} mode, {:?} method, {} pass(es){}), N = {}, Δq = {}°",
+        m.name,
+        criterion,
+        a.mode,
+        r.method,
+        r.iterations,
+        match r.converged {
+            Some(true) => ", converged",
+            Some(false) => ", not converged",
+            None => "",
+        },
+        a.sampling.samples,
+        num(a.analysis.step)
+    );
     for j in &r.joints {
         let runs: Vec<String> = j.runs.iter().map(|x| format!("[{}, {}]", num(deg(x[0])), num(deg(x[1])))).collect();
-        println!("  J{} {:<16} [{:>8}, {:>8}]{}  admissible runs: {}", j.joint, j.name, num(deg(j.limits.min)), num(deg(j.limits.max)),
-            if j.full_range { " (full range)" } else { "" }, if runs.is_empty() { "-".into() } else { runs.join(" ") });
+        println!(
+            "  J{} {:<16} [{:>8}, {:>8}]{}  admissible runs: {}",
+            j.joint,
+            j.name,
+            num(deg(j.limits.min)),
+            num(deg(j.limits.max)),
+            if j.full_range { " (full range)" } else { "" },
+            if runs.is_empty() { "-".into() } else { runs.join(" ") }
+        );
     }
     println!("took {:.1} s", started.elapsed().as_secs_f64());
     Ok(())
@@ -181,22 +216,46 @@ fn freeswing_cmd(a: &FreeswingArgs) -> Result<()> {
     let criterion = Criterion::parse(&a.criterion)?;
     let i = m.check_moving(a.joint, "--joint")?;
     if !m.joints[i].limits.contains(a.stop.to_radians()) {
-        return Err(Error::invalid("--stop", "DEG", a.stop, format!("outside joint {}'s physical range {:?}", a.joint, m.joints[i].limits.degrees())));
+        return Err(Error::invalid(
+            "--stop",
+            "DEG",
+            a.stop,
+            format!("outside joint {}'s physical range {:?}", a.joint, m.joints[i].limits.degrees()),
+        ));
     }
     if !(a.tie_tolerance.is_finite() && a.tie_tolerance >= 0.0) {
         return Err(Error::invalid("--tie-tolerance", "value", a.tie_tolerance, "must be a non-negative number"));
     }
     let samples = JointSamples::new(m.chain_len, a.sampling.samples, a.sampling.seed);
-    let r = optimal_lock_angle(&m, &m.physical_limits(), a.joint, a.stop.to_radians(), &criterion, step_radians(&a.analysis)?,
-        &samples, &eval_options(&a.sampling)?, CostTransform::parse(&a.analysis.cost_transform)?, a.tie_tolerance)?;
-    let threshold = criterion.threshold_value(|| kinfault::limits::reference_value(&m, &m.physical_limits(), &samples, &criterion, &eval_options(&a.sampling).unwrap()));
+    let r = optimal_lock_angle(
+        &m,
+        &m.physical_limits(),
+        a.joint,
+        a.stop.to_radians(),
+        &criterion,
+        step_radians(&a.analysis)?,
+        &samples,
+        &eval_options(&a.sampling)?,
+        CostTransform::parse(&a.analysis.cost_transform)?,
+        a.tie_tolerance,
+    )?;
+    let threshold = criterion.threshold_value(|| {
+        kinfault::limits::reference_value(&m, &m.physical_limits(), &samples, &criterion, &eval_options(&a.sampling).unwrap())
+    });
     let pass = threshold.map(|t| criterion.satisfied(r.value, t));
     if a.json {
         return print_json(&json!({"joint": a.joint, "stop": a.stop, "lock_angle": deg(r.lock_angle), "value": r.value,
             "tied": r.tied.iter().map(|x| deg(*x)).collect::<Vec<_>>(), "criterion": criterion.to_string(), "threshold": threshold, "pass": pass,
             "curve": r.angles.iter().zip(&r.values).map(|(x, v)| json!([deg(*x), v])).collect::<Vec<_>>()}));
     }
-    println!("J{} free-swinging, stopped at {}°: lock at {}° ({} = {})", a.joint, num(a.stop), num(deg(r.lock_angle)), criterion, num(r.value));
+    println!(
+        "J{} free-swinging, stopped at {}°: lock at {}° ({} = {})",
+        a.joint,
+        num(a.stop),
+        num(deg(r.lock_angle)),
+        criterion,
+        num(r.value)
+    );
     println!("  tied angles: {}", r.tied.iter().map(|x| format!("{}°", num(deg(*x)))).collect::<Vec<_>>().join(", "));
     if let (Some(t), Some(p)) = (threshold, pass) {
         println!("  threshold {}: {}", num(t), if p { "pass" } else { "FAIL" });
@@ -229,16 +288,34 @@ fn cope_cmd(a: &CopeArgs) -> Result<()> {
         return print_json(&json!({"criterion": sc.criterion.to_string(), "mode": sc.mode, "initial": step_json(&r.initial),
             "events": r.events.iter().map(step_json).collect::<Vec<_>>()}));
     }
-    let show_limits = |s: &CopingStep| s.limits.iter().map(|l| format!("J{} [{}, {}]", l.joint, num(deg(l.limits.min)), num(deg(l.limits.max)))).collect::<Vec<_>>().join(" ");
+    let show_limits = |s: &CopingStep| {
+        s.limits
+            .iter()
+            .map(|l| format!("J{} [{}, {}]", l.joint, num(deg(l.limits.min)), num(deg(l.limits.max))))
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
     println!("coping with {} events on {} for {} ({:?} mode)", r.events.len(), m.name, sc.criterion, sc.mode);
-    println!("start: D_f = {}, {} limits: {}", r.initial.moving_joints, if r.initial.artificial { "artificial" } else { "physical" }, show_limits(&r.initial));
+    println!(
+        "start: D_f = {}, {} limits: {}",
+        r.initial.moving_joints,
+        if r.initial.artificial { "artificial" } else { "physical" },
+        show_limits(&r.initial)
+    );
     for s in &r.events {
         let e = s.event.unwrap();
         let what = match e {
             FailureEvent::Locked { joint, angle } => format!("J{joint} locked at {}°", num(deg(angle))),
-            FailureEvent::FreeSwinging { joint, stop } => format!("J{joint} free-swinging (stopped at {}°), locked at {}°", num(deg(stop)), num(deg(s.lock_angle.unwrap()))),
+            FailureEvent::FreeSwinging { joint, stop } => {
+                format!("J{joint} free-swinging (stopped at {}°), locked at {}°", num(deg(stop)), num(deg(s.lock_angle.unwrap())))
+            }
         };
-        println!("{what}: value {} vs threshold {} -> {}", num(s.value.unwrap()), num(s.threshold.unwrap()), if s.pass.unwrap() { "pass" } else { "FAIL" });
+        println!(
+            "{what}: value {} vs threshold {} -> {}",
+            num(s.value.unwrap()),
+            num(s.threshold.unwrap()),
+            if s.pass.unwrap() { "pass" } else { "FAIL" }
+        );
         if let (Some(wi), Some(wa)) = (s.worst_within_limits, s.worst_without_limits) {
             println!("  worst case inside the limits in force {}; without artificial limits {}", num(wi), num(wa));
         }
@@ -311,7 +388,11 @@ fn workspace(args: &WorkspaceArgs) -> Result<()> {
     progress.finish();
     let settled = |f: fn(&ConvergencePoint) -> f64| {
         let (a, b) = (f(&conv[conv.len() - 2]), f(&conv[conv.len() - 1]));
-        if b == 0.0 { (a - b).abs() } else { ((b - a) / b).abs() }
+        if b == 0.0 {
+            (a - b).abs()
+        } else {
+            ((b - a) / b).abs()
+        }
     };
     let v_change = settled(|c| c.reachable_volume_m3);
     let of_change = settled(|c| c.full_orientation_volume_m3);
@@ -320,14 +401,28 @@ fn workspace(args: &WorkspaceArgs) -> Result<()> {
         let o = v.as_object_mut().unwrap();
         o.insert("seed".into(), json!(args.sampling.seed));
         o.insert("model".into(), json!(m.name));
-        o.insert("limits_deg".into(), json!(ranges.iter().zip(&m.joints).map(|(r, j)| json!({"joint": j.number, "min": r.degrees()[0], "max": r.degrees()[1]})).collect::<Vec<_>>()));
+        o.insert(
+            "limits_deg".into(),
+            json!(ranges
+                .iter()
+                .zip(&m.joints)
+                .map(|(r, j)| json!({"joint": j.number, "min": r.degrees()[0], "max": r.degrees()[1]}))
+                .collect::<Vec<_>>()),
+        );
         o.insert("convergence".into(), json!(conv));
         o.insert("reachable_volume_relative_change".into(), json!(v_change));
         o.insert("full_orientation_volume_relative_change".into(), json!(of_change));
         o.insert("seconds".into(), json!(elapsed));
         return print_json(&v);
     }
-    println!("model {} ({} moving joints), N = {}, seed {}, {} grid", m.name, m.dof(), r.samples, args.sampling.seed, if r.axisymmetric { "axisymmetric (r, h)" } else { "3-D" });
+    println!(
+        "model {} ({} moving joints), N = {}, seed {}, {} grid",
+        m.name,
+        m.dof(),
+        r.samples,
+        args.sampling.seed,
+        if r.axisymmetric { "axisymmetric (r, h)" } else { "3-D" }
+    );
     let rows: [(&str, f64, &str); 11] = [
         ("reachable volume W_P", r.reachable_volume_m3, "m³"),
         ("partial orientation volume W_OP", r.partial_orientation_volume_m3, "m³"),
@@ -345,10 +440,24 @@ fn workspace(args: &WorkspaceArgs) -> Result<()> {
         println!("  {:<38} {:>14} {}", name, num(v), unit);
     }
     println!("  k clamped at {} for {:.3} % of samples", num(opts.condition_cap), 100.0 * r.condition_clamped_fraction);
-    println!("  volume grid: cell {} m, {} occupied cells ({:.1} % boundary); orientation grid: cell {} m, {} bins", num(r.cell_size_m), r.occupied_cells, 100.0 * r.boundary_cell_fraction, num(r.orientation_cell_size_m), r.orientation_bins);
+    println!(
+        "  volume grid: cell {} m, {} occupied cells ({:.1} % boundary); orientation grid: cell {} m, {} bins",
+        num(r.cell_size_m),
+        r.occupied_cells,
+        100.0 * r.boundary_cell_fraction,
+        num(r.orientation_cell_size_m),
+        r.orientation_bins
+    );
     println!("  convergence (N: W_P, W_OF, s̄_G, k̄_G):");
     for c in &conv {
-        println!("    {:>9}: {:>12} {:>12} {:>10} {:>10}", c.samples, num(c.reachable_volume_m3), num(c.full_orientation_volume_m3), num(c.min_singular_value_mean), num(c.condition_number_mean));
+        println!(
+            "    {:>9}: {:>12} {:>12} {:>10} {:>10}",
+            c.samples,
+            num(c.reachable_volume_m3),
+            num(c.full_orientation_volume_m3),
+            num(c.min_singular_value_mean),
+            num(c.condition_number_mean)
+        );
     }
     println!("  W_P changed {:.2} % and W_OF {:.2} % from N/2 to N; evaluation took {:.3} s", 100.0 * v_change, 100.0 * of_change, elapsed);
     Ok(())
@@ -373,12 +482,7 @@ pub fn load_model(args: &ModelArgs) -> Result<Model> {
 fn joint_values(m: &Model, text: &str, what: &str) -> Result<Vec<f64>> {
     let q = parse_degrees(text, what)?;
     if q.len() != m.dof() {
-        return Err(Error::invalid(
-            what,
-            "joint values",
-            q.len(),
-            format!("the model `{}` has {} moving joints", m.name, m.dof()),
-        ));
+        return Err(Error::invalid(what, "joint values", q.len(), format!("the model `{}` has {} moving joints", m.name, m.dof())));
     }
     Ok(q.iter().map(|d| d.to_radians()).collect())
 }
@@ -401,8 +505,7 @@ fn model_show(args: &ModelArgs, as_json: bool) -> Result<()> {
                    "limits_deg": j.limits.degrees()})
         })
         .collect();
-    let locked: Vec<_> =
-        m.locked.iter().map(|l| json!({"joint": l.number, "name": l.name, "angle_deg": l.angle.to_degrees()})).collect();
+    let locked: Vec<_> = m.locked.iter().map(|l| json!({"joint": l.number, "name": l.name, "angle_deg": l.angle.to_degrees()})).collect();
     if as_json {
         return print_json(&json!({
             "name": m.name, "dof": m.dof(), "joints": joints, "locked": locked,

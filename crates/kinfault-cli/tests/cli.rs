@@ -34,7 +34,10 @@ fn bad_inputs_exit_2_with_a_named_error() {
     fails_with(&["model", "show", "--model", "canadarm9"], &["canadarm9", "ssrms, ssrms-5m"]);
     fails_with(&["model", "show", "--model", &tmp("bad.toml", "name = \"x\"\nconvention = \n")], &["bad.toml", "line 2"]);
     fails_with(&["model", "show", "--model", &tmp("conv.toml", &ARM.replace("standard", "sideways"))], &["convention", "sideways"]);
-    fails_with(&["model", "show", "--model", &tmp("minmax.toml", &ARM.replace("[-90.0, 90.0]", "[90.0, -90.0]"))], &["limits", "min > max"]);
+    fails_with(
+        &["model", "show", "--model", &tmp("minmax.toml", &ARM.replace("[-90.0, 90.0]", "[90.0, -90.0]"))],
+        &["limits", "min > max"],
+    );
     fails_with(&["model", "show", "--model", &tmp("nan.toml", &ARM.replace("a = 1.0", "a = nan"))], &["nan.toml", "finite"]);
     fails_with(&["indices", "--q", "10,20"], &["--q", "2", "7 moving joints"]);
     fails_with(&["indices", "--lock", "9=10", "--q", "1,2,3,4,5,6"], &["joint", "9", "1 to 7"]);
@@ -72,7 +75,10 @@ fn indices_json_has_exactly_the_contract_fields() {
         let v: serde_json::Value = serde_json::from_str(line).unwrap();
         let mut keys: Vec<&str> = v.as_object().unwrap().keys().map(|k| k.as_str()).collect();
         keys.sort();
-        assert_eq!(keys, ["condition_number", "dexterity", "manipulability", "min_singular_value", "position", "rotation", "singular_values"]);
+        assert_eq!(
+            keys,
+            ["condition_number", "dexterity", "manipulability", "min_singular_value", "position", "rotation", "singular_values"]
+        );
     }
     // The stretched pose is singular: condition number null, dexterity 0.
     let first: serde_json::Value = serde_json::from_str(text.lines().next().unwrap()).unwrap();
@@ -85,7 +91,18 @@ fn workspace_and_sweep_json_shapes() {
     let out = kinfault(&["workspace", "--samples", "4000", "--json"]);
     assert!(out.status.success());
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    for k in ["samples", "seed", "reachable_volume_m3", "partial_orientation_volume_m3", "full_orientation_volume_m3", "min_singular_value_mean", "min_singular_value_std", "condition_number_mean", "condition_number_std", "convergence"] {
+    for k in [
+        "samples",
+        "seed",
+        "reachable_volume_m3",
+        "partial_orientation_volume_m3",
+        "full_orientation_volume_m3",
+        "min_singular_value_mean",
+        "min_singular_value_std",
+        "condition_number_mean",
+        "condition_number_std",
+        "convergence",
+    ] {
         assert!(v.get(k).is_some(), "workspace --json lacks {k}");
     }
     let out = kinfault(&["sweep", "--joint", "4", "--step", "60", "--samples", "3000", "--json"]);

@@ -219,11 +219,8 @@ pub fn ckpi(x: &[[f64; 6]], transform: CostTransform) -> Ckpi {
     }
     let total: f64 = difference.iter().sum();
     let weights = if total > 0.0 { difference.map(|g| g / total) } else { [0.0; 6] };
-    let ci: Vec<f64> = if total > 0.0 {
-        proportions.iter().map(|p| (0..6).map(|h| weights[h] * p[h]).sum()).collect()
-    } else {
-        vec![1.0 / m as f64; m]
-    };
+    let ci: Vec<f64> =
+        if total > 0.0 { proportions.iter().map(|p| (0..6).map(|h| weights[h] * p[h]).sum()).collect() } else { vec![1.0 / m as f64; m] };
     let normalized = ci.iter().map(|c| c * m as f64).collect();
     Ckpi { entropy, difference, weights, proportions, ci, normalized }
 }

@@ -40,7 +40,8 @@ pub struct FreeSwingResult {
 
 /// Picks the optimal lock angle from a sweep's values (eqs. 31–32).
 pub fn choose_lock_angle(angles: &[f64], values: &[f64], stop: f64, cost: bool, tie_tolerance: f64) -> (usize, Vec<usize>) {
-    let best = values.iter().copied().fold(if cost { f64::INFINITY } else { f64::NEG_INFINITY }, |b, v| if cost { b.min(v) } else { b.max(v) });
+    let best =
+        values.iter().copied().fold(if cost { f64::INFINITY } else { f64::NEG_INFINITY }, |b, v| if cost { b.min(v) } else { b.max(v) });
     let tol = tie_tolerance * best.abs();
     let tied: Vec<usize> = (0..values.len()).filter(|&j| (values[j] - best).abs() <= tol).collect();
     let chosen = *tied

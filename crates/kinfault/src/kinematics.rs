@@ -126,16 +126,16 @@ impl Pose {
         let m = iso.rotation.to_rotation_matrix();
         let m = m.matrix();
         let t = iso.translation.vector;
-        Pose { r: [[m[(0, 0)], m[(0, 1)], m[(0, 2)]], [m[(1, 0)], m[(1, 1)], m[(1, 2)]], [m[(2, 0)], m[(2, 1)], m[(2, 2)]]], p: [t[0], t[1], t[2]] }
+        Pose {
+            r: [[m[(0, 0)], m[(0, 1)], m[(0, 2)]], [m[(1, 0)], m[(1, 1)], m[(1, 2)]], [m[(2, 0)], m[(2, 1)], m[(2, 2)]]],
+            p: [t[0], t[1], t[2]],
+        }
     }
 
     pub fn to_isometry(&self) -> Isometry3<f64> {
         let r = &self.r;
         let m = Matrix3::new(r[0][0], r[0][1], r[0][2], r[1][0], r[1][1], r[1][2], r[2][0], r[2][1], r[2][2]);
-        Isometry3::from_parts(
-            Translation3::new(self.p[0], self.p[1], self.p[2]),
-            UnitQuaternion::from_matrix(&m),
-        )
+        Isometry3::from_parts(Translation3::new(self.p[0], self.p[1], self.p[2]), UnitQuaternion::from_matrix(&m))
     }
 
     #[inline(always)]

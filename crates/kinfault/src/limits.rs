@@ -353,7 +353,8 @@ pub fn artificial_limits(
     let mut joints_out = Vec::new();
     for pass in 1..=max_passes {
         let previous = limits.clone();
-        let ref_value = if opts.criterion.is_ratio() { reference_value(model, &previous, samples, &opts.criterion, &opts.eval) } else { f64::NAN };
+        let ref_value =
+            if opts.criterion.is_ratio() { reference_value(model, &previous, samples, &opts.criterion, &opts.eval) } else { f64::NAN };
         reference.push(ref_value);
         let threshold = opts.criterion.threshold_value(|| ref_value).expect("checked above");
         joints_out.clear();
@@ -382,7 +383,11 @@ pub fn artificial_limits(
                 match widest_run(&runs, joint.limits) {
                     Some(r) => JointRange::new(r[0], r[1]),
                     None => {
-                        let (bj, bv) = values.iter().enumerate().fold((0, values[0]), |(bj, bv), (j, &v)| if opts.criterion.better(v, bv) { (j, v) } else { (bj, bv) });
+                        let (bj, bv) =
+                            values
+                                .iter()
+                                .enumerate()
+                                .fold((0, values[0]), |(bj, bv), (j, &v)| if opts.criterion.better(v, bv) { (j, v) } else { (bj, bv) });
                         return Err(Error::Unreachable(format!(
                             "joint {} ({}): no lock angle meets {} (threshold {:.6}); the best value is {:.6} at {:.1}°; suggested threshold: {} {:.6}",
                             joint.number,
@@ -414,11 +419,7 @@ pub fn artificial_limits(
         if method == Method::SinglePass {
             return Ok(LimitsResult { method, converged: None, iterations: 1, limits, joints: joints_out, history, reference });
         }
-        let moved = limits
-            .iter()
-            .zip(&previous)
-            .map(|(a, b)| (a.min - b.min).abs().max((a.max - b.max).abs()))
-            .fold(0.0f64, f64::max);
+        let moved = limits.iter().zip(&previous).map(|(a, b)| (a.min - b.min).abs().max((a.max - b.max).abs())).fold(0.0f64, f64::max);
         if pass >= 2 && moved <= opts.tolerance + 1e-9 {
             return Ok(LimitsResult { method, converged: Some(true), iterations: pass, limits, joints: joints_out, history, reference });
         }
@@ -430,7 +431,11 @@ pub fn artificial_limits(
             format!(
                 "pass {}: {}",
                 k + 1,
-                l.iter().zip(&model.joints).map(|(r, j)| format!("J{} [{:.0}, {:.0}]", j.number, r.degrees()[0], r.degrees()[1])).collect::<Vec<_>>().join(" ")
+                l.iter()
+                    .zip(&model.joints)
+                    .map(|(r, j)| format!("J{} [{:.0}, {:.0}]", j.number, r.degrees()[0], r.degrees()[1]))
+                    .collect::<Vec<_>>()
+                    .join(" ")
             )
         })
         .collect();

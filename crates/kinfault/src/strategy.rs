@@ -80,8 +80,7 @@ impl Scenario {
         let file = path.display().to_string();
         let raw: RawScenario = toml::from_str(text)
             .map_err(|e| Error::Parse { path: path.to_path_buf(), message: e.to_string().trim_end().replace('\n', " ") })?;
-        let criterion = Criterion::parse(&raw.criterion)
-            .map_err(|e| Error::invalid(&file, "criterion", &raw.criterion, e.to_string()))?;
+        let criterion = Criterion::parse(&raw.criterion).map_err(|e| Error::invalid(&file, "criterion", &raw.criterion, e.to_string()))?;
         if criterion.threshold.is_none() {
             return Err(Error::invalid(&file, "criterion", &raw.criterion, "the task requirement needs a threshold, e.g. ckpi:0.006"));
         }
@@ -98,7 +97,12 @@ impl Scenario {
         for (k, e) in raw.events.iter().enumerate() {
             let ctx = format!("{file}: events[{}] ({} joint {})", k + 1, e.kind, e.joint);
             if e.joint == 0 || e.joint > model.chain_len {
-                return Err(Error::invalid(ctx, "joint", e.joint, format!("the model `{}` has joints 1 to {}", model.name, model.chain_len)));
+                return Err(Error::invalid(
+                    ctx,
+                    "joint",
+                    e.joint,
+                    format!("the model `{}` has joints 1 to {}", model.name, model.chain_len),
+                ));
             }
             if seen.contains(&e.joint) {
                 return Err(Error::invalid(ctx, "joint", e.joint, "this joint already failed in an earlier event"));
@@ -108,9 +112,15 @@ impl Scenario {
             let limits = model.joints[i].limits;
             let angle_field = |name: &str, v: Option<f64>, other: Option<f64>, other_name: &str| -> Result<f64> {
                 if other.is_some() {
-                    return Err(Error::invalid(&ctx, other_name, other.unwrap(), format!("a {} event takes `{name}`, not `{other_name}`", e.kind)));
+                    return Err(Error::invalid(
+                        &ctx,
+                        other_name,
+                        other.unwrap(),
+                        format!("a {} event takes `{name}`, not `{other_name}`", e.kind),
+                    ));
                 }
-                let v = v.ok_or_else(|| Error::invalid(&ctx, name, "(missing)", format!("a {} event needs `{name}` in degrees", e.kind)))?;
+                let v =
+                    v.ok_or_else(|| Error::invalid(&ctx, name, "(missing)", format!("a {} event needs `{name}` in degrees", e.kind)))?;
                 if !v.is_finite() || !limits.contains(v.to_radians()) {
                     return Err(Error::invalid(&ctx, name, v, format!("outside the joint's physical range {:?}", limits.degrees())));
                 }
@@ -180,7 +190,13 @@ pub struct CopingOptions {
     pub transform: CostTransform,
 }
 
-fn limits_in_force(model: &Model, sc: &Scenario, samples: &JointSamples, o: &CopingOptions, progress: &(dyn Fn(&str) + Sync)) -> Result<(Vec<JointRange>, Option<LimitsResult>)> {
+fn limits_in_force(
+    model: &Model,
+    sc: &Scenario,
+    samples: &JointSamples,
+    o: &CopingOptions,
+    progress: &(dyn Fn(&str) + Sync),
+) -> Result<(Vec<JointRange>, Option<LimitsResult>)> {
     if model.dof() > 6 {
         let lo = LimitsOptions {
             criterion: sc.criterion,
@@ -204,7 +220,13 @@ fn states(model: &Model, limits: &[JointRange]) -> Vec<JointState> {
 }
 
 /// Runs the coping strategy over `scenario` from the healthy `model`.
-pub fn cope(model: &Model, scenario: &Scenario, samples: &JointSamples, o: &CopingOptions, progress: &(dyn Fn(&str) + Sync)) -> Result<CopingReport> {
+pub fn cope(
+    model: &Model,
+    scenario: &Scenario,
+    samples: &JointSamples,
+    o: &CopingOptions,
+    progress: &(dyn Fn(&str) + Sync),
+) -> Result<CopingReport> {
     let crit = &scenario.criterion;
     let eval = crit.eval_options(&o.eval);
     let (mut limits, prevention) = limits_in_force(model, scenario, samples, o, progress)?;
@@ -258,7 +280,8 @@ pub fn cope(model: &Model, scenario: &Scenario, samples: &JointSamples, o: &Copi
                     }
                     Measure::Ckpi => {
                         let mut angles = sweep_angles(joint.limits, scenario.step);
-                        let near = (0..angles.len()).min_by(|&a, &b| (angles[a] - angle).abs().total_cmp(&(angles[b] - angle).abs())).unwrap();
+                        let near =
+                            (0..angles.len()).min_by(|&a, &b| (angles[a] - angle).abs().total_cmp(&(angles[b] - angle).abs())).unwrap();
                         angles[near] = angle;
                         let sw = sweep_at(&current, &judged, joint.number, angles, samples, &eval)?;
                         let values = crit.sweep_values(&sw, o.transform);
@@ -272,7 +295,18 @@ pub fn cope(model: &Model, scenario: &Scenario, samples: &JointSamples, o: &Copi
                 }
             }
             FailureEvent::FreeSwinging { stop, .. } => {
-                let r = optimal_lock_angle(&current, &judged, joint.number, stop, crit, scenario.step, samples, &o.eval, o.transform, scenario.tie_tolerance)?;
+                let r = optimal_lock_angle(
+                    &current,
+                    &judged,
+                    joint.number,
+                    stop,
+                    crit,
+                    scenario.step,
+                    samples,
+                    &o.eval,
+                    o.transform,
+                    scenario.tie_tolerance,
+                )?;
                 (r.lock_angle, r.value, None, None, Some((r.angles, r.values)))
             }
         };

@@ -120,11 +120,7 @@ pub fn sweep_at(
     let mut distinct: Vec<f64> = Vec::new();
     let mut slot_of = Vec::with_capacity(angles.len());
     for &a in &angles {
-        let pos = if inv != Invariance::None && !distinct.is_empty() {
-            Some(0)
-        } else {
-            distinct.iter().position(|&d| key(d) == key(a))
-        };
+        let pos = if inv != Invariance::None && !distinct.is_empty() { Some(0) } else { distinct.iter().position(|&d| key(d) == key(a)) };
         slot_of.push(pos.unwrap_or_else(|| {
             distinct.push(a);
             distinct.len() - 1

@@ -455,7 +455,15 @@ fn clear_cells(counts: &mut [u32], occupied: &[u32]) {
 
 /// Chooses the cell size so that about `target` cells are occupied (fixed-point iteration),
 /// leaving the counts of the final grid in `counts`.
-fn fit_grid(points: &Points, dim: usize, axisymmetric: bool, target: f64, counts: &mut Vec<u32>, cell_of: &mut [u32], occupied: &mut Vec<u32>) -> Grid {
+fn fit_grid(
+    points: &Points,
+    dim: usize,
+    axisymmetric: bool,
+    target: f64,
+    counts: &mut Vec<u32>,
+    cell_of: &mut [u32],
+    occupied: &mut Vec<u32>,
+) -> Grid {
     let (lo, hi) = bounding_box(points, dim, axisymmetric);
     let extent: f64 = (0..dim).map(|a| (hi[a] - lo[a]).max(1e-9)).product();
     let max_cells = (16 * points.len()).max(1024) as f64;
@@ -558,7 +566,8 @@ pub fn estimate(points: &Points, opts: &EvalOptions, scratch: &mut GridScratch) 
         let nf = n as f64;
         let (a, b) = mean_std(js, js2, nf);
         let (c, d) = mean_std(jk, jk2, nf);
-        out.joint_space = JointSpaceMeans { min_singular_value_mean: a, min_singular_value_std: b, condition_number_mean: c, condition_number_std: d };
+        out.joint_space =
+            JointSpaceMeans { min_singular_value_mean: a, min_singular_value_std: b, condition_number_mean: c, condition_number_std: d };
         out.condition_clamped_fraction = clamped as f64 / nf;
     }
     for &c in occupied.iter() {

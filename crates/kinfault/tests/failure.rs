@@ -26,7 +26,8 @@ fn sweep_angles_cover_one_turn_once() {
 fn sweep_follows_the_locked_elbow_thin_shell() {
     let m = example("spherical-6r.toml");
     let s = JointSamples::new(6, 100_000, 1);
-    let sw = sweep(&m, &m.physical_limits(), 3, JointRange::from_degrees(-90.0, 90.0), 30f64.to_radians(), &s, &EvalOptions::volume_only()).unwrap();
+    let sw = sweep(&m, &m.physical_limits(), 3, JointRange::from_degrees(-90.0, 90.0), 30f64.to_radians(), &s, &EvalOptions::volume_only())
+        .unwrap();
     for (a, r) in sw.angles.iter().zip(&sw.results) {
         let rho = (1.64 + 1.6 * a.sin()).sqrt();
         let exact = shell(rho - 0.3, rho + 0.3);
@@ -65,7 +66,8 @@ fn entropy_method_on_a_hand_computed_table() {
 fn ckpi_of_a_real_sweep_sums_to_one() {
     let m = preset("ssrms-5m").unwrap();
     let s = JointSamples::new(7, 5_000, 2);
-    let sw = sweep(&m, &m.physical_limits(), 4, JointRange::from_degrees(-180.0, 180.0), 30f64.to_radians(), &s, &EvalOptions::default()).unwrap();
+    let sw = sweep(&m, &m.physical_limits(), 4, JointRange::from_degrees(-180.0, 180.0), 30f64.to_radians(), &s, &EvalOptions::default())
+        .unwrap();
     for t in [CostTransform::Reciprocal, CostTransform::Flip] {
         let c = sw.ckpi(t);
         assert!((c.weights.iter().sum::<f64>() - 1.0).abs() < 1e-12);
@@ -169,7 +171,19 @@ fn invariant_joint_ties_everywhere_and_keeps_its_stop_angle() {
     let s = JointSamples::new(7, 5_000, 4);
     let stop = 37f64.to_radians();
     let c = Criterion::parse("volume").unwrap();
-    let r = optimal_lock_angle(&m, &m.physical_limits(), 1, stop, &c, 1f64.to_radians(), &s, &EvalOptions::default(), CostTransform::Reciprocal, 1e-9).unwrap();
+    let r = optimal_lock_angle(
+        &m,
+        &m.physical_limits(),
+        1,
+        stop,
+        &c,
+        1f64.to_radians(),
+        &s,
+        &EvalOptions::default(),
+        CostTransform::Reciprocal,
+        1e-9,
+    )
+    .unwrap();
     assert_eq!(r.tied.len(), 360);
     assert!((r.lock_angle - stop).abs() < 1e-9);
     // Nearest in travel among ties.
@@ -200,7 +214,10 @@ fn scenario_validation_names_the_event() {
     let head = "criterion = \"volume:1500\"\nmode = \"release\"\nstep = 3.0\n";
     let cases = [
         ("[[events]]\nkind = \"locked\"\njoint = 2\nangle = 0.0\ncolour = 1\n", "colour"),
-        ("[[events]]\nkind = \"locked\"\njoint = 2\nangle = 0.0\n[[events]]\nkind = \"free-swinging\"\njoint = 2\nstop = 1.0\n", "already failed"),
+        (
+            "[[events]]\nkind = \"locked\"\njoint = 2\nangle = 0.0\n[[events]]\nkind = \"free-swinging\"\njoint = 2\nstop = 1.0\n",
+            "already failed",
+        ),
         ("[[events]]\nkind = \"locked\"\njoint = 9\nangle = 0.0\n", "joints 1 to 7"),
         ("[[events]]\nkind = \"locked\"\njoint = 3\nangle = 200.0\n", "events[1]"),
         ("[[events]]\nkind = \"jammed\"\njoint = 3\nangle = 2.0\n", "kind"),

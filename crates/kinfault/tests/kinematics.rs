@@ -60,7 +60,12 @@ fn finite_difference_check(m: &Model, q: &[f64]) {
 fn jacobian_matches_finite_differences() {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
     let modified = "name='m'\nconvention='modified'\n[[joints]]\na=0.0\nalpha=0.0\nd=0.3\nlimits=[-180.0,180.0]\n[[joints]]\na=0.1\nalpha=-90.0\nd=0.0\ntheta=-90.0\nlimits=[-180.0,180.0]\n[[joints]]\na=0.7\nalpha=0.0\nd=0.05\nlimits=[-180.0,180.0]\n[[joints]]\na=0.1\nalpha=-90.0\nd=0.6\nlimits=[-180.0,180.0]\n[[joints]]\na=0.0\nalpha=90.0\nd=0.0\nlimits=[-180.0,180.0]\n[[joints]]\na=0.0\nalpha=-90.0\nd=0.0\nlimits=[-180.0,180.0]\n[tool]\nxyz=[0.0,0.0,0.12]\nrpy=[10.0,20.0,30.0]\n";
-    let models = vec![preset("ssrms").unwrap(), preset("ssrms-5m").unwrap(), load_dh_str(modified, Path::new("m.toml")).unwrap(), common::example("spherical-6r.toml")];
+    let models = vec![
+        preset("ssrms").unwrap(),
+        preset("ssrms-5m").unwrap(),
+        load_dh_str(modified, Path::new("m.toml")).unwrap(),
+        common::example("spherical-6r.toml"),
+    ];
     for m in &models {
         for _ in 0..20 {
             let q = random_q(m, &mut rng);
@@ -142,7 +147,11 @@ fn locking_removes_the_column() {
 #[test]
 fn gram_route_matches_svd() {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
-    for m in [preset("ssrms-5m").unwrap(), preset("ssrms-5m").unwrap().locked_at(3, 0.4).unwrap(), preset("ssrms").unwrap().locked_at(2, 1.0).unwrap().locked_at(6, -0.5).unwrap()] {
+    for m in [
+        preset("ssrms-5m").unwrap(),
+        preset("ssrms-5m").unwrap().locked_at(3, 0.4).unwrap(),
+        preset("ssrms").unwrap().locked_at(2, 1.0).unwrap().locked_at(6, -0.5).unwrap(),
+    ] {
         let chain = Chain::new(&m);
         let mut data = Data::new(&chain);
         for _ in 0..500 {

@@ -60,17 +60,13 @@ fn trans(x: f64, y: f64, z: f64) -> Isometry3<f64> {
 
 /// Parses a DH table; `path` only names the file in errors.
 pub fn load_dh_str(text: &str, path: &Path) -> Result<Model> {
-    let file: DhFile = toml::from_str(text).map_err(|e| Error::Parse {
-        path: path.to_path_buf(),
-        message: e.to_string().trim_end().replace('\n', " "),
-    })?;
+    let file: DhFile = toml::from_str(text)
+        .map_err(|e| Error::Parse { path: path.to_path_buf(), message: e.to_string().trim_end().replace('\n', " ") })?;
     let ctx_file = path.display().to_string();
     let convention = match file.convention.as_str() {
         "standard" => DhConvention::Standard,
         "modified" => DhConvention::Modified,
-        other => {
-            return Err(Error::invalid(ctx_file, "convention", format!("\"{other}\""), "expected \"standard\" or \"modified\""))
-        }
+        other => return Err(Error::invalid(ctx_file, "convention", format!("\"{other}\""), "expected \"standard\" or \"modified\"")),
     };
     if file.joints.is_empty() {
         return Err(Error::invalid(ctx_file, "joints", "[]", "a model needs at least one [[joints]] entry"));

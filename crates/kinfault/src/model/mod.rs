@@ -178,8 +178,7 @@ impl Model {
     /// Sum of the fixed offsets after the first joint's origin: an upper bound of the distance
     /// from the first joint to the tool.
     pub fn link_length_sum(&self) -> f64 {
-        self.joints.iter().skip(1).map(|j| j.origin.translation.vector.norm()).sum::<f64>()
-            + self.tool.translation.vector.norm()
+        self.joints.iter().skip(1).map(|j| j.origin.translation.vector.norm()).sum::<f64>() + self.tool.translation.vector.norm()
     }
 
     /// True when the first moving joint is a full turn of rotation with nothing moving before

@@ -7,8 +7,7 @@ use nalgebra::{Isometry3, Vector3};
 /// Names accepted by `--model`.
 pub const PRESETS: &[&str] = &["ssrms", "ssrms-5m"];
 
-const NAMES: [&str; 7] =
-    ["shoulder roll", "shoulder yaw", "shoulder pitch", "elbow pitch", "wrist pitch", "wrist yaw", "wrist roll"];
+const NAMES: [&str; 7] = ["shoulder roll", "shoulder yaw", "shoulder pitch", "elbow pitch", "wrist pitch", "wrist yaw", "wrist roll"];
 
 /// (offset, axis) per joint, then the tool offset, then the symmetric limit in degrees.
 type Layout = ([([f64; 3], char); 7], [f64; 3], f64);
@@ -66,4 +65,3 @@ pub fn preset(name: &str) -> Result<Model> {
         .collect();
     Model::new(name, joints, Isometry3::translation(tool[0], tool[1], tool[2]))
 }
-

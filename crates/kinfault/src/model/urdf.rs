@@ -16,20 +16,15 @@ use urdf_rs::JointType;
 /// Parses a URDF document; `path` names the file in errors, `tip` picks the end link.
 pub fn load_urdf_str(text: &str, path: &Path, tip: Option<&str>) -> Result<Model> {
     let file = path.display().to_string();
-    let robot = urdf_rs::read_from_string(text)
-        .map_err(|e| Error::Parse { path: path.to_path_buf(), message: format!("invalid URDF: {e}") })?;
+    let robot =
+        urdf_rs::read_from_string(text).map_err(|e| Error::Parse { path: path.to_path_buf(), message: format!("invalid URDF: {e}") })?;
     let links: Vec<&str> = robot.links.iter().map(|l| l.name.as_str()).collect();
     let link_set: HashSet<&str> = links.iter().copied().collect();
     let mut parent_of: HashMap<&str, &urdf_rs::Joint> = HashMap::new();
     for j in &robot.joints {
         for end in [&j.parent.link, &j.child.link] {
             if !link_set.contains(end.as_str()) {
-                return Err(Error::invalid(
-                    format!("{file}: joint `{}`", j.name),
-                    "parent/child",
-                    end,
-                    "no link of that name",
-                ));
+                return Err(Error::invalid(format!("{file}: joint `{}`", j.name), "parent/child", end, "no link of that name"));
             }
         }
         if parent_of.insert(j.child.link.as_str(), j).is_some() {
@@ -43,9 +38,7 @@ pub fn load_urdf_str(text: &str, path: &Path, tip: Option<&str>) -> Result<Model
     let parents: HashSet<&str> = robot.joints.iter().map(|j| j.parent.link.as_str()).collect();
     let tip = match tip {
         Some(t) if link_set.contains(t) => t,
-        Some(t) => {
-            return Err(Error::invalid(format!("{file}: --tip"), "tip", t, format!("not a link (links: {})", links.join(", "))))
-        }
+        Some(t) => return Err(Error::invalid(format!("{file}: --tip"), "tip", t, format!("not a link (links: {})", links.join(", ")))),
         None => {
             let leaves: Vec<&str> = links.iter().copied().filter(|l| !parents.contains(l)).collect();
             match leaves.as_slice() {
@@ -102,13 +95,7 @@ pub fn load_urdf_str(text: &str, path: &Path, tip: Option<&str>) -> Result<Model
         if j.mimic.is_some() {
             return Err(Error::invalid(ctx, "mimic", &j.mimic.as_ref().unwrap().joint, "mimic joints are not supported"));
         }
-        joints.push(Joint {
-            name: j.name.clone(),
-            number: joints.len() + 1,
-            origin,
-            axis: unit_axis(j.axis.xyz.0, &ctx)?,
-            limits,
-        });
+        joints.push(Joint { name: j.name.clone(), number: joints.len() + 1, origin, axis: unit_axis(j.axis.xyz.0, &ctx)?, limits });
         carry = Isometry3::identity();
     }
     if joints.is_empty() {
