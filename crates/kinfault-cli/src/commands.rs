@@ -227,6 +227,7 @@ fn freeswing_cmd(a: &FreeswingArgs) -> Result<()> {
         return Err(Error::invalid("--tie-tolerance", "value", a.tie_tolerance, "must be a non-negative number"));
     }
     let samples = JointSamples::new(m.chain_len, a.sampling.samples, a.sampling.seed);
+    let eval = eval_options(&a.sampling)?;
     let r = optimal_lock_angle(
         &m,
         &m.physical_limits(),
@@ -235,13 +236,11 @@ fn freeswing_cmd(a: &FreeswingArgs) -> Result<()> {
         &criterion,
         step_radians(&a.analysis)?,
         &samples,
-        &eval_options(&a.sampling)?,
+        &eval,
         CostTransform::parse(&a.analysis.cost_transform)?,
         a.tie_tolerance,
     )?;
-    let threshold = criterion.threshold_value(|| {
-        kinfault::limits::reference_value(&m, &m.physical_limits(), &samples, &criterion, &eval_options(&a.sampling).unwrap())
-    });
+    let threshold = criterion.threshold_value(|| kinfault::limits::reference_value(&m, &m.physical_limits(), &samples, &criterion, &eval));
     let pass = threshold.map(|t| criterion.satisfied(r.value, t));
     if a.json {
         return print_json(&json!({"joint": a.joint, "stop": a.stop, "lock_angle": deg(r.lock_angle), "value": r.value,
@@ -327,16 +326,20 @@ fn cope_cmd(a: &CopeArgs) -> Result<()> {
     Ok(())
 }
 
+/// Checks `--length`: a characteristic length must be a positive number of metres.
+fn check_length(length: Option<f64>) -> Result<()> {
+    match length {
+        Some(l) if !(l.is_finite() && l > 0.0) => Err(Error::invalid("--length", "L", l, "must be a positive length in metres")),
+        _ => Ok(()),
+    }
+}
+
 /// Checks the sampling options and turns them into estimator options.
 pub fn eval_options(s: &SampleArgs) -> Result<EvalOptions> {
     if s.samples < 100 {
         return Err(Error::invalid("--samples", "N", s.samples, "use at least 100 samples"));
     }
-    if let Some(l) = s.length {
-        if !(l.is_finite() && l > 0.0) {
-            return Err(Error::invalid("--length", "L", l, "must be a positive length in metres"));
-        }
-    }
+    check_length(s.length)?;
     if !(s.condition_cap.is_finite() && s.condition_cap >= 1.0) {
         return Err(Error::invalid("--condition-cap", "value", s.condition_cap, "must be a finite number ≥ 1"));
     }
@@ -468,8 +471,7 @@ pub fn load_model(args: &ModelArgs) -> Result<Model> {
     let mut m = model::load(&args.model, args.tip.as_deref())?;
     for spec in &args.locks {
         let (j, deg) = parse_lock(spec)?;
-        m.check_moving(j, &format!("--lock {spec}"))?;
-        let range = m.joints[m.moving_index(j).unwrap()].limits;
+        let range = m.joints[m.check_moving(j, &format!("--lock {spec}"))?].limits;
         if !range.contains(deg.to_radians()) {
             eprintln!("warning: --lock {spec}: {deg}° lies outside joint {j}'s limits {:?}", range.degrees());
         }
@@ -558,11 +560,7 @@ fn fk(args: &FkArgs) -> Result<()> {
 
 fn indices(args: &IndicesArgs) -> Result<()> {
     let m = load_model(&args.model)?;
-    if let Some(l) = args.length {
-        if !(l.is_finite() && l > 0.0) {
-            return Err(Error::invalid("--length", "L", l, "must be a positive length in metres"));
-        }
-    }
+    check_length(args.length)?;
     let one = |q: &[f64]| -> Result<()> {
         let pose = forward_kinematics(&m, q);
         let mut jac = jacobian(&m, q);

@@ -364,15 +364,12 @@ pub fn artificial_limits(
                 Mode::Release => &physical,
                 Mode::Maintain => &previous,
             };
-            let sw = match (&cached[i], opts.mode) {
-                (Some(s), Mode::Release) => s.clone(),
-                _ => {
-                    let s = sweep(model, others, joint.number, joint.limits, opts.step, samples, &eval)?;
-                    cached[i] = Some(s.clone());
-                    s
-                }
-            };
-            let values = opts.criterion.sweep_values(&sw, opts.transform);
+            // Release-mode sweeps do not depend on the limits: compute them once.
+            if cached[i].is_none() || opts.mode == Mode::Maintain {
+                cached[i] = Some(sweep(model, others, joint.number, joint.limits, opts.step, samples, &eval)?);
+            }
+            let sw = cached[i].as_ref().expect("filled above");
+            let values = opts.criterion.sweep_values(sw, opts.transform);
             let ok: Vec<bool> = values.iter().map(|&v| opts.criterion.satisfied(v, threshold)).collect();
             let wrap = (joint.limits.width() - TAU).abs() < 1e-9;
             let runs: Vec<[f64; 2]> = admissible_runs(&ok, wrap).into_iter().map(|r| run_interval(&sw.angles, r, opts.step)).collect();

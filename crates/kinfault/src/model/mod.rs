@@ -216,22 +216,19 @@ pub fn rotation_matrix(iso: &Isometry3<f64>) -> Matrix3<f64> {
 /// (`tip` selects the URDF chain's end link).
 pub fn load(spec: &str, tip: Option<&str>) -> Result<Model> {
     let lower = spec.to_ascii_lowercase();
-    let is_file = lower.ends_with(".toml") || lower.ends_with(".urdf");
-    if !is_file {
-        if tip.is_some() {
-            return Err(Error::invalid("--tip", "tip", tip.unwrap_or_default(), "--tip only applies to URDF models"));
-        }
+    let is_urdf = lower.ends_with(".urdf");
+    if let Some(t) = tip.filter(|_| !is_urdf) {
+        return Err(Error::invalid("--tip", "tip", t, "--tip only applies to URDF models"));
+    }
+    if !is_urdf && !lower.ends_with(".toml") {
         return preset(spec);
     }
     let path = Path::new(spec);
     let text = std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
-    if lower.ends_with(".toml") {
-        if tip.is_some() {
-            return Err(Error::invalid("--tip", "tip", tip.unwrap_or_default(), "--tip only applies to URDF models"));
-        }
-        load_dh_str(&text, path)
-    } else {
+    if is_urdf {
         load_urdf_str(&text, path, tip)
+    } else {
+        load_dh_str(&text, path)
     }
 }
 
