@@ -39,6 +39,11 @@ pub(crate) fn cross(a: &V3, b: &V3) -> V3 {
 }
 
 #[inline(always)]
+pub(crate) fn dot(a: &V3, b: &V3) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+#[inline(always)]
 pub(crate) fn add(a: &V3, b: &V3) -> V3 {
     [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
 }

@@ -33,7 +33,7 @@
 //! the base joint at any angle changes no figure (SPEC §2).
 
 use crate::indices::gram_singular_values;
-use crate::kinematics::{cross, mat_vec, Chain, Data, Pose, V3};
+use crate::kinematics::{cross, dot, mat_vec, Chain, Data, Pose, V3};
 use crate::model::{JointRange, Model};
 use crate::sampling::JointSamples;
 use rayon::prelude::*;
@@ -149,8 +149,8 @@ impl Points {
 pub struct OrientationPartition {
     pub b: usize,
     /// Roll axis and a perpendicular, in the tool frame.
-    roll: V3,
-    perp: V3,
+    pub(crate) roll: V3,
+    pub(crate) perp: V3,
 }
 
 impl OrientationPartition {
@@ -181,11 +181,6 @@ impl OrientationPartition {
         let roll = (((psi + PI) / (2.0 * PI) * b as f64) as usize).min(b - 1);
         (((band * 2 * b) + lon) * b + roll) as u32
     }
-}
-
-#[inline(always)]
-fn dot(a: &V3, b: &V3) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
 #[inline(always)]
@@ -239,31 +234,46 @@ impl Frame {
     /// first moving joint's frame.
     #[inline]
     pub fn point(&self, pose: &Pose, orientation: bool) -> ([f64; 3], u32) {
-        let p = pose.p;
-        let (coords, c, s) = if self.axisymmetric {
-            let h = dot(&p, &self.axis);
-            let x1 = dot(&p, &self.e1);
-            let x2 = dot(&p, &self.e2);
+        if !orientation {
+            return (self.coords(&pose.p).0, 0);
+        }
+        let d = mat_vec(&pose.r, &self.partition.roll);
+        let w = mat_vec(&pose.r, &self.partition.perp);
+        self.point_from(&pose.p, &d, &w)
+    }
+
+    /// Coordinates of position `p`, and the cosine and sine that turn it back to zero azimuth
+    /// (axisymmetric frames; `(1, 0)` otherwise).
+    #[inline(always)]
+    pub(crate) fn coords(&self, p: &V3) -> ([f64; 3], f64, f64) {
+        if self.axisymmetric {
+            let h = dot(p, &self.axis);
+            let x1 = dot(p, &self.e1);
+            let x2 = dot(p, &self.e2);
             let r = (x1 * x1 + x2 * x2).sqrt();
             let (c, s) = if r > 0.0 { (x1 / r, -x2 / r) } else { (1.0, 0.0) };
             ([r, h, 0.0], c, s)
         } else {
-            (p, 1.0, 0.0)
-        };
-        if !orientation {
-            return (coords, 0);
+            (*p, 1.0, 0.0)
         }
-        let mut d = mat_vec(&pose.r, &self.partition.roll);
-        let mut w = mat_vec(&pose.r, &self.partition.perp);
+    }
+
+    /// Coordinates and orientation bin of a tool at `p` whose roll axis points along `d` with
+    /// the partition's perpendicular at `w` (all in the first moving joint's frame).
+    #[inline(always)]
+    pub(crate) fn point_from(&self, p: &V3, d: &V3, w: &V3) -> ([f64; 3], u32) {
+        let (coords, c, s) = self.coords(p);
         if self.axisymmetric {
-            d = rotate_about(&self.axis, &d, c, s);
-            w = rotate_about(&self.axis, &w, c, s);
+            let d = rotate_about(&self.axis, d, c, s);
+            let w = rotate_about(&self.axis, w, c, s);
+            (coords, self.partition.bin_of(&d, &w))
+        } else {
+            (coords, self.partition.bin_of(d, w))
         }
-        (coords, self.partition.bin_of(&d, &w))
     }
 }
 
-const CHUNK: usize = 2048;
+pub(crate) const CHUNK: usize = 2048;
 
 /// Maps the samples through `model` with the moving joints over `ranges`, into `points`.
 /// Parallel over fixed chunks, so the result does not depend on the thread count.
@@ -351,11 +361,13 @@ impl Grid {
         self.dims[0] * self.dims[1] * self.dims[2]
     }
 
+    /// Cell of `p` on a `D`-dimensional grid (`D == self.dim`), last axis slowest.
     #[inline(always)]
-    fn cell(&self, p: &[f64; 3]) -> u32 {
+    fn cell<const D: usize>(&self, p: &[f64; 3]) -> u32 {
+        let inv = 1.0 / self.delta;
         let mut idx = 0usize;
-        for a in (0..self.dim).rev() {
-            let i = (((p[a] - self.lo[a]) / self.delta) as usize).min(self.dims[a] - 1);
+        for a in (0..D).rev() {
+            let i = (((p[a] - self.lo[a]) * inv) as usize).min(self.dims[a] - 1);
             idx = idx * self.dims[a] + i;
         }
         idx as u32
@@ -436,14 +448,22 @@ fn count_cells(grid: &Grid, points: &Points, counts: &mut Vec<u32>, cell_of: &mu
         counts.resize(grid.cells(), 0);
     }
     occupied.clear();
-    for (i, p) in points.coords.iter().enumerate() {
-        let c = grid.cell(p);
-        cell_of[i] = c;
-        let slot = &mut counts[c as usize];
-        if *slot == 0 {
-            occupied.push(c);
+    // The dimension as a constant lets the cell computation unroll.
+    fn run<const D: usize>(grid: &Grid, points: &Points, counts: &mut [u32], cell_of: &mut [u32], occupied: &mut Vec<u32>) {
+        for (p, slot) in points.coords.iter().zip(cell_of.iter_mut()) {
+            let c = grid.cell::<D>(p);
+            *slot = c;
+            let n = &mut counts[c as usize];
+            if *n == 0 {
+                occupied.push(c);
+            }
+            *n += 1;
         }
-        *slot += 1;
+    }
+    if grid.dim == 2 {
+        run::<2>(grid, points, counts, cell_of, occupied)
+    } else {
+        run::<3>(grid, points, counts, cell_of, occupied)
     }
 }
 

@@ -13,7 +13,10 @@ use crate::error::{Error, Result};
 use crate::kinematics::{cross, Pose};
 use crate::model::{JointRange, Model};
 use crate::sampling::JointSamples;
-use crate::workspace::{EvalOptions, Evaluator, WorkspaceResult};
+use crate::workspace::{estimate, EvalOptions, Evaluator, WorkspaceResult};
+use basis::SweepBasis;
+
+mod basis;
 use rayon::prelude::*;
 use serde::Serialize;
 use std::f64::consts::TAU;
@@ -126,13 +129,19 @@ pub fn sweep_at(
             distinct.len() - 1
         }));
     }
-    let evaluated: Vec<WorkspaceResult> = distinct
-        .par_iter()
-        .map_init(Evaluator::new, |ev, &a| {
-            let locked = model.locked_at(joint, a).expect("joint checked above");
-            ev.evaluate(&locked, &others, samples, opts)
-        })
-        .collect();
+    let evaluated: Vec<WorkspaceResult> = if inv == Invariance::None {
+        let basis = SweepBasis::new(model, ranges, i, samples, opts);
+        distinct
+            .par_iter()
+            .map_init(Evaluator::new, |ev, &a| {
+                basis.fill(a, &mut ev.points);
+                estimate(&ev.points, opts, &mut ev.scratch)
+            })
+            .collect()
+    } else {
+        let locked = model.locked_at(joint, distinct[0])?;
+        vec![Evaluator::new().evaluate(&locked, &others, samples, opts)]
+    };
     let results = slot_of.iter().map(|&s| evaluated[s].clone()).collect();
     Ok(Sweep { joint, step, angles, results, invariance: inv })
 }
