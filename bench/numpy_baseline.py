@@ -272,24 +272,58 @@ def compare_with_cli(binary):
 # ---------------------------------------------------------------------------
 
 
-def _t(fn, *args):
-    t0 = time.perf_counter()
-    r = fn(*args)
-    return r, time.perf_counter() - t0
+def _best(repeats, fn, *args):
+    """(result of the last call, best wall time over `repeats` calls)."""
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        r = fn(*args)
+        best = min(best, time.perf_counter() - t0)
+    return r, best
 
 
-def run_once(q):
+def run_stages(q, repeats):
+    """Each stage timed on its own, best of `repeats` back-to-back calls (the
+    inputs of a stage are the outputs of the stage before it)."""
     t = {}
-    _, t["fk_positions"] = _t(fk_positions, q)
-    (p, _, o, a), t["fk_frames"] = _t(fk_frames, q)
-    j, t["jacobian"] = _t(jacobian, p, o, a)
-    sig, t["svd"] = _t(singular_values_svd, j)
-    (s, k, w), t["indices"] = _t(local_indices, sig)
-    sig2, t["jjt_eigvalsh"] = _t(singular_values_eigh, j)
-    (s2, k2, w2), t["indices_eigh"] = _t(local_indices, sig2)
-    ws, t["workspace_binning"] = _t(workspace_volume, p, s, k)
-    wsv, t["workspace_binning_volume_only"] = _t(workspace_volume, p)
+    _, t["fk_positions"] = _best(repeats, fk_positions, q)
+    (p, _, o, a), t["fk_frames"] = _best(repeats, fk_frames, q)
+    j, t["jacobian"] = _best(repeats, jacobian, p, o, a)
+    sig, t["svd"] = _best(repeats, singular_values_svd, j)
+    (s, k, w), t["indices"] = _best(repeats, local_indices, sig)
+    sig2, t["jjt_eigvalsh"] = _best(repeats, singular_values_eigh, j)
+    (s2, _, _), t["indices_eigh"] = _best(repeats, local_indices, sig2)
+    ws, t["workspace_binning"] = _best(repeats, workspace_volume, p, s, k)
+    _, t["workspace_binning_volume_only"] = _best(repeats, workspace_volume, p)
     return t, ws, (s, k, w), float(np.abs(s - s2).max())
+
+
+def pipeline_1a(q, eigh=False):
+    p, _, o, a = fk_frames(q)
+    j = jacobian(p, o, a)
+    sig = singular_values_eigh(j) if eigh else singular_values_svd(j)
+    s, k, w = local_indices(sig)
+    return p, s, k, w
+
+
+def pipeline_workspace_all(q, eigh=False):
+    p, s, k, w = pipeline_1a(q, eigh)
+    return workspace_volume(p, s, k)
+
+
+def pipeline_workspace_volume(q):
+    return workspace_volume(fk_positions(q))
+
+
+def run_totals(q, repeats):
+    """End-to-end totals, each best of `repeats` whole runs."""
+    t = {}
+    _, t["fk_jacobian_indices_svd"] = _best(repeats, pipeline_1a, q, False)
+    _, t["fk_jacobian_indices_eigh"] = _best(repeats, pipeline_1a, q, True)
+    _, t["workspace_all_indices"] = _best(repeats, pipeline_workspace_all, q, False)
+    _, t["workspace_all_indices_eigh"] = _best(repeats, pipeline_workspace_all, q, True)
+    _, t["workspace_volume"] = _best(repeats, pipeline_workspace_volume, q)
+    return t
 
 
 def main():
@@ -313,6 +347,7 @@ def main():
         "n": args.n,
         "repeats": args.repeats,
         "seed": args.seed,
+        "loadavg_1min_at_start": os.getloadavg()[0],
         "threads_env": {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")},
     }
 
@@ -343,16 +378,17 @@ def main():
     q = rng.uniform(-LIMIT, LIMIT, size=(DOF, args.n))
     t_sample = time.perf_counter() - t0
 
-    best = None
-    for _ in range(args.repeats):
-        t, ws, (s, k, w), s_err = run_once(q)
-        best = t if best is None else {key: min(best[key], v) for key, v in t.items()}
+    best, ws, (s, k, w), s_err = run_stages(q, args.repeats)
     best["sample"] = t_sample
-    best["fk_jacobian_indices_svd"] = best["fk_frames"] + best["jacobian"] + best["svd"] + best["indices"]
-    best["fk_jacobian_indices_eigh"] = best["fk_frames"] + best["jacobian"] + best["jjt_eigvalsh"] + best["indices_eigh"]
-    best["workspace_all_indices"] = best["fk_jacobian_indices_svd"] + best["workspace_binning"]
-    best["workspace_all_indices_eigh"] = best["fk_jacobian_indices_eigh"] + best["workspace_binning"]
-    best["workspace_volume"] = best["fk_positions"] + best["workspace_binning_volume_only"]
+    sums = {
+        "fk_jacobian_indices_svd": best["fk_frames"] + best["jacobian"] + best["svd"] + best["indices"],
+        "fk_jacobian_indices_eigh": best["fk_frames"] + best["jacobian"] + best["jjt_eigvalsh"] + best["indices_eigh"],
+    }
+    sums["workspace_all_indices"] = sums["fk_jacobian_indices_svd"] + best["workspace_binning"]
+    sums["workspace_all_indices_eigh"] = sums["fk_jacobian_indices_eigh"] + best["workspace_binning"]
+    sums["workspace_volume"] = best["fk_positions"] + best["workspace_binning_volume_only"]
+    best.update(run_totals(q, args.repeats))
+    result["ns_per_config_sum_of_stages"] = {key: v / args.n * 1e9 for key, v in sums.items()}
     ns = {key: v / args.n * 1e9 for key, v in best.items()}
     order = ["sample", "fk_positions", "fk_frames", "jacobian", "svd", "indices", "jjt_eigvalsh",
              "indices_eigh", "fk_jacobian_indices_svd", "fk_jacobian_indices_eigh",
@@ -367,6 +403,7 @@ def main():
     result["svd_vs_eigh_max_s_diff"] = s_err
 
     say(f"\nNumPy {np.__version__}, N = {args.n}, best of {args.repeats}, seed {args.seed}")
+    say("stages: each timed alone; totals: the whole pipeline timed end to end")
     say(f"{'stage':34s} {'ns/config':>10s} {'ms total':>10s}")
     labels = {
         "sample": "sample q (not in totals)",
@@ -377,11 +414,11 @@ def main():
         "indices": "s, k, w",
         "jjt_eigvalsh": "eigvalsh(J J^T) incl. J J^T",
         "indices_eigh": "s, k, w (eigh path)",
-        "fk_jacobian_indices_svd": "1a total, svd path",
+        "fk_jacobian_indices_svd": "1a total, svd path (end to end)",
         "fk_jacobian_indices_eigh": "1a total, eigvalsh path",
         "workspace_binning": "1b binning + weighted means",
         "workspace_binning_volume_only": "1b binning, volume only",
-        "workspace_all_indices": "1a(svd) + 1b total",
+        "workspace_all_indices": "1a(svd) + 1b total (end to end)",
         "workspace_all_indices_eigh": "1a(eigvalsh) + 1b total",
         "workspace_volume": "FK positions + volume binning",
     }

@@ -20,6 +20,8 @@ pub struct Cli {
 
 #[derive(Subcommand)]
 pub enum Command {
+    /// The main job: reproduce the paper's Section IV and write results.json, CSV files and report.html.
+    Paper(PaperArgs),
     /// Describe a model.
     Model {
         #[command(subcommand)]
@@ -146,6 +148,40 @@ pub struct CopeArgs {
     #[command(flatten)]
     pub sampling: SampleArgs,
     /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args)]
+pub struct PaperArgs {
+    /// A preset, DH table or URDF file (a redundant arm: 7 or more moving joints).
+    #[arg(long, default_value = "ssrms-5m")]
+    pub model: String,
+    /// URDF only: the chain's end link.
+    #[arg(long)]
+    pub tip: Option<String>,
+    /// Small settings (N = 20,000, Δq = 5°, CKPI Δq = 3°): the same pipeline in seconds.
+    #[arg(long)]
+    pub quick: bool,
+    /// Monte Carlo samples N [default: 200000, or 20000 with --quick].
+    #[arg(long)]
+    pub samples: Option<usize>,
+    /// Seed of the joint samples.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Δq of the volume cases (Figs. 4–7), degrees [default: 1, or 5 with --quick].
+    #[arg(long)]
+    pub step: Option<f64>,
+    /// Δq of the CKPI case, the coping scenario and the J4 analysis (Figs. 8–10), degrees.
+    #[arg(long, default_value_t = 3.0)]
+    pub ckpi_step: f64,
+    /// How cost-type sub-indices (ŝ_G, k̄_G, k̂_G) become benefits in the CKPI: reciprocal or flip.
+    #[arg(long, default_value = "reciprocal")]
+    pub cost_transform: String,
+    /// Output folder for results.json, the CSV files and report.html.
+    #[arg(long, default_value = "out/paper")]
+    pub out: String,
+    /// Print the summary as JSON instead of a table.
     #[arg(long)]
     pub json: bool,
 }

@@ -2,7 +2,7 @@
 
 use crate::args::{
     parse_degrees, parse_limits, parse_lock, AnalysisArgs, Cli, Command, CopeArgs, FkArgs, FreeswingArgs, IndicesArgs, LimitsArgs,
-    ModelAction, ModelArgs, SampleArgs, SweepArgs, WorkspaceArgs,
+    ModelAction, ModelArgs, PaperArgs, SampleArgs, SweepArgs, WorkspaceArgs,
 };
 use crate::output::{num, print_json, Progress};
 use kinfault::ckpi::{CostTransform, ALL_SUB_INDICES, CKPI_SUB_INDICES};
@@ -13,6 +13,8 @@ use kinfault::kinematics::{forward_kinematics, jacobian};
 use kinfault::limits::{artificial_limits, Criterion, LimitsOptions, LimitsResult, Method, Mode};
 use kinfault::model::JointRange;
 use kinfault::model::{self, Model};
+use kinfault::paper::{self, PaperOptions, PaperResults};
+use kinfault::report;
 use kinfault::sampling::JointSamples;
 use kinfault::strategy::{cope, CopingOptions, CopingStep, FailureEvent, Scenario};
 use kinfault::sweep::{sweep, Invariance};
@@ -23,6 +25,7 @@ use std::time::Instant;
 
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
+        Command::Paper(a) => paper_cmd(&a),
         Command::Model { action: ModelAction::Show { model, json } } => model_show(&model, json),
         Command::Fk(a) => fk(&a),
         Command::Indices(a) => indices(&a),
@@ -609,4 +612,143 @@ fn indices(args: &IndicesArgs) -> Result<()> {
             Ok(())
         }
     }
+}
+
+fn paper_cmd(a: &PaperArgs) -> Result<()> {
+    let m = model::load(&a.model, a.tip.as_deref())?;
+    let mut o = if a.quick { PaperOptions::quick() } else { PaperOptions::paper() };
+    if let Some(n) = a.samples {
+        if n < 100 {
+            return Err(Error::invalid("--samples", "N", n, "use at least 100 samples"));
+        }
+        o.samples = n;
+    }
+    o.seed = a.seed;
+    for (flag, value, slot) in [("--step", a.step, &mut o.step), ("--ckpi-step", Some(a.ckpi_step), &mut o.ckpi_step)] {
+        if let Some(v) = value {
+            if !(v.is_finite() && v > 0.0 && v <= 90.0) {
+                return Err(Error::invalid(flag, "DEG", v, "must be a positive number of degrees up to 90"));
+            }
+            *slot = v.to_radians();
+        }
+    }
+    o.transform = CostTransform::parse(&a.cost_transform)?;
+    let dir = std::path::Path::new(&a.out);
+    if dir.exists() && !dir.is_dir() {
+        return Err(Error::invalid("--out", "DIR", dir.display(), "exists and is not a folder"));
+    }
+    let progress = Progress::new("paper", 8);
+    let phase = std::sync::Mutex::new(String::new());
+    let r = paper::run(&m, &o, &|p: &str, step: &str| {
+        let mut last = phase.lock().expect("progress lock");
+        if *last != p {
+            if !last.is_empty() {
+                progress.inc();
+            }
+            *last = p.to_string();
+        }
+        progress.set_message(&format!("{p} ({step})"));
+    });
+    progress.finish();
+    let r = r?;
+    let written = report::write_paper(&r, dir)?;
+    if a.json {
+        return print_json(&paper_summary_json(&r, dir));
+    }
+    println!(
+        "{} on {}: N = {}, Δq = {}° (CKPI {}°), seed {}, {} threads",
+        if o.quick { "paper --quick" } else { "paper" },
+        m.name,
+        o.samples,
+        num(o.step.to_degrees()),
+        num(o.ckpi_step.to_degrees()),
+        o.seed,
+        r.settings.threads
+    );
+    println!(
+        "{:<26} {:<10} {}",
+        "case",
+        "time (s)",
+        m.joints.iter().map(|j| format!("{:>12}", format!("J{}", j.number))).collect::<String>()
+    );
+    for c in &r.limit_cases {
+        let label = format!("Fig. {} {} {:?}", c.figure, c.criterion, c.mode).to_lowercase();
+        match c.outcome.ok() {
+            Some(res) => {
+                let cells: String = res.joints.iter().map(|j| format!("{:>12}", show_range(j.limits_deg, j.full_range))).collect();
+                println!("{label:<26} {:<10.1} {cells}", c.outcome.seconds);
+                if let Some(p) =
+                    res.joints.first().and_then(|j| j.paper_limits_deg).map(|_| res.joints.iter().map(|j| j.paper_limits_deg.unwrap()))
+                {
+                    let cells: String = p.map(|l| format!("{:>12}", show_range(l, l == [-180.0, 180.0]))).collect();
+                    println!("{:<26} {:<10} {cells}", "  paper", "");
+                }
+            }
+            None => println!("{label:<26} {:<10.1} error: {}", c.outcome.seconds, c.outcome.error.as_deref().unwrap_or("")),
+        }
+    }
+    match (r.coping.ok(), &r.coping.error) {
+        (Some(c), _) => {
+            for e in &c.events {
+                let extra = match e.worst_without_limits {
+                    Some(w) => format!(" (without artificial limits: {})", num(w)),
+                    None => String::new(),
+                };
+                println!(
+                    "coping: J{} {} -> locked at {}°, CKPI {} vs {} -> {}{extra}",
+                    e.joint,
+                    e.kind,
+                    num(e.lock_angle_deg),
+                    num(e.value),
+                    num(e.threshold),
+                    if e.pass { "pass" } else { "FAIL" }
+                );
+            }
+        }
+        (None, err) => println!("coping: error: {}", err.as_deref().unwrap_or("")),
+    }
+    match (r.lock_analysis.ok(), &r.lock_analysis.error) {
+        (Some(l), _) => println!(
+            "J{} analysis: CKPI peaks at {} with J{} at {}°",
+            l.joint,
+            num(l.peak_ckpi),
+            l.joint,
+            l.peak_angles_deg.iter().map(|a| num(*a)).collect::<Vec<_>>().join("°, ")
+        ),
+        (None, err) => println!("J4 analysis: error: {}", err.as_deref().unwrap_or("")),
+    }
+    println!(
+        "total {:.1} s; wrote {} files to {} (open {})",
+        r.total_seconds,
+        written.len(),
+        dir.display(),
+        dir.join("report.html").display()
+    );
+    Ok(())
+}
+
+fn show_range(l: [f64; 2], full: bool) -> String {
+    if full {
+        "full".into()
+    } else if (l[0] + l[1]).abs() < 1e-9 {
+        format!("±{}", num(l[1]))
+    } else {
+        format!("[{},{}]", num(l[0]), num(l[1]))
+    }
+}
+
+fn paper_summary_json(r: &PaperResults, dir: &std::path::Path) -> serde_json::Value {
+    json!({
+        "out": dir.display().to_string(),
+        "settings": r.settings,
+        "limit_cases": r.limit_cases.iter().map(|c| json!({
+            "figure": c.figure, "criterion": c.criterion, "mode": c.mode, "status": c.outcome.status, "error": c.outcome.error,
+            "seconds": c.outcome.seconds,
+            "limits_deg": c.outcome.ok().map(|res| res.joints.iter().map(|j| json!({"joint": j.joint, "limits": j.limits_deg, "full_range": j.full_range, "paper": j.paper_limits_deg})).collect::<Vec<_>>()),
+        })).collect::<Vec<_>>(),
+        "coping": r.coping.ok().map(|c| c.events.iter().map(|e| json!({"joint": e.joint, "kind": e.kind, "lock_angle_deg": e.lock_angle_deg,
+            "value": e.value, "threshold": e.threshold, "pass": e.pass, "worst_without_limits": e.worst_without_limits})).collect::<Vec<_>>()),
+        "lock_analysis": r.lock_analysis.ok().map(|l| json!({"joint": l.joint, "peak_ckpi": l.peak_ckpi, "peak_angles_deg": l.peak_angles_deg})),
+        "total_seconds": r.total_seconds,
+    })
 }

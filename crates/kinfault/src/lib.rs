@@ -24,5 +24,6 @@ pub use nalgebra;
 pub mod ckpi;
 pub mod freeswing;
 pub mod limits;
+pub mod paper;
 pub mod strategy;
 pub mod sweep;

@@ -227,9 +227,25 @@ pub fn cope(
     o: &CopingOptions,
     progress: &(dyn Fn(&str) + Sync),
 ) -> Result<CopingReport> {
+    cope_from(model, scenario, samples, o, None, progress)
+}
+
+/// Like [`cope`], starting from artificial limits already solved for the healthy arm with the
+/// scenario's criterion and mode (used only when D_f > 6, as the strategy prescribes).
+pub fn cope_from(
+    model: &Model,
+    scenario: &Scenario,
+    samples: &JointSamples,
+    o: &CopingOptions,
+    initial: Option<LimitsResult>,
+    progress: &(dyn Fn(&str) + Sync),
+) -> Result<CopingReport> {
     let crit = &scenario.criterion;
     let eval = crit.eval_options(&o.eval);
-    let (mut limits, prevention) = limits_in_force(model, scenario, samples, o, progress)?;
+    let (mut limits, prevention) = match initial {
+        Some(r) if model.dof() > 6 => (r.limits.clone(), Some(r)),
+        _ => limits_in_force(model, scenario, samples, o, progress)?,
+    };
     let initial = CopingStep {
         event: None,
         moving_joints: model.dof(),
