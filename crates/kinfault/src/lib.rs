@@ -6,7 +6,7 @@
 //!
 //! [`model`] → [`kinematics`] → [`indices`] → [`sampling`] / [`workspace`] → [`sweep`] /
 //! [`ckpi`] → [`limits`] (prevention) → [`freeswing`] (treatment) → [`strategy`] (coping)
-//! → [`report`].
+//! → [`paper`] (the Section IV study) → [`report`].
 //!
 //! Angles are radians inside the library and degrees at the edges (files, CLI, JSON).
 
