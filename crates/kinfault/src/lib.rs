@@ -25,5 +25,6 @@ pub mod ckpi;
 pub mod freeswing;
 pub mod limits;
 pub mod paper;
+pub mod planning;
 pub mod strategy;
 pub mod sweep;

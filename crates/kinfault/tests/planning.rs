@@ -1,0 +1,126 @@
+//! Mission planning: the CKPI threshold from single-aspect requirements and the
+//! failure-tolerance map, checked against hand-computed tables and the coping strategy.
+
+use kinfault::ckpi::CostTransform;
+use kinfault::limits::{Criterion, Mode};
+use kinfault::model::load;
+use kinfault::planning::{
+    derive_ckpi_threshold, qualifying_minimum, tolerance_map, Condition, FailureKind, SweepSettings, ToleranceMap, ToleranceOptions,
+};
+use kinfault::sampling::JointSamples;
+use kinfault::strategy::{cope, CopingOptions, FailureEvent, Scenario};
+use kinfault::workspace::EvalOptions;
+
+fn cond(joint: usize, angle: f64, ckpi: f64, values: &[f64]) -> Condition {
+    Condition { joint, angle_deg: angle, ckpi, normalized_ckpi: ckpi * 4.0, values: values.to_vec() }
+}
+
+#[test]
+fn derived_threshold_is_the_minimum_over_qualifying_conditions() {
+    // Requirements: volume ≥ 1000 and condition_number_mean ≤ 50 (a cost).
+    let reqs = [Criterion::parse("volume:1000").unwrap(), Criterion::parse("condition_number_mean:50").unwrap()];
+    let t = [1000.0, 50.0];
+    let table = [
+        cond(2, -90.0, 0.010, &[900.0, 40.0]),  // volume fails
+        cond(2, 0.0, 0.030, &[1500.0, 45.0]),   // qualifies
+        cond(2, 90.0, 0.012, &[1200.0, 49.0]),  // qualifies: the minimum
+        cond(4, -90.0, 0.002, &[2000.0, 60.0]), // k̄ fails, though its CKPI is lowest
+        cond(4, 0.0, 0.020, &[1000.0, 50.0]),   // qualifies (both on the boundary)
+    ];
+    let (best, count) = qualifying_minimum(&table, &reqs, &t).unwrap();
+    assert_eq!((best, count), (2, 3));
+    assert!(qualifying_minimum(&table, &[Criterion::parse("volume:5000").unwrap()], &[5000.0]).is_none());
+}
+
+fn settings(samples: &JointSamples, step_deg: f64) -> SweepSettings<'_> {
+    SweepSettings { samples, step: step_deg.to_radians(), eval: EvalOptions::default(), transform: CostTransform::Reciprocal }
+}
+
+#[test]
+fn threshold_command_matches_its_sweeps_and_refuses_impossible_requirements() {
+    let m = load("ssrms-5m", None).unwrap();
+    let samples = JointSamples::new(m.chain_len, 3000, 5);
+    let s = settings(&samples, 30.0);
+    let reqs = [Criterion::parse("volume:1500").unwrap()];
+    let r = derive_ckpi_threshold(&m, &reqs, &s, &|_| {}).unwrap();
+    assert_eq!(r.conditions, 7 * 12);
+    let qualifying: Vec<&Condition> = r.table.iter().filter(|c| c.values[0] >= 1500.0).collect();
+    assert_eq!(r.qualified, qualifying.len());
+    let min = qualifying.iter().map(|c| c.ckpi).fold(f64::INFINITY, f64::min);
+    assert_eq!(r.ckpi_threshold, min);
+    assert!(r.attained_at.values[0] >= 1500.0);
+    let err = derive_ckpi_threshold(&m, &[Criterion::parse("volume:1e9").unwrap()], &s, &|_| {}).unwrap_err().to_string();
+    assert!(err.contains("volume:1000000000"), "{err}");
+}
+
+fn map(criterion: &str, depth: usize, samples: &JointSamples) -> ToleranceMap {
+    let m = load("ssrms-5m", None).unwrap();
+    let o = ToleranceOptions {
+        criterion: Criterion::parse(criterion).unwrap(),
+        mode: Mode::Release,
+        depth,
+        tolerance: 30f64.to_radians(),
+        max_iterations: 10,
+        tie_tolerance: kinfault::freeswing::TIE_TOLERANCE,
+    };
+    tolerance_map(&m, &o, &settings(samples, 30.0), &|_| {}).unwrap()
+}
+
+#[test]
+fn depth_one_map_agrees_with_the_coping_strategy() {
+    let m = load("ssrms-5m", None).unwrap();
+    let samples = JointSamples::new(m.chain_len, 3000, 5);
+    let t = map("volume:1500", 1, &samples);
+    assert_eq!(t.with_limits.sequences.len(), 14);
+    for sq in &t.with_limits.sequences {
+        let f = &sq.failures[0];
+        let angle = f.lock_angle_deg.to_radians();
+        let event = match f.kind {
+            FailureKind::Locked => FailureEvent::Locked { joint: f.joint, angle },
+            FailureKind::FreeSwinging => FailureEvent::FreeSwinging { joint: f.joint, stop: 0.0 },
+        };
+        let sc = Scenario {
+            criterion: Criterion::parse("volume:1500").unwrap(),
+            mode: Mode::Release,
+            step: 30f64.to_radians(),
+            tolerance: 30f64.to_radians(),
+            max_iterations: 10,
+            tie_tolerance: kinfault::freeswing::TIE_TOLERANCE,
+            events: vec![event],
+        };
+        let co = CopingOptions { eval: EvalOptions::default(), transform: CostTransform::Reciprocal };
+        let rep = cope(&m, &sc, &samples, &co, &|_| {}).unwrap();
+        let step = &rep.events[0];
+        assert!((step.lock_angle.unwrap() - angle).abs() < 1e-9, "J{} {:?}", f.joint, f.kind);
+        let v = step.value.unwrap();
+        assert!((v - f.value).abs() <= 1e-6 * v.abs(), "J{} {:?}: map {} vs cope {v}", f.joint, f.kind, f.value);
+        assert_eq!(step.pass.unwrap(), f.pass);
+    }
+    // J1 only rotates the workspace: its worst lock and its best lock are worth the same.
+    let j1: Vec<f64> = t.with_limits.sequences.iter().filter(|s| s.failures[0].joint == 1).map(|s| s.failures[0].value).collect();
+    assert_eq!(j1.len(), 2);
+    assert!((j1[0] - j1[1]).abs() <= 1e-12 * j1[0]);
+    // Artificial limits never make a locked failure at its worst angle worse.
+    for (a, b) in t.with_limits.sequences.iter().zip(&t.without_limits.sequences) {
+        assert_eq!(a.failures[0].joint, b.failures[0].joint);
+        if a.failures[0].kind == FailureKind::Locked {
+            assert!(a.failures[0].value >= b.failures[0].value, "J{}", a.failures[0].joint);
+        }
+    }
+}
+
+#[test]
+fn impossible_and_trivial_criteria() {
+    let m = load("ssrms-5m", None).unwrap();
+    let samples = JointSamples::new(m.chain_len, 2000, 5);
+    let none = map("volume:1e9", 2, &samples);
+    assert!(none.with_limits.prevention_error.is_some());
+    assert!(none.with_limits.sequences.iter().all(|s| !s.survives));
+    assert_eq!(none.with_limits.double_survival, Some(0.0));
+    let all = map("volume:0", 2, &samples);
+    assert!(all.with_limits.sequences.iter().all(|s| s.survives));
+    assert_eq!(all.with_limits.single_survival, 1.0);
+    // Every ordered pair of distinct joints, every combination of kinds.
+    assert_eq!(all.with_limits.sequences.len(), 14 + 14 * 12);
+    assert!(all.sweeps_reused > 0, "sequences that reach the same state share sweeps");
+}
