@@ -41,6 +41,10 @@ pub enum Command {
     Freeswing(FreeswingArgs),
     /// Coping strategy over a scenario of failure events (TOML).
     Cope(CopeArgs),
+    /// The CKPI threshold a task's single-aspect requirements imply (paper §IV.B).
+    Threshold(ThresholdArgs),
+    /// Failure-tolerance map: every single (and double) failure under the coping strategy.
+    Tolerance(ToleranceArgs),
 }
 
 /// Options of the failure-analysis commands.
@@ -184,6 +188,62 @@ pub struct PaperArgs {
     /// Print the summary as JSON instead of a table.
     #[arg(long)]
     pub json: bool,
+}
+
+/// Sweep settings of the planning commands (CKPI-based, so Δq defaults to the paper's 3°).
+#[derive(Args, Clone)]
+pub struct PlanningArgs {
+    /// Sweep step Δq in degrees (the CKPI of a sweep sums to 1 over its 360/Δq angles).
+    #[arg(long, default_value_t = 3.0)]
+    pub step: f64,
+    /// How cost-type sub-indices (ŝ_G, k̄_G, k̂_G) become benefits in the CKPI: reciprocal or flip.
+    #[arg(long, default_value = "reciprocal")]
+    pub cost_transform: String,
+}
+
+#[derive(Args)]
+pub struct ThresholdArgs {
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// A single-aspect requirement (repeatable), e.g. `volume:1500`,
+    /// `min_singular_value_mean:0.2`, `condition_number_mean:150`, `volume-ratio:0.4`.
+    #[arg(long = "require", value_name = "SPEC", required = true)]
+    pub requirements: Vec<String>,
+    #[command(flatten)]
+    pub planning: PlanningArgs,
+    #[command(flatten)]
+    pub sampling: SampleArgs,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args)]
+pub struct ToleranceArgs {
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// The task's criterion, e.g. `ckpi:0.006`, `volume:1500`, `volume-ratio:0.4`.
+    #[arg(long)]
+    pub criterion: String,
+    /// release or maintain (what happens to the healthy joints' limits after a lock).
+    #[arg(long)]
+    pub mode: String,
+    /// 1: every single failure; 2: every ordered pair of failures of distinct joints.
+    #[arg(long, default_value_t = 1)]
+    pub depth: usize,
+    /// Convergence tolerance ν of the artificial limits, degrees.
+    #[arg(long, default_value_t = 1.0)]
+    pub tolerance: f64,
+    #[command(flatten)]
+    pub planning: PlanningArgs,
+    #[command(flatten)]
+    pub sampling: SampleArgs,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// Write tolerance.json, tolerance.csv and tolerance.html into this folder.
+    #[arg(long)]
+    pub out: Option<String>,
 }
 
 #[derive(Subcommand)]

@@ -1,8 +1,8 @@
 //! One function per subcommand.
 
 use crate::args::{
-    parse_degrees, parse_limits, parse_lock, AnalysisArgs, Cli, Command, CopeArgs, FkArgs, FreeswingArgs, IndicesArgs, LimitsArgs,
-    ModelAction, ModelArgs, PaperArgs, SampleArgs, SweepArgs, WorkspaceArgs,
+    parse_degrees, parse_limits, parse_lock, Cli, Command, CopeArgs, FkArgs, FreeswingArgs, IndicesArgs, LimitsArgs, ModelAction,
+    ModelArgs, PaperArgs, PlanningArgs, SampleArgs, SweepArgs, ThresholdArgs, ToleranceArgs, WorkspaceArgs,
 };
 use crate::output::{num, print_json, Progress};
 use kinfault::ckpi::{CostTransform, ALL_SUB_INDICES, CKPI_SUB_INDICES};
@@ -14,6 +14,7 @@ use kinfault::limits::{artificial_limits, Criterion, LimitsOptions, LimitsResult
 use kinfault::model::JointRange;
 use kinfault::model::{self, Model};
 use kinfault::paper::{self, PaperOptions, PaperResults};
+use kinfault::planning::{derive_ckpi_threshold, tolerance_map, FailureKind, SweepSettings, ToleranceMap, ToleranceOptions};
 use kinfault::report;
 use kinfault::sampling::JointSamples;
 use kinfault::strategy::{cope, CopingOptions, CopingStep, FailureEvent, Scenario};
@@ -34,14 +35,16 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Limits(a) => limits_cmd(&a),
         Command::Freeswing(a) => freeswing_cmd(&a),
         Command::Cope(a) => cope_cmd(&a),
+        Command::Threshold(a) => threshold_cmd(&a),
+        Command::Tolerance(a) => tolerance_cmd(&a),
     }
 }
 
-fn step_radians(a: &AnalysisArgs) -> Result<f64> {
-    if !(a.step.is_finite() && a.step > 0.0 && a.step <= 360.0) {
-        return Err(Error::invalid("--step", "DEG", a.step, "must be a positive number of degrees up to 360"));
+fn step_radians(step: f64) -> Result<f64> {
+    if !(step.is_finite() && step > 0.0 && step <= 360.0) {
+        return Err(Error::invalid("--step", "DEG", step, "must be a positive number of degrees up to 360"));
     }
-    Ok(a.step.to_radians())
+    Ok(step.to_radians())
 }
 
 fn deg(r: f64) -> f64 {
@@ -52,7 +55,7 @@ fn sweep_cmd(a: &SweepArgs) -> Result<()> {
     let m = load_model(&a.model)?;
     let ranges = joint_ranges(&m, &a.limits)?;
     let i = m.check_moving(a.joint, "--joint")?;
-    let step = step_radians(&a.analysis)?;
+    let step = step_radians(a.analysis.step)?;
     let transform = CostTransform::parse(&a.analysis.cost_transform)?;
     let opts = eval_options(&a.sampling)?;
     let samples = JointSamples::new(m.chain_len, a.sampling.samples, a.sampling.seed);
@@ -163,7 +166,7 @@ fn limits_cmd(a: &LimitsArgs) -> Result<()> {
         criterion,
         mode,
         method,
-        step: step_radians(&a.analysis)?,
+        step: step_radians(a.analysis.step)?,
         tolerance: a.tolerance.to_radians(),
         max_iterations: a.max_iterations,
         transform: CostTransform::parse(&a.analysis.cost_transform)?,
@@ -237,7 +240,7 @@ fn freeswing_cmd(a: &FreeswingArgs) -> Result<()> {
         a.joint,
         a.stop.to_radians(),
         &criterion,
-        step_radians(&a.analysis)?,
+        step_radians(a.analysis.step)?,
         &samples,
         &eval,
         CostTransform::parse(&a.analysis.cost_transform)?,
@@ -751,4 +754,109 @@ fn paper_summary_json(r: &PaperResults, dir: &std::path::Path) -> serde_json::Va
         "lock_analysis": r.lock_analysis.ok().map(|l| json!({"joint": l.joint, "peak_ckpi": l.peak_ckpi, "peak_angles_deg": l.peak_angles_deg})),
         "total_seconds": r.total_seconds,
     })
+}
+
+fn planning_settings<'a>(p: &PlanningArgs, samples: &'a JointSamples, sampling: &SampleArgs) -> Result<SweepSettings<'a>> {
+    Ok(SweepSettings {
+        samples,
+        step: step_radians(p.step)?,
+        eval: eval_options(sampling)?,
+        transform: CostTransform::parse(&p.cost_transform)?,
+    })
+}
+
+fn threshold_cmd(a: &ThresholdArgs) -> Result<()> {
+    let m = load_model(&a.model)?;
+    let reqs: Vec<Criterion> = a.requirements.iter().map(|r| Criterion::parse(r)).collect::<Result<_>>()?;
+    let samples = JointSamples::new(m.chain_len, a.sampling.samples, a.sampling.seed);
+    let s = planning_settings(&a.planning, &samples, &a.sampling)?;
+    let progress = Progress::new("threshold", m.dof() as u64);
+    let r = derive_ckpi_threshold(&m, &reqs, &s, &progress_fn(&progress));
+    progress.finish();
+    let r = r?;
+    if a.json {
+        return print_json(&r);
+    }
+    println!(
+        "CKPI threshold implied by {} on {} (Δq = {}°, N = {})",
+        r.requirements.join(" and "),
+        m.name,
+        num(a.planning.step),
+        samples.len()
+    );
+    println!("  raw CI_j ≥ {}   normalised m·CI_j ≥ {}", num(r.ckpi_threshold), num(r.normalized_threshold));
+    println!(
+        "  attained with J{} locked at {}° ({} of {} locked-failure conditions meet every requirement)",
+        r.attained_at.joint,
+        num(r.attained_at.angle_deg),
+        r.qualified,
+        r.conditions
+    );
+    for (req, (t, v)) in r.requirements.iter().zip(r.thresholds.iter().zip(&r.attained_at.values)) {
+        println!("  {req}: threshold {}, value there {}", num(*t), num(*v));
+    }
+    Ok(())
+}
+
+fn tolerance_cmd(a: &ToleranceArgs) -> Result<()> {
+    let m = load_model(&a.model)?;
+    let criterion = Criterion::parse(&a.criterion)?;
+    let mode = Mode::parse(&a.mode)?;
+    if !(a.tolerance.is_finite() && a.tolerance >= 0.0) {
+        return Err(Error::invalid("--tolerance", "DEG", a.tolerance, "must be a non-negative number of degrees"));
+    }
+    let samples = JointSamples::new(m.chain_len, a.sampling.samples, a.sampling.seed);
+    let s = planning_settings(&a.planning, &samples, &a.sampling)?;
+    let o = ToleranceOptions {
+        criterion,
+        mode,
+        depth: a.depth,
+        tolerance: a.tolerance.to_radians(),
+        max_iterations: 10,
+        tie_tolerance: kinfault::freeswing::TIE_TOLERANCE,
+    };
+    let progress = Progress::new("tolerance", 2 * m.dof() as u64);
+    let t0 = Instant::now();
+    let r = tolerance_map(&m, &o, &s, &progress_fn(&progress));
+    progress.finish();
+    let r = r?;
+    if let Some(dir) = &a.out {
+        let written = report::write_tolerance(&r, &m.name, std::path::Path::new(dir))?;
+        eprintln!("wrote {} files to {dir}", written.len());
+    }
+    if a.json {
+        return print_json(&r);
+    }
+    print_tolerance(&r, &m.name, t0.elapsed().as_secs_f64());
+    Ok(())
+}
+
+fn print_tolerance(r: &ToleranceMap, model: &str, seconds: f64) {
+    let kind = |k: FailureKind| if k == FailureKind::Locked { "locked" } else { "free" };
+    let mode = format!("{:?}", r.mode).to_lowercase();
+    println!("failure-tolerance map of {model} for {} ({mode} mode, depth {}, Δq = {}°)", r.criterion, r.depth, num(r.step_deg));
+    for (label, run) in [("with artificial limits", &r.with_limits), ("without artificial limits", &r.without_limits)] {
+        let double = run.double_survival.map(|d| format!(", double failures {:.1} %", 100.0 * d)).unwrap_or_default();
+        println!("{label}: single failures survived {:.1} %{double}", 100.0 * run.single_survival);
+        if let Some(e) = &run.prevention_error {
+            println!("  prevention could not be solved (physical limits used): {e}");
+        }
+        let weakest: Vec<String> = run.weakest_joints.iter().take(3).map(|(j, n)| format!("J{j} ({n} failing sequences)")).collect();
+        if !weakest.is_empty() {
+            println!("  weakest joints: {}", weakest.join(", "));
+        }
+    }
+    println!("{:<22} {:>10} {:>12} {:>6}", "single failure", "lock (°)", "value", "");
+    for sq in r.with_limits.sequences.iter().filter(|s| s.failures.len() == 1) {
+        let f = &sq.failures[0];
+        println!(
+            "J{} {:<19} {:>10} {:>12} {:>6}",
+            f.joint,
+            kind(f.kind),
+            num(f.lock_angle_deg),
+            num(f.value),
+            if f.pass { "pass" } else { "FAIL" }
+        );
+    }
+    println!("{} sweeps evaluated, {} reused; {seconds:.1} s", r.sweeps_evaluated, r.sweeps_reused);
 }

@@ -113,3 +113,44 @@ fn workspace_and_sweep_json_shapes() {
     assert!((ci - 1.0).abs() < 1e-9);
     assert!(v["weights"].get("full_orientation_volume_m3").is_some());
 }
+
+#[test]
+fn planning_commands_refuse_bad_requests() {
+    fails_with(
+        &["threshold", "--require", "volume:1e9", "--samples", "500", "--step", "60"],
+        &["no locked-failure condition", "volume:1000000000"],
+    );
+    fails_with(&["threshold", "--require", "ckpi:0.006", "--samples", "500"], &["--require", "single-aspect"]);
+    fails_with(&["tolerance", "--criterion", "volume:1500", "--mode", "release", "--depth", "3", "--samples", "500"], &["--depth", "3"]);
+    fails_with(&["tolerance", "--criterion", "volume", "--mode", "release", "--samples", "500"], &["--criterion", "threshold"]);
+}
+
+#[test]
+fn tolerance_writes_its_files() {
+    let dir = std::env::temp_dir().join(format!("kinfault-tolerance-{}", std::process::id()));
+    let out = kinfault(&[
+        "tolerance",
+        "--criterion",
+        "volume:1500",
+        "--mode",
+        "release",
+        "--depth",
+        "2",
+        "--samples",
+        "2000",
+        "--step",
+        "30",
+        "--json",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["depth"], 2);
+    let html = std::fs::read_to_string(dir.join("tolerance.html")).unwrap();
+    assert_eq!(html.matches("<table class=\"map\">").count(), 2 * (1 + 4), "a single-failure table and four heatmaps per run");
+    let csv = std::fs::read_to_string(dir.join("tolerance.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 2 * (14 + 14 * 12));
+    assert!(dir.join("tolerance.json").exists());
+    std::fs::remove_dir_all(&dir).ok();
+}

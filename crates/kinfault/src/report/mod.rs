@@ -3,9 +3,11 @@
 
 use crate::error::{Error, Result};
 use crate::paper::PaperResults;
+use crate::planning::ToleranceMap;
 use std::path::{Path, PathBuf};
 
 pub mod html;
+pub mod tolerance;
 
 /// Writes `bytes` to `path` atomically: a temporary file in the same folder, then a rename.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
@@ -70,11 +72,23 @@ pub fn paper_csv_files(r: &PaperResults) -> Vec<(String, String)> {
 /// Writes `results.json`, the CSV files and `report.html` into `dir` (created if needed).
 /// Every file is written atomically; the list of written paths is returned.
 pub fn write_paper(r: &PaperResults, dir: &Path) -> Result<Vec<PathBuf>> {
-    std::fs::create_dir_all(dir).map_err(|source| Error::Io { path: dir.to_path_buf(), source })?;
     let json = serde_json::to_string_pretty(r).map_err(|e| Error::Unreachable(format!("cannot encode results.json: {e}")))?;
     let mut files = vec![("results.json".to_string(), json)];
     files.extend(paper_csv_files(r));
     files.push(("report.html".to_string(), html::paper_report(r)));
+    write_files(dir, files.into_iter())
+}
+
+/// Writes `tolerance.json`, `tolerance.csv` and `tolerance.html` into `dir`, atomically.
+pub fn write_tolerance(r: &ToleranceMap, model: &str, dir: &Path) -> Result<Vec<PathBuf>> {
+    let json = serde_json::to_string_pretty(r).map_err(|e| Error::Unreachable(format!("cannot encode tolerance.json: {e}")))?;
+    let files =
+        [("tolerance.json", json), ("tolerance.csv", tolerance::tolerance_csv(r)), ("tolerance.html", tolerance::tolerance_page(r, model))];
+    write_files(dir, files.into_iter().map(|(n, t)| (n.to_string(), t)))
+}
+
+fn write_files(dir: &Path, files: impl Iterator<Item = (String, String)>) -> Result<Vec<PathBuf>> {
+    std::fs::create_dir_all(dir).map_err(|source| Error::Io { path: dir.to_path_buf(), source })?;
     let mut written = Vec::new();
     for (name, text) in files {
         let path = dir.join(name);
