@@ -182,6 +182,10 @@ pub struct PaperArgs {
     /// How cost-type sub-indices (ŝ_G, k̄_G, k̂_G) become benefits in the CKPI: reciprocal or flip.
     #[arg(long, default_value = "reciprocal")]
     pub cost_transform: String,
+    /// Depth of the failure-tolerance map of the scenario's criterion (0: none, 1: single
+    /// failures, 2: every ordered pair).
+    #[arg(long, default_value_t = 2)]
+    pub tolerance_depth: usize,
     /// Output folder for results.json, the CSV files and report.html.
     #[arg(long, default_value = "out/paper")]
     pub out: String,

@@ -636,6 +636,10 @@ fn paper_cmd(a: &PaperArgs) -> Result<()> {
         }
     }
     o.transform = CostTransform::parse(&a.cost_transform)?;
+    if a.tolerance_depth > 2 {
+        return Err(Error::invalid("--tolerance-depth", "value", a.tolerance_depth, "the depth is 0, 1 or 2"));
+    }
+    o.tolerance_depth = a.tolerance_depth;
     let dir = std::path::Path::new(&a.out);
     if dir.exists() && !dir.is_dir() {
         return Err(Error::invalid("--out", "DIR", dir.display(), "exists and is not a folder"));
@@ -751,6 +755,9 @@ fn paper_summary_json(r: &PaperResults, dir: &std::path::Path) -> serde_json::Va
         })).collect::<Vec<_>>(),
         "coping": r.coping.ok().map(|c| c.events.iter().map(|e| json!({"joint": e.joint, "kind": e.kind, "lock_angle_deg": e.lock_angle_deg,
             "value": e.value, "threshold": e.threshold, "pass": e.pass, "worst_without_limits": e.worst_without_limits})).collect::<Vec<_>>()),
+        "tolerance": r.tolerance.as_ref().and_then(|t| t.ok()).map(|m| json!({"criterion": m.criterion, "depth": m.depth,
+            "single_survival_with_limits": m.with_limits.single_survival, "single_survival_without_limits": m.without_limits.single_survival,
+            "double_survival_with_limits": m.with_limits.double_survival, "double_survival_without_limits": m.without_limits.double_survival})),
         "lock_analysis": r.lock_analysis.ok().map(|l| json!({"joint": l.joint, "peak_ckpi": l.peak_ckpi, "peak_angles_deg": l.peak_angles_deg})),
         "total_seconds": r.total_seconds,
     })

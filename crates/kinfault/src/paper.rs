@@ -10,6 +10,7 @@ use crate::ckpi::{CostTransform, CKPI_SUB_INDICES};
 use crate::error::{Error, Result};
 use crate::limits::{artificial_limits, Criterion, LimitsOptions, LimitsResult, Method, Mode};
 use crate::model::{JointRange, Model};
+use crate::planning::{tolerance_map, SweepSettings, ToleranceMap, ToleranceOptions};
 use crate::sampling::JointSamples;
 use crate::strategy::{cope_from, CopingOptions, CopingStep, FailureEvent, Scenario};
 use crate::sweep::{sweep, Invariance};
@@ -33,6 +34,8 @@ pub struct PaperOptions {
     pub eval: EvalOptions,
     /// Where the free-swinging joint of the scenario stopped (the paper does not say).
     pub free_swing_stop: f64,
+    /// Depth of the failure-tolerance map of the scenario's criterion (0: no map).
+    pub tolerance_depth: usize,
     /// Recorded only: whether these are the `--quick` settings.
     pub quick: bool,
 }
@@ -50,6 +53,7 @@ impl PaperOptions {
             transform: CostTransform::Reciprocal,
             eval: EvalOptions::default(),
             free_swing_stop: 30f64.to_radians(),
+            tolerance_depth: 2,
             quick: false,
         }
     }
@@ -261,6 +265,8 @@ pub struct PaperResults {
     pub limit_cases: Vec<LimitsCase>,
     pub coping: Outcome<CopingSummary>,
     pub lock_analysis: Outcome<LockAnalysis>,
+    /// The failure-tolerance map of the scenario's criterion (absent when not asked for).
+    pub tolerance: Option<Outcome<ToleranceMap>>,
     /// Present when the model is the paper's arm (`ssrms-5m`).
     pub paper: Option<PaperCopingFigures>,
     pub total_seconds: f64,
@@ -461,6 +467,24 @@ pub fn run(model: &Model, o: &PaperOptions, progress: &(dyn Fn(&str, &str) + Syn
     })();
     let lock_analysis = Outcome::from(analysis, start);
 
+    // Beyond the paper: every single and double failure under the scenario's criterion.
+    let tolerance = (o.tolerance_depth > 0).then(|| {
+        let start = Instant::now();
+        let map = (|| {
+            let to = ToleranceOptions {
+                criterion: Criterion::parse("ckpi:0.006")?,
+                mode: Mode::Release,
+                depth: o.tolerance_depth,
+                tolerance: o.tolerance,
+                max_iterations: o.max_iterations,
+                tie_tolerance: crate::freeswing::TIE_TOLERANCE,
+            };
+            let s = SweepSettings { samples: &samples, step: o.ckpi_step, eval: o.eval.clone(), transform: o.transform };
+            tolerance_map(model, &to, &s, &|st: &str| progress("failure-tolerance map", st))
+        })();
+        Outcome::from(map, start)
+    });
+
     Ok(PaperResults {
         settings: Settings {
             model: model.name.clone(),
@@ -484,6 +508,7 @@ pub fn run(model: &Model, o: &PaperOptions, progress: &(dyn Fn(&str, &str) + Syn
         limit_cases,
         coping,
         lock_analysis,
+        tolerance,
         paper: is_paper_arm(model).then_some(PAPER_COPING),
         total_seconds: t0.elapsed().as_secs_f64(),
     })

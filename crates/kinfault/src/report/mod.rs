@@ -75,6 +75,9 @@ pub fn write_paper(r: &PaperResults, dir: &Path) -> Result<Vec<PathBuf>> {
     let json = serde_json::to_string_pretty(r).map_err(|e| Error::Unreachable(format!("cannot encode results.json: {e}")))?;
     let mut files = vec![("results.json".to_string(), json)];
     files.extend(paper_csv_files(r));
+    if let Some(t) = r.tolerance.as_ref().and_then(|t| t.ok()) {
+        files.push(("tolerance.csv".to_string(), tolerance::tolerance_csv(t)));
+    }
     files.push(("report.html".to_string(), html::paper_report(r)));
     write_files(dir, files.into_iter())
 }
