@@ -1,21 +1,1174 @@
-//! The self-contained HTML report of a study (inline SVG figures drawn with plotters).
+//! The self-contained HTML report of a study: one page with a `<style>` block, no scripts and
+//! inline SVG figures drawn with plotters. Without its `ttf` feature plotters uses a font-free
+//! text layout and its SVG backend writes text as `<text>` elements (and escapes it), so no
+//! font files are needed; the browser picks the sans-serif face.
+//!
+//! Every chart goes through one helper ([`Chart`] → [`svg`]): a failure to draw becomes a
+//! visible note in the page, and non-finite values are skipped (a curve breaks there).
 
 use super::escape;
-use crate::paper::PaperResults;
+use crate::paper::{CopingEvent, CopingSummary, JointCurve, LimitsCase, LimitsCaseResult, LockAnalysis, Outcome, PaperResults};
+use crate::sweep::Invariance;
+use plotters::backend::SVGBackend;
+use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use serde::Serialize;
+use std::borrow::Cow;
+
+const CSS: &str = "\
+body{font-family:system-ui,-apple-system,'Segoe UI',Helvetica,Arial,sans-serif;margin:0;background:#f4f5f7;color:#1f2328;line-height:1.4}
+main{max-width:1200px;margin:0 auto;padding:12px 24px 40px}
+h1{font-size:1.7em;margin:.6em 0 .2em}h2{font-size:1.3em;margin:.2em 0 .3em}h3{font-size:1.05em;margin:1em 0 .3em}
+section{background:#fff;border:1px solid #d8dce2;border-radius:6px;padding:10px 20px 16px;margin:18px 0}
+table{border-collapse:collapse;margin:6px 0 10px;font-size:.88em}
+th,td{border:1px solid #cfd4da;padding:3px 8px;text-align:left;vertical-align:top}
+th{background:#eef1f5}
+.meta{margin:.2em 0 .6em;color:#444}.meta span{display:inline-block;margin-right:16px}
+.grid{display:grid;grid-template-columns:repeat(auto-fill,minmax(370px,1fr));gap:10px 14px}
+.grid.wide{grid-template-columns:repeat(auto-fill,minmax(540px,1fr))}
+.chart h4{margin:6px 0 2px;font-size:.92em;font-weight:600}.chart svg{display:block;max-width:100%;height:auto}
+.note{color:#5f6670;font-size:.85em;margin:2px 0}.invariant{color:#8a5a00}
+.error-box{border:2px solid #c62828;background:#fdecea;color:#6d1313;padding:8px 14px;border-radius:4px;white-space:pre-wrap;overflow-wrap:anywhere}
+.pass{color:#1b7d2f;font-weight:700}.fail{color:#c62828;font-weight:700}.big{background:#fff3cd}
+.key{font-size:.85em;color:#3d434a;margin:2px 0}.key span{display:inline-block;margin-right:16px}
+.sw{display:inline-block;width:26px;height:0;vertical-align:middle;margin-right:5px;border-top:2px solid}
+.sw.dash{border-top-style:dashed}.sw.band{height:10px;border:0}.sw.dot{width:10px;height:10px;border:0;border-radius:5px}
+";
+
+const CURVE: RGBColor = RGBColor(31, 119, 180);
+const THRESHOLD: RGBColor = RGBColor(214, 39, 40);
+const BAND: RGBColor = RGBColor(44, 160, 44);
+const OURS: RGBColor = RGBColor(34, 34, 34);
+const PAPER: RGBColor = RGBColor(255, 127, 14);
+const GRAY: RGBColor = RGBColor(130, 130, 130);
+const PALETTE: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+];
+
+// ---------------------------------------------------------------------------------------------
+// Numbers and names
+
+/// A number for people: an integer when whole, else 4 significant digits (exponent form when
+/// very small or large); `n/a` when not finite.
+fn num(v: f64) -> String {
+    if !v.is_finite() {
+        return "n/a".into();
+    }
+    let r = v.round();
+    if (v - r).abs() <= 1e-9 * v.abs().max(1.0) && r.abs() < 1e15 {
+        return format!("{}", r as i64);
+    }
+    let mag = v.abs().log10().floor() as i32;
+    if !(-3..6).contains(&mag) {
+        let s = format!("{v:.3e}");
+        let (m, e) = s.split_once('e').unwrap_or((&s, "0"));
+        return format!("{}e{e}", trim_zeros(m));
+    }
+    trim_zeros(&format!("{:.*}", (3 - mag).max(0) as usize, v)).to_string()
+}
+
+fn trim_zeros(s: &str) -> &str {
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.')
+    } else {
+        s
+    }
+}
+
+fn deg(v: f64) -> String {
+    if v.is_finite() {
+        format!("{}°", num(v))
+    } else {
+        "n/a".into()
+    }
+}
+
+fn interval([lo, hi]: [f64; 2]) -> String {
+    format!("[{}, {}]", deg(lo), deg(hi))
+}
+
+fn opt(v: Option<f64>, f: fn(f64) -> String) -> String {
+    v.map(f).unwrap_or_else(|| "—".into())
+}
+
+fn signed_deg(v: f64) -> String {
+    if v.is_finite() && v > 0.0 && num(v) != "0" {
+        format!("+{}", deg(v))
+    } else {
+        deg(v)
+    }
+}
+
+fn seconds(s: f64) -> String {
+    format!("{} s", num(s))
+}
+
+/// The name serde gives a value (`single-pass`, `release`, ...), so the page matches the JSON.
+fn name_of<T: Serialize>(v: &T) -> String {
+    serde_json::to_value(v).ok().and_then(|j| j.as_str().map(str::to_string)).unwrap_or_else(|| "?".into())
+}
+
+fn yes_no(b: bool) -> &'static str {
+    if b {
+        "yes"
+    } else {
+        "no"
+    }
+}
+
+/// The y-axis name of a criterion string (`volume-ratio:0.4` → `V_P (m³)`, `ckpi:0.006` → `CI`).
+fn criterion_axis(criterion: &str) -> String {
+    let measure = criterion.split(':').next().unwrap_or(criterion).trim_end_matches("-ratio");
+    match measure {
+        "ckpi" => "CI".into(),
+        "volume" => "V_P (m³)".into(),
+        other => other.into(),
+    }
+}
+
+fn invariance_note(inv: Invariance) -> Option<&'static str> {
+    match inv {
+        Invariance::None => None,
+        Invariance::FirstJoint => Some("invariant (first joint: locking it only rotates the workspace), evaluated once"),
+        Invariance::ToolRoll => Some("invariant (tool roll: its axis passes through the tool origin), evaluated once"),
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// HTML pieces
+
+fn esc(s: impl AsRef<str>) -> String {
+    escape(s.as_ref())
+}
+
+/// A table: header cells and rows of cells (already HTML).
+fn table(class: &str, header: &[&str], rows: &[Vec<String>]) -> String {
+    let mut out = format!("<table class=\"{class}\"><tr>");
+    for h in header {
+        out.push_str(&format!("<th>{}</th>", esc(h)));
+    }
+    out.push_str("</tr>\n");
+    for row in rows {
+        out.push_str("<tr>");
+        for cell in row {
+            out.push_str(&format!("<td>{cell}</td>"));
+        }
+        out.push_str("</tr>\n");
+    }
+    out.push_str("</table>\n");
+    out
+}
+
+/// A two-column table of labelled values (escaped here).
+fn kv_table(rows: &[(&str, String)]) -> String {
+    let rows: Vec<Vec<String>> = rows.iter().map(|(k, v)| vec![esc(k), esc(v)]).collect();
+    table("kv", &["quantity", "value"], &rows)
+}
+
+/// A line of labelled facts (escaped here).
+fn meta(items: &[(&str, String)]) -> String {
+    let spans: String = items.iter().map(|(k, v)| format!("<span><b>{}</b> {}</span>", esc(k), esc(v))).collect();
+    format!("<p class=\"meta\">{spans}</p>\n")
+}
+
+fn figure_section(n: u32, title: &str, facts: &[(&str, String)], body: &str) -> String {
+    format!("<section class=\"figure\" id=\"fig{n}\">\n<h2>Fig. {n}: {}</h2>\n{}{body}</section>\n", esc(title), meta(facts))
+}
+
+fn error_box(message: &str) -> String {
+    format!("<div class=\"error-box\"><b>This case could not be solved:</b> {}</div>\n", esc(message))
+}
+
+/// The body of a figure: `ok` on the result, or the error box.
+fn outcome_body<T>(o: &Outcome<T>, ok: impl FnOnce(&T) -> String) -> String {
+    match (&o.result, o.status) {
+        (Some(v), "ok") => ok(v),
+        _ => error_box(o.error.as_deref().unwrap_or("the study recorded no result and no error message")),
+    }
+}
+
+fn chart_cell(title: &str, notes: &[String], svg_html: String) -> String {
+    let notes: String = notes.iter().map(|n| format!("<p class=\"note\">{n}</p>")).collect();
+    format!("<div class=\"chart\"><h4>{}</h4>{svg_html}{notes}</div>\n", esc(title))
+}
+
+fn pass_fail(pass: bool) -> &'static str {
+    if pass {
+        "<span class=\"pass\">pass</span>"
+    } else {
+        "<span class=\"fail\">FAIL</span>"
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Charts
+
+/// One curve: y against x (the shorter of the two decides the length).
+struct Curve<'a> {
+    label: String,
+    xs: &'a [f64],
+    ys: Cow<'a, [f64]>,
+    color: RGBColor,
+}
+
+/// A dashed horizontal line (a threshold).
+struct HLine {
+    y: f64,
+    label: String,
+    color: RGBColor,
+}
+
+/// A shaded x-interval (limits). Angle charts wrap it into the axis by multiples of 360°; a
+/// zero-width interval is drawn as a vertical line.
+struct Band {
+    x: [f64; 2],
+    opacity: f64,
+    label: String,
+}
+
+/// A labelled point.
+struct Marker {
+    x: f64,
+    y: f64,
+    label: String,
+    color: RGBColor,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Scale {
+    Linear,
+    /// Logarithmic when every value is positive and they span three decades or more.
+    Auto,
+}
+
+struct Chart<'a> {
+    size: (u32, u32),
+    x_desc: &'static str,
+    y_desc: String,
+    /// The x-axis at least covers this (a joint's physical range).
+    x_range: Option<[f64; 2]>,
+    scale: Scale,
+    curves: Vec<Curve<'a>>,
+    hlines: Vec<HLine>,
+    bands: Vec<Band>,
+    markers: Vec<Marker>,
+    /// Whether a key (legend) follows the chart; small multiples share one key instead.
+    legend: bool,
+}
+
+impl<'a> Chart<'a> {
+    fn angles(size: (u32, u32), y_desc: impl Into<String>, x_range: Option<[f64; 2]>) -> Self {
+        Chart {
+            size,
+            x_desc: "lock angle (°)",
+            y_desc: y_desc.into(),
+            x_range,
+            scale: Scale::Auto,
+            curves: Vec::new(),
+            hlines: Vec::new(),
+            bands: Vec::new(),
+            markers: Vec::new(),
+            legend: false,
+        }
+    }
+
+    fn curve(mut self, label: impl Into<String>, xs: &'a [f64], ys: impl Into<Cow<'a, [f64]>>, color: RGBColor) -> Self {
+        self.curves.push(Curve { label: label.into(), xs, ys: ys.into(), color });
+        self
+    }
+
+    fn threshold(mut self, y: f64) -> Self {
+        self.hlines.push(HLine { y, label: format!("threshold {}", num(y)), color: THRESHOLD });
+        self
+    }
+
+    fn marker(mut self, x: f64, y: f64, label: impl Into<String>, color: RGBColor) -> Self {
+        self.markers.push(Marker { x, y, label: label.into(), color });
+        self
+    }
+
+    fn band(mut self, x: [f64; 2], opacity: f64, label: impl Into<String>) -> Self {
+        self.bands.push(Band { x, opacity, label: label.into() });
+        self
+    }
+
+    /// Every y value the chart shows.
+    fn y_values(&self) -> impl Iterator<Item = f64> + '_ {
+        let curves = self.curves.iter().flat_map(|c| c.xs.iter().zip(c.ys.iter()).map(|(_, &y)| y));
+        curves.chain(self.hlines.iter().map(|h| h.y)).chain(self.markers.iter().map(|m| m.y)).filter(|v| v.is_finite())
+    }
+
+    fn wants_log(&self) -> bool {
+        if self.scale != Scale::Auto {
+            return false;
+        }
+        let (lo, hi) = min_max(self.y_values());
+        lo > 0.0 && hi / lo >= 1000.0
+    }
+
+    fn x_bounds(&self) -> (f64, f64) {
+        let data = self.curves.iter().flat_map(|c| c.xs.iter().copied()).chain(self.markers.iter().map(|m| m.x));
+        let given = self.x_range.into_iter().flatten();
+        let (lo, hi) = min_max(data.chain(given).filter(|v| v.is_finite()));
+        padded(lo, hi, 0.0)
+    }
+
+    fn y_bounds(&self, log: bool) -> (f64, f64) {
+        let (lo, hi) = min_max(self.y_values().filter(|&v| !log || v > 0.0));
+        if !log {
+            return padded(lo, hi, 0.06);
+        }
+        if !(lo > 0.0 && hi.is_finite()) {
+            return (0.1, 10.0);
+        }
+        let pad = (hi / lo).max(4.0).powf(0.06);
+        (lo / pad, hi * pad)
+    }
+}
+
+/// (min, max) of the values; (+∞, −∞) when there are none.
+fn min_max(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    values.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)))
+}
+
+/// A range plotters can draw: (0, 1) when empty, widened when degenerate, padded by `frac`.
+fn padded(lo: f64, hi: f64, frac: f64) -> (f64, f64) {
+    if !(lo.is_finite() && hi.is_finite()) {
+        return (0.0, 1.0);
+    }
+    let span = hi - lo;
+    if span <= 1e-9 * lo.abs().max(hi.abs()) || span <= f64::MIN_POSITIVE {
+        let pad = if hi != 0.0 { hi.abs() * 0.1 } else { 1.0 };
+        return (lo - pad, hi + pad);
+    }
+    (lo - span * frac, hi + span * frac)
+}
+
+/// The pieces of `[lo, hi]`, shifted by multiples of 360°, inside `[a, b]`.
+fn wrap_band([lo, hi]: [f64; 2], (a, b): (f64, f64)) -> Vec<[f64; 2]> {
+    if !(lo.is_finite() && hi.is_finite()) || hi < lo {
+        return Vec::new();
+    }
+    if hi - lo >= 360.0 - 1e-9 {
+        return vec![[a, b]];
+    }
+    (-3..=3)
+        .map(|k| [lo + 360.0 * k as f64, hi + 360.0 * k as f64])
+        .filter(|[l, h]| *h >= a - 1e-9 && *l <= b + 1e-9)
+        .map(|[l, h]| [l.max(a), h.min(b)])
+        .collect()
+}
+
+/// Runs of usable points (finite; positive on a log axis).
+fn segments(xs: &[f64], ys: &[f64], log: bool) -> Vec<Vec<(f64, f64)>> {
+    let mut out = Vec::new();
+    let mut run = Vec::new();
+    for (&x, &y) in xs.iter().zip(ys) {
+        if x.is_finite() && y.is_finite() && (!log || y > 0.0) {
+            run.push((x, y));
+        } else if !run.is_empty() {
+            out.push(std::mem::take(&mut run));
+        }
+    }
+    if !run.is_empty() {
+        out.push(run);
+    }
+    out
+}
+
+/// The chart as an inline `<svg>`, or a note saying why it could not be drawn.
+fn svg(c: &Chart) -> String {
+    let mut buf = String::new();
+    let drawn = {
+        let root = SVGBackend::with_string(&mut buf, c.size).into_drawing_area();
+        draw(&root, c).and_then(|_| root.present().map_err(|e| e.to_string()))
+    };
+    match drawn {
+        Ok(()) => buf,
+        Err(e) => format!("<p class=\"error-box\">chart not drawn: {}</p>", esc(e)),
+    }
+}
+
+fn draw(root: &DrawingArea<SVGBackend<'_>, Shift>, c: &Chart) -> Result<(), String> {
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let x = c.x_bounds();
+    let log = c.wants_log();
+    let y = c.y_bounds(log);
+    if log {
+        plot(root, c, x, y, (y.0..y.1).log_scale(), true)
+    } else {
+        plot(root, c, x, y, y.0..y.1, false)
+    }
+}
+
+/// Draws `c` on a linear x-axis over `x` and the y-axis `y_axis` spanning `y`.
+fn plot<Y>(root: &DrawingArea<SVGBackend<'_>, Shift>, c: &Chart, x: (f64, f64), y: (f64, f64), y_axis: Y, log: bool) -> Result<(), String>
+where
+    Y: AsRangedCoord<Value = f64>,
+    Y::CoordDescType: ValueFormatter<f64>,
+{
+    let e = |e: DrawingAreaErrorKind<std::io::Error>| e.to_string();
+    let mut chart = ChartBuilder::on(root)
+        .margin(8)
+        .margin_right(16)
+        .x_label_area_size(40)
+        .y_label_area_size(66)
+        .build_cartesian_2d(x.0..x.1, y_axis)
+        .map_err(e)?;
+    let y_desc = if log { format!("{} (log scale)", c.y_desc) } else { c.y_desc.clone() };
+    chart
+        .configure_mesh()
+        .x_desc(c.x_desc)
+        .y_desc(y_desc)
+        .x_labels(9)
+        .y_labels(6)
+        .x_label_formatter(&|v| num(*v))
+        .y_label_formatter(&|v| num(*v))
+        .label_style(("sans-serif", 14))
+        .axis_desc_style(("sans-serif", 15))
+        .bold_line_style(BLACK.mix(0.1))
+        .light_line_style(TRANSPARENT)
+        .draw()
+        .map_err(e)?;
+
+    for b in &c.bands {
+        let style = BAND.mix(b.opacity);
+        for [l, h] in wrap_band(b.x, x) {
+            if h - l > 1e-9 {
+                chart.draw_series(std::iter::once(Rectangle::new([(l, y.0), (h, y.1)], style.filled()))).map_err(e)?;
+            } else {
+                let line = PathElement::new(vec![(l, y.0), (l, y.1)], BAND.mix(0.8).stroke_width(3));
+                chart.draw_series(std::iter::once(line)).map_err(e)?;
+            }
+        }
+    }
+    for h in c.hlines.iter().filter(|h| h.y.is_finite() && (!log || h.y > 0.0)) {
+        let line = DashedLineSeries::new(vec![(x.0, h.y), (x.1, h.y)], 7, 4, h.color.stroke_width(2));
+        chart.draw_series(line).map_err(e)?;
+    }
+    for cv in &c.curves {
+        let style = cv.color.stroke_width(2);
+        for seg in segments(cv.xs, &cv.ys, log) {
+            if seg.len() == 1 {
+                chart.draw_series(seg.into_iter().map(|p| Circle::new(p, 3, style.filled()))).map_err(e)?;
+            } else {
+                chart.draw_series(LineSeries::new(seg, style)).map_err(e)?;
+            }
+        }
+    }
+    for m in c.markers.iter().filter(|m| m.x.is_finite() && m.y.is_finite() && (!log || m.y > 0.0)) {
+        let dot = EmptyElement::at((m.x, m.y)) + Circle::new((0, 0), 5, m.color.filled()) + Circle::new((0, 0), 8, m.color.stroke_width(2));
+        chart.draw_series(std::iter::once(dot)).map_err(e)?;
+    }
+    Ok(())
+}
+
+fn css_color(c: RGBColor) -> String {
+    format!("rgb({},{},{})", c.0, c.1, c.2)
+}
+
+/// The key of a chart, from what it draws.
+fn key(c: &Chart) -> String {
+    let entry =
+        |class: &str, style: String, label: &str| format!("<span><i class=\"sw {class}\" style=\"{style}\"></i>{}</span>", esc(label));
+    let mut out: Vec<String> = c
+        .curves
+        .iter()
+        .filter(|cv| !cv.label.is_empty())
+        .map(|cv| entry("", format!("border-color:{}", css_color(cv.color)), &cv.label))
+        .collect();
+    out.extend(c.hlines.iter().map(|h| entry("dash", format!("border-color:{}", css_color(h.color)), &h.label)));
+    out.extend(
+        c.bands.iter().filter(|b| !b.label.is_empty()).map(|b| entry("band", format!("background:{}", band_css(b.opacity)), &b.label)),
+    );
+    out.extend(c.markers.iter().map(|m| entry("dot", format!("background:{}", css_color(m.color)), &m.label)));
+    format!("<p class=\"key\">{}</p>", out.concat())
+}
+
+fn band_css(opacity: f64) -> String {
+    format!("rgba({},{},{},{})", BAND.0, BAND.1, BAND.2, opacity)
+}
+
+/// The chart and, when it has one, its key.
+fn chart_html(c: &Chart) -> String {
+    if c.legend {
+        svg(c) + &key(c)
+    } else {
+        svg(c)
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Sections
+
+fn physical_limits(r: &PaperResults, joint: usize) -> Option<[f64; 2]> {
+    r.model.joints.iter().find(|j| j.number == joint).map(|j| j.limits_deg)
+}
+
+fn is_physical(r: &PaperResults, joint: usize, l: [f64; 2]) -> bool {
+    physical_limits(r, joint).is_some_and(|p| (p[0] - l[0]).abs() < 1e-6 && (p[1] - l[1]).abs() < 1e-6)
+}
+
+/// `J2 [-90°, -90°], J3 [96°, 447°]; J1, J5, J7 physical`.
+fn limits_list(r: &PaperResults, limits: &[(usize, [f64; 2])]) -> String {
+    let set: Vec<String> = limits.iter().filter(|(j, l)| !is_physical(r, *j, *l)).map(|(j, l)| format!("J{j} {}", interval(*l))).collect();
+    let physical: Vec<String> = limits.iter().filter(|(j, l)| is_physical(r, *j, *l)).map(|(j, _)| format!("J{j}")).collect();
+    let mut parts = Vec::new();
+    if !set.is_empty() {
+        parts.push(set.join(", "));
+    }
+    if !physical.is_empty() {
+        parts.push(format!("{} physical", physical.join(", ")));
+    }
+    if parts.is_empty() {
+        "—".into()
+    } else {
+        parts.join("; ")
+    }
+}
+
+fn head(r: &PaperResults) -> String {
+    format!(
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\
+         <meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\
+         <title>kinfault report: {}</title>\n<style>\n{CSS}</style></head>\n<body><main>\n\
+         <h1>kinfault: joint-failure study of {}</h1>\n\
+         <p class=\"note\">A reproduction of Section IV of “Coping Strategy for Multi-Joint Multi-Type Asynchronous Failure \
+         of a Space Manipulator”: artificial joint limits (Figs. 4–8), the coping scenario (Fig. 9) and the J4 lock-angle \
+         analysis (Fig. 10). Angles in degrees.</p>\n",
+        esc(&r.model.name),
+        esc(&r.model.name)
+    )
+}
+
+fn xyz(v: [f64; 3]) -> String {
+    format!("({}, {}, {})", num(v[0]), num(v[1]), num(v[2]))
+}
+
+fn model_section(r: &PaperResults) -> String {
+    let m = &r.model;
+    let rows: Vec<Vec<String>> = m
+        .joints
+        .iter()
+        .map(|j| vec![format!("J{}", j.number), esc(&j.name), esc(xyz(j.axis)), esc(xyz(j.origin_xyz)), esc(interval(j.limits_deg))])
+        .collect();
+    format!(
+        "<section id=\"model\"><h2>Model</h2>\n{}{}</section>\n",
+        meta(&[("name", m.name.clone()), ("D_f (moving joints)", m.dof.to_string()), ("tool offset (m)", xyz(m.tool_xyz))]),
+        table("joints", &["joint", "name", "axis", "origin offset (m)", "physical limits"], &rows)
+    )
+}
+
+fn normal_section(r: &PaperResults) -> String {
+    let n = &r.normal;
+    let rows = [
+        ("reachable volume V_P (m³)", num(n.reachable_volume_m3)),
+        ("partial-orientation volume (m³)", num(n.partial_orientation_volume_m3)),
+        ("full-orientation volume W_OF (m³)", num(n.full_orientation_volume_m3)),
+        ("mean minimum singular value s̄_G", num(n.min_singular_value_mean)),
+        ("its fluctuation ŝ_G", num(n.min_singular_value_std)),
+        ("mean condition number k̄_G", num(n.condition_number_mean)),
+        ("its fluctuation k̂_G", num(n.condition_number_std)),
+        ("mean dexterity 1/k", num(n.dexterity_mean)),
+        ("mean manipulability w", num(n.manipulability_mean)),
+        ("samples whose k was capped", format!("{} %", num(100.0 * n.condition_clamped_fraction))),
+    ];
+    format!(
+        "<section id=\"normal\"><h2>The healthy arm</h2>\n<p class=\"note\">Every joint free over its physical limits, \
+         N = {} samples.</p>\n{}</section>\n",
+        n.samples,
+        kv_table(&rows)
+    )
+}
+
+fn limits_figure(r: &PaperResults, case: &LimitsCase) -> String {
+    let mode = name_of(&case.mode);
+    let verb = if mode == "maintain" { "Maintain" } else { "Release" };
+    let title = format!("{verb} the artificial limits of healthy joints; criterion {}", case.criterion);
+    let mut facts = vec![("criterion", case.criterion.clone()), ("mode", mode), ("Δq", deg(case.step_deg))];
+    if let Some(res) = case.outcome.ok() {
+        facts.push(("method", name_of(&res.method)));
+        facts.push(("iterations", res.iterations.to_string()));
+        facts.push(("converged", res.converged.map(yes_no).unwrap_or("— (single pass)").to_string()));
+    }
+    facts.push(("time", seconds(case.outcome.seconds)));
+    let body = outcome_body(&case.outcome, |res| limits_body(r, case, res));
+    figure_section(case.figure, &title, &facts, &body)
+}
+
+fn limits_body(r: &PaperResults, case: &LimitsCase, res: &LimitsCaseResult) -> String {
+    let y_desc = criterion_axis(&case.criterion);
+    let threshold = res.joints.first().map(|j| num(j.threshold)).unwrap_or_default();
+    let mut out = format!(
+        "<p class=\"key\"><span><i class=\"sw\" style=\"border-color:{}\"></i>{} of the arm with the joint locked at the angle</span>\
+         <span><i class=\"sw dash\" style=\"border-color:{}\"></i>threshold {}</span>\
+         <span><i class=\"sw band\" style=\"background:{}\"></i>chosen limits (lighter: full range)</span></p>\n<div class=\"grid\">\n",
+        css_color(CURVE),
+        esc(&y_desc),
+        css_color(THRESHOLD),
+        esc(&threshold),
+        band_css(0.22)
+    );
+    for j in &res.joints {
+        out.push_str(&joint_chart(r, j, &y_desc));
+    }
+    out.push_str("</div>\n<h3>Limits: ours and the paper's</h3>\n");
+    out.push_str(&limits_table(case, res));
+    out.push_str(&history(res));
+    out
+}
+
+fn joint_chart(r: &PaperResults, j: &JointCurve, y_desc: &str) -> String {
+    let limits = if j.full_range { "full range".to_string() } else { interval(j.limits_deg) };
+    let title = format!("J{} {}: {limits}", j.joint, j.name);
+    let chart = Chart::angles((380, 250), y_desc, physical_limits(r, j.joint))
+        .curve("", &j.angles_deg, j.values.as_slice(), CURVE)
+        .threshold(j.threshold)
+        .band(j.limits_deg, if j.full_range { 0.08 } else { 0.22 }, "");
+    let mut notes = Vec::new();
+    if let Some(n) = invariance_note(j.invariance) {
+        notes.push(format!("<span class=\"invariant\">{}</span>", esc(n)));
+    }
+    if j.values.iter().all(|v| !v.is_finite()) {
+        notes.push("no finite values to draw".into());
+    }
+    chart_cell(&title, &notes, chart_html(&chart))
+}
+
+fn limits_table(case: &LimitsCase, res: &LimitsCaseResult) -> String {
+    let paper = res.joints.iter().any(|j| j.paper_limits_deg.is_some());
+    let mut header = vec!["joint", "name", "ours"];
+    if paper {
+        header.extend(["paper", "Δ lower", "Δ upper"]);
+    }
+    header.extend(["angles meeting the criterion", "sweep"]);
+    let rows: Vec<Vec<String>> = res
+        .joints
+        .iter()
+        .map(|j| {
+            let mut row = vec![format!("J{}", j.joint), esc(&j.name), esc(interval(j.limits_deg))];
+            if paper {
+                row.extend(paper_cells(case.step_deg, j));
+            }
+            let runs: Vec<String> = j.runs_deg.iter().map(|r| interval(*r)).collect();
+            row.push(esc(if runs.is_empty() { "none".into() } else { runs.join(" ∪ ") }));
+            row.push(esc(if j.invariance == Invariance::None {
+                "swept".into()
+            } else {
+                format!("invariant ({})", name_of(&j.invariance).replace('_', " "))
+            }));
+            row
+        })
+        .collect();
+    let mut out = table(if paper { "compare paper-compare" } else { "compare" }, &header, &rows);
+    if let Some(j) = res.joints.iter().find(|j| wraps(j.limits_deg)) {
+        let [lo, hi] = j.limits_deg;
+        let (a, b) = if hi > 180.0 { (lo, hi - 360.0) } else { (lo + 360.0, hi) };
+        out.push_str(&format!(
+            "<p class=\"note\">Limits past ±180° wrap around: J{}'s {} runs from {} up to 180° and on from −180° to {}.</p>\n",
+            j.joint,
+            esc(interval(j.limits_deg)),
+            esc(deg(a)),
+            esc(deg(b))
+        ));
+    }
+    if paper {
+        out.push_str(&format!("<p class=\"note\">Δ = ours − paper; highlighted when larger than Δq = {}.</p>\n", esc(deg(case.step_deg))));
+    } else {
+        out.push_str("<p class=\"note\">The paper reports limits only for its own arm (ssrms-5m).</p>\n");
+    }
+    out
+}
+
+/// Limits that reach past ±180° (and are not the whole circle).
+fn wraps([lo, hi]: [f64; 2]) -> bool {
+    (lo < -180.0 - 1e-9 || hi > 180.0 + 1e-9) && hi - lo < 360.0 - 1e-9
+}
+
+fn paper_cells(step: f64, j: &JointCurve) -> Vec<String> {
+    let Some(p) = j.paper_limits_deg else { return vec!["—".into(), "—".into(), "—".into()] };
+    let cell = |d: f64| {
+        let class = if d.abs() > step + 1e-9 { " class=\"big\"" } else { "" };
+        format!("<span{class}>{}</span>", esc(signed_deg(d)))
+    };
+    vec![esc(interval(p)), cell(j.limits_deg[0] - p[0]), cell(j.limits_deg[1] - p[1])]
+}
+
+fn history(res: &LimitsCaseResult) -> String {
+    if res.history_deg.len() < 2 {
+        return String::new();
+    }
+    let joints: Vec<String> = res.joints.iter().map(|j| format!("J{}", j.joint)).collect();
+    let mut header = vec!["pass"];
+    header.extend(joints.iter().map(String::as_str));
+    let rows: Vec<Vec<String>> = res
+        .history_deg
+        .iter()
+        .enumerate()
+        .map(|(k, pass)| std::iter::once((k + 1).to_string()).chain(pass.iter().map(|l| esc(interval(*l)))).collect())
+        .collect();
+    format!(
+        "<details><summary>Limits after each pass ({})</summary>\n{}</details>\n",
+        res.history_deg.len(),
+        table("history", &header, &rows)
+    )
+}
+
+fn coping_figure(r: &PaperResults) -> String {
+    let o = &r.coping;
+    let mut facts = Vec::new();
+    if let Some(c) = o.ok() {
+        facts.push(("criterion", c.criterion.clone()));
+        facts.push(("mode", name_of(&c.mode)));
+        facts.push(("events", c.events.len().to_string()));
+    }
+    facts.push(("Δq", deg(r.settings.ckpi_step_deg)));
+    facts.push(("free-swinging stop", deg(r.settings.free_swing_stop_deg)));
+    facts.push(("time", seconds(o.seconds)));
+    let body = outcome_body(o, |c| coping_body(r, c));
+    figure_section(9, "Coping with a J2 lock, then a J6 free-swinging failure", &facts, &body)
+}
+
+fn coping_body(r: &PaperResults, c: &CopingSummary) -> String {
+    let mut out = String::from("<h3>Timeline</h3>\n");
+    out.push_str(&timeline(r, c));
+    if let Some(p) = paper_coping_table(r, c) {
+        out.push_str("<h3>Ours and the paper's</h3>\n");
+        out.push_str(&p);
+    }
+    out.push_str("<div class=\"grid wide\">\n");
+    let mut before = c.initial_limits_deg.as_slice();
+    for (k, e) in c.events.iter().enumerate() {
+        out.push_str(&event_chart(r, k + 1, e, before));
+        before = e.limits_deg.as_slice();
+    }
+    out.push_str("</div>\n");
+    out
+}
+
+fn event_title(k: usize, e: &CopingEvent) -> String {
+    if e.kind == "free-swinging" {
+        format!("Event {k}: J{} free-swinging (stopped at {}), locked at {}", e.joint, deg(e.event_angle_deg), deg(e.lock_angle_deg))
+    } else {
+        format!("Event {k}: J{} {} at {}", e.joint, e.kind, deg(e.lock_angle_deg))
+    }
+}
+
+fn timeline(r: &PaperResults, c: &CopingSummary) -> String {
+    let header = [
+        "step",
+        "event",
+        "joint",
+        "event angle",
+        "lock angle",
+        "value vs threshold",
+        "result",
+        "D_f after",
+        "limits after",
+        "worst within limits",
+        "worst without limits (at)",
+        "warnings",
+    ];
+    let mut rows = vec![vec![
+        "start".into(),
+        "initial artificial limits".into(),
+        "—".into(),
+        "—".into(),
+        "—".into(),
+        "—".into(),
+        "—".into(),
+        r.model.dof.to_string(),
+        format!("<b>artificial</b> (Fig. 8)<br>{}", esc(limits_list(r, &c.initial_limits_deg))),
+        "—".into(),
+        "—".into(),
+        String::new(),
+    ]];
+    for (k, e) in c.events.iter().enumerate() {
+        let cmp = if e.value >= e.threshold {
+            "≥"
+        } else if e.value < e.threshold {
+            "<"
+        } else {
+            "vs"
+        };
+        let worst_without = match (e.worst_without_limits, e.worst_without_limits_angle_deg) {
+            (Some(w), Some(a)) => format!("{} (at {})", num(w), deg(a)),
+            (w, _) => opt(w, num),
+        };
+        let kind_of_limits = if e.artificial_limits { "artificial" } else { "physical" };
+        rows.push(vec![
+            (k + 1).to_string(),
+            esc(e.kind),
+            format!("J{}", e.joint),
+            esc(deg(e.event_angle_deg)),
+            esc(deg(e.lock_angle_deg)),
+            esc(format!("{} {cmp} {}", num(e.value), num(e.threshold))),
+            pass_fail(e.pass).into(),
+            e.moving_joints.to_string(),
+            format!("<b>{kind_of_limits}</b><br>{}", esc(limits_list(r, &e.limits_deg))),
+            esc(opt(e.worst_within_limits, num)),
+            esc(worst_without),
+            e.warnings.iter().map(esc).collect::<Vec<_>>().join("<br>"),
+        ]);
+    }
+    table("timeline", &header, &rows)
+}
+
+fn event_of<'a>(c: &'a CopingSummary, kind: &str, joint: usize) -> Option<&'a CopingEvent> {
+    c.events.iter().find(|e| e.kind == kind && e.joint == joint)
+}
+
+fn paper_coping_table(r: &PaperResults, c: &CopingSummary) -> Option<String> {
+    let p = r.paper.as_ref()?;
+    let j2 = event_of(c, "locked", 2);
+    let j6 = event_of(c, "free-swinging", 6);
+    let pm = |a: [f64; 2]| format!("{} / {}", deg(a[0]), deg(a[1]));
+    let rows = [
+        ("J2 lock angle (its worst inside the limits)", opt(j2.map(|e| e.lock_angle_deg), deg), deg(p.j2_lock_angle_deg)),
+        ("CI with J2 locked there", opt(j2.map(|e| e.value), num), num(p.j2_ckpi)),
+        ("CI without artificial limits (worst J2 lock)", opt(j2.and_then(|e| e.worst_without_limits), num), num(p.j2_ckpi_without_limits)),
+        ("J6 optimal lock angle", opt(j6.map(|e| e.lock_angle_deg), deg), pm(p.j6_lock_angle_deg)),
+        ("CI with J6 locked there", opt(j6.map(|e| e.value), num), num(p.j6_ckpi)),
+        ("threshold", opt(c.events.first().map(|e| e.threshold), num), num(p.threshold)),
+    ];
+    let rows: Vec<Vec<String>> = rows.iter().map(|(k, ours, paper)| vec![esc(k), esc(ours), esc(paper)]).collect();
+    Some(table("compare paper-compare", &["quantity", "ours", "paper"], &rows))
+}
+
+/// The paper's points for an event of its scenario.
+fn paper_points(r: &PaperResults, e: &CopingEvent) -> Vec<(f64, f64)> {
+    let Some(p) = &r.paper else { return Vec::new() };
+    match (e.kind, e.joint) {
+        ("locked", 2) => vec![(p.j2_lock_angle_deg, p.j2_ckpi)],
+        ("free-swinging", 6) => p.j6_lock_angle_deg.iter().map(|&a| (a, p.j6_ckpi)).collect(),
+        _ => Vec::new(),
+    }
+}
+
+fn event_chart(r: &PaperResults, k: usize, e: &CopingEvent, before: &[(usize, [f64; 2])]) -> String {
+    let curve = format!("CI of the arm with J{} locked at the angle", e.joint);
+    let ours = format!("our lock: {}, CI {}", deg(e.lock_angle_deg), num(e.value));
+    let mut chart = Chart::angles((560, 320), "CI", physical_limits(r, e.joint))
+        .curve(curve, &e.angles_deg, e.values.as_slice(), CURVE)
+        .threshold(e.threshold)
+        .marker(e.lock_angle_deg, e.value, ours, OURS);
+    chart.legend = true;
+    if let (Some(w), Some(a)) = (e.worst_without_limits, e.worst_without_limits_angle_deg) {
+        chart = chart.marker(a, w, format!("worst lock without limits: {}, CI {}", deg(a), num(w)), GRAY);
+    }
+    for (a, v) in paper_points(r, e) {
+        chart = chart.marker(a, v, format!("paper: {}, CI {}", deg(a), num(v)), PAPER);
+    }
+    if let Some(&(_, l)) = before.iter().find(|(j, _)| *j == e.joint) {
+        let full = l[1] - l[0] >= 360.0 - 1e-9 || is_physical(r, e.joint, l);
+        chart = chart.band(l, if full { 0.08 } else { 0.22 }, format!("J{}'s limits before the event: {}", e.joint, interval(l)));
+    }
+    let mut notes = Vec::new();
+    if e.angles_deg.is_empty() {
+        notes.push("no curve recorded for this event".into());
+    }
+    chart_cell(&event_title(k, e), &notes, chart_html(&chart))
+}
+
+fn lock_figure(r: &PaperResults) -> String {
+    let o = &r.lock_analysis;
+    let mut facts = Vec::new();
+    if let Some(a) = o.ok() {
+        facts.push(("joint", format!("J{}", a.joint)));
+        facts.push(("angles", a.angles_deg.len().to_string()));
+        let at: Vec<String> = a.peak_angles_deg.iter().map(|&x| deg(x)).collect();
+        facts.push(("peak CI", format!("{} at {}", num(a.peak_ckpi), at.join(", "))));
+    }
+    facts.push(("Δq", deg(r.settings.ckpi_step_deg)));
+    facts.push(("time", seconds(o.seconds)));
+    let joint = o.ok().map(|a| a.joint).unwrap_or(4);
+    let title = format!("CKPI and its sub-indices against J{joint}'s lock angle");
+    figure_section(10, &title, &facts, &outcome_body(o, |a| lock_body(r, a)))
+}
+
+/// Column `k` of the sub-index table divided by its largest finite value (as is when that is
+/// not positive).
+fn normalised_column(a: &LockAnalysis, k: usize) -> Vec<f64> {
+    let column: Vec<f64> = a.sub_indices.iter().map(|row| row[k]).collect();
+    let (_, max) = min_max(column.iter().copied().filter(|v| v.is_finite()));
+    if max > 0.0 && max.is_finite() {
+        column.iter().map(|v| v / max).collect()
+    } else {
+        column
+    }
+}
+
+fn symbol(a: &LockAnalysis, k: usize) -> String {
+    a.symbols.get(k).or(a.names.get(k)).map(|s| s.to_string()).unwrap_or_else(|| format!("index {}", k + 1))
+}
+
+fn lock_body(r: &PaperResults, a: &LockAnalysis) -> String {
+    let range = physical_limits(r, a.joint);
+    let mut subs = Chart::angles((560, 340), "sub-index / its maximum", range);
+    subs.scale = Scale::Linear;
+    subs.legend = true;
+    for k in 0..6 {
+        subs = subs.curve(symbol(a, k), &a.angles_deg, normalised_column(a, k), PALETTE[k]);
+    }
+    let mut ckpi = Chart::angles((560, 340), "CI", range).curve(
+        format!("CI of the arm with J{} locked at the angle", a.joint),
+        &a.angles_deg,
+        a.ckpi.as_slice(),
+        CURVE,
+    );
+    ckpi.legend = true;
+    for &x in &a.peak_angles_deg {
+        ckpi = ckpi.marker(x, a.peak_ckpi, format!("our peak: {}, CI {}", deg(x), num(a.peak_ckpi)), OURS);
+    }
+    if let Some(p) = &r.paper {
+        for &x in &p.j4_peak_angle_deg {
+            ckpi = ckpi.marker(x, p.j4_peak_ckpi, format!("paper's peak: {}, CI {}", deg(x), num(p.j4_peak_ckpi)), PAPER);
+        }
+    }
+    let mut out = String::from("<div class=\"grid wide\">\n");
+    out.push_str(&chart_cell("The six sub-indices, each divided by its maximum", &[], chart_html(&subs)));
+    out.push_str(&chart_cell(&format!("CI against J{}'s lock angle", a.joint), &[], chart_html(&ckpi)));
+    out.push_str("</div>\n<h3>Entropy weights</h3>\n");
+    let rows: Vec<Vec<String>> = (0..6)
+        .map(|k| {
+            let (_, max) = min_max(a.sub_indices.iter().map(|row| row[k]).filter(|v| v.is_finite()));
+            vec![esc(symbol(a, k)), esc(a.names.get(k).copied().unwrap_or("")), esc(num(a.weights[k])), esc(num(max))]
+        })
+        .collect();
+    out.push_str(&table("weights", &["symbol", "sub-index", "weight", "maximum over the sweep"], &rows));
+    if let Some(p) = &r.paper {
+        let ours: Vec<String> = a.peak_angles_deg.iter().map(|&x| deg(x)).collect();
+        let rows = vec![
+            vec!["peak CI".into(), esc(num(a.peak_ckpi)), esc(num(p.j4_peak_ckpi))],
+            vec!["at".into(), esc(ours.join(" / ")), esc(format!("{} / {}", deg(p.j4_peak_angle_deg[0]), deg(p.j4_peak_angle_deg[1])))],
+        ];
+        out.push_str("<h3>Ours and the paper's</h3>\n");
+        out.push_str(&table("compare paper-compare", &["quantity", "ours", "paper"], &rows));
+    }
+    out
+}
+
+fn settings_section(r: &PaperResults) -> String {
+    let s = &r.settings;
+    let rows = [
+        ("model", s.model.clone()),
+        ("samples N", s.samples.to_string()),
+        ("seed", s.seed.to_string()),
+        ("Δq of the volume cases", deg(s.step_deg)),
+        ("Δq of the CKPI case, Fig. 9 and Fig. 10", deg(s.ckpi_step_deg)),
+        ("tolerance ν", deg(s.tolerance_deg)),
+        ("most passes", s.max_iterations.to_string()),
+        ("cost transform", name_of(&s.cost_transform)),
+        ("condition-number cap", num(s.condition_cap)),
+        ("τ_F (full orientation)", num(s.tau_full)),
+        ("τ_P (partial orientation)", num(s.tau_partial)),
+        ("free-swinging stop", deg(s.free_swing_stop_deg)),
+        ("quick settings", yes_no(s.quick).to_string()),
+        ("threads", s.threads.to_string()),
+        ("kinfault version", s.kinfault_version.to_string()),
+    ];
+    let status = |s: &str| if s == "ok" { esc(s) } else { format!("<span class=\"fail\">{}</span>", esc(s)) };
+    let mut timing: Vec<Vec<String>> = r
+        .limit_cases
+        .iter()
+        .map(|c| vec![format!("Fig. {}", c.figure), esc(&c.criterion), status(c.outcome.status), esc(seconds(c.outcome.seconds))])
+        .collect();
+    timing.push(vec!["Fig. 9".into(), "coping scenario".into(), status(r.coping.status), esc(seconds(r.coping.seconds))]);
+    timing.push(vec!["Fig. 10".into(), "J4 lock analysis".into(), status(r.lock_analysis.status), esc(seconds(r.lock_analysis.seconds))]);
+    timing.push(vec!["total".into(), "whole study".into(), String::new(), esc(seconds(r.total_seconds))]);
+    format!(
+        "<section id=\"settings\"><h2>Settings and timing</h2>\n{}<h3>Timing</h3>\n{}</section>\n",
+        kv_table(&rows),
+        table("timing", &["figure", "case", "status", "time"], &timing)
+    )
+}
 
 /// The whole page.
 pub fn paper_report(r: &PaperResults) -> String {
-    let mut out =
-        String::from("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>kinfault report</title></head><body>\n");
-    out.push_str(&format!("<h1>kinfault: {}</h1>\n", escape(&r.model.name)));
+    let mut out = head(r);
+    out.push_str(&model_section(r));
+    out.push_str(&normal_section(r));
     for case in &r.limit_cases {
-        out.push_str(&format!(
-            "<section class=\"figure\" id=\"fig{}\"><h2>Fig. {}: {}</h2></section>\n",
-            case.figure,
-            case.figure,
-            escape(&case.criterion)
-        ));
+        out.push_str(&limits_figure(r, case));
     }
-    out.push_str("</body></html>\n");
+    out.push_str(&coping_figure(r));
+    out.push_str(&lock_figure(r));
+    out.push_str(&settings_section(r));
+    out.push_str("</main></body></html>\n");
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::paper::{run, PaperOptions};
+    use std::sync::OnceLock;
+
+    /// A tiny study of the paper's arm, run once for every test.
+    fn tiny() -> &'static PaperResults {
+        static R: OnceLock<PaperResults> = OnceLock::new();
+        R.get_or_init(|| {
+            let model = crate::model::load("ssrms-5m", None).expect("the paper's arm loads");
+            let step = 30f64.to_radians();
+            let o = PaperOptions { samples: 2000, step, ckpi_step: step, tolerance: step, ..PaperOptions::quick() };
+            run(&model, &o, &|_: &str, _: &str| {}).expect("the tiny study runs")
+        })
+    }
+
+    /// The text of `<section class="figure" id="figN">` up to its end.
+    fn sections(page: &str, n: u32) -> Vec<&str> {
+        let open = format!("<section class=\"figure\" id=\"fig{n}\">");
+        page.match_indices(&open).map(|(i, _)| &page[i..i + page[i..].find("</section>").expect("sections close")]).collect()
+    }
+
+    /// Every `<svg>…</svg>` of the page.
+    fn svgs(page: &str) -> Vec<&str> {
+        page.match_indices("<svg").map(|(i, _)| &page[i..i + page[i..].find("</svg>").expect("svg closes")]).collect()
+    }
+
+    #[test]
+    fn numbers_read_well() {
+        assert_eq!(num(75.00000000000001), "75");
+        assert_eq!(num(-89.99999999999999), "-90");
+        assert_eq!(num(5426.412344526386), "5426");
+        assert_eq!(num(0.5616828060018076), "0.5617");
+        assert_eq!(num(123.46658278705564), "123.5");
+        assert_eq!(num(0.006), "0.006");
+        assert_eq!(num(8.058315313481749e-5), "8.058e-5");
+        assert_eq!(num(1e-4), "1e-4");
+        assert_eq!(num(f64::NAN), "n/a");
+        assert_eq!(deg(3.0000000000000004), "3°");
+        assert_eq!(signed_deg(4.0), "+4°");
+        assert_eq!(criterion_axis("volume-ratio:0.4"), "V_P (m³)");
+        assert_eq!(criterion_axis("ckpi:0.006"), "CI");
+    }
+
+    #[test]
+    fn bands_wrap_into_the_axis() {
+        let axis = (-180.0, 180.0);
+        assert_eq!(wrap_band([-79.0, 79.0], axis), vec![[-79.0, 79.0]]);
+        assert_eq!(wrap_band([96.0, 447.0], axis), vec![[-180.0, 87.0], [96.0, 180.0]]);
+        assert_eq!(wrap_band([-180.0, -180.0], axis), vec![[-180.0, -180.0], [180.0, 180.0]]);
+        assert_eq!(wrap_band([-180.0, 180.0], axis), vec![[-180.0, 180.0]]);
+        assert!(wrap_band([f64::NAN, 1.0], axis).is_empty());
+    }
+
+    #[test]
+    fn every_figure_has_one_section_with_a_chart_or_an_error() {
+        let r = tiny();
+        let page = paper_report(r);
+        for n in 4..=10 {
+            let s = sections(&page, n);
+            assert_eq!(s.len(), 1, "Fig. {n} appears once");
+            assert!(s[0].contains("<svg") || s[0].contains("class=\"error-box\""), "Fig. {n} has a chart or an error box");
+        }
+        for case in &r.limit_cases {
+            let s = sections(&page, case.figure)[0];
+            match case.outcome.ok() {
+                Some(res) => assert_eq!(s.matches("<svg").count(), res.joints.len(), "Fig. {}: one chart per joint", case.figure),
+                None => assert!(s.contains("error-box")),
+            }
+        }
+        assert!(page.starts_with("<!DOCTYPE html>") && page.ends_with("</html>\n"));
+        assert!(page.contains("<style>") && !page.contains("<script"));
+    }
+
+    #[test]
+    fn the_paper_arm_gets_the_comparison_tables() {
+        let r = tiny();
+        assert!(r.paper.is_some());
+        let page = paper_report(r);
+        let solved = r.limit_cases.iter().filter(|c| c.outcome.ok().is_some());
+        for case in solved {
+            let s = sections(&page, case.figure)[0];
+            assert!(s.contains("class=\"compare paper-compare\""), "Fig. {} compares with the paper", case.figure);
+            assert!(s.contains("<th>paper</th>"));
+        }
+        if r.coping.ok().is_some() {
+            assert!(sections(&page, 9)[0].contains("paper-compare"));
+        }
+        if r.lock_analysis.ok().is_some() {
+            assert!(sections(&page, 10)[0].contains("paper-compare"));
+        }
+    }
+
+    #[test]
+    fn failed_cases_show_their_message() {
+        let mut r = tiny().clone();
+        fn failed<T>(msg: &str) -> Outcome<T> {
+            Outcome { status: "error", error: Some(msg.to_string()), result: None, seconds: 0.5 }
+        }
+        r.limit_cases[0].outcome = failed("no lock angle meets <volume> & more");
+        r.coping = failed("coping went wrong");
+        r.lock_analysis = failed("analysis went wrong");
+        let page = paper_report(&r);
+        let fig = r.limit_cases[0].figure;
+        let s = sections(&page, fig)[0];
+        assert!(s.contains("error-box") && s.contains("no lock angle meets &lt;volume&gt; &amp; more"));
+        assert!(!s.contains("<svg"));
+        assert!(sections(&page, 9)[0].contains("coping went wrong"));
+        assert!(sections(&page, 10)[0].contains("analysis went wrong"));
+        for n in 4..=10 {
+            assert_eq!(sections(&page, n).len(), 1);
+        }
+    }
+
+    #[test]
+    fn odd_values_never_reach_the_svg() {
+        let mut r = tiny().clone();
+        let res = r.limit_cases[1].outcome.result.as_mut().expect("Fig. 5 is solved on the paper's arm");
+        let n = res.joints[0].values.len();
+        res.joints[0].values = (0..n).map(|k| [f64::NAN, f64::INFINITY, 1.0, f64::NEG_INFINITY][k % 4]).collect();
+        res.joints[1].values = vec![f64::NAN; n];
+        res.joints[1].threshold = f64::NAN;
+        res.joints[2].angles_deg.clear();
+        res.joints[2].values.clear();
+        res.joints[3].values = vec![0.0; n];
+        res.joints[3].threshold = 0.0;
+        res.joints[4].limits_deg = [f64::NAN, f64::INFINITY];
+        if let Some(c) = r.coping.result.as_mut() {
+            c.events[0].values = vec![f64::NAN; c.events[0].values.len()];
+            c.events[0].value = f64::NAN;
+            c.events[0].worst_without_limits = Some(f64::INFINITY);
+        }
+        if let Some(a) = r.lock_analysis.result.as_mut() {
+            a.sub_indices.iter_mut().for_each(|row| row[0] = f64::NAN);
+            a.sub_indices.iter_mut().for_each(|row| row[1] = 0.0);
+            a.peak_ckpi = f64::NAN;
+        }
+        let page = paper_report(&r);
+        let all = svgs(&page);
+        assert!(all.len() > 10);
+        for s in all {
+            assert!(!s.contains("NaN") && !s.contains("inf"), "no NaN or infinity in SVG");
+        }
+        assert!(!paper_report(tiny()).contains("NaN"));
+    }
+
+    #[test]
+    fn a_chart_of_nothing_still_draws() {
+        let empty: [f64; 0] = [];
+        let c = Chart::angles((300, 200), "y", None).curve("", &empty, &empty[..], CURVE);
+        assert!(svg(&c).starts_with("<svg"));
+        let c = Chart::angles((300, 200), "y", Some([f64::NAN, f64::NAN])).threshold(f64::NAN).marker(f64::NAN, 1.0, "x", OURS);
+        assert!(svg(&c).starts_with("<svg"));
+    }
+
+    /// Writes the page of a `--quick` study for a person to look at:
+    /// `cargo test --release -p kinfault --lib report::html -- --ignored`.
+    #[test]
+    #[ignore]
+    fn write_quick_report_for_review() {
+        let model = crate::model::load("ssrms-5m", None).expect("the paper's arm loads");
+        let r = run(&model, &PaperOptions::quick(), &|_: &str, _: &str| {}).expect("the quick study runs");
+        let path = std::env::var("KINFAULT_REPORT").unwrap_or_else(|_| "/tmp/report-test.html".into());
+        std::fs::write(&path, paper_report(&r)).expect("the page is written");
+        std::fs::write(format!("{path}.tiny.html"), paper_report(tiny())).expect("the page is written");
+    }
 }
