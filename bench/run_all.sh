@@ -2,8 +2,10 @@
 # Run kinfault's criterion kernels bench, the NumPy and Pinocchio baselines,
 # and print a table of ns/config and ratios.
 #
-#   bench/run_all.sh [--skip-cargo] [--skip-pinocchio] [--n N]
+#   bench/run_all.sh [--skip-cargo] [--cargo-filter REGEX] [--skip-pinocchio] [--n N]
 #
+# --cargo-filter passes a criterion filter, e.g. 'per_config|workspace' to
+# skip the (slow, unused here) sweep group.
 # RAYON_NUM_THREADS=1 bench/run_all.sh   gives kinfault's one-thread figures
 # (the baselines are single-threaded).  Results and logs: bench/target/results/.
 set -uo pipefail
@@ -14,12 +16,14 @@ PY="${PYTHON:-python3}"
 skip_cargo=0
 skip_pin=0
 n=200000
+filter=()
 while [ $# -gt 0 ]; do
   case "$1" in
     --skip-cargo) skip_cargo=1 ;;
     --skip-pinocchio) skip_pin=1 ;;
     --n) n="$2"; shift ;;
-    -h|--help) sed -n '2,9p' "$0"; exit 0 ;;
+    --cargo-filter) filter=("$2"); shift ;;
+    -h|--help) sed -n '2,10p' "$0"; exit 0 ;;
     *) echo "unknown option: $1" >&2; exit 2 ;;
   esac
   shift
@@ -41,13 +45,13 @@ if [ "$skip_pin" = 0 ] && ! "$PY" -c "import pinocchio" 2>/dev/null; then
   "$PY" -m pip install --quiet pin cmeel-eigen || echo "pip install pin failed: Pinocchio skipped"
 fi
 
-echo "== kinfault: cargo bench -p kinfault --bench kernels -- --noplot"
+echo "== kinfault: cargo bench -p kinfault --bench kernels -- --noplot ${filter[*]:-}"
 if [ "$skip_cargo" = 1 ]; then
   echo "skipped (--skip-cargo); the table uses whatever criterion results already exist"
 elif [ ! -f "$root/crates/kinfault/benches/kernels.rs" ] && ! grep -qs 'name *= *"kernels"' "$root/crates/kinfault/Cargo.toml"; then
   echo "kinfault's criterion bench 'kernels' does not exist (yet); continuing without it"
 else
-  if (cd "$root" && cargo bench -p kinfault --bench kernels -- --noplot) >"$out/cargo_bench.log" 2>&1; then
+  if (cd "$root" && cargo bench -p kinfault --bench kernels -- --noplot "${filter[@]}") >"$out/cargo_bench.log" 2>&1; then
     grep -E '^(per_config|workspace|sweep)/|time:|thrpt:' "$out/cargo_bench.log" || tail -20 "$out/cargo_bench.log"
   else
     echo "cargo bench failed (see $out/cargo_bench.log); continuing — older criterion results, if any, are used:"

@@ -7,6 +7,7 @@
 //! visible note in the page, and non-finite values are skipped (a curve breaks there).
 
 use super::escape;
+use super::tolerance::{tolerance_section, MAP_STYLE};
 use crate::paper::{CopingEvent, CopingSummary, JointCurve, LimitsCase, LimitsCaseResult, LockAnalysis, Outcome, PaperResults};
 use crate::sweep::Invariance;
 use plotters::backend::SVGBackend;
@@ -537,7 +538,7 @@ fn head(r: &PaperResults) -> String {
     format!(
         "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\
          <meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\
-         <title>kinfault report: {}</title>\n<style>\n{CSS}</style></head>\n<body><main>\n\
+         <title>kinfault report: {}</title>\n<style>\n{CSS}{MAP_STYLE}</style></head>\n<body><main>\n\
          <h1>kinfault: joint-failure study of {}</h1>\n\
          <p class=\"note\">A reproduction of Section IV of “Coping Strategy for Multi-Joint Multi-Type Asynchronous Failure \
          of a Space Manipulator”: artificial joint limits (Figs. 4–8), the coping scenario (Fig. 9) and the J4 lock-angle \
@@ -990,6 +991,16 @@ fn settings_section(r: &PaperResults) -> String {
 }
 
 /// The whole page.
+/// Beyond the paper: the failure-tolerance map of the scenario's criterion.
+fn tolerance_part(r: &PaperResults) -> String {
+    let Some(t) = &r.tolerance else { return String::new() };
+    let body = match (t.ok(), &t.error) {
+        (Some(m), _) => tolerance_section(m),
+        (None, e) => format!("<p class=\"error\">{}</p>", escape(e.as_deref().unwrap_or("failed"))),
+    };
+    format!("<section id=\"tolerance\"><h2>Beyond the paper: failure-tolerance map</h2>{body}<p>Time: {:.1} s.</p></section>\n", t.seconds)
+}
+
 pub fn paper_report(r: &PaperResults) -> String {
     let mut out = head(r);
     out.push_str(&model_section(r));
@@ -999,6 +1010,7 @@ pub fn paper_report(r: &PaperResults) -> String {
     }
     out.push_str(&coping_figure(r));
     out.push_str(&lock_figure(r));
+    out.push_str(&tolerance_part(r));
     out.push_str(&settings_section(r));
     out.push_str("</main></body></html>\n");
     out
