@@ -20,7 +20,6 @@ import json
 import math
 import os
 import platform
-import shutil
 import subprocess
 import sys
 import time
