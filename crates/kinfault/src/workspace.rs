@@ -32,7 +32,7 @@
 //! Positions and orientations are expressed in the first moving joint's frame, so locking
 //! the base joint at any angle changes no figure (SPEC §2).
 
-use crate::indices::gram_singular_values;
+use crate::indices::{batch_singular_value_indices, gram_singular_values, BatchIndices, JacobianBatch, LANES, SINGULAR_TOLERANCE};
 use crate::kinematics::{cross, dot, mat_vec, Chain, Data, Pose, V3};
 use crate::model::{JointRange, Model};
 use crate::sampling::JointSamples;
@@ -275,6 +275,54 @@ impl Frame {
 
 pub(crate) const CHUNK: usize = 2048;
 
+/// σ_min, k and w of the samples of one chunk (`s.len()` of them). `jacobian(i, cols)` writes
+/// sample i's Jacobian columns (and records whatever else the caller needs of sample i).
+/// Samples go through the lane-batched kernel [`LANES`] at a time; each lane is computed as if
+/// alone, so the grouping changes no result. Arms of more than 7 moving joints take the scalar
+/// Gram route.
+pub(crate) fn chunk_indices(
+    dof: usize,
+    inv_length: f64,
+    s: &mut [f64],
+    k: &mut [f64],
+    w: &mut [f64],
+    mut jacobian: impl FnMut(usize, &mut [[f64; 6]]),
+) {
+    let n = s.len();
+    let mut cols = [[0.0; 6]; 7];
+    let mut put = |i: usize, smin: f64, smax: f64, prod: f64| {
+        s[i] = smin;
+        k[i] = if smin > SINGULAR_TOLERANCE * smax { smax / smin } else { f64::INFINITY };
+        w[i] = prod;
+    };
+    if dof > 7 {
+        let mut big = vec![[0.0; 6]; dof];
+        for i in 0..n {
+            jacobian(i, &mut big);
+            let mut sv = [0.0; 6];
+            let m = gram_singular_values(&big, inv_length, &mut sv);
+            put(i, sv[m - 1], sv[0], sv[..m].iter().product());
+        }
+        return;
+    }
+    let mut batch = JacobianBatch::new(dof);
+    let mut out = BatchIndices::default();
+    for g in (0..n).step_by(LANES) {
+        let lanes = (n - g).min(LANES);
+        for l in 0..LANES {
+            // A short last group repeats its last sample in the spare lanes.
+            if l < lanes {
+                jacobian(g + l, &mut cols[..dof]);
+            }
+            batch.set_lane(l, &cols[..dof]);
+        }
+        batch_singular_value_indices(&batch, inv_length, &mut out);
+        for l in 0..lanes {
+            put(g + l, out.smin[l], out.smax[l], out.product[l]);
+        }
+    }
+}
+
 /// Maps the samples through `model` with the moving joints over `ranges`, into `points`.
 /// Parallel over fixed chunks, so the result does not depend on the thread count.
 pub fn fill_points(model: &Model, ranges: &[JointRange], samples: &JointSamples, opts: &EvalOptions, points: &mut Points) -> Frame {
@@ -298,29 +346,26 @@ pub fn fill_points(model: &Model, ranges: &[JointRange], samples: &JointSamples,
             || (Data::new(&chain), vec![0.0; dof]),
             |(data, q), (c, ((coords, bins), ((s, k), w)))| {
                 let base = c * CHUNK;
-                for i in 0..coords.len() {
-                    let idx = base + i;
+                let angles = |i: usize, q: &mut [f64]| {
                     for (jj, r) in ranges.iter().enumerate() {
-                        q[jj] = r.min + cols[jj][idx] * r.width();
+                        q[jj] = r.min + cols[jj][base + i] * r.width();
                     }
                     if frame.axisymmetric {
                         q[0] = 0.0;
                     }
-                    let pose = if opts.indices {
+                };
+                if opts.indices {
+                    chunk_indices(dof, opts.inv_length, s, k, w, |i, jac| {
+                        angles(i, q);
                         let pose = chain.jacobian_from(&start, q, data);
-                        let mut sv = [0.0; 6];
-                        let m = gram_singular_values(&data.jac, opts.inv_length, &mut sv);
-                        let (smax, smin) = (sv[0], sv[m - 1]);
-                        s[i] = smin;
-                        k[i] = if smin > 1e-12 * smax { smax / smin } else { f64::INFINITY };
-                        w[i] = sv[..m].iter().product();
-                        pose
-                    } else {
-                        chain.forward_from(&start, q)
-                    };
-                    let (xyz, bin) = frame.point(&pose, opts.orientation);
-                    coords[i] = xyz;
-                    bins[i] = bin;
+                        jac.copy_from_slice(&data.jac);
+                        (coords[i], bins[i]) = frame.point(&pose, opts.orientation);
+                    });
+                } else {
+                    for i in 0..coords.len() {
+                        angles(i, q);
+                        (coords[i], bins[i]) = frame.point(&chain.forward_from(&start, q), opts.orientation);
+                    }
                 }
             },
         );

@@ -14,11 +14,10 @@
 //!   `z × p_k` are stored, and the column is `[z × p_suf − m; z]`. A rotation applied to both
 //!   halves of the Jacobian changes no singular value.
 
-use crate::indices::gram_singular_values;
 use crate::kinematics::{cross, dot, mat_vec, Chain, Pose, M3, V3};
 use crate::model::{JointRange, Model};
 use crate::sampling::JointSamples;
-use crate::workspace::{EvalOptions, Frame, Points, CHUNK};
+use crate::workspace::{chunk_indices, EvalOptions, Frame, Points, CHUNK};
 use rayon::prelude::*;
 
 /// A vector turning with the swept joint: `Rot(a, θ)·v = par + cos θ·perp + sin θ·cr`.
@@ -199,38 +198,32 @@ impl SweepBasis {
             .zip(bins.par_chunks_mut(CHUNK))
             .zip(smin.par_chunks_mut(CHUNK).zip(k.par_chunks_mut(CHUNK)).zip(w.par_chunks_mut(CHUNK)))
             .enumerate()
-            .for_each_init(
-                || vec![[0.0; 6]; self.dof],
-                |jac, (ch, ((coords, bins), ((smin, k), w)))| {
-                    for i in 0..coords.len() {
-                        let idx = ch * CHUNK + i;
-                        let p = self.position[idx].at(c, s);
-                        let (xyz, bin) = if self.orientation {
-                            let [d, wv] = &self.roll[idx];
-                            self.frame.point_from(&p, &d.at(c, s), &wv.at(c, s))
-                        } else {
-                            (self.frame.coords(&p).0, 0)
-                        };
-                        coords[i] = xyz;
-                        bins[i] = bin;
-                        if self.indices {
-                            let tool = &self.tool[idx];
-                            for (col, [zt, mt]) in jac.iter_mut().zip(&self.prefix_columns[idx * prefix..(idx + 1) * prefix]) {
-                                let z = zt.at(c, s);
-                                let mo = mt.at(c, s);
-                                *col = column(&z, tool, &mo);
-                            }
-                            jac[prefix..].copy_from_slice(&self.suffix_columns[idx * suffix..(idx + 1) * suffix]);
-                            let mut sv = [0.0; 6];
-                            let m = gram_singular_values(jac, self.inv_length, &mut sv);
-                            let (smax, sm) = (sv[0], sv[m - 1]);
-                            smin[i] = sm;
-                            k[i] = if sm > 1e-12 * smax { smax / sm } else { f64::INFINITY };
-                            w[i] = sv[..m].iter().product();
-                        }
+            .for_each(|(ch, ((coords, bins), ((smin, k), w)))| {
+                let (base, len) = (ch * CHUNK, coords.len());
+                let mut point = |i: usize| {
+                    let idx = base + i;
+                    let p = self.position[idx].at(c, s);
+                    (coords[i], bins[i]) = if self.orientation {
+                        let [d, wv] = &self.roll[idx];
+                        self.frame.point_from(&p, &d.at(c, s), &wv.at(c, s))
+                    } else {
+                        (self.frame.coords(&p).0, 0)
+                    };
+                };
+                if !self.indices {
+                    (0..len).for_each(&mut point);
+                    return;
+                }
+                chunk_indices(self.dof, self.inv_length, smin, k, w, |i, jac| {
+                    point(i);
+                    let idx = base + i;
+                    let tool = &self.tool[idx];
+                    for (col, [zt, mt]) in jac.iter_mut().zip(&self.prefix_columns[idx * prefix..(idx + 1) * prefix]) {
+                        *col = column(&zt.at(c, s), tool, &mt.at(c, s));
                     }
-                },
-            );
+                    jac[prefix..].copy_from_slice(&self.suffix_columns[idx * suffix..(idx + 1) * suffix]);
+                });
+            });
     }
 }
 
