@@ -4,11 +4,17 @@
 //! (infinite at a singularity), `D = 1 / k` and `w` the product of the singular values
 //! (Yoshikawa's manipulability, `sqrt(det(J Jᵀ))` for D_f ≥ 6).
 //!
-//! Two implementations: [`local_indices`] uses nalgebra's SVD (the reference), and
+//! Three implementations: [`local_indices`] uses nalgebra's SVD (the reference);
 //! [`gram_singular_values`] computes the same values as square roots of the eigenvalues of
 //! the smaller Gram matrix (`JᵀJ` for D_f ≤ 6, `JJᵀ` otherwise) with a cyclic Jacobi method
-//! on the stack, for hot loops. The Gram route loses relative accuracy in σ_min of about
-//! `ε·k²`; the tests bound it against the SVD.
+//! on the stack, for hot loops (the Gram route loses relative accuracy in σ_min of about
+//! `ε·k²`; the tests bound it against the SVD); and [`batch_singular_value_indices`] does
+//! [`LANES`] configurations at once in vectorised, branch-free code, as accurately as the
+//! SVD (pivoted QR first, then Jacobi on a well-conditioned scaled Gram matrix).
+
+// Index loops mirror the matrix formulas; in the batched kernel they must stay index loops
+// with constant bounds (see the note above `each_pair!`).
+#![allow(clippy::needless_range_loop)]
 
 use nalgebra::DMatrix;
 use serde::Serialize;
@@ -149,5 +155,1049 @@ pub(crate) fn symmetric_eigenvalues(a: &mut [[f64; 6]; 6], m: usize, out: &mut [
     }
     for i in 0..m {
         out[i] = a[i][i];
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Lane-batched kernel.
+// ---------------------------------------------------------------------------------------------
+
+/// Configurations processed together by [`batch_singular_value_indices`].
+pub const LANES: usize = 8;
+
+/// One value per lane.
+pub type Lanes = [f64; LANES];
+
+/// Upper bound on the Jacobi sweeps of the batched kernel.
+pub const MAX_SWEEPS: usize = 30;
+
+/// Jacobian columns of [`LANES`] configurations in structure-of-arrays layout:
+/// `cols[j][row][lane]` is row `row` (linear rows 0–2 first, as in
+/// [`crate::kinematics::Data::jac`]) of column `j` of the Jacobian of configuration `lane`.
+/// Columns `dof..7` are ignored. All lanes share `dof`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C, align(64))]
+pub struct JacobianBatch {
+    pub cols: [[Lanes; 6]; 7],
+    /// Number of columns D_f, 1..=7.
+    pub dof: usize,
+}
+
+impl JacobianBatch {
+    /// All-zero batch of `dof` columns.
+    pub fn new(dof: usize) -> Self {
+        assert!((1..=7).contains(&dof), "JacobianBatch: dof {dof} not in 1..=7");
+        JacobianBatch { cols: [[[0.0; LANES]; 6]; 7], dof }
+    }
+
+    /// Stores the Jacobian columns `cols` (as in [`crate::kinematics::Data::jac`]) in `lane`.
+    #[inline]
+    pub fn set_lane(&mut self, lane: usize, cols: &[[f64; 6]]) {
+        assert_eq!(cols.len(), self.dof);
+        for (j, col) in cols.iter().enumerate() {
+            for r in 0..6 {
+                self.cols[j][r][lane] = col[r];
+            }
+        }
+    }
+}
+
+/// Indices of [`LANES`] configurations from [`batch_singular_value_indices`].
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct BatchIndices {
+    /// Smallest of the min(6, D_f) singular values.
+    pub smin: Lanes,
+    /// Largest singular value.
+    pub smax: Lanes,
+    /// Product of the min(6, D_f) singular values (manipulability).
+    pub product: Lanes,
+}
+
+/// σ_min, σ_max and ∏σ of the [`LANES`] Jacobians in `jac`, linear rows scaled by `inv_length`.
+///
+/// Every lane is computed as if alone: its result is bit-identical whatever the other lanes
+/// hold. See [`batch_singular_values`] for the method and its accuracy.
+#[inline]
+pub fn batch_singular_value_indices(jac: &JacobianBatch, inv_length: f64, out: &mut BatchIndices) {
+    let mut sv = [[0.0; LANES]; 6];
+    let m = batch_singular_values(jac, inv_length, &mut sv);
+    out.smax = sv[0];
+    out.smin = sv[m - 1];
+    out.product = sv[0];
+    for s in &sv[1..m] {
+        for l in 0..LANES {
+            out.product[l] *= s[l];
+        }
+    }
+}
+
+/// The min(6, D_f) singular values of each lane's Jacobian (linear rows scaled by
+/// `inv_length`), descending: `out[i][lane]` is σ_{i+1}. Returns min(6, D_f).
+///
+/// Method, branch-free across lanes: A = J (D_f ≤ 6) or Jᵀ (D_f = 7), with m = min(6, D_f)
+/// columns; Householder QR with column pivoting, A P = Q R; the Gram matrix G = R Rᵀ (m × m,
+/// scaled by a power of 4); two-sided Jacobi sweeps on G in a round-robin order, rotating a
+/// pair while |g_pq| > 10⁻¹¹·√(g_pp g_qq), until no pair of any lane needs it (at most
+/// [`MAX_SWEEPS`]; 4–5 for arm Jacobians); σ_i = √λ_i.
+///
+/// Accuracy: the pivoting grades the rows of R, so G = D H D with H well conditioned, and
+/// Jacobi with a relative stopping test then finds every eigenvalue to a relative accuracy
+/// of order ε·κ(H) (Demmel–Veselić), not ε·κ(J)² as the plain Gram route of
+/// [`gram_singular_values`]: σ_min comes out about as accurately as from an SVD (relative
+/// error ≲ ε·σ_max/σ_min; the tests see ≤ 2·10⁻¹⁰ against nalgebra's SVD at condition
+/// numbers up to 10⁶). The rotation angles come from a rational approximation (no square
+/// root; one division), exact to third order for small angles, so convergence stays
+/// quadratic; the rotations themselves are orthogonal to rounding.
+///
+/// Each lane's matrices are worked on as scalar code in a `for lane in 0..LANES` loop that
+/// LLVM vectorises (stable Rust, no intrinsics). On x86-64 builds without AVX2 and FMA
+/// enabled at compile time, a copy compiled for AVX2 + FMA is chosen at run time when the CPU
+/// has them, and with the `avx512` cargo feature a copy for AVX-512 before that; results
+/// then differ from the portable copy in the last bits (fused multiply–adds), but are the
+/// same for every lane and call on one machine.
+#[inline]
+pub fn batch_singular_values(jac: &JacobianBatch, inv_length: f64, out: &mut [Lanes; 6]) -> usize {
+    batch_singular_values_sweeps(jac, inv_length, out).0
+}
+
+/// [`batch_singular_values`], also returning the number of Jacobi sweeps run (the largest
+/// over the lanes): `(min(6, D_f), sweeps)`.
+pub fn batch_singular_values_sweeps(jac: &JacobianBatch, inv_length: f64, out: &mut [Lanes; 6]) -> (usize, usize) {
+    #[cfg(all(target_arch = "x86_64", feature = "avx512"))]
+    {
+        if avx512::available() {
+            // SAFETY: the CPU has the features `avx512::dispatch` is compiled for.
+            return unsafe { avx512::dispatch(jac, inv_length, out) };
+        }
+    }
+    #[cfg(all(target_arch = "x86_64", not(all(target_feature = "avx2", target_feature = "fma"))))]
+    {
+        if avx2_fma::available() {
+            // SAFETY: as above.
+            return unsafe { avx2_fma::dispatch(jac, inv_length, out) };
+        }
+    }
+    portable(jac, inv_length, out)
+}
+
+/// The kernel compiled for the build's target features.
+#[inline(never)]
+fn portable(jac: &JacobianBatch, inv_length: f64, out: &mut [Lanes; 6]) -> (usize, usize) {
+    dispatch::<{ cfg!(target_feature = "fma") }, true>(jac, inv_length, out)
+}
+
+/// The kernel for each D_f, instantiated with `FMA` (fused multiply–adds) and `SPLIT`
+/// (work on lanes l and l + LANES/2 in one loop iteration: two independent instruction
+/// streams when a vector holds LANES/2 values, which hides the latency of the rotations'
+/// dependency chains; with 8-wide vectors it would halve the vector width instead).
+#[inline(always)]
+fn dispatch<const FMA: bool, const SPLIT: bool>(jac: &JacobianBatch, inv_length: f64, out: &mut [Lanes; 6]) -> (usize, usize) {
+    match jac.dof {
+        1 => (1, kernel_cols::<1, FMA, SPLIT>(jac, inv_length, out)),
+        2 => (2, kernel_cols::<2, FMA, SPLIT>(jac, inv_length, out)),
+        3 => (3, kernel_cols::<3, FMA, SPLIT>(jac, inv_length, out)),
+        4 => (4, kernel_cols::<4, FMA, SPLIT>(jac, inv_length, out)),
+        5 => (5, kernel_cols::<5, FMA, SPLIT>(jac, inv_length, out)),
+        6 => (6, kernel_cols::<6, FMA, SPLIT>(jac, inv_length, out)),
+        7 => (6, kernel_rows::<FMA, SPLIT>(jac, inv_length, out)),
+        d => panic!("JacobianBatch: dof {d} not in 1..=7"),
+    }
+}
+
+/// Copies of [`dispatch`] compiled for an instruction-set extension (runtime detection).
+#[cfg(target_arch = "x86_64")]
+macro_rules! isa_copy {
+    ($(#[$attr:meta])* $name:ident, $features:literal, [$($detect:tt),*], split = $split:literal) => {
+        $(#[$attr])*
+        mod $name {
+            use super::{JacobianBatch, Lanes};
+
+            pub(super) fn available() -> bool {
+                $(std::is_x86_feature_detected!($detect))&&*
+            }
+
+            /// [`super::dispatch`] compiled for these features. Safety: the CPU must have them
+            /// ([`available`]).
+            #[target_feature(enable = $features)]
+            #[inline(never)]
+            pub(super) unsafe fn dispatch(jac: &JacobianBatch, inv_length: f64, out: &mut [Lanes; 6]) -> (usize, usize) {
+                super::dispatch::<true, $split>(jac, inv_length, out)
+            }
+        }
+    };
+}
+
+#[cfg(target_arch = "x86_64")]
+isa_copy!(
+    #[cfg(not(all(target_feature = "avx2", target_feature = "fma")))]
+    avx2_fma,
+    "avx2,fma",
+    ["avx2", "fma"],
+    split = true
+);
+
+// AVX-512 target features need Rust ≥ 1.89 (the crate's MSRV is 1.80), hence the opt-in
+// feature. Under a generic `target-cpu` LLVM then uses 512-bit vectors (with
+// `-C target-cpu=native` it prefers 256-bit ones on this CPU and the AVX2 path is as good).
+#[cfg(target_arch = "x86_64")]
+isa_copy!(
+    #[cfg(feature = "avx512")]
+    avx512,
+    "avx512f,avx512dq,avx512vl,avx2,fma",
+    ["avx512f", "avx512dq", "avx512vl", "avx2", "fma"],
+    split = false
+);
+
+// How the kernel vectorises: every step is written as scalar code for one lane on local
+// arrays, with all loops over matrix indices fully unrolled (constant bounds, or spelled out
+// by `each_pair!`) and every data-dependent choice a select, and is called in a
+// `for l in 0..LANES` loop. That loop is then the innermost loop, with a straight-line body
+// and unit-stride accesses `x[..][..][l]`, which LLVM's loop vectoriser turns into one or a
+// few vector iterations; a lane's matrices stay in registers inside the body. (The opposite
+// nesting, lane loops innermost, is left to the SLP vectoriser, which scalarises the selects
+// and, with AVX-512, vectorises the rolled matrix loops with gathers instead.) A loop inside
+// the lane loop's body (even over sweeps) stops it from vectorising.
+
+/// `a·b + c`, fused when `FMA` (only where the target has FMA: elsewhere `mul_add` is a
+/// library call).
+#[inline(always)]
+fn fma<const FMA: bool>(a: f64, b: f64, c: f64) -> f64 {
+    if FMA {
+        a.mul_add(b, c)
+    } else {
+        a * b + c
+    }
+}
+
+/// Expands `$m!(P, Q)` for every pair 0 ≤ P < Q < 6, in row order.
+macro_rules! each_pair {
+    ($m:ident) => {
+        $m!(0, 1);
+        $m!(0, 2);
+        $m!(0, 3);
+        $m!(0, 4);
+        $m!(0, 5);
+        $m!(1, 2);
+        $m!(1, 3);
+        $m!(1, 4);
+        $m!(1, 5);
+        $m!(2, 3);
+        $m!(2, 4);
+        $m!(2, 5);
+        $m!(3, 4);
+        $m!(3, 5);
+        $m!(4, 5);
+    };
+}
+
+/// Expands `$m!(P, Q)` for every pair 0 ≤ P < Q < 6 in a round-robin order: five rounds of
+/// three disjoint pairs. The rotations of a round are independent, so their dependency
+/// chains (division included) overlap; in row order each rotation waits for the previous
+/// one, which costs more than the slightly slower convergence of this order.
+macro_rules! each_pair_parallel {
+    ($m:ident) => {
+        $m!(0, 5);
+        $m!(1, 4);
+        $m!(2, 3);
+        $m!(0, 4);
+        $m!(1, 2);
+        $m!(3, 5);
+        $m!(0, 3);
+        $m!(1, 5);
+        $m!(2, 4);
+        $m!(0, 2);
+        $m!(1, 3);
+        $m!(4, 5);
+        $m!(0, 1);
+        $m!(2, 5);
+        $m!(3, 4);
+    };
+}
+
+#[inline(always)]
+fn row_scale(r: usize, inv_length: f64) -> f64 {
+    if r < 3 {
+        inv_length
+    } else {
+        1.0
+    }
+}
+
+/// D_f ≤ 6: A = J, 6 × M.
+#[inline(always)]
+fn kernel_cols<const M: usize, const FMA: bool, const SPLIT: bool>(jac: &JacobianBatch, inv_length: f64, out: &mut [Lanes; 6]) -> usize {
+    let mut st = State::<M>::new();
+    let load = |l: usize| {
+        let mut a = [[0.0; 6]; M];
+        for j in 0..M {
+            for r in 0..6 {
+                a[j][r] = jac.cols[j][r][l] * row_scale(r, inv_length);
+            }
+        }
+        a
+    };
+    if SPLIT {
+        for l in 0..LANES / 2 {
+            st.start_lane::<6, FMA>(l, load(l));
+            st.start_lane::<6, FMA>(l + LANES / 2, load(l + LANES / 2));
+        }
+    } else {
+        for l in 0..LANES {
+            st.start_lane::<6, FMA>(l, load(l));
+        }
+    }
+    st.finish::<FMA, SPLIT>(out)
+}
+
+/// D_f = 7: A = Jᵀ, 7 × 6 (σ(J) = σ(Jᵀ)).
+#[inline(always)]
+fn kernel_rows<const FMA: bool, const SPLIT: bool>(jac: &JacobianBatch, inv_length: f64, out: &mut [Lanes; 6]) -> usize {
+    let mut st = State::<6>::new();
+    let load = |l: usize| {
+        let mut a = [[0.0; 7]; 6];
+        for r in 0..6 {
+            let s = row_scale(r, inv_length);
+            for j in 0..7 {
+                a[r][j] = jac.cols[j][r][l] * s;
+            }
+        }
+        a
+    };
+    if SPLIT {
+        for l in 0..LANES / 2 {
+            st.start_lane::<7, FMA>(l, load(l));
+            st.start_lane::<7, FMA>(l + LANES / 2, load(l + LANES / 2));
+        }
+    } else {
+        for l in 0..LANES {
+            st.start_lane::<7, FMA>(l, load(l));
+        }
+    }
+    st.finish::<FMA, SPLIT>(out)
+}
+
+/// Relative off-diagonal level |g_pq| / √(g_pp g_qq) above which a pair is rotated; a lane
+/// has converged when no pair is above it. Then G = D (I + E) D with ‖E‖₂ ≤ (m − 1)·τ, so
+/// every eigenvalue is within a relative (m − 1)·τ of its diagonal entry (Demmel–Veselić):
+/// 5·10⁻¹¹ for m = 6, half that for σ. Convergence is quadratic, so the sweep that brings a
+/// lane below τ usually brings it to ε anyway; stopping at τ rather than ε saves the sweep
+/// that would only confirm it.
+const STOP_RHO: f64 = 1e-11;
+
+/// Sweeps that (nearly) every lane needs, run before the first convergence check.
+const fn first_sweeps(m: usize) -> usize {
+    match m {
+        0 | 1 => 0,
+        2 => 2,
+        3 => 3,
+        _ => 4,
+    }
+}
+
+/// The lanes' Gram matrices during the Jacobi iteration.
+struct State<const M: usize> {
+    /// Upper triangles, scaled by 4^−j (see `unscale`).
+    g: [[Lanes; M]; M],
+    /// Per lane: 2^j, so that σ = 2^j √λ(g).
+    unscale: Lanes,
+    /// Per lane: some pair still fails the stopping test.
+    open: [bool; LANES],
+}
+
+impl<const M: usize> State<M> {
+    #[inline(always)]
+    fn new() -> Self {
+        State { g: [[[0.0; LANES]; M]; M], unscale: [1.0; LANES], open: [false; LANES] }
+    }
+
+    /// Lane `l`: the Gram matrix of the L × M matrix with columns `a` (see
+    /// [`gram_of_pivoted_r`]), scaled by a power of 4 to a trace in [1, 4), the sweeps every
+    /// lane needs and the first convergence check.
+    #[inline(always)]
+    fn start_lane<const L: usize, const FMA: bool>(&mut self, l: usize, a: [[f64; L]; M]) {
+        let mut g = gram_of_pivoted_r::<M, L, FMA>(a);
+        let mut trace = 0.0;
+        for i in 0..M {
+            trace += g[i][i];
+        }
+        // trace = 2^e·(1 + f): scale by 4^−j with j = ⌊e / 2⌋, exactly (not for a zero,
+        // subnormal or non-finite trace). The rotation formula takes 6th powers of the
+        // entries, which must neither overflow nor underflow.
+        let e = ((trace.to_bits() >> 52) & 0x7ff) as i64 - 1023;
+        let j = if (f64::MIN_POSITIVE..=f64::MAX).contains(&trace) { e >> 1 } else { 0 };
+        let down = f64::from_bits(((1023 - 2 * j) as u64) << 52);
+        for i in 0..M {
+            for k in i..M {
+                g[i][k] *= down;
+            }
+        }
+        self.unscale[l] = f64::from_bits(((1023 + j) as u64) << 52);
+        // Diagonal entries below (m·ε)²·trace are rounding noise (a rank-deficient matrix).
+        let eps = M as f64 * f64::EPSILON;
+        let noise = eps * eps * (trace * down);
+        // Written out: a loop here would stop the lane loop from vectorising.
+        if first_sweeps(M) > 0 {
+            sweep::<M, FMA>(&mut g, noise);
+        }
+        if first_sweeps(M) > 1 {
+            sweep::<M, FMA>(&mut g, noise);
+        }
+        if first_sweeps(M) > 2 {
+            sweep::<M, FMA>(&mut g, noise);
+        }
+        if first_sweeps(M) > 3 {
+            sweep::<M, FMA>(&mut g, noise);
+        }
+        self.open[l] = !converged::<M>(&g, noise);
+        store_lane(&mut self.g, l, &g);
+    }
+
+    /// One more sweep and convergence check of lane `l`.
+    #[inline(always)]
+    fn sweep_lane<const FMA: bool>(&mut self, l: usize) {
+        let mut g = load_lane(&self.g, l);
+        let mut trace = 0.0;
+        for i in 0..M {
+            trace += g[i][i];
+        }
+        let eps = M as f64 * f64::EPSILON;
+        let noise = eps * eps * trace;
+        sweep::<M, FMA>(&mut g, noise);
+        self.open[l] = !converged::<M>(&g, noise);
+        store_lane(&mut self.g, l, &g);
+    }
+
+    /// Sweeps until every lane has converged (or [`MAX_SWEEPS`]), then the singular values,
+    /// descending, into `out`. Returns the sweeps run.
+    #[inline(always)]
+    fn finish<const FMA: bool, const SPLIT: bool>(&mut self, out: &mut [Lanes; 6]) -> usize {
+        let mut sweeps = first_sweeps(M);
+        while self.open.iter().any(|&o| o) && sweeps < MAX_SWEEPS {
+            sweeps += 1;
+            if SPLIT {
+                for l in 0..LANES / 2 {
+                    self.sweep_lane::<FMA>(l);
+                    self.sweep_lane::<FMA>(l + LANES / 2);
+                }
+            } else {
+                for l in 0..LANES {
+                    self.sweep_lane::<FMA>(l);
+                }
+            }
+        }
+        for l in 0..LANES {
+            let mut sv = [0.0; 6];
+            for i in 0..M {
+                // Negative rounding noise → 0; NaN stays NaN.
+                let x = self.g[i][i][l];
+                let x = if x > 0.0 || x.is_nan() { x } else { 0.0 };
+                sv[i] = x.sqrt() * self.unscale[l];
+            }
+            sort_descending::<M>(&mut sv);
+            for i in 0..M {
+                out[i][l] = sv[i];
+            }
+        }
+        sweeps
+    }
+}
+
+#[inline(always)]
+fn load_lane<const M: usize>(g: &[[Lanes; M]; M], l: usize) -> [[f64; M]; M] {
+    let mut x = [[0.0; M]; M];
+    for i in 0..M {
+        for j in i..M {
+            x[i][j] = g[i][j][l];
+        }
+    }
+    x
+}
+
+#[inline(always)]
+fn store_lane<const M: usize>(g: &mut [[Lanes; M]; M], l: usize, x: &[[f64; M]; M]) {
+    for i in 0..M {
+        for j in i..M {
+            g[i][j][l] = x[i][j];
+        }
+    }
+}
+
+/// G = R Rᵀ (upper triangle) of A P = Q R for the L × M matrix A with columns `a` (L ≥ M),
+/// by Householder QR with column pivoting. One lane, branch-free.
+#[inline(always)]
+fn gram_of_pivoted_r<const M: usize, const L: usize, const FMA: bool>(mut a: [[f64; L]; M]) -> [[f64; M]; M] {
+    // Squared norms of the columns' remaining parts (rows k..L), downdated after each step;
+    // they only steer the pivoting.
+    let mut rem = [0.0; M];
+    for j in 0..M {
+        for r in 0..L {
+            rem[j] = fma::<FMA>(a[j][r], a[j][r], rem[j]);
+        }
+    }
+    macro_rules! step {
+        ($k:literal) => {
+            if $k < M {
+                householder_step::<M, L, $k, FMA>(&mut a, &mut rem);
+            }
+        };
+    }
+    step!(0);
+    step!(1);
+    step!(2);
+    step!(3);
+    step!(4);
+    step!(5);
+    // R[i][c] = a[c][i] for c ≥ i; g[i][j] = Σ_{c ≥ j} R[i][c] R[j][c].
+    let mut g = [[0.0; M]; M];
+    for i in 0..M {
+        for j in i..M {
+            let mut acc = 0.0;
+            for c in j..M {
+                acc = fma::<FMA>(a[c][i], a[c][j], acc);
+            }
+            g[i][j] = acc;
+        }
+    }
+    g
+}
+
+/// Step K of the pivoted Householder QR: bring the column of largest remaining norm to K (a
+/// tournament of selects), reflect x = a[K][K..L] onto α e₁ with α = −sign(x₀)‖x‖ (H = I − τ v
+/// vᵀ, v = x − α e₁, τ = 1 / (‖x‖ (‖x‖ + |x₀|)), the identity for x = 0) and apply H to the
+/// columns after K. Leaves R[K][j] in a[j][K].
+#[inline(always)]
+fn householder_step<const M: usize, const L: usize, const K: usize, const FMA: bool>(a: &mut [[f64; L]; M], rem: &mut [f64; M]) {
+    for j in K + 1..M {
+        let swap = rem[j] > rem[K];
+        let (u, v) = (rem[K], rem[j]);
+        rem[K] = if swap { v } else { u };
+        rem[j] = if swap { u } else { v };
+        for r in 0..L {
+            let (u, v) = (a[K][r], a[j][r]);
+            a[K][r] = if swap { v } else { u };
+            a[j][r] = if swap { u } else { v };
+        }
+    }
+    let mut norm2 = 0.0;
+    for r in K..L {
+        norm2 = fma::<FMA>(a[K][r], a[K][r], norm2);
+    }
+    let nrm = norm2.sqrt();
+    let x0 = a[K][K];
+    let alpha = -nrm.copysign(x0);
+    let v0 = x0 - alpha;
+    let den = nrm * (nrm + x0.abs());
+    let tau = if den > 0.0 { 1.0 / den } else { 0.0 };
+    a[K][K] = alpha;
+    for j in K + 1..M {
+        let mut w = v0 * a[j][K];
+        for r in K + 1..L {
+            w = fma::<FMA>(a[K][r], a[j][r], w);
+        }
+        w *= tau;
+        a[j][K] = fma::<FMA>(-w, v0, a[j][K]);
+        rem[j] -= a[j][K] * a[j][K];
+        for r in K + 1..L {
+            a[j][r] = fma::<FMA>(-w, a[K][r], a[j][r]);
+        }
+    }
+}
+
+/// The pair fails the stopping test: |g_pq| > τ·√(g_pp g_qq), both diagonal entries above
+/// the noise level.
+#[inline(always)]
+fn needs_rotation(app: f64, aqq: f64, apq: f64, noise: f64) -> bool {
+    (app > noise) & (aqq > noise) & (apq * apq > (STOP_RHO * STOP_RHO) * (app * aqq))
+}
+
+/// Every pair of the lane's Gram matrix passes the stopping test.
+#[inline(always)]
+fn converged<const M: usize>(g: &[[f64; M]; M], noise: f64) -> bool {
+    let mut open = false;
+    macro_rules! check {
+        ($p:literal, $q:literal) => {
+            if $q < M {
+                open |= needs_rotation(g[$p][$p], g[$q][$q], g[$p][$q], noise);
+            }
+        };
+    }
+    each_pair!(check);
+    !open
+}
+
+/// One sweep of two-sided Jacobi rotations on one lane's Gram matrix (upper triangle). A
+/// pair that passes the stopping test gets exactly the identity, so a converged lane is
+/// left bit-for-bit unchanged however many sweeps the other lanes need.
+#[inline(always)]
+fn sweep<const M: usize, const FMA: bool>(g: &mut [[f64; M]; M], noise: f64) {
+    macro_rules! rot {
+        ($p:literal, $q:literal) => {
+            if $q < M {
+                rotate::<M, $p, $q, FMA>(g, noise);
+            }
+        };
+    }
+    each_pair_parallel!(rot);
+}
+
+/// The rotation in the (P, Q) plane, if the pair fails the stopping test.
+///
+/// The angle: tan 2θ = f / e with e = |g_qq − g_pp|, f = sign(g_qq − g_pp)·2g_pq, |θ| ≤ π/4.
+/// Instead of the exact cos θ, sin θ (two square roots and a division), u = P / Q ≈
+/// tan(θ / 2) with P = f (e²/4 + B e|f| + K f²), Q = e³ + G e²|f| + D e f² + U |f|³, exact
+/// at f = 0 (to O((f/e)³)) and at e = 0, within 0.17 % elsewhere; then cos θ = (Q² − P²) /
+/// (Q² + P²), sin θ = 2PQ / (Q² + P²): one division, and orthogonal to rounding whatever the
+/// error in θ. The small residual g_pq' of the approximate angle is kept, not zeroed.
+#[inline(always)]
+fn rotate<const M: usize, const P: usize, const Q: usize, const FMA: bool>(g: &mut [[f64; M]; M], noise: f64) {
+    // G and D fitted for the smallest maximum relative error of u (0.17 %); B, K and U follow
+    // from the constraints u = x/4 − 5x³/64 + O(x⁴) (x = f/e) and u → tan(π/8) as e → 0.
+    const G: f64 = 1.125;
+    const D: f64 = 0.98515625;
+    const B: f64 = 0.25 * G;
+    const K: f64 = 0.25 * D - 5.0 / 64.0;
+    const U: f64 = K * (std::f64::consts::SQRT_2 + 1.0);
+    let (app, aqq, a) = (g[P][P], g[Q][Q], g[P][Q]);
+    let need = needs_rotation(app, aqq, a, noise);
+    let d = aqq - app;
+    let e = d.abs();
+    let a2 = a + a;
+    let f = flip_sign(a2, d);
+    let af = a2.abs();
+    let f2 = af * af;
+    let pn = f * fma::<FMA>(e, fma::<FMA>(0.25, e, B * af), K * f2);
+    let qn = fma::<FMA>(e, fma::<FMA>(e, e + G * af, D * f2), U * af * f2);
+    let (p2, q2) = (pn * pn, qn * qn);
+    let r = 1.0 / (q2 + p2);
+    let c = (q2 - p2) * r;
+    let s = ((pn + pn) * qn) * r;
+    // g_pp' = g_pp − s·x and g_qq' = g_qq + s·x with x = 2a·c − s·d (any θ);
+    // g_pq' = (c² − s²)·a − cs·d.
+    let x = fma::<FMA>(-s, d, a2 * c);
+    let npp = fma::<FMA>(-s, x, app);
+    let nqq = fma::<FMA>(s, x, aqq);
+    let npq = fma::<FMA>((c - s) * (c + s), a, -(c * s) * d);
+    g[P][P] = if need { npp } else { app };
+    g[Q][Q] = if need { nqq } else { aqq };
+    g[P][Q] = if need { npq } else { a };
+    let c = if need { c } else { 1.0 };
+    let s = if need { s } else { 0.0 };
+    // Rows/columns k ≠ P, Q: (g_kp, g_kq) ← (c g_kp − s g_kq, s g_kp + c g_kq), upper triangle.
+    for k in 0..P {
+        let (u, v) = (g[k][P], g[k][Q]);
+        g[k][P] = fma::<FMA>(-s, v, c * u);
+        g[k][Q] = fma::<FMA>(s, u, c * v);
+    }
+    for k in P + 1..Q {
+        let (u, v) = (g[P][k], g[k][Q]);
+        g[P][k] = fma::<FMA>(-s, v, c * u);
+        g[k][Q] = fma::<FMA>(s, u, c * v);
+    }
+    for k in Q + 1..M {
+        let (u, v) = (g[P][k], g[Q][k]);
+        g[P][k] = fma::<FMA>(-s, v, c * u);
+        g[Q][k] = fma::<FMA>(s, u, c * v);
+    }
+}
+
+/// `x` with its sign flipped where `s` is negative (bitwise, so −0 counts as negative).
+#[inline(always)]
+fn flip_sign(x: f64, s: f64) -> f64 {
+    f64::from_bits(x.to_bits() ^ (s.to_bits() & (1 << 63)))
+}
+
+/// Sorts `v[..M]` descending (odd–even transposition network of selects).
+#[inline(always)]
+fn sort_descending<const M: usize>(v: &mut [f64; 6]) {
+    for round in 0..M {
+        let mut i = round % 2;
+        while i + 1 < M {
+            let (a, b) = (v[i], v[i + 1]);
+            let gt = a > b;
+            v[i] = if gt { a } else { b };
+            v[i + 1] = if gt { b } else { a };
+            i += 2;
+        }
+    }
+}
+
+#[cfg(test)]
+mod batch_tests {
+    use super::*;
+    use crate::kinematics::{Chain, Data, Pose};
+    use crate::model::preset;
+    use crate::Model;
+    use nalgebra::{DMatrix, DVector};
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    type Path = fn(&JacobianBatch, f64, &mut [Lanes; 6]) -> (usize, usize);
+
+    /// The public entry point and every compiled copy of the kernel this CPU can run.
+    fn paths() -> Vec<(&'static str, Path)> {
+        let mut p: Vec<(&'static str, Path)> = vec![("public", batch_singular_values_sweeps), ("portable", portable)];
+        #[cfg(all(target_arch = "x86_64", not(all(target_feature = "avx2", target_feature = "fma"))))]
+        if avx2_fma::available() {
+            p.push(("avx2_fma", |j, i, o| unsafe { avx2_fma::dispatch(j, i, o) }));
+        }
+        #[cfg(all(target_arch = "x86_64", feature = "avx512"))]
+        if avx512::available() {
+            p.push(("avx512", |j, i, o| unsafe { avx512::dispatch(j, i, o) }));
+        }
+        p
+    }
+
+    /// Columns of a 6 × D matrix.
+    fn columns(j: &DMatrix<f64>) -> Vec<[f64; 6]> {
+        (0..j.ncols()).map(|c| std::array::from_fn(|r| j[(r, c)])).collect()
+    }
+
+    /// Singular values, descending, of `j` with its linear rows scaled by `inv_length`.
+    fn svd_desc(j: &DMatrix<f64>, inv_length: f64) -> Vec<f64> {
+        let mut js = j.clone();
+        for r in 0..3 {
+            for c in 0..j.ncols() {
+                js[(r, c)] *= inv_length;
+            }
+        }
+        let mut sv: Vec<f64> = js.singular_values().iter().copied().collect();
+        sv.sort_by(|a, b| b.total_cmp(a));
+        sv
+    }
+
+    fn random_orthogonal(n: usize, rng: &mut impl Rng) -> DMatrix<f64> {
+        DMatrix::from_fn(n, n, |_, _| rng.gen_range(-1.0..1.0)).qr().q()
+    }
+
+    /// Random 6 × d matrices of several kinds, at a random overall scale in [10⁻³, 10³].
+    fn random_matrix(d: usize, kind: usize, rng: &mut impl Rng) -> DMatrix<f64> {
+        let scale = 10f64.powf(rng.gen_range(-3.0..3.0));
+        let m = d.min(6);
+        match kind {
+            // Uniform entries.
+            0 => DMatrix::from_fn(6, d, |_, _| rng.gen_range(-1.0..1.0)) * scale,
+            // U Σ Vᵀ with log-uniform singular values, condition number up to 10⁶; kind 2 pins
+            // it at the chosen value and adds a pair of singular values equal to 10⁻⁹.
+            1 | 2 => {
+                let u = random_orthogonal(6, rng);
+                let v = random_orthogonal(d, rng);
+                let logk = rng.gen_range(0.0..6.0);
+                let mut sig: Vec<f64> = (0..m).map(|i| if i == 0 { 1.0 } else { 10f64.powf(-rng.gen_range(0.0..logk)) }).collect();
+                if kind == 2 {
+                    sig[m - 1] = 10f64.powf(-logk);
+                    if m > 2 {
+                        sig[1] = sig[m - 1] * (1.0 + 1e-9 * rng.gen_range(0.0..1.0));
+                    }
+                }
+                let s = DMatrix::from_fn(6, d, |r, c| if r == c { sig[r] * scale } else { 0.0 });
+                u * s * v.transpose()
+            }
+            // Entries of widely varying size (graded rows and columns).
+            3 => DMatrix::from_fn(6, d, |_, _| rng.gen_range(-1.0..1.0) * 10f64.powf(rng.gen_range(-2.0..2.0))) * scale,
+            // Exactly rank deficient: a repeated column, a zero column or zero rows.
+            _ => {
+                let mut j = DMatrix::from_fn(6, d, |_, _| rng.gen_range(-1.0..1.0)) * scale;
+                match rng.gen_range(0..3) {
+                    0 if d >= 2 => {
+                        let c = j.column(0).clone_owned();
+                        j.set_column(d - 1, &c);
+                    }
+                    1 => j.set_column(rng.gen_range(0..d), &DVector::zeros(6)),
+                    _ => {
+                        for _ in 0..if d >= 6 { 2 } else { 1 } {
+                            let r = rng.gen_range(0..6);
+                            for c in 0..d {
+                                j[(r, c)] = 0.0;
+                            }
+                        }
+                    }
+                }
+                j
+            }
+        }
+    }
+
+    fn arm_jacobians(model: &Model, n: usize, rng: &mut impl Rng) -> Vec<DMatrix<f64>> {
+        let chain = Chain::new(model);
+        let mut data = Data::new(&chain);
+        (0..n)
+            .map(|_| {
+                let q: Vec<f64> = model.joints.iter().map(|j| rng.gen_range(j.limits.min..j.limits.max)).collect();
+                chain.jacobian_from(&Pose::IDENTITY, &q, &mut data);
+                DMatrix::from_fn(6, chain.dof(), |r, c| data.jac[c][r])
+            })
+            .collect()
+    }
+
+    fn pack(mats: &[DMatrix<f64>]) -> JacobianBatch {
+        let mut batch = JacobianBatch::new(mats[0].ncols());
+        for (l, j) in mats.iter().enumerate() {
+            batch.set_lane(l, &columns(j));
+        }
+        batch
+    }
+
+    /// Singular values and indices of up to LANES matrices (same D) through `path`.
+    fn run(path: Path, mats: &[DMatrix<f64>], inv_length: f64) -> ([Lanes; 6], usize, usize) {
+        let mut sv = [[0.0; LANES]; 6];
+        let (m, sweeps) = path(&pack(mats), inv_length, &mut sv);
+        (sv, m, sweeps)
+    }
+
+    fn rel(a: f64, b: f64) -> f64 {
+        if a == b {
+            0.0
+        } else {
+            (a - b).abs() / b.abs()
+        }
+    }
+
+    /// Largest relative errors seen: σ_min, σ_max, ∏σ, any σ ≥ 10⁻⁶ σ_max.
+    #[derive(Default)]
+    struct MaxErr {
+        smin: f64,
+        smax: f64,
+        prod: f64,
+        all: f64,
+        sweeps: usize,
+        count: usize,
+    }
+
+    impl MaxErr {
+        fn merge(&mut self, o: &MaxErr) {
+            self.smin = self.smin.max(o.smin);
+            self.smax = self.smax.max(o.smax);
+            self.prod = self.prod.max(o.prod);
+            self.all = self.all.max(o.all);
+            self.sweeps = self.sweeps.max(o.sweeps);
+            self.count += o.count;
+        }
+    }
+
+    impl std::fmt::Display for MaxErr {
+        fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            write!(
+                f,
+                "n = {:6}, max rel. error σ_min {:.1e}, σ_max {:.1e}, ∏σ {:.1e}, any σ {:.1e}; ≤ {} sweeps",
+                self.count, self.smin, self.smax, self.prod, self.all, self.sweeps
+            )
+        }
+    }
+
+    /// Runs `path` on `mats` (batches of LANES) and checks σ_min, σ_max, ∏σ (through
+    /// [`batch_singular_value_indices`] for the public path) and every singular value against
+    /// nalgebra's SVD: relative error ≤ `tol` where σ_min / σ_max ≥ 10⁻⁶, and at or near a
+    /// singularity finite, non-negative, σ_min ≈ 0.
+    fn check_against_svd(name: &str, path: Path, mats: &[DMatrix<f64>], inv_length: f64, tol: f64) -> MaxErr {
+        let mut e = MaxErr::default();
+        for chunk in mats.chunks(LANES) {
+            let (sv, m, sweeps) = run(path, chunk, inv_length);
+            e.sweeps = e.sweeps.max(sweeps);
+            let mut ind = BatchIndices::default();
+            batch_singular_value_indices(&pack(chunk), inv_length, &mut ind);
+            for (l, j) in chunk.iter().enumerate() {
+                let reference = svd_desc(j, inv_length);
+                assert_eq!(reference.len(), m);
+                let (smax, smin) = (reference[0], reference[m - 1]);
+                let prod: f64 = reference.iter().product();
+                let (bmax, bmin) = (sv[0][l], sv[m - 1][l]);
+                let bprod: f64 = (0..m).map(|i| sv[i][l]).product();
+                e.count += 1;
+                for i in 0..m {
+                    let x = sv[i][l];
+                    assert!(x.is_finite() && x >= 0.0, "{name}: σ_{i} = {x}");
+                    assert!(i == 0 || x <= sv[i - 1][l], "{name}: not descending");
+                    if reference[i] >= 1e-6 * smax {
+                        e.all = e.all.max(rel(x, reference[i]));
+                    } else {
+                        assert!(x <= 1e-5 * smax, "{name}: tiny σ {x} vs {} (σ_max {smax})", reference[i]);
+                    }
+                }
+                e.smax = e.smax.max(rel(bmax, smax));
+                assert!(rel(bmax, smax) <= tol, "{name}: σ_max {bmax} vs {smax}");
+                if smin >= 1e-6 * smax {
+                    e.smin = e.smin.max(rel(bmin, smin));
+                    e.prod = e.prod.max(rel(bprod, prod));
+                    assert!(rel(bmin, smin) <= tol, "{name}: σ_min {bmin} vs {smin} (k = {:.1e})", smax / smin);
+                    assert!(rel(bprod, prod) <= tol, "{name}: ∏σ {bprod} vs {prod}");
+                } else {
+                    assert!(bmin <= 1e-5 * smax, "{name}: σ_min {bmin} at a singularity (σ_max {smax})");
+                    assert!(bprod <= 1e-5 * smax.powi(m as i32));
+                }
+                // The indices agree with the singular values (bit for bit on the public path).
+                if name.starts_with("public") {
+                    assert_eq!((ind.smax[l], ind.smin[l]), (bmax, bmin));
+                    assert_eq!(ind.product[l], bprod);
+                }
+            }
+        }
+        e
+    }
+
+    #[test]
+    fn batch_matches_svd_on_random_matrices() {
+        for (pname, path) in paths() {
+            let mut rng = ChaCha8Rng::seed_from_u64(17);
+            let mut total = MaxErr::default();
+            for d in 1..=7 {
+                for kind in 0..5 {
+                    let mats: Vec<_> = (0..LANES * 250).map(|_| random_matrix(d, kind, &mut rng)).collect();
+                    let e = check_against_svd(&format!("{pname} D={d} kind={kind}"), path, &mats, 1.0, 1e-9);
+                    if d >= 6 {
+                        eprintln!("{pname:8} D = {d}, kind {kind}: {e}");
+                    }
+                    total.merge(&e);
+                }
+            }
+            eprintln!("{pname:8} random 6 × D, D = 1..7: {total}");
+        }
+    }
+
+    #[test]
+    fn batch_matches_svd_on_arm_jacobians() {
+        let arm = preset("ssrms-5m").unwrap();
+        let inv_l = 1.0 / arm.link_length_sum();
+        for (pname, path) in paths() {
+            let mut rng = ChaCha8Rng::seed_from_u64(5);
+            for (name, model) in [
+                ("ssrms-5m", arm.clone()),
+                ("ssrms-5m, joint 3 locked", arm.locked_at(3, 0.4).unwrap()),
+                ("ssrms-5m, joints 2, 6 locked", arm.locked_at(2, 1.0).unwrap().locked_at(6, -0.5).unwrap()),
+            ] {
+                let mats = arm_jacobians(&model, LANES * 500, &mut rng);
+                for inv_length in [1.0, inv_l, 0.37] {
+                    let e = check_against_svd(&format!("{pname} {name}"), path, &mats, inv_length, 1e-9);
+                    eprintln!("{pname:8} {name:28} 1/L = {inv_length:.3}: {e}");
+                    assert!(e.sweeps <= 8, "{name}: {} sweeps", e.sweeps);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn batch_matches_scalar_gram_route() {
+        // Where the scalar Gram route is itself accurate (its σ_min error grows like ε·k²),
+        // both agree to 1e-9; elsewhere the batched kernel is the accurate one (see above).
+        let arm = preset("ssrms-5m").unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let mut mats = arm_jacobians(&arm, LANES * 300, &mut rng);
+        mats.extend(arm_jacobians(&arm.locked_at(3, -0.7).unwrap(), LANES * 300, &mut rng));
+        for d in [3, 5, 6, 7] {
+            mats.extend((0..LANES * 100).map(|_| random_matrix(d, 0, &mut rng)));
+        }
+        let (mut compared, mut worst) = (0, 0.0f64);
+        for chunk in mats.chunk_by(|a, b| a.ncols() == b.ncols()).flat_map(|c| c.chunks(LANES)) {
+            let (sv, m, _) = run(batch_singular_values_sweeps, chunk, 1.0 / 10.6);
+            for (l, j) in chunk.iter().enumerate() {
+                let mut scalar = [0.0; 6];
+                assert_eq!(gram_singular_values(&columns(j), 1.0 / 10.6, &mut scalar), m);
+                if scalar[0] > 100.0 * scalar[m - 1] {
+                    continue;
+                }
+                compared += 1;
+                for i in 0..m {
+                    worst = worst.max(rel(sv[i][l], scalar[i]));
+                    assert!(rel(sv[i][l], scalar[i]) <= 1e-9, "σ_{i}: {} vs scalar {}", sv[i][l], scalar[i]);
+                }
+            }
+        }
+        eprintln!("batch vs scalar gram_singular_values (k ≤ 100): n = {compared}, max rel. difference {worst:.1e}");
+        assert!(compared > mats.len() / 2);
+    }
+
+    #[test]
+    fn lanes_are_independent() {
+        // The same Jacobian gives bit-identical results in any lane, whatever the other lanes
+        // hold: slow or fast convergers, zeros, rank-deficient, huge, NaN.
+        let arm = preset("ssrms-5m").unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(23);
+        for (pname, path) in paths() {
+            for trial in 0..200 {
+                let d = [7, 6, 5, 3][trial % 4];
+                let subject = match trial % 3 {
+                    0 if d == 7 => arm_jacobians(&arm, 1, &mut rng).pop().unwrap(),
+                    0 | 1 => random_matrix(d, 1 + trial % 4, &mut rng),
+                    _ => random_matrix(d, 0, &mut rng),
+                };
+                let mut reference = None;
+                for variant in 0..4 {
+                    let mut mats: Vec<DMatrix<f64>> = (0..LANES)
+                        .map(|l| match (variant + l) % 5 {
+                            0 => DMatrix::zeros(6, d),
+                            1 => random_matrix(d, 2, &mut rng) * 1e12,
+                            2 => DMatrix::from_element(6, d, f64::NAN),
+                            _ => random_matrix(d, rng.gen_range(0..5), &mut rng),
+                        })
+                        .collect();
+                    let lane = [0, 5, 3, 7][variant];
+                    mats[lane] = subject.clone();
+                    let (sv, m, _) = run(path, &mats, 0.2);
+                    let bits: Vec<u64> = (0..m).map(|i| sv[i][lane].to_bits()).collect();
+                    match &reference {
+                        None => reference = Some(bits),
+                        Some(r) => assert_eq!(r, &bits, "{pname}: trial {trial}, lane {lane}"),
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn exact_singularities_and_special_inputs() {
+        let arm = preset("ssrms-5m").unwrap();
+        let chain = Chain::new(&arm);
+        let mut data = Data::new(&chain);
+        let mut mats = Vec::new();
+        // Stretched arm (q = 0) and other boundary/interior singular poses.
+        for q in [[0.0; 7], [0.3, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.5, -0.4, 0.0, 0.0, 0.2, 0.1], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]]
+        {
+            chain.jacobian_from(&Pose::IDENTITY, &q, &mut data);
+            mats.push(DMatrix::from_fn(6, 7, |r, c| data.jac[c][r]));
+        }
+        mats.push(DMatrix::zeros(6, 7));
+        let mut one_col = DMatrix::zeros(6, 7);
+        one_col[(4, 2)] = 1.0;
+        mats.push(one_col);
+        for (pname, path) in paths() {
+            check_against_svd(&format!("{pname} singular poses"), path, &mats, 1.0 / 10.6, 1e-9);
+            let (sv, m, _) = run(path, &mats, 1.0 / 10.6);
+            // q = 0: the tool lies on the first axis and the three pitch axes are parallel.
+            assert!(sv[m - 1][0] <= 1e-14 * sv[0][0], "{pname}: σ_min {} at q = 0", sv[m - 1][0]);
+            assert!((0..m).all(|i| sv[i][4] == 0.0), "{pname}: zero Jacobian");
+            assert_eq!(sv[0][5], 1.0);
+            assert!((1..m).all(|i| sv[i][5] == 0.0));
+        }
+        let mut nan = JacobianBatch::new(7);
+        nan.cols[2][1][3] = f64::NAN;
+        let mut out = BatchIndices::default();
+        batch_singular_value_indices(&nan, 1.0, &mut out);
+        assert!(out.product[3].is_nan() && out.smax[0] == 0.0);
+    }
+
+    #[test]
+    fn scale_equivariance() {
+        // Scaling by a power of two scales the singular values exactly; by 10^±30 (rounding
+        // the input, so up to ε·κ relative), within the accuracy bound: no overflow, no underflow.
+        let mut rng = ChaCha8Rng::seed_from_u64(31);
+        for (pname, path) in paths() {
+            for d in [7, 6, 4] {
+                let mats: Vec<_> = (0..LANES).map(|i| random_matrix(d, i % 5, &mut rng)).collect();
+                let (base, m, _) = run(path, &mats, 0.5);
+                for (factor, tol) in [(2f64.powi(200), 0.0), (2f64.powi(-150), 0.0), (1e30, 1e-9), (1e-30, 1e-9)] {
+                    let scaled: Vec<_> = mats.iter().map(|j| j * factor).collect();
+                    let (sv, _, _) = run(path, &scaled, 0.5);
+                    for i in 0..m {
+                        for l in 0..LANES {
+                            let expect = base[i][l] * factor;
+                            assert!(
+                                rel(sv[i][l], expect) <= tol || (base[i][l] <= 1e-12 * base[0][l]),
+                                "{pname}: {} vs {expect}",
+                                sv[i][l]
+                            );
+                        }
+                    }
+                }
+            }
+        }
     }
 }
