@@ -4,11 +4,17 @@
 //! (infinite at a singularity), `D = 1 / k` and `w` the product of the singular values
 //! (Yoshikawa's manipulability, `sqrt(det(J Jᵀ))` for D_f ≥ 6).
 //!
-//! Two implementations: [`local_indices`] uses nalgebra's SVD (the reference), and
+//! Three implementations: [`local_indices`] uses nalgebra's SVD (the reference);
 //! [`gram_singular_values`] computes the same values as square roots of the eigenvalues of
 //! the smaller Gram matrix (`JᵀJ` for D_f ≤ 6, `JJᵀ` otherwise) with a cyclic Jacobi method
-//! on the stack, for hot loops. The Gram route loses relative accuracy in σ_min of about
-//! `ε·k²`; the tests bound it against the SVD.
+//! on the stack, for hot loops (the Gram route loses relative accuracy in σ_min of about
+//! `ε·k²`; the tests bound it against the SVD); and [`batch_singular_value_indices`] does
+//! [`LANES`] configurations at once in vectorised, branch-free code, as accurately as the
+//! SVD (pivoted QR first, then Jacobi on a well-conditioned scaled Gram matrix).
+
+// Index loops mirror the matrix formulas; in the batched kernel they must stay index loops
+// with constant bounds (see the note above `each_pair!`).
+#![allow(clippy::needless_range_loop)]
 
 use nalgebra::DMatrix;
 use serde::Serialize;
@@ -230,8 +236,9 @@ pub fn batch_singular_value_indices(jac: &JacobianBatch, inv_length: f64, out: &
 ///
 /// Method, branch-free across lanes: A = J (D_f ≤ 6) or Jᵀ (D_f = 7), with m = min(6, D_f)
 /// columns; Householder QR with column pivoting, A P = Q R; the Gram matrix G = R Rᵀ (m × m,
-/// scaled by a power of two); cyclic two-sided Jacobi on G in a round-robin order, rotating
-/// a pair while |g_pq| > 10⁻¹¹·√(g_pp g_qq); σ_i = √λ_i.
+/// scaled by a power of 4); two-sided Jacobi sweeps on G in a round-robin order, rotating a
+/// pair while |g_pq| > 10⁻¹¹·√(g_pp g_qq), until no pair of any lane needs it (at most
+/// [`MAX_SWEEPS`]; 4–5 for arm Jacobians); σ_i = √λ_i.
 ///
 /// Accuracy: the pivoting grades the rows of R, so G = D H D with H well conditioned, and
 /// Jacobi with a relative stopping test then finds every eigenvalue to a relative accuracy
@@ -243,10 +250,11 @@ pub fn batch_singular_value_indices(jac: &JacobianBatch, inv_length: f64, out: &
 /// quadratic; the rotations themselves are orthogonal to rounding.
 ///
 /// Each lane's matrices are worked on as scalar code in a `for lane in 0..LANES` loop that
-/// LLVM vectorises (see the note above [`each_pair`]). On x86-64 builds without AVX2 and FMA
+/// LLVM vectorises (stable Rust, no intrinsics). On x86-64 builds without AVX2 and FMA
 /// enabled at compile time, a copy compiled for AVX2 + FMA is chosen at run time when the CPU
-/// has them; results then differ from the portable copy in the last bits (fused
-/// multiply–adds), but are the same for every lane and call on one machine.
+/// has them, and with the `avx512` cargo feature a copy for AVX-512 before that; results
+/// then differ from the portable copy in the last bits (fused multiply–adds), but are the
+/// same for every lane and call on one machine.
 #[inline]
 pub fn batch_singular_values(jac: &JacobianBatch, inv_length: f64, out: &mut [Lanes; 6]) -> usize {
     batch_singular_values_sweeps(jac, inv_length, out).0
@@ -255,76 +263,90 @@ pub fn batch_singular_values(jac: &JacobianBatch, inv_length: f64, out: &mut [La
 /// [`batch_singular_values`], also returning the number of Jacobi sweeps run (the largest
 /// over the lanes): `(min(6, D_f), sweeps)`.
 pub fn batch_singular_values_sweeps(jac: &JacobianBatch, inv_length: f64, out: &mut [Lanes; 6]) -> (usize, usize) {
+    #[cfg(all(target_arch = "x86_64", feature = "avx512"))]
+    {
+        if avx512::available() {
+            // SAFETY: the CPU has the features `avx512::dispatch` is compiled for.
+            return unsafe { avx512::dispatch(jac, inv_length, out) };
+        }
+    }
     #[cfg(all(target_arch = "x86_64", not(all(target_feature = "avx2", target_feature = "fma"))))]
     {
-        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
-            // SAFETY: the CPU has the features `avx2_fma::dispatch` is compiled for.
+        if avx2_fma::available() {
+            // SAFETY: as above.
             return unsafe { avx2_fma::dispatch(jac, inv_length, out) };
         }
     }
-    dispatch::<{ cfg!(target_feature = "fma") }>(jac, inv_length, out)
+    portable(jac, inv_length, out)
 }
 
-#[cfg(all(target_arch = "x86_64", not(all(target_feature = "avx2", target_feature = "fma"))))]
-mod avx2_fma {
-    use super::{kernel_cols, kernel_rows, JacobianBatch, Lanes};
-
-    macro_rules! kernels {
-        ($($name:ident: $body:expr;)*) => {
-            $(
-                #[target_feature(enable = "avx2,fma")]
-                #[inline(never)]
-                unsafe fn $name(jac: &JacobianBatch, inv_length: f64, out: &mut [Lanes; 6]) -> usize {
-                    $body(jac, inv_length, out)
-                }
-            )*
-        };
-    }
-    kernels! {
-        cols1: kernel_cols::<1, true>;
-        cols2: kernel_cols::<2, true>;
-        cols3: kernel_cols::<3, true>;
-        cols4: kernel_cols::<4, true>;
-        cols5: kernel_cols::<5, true>;
-        cols6: kernel_cols::<6, true>;
-        rows: kernel_rows::<true>;
-    }
-
-    /// [`super::dispatch`] compiled for AVX2 + FMA. Safety: the CPU must have both.
-    pub(super) unsafe fn dispatch(jac: &JacobianBatch, inv_length: f64, out: &mut [Lanes; 6]) -> (usize, usize) {
-        match jac.dof {
-            1 => (1, cols1(jac, inv_length, out)),
-            2 => (2, cols2(jac, inv_length, out)),
-            3 => (3, cols3(jac, inv_length, out)),
-            4 => (4, cols4(jac, inv_length, out)),
-            5 => (5, cols5(jac, inv_length, out)),
-            6 => (6, cols6(jac, inv_length, out)),
-            7 => (6, rows(jac, inv_length, out)),
-            d => panic!("JacobianBatch: dof {d} not in 1..=7"),
-        }
-    }
+/// The kernel compiled for the build's target features.
+#[inline(never)]
+fn portable(jac: &JacobianBatch, inv_length: f64, out: &mut [Lanes; 6]) -> (usize, usize) {
+    dispatch::<{ cfg!(target_feature = "fma") }, true>(jac, inv_length, out)
 }
 
-fn dispatch<const FMA: bool>(jac: &JacobianBatch, inv_length: f64, out: &mut [Lanes; 6]) -> (usize, usize) {
-    #[inline(never)]
-    fn cols<const M: usize, const FMA: bool>(jac: &JacobianBatch, inv_length: f64, out: &mut [Lanes; 6]) -> usize {
-        kernel_cols::<M, FMA>(jac, inv_length, out)
-    }
-    #[inline(never)]
-    fn rows<const FMA: bool>(jac: &JacobianBatch, inv_length: f64, out: &mut [Lanes; 6]) -> usize {
-        kernel_rows::<FMA>(jac, inv_length, out)
-    }
+/// The kernel for each D_f, instantiated with `FMA` (fused multiply–adds) and `SPLIT`
+/// (work on lanes l and l + LANES/2 in one loop iteration: two independent instruction
+/// streams when a vector holds LANES/2 values, which hides the latency of the rotations'
+/// dependency chains; with 8-wide vectors it would halve the vector width instead).
+#[inline(always)]
+fn dispatch<const FMA: bool, const SPLIT: bool>(jac: &JacobianBatch, inv_length: f64, out: &mut [Lanes; 6]) -> (usize, usize) {
     match jac.dof {
-        1 => (1, cols::<1, FMA>(jac, inv_length, out)),
-        2 => (2, cols::<2, FMA>(jac, inv_length, out)),
-        3 => (3, cols::<3, FMA>(jac, inv_length, out)),
-        4 => (4, cols::<4, FMA>(jac, inv_length, out)),
-        5 => (5, cols::<5, FMA>(jac, inv_length, out)),
-        6 => (6, cols::<6, FMA>(jac, inv_length, out)),
-        7 => (6, rows::<FMA>(jac, inv_length, out)),
+        1 => (1, kernel_cols::<1, FMA, SPLIT>(jac, inv_length, out)),
+        2 => (2, kernel_cols::<2, FMA, SPLIT>(jac, inv_length, out)),
+        3 => (3, kernel_cols::<3, FMA, SPLIT>(jac, inv_length, out)),
+        4 => (4, kernel_cols::<4, FMA, SPLIT>(jac, inv_length, out)),
+        5 => (5, kernel_cols::<5, FMA, SPLIT>(jac, inv_length, out)),
+        6 => (6, kernel_cols::<6, FMA, SPLIT>(jac, inv_length, out)),
+        7 => (6, kernel_rows::<FMA, SPLIT>(jac, inv_length, out)),
         d => panic!("JacobianBatch: dof {d} not in 1..=7"),
     }
 }
+
+/// Copies of [`dispatch`] compiled for an instruction-set extension (runtime detection).
+#[cfg(target_arch = "x86_64")]
+macro_rules! isa_copy {
+    ($(#[$attr:meta])* $name:ident, $features:literal, [$($detect:tt),*], split = $split:literal) => {
+        $(#[$attr])*
+        mod $name {
+            use super::{JacobianBatch, Lanes};
+
+            pub(super) fn available() -> bool {
+                $(std::is_x86_feature_detected!($detect))&&*
+            }
+
+            /// [`super::dispatch`] compiled for these features. Safety: the CPU must have them
+            /// ([`available`]).
+            #[target_feature(enable = $features)]
+            #[inline(never)]
+            pub(super) unsafe fn dispatch(jac: &JacobianBatch, inv_length: f64, out: &mut [Lanes; 6]) -> (usize, usize) {
+                super::dispatch::<true, $split>(jac, inv_length, out)
+            }
+        }
+    };
+}
+
+#[cfg(target_arch = "x86_64")]
+isa_copy!(
+    #[cfg(not(all(target_feature = "avx2", target_feature = "fma")))]
+    avx2_fma,
+    "avx2,fma",
+    ["avx2", "fma"],
+    split = true
+);
+
+// AVX-512 target features need Rust ≥ 1.89 (the crate's MSRV is 1.80), hence the opt-in
+// feature. Under a generic `target-cpu` LLVM then uses 512-bit vectors (with
+// `-C target-cpu=native` it prefers 256-bit ones on this CPU and the AVX2 path is as good).
+#[cfg(target_arch = "x86_64")]
+isa_copy!(
+    #[cfg(feature = "avx512")]
+    avx512,
+    "avx512f,avx512dq,avx512vl,avx2,fma",
+    ["avx512f", "avx512dq", "avx512vl", "avx2", "fma"],
+    split = false
+);
 
 // How the kernel vectorises: every step is written as scalar code for one lane on local
 // arrays, with all loops over matrix indices fully unrolled (constant bounds, or spelled out
@@ -403,7 +425,7 @@ fn row_scale(r: usize, inv_length: f64) -> f64 {
 
 /// D_f ≤ 6: A = J, 6 × M.
 #[inline(always)]
-fn kernel_cols<const M: usize, const FMA: bool>(jac: &JacobianBatch, inv_length: f64, out: &mut [Lanes; 6]) -> usize {
+fn kernel_cols<const M: usize, const FMA: bool, const SPLIT: bool>(jac: &JacobianBatch, inv_length: f64, out: &mut [Lanes; 6]) -> usize {
     let mut st = State::<M>::new();
     let load = |l: usize| {
         let mut a = [[0.0; 6]; M];
@@ -414,16 +436,22 @@ fn kernel_cols<const M: usize, const FMA: bool>(jac: &JacobianBatch, inv_length:
         }
         a
     };
-    for l in 0..LANES / 2 {
-        st.start_lane::<6, FMA>(l, load(l));
-        st.start_lane::<6, FMA>(l + LANES / 2, load(l + LANES / 2));
+    if SPLIT {
+        for l in 0..LANES / 2 {
+            st.start_lane::<6, FMA>(l, load(l));
+            st.start_lane::<6, FMA>(l + LANES / 2, load(l + LANES / 2));
+        }
+    } else {
+        for l in 0..LANES {
+            st.start_lane::<6, FMA>(l, load(l));
+        }
     }
-    st.finish::<FMA>(out)
+    st.finish::<FMA, SPLIT>(out)
 }
 
 /// D_f = 7: A = Jᵀ, 7 × 6 (σ(J) = σ(Jᵀ)).
 #[inline(always)]
-fn kernel_rows<const FMA: bool>(jac: &JacobianBatch, inv_length: f64, out: &mut [Lanes; 6]) -> usize {
+fn kernel_rows<const FMA: bool, const SPLIT: bool>(jac: &JacobianBatch, inv_length: f64, out: &mut [Lanes; 6]) -> usize {
     let mut st = State::<6>::new();
     let load = |l: usize| {
         let mut a = [[0.0; 7]; 6];
@@ -435,11 +463,17 @@ fn kernel_rows<const FMA: bool>(jac: &JacobianBatch, inv_length: f64, out: &mut 
         }
         a
     };
-    for l in 0..LANES / 2 {
-        st.start_lane::<7, FMA>(l, load(l));
-        st.start_lane::<7, FMA>(l + LANES / 2, load(l + LANES / 2));
+    if SPLIT {
+        for l in 0..LANES / 2 {
+            st.start_lane::<7, FMA>(l, load(l));
+            st.start_lane::<7, FMA>(l + LANES / 2, load(l + LANES / 2));
+        }
+    } else {
+        for l in 0..LANES {
+            st.start_lane::<7, FMA>(l, load(l));
+        }
     }
-    st.finish::<FMA>(out)
+    st.finish::<FMA, SPLIT>(out)
 }
 
 /// Relative off-diagonal level |g_pq| / √(g_pp g_qq) above which a pair is rotated; a lane
@@ -454,8 +488,8 @@ const STOP_RHO: f64 = 1e-11;
 const fn first_sweeps(m: usize) -> usize {
     match m {
         0 | 1 => 0,
-        2 => 1,
-        3 => 2,
+        2 => 2,
+        3 => 3,
         _ => 4,
     }
 }
@@ -486,11 +520,11 @@ impl<const M: usize> State<M> {
         for i in 0..M {
             trace += g[i][i];
         }
-        // trace = 2^e·(1 + f): scale by 4^−j with j = ⌊e / 2⌋ (exactly; none for a zero or
-        // subnormal trace). The rational rotation formula takes 6th powers of the entries,
-        // which must neither overflow nor underflow.
+        // trace = 2^e·(1 + f): scale by 4^−j with j = ⌊e / 2⌋, exactly (not for a zero,
+        // subnormal or non-finite trace). The rotation formula takes 6th powers of the
+        // entries, which must neither overflow nor underflow.
         let e = ((trace.to_bits() >> 52) & 0x7ff) as i64 - 1023;
-        let j = if trace >= f64::MIN_POSITIVE { e >> 1 } else { 0 };
+        let j = if (f64::MIN_POSITIVE..=f64::MAX).contains(&trace) { e >> 1 } else { 0 };
         let down = f64::from_bits(((1023 - 2 * j) as u64) << 52);
         for i in 0..M {
             for k in i..M {
@@ -536,20 +570,28 @@ impl<const M: usize> State<M> {
     /// Sweeps until every lane has converged (or [`MAX_SWEEPS`]), then the singular values,
     /// descending, into `out`. Returns the sweeps run.
     #[inline(always)]
-    fn finish<const FMA: bool>(&mut self, out: &mut [Lanes; 6]) -> usize {
+    fn finish<const FMA: bool, const SPLIT: bool>(&mut self, out: &mut [Lanes; 6]) -> usize {
         let mut sweeps = first_sweeps(M);
         while self.open.iter().any(|&o| o) && sweeps < MAX_SWEEPS {
             sweeps += 1;
-            for l in 0..LANES / 2 {
-                self.sweep_lane::<FMA>(l);
-                self.sweep_lane::<FMA>(l + LANES / 2);
+            if SPLIT {
+                for l in 0..LANES / 2 {
+                    self.sweep_lane::<FMA>(l);
+                    self.sweep_lane::<FMA>(l + LANES / 2);
+                }
+            } else {
+                for l in 0..LANES {
+                    self.sweep_lane::<FMA>(l);
+                }
             }
         }
         for l in 0..LANES {
             let mut sv = [0.0; 6];
             for i in 0..M {
+                // Negative rounding noise → 0; NaN stays NaN.
                 let x = self.g[i][i][l];
-                sv[i] = if x > 0.0 { x.sqrt() * self.unscale[l] } else { 0.0 };
+                let x = if x > 0.0 || x.is_nan() { x } else { 0.0 };
+                sv[i] = x.sqrt() * self.unscale[l];
             }
             sort_descending::<M>(&mut sv);
             for i in 0..M {
@@ -784,34 +826,58 @@ mod batch_tests {
     use super::*;
     use crate::kinematics::{Chain, Data, Pose};
     use crate::model::preset;
+    use crate::Model;
     use nalgebra::{DMatrix, DVector};
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
+
+    type Path = fn(&JacobianBatch, f64, &mut [Lanes; 6]) -> (usize, usize);
+
+    /// The public entry point and every compiled copy of the kernel this CPU can run.
+    fn paths() -> Vec<(&'static str, Path)> {
+        let mut p: Vec<(&'static str, Path)> = vec![("public", batch_singular_values_sweeps), ("portable", portable)];
+        #[cfg(all(target_arch = "x86_64", not(all(target_feature = "avx2", target_feature = "fma"))))]
+        if avx2_fma::available() {
+            p.push(("avx2_fma", |j, i, o| unsafe { avx2_fma::dispatch(j, i, o) }));
+        }
+        #[cfg(all(target_arch = "x86_64", feature = "avx512"))]
+        if avx512::available() {
+            p.push(("avx512", |j, i, o| unsafe { avx512::dispatch(j, i, o) }));
+        }
+        p
+    }
 
     /// Columns of a 6 × D matrix.
     fn columns(j: &DMatrix<f64>) -> Vec<[f64; 6]> {
         (0..j.ncols()).map(|c| std::array::from_fn(|r| j[(r, c)])).collect()
     }
 
-    fn svd_desc(j: &DMatrix<f64>) -> Vec<f64> {
-        let mut sv: Vec<f64> = j.singular_values().iter().copied().collect();
+    /// Singular values, descending, of `j` with its linear rows scaled by `inv_length`.
+    fn svd_desc(j: &DMatrix<f64>, inv_length: f64) -> Vec<f64> {
+        let mut js = j.clone();
+        for r in 0..3 {
+            for c in 0..j.ncols() {
+                js[(r, c)] *= inv_length;
+            }
+        }
+        let mut sv: Vec<f64> = js.singular_values().iter().copied().collect();
         sv.sort_by(|a, b| b.total_cmp(a));
         sv
     }
 
     fn random_orthogonal(n: usize, rng: &mut impl Rng) -> DMatrix<f64> {
-        let a = DMatrix::from_fn(n, n, |_, _| rng.gen_range(-1.0..1.0));
-        a.qr().q()
+        DMatrix::from_fn(n, n, |_, _| rng.gen_range(-1.0..1.0)).qr().q()
     }
 
-    /// Random 6 × d matrix of one of several kinds.
+    /// Random 6 × d matrices of several kinds, at a random overall scale in [10⁻³, 10³].
     fn random_matrix(d: usize, kind: usize, rng: &mut impl Rng) -> DMatrix<f64> {
         let scale = 10f64.powf(rng.gen_range(-3.0..3.0));
         let m = d.min(6);
         match kind {
-            // Plain random entries.
+            // Uniform entries.
             0 => DMatrix::from_fn(6, d, |_, _| rng.gen_range(-1.0..1.0)) * scale,
-            // U diag Vᵀ with log-uniform singular values, condition up to 1e6.
+            // U Σ Vᵀ with log-uniform singular values, condition number up to 10⁶; kind 2 pins
+            // it at the chosen value and adds a pair of singular values equal to 10⁻⁹.
             1 | 2 => {
                 let u = random_orthogonal(6, rng);
                 let v = random_orthogonal(d, rng);
@@ -819,7 +885,6 @@ mod batch_tests {
                 let mut sig: Vec<f64> = (0..m).map(|i| if i == 0 { 1.0 } else { 10f64.powf(-rng.gen_range(0.0..logk)) }).collect();
                 if kind == 2 {
                     sig[m - 1] = 10f64.powf(-logk);
-                    // A near-multiple value.
                     if m > 2 {
                         sig[1] = sig[m - 1] * (1.0 + 1e-9 * rng.gen_range(0.0..1.0));
                     }
@@ -827,7 +892,7 @@ mod batch_tests {
                 let s = DMatrix::from_fn(6, d, |r, c| if r == c { sig[r] * scale } else { 0.0 });
                 u * s * v.transpose()
             }
-            // Graded rows and columns.
+            // Entries of widely varying size (graded rows and columns).
             3 => DMatrix::from_fn(6, d, |_, _| rng.gen_range(-1.0..1.0) * 10f64.powf(rng.gen_range(-2.0..2.0))) * scale,
             // Exactly rank deficient: a repeated column, a zero column or zero rows.
             _ => {
@@ -839,7 +904,7 @@ mod batch_tests {
                     }
                     1 => j.set_column(rng.gen_range(0..d), &DVector::zeros(6)),
                     _ => {
-                        for _ in 0..(7 - m.min(6)).max(1) + (d == 7) as usize {
+                        for _ in 0..if d >= 6 { 2 } else { 1 } {
                             let r = rng.gen_range(0..6);
                             for c in 0..d {
                                 j[(r, c)] = 0.0;
@@ -852,123 +917,7 @@ mod batch_tests {
         }
     }
 
-    struct Stats {
-        name: String,
-        max_smin: f64,
-        max_smax: f64,
-        max_prod: f64,
-        max_all: f64,
-        count: usize,
-        max_sweeps: usize,
-        sweep_hist: [usize; MAX_SWEEPS + 1],
-    }
-
-    impl Stats {
-        fn new(name: &str) -> Self {
-            Stats {
-                name: name.to_string(),
-                max_smin: 0.0,
-                max_smax: 0.0,
-                max_prod: 0.0,
-                max_all: 0.0,
-                count: 0,
-                max_sweeps: 0,
-                sweep_hist: [0; MAX_SWEEPS + 1],
-            }
-        }
-        fn print(&self) {
-            eprintln!(
-                "{:<28} n={:6} rel err: smin {:.2e} smax {:.2e} prod {:.2e} all {:.2e}; sweeps max {} hist {:?}",
-                self.name,
-                self.count,
-                self.max_smin,
-                self.max_smax,
-                self.max_prod,
-                self.max_all,
-                self.max_sweeps,
-                &self.sweep_hist[..=self.max_sweeps]
-            );
-        }
-    }
-
-    fn rel(a: f64, b: f64) -> f64 {
-        if a == b {
-            0.0
-        } else {
-            (a - b).abs() / b.abs()
-        }
-    }
-
-    /// Runs the batch kernel on groups of LANES matrices and checks against `reference`.
-    fn check_batches(mats: &[DMatrix<f64>], inv_length: f64, stats: &mut Stats, tol: f64) {
-        for chunk in mats.chunks(LANES) {
-            let d = chunk[0].ncols();
-            let mut batch = JacobianBatch::new(d);
-            for (l, j) in chunk.iter().enumerate() {
-                batch.set_lane(l, &columns(j));
-            }
-            let mut sv = [[0.0; LANES]; 6];
-            let (m, sweeps) = batch_singular_values_sweeps(&batch, inv_length, &mut sv);
-            let mut ind = BatchIndices::default();
-            batch_singular_value_indices(&batch, inv_length, &mut ind);
-            stats.max_sweeps = stats.max_sweeps.max(sweeps);
-            stats.sweep_hist[sweeps] += 1;
-            for (l, j) in chunk.iter().enumerate() {
-                let mut js = j.clone();
-                for r in 0..3 {
-                    for c in 0..d {
-                        js[(r, c)] *= inv_length;
-                    }
-                }
-                let reference = svd_desc(&js);
-                assert_eq!(reference.len(), m);
-                let (smax, smin) = (reference[0], reference[m - 1]);
-                let prod: f64 = reference.iter().product();
-                stats.count += 1;
-                for i in 0..m {
-                    let x = sv[i][l];
-                    assert!(x.is_finite() && x >= 0.0);
-                    if reference[i] >= 1e-6 * smax {
-                        stats.max_all = stats.max_all.max(rel(x, reference[i]));
-                    } else {
-                        assert!(x <= 1e-5 * smax, "tiny singular value {x} vs {} (σmax {smax})", reference[i]);
-                    }
-                }
-                assert_eq!(ind.smax[l], sv[0][l]);
-                assert_eq!(ind.smin[l], sv[m - 1][l]);
-                assert!(ind.product[l].is_finite() && ind.product[l] >= 0.0);
-                let e = rel(ind.smax[l], smax);
-                stats.max_smax = stats.max_smax.max(e);
-                assert!(e <= tol, "{}: σmax {} vs {smax}", stats.name, ind.smax[l]);
-                if smin >= 1e-6 * smax {
-                    let e = rel(ind.smin[l], smin);
-                    stats.max_smin = stats.max_smin.max(e);
-                    assert!(e <= tol, "{}: σmin {} vs {smin} (k = {})", stats.name, ind.smin[l], smax / smin);
-                    let e = rel(ind.product[l], prod);
-                    stats.max_prod = stats.max_prod.max(e);
-                    assert!(e <= tol, "{}: product {} vs {prod}", stats.name, ind.product[l]);
-                } else {
-                    assert!(ind.smin[l] <= 1e-5 * smax);
-                    assert!(ind.product[l] <= 1e-5 * smax.powi(m as i32));
-                }
-            }
-        }
-    }
-
-    #[test]
-    fn batch_matches_svd_on_random_matrices() {
-        let mut rng = ChaCha8Rng::seed_from_u64(17);
-        for d in 1..=7 {
-            for kind in 0..5 {
-                let mats: Vec<_> = (0..LANES * 250).map(|_| random_matrix(d, kind, &mut rng)).collect();
-                let mut stats = Stats::new(&format!("D={d} kind={kind}"));
-                check_batches(&mats, 1.0, &mut stats, 1e-9);
-                stats.print();
-            }
-        }
-    }
-
-    fn arm_jacobians(model: &crate::Model, n: usize, rng: &mut impl Rng) -> Vec<DMatrix<f64>> {
+    fn arm_jacobians(model: &Model, n: usize, rng: &mut impl Rng) -> Vec<DMatrix<f64>> {
         let chain = Chain::new(model);
         let mut data = Data::new(&chain);
         (0..n)
@@ -980,85 +929,275 @@ mod batch_tests {
             .collect()
     }
 
+    fn pack(mats: &[DMatrix<f64>]) -> JacobianBatch {
+        let mut batch = JacobianBatch::new(mats[0].ncols());
+        for (l, j) in mats.iter().enumerate() {
+            batch.set_lane(l, &columns(j));
+        }
+        batch
+    }
+
+    /// Singular values and indices of up to LANES matrices (same D) through `path`.
+    fn run(path: Path, mats: &[DMatrix<f64>], inv_length: f64) -> ([Lanes; 6], usize, usize) {
+        let mut sv = [[0.0; LANES]; 6];
+        let (m, sweeps) = path(&pack(mats), inv_length, &mut sv);
+        (sv, m, sweeps)
+    }
+
+    fn rel(a: f64, b: f64) -> f64 {
+        if a == b {
+            0.0
+        } else {
+            (a - b).abs() / b.abs()
+        }
+    }
+
+    /// Largest relative errors seen: σ_min, σ_max, ∏σ, any σ ≥ 10⁻⁶ σ_max.
+    #[derive(Default)]
+    struct MaxErr {
+        smin: f64,
+        smax: f64,
+        prod: f64,
+        all: f64,
+        sweeps: usize,
+        count: usize,
+    }
+
+    impl MaxErr {
+        fn merge(&mut self, o: &MaxErr) {
+            self.smin = self.smin.max(o.smin);
+            self.smax = self.smax.max(o.smax);
+            self.prod = self.prod.max(o.prod);
+            self.all = self.all.max(o.all);
+            self.sweeps = self.sweeps.max(o.sweeps);
+            self.count += o.count;
+        }
+    }
+
+    impl std::fmt::Display for MaxErr {
+        fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            write!(
+                f,
+                "n = {:6}, max rel. error σ_min {:.1e}, σ_max {:.1e}, ∏σ {:.1e}, any σ {:.1e}; ≤ {} sweeps",
+                self.count, self.smin, self.smax, self.prod, self.all, self.sweeps
+            )
+        }
+    }
+
+    /// Runs `path` on `mats` (batches of LANES) and checks σ_min, σ_max, ∏σ (through
+    /// [`batch_singular_value_indices`] for the public path) and every singular value against
+    /// nalgebra's SVD: relative error ≤ `tol` where σ_min / σ_max ≥ 10⁻⁶, and at or near a
+    /// singularity finite, non-negative, σ_min ≈ 0.
+    fn check_against_svd(name: &str, path: Path, mats: &[DMatrix<f64>], inv_length: f64, tol: f64) -> MaxErr {
+        let mut e = MaxErr::default();
+        for chunk in mats.chunks(LANES) {
+            let (sv, m, sweeps) = run(path, chunk, inv_length);
+            e.sweeps = e.sweeps.max(sweeps);
+            let mut ind = BatchIndices::default();
+            batch_singular_value_indices(&pack(chunk), inv_length, &mut ind);
+            for (l, j) in chunk.iter().enumerate() {
+                let reference = svd_desc(j, inv_length);
+                assert_eq!(reference.len(), m);
+                let (smax, smin) = (reference[0], reference[m - 1]);
+                let prod: f64 = reference.iter().product();
+                let (bmax, bmin) = (sv[0][l], sv[m - 1][l]);
+                let bprod: f64 = (0..m).map(|i| sv[i][l]).product();
+                e.count += 1;
+                for i in 0..m {
+                    let x = sv[i][l];
+                    assert!(x.is_finite() && x >= 0.0, "{name}: σ_{i} = {x}");
+                    assert!(i == 0 || x <= sv[i - 1][l], "{name}: not descending");
+                    if reference[i] >= 1e-6 * smax {
+                        e.all = e.all.max(rel(x, reference[i]));
+                    } else {
+                        assert!(x <= 1e-5 * smax, "{name}: tiny σ {x} vs {} (σ_max {smax})", reference[i]);
+                    }
+                }
+                e.smax = e.smax.max(rel(bmax, smax));
+                assert!(rel(bmax, smax) <= tol, "{name}: σ_max {bmax} vs {smax}");
+                if smin >= 1e-6 * smax {
+                    e.smin = e.smin.max(rel(bmin, smin));
+                    e.prod = e.prod.max(rel(bprod, prod));
+                    assert!(rel(bmin, smin) <= tol, "{name}: σ_min {bmin} vs {smin} (k = {:.1e})", smax / smin);
+                    assert!(rel(bprod, prod) <= tol, "{name}: ∏σ {bprod} vs {prod}");
+                } else {
+                    assert!(bmin <= 1e-5 * smax, "{name}: σ_min {bmin} at a singularity (σ_max {smax})");
+                    assert!(bprod <= 1e-5 * smax.powi(m as i32));
+                }
+                // The indices agree with the singular values (bit for bit on the public path).
+                if name.starts_with("public") {
+                    assert_eq!((ind.smax[l], ind.smin[l]), (bmax, bmin));
+                    assert_eq!(ind.product[l], bprod);
+                }
+            }
+        }
+        e
+    }
+
+    #[test]
+    fn batch_matches_svd_on_random_matrices() {
+        for (pname, path) in paths() {
+            let mut rng = ChaCha8Rng::seed_from_u64(17);
+            let mut total = MaxErr::default();
+            for d in 1..=7 {
+                for kind in 0..5 {
+                    let mats: Vec<_> = (0..LANES * 250).map(|_| random_matrix(d, kind, &mut rng)).collect();
+                    let e = check_against_svd(&format!("{pname} D={d} kind={kind}"), path, &mats, 1.0, 1e-9);
+                    if d >= 6 {
+                        eprintln!("{pname:8} D = {d}, kind {kind}: {e}");
+                    }
+                    total.merge(&e);
+                }
+            }
+            eprintln!("{pname:8} random 6 × D, D = 1..7: {total}");
+        }
+    }
+
     #[test]
     fn batch_matches_svd_on_arm_jacobians() {
-        let mut rng = ChaCha8Rng::seed_from_u64(5);
         let arm = preset("ssrms-5m").unwrap();
-        for (name, model) in [
-            ("ssrms-5m", arm.clone()),
-            ("ssrms-5m, joint 3 locked", arm.locked_at(3, 0.4).unwrap()),
-            ("ssrms-5m, joints 2, 6 locked", arm.locked_at(2, 1.0).unwrap().locked_at(6, -0.5).unwrap()),
-        ] {
-            let mats = arm_jacobians(&model, LANES * 500, &mut rng);
-            for inv_length in [1.0, 1.0 / 10.6, 0.37] {
-                let mut stats = Stats::new(&format!("{name} 1/L={inv_length:.3}"));
-                check_batches(&mats, inv_length, &mut stats, 1e-9);
-                stats.print();
+        let inv_l = 1.0 / arm.link_length_sum();
+        for (pname, path) in paths() {
+            let mut rng = ChaCha8Rng::seed_from_u64(5);
+            for (name, model) in [
+                ("ssrms-5m", arm.clone()),
+                ("ssrms-5m, joint 3 locked", arm.locked_at(3, 0.4).unwrap()),
+                ("ssrms-5m, joints 2, 6 locked", arm.locked_at(2, 1.0).unwrap().locked_at(6, -0.5).unwrap()),
+            ] {
+                let mats = arm_jacobians(&model, LANES * 500, &mut rng);
+                for inv_length in [1.0, inv_l, 0.37] {
+                    let e = check_against_svd(&format!("{pname} {name}"), path, &mats, inv_length, 1e-9);
+                    eprintln!("{pname:8} {name:28} 1/L = {inv_length:.3}: {e}");
+                    assert!(e.sweeps <= 8, "{name}: {} sweeps", e.sweeps);
+                }
             }
         }
     }
-}
-
-#[cfg(test)]
-mod timing_probe {
-    use super::*;
-    use crate::kinematics::{Chain, Data, Pose};
-    use crate::model::preset;
-    use rand::{Rng, SeedableRng};
-    use std::hint::black_box;
-    use std::time::Instant;
 
     #[test]
-    #[ignore]
-    fn timing() {
+    fn batch_matches_scalar_gram_route() {
+        // Where the scalar Gram route is itself accurate (its σ_min error grows like ε·k²),
+        // both agree to 1e-9; elsewhere the batched kernel is the accurate one (see above).
         let arm = preset("ssrms-5m").unwrap();
-        for (name, m) in [("dof7", arm.clone()), ("dof6", arm.locked_at(3, 0.4).unwrap())] {
-            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(42);
-            let chain = Chain::new(&m);
-            let mut data = Data::new(&chain);
-            let jacs: Vec<Vec<[f64; 6]>> = (0..4096)
-                .map(|_| {
-                    let q: Vec<f64> = m.joints.iter().map(|j| rng.gen_range(j.limits.min..j.limits.max)).collect();
-                    chain.jacobian_from(&Pose::IDENTITY, &q, &mut data);
-                    data.jac.clone()
-                })
-                .collect();
-            let batches: Vec<JacobianBatch> = jacs
-                .chunks(LANES)
-                .map(|c| {
-                    let mut b = JacobianBatch::new(m.dof());
-                    for (l, j) in c.iter().enumerate() {
-                        b.set_lane(l, j);
-                    }
-                    b
-                })
-                .collect();
-            let inv = 1.0 / 10.6;
-            let mut best_b = f64::INFINITY;
-            let mut best_s = f64::INFINITY;
-            for rep in 0..60 {
-                let t = Instant::now();
-                let mut out = BatchIndices::default();
-                let mut acc = 0.0;
-                for b in &batches {
-                    batch_singular_value_indices(black_box(b), inv, &mut out);
-                    acc += out.smin[0];
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let mut mats = arm_jacobians(&arm, LANES * 300, &mut rng);
+        mats.extend(arm_jacobians(&arm.locked_at(3, -0.7).unwrap(), LANES * 300, &mut rng));
+        for d in [3, 5, 6, 7] {
+            mats.extend((0..LANES * 100).map(|_| random_matrix(d, 0, &mut rng)));
+        }
+        let (mut compared, mut worst) = (0, 0.0f64);
+        for chunk in mats.chunk_by(|a, b| a.ncols() == b.ncols()).flat_map(|c| c.chunks(LANES)) {
+            let (sv, m, _) = run(batch_singular_values_sweeps, chunk, 1.0 / 10.6);
+            for (l, j) in chunk.iter().enumerate() {
+                let mut scalar = [0.0; 6];
+                assert_eq!(gram_singular_values(&columns(j), 1.0 / 10.6, &mut scalar), m);
+                if scalar[0] > 100.0 * scalar[m - 1] {
+                    continue;
                 }
-                black_box(acc);
-                best_b = best_b.min(t.elapsed().as_secs_f64() / 4096.0);
-                if rep % 6 == 0 {
-                    let t = Instant::now();
-                    let mut acc = 0.0;
-                    for j in &jacs {
-                        let mut sv = [0.0; 6];
-                        let n = gram_singular_values(black_box(j), inv, &mut sv);
-                        acc += sv[n - 1];
-                    }
-                    black_box(acc);
-                    best_s = best_s.min(t.elapsed().as_secs_f64() / 4096.0);
+                compared += 1;
+                for i in 0..m {
+                    worst = worst.max(rel(sv[i][l], scalar[i]));
+                    assert!(rel(sv[i][l], scalar[i]) <= 1e-9, "σ_{i}: {} vs scalar {}", sv[i][l], scalar[i]);
                 }
             }
-            eprintln!("{name}: batch {:.1} ns/config, scalar {:.1} ns/config (min over reps)", best_b * 1e9, best_s * 1e9);
+        }
+        eprintln!("batch vs scalar gram_singular_values (k ≤ 100): n = {compared}, max rel. difference {worst:.1e}");
+        assert!(compared > mats.len() / 2);
+    }
+
+    #[test]
+    fn lanes_are_independent() {
+        // The same Jacobian gives bit-identical results in any lane, whatever the other lanes
+        // hold: slow or fast convergers, zeros, rank-deficient, huge, NaN.
+        let arm = preset("ssrms-5m").unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(23);
+        for (pname, path) in paths() {
+            for trial in 0..200 {
+                let d = [7, 6, 5, 3][trial % 4];
+                let subject = match trial % 3 {
+                    0 if d == 7 => arm_jacobians(&arm, 1, &mut rng).pop().unwrap(),
+                    0 | 1 => random_matrix(d, 1 + trial % 4, &mut rng),
+                    _ => random_matrix(d, 0, &mut rng),
+                };
+                let mut reference = None;
+                for variant in 0..4 {
+                    let mut mats: Vec<DMatrix<f64>> = (0..LANES)
+                        .map(|l| match (variant + l) % 5 {
+                            0 => DMatrix::zeros(6, d),
+                            1 => random_matrix(d, 2, &mut rng) * 1e12,
+                            2 => DMatrix::from_element(6, d, f64::NAN),
+                            _ => random_matrix(d, rng.gen_range(0..5), &mut rng),
+                        })
+                        .collect();
+                    let lane = [0, 5, 3, 7][variant];
+                    mats[lane] = subject.clone();
+                    let (sv, m, _) = run(path, &mats, 0.2);
+                    let bits: Vec<u64> = (0..m).map(|i| sv[i][lane].to_bits()).collect();
+                    match &reference {
+                        None => reference = Some(bits),
+                        Some(r) => assert_eq!(r, &bits, "{pname}: trial {trial}, lane {lane}"),
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn exact_singularities_and_special_inputs() {
+        let arm = preset("ssrms-5m").unwrap();
+        let chain = Chain::new(&arm);
+        let mut data = Data::new(&chain);
+        let mut mats = Vec::new();
+        // Stretched arm (q = 0) and other boundary/interior singular poses.
+        for q in [[0.0; 7], [0.3, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.5, -0.4, 0.0, 0.0, 0.2, 0.1], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]]
+        {
+            chain.jacobian_from(&Pose::IDENTITY, &q, &mut data);
+            mats.push(DMatrix::from_fn(6, 7, |r, c| data.jac[c][r]));
+        }
+        mats.push(DMatrix::zeros(6, 7));
+        let mut one_col = DMatrix::zeros(6, 7);
+        one_col[(4, 2)] = 1.0;
+        mats.push(one_col);
+        for (pname, path) in paths() {
+            check_against_svd(&format!("{pname} singular poses"), path, &mats, 1.0 / 10.6, 1e-9);
+            let (sv, m, _) = run(path, &mats, 1.0 / 10.6);
+            // q = 0: the tool lies on the first axis and the three pitch axes are parallel.
+            assert!(sv[m - 1][0] <= 1e-14 * sv[0][0], "{pname}: σ_min {} at q = 0", sv[m - 1][0]);
+            assert!((0..m).all(|i| sv[i][4] == 0.0), "{pname}: zero Jacobian");
+            assert_eq!(sv[0][5], 1.0);
+            assert!((1..m).all(|i| sv[i][5] == 0.0));
+        }
+        let mut nan = JacobianBatch::new(7);
+        nan.cols[2][1][3] = f64::NAN;
+        let mut out = BatchIndices::default();
+        batch_singular_value_indices(&nan, 1.0, &mut out);
+        assert!(out.product[3].is_nan() && out.smax[0] == 0.0);
+    }
+
+    #[test]
+    fn scale_equivariance() {
+        // Scaling by a power of two scales the singular values exactly; by 10^±30 (rounding
+        // the input, so up to ε·κ relative), within the accuracy bound: no overflow, no underflow.
+        let mut rng = ChaCha8Rng::seed_from_u64(31);
+        for (pname, path) in paths() {
+            for d in [7, 6, 4] {
+                let mats: Vec<_> = (0..LANES).map(|i| random_matrix(d, i % 5, &mut rng)).collect();
+                let (base, m, _) = run(path, &mats, 0.5);
+                for (factor, tol) in [(2f64.powi(200), 0.0), (2f64.powi(-150), 0.0), (1e30, 1e-9), (1e-30, 1e-9)] {
+                    let scaled: Vec<_> = mats.iter().map(|j| j * factor).collect();
+                    let (sv, _, _) = run(path, &scaled, 0.5);
+                    for i in 0..m {
+                        for l in 0..LANES {
+                            let expect = base[i][l] * factor;
+                            assert!(
+                                rel(sv[i][l], expect) <= tol || (base[i][l] <= 1e-12 * base[0][l]),
+                                "{pname}: {} vs {expect}",
+                                sv[i][l]
+                            );
+                        }
+                    }
+                }
+            }
         }
     }
 }
