@@ -336,6 +336,8 @@ pub fn fill_points(model: &Model, ranges: &[JointRange], samples: &JointSamples,
     let start = Pose::from_isometry(&model.joints[0].origin).inverse();
     let cols: Vec<&[f64]> = model.joints.iter().map(|j| samples.column(j.number)).collect();
     let dof = chain.dof();
+    // Below six moving joints W_OP = W_OF = 0 by definition: no orientation bins needed.
+    let orientation = opts.orientation && dof >= 6;
     let Points { coords, bins, s, k, w, .. } = points;
     coords
         .par_chunks_mut(CHUNK)
@@ -359,12 +361,12 @@ pub fn fill_points(model: &Model, ranges: &[JointRange], samples: &JointSamples,
                         angles(i, q);
                         let pose = chain.jacobian_from(&start, q, data);
                         jac.copy_from_slice(&data.jac);
-                        (coords[i], bins[i]) = frame.point(&pose, opts.orientation);
+                        (coords[i], bins[i]) = frame.point(&pose, orientation);
                     });
                 } else {
                     for i in 0..coords.len() {
                         angles(i, q);
-                        (coords[i], bins[i]) = frame.point(&chain.forward_from(&start, q), opts.orientation);
+                        (coords[i], bins[i]) = frame.point(&chain.forward_from(&start, q), orientation);
                     }
                 }
             },

@@ -91,15 +91,18 @@ impl SweepBasis {
         let start = Pose::from_isometry(&model.joints[0].origin).inverse();
         let (roll_ref, perp_ref) = (frame.partition.roll, frame.partition.perp);
         let (suffix, prefix) = (dof - 1 - i, i);
+        // Fewer than six moving joints reach no open set of orientations (W_OP = W_OF = 0 by
+        // definition): their orientation bins are not computed.
+        let orientation = opts.orientation && dof > 6;
         let mut b = SweepBasis {
             frame,
             indices: opts.indices,
-            orientation: opts.orientation,
+            orientation,
             inv_length: opts.inv_length,
             dof: dof - 1,
             prefix,
             position: vec![Turning::default(); n],
-            roll: vec![[Turning::default(); 2]; if opts.orientation { n } else { 0 }],
+            roll: vec![[Turning::default(); 2]; if orientation { n } else { 0 }],
             tool: vec![[0.0; 3]; if opts.indices { n } else { 0 }],
             prefix_columns: vec![[Turning::default(); 2]; if opts.indices { n * prefix } else { 0 }],
             suffix_columns: vec![[0.0; 6]; if opts.indices { n * suffix } else { 0 }],
@@ -113,7 +116,7 @@ impl SweepBasis {
         };
         // Chunks of CHUNK samples, each column split alike, so the work is independent of the
         // thread count.
-        let roll_chunk = if opts.orientation { CHUNK } else { 0 };
+        let roll_chunk = if orientation { CHUNK } else { 0 };
         let ind_chunk = if opts.indices { CHUNK } else { 0 };
         let mut roll_parts: Vec<&mut [[Turning; 2]]> = chunks(&mut b.roll, roll_chunk, n);
         let mut tool_parts: Vec<&mut [V3]> = chunks(&mut b.tool, ind_chunk, n);
@@ -155,7 +158,7 @@ impl SweepBasis {
                     }
                     let end = t.compose(&chain.tool);
                     *slot = Turning::new(&a, &end.p).mapped(&pre.r, &pre.p);
-                    if opts.orientation {
+                    if orientation {
                         let d = mat_vec(&end.r, &roll_ref);
                         let w = mat_vec(&end.r, &perp_ref);
                         roll[off] = [Turning::new(&a, &d).mapped(&pre.r, &[0.0; 3]), Turning::new(&a, &w).mapped(&pre.r, &[0.0; 3])];
