@@ -148,6 +148,8 @@ impl Points {
 #[derive(Clone, Copy, Debug)]
 pub struct OrientationPartition {
     pub b: usize,
+    lon: Sectors,
+    spin: Sectors,
     /// Roll axis and a perpendicular, in the tool frame.
     pub(crate) roll: V3,
     pub(crate) perp: V3,
@@ -157,10 +159,10 @@ impl OrientationPartition {
     /// The partition used for `n` samples: about 6 samples per bin in cells of `2√N` samples.
     pub fn for_samples(n: usize, roll_axis: V3) -> Self {
         let per_cell = 2.0 * (n as f64).sqrt();
-        let b = ((per_cell / 6.0 / 2.0).cbrt().floor() as usize).max(1);
+        let b = ((per_cell / 6.0 / 2.0).cbrt().floor() as usize).clamp(1, MAX_BANDS);
         let helper = if roll_axis[0].abs() < 0.9 { [1.0, 0.0, 0.0] } else { [0.0, 1.0, 0.0] };
         let perp = normalize(cross(&roll_axis, &helper));
-        OrientationPartition { b, roll: roll_axis, perp }
+        OrientationPartition { b, roll: roll_axis, perp, lon: Sectors::new(2 * b), spin: Sectors::new(b) }
     }
 
     pub fn bins(&self) -> usize {
@@ -173,13 +175,48 @@ impl OrientationPartition {
     fn bin_of(&self, d: &V3, w: &V3) -> u32 {
         let b = self.b;
         let band = (((d[2] + 1.0) * 0.5 * b as f64) as usize).min(b - 1);
-        let lon = (((d[1].atan2(d[0]) + PI) / (2.0 * PI) * (2 * b) as f64) as usize).min(2 * b - 1);
+        let lon = self.lon.of(d[1], d[0]);
         let k = if d[2].abs() < 0.9 { [0.0, 0.0, 1.0] } else { [1.0, 0.0, 0.0] };
         let f1 = normalize(cross(&k, d));
         let f2 = cross(d, &f1);
-        let psi = dot(w, &f2).atan2(dot(w, &f1));
-        let roll = (((psi + PI) / (2.0 * PI) * b as f64) as usize).min(b - 1);
+        let roll = self.spin.of(dot(w, &f2), dot(w, &f1));
         (((band * 2 * b) + lon) * b + roll) as u32
+    }
+}
+
+/// Largest number of bands `b` of the orientation partition (N ≈ 10¹¹ samples).
+const MAX_BANDS: usize = 32;
+
+/// `n` equal sectors of the circle starting at −π: `of(y, x)` is
+/// `⌊(atan2(y, x) + π)·n / 2π⌋` without the arctangent. Angle θ lies past the boundary φ
+/// when, on the upper half (y ≥ 0, θ ∈ [0, π]), `x ≤ r cos φ` for φ ≥ 0, and on the lower half
+/// (θ = −acos(x/r)) when `x ≥ r cos φ` for φ < 0; the boundaries' cosines are computed once.
+#[derive(Clone, Copy, Debug)]
+struct Sectors {
+    n: usize,
+    cos: [f64; 2 * MAX_BANDS],
+}
+
+impl Sectors {
+    fn new(n: usize) -> Sectors {
+        let mut cos = [0.0; 2 * MAX_BANDS];
+        for (k, c) in cos.iter_mut().enumerate().take(n).skip(1) {
+            *c = (-PI + 2.0 * PI * k as f64 / n as f64).cos();
+        }
+        Sectors { n, cos }
+    }
+
+    #[inline(always)]
+    fn of(&self, y: f64, x: f64) -> usize {
+        let r = (x * x + y * y).sqrt();
+        let mut idx = 0;
+        for k in 1..self.n {
+            // Boundary k lies at φ = −π + 2πk/n, non-negative from k = n/2 on.
+            let upper = 2 * k >= self.n;
+            let past = if upper { y >= 0.0 && x <= r * self.cos[k] } else { y >= 0.0 || x >= r * self.cos[k] };
+            idx += past as usize;
+        }
+        idx
     }
 }
 
@@ -772,4 +809,36 @@ pub fn sampled_reach(model: &Model, n: usize, seed: u64) -> f64 {
         best = best.max(dot(&p, &p).sqrt());
     }
     best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    #[test]
+    fn sectors_agree_with_the_arctangent() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        for n in [1usize, 2, 3, 4, 5, 8, 13, 24, 64] {
+            let s = Sectors::new(n);
+            for _ in 0..20_000 {
+                let (x, y): (f64, f64) = (rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0));
+                let t = (y.atan2(x) + PI) / (2.0 * PI) * n as f64;
+                // Rounding may differ right on a boundary.
+                if (t - t.round()).abs() < 1e-9 {
+                    continue;
+                }
+                assert_eq!(s.of(y, x), (t as usize).min(n - 1), "n {n}, ({x}, {y})");
+            }
+            // The axes and the boundary at ±π.
+            for (y, x) in [(0.0, 1.0), (1.0, 0.0), (-1.0, 0.0), (0.0, -1.0), (-1e-300, -1.0)] {
+                let t = (((y as f64).atan2(x) + PI) / (2.0 * PI) * n as f64) as usize;
+                let got = s.of(y, x);
+                assert!(
+                    got == t.min(n - 1) || (t as i64 - got as i64).abs() == 1 || (got == 0 && t >= n - 1),
+                    "n {n}, ({x}, {y}): {got} vs {t}"
+                );
+            }
+        }
+    }
 }

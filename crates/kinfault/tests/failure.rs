@@ -9,7 +9,7 @@ use kinfault::model::preset;
 use kinfault::sampling::JointSamples;
 use kinfault::strategy::{cope, CopingOptions, Scenario};
 use kinfault::sweep::{sweep, sweep_angles, Invariance};
-use kinfault::workspace::EvalOptions;
+use kinfault::workspace::{EvalOptions, Evaluator};
 use kinfault::JointRange;
 use std::path::Path;
 
@@ -226,4 +226,30 @@ fn scenario_validation_names_the_event() {
         let e = Scenario::from_toml(&format!("{head}{body}"), Path::new("bad.toml"), &m).unwrap_err().to_string();
         assert!(e.contains(needle) && e.contains("bad.toml"), "{e}");
     }
+}
+
+/// The tool-roll joint is treated as invariant even for orientation volumes: evaluating the
+/// arm with J7 locked at different angles gives the same positions and singular values
+/// exactly, and orientation volumes that differ only by estimator noise.
+#[test]
+fn tool_roll_lock_changes_only_orientation_estimator_noise() {
+    let m = preset("ssrms-5m").unwrap();
+    let samples = JointSamples::new(m.chain_len, 20_000, 2);
+    let opts = EvalOptions::default();
+    let sw = sweep(&m, &m.physical_limits(), 7, m.joints[6].limits, 60f64.to_radians(), &samples, &opts).unwrap();
+    assert_eq!(sw.invariance, Invariance::ToolRoll);
+    let others = &m.physical_limits()[..6];
+    let at = |deg: f64| Evaluator::new().evaluate(&m.locked_at(7, deg.to_radians()).unwrap(), others, &samples, &opts);
+    let (a, b) = (at(0.0), at(130.0));
+    let rel = |x: f64, y: f64| (x - y).abs() / y.abs();
+    assert!(rel(a.reachable_volume_m3, b.reachable_volume_m3) < 1e-9);
+    assert!(rel(a.min_singular_value_mean, b.min_singular_value_mean) < 1e-9);
+    assert!(rel(a.condition_number_mean, b.condition_number_mean) < 1e-9);
+    assert!(
+        rel(a.full_orientation_volume_m3, b.full_orientation_volume_m3) < 0.15,
+        "{} vs {}",
+        a.full_orientation_volume_m3,
+        b.full_orientation_volume_m3
+    );
+    assert_eq!(sw.results[0].full_orientation_volume_m3, sw.results[3].full_orientation_volume_m3);
 }

@@ -5,8 +5,11 @@
 //! A range of exactly one turn yields `360°/Δq` distinct angles (the end that repeats the
 //! start is dropped); a wider range keeps its unwrapped angles but evaluates each physical
 //! angle once. The first moving joint is invariant (everything is expressed in its frame),
-//! and so is a last joint whose axis passes through the tool origin when orientations are
-//! not needed: such sweeps are evaluated once and the result is repeated.
+//! and so is a last joint whose axis passes through the tool origin: it moves neither the
+//! tool point nor any other joint's Jacobian column, and it turns the orientations reached at
+//! every position by one fixed rotation, which changes no orientation volume. Such sweeps are
+//! evaluated once and the result is repeated (the orientation estimate of the other angles
+//! would differ only by how the fixed partition of SO(3) happens to cut the turned set).
 
 use crate::ckpi::{ckpi, Ckpi, CostTransform, CKPI_SUB_INDICES};
 use crate::error::{Error, Result};
@@ -41,8 +44,8 @@ pub enum Invariance {
     None,
     /// The first moving joint: locking it only rotates the workspace.
     FirstJoint,
-    /// A last joint whose axis passes through the tool origin (positions and Jacobian of the
-    /// other joints do not depend on it).
+    /// A last joint whose axis passes through the tool origin (positions, the Jacobian of the
+    /// other joints and the measure of the reachable orientations do not depend on it).
     ToolRoll,
 }
 
@@ -69,11 +72,11 @@ impl Sweep {
 }
 
 /// Detects the structural invariance of joint `i` (moving index) of `model`.
-pub fn invariance(model: &Model, i: usize, opts: &EvalOptions) -> Invariance {
+pub fn invariance(model: &Model, i: usize) -> Invariance {
     if i == 0 {
         return Invariance::FirstJoint;
     }
-    if i + 1 == model.dof() && !opts.orientation {
+    if i + 1 == model.dof() {
         let tool = Pose::from_isometry(&model.tool);
         let a = model.joints[i].axis;
         let c = cross(&[a.x, a.y, a.z], &tool.p);
@@ -117,7 +120,7 @@ pub fn sweep_at(
     let i = model.check_moving(joint, "sweep")?;
     let step = if angles.len() > 1 { angles[1] - angles[0] } else { 0.0 };
     let others: Vec<JointRange> = ranges.iter().enumerate().filter(|(k, _)| *k != i).map(|(_, r)| *r).collect();
-    let inv = invariance(model, i, opts);
+    let inv = invariance(model, i);
     // Physical angles to evaluate: each distinct one once (or a single one if invariant).
     let key = |a: f64| ((a.rem_euclid(TAU) / 1e-9).round() as i64) % ((TAU / 1e-9).round() as i64);
     let mut distinct: Vec<f64> = Vec::new();
