@@ -141,7 +141,7 @@ impl SubIndex {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum CostTransform {
-    /// `1 / x` (default).
+    /// `1 / x` (default); an exact 0 (every configuration singular) becomes 0, not ∞.
     Reciprocal,
     /// `max + min − x`: a mirror image with the same spread.
     Flip,

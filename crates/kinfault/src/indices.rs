@@ -31,7 +31,9 @@ pub struct LocalIndices {
     pub manipulability: f64,
 }
 
-/// Relative threshold under which the smallest singular value counts as zero.
+/// Relative threshold under which the smallest singular value counts as zero: the kernels
+/// find σ_min of an exactly singular Jacobian to about 10⁻¹⁵·σ_max, so below this a
+/// configuration is singular and s = 0, k = ∞, D = 0, w = 0 exactly.
 pub const SINGULAR_TOLERANCE: f64 = 1e-12;
 
 impl LocalIndices {
@@ -42,10 +44,10 @@ impl LocalIndices {
         let singular = !(min > SINGULAR_TOLERANCE * max);
         let condition_number = if singular { None } else { Some(max / min) };
         LocalIndices {
-            manipulability: sv.iter().product(),
+            manipulability: if singular { 0.0 } else { sv.iter().product() },
             dexterity: if singular { 0.0 } else { min / max },
             condition_number,
-            min_singular_value: if singular && min < 0.0 { 0.0 } else { min },
+            min_singular_value: if singular { 0.0 } else { min },
             singular_values: sv,
         }
     }

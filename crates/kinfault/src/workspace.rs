@@ -327,10 +327,14 @@ pub(crate) fn chunk_indices(
 ) {
     let n = s.len();
     let mut cols = [[0.0; 6]; 7];
+    // A numerically singular sample is exactly singular (as in `LocalIndices`): rounding must
+    // not hand a structurally singular arm tiny non-zero s and ŝ_G, which a reciprocal cost
+    // transform would turn into the best values of a sweep.
     let mut put = |i: usize, smin: f64, smax: f64, prod: f64| {
-        s[i] = smin;
-        k[i] = if smin > SINGULAR_TOLERANCE * smax { smax / smin } else { f64::INFINITY };
-        w[i] = prod;
+        let regular = smin > SINGULAR_TOLERANCE * smax;
+        s[i] = if regular { smin } else { 0.0 };
+        k[i] = if regular { smax / smin } else { f64::INFINITY };
+        w[i] = if regular { prod } else { 0.0 };
     };
     if dof > 7 {
         let mut big = vec![[0.0; 6]; dof];

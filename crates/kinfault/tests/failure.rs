@@ -253,3 +253,23 @@ fn tool_roll_lock_changes_only_orientation_estimator_noise() {
     );
     assert_eq!(sw.results[0].full_orientation_volume_m3, sw.results[3].full_orientation_volume_m3);
 }
+
+/// With the elbow folded (J4 at ±180°) `ssrms-5m` is singular at every configuration: its
+/// s̄_G and ŝ_G are exactly zero, and the CKPI ranks that lock last, not first.
+#[test]
+fn structurally_singular_lock_ranks_last_in_the_ckpi() {
+    let m = preset("ssrms-5m").unwrap();
+    let samples = JointSamples::new(m.chain_len, 5000, 3);
+    let sw = sweep(&m, &m.physical_limits(), 4, m.joints[3].limits, 30f64.to_radians(), &samples, &EvalOptions::default()).unwrap();
+    assert_eq!(sw.angles[0], -std::f64::consts::PI);
+    let folded = &sw.results[0];
+    assert_eq!(folded.min_singular_value_mean, 0.0);
+    assert_eq!(folded.min_singular_value_std, 0.0);
+    assert_eq!(folded.manipulability_mean, 0.0);
+    assert_eq!(folded.condition_clamped_fraction, 1.0);
+    // The default reciprocal transform; `flip` still rewards the vanishing spreads
+    // (docs/ESTIMATORS.md).
+    let c = sw.ckpi(CostTransform::Reciprocal);
+    let lowest = c.ci.iter().copied().fold(f64::INFINITY, f64::min);
+    assert_eq!(c.ci[0], lowest, "the folded arm must rank last: {:?}", c.ci);
+}
