@@ -639,43 +639,49 @@ pub fn estimate(points: &Points, opts: &EvalOptions, scratch: &mut GridScratch) 
     out.boundary_cell_fraction = boundary as f64 / occupied.len() as f64;
 
     if opts.indices {
+        // Two passes (means, then squared deviations), both about the first sample's value:
+        // the one-pass E[x²] − E[x]² cancels catastrophically when every k sits at the cap,
+        // and even a mean rounded off the common value leaves a spread of ~1e-11, whose
+        // reciprocal would dominate a CKPI. About a sample's value, equal values give exactly 0.
         let cap = opts.condition_cap;
-        let (mut sw, mut ss, mut ss2, mut sk, mut sk2, mut sd, mut sm) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
-        let (mut js, mut js2, mut jk, mut jk2) = (0.0, 0.0, 0.0, 0.0);
+        let clampk = |i: usize| points.k[i].min(cap);
+        let (s0, k0) = (points.s[0], clampk(0));
+        let (mut sw, mut ss, mut sk, mut sd, mut sm, mut js, mut jk) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
         let mut clamped = 0usize;
         for i in 0..n {
             let wgt = weight[cell_of[i] as usize];
-            let s = points.s[i];
-            let mut k = points.k[i];
-            if !(k <= cap) {
-                k = cap;
-                clamped += 1;
-            }
+            let (s, k) = (points.s[i] - s0, clampk(i) - k0);
+            clamped += !(points.k[i] <= cap) as usize;
             sw += wgt;
             ss += wgt * s;
-            ss2 += wgt * s * s;
             sk += wgt * k;
-            sk2 += wgt * k * k;
             sd += wgt / points.k[i];
             sm += wgt * points.w[i];
             js += s;
-            js2 += s * s;
             jk += k;
-            jk2 += k * k;
         }
-        let mean_std = |a: f64, a2: f64, w: f64| {
-            let m = a / w;
-            (m, (a2 / w - m * m).max(0.0).sqrt())
-        };
-        (out.min_singular_value_mean, out.min_singular_value_std) = mean_std(ss, ss2, sw);
-        (out.condition_number_mean, out.condition_number_std) = mean_std(sk, sk2, sw);
+        let nf = n as f64;
+        let (ds, dk, jds, jdk) = (ss / sw, sk / sw, js / nf, jk / nf);
+        let (mut vs, mut vk, mut jvs, mut jvk) = (0.0, 0.0, 0.0, 0.0);
+        for i in 0..n {
+            let wgt = weight[cell_of[i] as usize];
+            let (s, k) = (points.s[i] - s0, clampk(i) - k0);
+            vs += wgt * (s - ds) * (s - ds);
+            vk += wgt * (k - dk) * (k - dk);
+            jvs += (s - jds) * (s - jds);
+            jvk += (k - jdk) * (k - jdk);
+        }
+        let (ms, mk, jms, jmk) = (s0 + ds, k0 + dk, s0 + jds, k0 + jdk);
+        (out.min_singular_value_mean, out.min_singular_value_std) = (ms, (vs / sw).sqrt());
+        (out.condition_number_mean, out.condition_number_std) = (mk, (vk / sw).sqrt());
         out.dexterity_mean = sd / sw;
         out.manipulability_mean = sm / sw;
-        let nf = n as f64;
-        let (a, b) = mean_std(js, js2, nf);
-        let (c, d) = mean_std(jk, jk2, nf);
-        out.joint_space =
-            JointSpaceMeans { min_singular_value_mean: a, min_singular_value_std: b, condition_number_mean: c, condition_number_std: d };
+        out.joint_space = JointSpaceMeans {
+            min_singular_value_mean: jms,
+            min_singular_value_std: (jvs / nf).sqrt(),
+            condition_number_mean: jmk,
+            condition_number_std: (jvk / nf).sqrt(),
+        };
         out.condition_clamped_fraction = clamped as f64 / nf;
     }
     for &c in occupied.iter() {
@@ -819,6 +825,29 @@ pub fn sampled_reach(model: &Model, n: usize, seed: u64) -> f64 {
 mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
+
+    /// Equal values have exactly zero spread, however the volume weights round.
+    #[test]
+    fn spread_of_equal_values_is_exactly_zero() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+        let n = 5000;
+        let mut p = Points { dof: 7, ..Default::default() };
+        p.resize(n);
+        for i in 0..n {
+            p.coords[i] = [rng.gen_range(0.0..3.0), rng.gen_range(-2.0..2.0), rng.gen_range(-1.0..1.0)];
+            p.s[i] = 0.125;
+            p.k[i] = if i % 2 == 0 { f64::INFINITY } else { 2e3 };
+            p.w[i] = 0.0;
+        }
+        let opts = EvalOptions { orientation: false, ..Default::default() };
+        let r = estimate(&p, &opts, &mut GridScratch::default());
+        assert_eq!(r.condition_number_mean, 1000.0);
+        assert_eq!(r.condition_number_std, 0.0);
+        assert_eq!(r.min_singular_value_mean, 0.125);
+        assert_eq!(r.min_singular_value_std, 0.0);
+        assert_eq!(r.joint_space.condition_number_std, 0.0);
+        assert_eq!(r.condition_clamped_fraction, 1.0);
+    }
 
     #[test]
     fn sectors_agree_with_the_arctangent() {
