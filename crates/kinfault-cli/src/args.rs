@@ -80,10 +80,9 @@ pub struct SweepArgs {
     pub csv: bool,
 }
 
+/// A task's criterion and what happens to the healthy joints' limits after a lock.
 #[derive(Args)]
-pub struct LimitsArgs {
-    #[command(flatten)]
-    pub model: ModelArgs,
+pub struct TaskArgs {
     /// `volume:1500` (m³), `volume-ratio:0.4`, `ckpi:0.006`, `<sub-index>:<value>` or
     /// `<sub-index>-ratio:<value>`.
     #[arg(long)]
@@ -92,6 +91,14 @@ pub struct LimitsArgs {
     /// their artificial limits.
     #[arg(long)]
     pub mode: String,
+}
+
+#[derive(Args)]
+pub struct LimitsArgs {
+    #[command(flatten)]
+    pub model: ModelArgs,
+    #[command(flatten)]
+    pub task: TaskArgs,
     /// auto (the paper's Table 3), single-pass or iterative.
     #[arg(long, default_value = "auto")]
     pub method: String,
@@ -226,12 +233,8 @@ pub struct ThresholdArgs {
 pub struct ToleranceArgs {
     #[command(flatten)]
     pub model: ModelArgs,
-    /// The task's criterion, e.g. `ckpi:0.006`, `volume:1500`, `volume-ratio:0.4`.
-    #[arg(long)]
-    pub criterion: String,
-    /// release or maintain (what happens to the healthy joints' limits after a lock).
-    #[arg(long)]
-    pub mode: String,
+    #[command(flatten)]
+    pub task: TaskArgs,
     /// 1: every single failure; 2: every ordered pair of failures of distinct joints.
     #[arg(long, default_value_t = 1)]
     pub depth: usize,

@@ -153,8 +153,8 @@ fn progress_fn(p: &Progress) -> impl Fn(&str) + Sync + '_ {
 
 fn limits_cmd(a: &LimitsArgs) -> Result<()> {
     let m = load_model(&a.model)?;
-    let criterion = Criterion::parse(&a.criterion)?;
-    let mode = Mode::parse(&a.mode)?;
+    let criterion = Criterion::parse(&a.task.criterion)?;
+    let mode = Mode::parse(&a.task.mode)?;
     let method = Method::parse(&a.method)?;
     if !(a.tolerance.is_finite() && a.tolerance >= 0.0) {
         return Err(Error::invalid("--tolerance", "DEG", a.tolerance, "must be a non-negative number of degrees"));
@@ -179,7 +179,7 @@ fn limits_cmd(a: &LimitsArgs) -> Result<()> {
     progress.finish();
     let r = r?;
     if a.json {
-        let mut v = limits_json(&m, &r, &criterion, &a.mode);
+        let mut v = limits_json(&m, &r, &criterion, &a.task.mode);
         v["seconds"] = json!(started.elapsed().as_secs_f64());
         v["samples"] = json!(a.sampling.samples);
         v["seed"] = json!(a.sampling.seed);
@@ -190,7 +190,7 @@ fn limits_cmd(a: &LimitsArgs) -> Result<()> {
         "artificial limits of {} for {} ({} mode, {:?} method, {} pass(es){}), N = {}, Δq = {}°",
         m.name,
         criterion,
-        a.mode,
+        a.task.mode,
         r.method,
         r.iterations,
         match r.converged {
@@ -807,8 +807,8 @@ fn threshold_cmd(a: &ThresholdArgs) -> Result<()> {
 
 fn tolerance_cmd(a: &ToleranceArgs) -> Result<()> {
     let m = load_model(&a.model)?;
-    let criterion = Criterion::parse(&a.criterion)?;
-    let mode = Mode::parse(&a.mode)?;
+    let criterion = Criterion::parse(&a.task.criterion)?;
+    let mode = Mode::parse(&a.task.mode)?;
     if !(a.tolerance.is_finite() && a.tolerance >= 0.0) {
         return Err(Error::invalid("--tolerance", "DEG", a.tolerance, "must be a non-negative number of degrees"));
     }
