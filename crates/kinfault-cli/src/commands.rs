@@ -213,6 +213,10 @@ fn limits_cmd(a: &LimitsArgs) -> Result<()> {
             if runs.is_empty() { "-".into() } else { runs.join(" ") }
         );
     }
+    for j in r.joints.iter().filter(|j| j.invariance != Invariance::None) {
+        let why = if j.invariance == Invariance::FirstJoint { "first moving joint" } else { "tool roll" };
+        eprintln!("note: J{} is structurally invariant ({why}): its sweep was evaluated at one angle", j.joint);
+    }
     println!("took {:.1} s", started.elapsed().as_secs_f64());
     Ok(())
 }
