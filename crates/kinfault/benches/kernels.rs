@@ -7,7 +7,7 @@
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use kinfault::model::load;
 use kinfault::sampling::JointSamples;
-use kinfault::sweep::sweep_at;
+use kinfault::sweep::{sweep_at, SweepBasis};
 use kinfault::workspace::{estimate, fill_points, EvalOptions, Evaluator, GridScratch, Points};
 
 const N: usize = 200_000;
@@ -57,6 +57,13 @@ fn sweep(c: &mut Criterion) {
         g.bench_with_input(BenchmarkId::new(name, "J4"), &angles, |b, a| {
             b.iter(|| sweep_at(&model, &ranges, 4, a.clone(), &samples, &opts).unwrap())
         });
+    }
+    // The per-angle part alone: points of every sample from the shared basis, no estimate.
+    let mut points = Points::default();
+    for (name, opts) in [("positions_fill", EvalOptions::volume_only()), ("all_indices_fill", EvalOptions::default())] {
+        let basis = SweepBasis::new(&model, &ranges, 3, &samples, &opts).unwrap();
+        g.throughput(Throughput::Elements(N as u64));
+        g.bench_function(BenchmarkId::new(name, "J4"), |b| b.iter(|| basis.fill(0.7, &mut points)));
     }
     g.finish();
 }

@@ -14,6 +14,7 @@
 //!   `z × p_k` are stored, and the column is `[z × p_suf − m; z]`. A rotation applied to both
 //!   halves of the Jacobian changes no singular value.
 
+use crate::error::{Error, Result};
 use crate::kinematics::{cross, dot, mat_vec, Chain, Pose, M3, V3};
 use crate::model::{JointRange, Model};
 use crate::sampling::JointSamples;
@@ -56,7 +57,7 @@ impl Turning {
 }
 
 /// The θ-independent part of every sample of a sweep of one joint.
-pub(crate) struct SweepBasis {
+pub struct SweepBasis {
     frame: Frame,
     indices: bool,
     orientation: bool,
@@ -78,8 +79,17 @@ pub(crate) struct SweepBasis {
 impl SweepBasis {
     /// The basis of sweeping moving joint `i` (> 0) of `model`, with the other moving joints
     /// over `ranges` (indexed like `model.joints`; entry `i` is ignored).
-    pub(crate) fn new(model: &Model, ranges: &[JointRange], i: usize, samples: &JointSamples, opts: &EvalOptions) -> SweepBasis {
-        debug_assert!(i > 0, "the first moving joint is invariant and needs no basis");
+    /// The first moving joint (`i = 0`) is refused: locking it only rotates the workspace, and
+    /// the locked arm's frame is that of the next joint (evaluate it directly instead).
+    pub fn new(model: &Model, ranges: &[JointRange], i: usize, samples: &JointSamples, opts: &EvalOptions) -> Result<SweepBasis> {
+        if i == 0 || i >= model.dof() || ranges.len() != model.dof() {
+            return Err(Error::invalid(
+                "sweep basis",
+                "joint",
+                i,
+                format!("needs a moving joint index in 1..{} and one range per moving joint", model.dof()),
+            ));
+        }
         let n = samples.len();
         let others: Vec<JointRange> = ranges.iter().enumerate().filter(|(k, _)| *k != i).map(|(_, r)| *r).collect();
         let frame = Frame::new(model, &others, n);
@@ -179,15 +189,15 @@ impl SweepBasis {
                 }
             },
         );
-        b
+        Ok(b)
     }
 
-    pub(crate) fn samples(&self) -> usize {
+    pub fn samples(&self) -> usize {
         self.position.len()
     }
 
     /// Writes the points of the arm locked at `angle` (radians).
-    pub(crate) fn fill(&self, angle: f64, points: &mut Points) {
+    pub fn fill(&self, angle: f64, points: &mut Points) {
         let n = self.samples();
         points.resize(n);
         points.axisymmetric = self.frame.axisymmetric;
@@ -263,7 +273,7 @@ mod tests {
         let samples = JointSamples::new(model.chain_len, 3000, 11);
         let opts = EvalOptions::default();
         for i in 1..model.dof() {
-            let basis = SweepBasis::new(model, ranges, i, &samples, &opts);
+            let basis = SweepBasis::new(model, ranges, i, &samples, &opts).unwrap();
             let others: Vec<JointRange> = ranges.iter().enumerate().filter(|(k, _)| *k != i).map(|(_, r)| *r).collect();
             for angle in [-2.5f64, -0.3, 0.0, 1.1, 3.0] {
                 let locked = model.locked_at(model.joints[i].number, angle).unwrap();

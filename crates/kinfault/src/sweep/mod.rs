@@ -17,9 +17,9 @@ use crate::kinematics::{cross, Pose};
 use crate::model::{JointRange, Model};
 use crate::sampling::JointSamples;
 use crate::workspace::{estimate, EvalOptions, Evaluator, WorkspaceResult};
-use basis::SweepBasis;
+pub use basis::SweepBasis;
 
-mod basis;
+pub mod basis;
 use rayon::prelude::*;
 use serde::Serialize;
 use std::f64::consts::TAU;
@@ -133,7 +133,7 @@ pub fn sweep_at(
         }));
     }
     let evaluated: Vec<WorkspaceResult> = if inv == Invariance::None {
-        let basis = SweepBasis::new(model, ranges, i, samples, opts);
+        let basis = SweepBasis::new(model, ranges, i, samples, opts)?;
         distinct
             .par_iter()
             .map_init(Evaluator::new, |ev, &a| {
