@@ -267,7 +267,10 @@ fn limits_in_force(model: &Model, prevent: bool, o: &ToleranceOptions, s: &Sweep
     }
 }
 
-/// Both failures of `joint` from a state: (kind, lock angle, value, threshold, pass).
+/// One failure judged from a state: (kind, lock angle, value, threshold, pass).
+type Judged = (FailureKind, f64, f64, f64, bool);
+
+/// Both failures of `joint` from a state.
 fn failures_of(
     model: &Model,
     limits: &[JointRange],
@@ -275,7 +278,7 @@ fn failures_of(
     o: &ToleranceOptions,
     s: &SweepSettings,
     cache: &SweepCache,
-) -> Result<Vec<(FailureKind, f64, f64, f64, bool)>> {
+) -> Result<Vec<Judged>> {
     let crit = &o.criterion;
     let i = model.check_moving(joint, "failure")?;
     let judged = match o.mode {

@@ -111,13 +111,8 @@ impl Scenario {
             seen.push(e.joint);
             let limits = model.joints[i].limits;
             let angle_field = |name: &str, v: Option<f64>, other: Option<f64>, other_name: &str| -> Result<f64> {
-                if other.is_some() {
-                    return Err(Error::invalid(
-                        &ctx,
-                        other_name,
-                        other.unwrap(),
-                        format!("a {} event takes `{name}`, not `{other_name}`", e.kind),
-                    ));
+                if let Some(other) = other {
+                    return Err(Error::invalid(&ctx, other_name, other, format!("a {} event takes `{name}`, not `{other_name}`", e.kind)));
                 }
                 let v =
                     v.ok_or_else(|| Error::invalid(&ctx, name, "(missing)", format!("a {} event needs `{name}` in degrees", e.kind)))?;

@@ -864,8 +864,8 @@ mod tests {
                 assert_eq!(s.of(y, x), (t as usize).min(n - 1), "n {n}, ({x}, {y})");
             }
             // The axes and the boundary at ±π.
-            for (y, x) in [(0.0, 1.0), (1.0, 0.0), (-1.0, 0.0), (0.0, -1.0), (-1e-300, -1.0)] {
-                let t = (((y as f64).atan2(x) + PI) / (2.0 * PI) * n as f64) as usize;
+            for (y, x) in [(0.0f64, 1.0f64), (1.0, 0.0), (-1.0, 0.0), (0.0, -1.0), (-1e-300, -1.0)] {
+                let t = ((y.atan2(x) + PI) / (2.0 * PI) * n as f64) as usize;
                 let got = s.of(y, x);
                 assert!(
                     got == t.min(n - 1) || (t as i64 - got as i64).abs() == 1 || (got == 0 && t >= n - 1),

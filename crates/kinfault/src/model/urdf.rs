@@ -92,8 +92,8 @@ pub fn load_urdf_str(text: &str, path: &Path, tip: Option<&str>) -> Result<Model
                 ))
             }
         };
-        if j.mimic.is_some() {
-            return Err(Error::invalid(ctx, "mimic", &j.mimic.as_ref().unwrap().joint, "mimic joints are not supported"));
+        if let Some(m) = &j.mimic {
+            return Err(Error::invalid(ctx, "mimic", &m.joint, "mimic joints are not supported"));
         }
         joints.push(Joint { name: j.name.clone(), number: joints.len() + 1, origin, axis: unit_axis(j.axis.xyz.0, &ctx)?, limits });
         carry = Isometry3::identity();
