@@ -677,25 +677,25 @@ fn paper_cmd(a: &PaperArgs) -> Result<()> {
         r.settings.threads
     );
     println!(
-        "{:<26} {:<10} {}",
+        "{:<34} {:<10} {}",
         "case",
         "time (s)",
         m.joints.iter().map(|j| format!("{:>12}", format!("J{}", j.number))).collect::<String>()
     );
     for c in &r.limit_cases {
-        let label = format!("Fig. {} {} {:?}", c.figure, c.criterion, c.mode).to_lowercase();
+        let label = format!("Fig. {} {} {}", c.figure, c.criterion, format!("{:?}", c.mode).to_lowercase());
         match c.outcome.ok() {
             Some(res) => {
                 let cells: String = res.joints.iter().map(|j| format!("{:>12}", show_range(j.limits_deg, j.full_range))).collect();
-                println!("{label:<26} {:<10.1} {cells}", c.outcome.seconds);
+                println!("{label:<34} {:<10.1} {cells}", c.outcome.seconds);
                 if let Some(p) =
                     res.joints.first().and_then(|j| j.paper_limits_deg).map(|_| res.joints.iter().map(|j| j.paper_limits_deg.unwrap()))
                 {
                     let cells: String = p.map(|l| format!("{:>12}", show_range(l, l == [-180.0, 180.0]))).collect();
-                    println!("{:<26} {:<10} {cells}", "  paper", "");
+                    println!("{:<34} {:<10} {cells}", "  paper", "");
                 }
             }
-            None => println!("{label:<26} {:<10.1} error: {}", c.outcome.seconds, c.outcome.error.as_deref().unwrap_or("")),
+            None => println!("{label:<34} {:<10.1} error: {}", c.outcome.seconds, c.outcome.error.as_deref().unwrap_or("")),
         }
     }
     match (r.coping.ok(), &r.coping.error) {
@@ -705,11 +705,13 @@ fn paper_cmd(a: &PaperArgs) -> Result<()> {
                     Some(w) => format!(" (without artificial limits: {})", num(w)),
                     None => String::new(),
                 };
+                let what = if e.kind == "locked" {
+                    format!("J{} locks at {}° (its worst angle inside the limits in force)", e.joint, num(e.lock_angle_deg))
+                } else {
+                    format!("J{} swings free (stopped at {}°), locked at {}°", e.joint, num(e.event_angle_deg), num(e.lock_angle_deg))
+                };
                 println!(
-                    "coping: J{} {} -> locked at {}°, CKPI {} vs {} -> {}{extra}",
-                    e.joint,
-                    e.kind,
-                    num(e.lock_angle_deg),
+                    "coping: {what}: CKPI {} vs {} -> {}{extra}",
                     num(e.value),
                     num(e.threshold),
                     if e.pass { "pass" } else { "FAIL" }
