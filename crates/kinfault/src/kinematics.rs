@@ -204,10 +204,16 @@ impl Chain {
     /// Tool pose at `q` (radians, one per moving joint), starting from `base`.
     #[inline]
     pub fn forward_from(&self, base: &Pose, q: &[f64]) -> Pose {
+        self.forward_trig(base, |i| q[i].sin_cos())
+    }
+
+    /// Tool pose given `(sin q_i, cos q_i)` for every moving joint (see [`sin_cos_lanes`]).
+    #[inline]
+    pub fn forward_trig(&self, base: &Pose, trig: impl Fn(usize) -> (f64, f64)) -> Pose {
         let mut t = *base;
         for (i, j) in self.joints.iter().enumerate() {
             let f = self.joint_frame(i, &t);
-            let (s, c) = q[i].sin_cos();
+            let (s, c) = trig(i);
             t = Pose { r: j.axis.rotate_right(&f.r, c, s), p: f.p };
         }
         t.compose(&self.tool)
@@ -223,12 +229,18 @@ impl Chain {
     /// Jacobian is `[z_i × (p_e − p_i); z_i]` (linear rows first), written to `jac`.
     #[inline]
     pub fn jacobian_from(&self, base: &Pose, q: &[f64], data: &mut Data) -> Pose {
+        self.jacobian_trig(base, |i| q[i].sin_cos(), data)
+    }
+
+    /// Like [`Chain::jacobian_from`], given `(sin q_i, cos q_i)` for every moving joint.
+    #[inline]
+    pub fn jacobian_trig(&self, base: &Pose, trig: impl Fn(usize) -> (f64, f64), data: &mut Data) -> Pose {
         let mut t = *base;
         for (i, j) in self.joints.iter().enumerate() {
             let f = self.joint_frame(i, &t);
             data.axes[i] = mat_vec(&f.r, &j.axis.vector());
             data.points[i] = f.p;
-            let (s, c) = q[i].sin_cos();
+            let (s, c) = trig(i);
             t = Pose { r: j.axis.rotate_right(&f.r, c, s), p: f.p };
         }
         let tool = t.compose(&self.tool);
@@ -239,6 +251,74 @@ impl Chain {
             data.jac[i] = [v[0], v[1], v[2], z[0], z[1], z[2]];
         }
         tool
+    }
+}
+
+/// Lanes of [`sin_cos_lanes`].
+pub const TRIG_LANES: usize = 8;
+
+/// `(sin x, cos x)` of [`TRIG_LANES`] angles at once, in code the compiler vectorises: the
+/// angle is reduced by the nearest multiple k of π/2 (two-part Cody–Waite constants), the
+/// remainder r ∈ [−π/4, π/4] goes through fdlibm's minimax polynomials for sin and cos, and
+/// k mod 4 picks signs and order. Within a few ulp of the standard library for |x| ≤ 10⁵.
+#[inline]
+pub fn sin_cos_lanes(x: &[f64; TRIG_LANES]) -> ([f64; TRIG_LANES], [f64; TRIG_LANES]) {
+    const PIO2_HI: f64 = 1.570_796_326_734_125_6;
+    const PIO2_LO: f64 = 6.077_100_506_506_192e-11;
+    const S: [f64; 6] = [
+        -1.666_666_666_666_663_2e-1,
+        8.333_333_333_322_49e-3,
+        -1.984_126_982_985_795e-4,
+        2.755_731_370_707_006_8e-6,
+        -2.505_076_025_340_686_3e-8,
+        1.589_690_995_211_55e-10,
+    ];
+    const C: [f64; 6] = [
+        4.166_666_666_666_660_2e-2,
+        -1.388_888_888_887_411e-3,
+        2.480_158_728_947_673e-5,
+        -2.755_731_435_139_066_3e-7,
+        2.087_572_321_298_175e-9,
+        -1.135_964_755_778_819_5e-11,
+    ];
+    let (mut sin, mut cos) = ([0.0; TRIG_LANES], [0.0; TRIG_LANES]);
+    for l in 0..TRIG_LANES {
+        let k = (x[l] * std::f64::consts::FRAC_2_PI).round();
+        let r = (x[l] - k * PIO2_HI) - k * PIO2_LO;
+        let z = r * r;
+        let ps = S[0] + z * (S[1] + z * (S[2] + z * (S[3] + z * (S[4] + z * S[5]))));
+        let s = r + r * z * ps;
+        let pc = C[0] + z * (C[1] + z * (C[2] + z * (C[3] + z * (C[4] + z * C[5]))));
+        let c = (1.0 - 0.5 * z) + z * z * pc;
+        let q = (k as i64) & 3;
+        let (a, b) = if q & 1 == 0 { (s, c) } else { (c, s) };
+        sin[l] = if q == 0 || q == 1 { a } else { -a };
+        cos[l] = if q == 0 || q == 3 { b } else { -b };
+    }
+    (sin, cos)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sin_cos_lanes_match_the_standard_library() {
+        let mut worst: f64 = 0.0;
+        for i in 0..200_000 {
+            let base = -60.0 + i as f64 * 6e-4;
+            let x: [f64; TRIG_LANES] = std::array::from_fn(|l| base + l as f64 * 7.3e-5);
+            let (s, c) = sin_cos_lanes(&x);
+            for l in 0..TRIG_LANES {
+                let (es, ec) = x[l].sin_cos();
+                worst = worst.max((s[l] - es).abs()).max((c[l] - ec).abs());
+            }
+        }
+        assert!(worst <= 4.0 * f64::EPSILON, "worst absolute difference {worst:e}");
+        let (s, c) = sin_cos_lanes(&[0.0, std::f64::consts::FRAC_PI_2, std::f64::consts::PI, -std::f64::consts::PI, 1e5, -1e5, 3.0, -0.5]);
+        assert_eq!((s[0], c[0]), (0.0, 1.0));
+        assert!((s[1] - 1.0).abs() < 1e-16 && c[1].abs() < 1e-16);
+        assert!((s[4] - 1e5f64.sin()).abs() < 1e-11 && (c[5] - 1e5f64.cos()).abs() < 1e-11);
     }
 }
 

@@ -33,7 +33,7 @@
 //! the base joint at any angle changes no figure (SPEC §2).
 
 use crate::indices::{batch_singular_value_indices, gram_singular_values, BatchIndices, JacobianBatch, LANES, SINGULAR_TOLERANCE};
-use crate::kinematics::{cross, dot, mat_vec, Chain, Data, Pose, V3};
+use crate::kinematics::{cross, dot, mat_vec, sin_cos_lanes, Chain, Data, Pose, TRIG_LANES, V3};
 use crate::model::{JointRange, Model};
 use crate::sampling::JointSamples;
 use rayon::prelude::*;
@@ -386,28 +386,37 @@ pub fn fill_points(model: &Model, ranges: &[JointRange], samples: &JointSamples,
         .zip(s.par_chunks_mut(CHUNK).zip(k.par_chunks_mut(CHUNK)).zip(w.par_chunks_mut(CHUNK)))
         .enumerate()
         .for_each_init(
-            || (Data::new(&chain), vec![0.0; dof]),
-            |(data, q), (c, ((coords, bins), ((s, k), w)))| {
+            || (Data::new(&chain), vec![(0.0, 0.0); CHUNK * dof]),
+            |(data, trig), (c, ((coords, bins), ((s, k), w)))| {
                 let base = c * CHUNK;
-                let angles = |i: usize, q: &mut [f64]| {
-                    for (jj, r) in ranges.iter().enumerate() {
-                        q[jj] = r.min + cols[jj][base + i] * r.width();
+                // Sines and cosines of the whole chunk, joint by joint, eight at a time.
+                let len = coords.len();
+                for (jj, r) in ranges.iter().enumerate() {
+                    for g in (0..len).step_by(TRIG_LANES) {
+                        let x: [f64; TRIG_LANES] = std::array::from_fn(|l| {
+                            let i = (g + l).min(len - 1);
+                            if jj == 0 && frame.axisymmetric {
+                                0.0
+                            } else {
+                                r.min + cols[jj][base + i] * r.width()
+                            }
+                        });
+                        let (sn, cs) = sin_cos_lanes(&x);
+                        for l in 0..TRIG_LANES.min(len - g) {
+                            trig[(g + l) * dof + jj] = (sn[l], cs[l]);
+                        }
                     }
-                    if frame.axisymmetric {
-                        q[0] = 0.0;
-                    }
-                };
+                }
+                let trig = &*trig;
                 if opts.indices {
                     chunk_indices(dof, opts.inv_length, s, k, w, |i, jac| {
-                        angles(i, q);
-                        let pose = chain.jacobian_from(&start, q, data);
+                        let pose = chain.jacobian_trig(&start, |jj| trig[i * dof + jj], data);
                         jac.copy_from_slice(&data.jac);
                         (coords[i], bins[i]) = frame.point(&pose, orientation);
                     });
                 } else {
-                    for i in 0..coords.len() {
-                        angles(i, q);
-                        (coords[i], bins[i]) = frame.point(&chain.forward_from(&start, q), orientation);
+                    for i in 0..len {
+                        (coords[i], bins[i]) = frame.point(&chain.forward_trig(&start, |jj| trig[i * dof + jj]), orientation);
                     }
                 }
             },
