@@ -270,10 +270,18 @@ fn limits_in_force(model: &Model, prevent: bool, o: &ToleranceOptions, s: &Sweep
 /// One failure judged from a state: (kind, lock angle, value, threshold, pass).
 type Judged = (FailureKind, f64, f64, f64, bool);
 
-/// Both failures of `joint` from a state.
+/// The criterion's threshold in a state (a ratio is resolved against the arm of that state
+/// under its limits in force); the same for every joint that may fail next.
+fn state_threshold(model: &Model, limits: &[JointRange], o: &ToleranceOptions, s: &SweepSettings) -> f64 {
+    let crit = &o.criterion;
+    crit.threshold_value(|| reference_value(model, limits, s.samples, crit, &s.eval)).expect("the map's criterion has a threshold")
+}
+
+/// Both failures of `joint` from a state whose threshold is `threshold`.
 fn failures_of(
     model: &Model,
     limits: &[JointRange],
+    threshold: f64,
     joint: usize,
     o: &ToleranceOptions,
     s: &SweepSettings,
@@ -285,8 +293,6 @@ fn failures_of(
         Mode::Release => model.physical_limits(),
         Mode::Maintain => limits.to_vec(),
     };
-    let reference = if crit.is_ratio() { reference_value(model, limits, s.samples, crit, &s.eval) } else { f64::NAN };
-    let threshold = crit.threshold_value(|| reference).expect("the map's criterion has a threshold");
     let sw = cache.sweep(model, &judged, joint, &crit.eval_options(&s.eval), s)?;
     let values = crit.sweep_values(&sw, s.transform);
     let (angles, values) = (&sw.angles, &values);
@@ -316,12 +322,13 @@ fn map_run(
     progress: &(dyn Fn(&str) + Sync),
 ) -> Result<MapRun> {
     let (limits, artificial, prevention_error) = limits_in_force(model, prevent, o, s);
+    let threshold = state_threshold(model, &limits, o, s);
     let mut sequences = Vec::new();
     let mut singles = (0usize, 0usize);
     let mut doubles = (0usize, 0usize);
     for a in model.joints.iter().map(|j| j.number) {
         progress(&format!("{} J{a}", if prevent { "with limits" } else { "without limits" }));
-        for (kind, angle, value, threshold, pass) in failures_of(model, &limits, a, o, s, cache)? {
+        for (kind, angle, value, threshold, pass) in failures_of(model, &limits, threshold, a, o, s, cache)? {
             let state = model.locked_at(a, angle)?;
             let (next, next_artificial, _) = limits_in_force(&state, prevent, o, s);
             let first = FailureOutcome {
@@ -338,8 +345,9 @@ fn map_run(
             if o.depth < 2 {
                 continue;
             }
+            let next_threshold = state_threshold(&state, &next, o, s);
             for b in state.joints.iter().map(|j| j.number) {
-                let state_b: Vec<_> = failures_of(&state, &next, b, o, s, cache)?;
+                let state_b: Vec<_> = failures_of(&state, &next, next_threshold, b, o, s, cache)?;
                 for (kind_b, angle_b, value_b, threshold_b, pass_b) in state_b {
                     let after = state.locked_at(b, angle_b)?;
                     let second = FailureOutcome {
