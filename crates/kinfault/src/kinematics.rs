@@ -4,6 +4,11 @@
 //! [`Data`] is the per-thread scratch it writes into, in the spirit of Pinocchio's
 //! `Model`/`Data` split. Nothing here allocates after `Data::new`.
 
+// Lane loops (`for l in 0..LANES`) stay index loops over several arrays: that is the form
+// LLVM vectorises (see `simd`).
+#![allow(clippy::needless_range_loop)]
+
+use crate::indices::{Lanes, LANES};
 use crate::model::Model;
 use nalgebra::{DMatrix, Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
 
@@ -254,17 +259,15 @@ impl Chain {
     }
 }
 
-/// Lanes of [`sin_cos_lanes`].
-pub const TRIG_LANES: usize = 8;
-
-/// `(sin x, cos x)` of [`TRIG_LANES`] angles at once, in code the compiler vectorises: the
+/// `(sin x, cos x)` of [`LANES`] angles at once, in code the compiler vectorises: the
 /// angle is reduced by the nearest multiple k of π/2 (two-part Cody–Waite constants), the
 /// remainder r ∈ [−π/4, π/4] goes through fdlibm's minimax polynomials for sin and cos, and
 /// k mod 4 picks signs and order. Within a few ulp of the standard library for |x| ≤ 10⁵.
-#[inline]
-pub fn sin_cos_lanes(x: &[f64; TRIG_LANES]) -> ([f64; TRIG_LANES], [f64; TRIG_LANES]) {
+#[inline(always)]
+pub fn sin_cos_lanes(x: &Lanes) -> (Lanes, Lanes) {
     const PIO2_HI: f64 = 1.570_796_326_734_125_6;
     const PIO2_LO: f64 = 6.077_100_506_506_192e-11;
+    const ROUND: f64 = 6_755_399_441_055_744.0;
     const S: [f64; 6] = [
         -1.666_666_666_666_663_2e-1,
         8.333_333_333_322_49e-3,
@@ -281,16 +284,19 @@ pub fn sin_cos_lanes(x: &[f64; TRIG_LANES]) -> ([f64; TRIG_LANES], [f64; TRIG_LA
         2.087_572_321_298_175e-9,
         -1.135_964_755_778_819_5e-11,
     ];
-    let (mut sin, mut cos) = ([0.0; TRIG_LANES], [0.0; TRIG_LANES]);
-    for l in 0..TRIG_LANES {
-        let k = (x[l] * std::f64::consts::FRAC_2_PI).round();
+    let (mut sin, mut cos) = ([0.0; LANES], [0.0; LANES]);
+    for l in 0..LANES {
+        // k = the nearest integer to 2x/π by the 1.5·2⁵² trick (plain arithmetic, so it
+        // vectorises on any x86-64; |2x/π| ≪ 2⁵¹), and its last two bits from the sum's.
+        let t = x[l] * std::f64::consts::FRAC_2_PI + ROUND;
+        let k = t - ROUND;
         let r = (x[l] - k * PIO2_HI) - k * PIO2_LO;
         let z = r * r;
         let ps = S[0] + z * (S[1] + z * (S[2] + z * (S[3] + z * (S[4] + z * S[5]))));
         let s = r + r * z * ps;
         let pc = C[0] + z * (C[1] + z * (C[2] + z * (C[3] + z * (C[4] + z * C[5]))));
         let c = (1.0 - 0.5 * z) + z * z * pc;
-        let q = (k as i64) & 3;
+        let q = t.to_bits() & 3;
         let (a, b) = if q & 1 == 0 { (s, c) } else { (c, s) };
         sin[l] = if q == 0 || q == 1 { a } else { -a };
         cos[l] = if q == 0 || q == 3 { b } else { -b };
@@ -298,18 +304,209 @@ pub fn sin_cos_lanes(x: &[f64; TRIG_LANES]) -> ([f64; TRIG_LANES], [f64; TRIG_LA
     (sin, cos)
 }
 
+// ---------------------------------------------------------------------------------------------
+// Lane-batched chain: LANES configurations at once.
+// ---------------------------------------------------------------------------------------------
+
+/// Rigid transforms of [`LANES`] configurations in structure-of-arrays layout: `r[i][j][l]`
+/// is entry (i, j) of lane l's rotation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PoseLanes {
+    pub r: [[Lanes; 3]; 3],
+    pub p: [Lanes; 3],
+}
+
+impl PoseLanes {
+    /// `pose` in every lane.
+    #[inline(always)]
+    pub fn splat(pose: &Pose) -> PoseLanes {
+        PoseLanes { r: pose.r.map(|row| row.map(|x| [x; LANES])), p: pose.p.map(|x| [x; LANES]) }
+    }
+
+    /// Lane `l` as a [`Pose`].
+    #[inline(always)]
+    pub fn lane(&self, l: usize) -> Pose {
+        Pose { r: self.r.map(|row| row.map(|x| x[l])), p: self.p.map(|x| x[l]) }
+    }
+
+    /// `self ← self · b` for a transform `b` shared by every lane; `rotate = false` when
+    /// `b.r = I`.
+    #[inline(always)]
+    fn then(&mut self, b: &Pose, rotate: bool) {
+        for i in 0..3 {
+            let a = self.r[i];
+            for l in 0..LANES {
+                self.p[i][l] += a[0][l] * b.p[0] + a[1][l] * b.p[1] + a[2][l] * b.p[2];
+            }
+            if rotate {
+                for j in 0..3 {
+                    for l in 0..LANES {
+                        self.r[i][j][l] = a[0][l] * b.r[0][j] + a[1][l] * b.r[1][j] + a[2][l] * b.r[2][j];
+                    }
+                }
+            }
+        }
+    }
+
+    /// `r · a` for a unit vector `a` shared by every lane.
+    #[inline(always)]
+    pub fn rotate_vector(&self, a: &V3) -> [Lanes; 3] {
+        let mut out = [[0.0; LANES]; 3];
+        for i in 0..3 {
+            for l in 0..LANES {
+                out[i][l] = self.r[i][0][l] * a[0] + self.r[i][1][l] * a[1] + self.r[i][2][l] * a[2];
+            }
+        }
+        out
+    }
+
+    /// `r ← r · Rot(axis, q)` per lane given `(cos q, sin q)`.
+    #[inline(always)]
+    fn rotate_right(&mut self, axis: &Axis, c: &Lanes, s: &Lanes) {
+        let (i, j) = match axis {
+            Axis::X => (1, 2),
+            Axis::Y => (2, 0),
+            Axis::Z => (0, 1),
+            Axis::General(a) => {
+                let b = self.r;
+                for l in 0..LANES {
+                    let rot = rodrigues(a, c[l], s[l]);
+                    for row in 0..3 {
+                        for col in 0..3 {
+                            self.r[row][col][l] = b[row][0][l] * rot[0][col] + b[row][1][l] * rot[1][col] + b[row][2][l] * rot[2][col];
+                        }
+                    }
+                }
+                return;
+            }
+        };
+        for row in 0..3 {
+            for l in 0..LANES {
+                let (bi, bj) = (self.r[row][i][l], self.r[row][j][l]);
+                self.r[row][i][l] = c[l] * bi + s[l] * bj;
+                self.r[row][j][l] = c[l] * bj - s[l] * bi;
+            }
+        }
+    }
+}
+
+impl Chain {
+    /// Walks the chain for [`LANES`] configurations given the sines and cosines of every moving
+    /// joint (`sin[i][l]`, `cos[i][l]`), calling `frame(i, f)` with joint i's frame (after its
+    /// origin, before its rotation). Returns the tool poses.
+    #[inline(always)]
+    fn walk_lanes(&self, base: &Pose, sin: &[Lanes], cos: &[Lanes], mut frame: impl FnMut(usize, &PoseLanes)) -> PoseLanes {
+        let mut t = PoseLanes::splat(base);
+        for (i, j) in self.joints.iter().enumerate() {
+            t.then(&j.origin, !j.pure_translation);
+            frame(i, &t);
+            t.rotate_right(&j.axis, &cos[i], &sin[i]);
+        }
+        t.then(&self.tool, self.tool.r != I3);
+        t
+    }
+
+    /// Tool poses of [`LANES`] configurations (see [`Chain::walk_lanes`] for `sin`, `cos`).
+    #[inline(always)]
+    pub fn forward_lanes(&self, base: &Pose, sin: &[Lanes], cos: &[Lanes]) -> PoseLanes {
+        self.walk_lanes(
+            base,
+            sin,
+            cos,
+            #[inline(always)]
+            |_, _| {},
+        )
+    }
+
+    /// Tool poses and geometric Jacobians of [`LANES`] configurations: `cols[i][row][l]` is row
+    /// `row` (linear rows first) of column i, `[z_i × (p_e − p_i); z_i]`, of lane l. `cols` has
+    /// one entry per moving joint.
+    #[inline(always)]
+    pub fn jacobian_lanes(&self, base: &Pose, sin: &[Lanes], cos: &[Lanes], cols: &mut [[Lanes; 6]]) -> PoseLanes {
+        assert_eq!(cols.len(), self.dof(), "one Jacobian column per moving joint");
+        // The joint's point waits in the linear rows until the tool position is known.
+        let tool = self.walk_lanes(
+            base,
+            sin,
+            cos,
+            #[inline(always)]
+            |i, f| {
+                let z = f.rotate_vector(&self.joints[i].axis.vector());
+                cols[i] = [f.p[0], f.p[1], f.p[2], z[0], z[1], z[2]];
+            },
+        );
+        for col in cols.iter_mut() {
+            for l in 0..LANES {
+                let d = [tool.p[0][l] - col[0][l], tool.p[1][l] - col[1][l], tool.p[2][l] - col[2][l]];
+                let z = [col[3][l], col[4][l], col[5][l]];
+                let v = cross(&z, &d);
+                (col[0][l], col[1][l], col[2][l]) = (v[0], v[1], v[2]);
+            }
+        }
+        tool
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// An arm with general axes, rotated origins and a rotated tool, and the presets: every
+    /// lane of the batched chain equals the scalar chain.
+    #[test]
+    fn lane_chain_matches_the_scalar_chain() {
+        use crate::model::{isometry_xyz_rpy, preset, Joint, JointRange, Model};
+        use nalgebra::{Unit, Vector3};
+        let axes = [[0.0, 0.0, 1.0], [0.3, -0.5, 0.81], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [-0.2, 0.9, 0.1]];
+        let joints = axes
+            .iter()
+            .enumerate()
+            .map(|(i, a)| Joint {
+                name: format!("j{i}"),
+                number: i + 1,
+                origin: isometry_xyz_rpy([0.1 * i as f64, 0.4, -0.2], [0.3 * i as f64, -0.2, 0.7]),
+                axis: Unit::new_normalize(Vector3::new(a[0], a[1], a[2])),
+                limits: JointRange::new(-3.0, 3.0),
+            })
+            .collect();
+        let odd = Model::new("odd", joints, isometry_xyz_rpy([0.0, 0.1, 0.5], [0.2, 0.4, -0.3])).unwrap();
+        let base = Pose::from_isometry(&isometry_xyz_rpy([0.5, -0.3, 0.2], [0.1, 0.2, 0.3]));
+        for model in [odd, preset("ssrms-5m").unwrap(), preset("ssrms-5m").unwrap().locked_at(3, 0.7).unwrap()] {
+            let chain = Chain::new(&model);
+            let n = chain.dof();
+            let q: Vec<Lanes> = (0..n).map(|i| std::array::from_fn(|l| -2.5 + 0.37 * (i * LANES + l) as f64)).collect();
+            let (sin, cos): (Vec<Lanes>, Vec<Lanes>) = q.iter().map(sin_cos_lanes).unzip();
+            let mut cols = vec![[[0.0; LANES]; 6]; n];
+            let tool = chain.jacobian_lanes(&base, &sin, &cos, &mut cols);
+            assert_eq!(chain.forward_lanes(&base, &sin, &cos), tool);
+            let mut data = Data::new(&chain);
+            for l in 0..LANES {
+                let qs: Vec<f64> = q.iter().map(|x| x[l]).collect();
+                let pose = chain.jacobian_from(&base, &qs, &mut data);
+                let lane = tool.lane(l);
+                for i in 0..3 {
+                    assert!((lane.p[i] - pose.p[i]).abs() < 1e-13, "{}: position", model.name);
+                    for j in 0..3 {
+                        assert!((lane.r[i][j] - pose.r[i][j]).abs() < 1e-13, "{}: rotation", model.name);
+                    }
+                }
+                for (c, col) in data.jac.iter().enumerate() {
+                    for r in 0..6 {
+                        assert!((cols[c][r][l] - col[r]).abs() < 1e-13, "{}: J[{r}][{c}]", model.name);
+                    }
+                }
+            }
+        }
+    }
 
     #[test]
     fn sin_cos_lanes_match_the_standard_library() {
         let mut worst: f64 = 0.0;
         for i in 0..200_000 {
             let base = -60.0 + i as f64 * 6e-4;
-            let x: [f64; TRIG_LANES] = std::array::from_fn(|l| base + l as f64 * 7.3e-5);
+            let x: Lanes = std::array::from_fn(|l| base + l as f64 * 7.3e-5);
             let (s, c) = sin_cos_lanes(&x);
-            for l in 0..TRIG_LANES {
+            for l in 0..LANES {
                 let (es, ec) = x[l].sin_cos();
                 worst = worst.max((s[l] - es).abs()).max((c[l] - ec).abs());
             }

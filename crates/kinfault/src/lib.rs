@@ -19,6 +19,7 @@ pub use error::{Error, Result};
 pub use model::{JointRange, Model};
 pub mod report;
 pub mod sampling;
+mod simd;
 pub mod workspace;
 pub use nalgebra;
 pub mod ckpi;

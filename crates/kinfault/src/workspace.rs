@@ -32,10 +32,15 @@
 //! Positions and orientations are expressed in the first moving joint's frame, so locking
 //! the base joint at any angle changes no figure (SPEC §2).
 
-use crate::indices::{batch_singular_value_indices, gram_singular_values, BatchIndices, JacobianBatch, LANES, SINGULAR_TOLERANCE};
-use crate::kinematics::{cross, dot, mat_vec, sin_cos_lanes, Chain, Data, Pose, TRIG_LANES, V3};
+// Lane loops (`for l in 0..LANES`) stay index loops over several arrays: that is the form
+// LLVM vectorises (see `simd`).
+#![allow(clippy::needless_range_loop)]
+
+use crate::indices::{batch_singular_value_indices, gram_singular_values, BatchIndices, JacobianBatch, Lanes, LANES, SINGULAR_TOLERANCE};
+use crate::kinematics::{cross, dot, sin_cos_lanes, Chain, Pose, PoseLanes, V3};
 use crate::model::{JointRange, Model};
 use crate::sampling::JointSamples;
+use crate::simd;
 use rayon::prelude::*;
 use serde::Serialize;
 use std::f64::consts::PI;
@@ -169,18 +174,25 @@ impl OrientationPartition {
         2 * self.b * self.b * self.b
     }
 
-    /// Bin of the orientation whose roll axis points along `d` with the perpendicular at `w`
-    /// (both already in the reference frame).
-    #[inline]
-    fn bin_of(&self, d: &V3, w: &V3) -> u32 {
-        let b = self.b;
-        let band = (((d[2] + 1.0) * 0.5 * b as f64) as usize).min(b - 1);
-        let lon = self.lon.of(d[1], d[0]);
-        let k = if d[2].abs() < 0.9 { [0.0, 0.0, 1.0] } else { [1.0, 0.0, 0.0] };
-        let f1 = normalize(cross(&k, d));
-        let f2 = cross(d, &f1);
-        let roll = self.spin.of(dot(w, &f2), dot(w, &f1));
-        (((band * 2 * b) + lon) * b + roll) as u32
+    /// Bins of the [`LANES`] orientations whose roll axes point along `d` with the
+    /// perpendiculars at `w` (both already in the reference frame).
+    #[inline(always)]
+    fn bins_lanes(&self, d: &[Lanes; 3], w: &[Lanes; 3]) -> [u32; LANES] {
+        let b = self.b as u32;
+        let lon = self.lon.of_lanes(&d[1], &d[0]);
+        let (mut y, mut x, mut band) = ([0.0; LANES], [0.0; LANES], [0u32; LANES]);
+        for l in 0..LANES {
+            let d = [d[0][l], d[1][l], d[2][l]];
+            let w = [w[0][l], w[1][l], w[2][l]];
+            band[l] = (((d[2] + 1.0) * 0.5 * b as f64) as u32).min(b - 1);
+            // f1 = k × d normalised, with k the z axis away from the poles, else the x axis.
+            let pole = d[2].abs() >= 0.9;
+            let f1 = normalize([if pole { 0.0 } else { -d[1] }, if pole { -d[2] } else { d[0] }, if pole { d[1] } else { 0.0 }]);
+            let f2 = cross(&d, &f1);
+            (y[l], x[l]) = (dot(&w, &f2), dot(&w, &f1));
+        }
+        let roll = self.spin.of_lanes(&y, &x);
+        std::array::from_fn(|l| ((band[l] * 2 * b) + lon[l]) * b + roll[l])
     }
 }
 
@@ -206,15 +218,18 @@ impl Sectors {
         Sectors { n, cos }
     }
 
+    /// The sectors of [`LANES`] points `(x, y)`.
     #[inline(always)]
-    fn of(&self, y: f64, x: f64) -> usize {
-        let r = (x * x + y * y).sqrt();
-        let mut idx = 0;
+    fn of_lanes(&self, y: &Lanes, x: &Lanes) -> [u32; LANES] {
+        let r: Lanes = std::array::from_fn(|l| (x[l] * x[l] + y[l] * y[l]).sqrt());
+        let mut idx = [0; LANES];
         for k in 1..self.n {
             // Boundary k lies at φ = −π + 2πk/n, non-negative from k = n/2 on.
-            let upper = 2 * k >= self.n;
-            let past = if upper { y >= 0.0 && x <= r * self.cos[k] } else { y >= 0.0 || x >= r * self.cos[k] };
-            idx += past as usize;
+            let (upper, cos) = (2 * k >= self.n, self.cos[k]);
+            for l in 0..LANES {
+                let (above, left, right) = (y[l] >= 0.0, x[l] <= r[l] * cos, x[l] >= r[l] * cos);
+                idx[l] += if upper { above & left } else { above | right } as u32;
+            }
         }
         idx
     }
@@ -226,16 +241,19 @@ fn normalize(v: V3) -> V3 {
     [v[0] / n, v[1] / n, v[2] / n]
 }
 
-/// Rotates `v` about unit `a` by the angle with cosine `c` and sine `s`.
+/// Rotates `v` about unit `a` by the angle with cosine `c` and sine `s`, per lane.
 #[inline(always)]
-pub(crate) fn rotate_about(a: &V3, v: &V3, c: f64, s: f64) -> V3 {
-    let par = dot(a, v);
-    let x = cross(a, v);
-    [
-        v[0] * c + x[0] * s + a[0] * par * (1.0 - c),
-        v[1] * c + x[1] * s + a[1] * par * (1.0 - c),
-        v[2] * c + x[2] * s + a[2] * par * (1.0 - c),
-    ]
+fn rotate_about_lanes(a: &V3, v: &[Lanes; 3], c: &Lanes, s: &Lanes) -> [Lanes; 3] {
+    let mut out = [[0.0; LANES]; 3];
+    for l in 0..LANES {
+        let v = [v[0][l], v[1][l], v[2][l]];
+        let par = dot(a, &v);
+        let x = cross(a, &v);
+        for i in 0..3 {
+            out[i][l] = v[i] * c[l] + x[i] * s[l] + a[i] * par * (1.0 - c[l]);
+        }
+    }
+    out
 }
 
 /// How points are expressed: relative to the first moving joint's frame, and for an
@@ -267,66 +285,65 @@ impl Frame {
         }
     }
 
-    /// Writes the coordinates (and the orientation bin, if asked) of a tool pose given in the
-    /// first moving joint's frame.
-    #[inline]
-    pub fn point(&self, pose: &Pose, orientation: bool) -> ([f64; 3], u32) {
-        if !orientation {
-            return (self.coords(&pose.p).0, 0);
-        }
-        let d = mat_vec(&pose.r, &self.partition.roll);
-        let w = mat_vec(&pose.r, &self.partition.perp);
-        self.point_from(&pose.p, &d, &w)
-    }
-
-    /// Coordinates of position `p`, and the cosine and sine that turn it back to zero azimuth
-    /// (axisymmetric frames; `(1, 0)` otherwise).
+    /// Writes the coordinates of [`LANES`] tool positions `p` into the first (up to) [`LANES`]
+    /// entries of `coords`, and with `orientation = Some((d, w))` (the tool's roll axis and the
+    /// partition's perpendicular) their orientation bins into `bins`; all in the first moving
+    /// joint's frame. An axisymmetric frame reduces positions to (r, h) and turns the
+    /// orientations back by the azimuth.
     #[inline(always)]
-    pub(crate) fn coords(&self, p: &V3) -> ([f64; 3], f64, f64) {
+    pub(crate) fn put_lanes(
+        &self,
+        p: &[Lanes; 3],
+        orientation: Option<(&[Lanes; 3], &[Lanes; 3])>,
+        coords: &mut [[f64; 3]],
+        bins: &mut [u32],
+    ) {
+        let n = LANES.min(coords.len());
+        let (mut c, mut s) = ([1.0; LANES], [0.0; LANES]);
         if self.axisymmetric {
-            let h = dot(p, &self.axis);
-            let x1 = dot(p, &self.e1);
-            let x2 = dot(p, &self.e2);
-            let r = (x1 * x1 + x2 * x2).sqrt();
-            let (c, s) = if r > 0.0 { (x1 / r, -x2 / r) } else { (1.0, 0.0) };
-            ([r, h, 0.0], c, s)
+            for l in 0..LANES {
+                let p = [p[0][l], p[1][l], p[2][l]];
+                let (h, x1, x2) = (dot(&p, &self.axis), dot(&p, &self.e1), dot(&p, &self.e2));
+                let r = (x1 * x1 + x2 * x2).sqrt();
+                (c[l], s[l]) = if r > 0.0 { (x1 / r, -x2 / r) } else { (1.0, 0.0) };
+                if l < n {
+                    coords[l] = [r, h, 0.0];
+                }
+            }
         } else {
-            (*p, 1.0, 0.0)
+            for (l, slot) in coords.iter_mut().enumerate().take(n) {
+                *slot = [p[0][l], p[1][l], p[2][l]];
+            }
         }
-    }
-
-    /// Coordinates and orientation bin of a tool at `p` whose roll axis points along `d` with
-    /// the partition's perpendicular at `w` (all in the first moving joint's frame).
-    #[inline(always)]
-    pub(crate) fn point_from(&self, p: &V3, d: &V3, w: &V3) -> ([f64; 3], u32) {
-        let (coords, c, s) = self.coords(p);
-        if self.axisymmetric {
-            let d = rotate_about(&self.axis, d, c, s);
-            let w = rotate_about(&self.axis, w, c, s);
-            (coords, self.partition.bin_of(&d, &w))
-        } else {
-            (coords, self.partition.bin_of(d, w))
+        if let Some((d, w)) = orientation {
+            let b = if self.axisymmetric {
+                self.partition.bins_lanes(&rotate_about_lanes(&self.axis, d, &c, &s), &rotate_about_lanes(&self.axis, w, &c, &s))
+            } else {
+                self.partition.bins_lanes(d, w)
+            };
+            bins[..n].copy_from_slice(&b[..n]);
         }
     }
 }
 
 pub(crate) const CHUNK: usize = 2048;
 
-/// σ_min, k and w of the samples of one chunk (`s.len()` of them). `jacobian(i, cols)` writes
-/// sample i's Jacobian columns (and records whatever else the caller needs of sample i).
-/// Samples go through the lane-batched kernel [`LANES`] at a time; each lane is computed as if
-/// alone, so the grouping changes no result. Arms of more than 7 moving joints take the scalar
-/// Gram route.
+/// σ_min, k and w of the samples of one chunk (`s.len()` of them). `jacobians(g, cols)` writes
+/// the Jacobian columns of samples `g..g + LANES` in lane layout (`cols[j][row][l]`, one entry
+/// per moving joint; lanes past the chunk's end repeat its last sample) and records whatever
+/// else the caller needs of them. Samples go through the lane-batched kernel; each lane is
+/// computed as if alone, so the grouping changes no result. Arms of more than 7 moving joints
+/// take the scalar Gram route.
+#[inline(always)]
 pub(crate) fn chunk_indices(
     dof: usize,
     inv_length: f64,
     s: &mut [f64],
     k: &mut [f64],
     w: &mut [f64],
-    mut jacobian: impl FnMut(usize, &mut [[f64; 6]]),
+    mut jacobians: impl FnMut(usize, &mut [[Lanes; 6]]),
 ) {
     let n = s.len();
-    let mut cols = [[0.0; 6]; 7];
     // A numerically singular sample is exactly singular (as in `LocalIndices`): rounding must
     // not hand a structurally singular arm tiny non-zero s and ŝ_G, which a reciprocal cost
     // transform would turn into the best values of a sweep.
@@ -337,35 +354,35 @@ pub(crate) fn chunk_indices(
         w[i] = if regular { prod } else { 0.0 };
     };
     if dof > 7 {
+        let mut lanes = vec![[[0.0; LANES]; 6]; dof];
         let mut big = vec![[0.0; 6]; dof];
-        for i in 0..n {
-            jacobian(i, &mut big);
-            let mut sv = [0.0; 6];
-            let m = gram_singular_values(&big, inv_length, &mut sv);
-            put(i, sv[m - 1], sv[0], sv[..m].iter().product());
+        for g in (0..n).step_by(LANES) {
+            jacobians(g, &mut lanes);
+            for l in 0..LANES.min(n - g) {
+                for (col, lane_col) in big.iter_mut().zip(&lanes) {
+                    *col = lane_col.map(|row| row[l]);
+                }
+                let mut sv = [0.0; 6];
+                let m = gram_singular_values(&big, inv_length, &mut sv);
+                put(g + l, sv[m - 1], sv[0], sv[..m].iter().product());
+            }
         }
         return;
     }
     let mut batch = JacobianBatch::new(dof);
     let mut out = BatchIndices::default();
     for g in (0..n).step_by(LANES) {
-        let lanes = (n - g).min(LANES);
-        for l in 0..LANES {
-            // A short last group repeats its last sample in the spare lanes.
-            if l < lanes {
-                jacobian(g + l, &mut cols[..dof]);
-            }
-            batch.set_lane(l, &cols[..dof]);
-        }
+        jacobians(g, &mut batch.cols[..dof]);
         batch_singular_value_indices(&batch, inv_length, &mut out);
-        for l in 0..lanes {
+        for l in 0..LANES.min(n - g) {
             put(g + l, out.smin[l], out.smax[l], out.product[l]);
         }
     }
 }
 
 /// Maps the samples through `model` with the moving joints over `ranges`, into `points`.
-/// Parallel over fixed chunks, so the result does not depend on the thread count.
+/// Parallel over fixed chunks, so the result does not depend on the thread count; inside a
+/// chunk, [`LANES`] samples go through the chain at once.
 pub fn fill_points(model: &Model, ranges: &[JointRange], samples: &JointSamples, opts: &EvalOptions, points: &mut Points) -> Frame {
     let n = samples.len();
     let frame = Frame::new(model, ranges, n);
@@ -373,12 +390,17 @@ pub fn fill_points(model: &Model, ranges: &[JointRange], samples: &JointSamples,
     points.axisymmetric = frame.axisymmetric;
     points.orientation_bins = frame.partition.bins();
     points.dof = model.dof();
-    let chain = Chain::new(model);
-    let start = Pose::from_isometry(&model.joints[0].origin).inverse();
-    let cols: Vec<&[f64]> = model.joints.iter().map(|j| samples.column(j.number)).collect();
-    let dof = chain.dof();
-    // Below six moving joints W_OP = W_OF = 0 by definition: no orientation bins needed.
-    let orientation = opts.orientation && dof >= 6;
+    let fill = Fill {
+        chain: Chain::new(model),
+        start: Pose::from_isometry(&model.joints[0].origin).inverse(),
+        frame,
+        ranges,
+        cols: model.joints.iter().map(|j| samples.column(j.number)).collect(),
+        // Below six moving joints W_OP = W_OF = 0 by definition: no orientation bins needed.
+        orientation: opts.orientation && model.dof() >= 6,
+        opts,
+    };
+    let dof = model.dof();
     let Points { coords, bins, s, k, w, .. } = points;
     coords
         .par_chunks_mut(CHUNK)
@@ -386,42 +408,87 @@ pub fn fill_points(model: &Model, ranges: &[JointRange], samples: &JointSamples,
         .zip(s.par_chunks_mut(CHUNK).zip(k.par_chunks_mut(CHUNK)).zip(w.par_chunks_mut(CHUNK)))
         .enumerate()
         .for_each_init(
-            || (Data::new(&chain), vec![(0.0, 0.0); CHUNK * dof]),
-            |(data, trig), (c, ((coords, bins), ((s, k), w)))| {
-                let base = c * CHUNK;
-                // Sines and cosines of the whole chunk, joint by joint, eight at a time.
-                let len = coords.len();
-                for (jj, r) in ranges.iter().enumerate() {
-                    for g in (0..len).step_by(TRIG_LANES) {
-                        let x: [f64; TRIG_LANES] = std::array::from_fn(|l| {
-                            let i = (g + l).min(len - 1);
-                            if jj == 0 && frame.axisymmetric {
-                                0.0
-                            } else {
-                                r.min + cols[jj][base + i] * r.width()
-                            }
-                        });
-                        let (sn, cs) = sin_cos_lanes(&x);
-                        for l in 0..TRIG_LANES.min(len - g) {
-                            trig[(g + l) * dof + jj] = (sn[l], cs[l]);
-                        }
-                    }
-                }
-                let trig = &*trig;
-                if opts.indices {
-                    chunk_indices(dof, opts.inv_length, s, k, w, |i, jac| {
-                        let pose = chain.jacobian_trig(&start, |jj| trig[i * dof + jj], data);
-                        jac.copy_from_slice(&data.jac);
-                        (coords[i], bins[i]) = frame.point(&pose, orientation);
-                    });
-                } else {
-                    for i in 0..len {
-                        (coords[i], bins[i]) = frame.point(&chain.forward_trig(&start, |jj| trig[i * dof + jj]), orientation);
-                    }
-                }
+            || (vec![[0.0; LANES]; dof], vec![[0.0; LANES]; dof]),
+            |(sin, cos), (c, ((coords, bins), ((s, k), w)))| {
+                simd::run(
+                    #[inline(always)]
+                    || fill.chunk(c * CHUNK, coords, bins, [s, k, w], sin, cos),
+                )
             },
         );
     frame
+}
+
+/// What every chunk of [`fill_points`] shares.
+struct Fill<'a> {
+    chain: Chain,
+    start: Pose,
+    frame: Frame,
+    ranges: &'a [JointRange],
+    /// Each moving joint's uniform numbers.
+    cols: Vec<&'a [f64]>,
+    orientation: bool,
+    opts: &'a EvalOptions,
+}
+
+impl Fill<'_> {
+    /// The chunk of samples `base..base + coords.len()`; `sin`, `cos` are scratch.
+    #[inline(always)]
+    fn chunk(
+        &self,
+        base: usize,
+        coords: &mut [[f64; 3]],
+        bins: &mut [u32],
+        [s, k, w]: [&mut [f64]; 3],
+        sin: &mut [Lanes],
+        cos: &mut [Lanes],
+    ) {
+        let len = coords.len();
+        if self.opts.indices {
+            chunk_indices(
+                self.chain.dof(),
+                self.opts.inv_length,
+                s,
+                k,
+                w,
+                #[inline(always)]
+                |g, jac| {
+                    self.trig(base + g, base + len - 1, sin, cos);
+                    let tool = self.chain.jacobian_lanes(&self.start, sin, cos, jac);
+                    self.put(&tool, &mut coords[g..], &mut bins[g..]);
+                },
+            );
+        } else {
+            for g in (0..len).step_by(LANES) {
+                self.trig(base + g, base + len - 1, sin, cos);
+                let tool = self.chain.forward_lanes(&self.start, sin, cos);
+                self.put(&tool, &mut coords[g..], &mut bins[g..]);
+            }
+        }
+    }
+
+    /// Sines and cosines of samples `first..first + LANES` (`last` repeated past it).
+    #[inline(always)]
+    fn trig(&self, first: usize, last: usize, sin: &mut [Lanes], cos: &mut [Lanes]) {
+        for (jj, r) in self.ranges.iter().enumerate() {
+            let mut x = [0.0; LANES];
+            // An axisymmetric arm's first joint only turns the workspace: it stays at zero.
+            if !(jj == 0 && self.frame.axisymmetric) {
+                for (l, x) in x.iter_mut().enumerate() {
+                    *x = r.min + self.cols[jj][(first + l).min(last)] * r.width();
+                }
+            }
+            (sin[jj], cos[jj]) = sin_cos_lanes(&x);
+        }
+    }
+
+    /// The points of the tool poses `tool`, into the first (up to) [`LANES`] slots.
+    #[inline(always)]
+    fn put(&self, tool: &PoseLanes, coords: &mut [[f64; 3]], bins: &mut [u32]) {
+        let part = &self.frame.partition;
+        let orientation = self.orientation.then(|| (tool.rotate_vector(&part.roll), tool.rotate_vector(&part.perp)));
+        self.frame.put_lanes(&tool.p, orientation.as_ref().map(|(d, w)| (d, w)), coords, bins);
+    }
 }
 
 /// Reusable scratch of the grid estimators.
@@ -870,12 +937,12 @@ mod tests {
                 if (t - t.round()).abs() < 1e-9 {
                     continue;
                 }
-                assert_eq!(s.of(y, x), (t as usize).min(n - 1), "n {n}, ({x}, {y})");
+                assert_eq!(s.of_lanes(&[y; LANES], &[x; LANES])[3] as usize, (t as usize).min(n - 1), "n {n}, ({x}, {y})");
             }
             // The axes and the boundary at ±π.
             for (y, x) in [(0.0f64, 1.0f64), (1.0, 0.0), (-1.0, 0.0), (0.0, -1.0), (-1e-300, -1.0)] {
                 let t = ((y.atan2(x) + PI) / (2.0 * PI) * n as f64) as usize;
-                let got = s.of(y, x);
+                let got = s.of_lanes(&[y; LANES], &[x; LANES])[5] as usize;
                 assert!(
                     got == t.min(n - 1) || (t as i64 - got as i64).abs() == 1 || (got == 0 && t >= n - 1),
                     "n {n}, ({x}, {y}): {got} vs {t}"

@@ -14,10 +14,16 @@
 //!   `z × p_k` are stored, and the column is `[z × p_suf − m; z]`. A rotation applied to both
 //!   halves of the Jacobian changes no singular value.
 
+// Lane loops (`for l in 0..LANES`) stay index loops over several arrays: that is the form
+// LLVM vectorises (see `simd`).
+#![allow(clippy::needless_range_loop)]
+
 use crate::error::{Error, Result};
+use crate::indices::{Lanes, LANES};
 use crate::kinematics::{cross, dot, mat_vec, Chain, Pose, M3, V3};
 use crate::model::{JointRange, Model};
 use crate::sampling::JointSamples;
+use crate::simd;
 use crate::workspace::{chunk_indices, EvalOptions, Frame, Points, CHUNK};
 use rayon::prelude::*;
 
@@ -45,35 +51,71 @@ impl Turning {
             cr: mat_vec(r, &self.cr),
         }
     }
+}
 
-    #[inline(always)]
-    fn at(&self, c: f64, s: f64) -> V3 {
-        [
-            self.par[0] + c * self.perp[0] + s * self.cr[0],
-            self.par[1] + c * self.perp[1] + s * self.cr[1],
-            self.par[2] + c * self.perp[2] + s * self.cr[2],
-        ]
+/// [`Turning`] vectors of [`LANES`] samples, structure of arrays.
+#[derive(Clone, Copy, Debug)]
+struct TurningLanes {
+    par: [Lanes; 3],
+    perp: [Lanes; 3],
+    cr: [Lanes; 3],
+}
+
+impl Default for TurningLanes {
+    fn default() -> Self {
+        TurningLanes { par: [[0.0; LANES]; 3], perp: [[0.0; LANES]; 3], cr: [[0.0; LANES]; 3] }
     }
 }
 
-/// The θ-independent part of every sample of a sweep of one joint.
+impl TurningLanes {
+    fn set(&mut self, l: usize, t: &Turning) {
+        for i in 0..3 {
+            (self.par[i][l], self.perp[i][l], self.cr[i][l]) = (t.par[i], t.perp[i], t.cr[i]);
+        }
+    }
+
+    #[inline(always)]
+    fn at(&self, c: f64, s: f64) -> [Lanes; 3] {
+        let mut v = [[0.0; LANES]; 3];
+        for i in 0..3 {
+            for l in 0..LANES {
+                v[i][l] = self.par[i][l] + c * self.perp[i][l] + s * self.cr[i][l];
+            }
+        }
+        v
+    }
+}
+
+/// The θ-independent part of every sample of a sweep of one joint, by groups of [`LANES`]
+/// samples (the last group of each chunk of [`CHUNK`] samples padded with its last sample).
 pub struct SweepBasis {
     frame: Frame,
+    samples: usize,
     indices: bool,
     orientation: bool,
     inv_length: f64,
     /// Moving joints of the locked arm, and how many of them come before the swept joint.
     dof: usize,
     prefix: usize,
-    position: Vec<Turning>,
+    position: Vec<TurningLanes>,
     /// Roll axis and perpendicular of the tool (orientation only).
-    roll: Vec<[Turning; 2]>,
+    roll: Vec<[TurningLanes; 2]>,
     /// Tool position after the swept joint (indices only).
-    tool: Vec<V3>,
-    /// Per sample, `prefix` columns as (axis, moment), turning by −θ (indices only).
-    prefix_columns: Vec<[Turning; 2]>,
-    /// Per sample, `dof − prefix` constant columns (indices only).
-    suffix_columns: Vec<[f64; 6]>,
+    tool: Vec<[Lanes; 3]>,
+    /// Per group, `prefix` columns as (axis, moment), turning by −θ (indices only).
+    prefix_columns: Vec<[TurningLanes; 2]>,
+    /// Per group, `dof − prefix` constant columns (indices only).
+    suffix_columns: Vec<[Lanes; 6]>,
+}
+
+/// Groups of [`LANES`] samples in a chunk of `len` samples.
+fn groups(len: usize) -> usize {
+    len.div_ceil(LANES)
+}
+
+/// Groups of [`LANES`] samples in `n` samples cut into chunks of [`CHUNK`].
+fn total_groups(n: usize) -> usize {
+    (n / CHUNK) * (CHUNK / LANES) + groups(n % CHUNK)
 }
 
 impl SweepBasis {
@@ -104,18 +146,20 @@ impl SweepBasis {
         // Fewer than six moving joints reach no open set of orientations (W_OP = W_OF = 0 by
         // definition): their orientation bins are not computed.
         let orientation = opts.orientation && dof > 6;
+        let ng = total_groups(n);
         let mut b = SweepBasis {
             frame,
+            samples: n,
             indices: opts.indices,
             orientation,
             inv_length: opts.inv_length,
             dof: dof - 1,
             prefix,
-            position: vec![Turning::default(); n],
-            roll: vec![[Turning::default(); 2]; if orientation { n } else { 0 }],
-            tool: vec![[0.0; 3]; if opts.indices { n } else { 0 }],
-            prefix_columns: vec![[Turning::default(); 2]; if opts.indices { n * prefix } else { 0 }],
-            suffix_columns: vec![[0.0; 6]; if opts.indices { n * suffix } else { 0 }],
+            position: vec![TurningLanes::default(); ng],
+            roll: vec![[TurningLanes::default(); 2]; if orientation { ng } else { 0 }],
+            tool: vec![[[0.0; LANES]; 3]; if opts.indices { ng } else { 0 }],
+            prefix_columns: vec![[TurningLanes::default(); 2]; if opts.indices { ng * prefix } else { 0 }],
+            suffix_columns: vec![[[0.0; LANES]; 6]; if opts.indices { ng * suffix } else { 0 }],
         };
         let angle = |k: usize, idx: usize| {
             if k == 0 && b.frame.axisymmetric {
@@ -126,15 +170,16 @@ impl SweepBasis {
         };
         // Chunks of CHUNK samples, each column split alike, so the work is independent of the
         // thread count.
-        let roll_chunk = if orientation { CHUNK } else { 0 };
-        let ind_chunk = if opts.indices { CHUNK } else { 0 };
-        let mut roll_parts: Vec<&mut [[Turning; 2]]> = chunks(&mut b.roll, roll_chunk, n);
-        let mut tool_parts: Vec<&mut [V3]> = chunks(&mut b.tool, ind_chunk, n);
-        let mut pre_parts: Vec<&mut [[Turning; 2]]> = chunks(&mut b.prefix_columns, ind_chunk * prefix, n);
-        let mut suf_parts: Vec<&mut [[f64; 6]]> = chunks(&mut b.suffix_columns, ind_chunk * suffix, n);
+        let per = CHUNK / LANES;
+        let roll_chunk = if orientation { per } else { 0 };
+        let ind_chunk = if opts.indices { per } else { 0 };
+        let mut roll_parts: Vec<&mut [[TurningLanes; 2]]> = chunks(&mut b.roll, roll_chunk, n);
+        let mut tool_parts: Vec<&mut [[Lanes; 3]]> = chunks(&mut b.tool, ind_chunk, n);
+        let mut pre_parts: Vec<&mut [[TurningLanes; 2]]> = chunks(&mut b.prefix_columns, ind_chunk * prefix, n);
+        let mut suf_parts: Vec<&mut [[Lanes; 6]]> = chunks(&mut b.suffix_columns, ind_chunk * suffix, n);
         let work: Vec<_> = b
             .position
-            .chunks_mut(CHUNK)
+            .chunks_mut(per)
             .zip(roll_parts.iter_mut())
             .zip(tool_parts.iter_mut().zip(pre_parts.iter_mut().zip(suf_parts.iter_mut())))
             .enumerate()
@@ -142,48 +187,60 @@ impl SweepBasis {
         work.into_par_iter().for_each_init(
             || (vec![[0.0; 3]; prefix], vec![[0.0; 3]; prefix]),
             |(zs, ps), (c, ((pos, roll), (tool, (pre_cols, suf))))| {
-                for (off, slot) in pos.iter_mut().enumerate() {
-                    let idx = c * CHUNK + off;
-                    // Prefix: joint frames from the first moving joint's frame up to joint i.
-                    let mut t = start;
-                    for k in 0..i {
-                        let f = chain.joint_frame(k, &t);
-                        zs[k] = mat_vec(&f.r, &chain.joints[k].axis.vector());
-                        ps[k] = f.p;
-                        let (s, co) = angle(k, idx).sin_cos();
-                        t = Pose { r: chain.joints[k].axis.rotate_right(&f.r, co, s), p: f.p };
-                    }
-                    let pre = chain.joint_frame(i, &t);
-                    // Suffix: from joint i's (turned) frame to the tool.
-                    let mut t = Pose::IDENTITY;
-                    for (m, k) in (i + 1..dof).enumerate() {
-                        let f = chain.joint_frame(k, &t);
+                let len = CHUNK.min(n - c * CHUNK);
+                for (g, slot) in pos.iter_mut().enumerate() {
+                    for l in 0..LANES {
+                        let idx = c * CHUNK + (g * LANES + l).min(len - 1);
+                        // Prefix: joint frames from the first moving joint's frame up to joint i.
+                        let mut t = start;
+                        for k in 0..i {
+                            let f = chain.joint_frame(k, &t);
+                            zs[k] = mat_vec(&f.r, &chain.joints[k].axis.vector());
+                            ps[k] = f.p;
+                            let (s, co) = angle(k, idx).sin_cos();
+                            t = Pose { r: chain.joints[k].axis.rotate_right(&f.r, co, s), p: f.p };
+                        }
+                        let pre = chain.joint_frame(i, &t);
+                        // Suffix: from joint i's (turned) frame to the tool.
+                        let mut t = Pose::IDENTITY;
+                        let mut suffix_points = [[0.0; 6]; 7];
+                        for (m, k) in (i + 1..dof).enumerate() {
+                            let f = chain.joint_frame(k, &t);
+                            if opts.indices {
+                                // The tool point is not known yet: keep the joint point for now.
+                                let z = mat_vec(&f.r, &chain.joints[k].axis.vector());
+                                suffix_points[m] = [f.p[0], f.p[1], f.p[2], z[0], z[1], z[2]];
+                            }
+                            let (s, co) = angle(k, idx).sin_cos();
+                            t = Pose { r: chain.joints[k].axis.rotate_right(&f.r, co, s), p: f.p };
+                        }
+                        let end = t.compose(&chain.tool);
+                        slot.set(l, &Turning::new(&a, &end.p).mapped(&pre.r, &pre.p));
+                        if orientation {
+                            let d = mat_vec(&end.r, &roll_ref);
+                            let w = mat_vec(&end.r, &perp_ref);
+                            roll[g][0].set(l, &Turning::new(&a, &d).mapped(&pre.r, &[0.0; 3]));
+                            roll[g][1].set(l, &Turning::new(&a, &w).mapped(&pre.r, &[0.0; 3]));
+                        }
                         if opts.indices {
-                            // The tool point is not known yet: keep the joint point for now.
-                            let z = mat_vec(&f.r, &chain.joints[k].axis.vector());
-                            suf[off * suffix + m] = [f.p[0], f.p[1], f.p[2], z[0], z[1], z[2]];
-                        }
-                        let (s, co) = angle(k, idx).sin_cos();
-                        t = Pose { r: chain.joints[k].axis.rotate_right(&f.r, co, s), p: f.p };
-                    }
-                    let end = t.compose(&chain.tool);
-                    *slot = Turning::new(&a, &end.p).mapped(&pre.r, &pre.p);
-                    if orientation {
-                        let d = mat_vec(&end.r, &roll_ref);
-                        let w = mat_vec(&end.r, &perp_ref);
-                        roll[off] = [Turning::new(&a, &d).mapped(&pre.r, &[0.0; 3]), Turning::new(&a, &w).mapped(&pre.r, &[0.0; 3])];
-                    }
-                    if opts.indices {
-                        tool[off] = end.p;
-                        for col in &mut suf[off * suffix..(off + 1) * suffix] {
-                            let z = [col[3], col[4], col[5]];
-                            *col = column(&z, &end.p, &cross(&z, &[col[0], col[1], col[2]]));
-                        }
-                        let rt = transpose(&pre.r);
-                        for k in 0..prefix {
-                            let z = mat_vec(&rt, &zs[k]);
-                            let p = mat_vec(&rt, &[ps[k][0] - pre.p[0], ps[k][1] - pre.p[1], ps[k][2] - pre.p[2]]);
-                            pre_cols[off * prefix + k] = [Turning::new(&minus_a, &z), Turning::new(&minus_a, &cross(&z, &p))];
+                            for r in 0..3 {
+                                tool[g][r][l] = end.p[r];
+                            }
+                            for (m, col) in suffix_points[..suffix].iter().enumerate() {
+                                let z = [col[3], col[4], col[5]];
+                                let v = column(&z, &end.p, &cross(&z, &[col[0], col[1], col[2]]));
+                                for r in 0..6 {
+                                    suf[g * suffix + m][r][l] = v[r];
+                                }
+                            }
+                            let rt = transpose(&pre.r);
+                            for k in 0..prefix {
+                                let z = mat_vec(&rt, &zs[k]);
+                                let p = mat_vec(&rt, &[ps[k][0] - pre.p[0], ps[k][1] - pre.p[1], ps[k][2] - pre.p[2]]);
+                                let col = &mut pre_cols[g * prefix + k];
+                                col[0].set(l, &Turning::new(&minus_a, &z));
+                                col[1].set(l, &Turning::new(&minus_a, &cross(&z, &p)));
+                            }
                         }
                     }
                 }
@@ -193,7 +250,7 @@ impl SweepBasis {
     }
 
     pub fn samples(&self) -> usize {
-        self.position.len()
+        self.samples
     }
 
     /// Writes the points of the arm locked at `angle` (radians).
@@ -204,7 +261,6 @@ impl SweepBasis {
         points.orientation_bins = self.frame.partition.bins();
         points.dof = self.dof;
         let (s, c) = angle.sin_cos();
-        let (prefix, suffix) = (self.prefix, self.dof - self.prefix);
         let Points { coords, bins, s: smin, k, w, .. } = points;
         coords
             .par_chunks_mut(CHUNK)
@@ -212,31 +268,61 @@ impl SweepBasis {
             .zip(smin.par_chunks_mut(CHUNK).zip(k.par_chunks_mut(CHUNK)).zip(w.par_chunks_mut(CHUNK)))
             .enumerate()
             .for_each(|(ch, ((coords, bins), ((smin, k), w)))| {
-                let (base, len) = (ch * CHUNK, coords.len());
-                let mut point = |i: usize| {
-                    let idx = base + i;
-                    let p = self.position[idx].at(c, s);
-                    (coords[i], bins[i]) = if self.orientation {
-                        let [d, wv] = &self.roll[idx];
-                        self.frame.point_from(&p, &d.at(c, s), &wv.at(c, s))
-                    } else {
-                        (self.frame.coords(&p).0, 0)
-                    };
-                };
-                if !self.indices {
-                    (0..len).for_each(&mut point);
-                    return;
-                }
-                chunk_indices(self.dof, self.inv_length, smin, k, w, |i, jac| {
-                    point(i);
-                    let idx = base + i;
-                    let tool = &self.tool[idx];
-                    for (col, [zt, mt]) in jac.iter_mut().zip(&self.prefix_columns[idx * prefix..(idx + 1) * prefix]) {
-                        *col = column(&zt.at(c, s), tool, &mt.at(c, s));
-                    }
-                    jac[prefix..].copy_from_slice(&self.suffix_columns[idx * suffix..(idx + 1) * suffix]);
-                });
+                simd::run(
+                    #[inline(always)]
+                    || self.fill_chunk(ch * (CHUNK / LANES), c, s, coords, bins, [smin, k, w]),
+                )
             });
+    }
+
+    /// One chunk of [`SweepBasis::fill`], from group `first` on, at the angle of cosine `c` and
+    /// sine `s`.
+    #[inline(always)]
+    fn fill_chunk(&self, first: usize, c: f64, s: f64, coords: &mut [[f64; 3]], bins: &mut [u32], [smin, k, w]: [&mut [f64]; 3]) {
+        if !self.indices {
+            for g in 0..groups(coords.len()) {
+                self.put(first + g, c, s, &mut coords[g * LANES..], &mut bins[g * LANES..]);
+            }
+            return;
+        }
+        let (prefix, suffix) = (self.prefix, self.dof - self.prefix);
+        chunk_indices(
+            self.dof,
+            self.inv_length,
+            smin,
+            k,
+            w,
+            #[inline(always)]
+            |i, jac| {
+                let g = i / LANES;
+                self.put(first + g, c, s, &mut coords[i..], &mut bins[i..]);
+                let tool = &self.tool[first + g];
+                let pre = &self.prefix_columns[(first + g) * prefix..(first + g + 1) * prefix];
+                for (col, [zt, mt]) in jac.iter_mut().zip(pre) {
+                    let (z, m) = (zt.at(c, s), mt.at(c, s));
+                    for l in 0..LANES {
+                        // [z × tool − moment; z]
+                        col[0][l] = z[1][l] * tool[2][l] - z[2][l] * tool[1][l] - m[0][l];
+                        col[1][l] = z[2][l] * tool[0][l] - z[0][l] * tool[2][l] - m[1][l];
+                        col[2][l] = z[0][l] * tool[1][l] - z[1][l] * tool[0][l] - m[2][l];
+                    }
+                    col[3..].copy_from_slice(&z);
+                }
+                jac[prefix..].copy_from_slice(&self.suffix_columns[(first + g) * suffix..(first + g + 1) * suffix]);
+            },
+        );
+    }
+
+    /// Positions (and orientation bins) of group `g` into the first (up to) [`LANES`] slots.
+    #[inline(always)]
+    fn put(&self, g: usize, c: f64, s: f64, coords: &mut [[f64; 3]], bins: &mut [u32]) {
+        let p = self.position[g].at(c, s);
+        if self.orientation {
+            let [d, w] = &self.roll[g];
+            self.frame.put_lanes(&p, Some((&d.at(c, s), &w.at(c, s))), coords, bins);
+        } else {
+            self.frame.put_lanes(&p, None, coords, bins);
+        }
     }
 }
 
