@@ -18,7 +18,7 @@ use kinfault::planning::{derive_ckpi_threshold, tolerance_map, FailureKind, Swee
 use kinfault::report;
 use kinfault::sampling::JointSamples;
 use kinfault::strategy::{cope, CopingOptions, CopingStep, FailureEvent, Scenario};
-use kinfault::sweep::{sweep, Invariance};
+use kinfault::sweep::{sweep, Invariance, SweepCache};
 use kinfault::workspace::{convergence, ConvergencePoint, EvalOptions, Evaluator};
 use serde_json::json;
 use std::io::BufRead;
@@ -175,7 +175,7 @@ fn limits_cmd(a: &LimitsArgs) -> Result<()> {
     let samples = JointSamples::new(m.chain_len, a.sampling.samples, a.sampling.seed);
     let progress = Progress::new("limits", (m.dof() * a.max_iterations) as u64);
     let started = Instant::now();
-    let r = artificial_limits(&m, &samples, &opts, &progress_fn(&progress));
+    let r = artificial_limits(&m, &samples, &opts, &SweepCache::new(), &progress_fn(&progress));
     progress.finish();
     let r = r?;
     if a.json {
@@ -249,6 +249,7 @@ fn freeswing_cmd(a: &FreeswingArgs) -> Result<()> {
         &eval,
         CostTransform::parse(&a.analysis.cost_transform)?,
         a.tie_tolerance,
+        &SweepCache::new(),
     )?;
     let threshold = criterion.threshold_value(|| kinfault::limits::reference_value(&m, &m.physical_limits(), &samples, &criterion, &eval));
     let pass = threshold.map(|t| criterion.satisfied(r.value, t));
@@ -280,7 +281,7 @@ fn cope_cmd(a: &CopeArgs) -> Result<()> {
     let samples = JointSamples::new(m.chain_len, a.sampling.samples, a.sampling.seed);
     let o = CopingOptions { eval: eval_options(&a.sampling)?, transform: CostTransform::parse(&a.cost_transform)? };
     let progress = Progress::new("cope", 100);
-    let r = cope(&m, &sc, &samples, &o, &progress_fn(&progress));
+    let r = cope(&m, &sc, &samples, &o, &SweepCache::new(), &progress_fn(&progress));
     progress.finish();
     let r = r?;
     let step_json = |s: &CopingStep| {
@@ -784,7 +785,7 @@ fn threshold_cmd(a: &ThresholdArgs) -> Result<()> {
     let samples = JointSamples::new(m.chain_len, a.sampling.samples, a.sampling.seed);
     let s = planning_settings(&a.planning, &samples, &a.sampling)?;
     let progress = Progress::new("threshold", m.dof() as u64);
-    let r = derive_ckpi_threshold(&m, &reqs, &s, &progress_fn(&progress));
+    let r = derive_ckpi_threshold(&m, &reqs, &s, &SweepCache::new(), &progress_fn(&progress));
     progress.finish();
     let r = r?;
     if a.json {
@@ -830,7 +831,7 @@ fn tolerance_cmd(a: &ToleranceArgs) -> Result<()> {
     };
     let progress = Progress::new("tolerance", 2 * m.dof() as u64);
     let t0 = Instant::now();
-    let r = tolerance_map(&m, &o, &s, &progress_fn(&progress));
+    let r = tolerance_map(&m, &o, &s, &SweepCache::new(), &progress_fn(&progress));
     progress.finish();
     let r = r?;
     if let Some(dir) = &a.out {

@@ -14,7 +14,7 @@ use crate::error::Result;
 use crate::limits::Criterion;
 use crate::model::{JointRange, Model};
 use crate::sampling::JointSamples;
-use crate::sweep::{sweep, Sweep};
+use crate::sweep::{Sweep, SweepCache};
 use crate::workspace::EvalOptions;
 use serde::Serialize;
 
@@ -65,10 +65,11 @@ pub fn optimal_lock_angle(
     eval: &EvalOptions,
     transform: CostTransform,
     tie_tolerance: f64,
+    cache: &SweepCache,
 ) -> Result<FreeSwingResult> {
     let i = model.check_moving(joint, "free-swinging")?;
     let physical = model.joints[i].limits;
-    let sw = sweep(model, ranges, joint, physical, step, samples, &criterion.eval_options(eval))?;
+    let sw = cache.sweep(model, ranges, joint, physical, step, samples, &criterion.eval_options(eval))?;
     let values = criterion.sweep_values(&sw, transform);
     let (chosen, tied) = choose_lock_angle(&sw.angles, &values, stop, criterion.is_cost(), tie_tolerance);
     Ok(FreeSwingResult {
@@ -79,6 +80,6 @@ pub fn optimal_lock_angle(
         tied: tied.iter().map(|&j| sw.angles[j]).collect(),
         angles: sw.angles.clone(),
         values,
-        sweep: sw,
+        sweep: (*sw).clone(),
     })
 }

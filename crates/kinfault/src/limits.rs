@@ -14,7 +14,7 @@ use crate::ckpi::{CostTransform, SubIndex};
 use crate::error::{Error, Result};
 use crate::model::{JointRange, Model};
 use crate::sampling::JointSamples;
-use crate::sweep::{sweep, Invariance, Sweep};
+use crate::sweep::{Invariance, Sweep, SweepCache};
 use crate::workspace::{EvalOptions, Evaluator};
 use serde::Serialize;
 use std::f64::consts::TAU;
@@ -332,11 +332,12 @@ pub fn reference_value(model: &Model, ranges: &[JointRange], samples: &JointSamp
 }
 
 /// Solves the artificial limits of every moving joint of `model` (paper Steps 1–5).
-/// `progress` is told about every joint sweep.
+/// Sweeps come from `cache`. `progress` is told about every joint sweep.
 pub fn artificial_limits(
     model: &Model,
     samples: &JointSamples,
     opts: &LimitsOptions,
+    cache: &SweepCache,
     progress: &(dyn Fn(&str) + Sync),
 ) -> Result<LimitsResult> {
     if opts.criterion.threshold.is_none() {
@@ -348,7 +349,6 @@ pub fn artificial_limits(
     let mut limits = physical.clone();
     let mut history = Vec::new();
     let mut reference = Vec::new();
-    let mut cached: Vec<Option<Sweep>> = vec![None; model.dof()];
     let max_passes = if method == Method::SinglePass { 1 } else { opts.max_iterations.max(2) };
     let mut joints_out = Vec::new();
     for pass in 1..=max_passes {
@@ -364,12 +364,9 @@ pub fn artificial_limits(
                 Mode::Release => &physical,
                 Mode::Maintain => &previous,
             };
-            // Release-mode sweeps do not depend on the limits: compute them once.
-            if cached[i].is_none() || opts.mode == Mode::Maintain {
-                cached[i] = Some(sweep(model, others, joint.number, joint.limits, opts.step, samples, &eval)?);
-            }
-            let sw = cached[i].as_ref().expect("filled above");
-            let values = opts.criterion.sweep_values(sw, opts.transform);
+            // Release-mode sweeps do not depend on the limits: the cache serves passes 2, 3, ….
+            let sw = cache.sweep(model, others, joint.number, joint.limits, opts.step, samples, &eval)?;
+            let values = opts.criterion.sweep_values(&sw, opts.transform);
             let ok: Vec<bool> = values.iter().map(|&v| opts.criterion.satisfied(v, threshold)).collect();
             let wrap = (joint.limits.width() - TAU).abs() < 1e-9;
             let runs: Vec<[f64; 2]> = admissible_runs(&ok, wrap).into_iter().map(|r| run_interval(&sw.angles, r, opts.step)).collect();

@@ -13,7 +13,7 @@ use crate::model::{JointRange, Model};
 use crate::planning::{tolerance_map, SweepSettings, ToleranceMap, ToleranceOptions};
 use crate::sampling::JointSamples;
 use crate::strategy::{cope_from, CopingOptions, CopingStep, FailureEvent, Scenario};
-use crate::sweep::{sweep, Invariance};
+use crate::sweep::{Invariance, SweepCache};
 use crate::workspace::{evaluate, EvalOptions, WorkspaceResult};
 use serde::Serialize;
 use std::time::Instant;
@@ -393,6 +393,8 @@ pub fn run(model: &Model, o: &PaperOptions, progress: &(dyn Fn(&str, &str) + Syn
         ));
     }
     let samples = JointSamples::new(model.chain_len, o.samples, o.seed);
+    // Phases share sweeps: Fig. 8's serve the coping scenario, Fig. 10 and the map's first level.
+    let cache = SweepCache::new();
     progress("normal arm", "all indices");
     let normal = evaluate(model, &samples, &o.eval);
 
@@ -405,7 +407,7 @@ pub fn run(model: &Model, o: &PaperOptions, progress: &(dyn Fn(&str, &str) + Syn
         let lo = limits_options(o, criterion, mode, step);
         let phase = format!("Fig. {figure}: {spec}, {mode:?}").to_lowercase();
         let start = Instant::now();
-        let r = artificial_limits(model, &samples, &lo, &|s: &str| progress(&phase, s));
+        let r = artificial_limits(model, &samples, &lo, &cache, &|s: &str| progress(&phase, s));
         if figure == 8 {
             ckpi_limits = r.as_ref().ok().cloned();
         }
@@ -432,7 +434,8 @@ pub fn run(model: &Model, o: &PaperOptions, progress: &(dyn Fn(&str, &str) + Syn
             events: vec![FailureEvent::Locked { joint: 2, angle }, FailureEvent::FreeSwinging { joint: 6, stop: o.free_swing_stop }],
         };
         let co = CopingOptions { eval: o.eval.clone(), transform: o.transform };
-        let report = cope_from(model, &scenario, &samples, &co, ckpi_limits.clone(), &|s: &str| progress("Fig. 9: coping scenario", s))?;
+        let report =
+            cope_from(model, &scenario, &samples, &co, ckpi_limits.clone(), &cache, &|s: &str| progress("Fig. 9: coping scenario", s))?;
         Ok(CopingSummary {
             criterion: criterion.to_string(),
             mode: scenario.mode,
@@ -448,7 +451,9 @@ pub fn run(model: &Model, o: &PaperOptions, progress: &(dyn Fn(&str, &str) + Syn
     progress("Fig. 10: J4 lock analysis", "sweep");
     let analysis = (|| {
         let j4 = &model.joints[model.check_moving(4, "paper")?];
-        let sw = sweep(model, &model.physical_limits(), 4, j4.limits, o.ckpi_step, &samples, &o.eval)?;
+        // Every sub-index, as the CKPI of Fig. 8 needs: the cache serves Fig. 8's sweep of J4.
+        let all = Criterion { measure: crate::limits::Measure::Ckpi, threshold: None }.eval_options(&o.eval);
+        let sw = cache.sweep(model, &model.physical_limits(), 4, j4.limits, o.ckpi_step, &samples, &all)?;
         let c = sw.ckpi(o.transform);
         let peak = c.ci.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         let peak_angles = sw.angles.iter().zip(&c.ci).filter(|(_, v)| **v >= peak * (1.0 - 1e-9)).map(|(a, _)| a.to_degrees()).collect();
@@ -480,7 +485,7 @@ pub fn run(model: &Model, o: &PaperOptions, progress: &(dyn Fn(&str, &str) + Syn
                 tie_tolerance: crate::freeswing::TIE_TOLERANCE,
             };
             let s = SweepSettings { samples: &samples, step: o.ckpi_step, eval: o.eval.clone(), transform: o.transform };
-            tolerance_map(model, &to, &s, &|st: &str| progress("failure-tolerance map", st))
+            tolerance_map(model, &to, &s, &cache, &|st: &str| progress("failure-tolerance map", st))
         })();
         Outcome::from(map, start)
     });

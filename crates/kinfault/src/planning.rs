@@ -4,7 +4,8 @@
 //!
 //! Both are built from locked-joint sweeps. A sweep depends only on the arm's state (which
 //! joints are locked where), the ranges of the other joints and the swept joint, so sweeps are
-//! kept in a [`SweepCache`] and shared by every sequence that reaches the same state.
+//! kept in a [`SweepCache`] and shared by every sequence that reaches the same state (and with
+//! the rest of a study that passes the same cache).
 
 use crate::ckpi::CostTransform;
 use crate::error::{Error, Result};
@@ -12,21 +13,11 @@ use crate::freeswing::choose_lock_angle;
 use crate::limits::{artificial_limits, reference_value, Criterion, LimitsOptions, Measure, Method, Mode};
 use crate::model::{JointRange, Model};
 use crate::sampling::JointSamples;
-use crate::sweep::{sweep, Sweep};
+use crate::sweep::{Sweep, SweepCache};
 use crate::workspace::EvalOptions;
 use serde::Serialize;
 use std::collections::HashMap;
-use std::sync::{Arc, Mutex};
-
-type CacheKey = (Vec<(usize, u64)>, Vec<(u64, u64)>, usize, bool, bool);
-
-/// Sweeps already evaluated, by (locked joints and angles, ranges of the others, swept joint,
-/// what was computed).
-#[derive(Default)]
-pub struct SweepCache {
-    sweeps: Mutex<HashMap<CacheKey, Arc<Sweep>>>,
-    counts: Mutex<(usize, usize)>,
-}
+use std::sync::Arc;
 
 /// What every sweep of a study shares.
 pub struct SweepSettings<'a> {
@@ -36,28 +27,12 @@ pub struct SweepSettings<'a> {
     pub transform: CostTransform,
 }
 
-impl SweepCache {
-    /// The sweep of joint `joint` of `model` over its physical range at `s.step`, the others
-    /// over `ranges`, computing what `eval` asks for.
-    pub fn sweep(&self, model: &Model, ranges: &[JointRange], joint: usize, eval: &EvalOptions, s: &SweepSettings) -> Result<Arc<Sweep>> {
-        let mut locked: Vec<(usize, u64)> = model.locked.iter().map(|l| (l.number, l.angle.to_bits())).collect();
-        locked.sort_unstable();
-        let ranges_key = ranges.iter().map(|r| (r.min.to_bits(), r.max.to_bits())).collect();
-        let key: CacheKey = (locked, ranges_key, joint, eval.indices, eval.orientation);
-        if let Some(sw) = self.sweeps.lock().expect("cache lock").get(&key) {
-            self.counts.lock().expect("cache lock").1 += 1;
-            return Ok(sw.clone());
-        }
+impl SweepSettings<'_> {
+    /// The sweep of joint `joint` of `model` over its physical range at `self.step`, the
+    /// others over `ranges`, computing what `eval` asks for.
+    fn sweep(&self, cache: &SweepCache, model: &Model, ranges: &[JointRange], joint: usize, eval: &EvalOptions) -> Result<Arc<Sweep>> {
         let i = model.check_moving(joint, "sweep")?;
-        let sw = Arc::new(sweep(model, ranges, joint, model.joints[i].limits, s.step, s.samples, eval)?);
-        self.counts.lock().expect("cache lock").0 += 1;
-        self.sweeps.lock().expect("cache lock").insert(key, sw.clone());
-        Ok(sw)
-    }
-
-    /// Sweeps evaluated, and sweeps served from the cache.
-    pub fn counts(&self) -> (usize, usize) {
-        *self.counts.lock().expect("cache lock")
+        cache.sweep(model, ranges, joint, model.joints[i].limits, self.step, self.samples, eval)
     }
 }
 
@@ -110,6 +85,7 @@ pub fn derive_ckpi_threshold(
     model: &Model,
     requirements: &[Criterion],
     s: &SweepSettings,
+    cache: &SweepCache,
     progress: &(dyn Fn(&str) + Sync),
 ) -> Result<ThresholdResult> {
     if requirements.is_empty() {
@@ -123,7 +99,6 @@ pub fn derive_ckpi_threshold(
         .iter()
         .map(|r| r.threshold_value(|| reference_value(model, &physical, s.samples, r, &s.eval)).expect("checked above"))
         .collect();
-    let cache = SweepCache::default();
     let ckpi = Criterion { measure: Measure::Ckpi, threshold: None };
     // The CKPI needs every index: one sweep per joint serves it and every requirement.
     let all = ckpi.eval_options(&s.eval);
@@ -131,7 +106,7 @@ pub fn derive_ckpi_threshold(
     let mut per_sweep = Vec::new();
     for joint in &model.joints {
         progress(&format!("J{}", joint.number));
-        let sw = cache.sweep(model, &physical, joint.number, &all, s)?;
+        let sw = s.sweep(cache, model, &physical, joint.number, &all)?;
         let c = ckpi.sweep_values(&sw, s.transform);
         let req: Vec<Vec<f64>> = requirements.iter().map(|r| r.sweep_values(&sw, s.transform)).collect();
         let m = sw.angles.len();
@@ -247,7 +222,13 @@ pub struct ToleranceOptions {
 
 /// The limits in force for a state: artificial when D_f > 6 and prevention is used, else
 /// physical. An unsolvable prevention falls back to physical limits and says why.
-fn limits_in_force(model: &Model, prevent: bool, o: &ToleranceOptions, s: &SweepSettings) -> (Vec<JointRange>, bool, Option<String>) {
+fn limits_in_force(
+    model: &Model,
+    prevent: bool,
+    o: &ToleranceOptions,
+    s: &SweepSettings,
+    cache: &SweepCache,
+) -> (Vec<JointRange>, bool, Option<String>) {
     if !(prevent && model.dof() > 6) {
         return (model.physical_limits(), false, None);
     }
@@ -261,7 +242,7 @@ fn limits_in_force(model: &Model, prevent: bool, o: &ToleranceOptions, s: &Sweep
         transform: s.transform,
         eval: s.eval.clone(),
     };
-    match artificial_limits(model, s.samples, &lo, &|_| {}) {
+    match artificial_limits(model, s.samples, &lo, cache, &|_| {}) {
         Ok(r) => (r.limits, true, None),
         Err(e) => (model.physical_limits(), false, Some(e.to_string())),
     }
@@ -293,7 +274,7 @@ fn failures_of(
         Mode::Release => model.physical_limits(),
         Mode::Maintain => limits.to_vec(),
     };
-    let sw = cache.sweep(model, &judged, joint, &crit.eval_options(&s.eval), s)?;
+    let sw = s.sweep(cache, model, &judged, joint, &crit.eval_options(&s.eval))?;
     let values = crit.sweep_values(&sw, s.transform);
     let (angles, values) = (&sw.angles, &values);
     // Worst inside the range in force (the paper's "even if J2 locks at −15°").
@@ -321,7 +302,7 @@ fn map_run(
     cache: &SweepCache,
     progress: &(dyn Fn(&str) + Sync),
 ) -> Result<MapRun> {
-    let (limits, artificial, prevention_error) = limits_in_force(model, prevent, o, s);
+    let (limits, artificial, prevention_error) = limits_in_force(model, prevent, o, s, cache);
     let threshold = state_threshold(model, &limits, o, s);
     let mut sequences = Vec::new();
     let mut singles = (0usize, 0usize);
@@ -330,7 +311,7 @@ fn map_run(
         progress(&format!("{} J{a}", if prevent { "with limits" } else { "without limits" }));
         for (kind, angle, value, threshold, pass) in failures_of(model, &limits, threshold, a, o, s, cache)? {
             let state = model.locked_at(a, angle)?;
-            let (next, next_artificial, _) = limits_in_force(&state, prevent, o, s);
+            let (next, next_artificial, _) = limits_in_force(&state, prevent, o, s, cache);
             let first = FailureOutcome {
                 joint: a,
                 kind,
@@ -388,7 +369,13 @@ fn map_run(
 /// The failure-tolerance map of `model` for `o.criterion`: every single failure (depth 1) or
 /// every ordered pair of failures of distinct joints and every combination of kinds (depth 2),
 /// each handled by the coping strategy, with and without artificial limits.
-pub fn tolerance_map(model: &Model, o: &ToleranceOptions, s: &SweepSettings, progress: &(dyn Fn(&str) + Sync)) -> Result<ToleranceMap> {
+pub fn tolerance_map(
+    model: &Model,
+    o: &ToleranceOptions,
+    s: &SweepSettings,
+    cache: &SweepCache,
+    progress: &(dyn Fn(&str) + Sync),
+) -> Result<ToleranceMap> {
     if o.criterion.threshold.is_none() {
         return Err(Error::invalid("tolerance", "--criterion", o.criterion, "the map needs a threshold, e.g. ckpi:0.006"));
     }
@@ -398,10 +385,11 @@ pub fn tolerance_map(model: &Model, o: &ToleranceOptions, s: &SweepSettings, pro
     if o.depth == 2 && model.dof() < 2 {
         return Err(Error::invalid("tolerance", "--depth", o.depth, "depth 2 needs at least two moving joints"));
     }
-    let cache = SweepCache::default();
-    let with_limits = map_run(model, true, o, s, &cache, progress)?;
-    let without_limits = map_run(model, false, o, s, &cache, progress)?;
-    let (sweeps_evaluated, sweeps_reused) = cache.counts();
+    let before = cache.counts();
+    let with_limits = map_run(model, true, o, s, cache, progress)?;
+    let without_limits = map_run(model, false, o, s, cache, progress)?;
+    let after = cache.counts();
+    let (sweeps_evaluated, sweeps_reused) = (after.0 - before.0, after.1 - before.1);
     Ok(ToleranceMap {
         criterion: o.criterion.to_string(),
         mode: o.mode,

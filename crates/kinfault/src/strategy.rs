@@ -17,7 +17,7 @@ use crate::freeswing::optimal_lock_angle;
 use crate::limits::{artificial_limits, reference_value, Criterion, LimitsOptions, LimitsResult, Measure, Method, Mode};
 use crate::model::{JointRange, Model};
 use crate::sampling::JointSamples;
-use crate::sweep::{sweep_angles, sweep_at};
+use crate::sweep::{sweep_angles, SweepCache};
 use crate::workspace::{EvalOptions, Evaluator};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -190,6 +190,7 @@ fn limits_in_force(
     sc: &Scenario,
     samples: &JointSamples,
     o: &CopingOptions,
+    cache: &SweepCache,
     progress: &(dyn Fn(&str) + Sync),
 ) -> Result<(Vec<JointRange>, Option<LimitsResult>)> {
     if model.dof() > 6 {
@@ -203,7 +204,7 @@ fn limits_in_force(
             transform: o.transform,
             eval: o.eval.clone(),
         };
-        let r = artificial_limits(model, samples, &lo, progress)?;
+        let r = artificial_limits(model, samples, &lo, cache, progress)?;
         Ok((r.limits.clone(), Some(r)))
     } else {
         Ok((model.physical_limits(), None))
@@ -214,15 +215,17 @@ fn states(model: &Model, limits: &[JointRange]) -> Vec<JointState> {
     model.joints.iter().zip(limits).map(|(j, r)| JointState { joint: j.number, limits: *r }).collect()
 }
 
-/// Runs the coping strategy over `scenario` from the healthy `model`.
+/// Runs the coping strategy over `scenario` from the healthy `model`, with sweeps from
+/// `cache`.
 pub fn cope(
     model: &Model,
     scenario: &Scenario,
     samples: &JointSamples,
     o: &CopingOptions,
+    cache: &SweepCache,
     progress: &(dyn Fn(&str) + Sync),
 ) -> Result<CopingReport> {
-    cope_from(model, scenario, samples, o, None, progress)
+    cope_from(model, scenario, samples, o, None, cache, progress)
 }
 
 /// Like [`cope`], starting from artificial limits already solved for the healthy arm with the
@@ -233,13 +236,14 @@ pub fn cope_from(
     samples: &JointSamples,
     o: &CopingOptions,
     initial: Option<LimitsResult>,
+    cache: &SweepCache,
     progress: &(dyn Fn(&str) + Sync),
 ) -> Result<CopingReport> {
     let crit = &scenario.criterion;
     let eval = crit.eval_options(&o.eval);
     let (mut limits, prevention) = match initial {
         Some(r) if model.dof() > 6 => (r.limits.clone(), Some(r)),
-        _ => limits_in_force(model, scenario, samples, o, progress)?,
+        _ => limits_in_force(model, scenario, samples, o, cache, progress)?,
     };
     let initial = CopingStep {
         event: None,
@@ -294,7 +298,7 @@ pub fn cope_from(
                         let near =
                             (0..angles.len()).min_by(|&a, &b| (angles[a] - angle).abs().total_cmp(&(angles[b] - angle).abs())).unwrap();
                         angles[near] = angle;
-                        let sw = sweep_at(&current, &judged, joint.number, angles, samples, &eval)?;
+                        let sw = cache.sweep_at(&current, &judged, joint.number, angles, samples, &eval)?;
                         let values = crit.sweep_values(&sw, o.transform);
                         let worst = |inside: &dyn Fn(f64) -> bool| {
                             sw.angles.iter().zip(&values).filter(|(a, _)| inside(**a)).map(|(_, v)| *v).fold(f64::INFINITY, f64::min)
@@ -317,12 +321,13 @@ pub fn cope_from(
                     &o.eval,
                     o.transform,
                     scenario.tie_tolerance,
+                    cache,
                 )?;
                 (r.lock_angle, r.value, None, None, Some((r.angles, r.values)))
             }
         };
         current = current.locked_at(ev.joint(), lock_angle)?;
-        let (next, prevention) = limits_in_force(&current, scenario, samples, o, progress)?;
+        let (next, prevention) = limits_in_force(&current, scenario, samples, o, cache, progress)?;
         limits = next;
         steps.push(CopingStep {
             event: Some(*ev),

@@ -588,14 +588,39 @@ impl Grid {
 }
 
 fn bounding_box(points: &Points, dim: usize, axisymmetric: bool) -> ([f64; 3], [f64; 3]) {
-    let mut lo = [f64::INFINITY; 3];
-    let mut hi = [f64::NEG_INFINITY; 3];
-    for p in &points.coords {
-        for a in 0..dim {
-            lo[a] = lo[a].min(p[a]);
-            hi[a] = hi[a].max(p[a]);
-        }
-    }
+    // Over the flat coordinates, 8 points (24 values) at a time: value v·8 + l of a block is
+    // coordinate (v·8 + l) mod 3, so each accumulator lane sees one coordinate.
+    let flat = points.coords.as_flattened();
+    let (mut lo, mut hi) = simd::run(
+        #[inline(always)]
+        || {
+            let (mut lo, mut hi) = ([[f64::INFINITY; LANES]; 3], [[f64::NEG_INFINITY; LANES]; 3]);
+            let blocks = flat.chunks_exact(3 * LANES);
+            let rest = blocks.remainder();
+            for b in blocks {
+                for v in 0..3 {
+                    for l in 0..LANES {
+                        let x = b[v * LANES + l];
+                        lo[v][l] = if x < lo[v][l] { x } else { lo[v][l] };
+                        hi[v][l] = if x > hi[v][l] { x } else { hi[v][l] };
+                    }
+                }
+            }
+            let (mut out_lo, mut out_hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+            for v in 0..3 {
+                for l in 0..LANES {
+                    let a = (v * LANES + l) % 3;
+                    out_lo[a] = out_lo[a].min(lo[v][l]);
+                    out_hi[a] = out_hi[a].max(hi[v][l]);
+                }
+            }
+            for (j, &x) in rest.iter().enumerate() {
+                out_lo[j % 3] = out_lo[j % 3].min(x);
+                out_hi[j % 3] = out_hi[j % 3].max(x);
+            }
+            (out_lo, out_hi)
+        },
+    );
     if axisymmetric {
         lo[0] = 0.0;
     }
@@ -613,15 +638,37 @@ fn count_cells(grid: &Grid, points: &Points, counts: &mut Vec<u32>, cell_of: &mu
     }
     occupied.clear();
     // The dimension as a constant lets the cell computation unroll.
+    // Cells of LANES points at a time (vectorised), then the counts one by one.
+    #[inline(always)]
+    fn tally(counts: &mut [u32], occupied: &mut Vec<u32>, c: u32) {
+        let n = &mut counts[c as usize];
+        if *n == 0 {
+            occupied.push(c);
+        }
+        *n += 1;
+    }
     fn run<const D: usize>(grid: &Grid, points: &Points, counts: &mut [u32], cell_of: &mut [u32], occupied: &mut Vec<u32>) {
-        for (p, slot) in points.coords.iter().zip(cell_of.iter_mut()) {
-            let c = grid.cell::<D>(p);
-            *slot = c;
-            let n = &mut counts[c as usize];
-            if *n == 0 {
-                occupied.push(c);
-            }
-            *n += 1;
+        let blocks = points.coords.chunks_exact(LANES);
+        let rest = blocks.remainder();
+        let mut slots = cell_of.chunks_exact_mut(LANES);
+        simd::run(
+            #[inline(always)]
+            || {
+                for (ps, slot) in blocks.zip(&mut slots) {
+                    let cells: [u32; LANES] = std::array::from_fn(
+                        #[inline(always)]
+                        |l| grid.cell::<D>(&ps[l]),
+                    );
+                    slot.copy_from_slice(&cells);
+                    for c in cells {
+                        tally(counts, occupied, c);
+                    }
+                }
+            },
+        );
+        for (p, slot) in rest.iter().zip(slots.into_remainder()) {
+            *slot = grid.cell::<D>(p);
+            tally(counts, occupied, *slot);
         }
     }
     if grid.dim == 2 {
@@ -641,14 +688,13 @@ fn clear_cells(counts: &mut [u32], occupied: &[u32]) {
 /// leaving the counts of the final grid in `counts`.
 fn fit_grid(
     points: &Points,
+    (lo, hi): ([f64; 3], [f64; 3]),
     dim: usize,
-    axisymmetric: bool,
     target: f64,
     counts: &mut Vec<u32>,
     cell_of: &mut [u32],
     occupied: &mut Vec<u32>,
 ) -> Grid {
-    let (lo, hi) = bounding_box(points, dim, axisymmetric);
     let extent: f64 = (0..dim).map(|a| (hi[a] - lo[a]).max(1e-9)).product();
     let max_cells = (16 * points.len()).max(1024) as f64;
     let min_delta = (extent / max_cells).powf(1.0 / dim as f64);
@@ -692,7 +738,8 @@ pub fn estimate(points: &Points, opts: &EvalOptions, scratch: &mut GridScratch) 
     }
     let GridScratch { counts, cell_of, occupied, weight, bits, ocounts, ooccupied } = scratch;
     cell_of.resize(n, 0);
-    let grid = fit_grid(points, dim, axisym, volume_cells(n, dim), counts, cell_of, occupied);
+    let bbox = bounding_box(points, dim, axisym);
+    let grid = fit_grid(points, bbox, dim, volume_cells(n, dim), counts, cell_of, occupied);
     // Cell weights: volume, halved on the boundary.
     if weight.len() < grid.cells() {
         weight.resize(grid.cells(), 0.0);
@@ -769,7 +816,7 @@ pub fn estimate(points: &Points, opts: &EvalOptions, scratch: &mut GridScratch) 
         let m = points.orientation_bins;
         let words = m.div_ceil(64);
         let target = 0.5 * (n as f64).sqrt();
-        let og = fit_grid(points, dim, axisym, target, ocounts, cell_of, ooccupied);
+        let og = fit_grid(points, bbox, dim, target, ocounts, cell_of, ooccupied);
         if bits.len() < og.cells() * words {
             bits.resize(og.cells() * words, 0);
         }

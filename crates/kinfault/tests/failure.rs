@@ -8,7 +8,7 @@ use kinfault::limits::{admissible_runs, artificial_limits, Criterion, LimitsOpti
 use kinfault::model::preset;
 use kinfault::sampling::JointSamples;
 use kinfault::strategy::{cope, CopingOptions, Scenario};
-use kinfault::sweep::{sweep, sweep_angles, Invariance};
+use kinfault::sweep::{sweep, sweep_angles, Invariance, SweepCache};
 use kinfault::workspace::{EvalOptions, Evaluator};
 use kinfault::JointRange;
 use std::path::Path;
@@ -100,7 +100,7 @@ fn volume_limits_on_ssrms_5m() {
     let m = preset("ssrms-5m").unwrap();
     let s = JointSamples::new(7, 30_000, 3);
     let o = limits_opts("volume:1500", Mode::Release, Method::Auto, 3.0);
-    let r = artificial_limits(&m, &s, &o, &|_| {}).unwrap();
+    let r = artificial_limits(&m, &s, &o, &SweepCache::new(), &|_| {}).unwrap();
     assert_eq!(r.method, Method::SinglePass);
     for j in &r.joints {
         if j.joint == 1 || j.joint == 7 {
@@ -129,13 +129,14 @@ fn volume_limits_on_ssrms_5m() {
         assert!((l.min + l.max).abs() <= 2.0 * o.step + 1e-9, "J{n}: {:?}", l.degrees());
     }
     // Where Table 3 says one pass is exact, the iteration agrees with it.
-    let it = artificial_limits(&m, &s, &limits_opts("volume:1500", Mode::Release, Method::Iterative, 3.0), &|_| {}).unwrap();
+    let it =
+        artificial_limits(&m, &s, &limits_opts("volume:1500", Mode::Release, Method::Iterative, 3.0), &SweepCache::new(), &|_| {}).unwrap();
     assert_eq!(it.limits, r.limits);
     assert_eq!(it.converged, Some(true));
     assert_eq!(it.iterations, 2);
     // Ratio and maintain cases converge in a few passes.
     for (spec, mode) in [("volume-ratio:0.4", Mode::Release), ("volume:1500", Mode::Maintain)] {
-        let r = artificial_limits(&m, &s, &limits_opts(spec, mode, Method::Auto, 3.0), &|_| {}).unwrap();
+        let r = artificial_limits(&m, &s, &limits_opts(spec, mode, Method::Auto, 3.0), &SweepCache::new(), &|_| {}).unwrap();
         assert_eq!(r.method, Method::Iterative);
         // The ratio case oscillates with shrinking amplitude (V̂ moves with the limits).
         assert!(r.iterations <= 8, "{spec} {mode:?}: {} passes", r.iterations);
@@ -148,7 +149,7 @@ fn volume_limits_on_ssrms_5m() {
 fn maintain_ratio_reports_the_infeasible_joint() {
     let m = preset("ssrms-5m").unwrap();
     let s = JointSamples::new(7, 30_000, 3);
-    match artificial_limits(&m, &s, &limits_opts("volume-ratio:0.4", Mode::Maintain, Method::Auto, 3.0), &|_| {}) {
+    match artificial_limits(&m, &s, &limits_opts("volume-ratio:0.4", Mode::Maintain, Method::Auto, 3.0), &SweepCache::new(), &|_| {}) {
         Ok(r) => assert!(r.iterations <= 8),
         Err(e) => {
             let e = e.to_string();
@@ -161,7 +162,9 @@ fn maintain_ratio_reports_the_infeasible_joint() {
 fn unreachable_threshold_is_a_clear_error() {
     let m = preset("ssrms-5m").unwrap();
     let s = JointSamples::new(7, 5_000, 3);
-    let e = artificial_limits(&m, &s, &limits_opts("volume:1e9", Mode::Release, Method::Auto, 10.0), &|_| {}).unwrap_err().to_string();
+    let e = artificial_limits(&m, &s, &limits_opts("volume:1e9", Mode::Release, Method::Auto, 10.0), &SweepCache::new(), &|_| {})
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("best value") && e.contains("suggested threshold"), "{e}");
 }
 
@@ -182,6 +185,7 @@ fn invariant_joint_ties_everywhere_and_keeps_its_stop_angle() {
         &EvalOptions::default(),
         CostTransform::Reciprocal,
         1e-9,
+        &SweepCache::new(),
     )
     .unwrap();
     assert_eq!(r.tied.len(), 360);
@@ -198,7 +202,7 @@ fn paper_scenario_runs_end_to_end() {
     let text = "criterion = \"ckpi:0.006\"\nmode = \"release\"\nstep = 15.0\n[[events]]\nkind = \"locked\"\njoint = 2\nangle = -15.0\n[[events]]\nkind = \"free-swinging\"\njoint = 6\nstop = 30.0\n";
     let sc = Scenario::from_toml(text, Path::new("s.toml"), &m).unwrap();
     let o = CopingOptions { eval: EvalOptions::default(), transform: CostTransform::Reciprocal };
-    let r = cope(&m, &sc, &s, &o, &|_| {}).unwrap();
+    let r = cope(&m, &sc, &s, &o, &SweepCache::new(), &|_| {}).unwrap();
     assert!(r.initial.artificial);
     assert_eq!(r.events.len(), 2);
     assert_eq!(r.events[0].moving_joints, 6);

@@ -9,6 +9,7 @@ use kinfault::planning::{
 };
 use kinfault::sampling::JointSamples;
 use kinfault::strategy::{cope, CopingOptions, FailureEvent, Scenario};
+use kinfault::sweep::SweepCache;
 use kinfault::workspace::EvalOptions;
 
 fn cond(joint: usize, angle: f64, ckpi: f64, values: &[f64]) -> Condition {
@@ -42,14 +43,15 @@ fn threshold_command_matches_its_sweeps_and_refuses_impossible_requirements() {
     let samples = JointSamples::new(m.chain_len, 3000, 5);
     let s = settings(&samples, 30.0);
     let reqs = [Criterion::parse("volume:1500").unwrap()];
-    let r = derive_ckpi_threshold(&m, &reqs, &s, &|_| {}).unwrap();
+    let r = derive_ckpi_threshold(&m, &reqs, &s, &SweepCache::new(), &|_| {}).unwrap();
     assert_eq!(r.conditions, 7 * 12);
     let qualifying: Vec<&Condition> = r.table.iter().filter(|c| c.values[0] >= 1500.0).collect();
     assert_eq!(r.qualified, qualifying.len());
     let min = qualifying.iter().map(|c| c.ckpi).fold(f64::INFINITY, f64::min);
     assert_eq!(r.ckpi_threshold, min);
     assert!(r.attained_at.values[0] >= 1500.0);
-    let err = derive_ckpi_threshold(&m, &[Criterion::parse("volume:1e9").unwrap()], &s, &|_| {}).unwrap_err().to_string();
+    let err =
+        derive_ckpi_threshold(&m, &[Criterion::parse("volume:1e9").unwrap()], &s, &SweepCache::new(), &|_| {}).unwrap_err().to_string();
     assert!(err.contains("volume:1000000000"), "{err}");
 }
 
@@ -63,7 +65,7 @@ fn map(criterion: &str, depth: usize, samples: &JointSamples) -> ToleranceMap {
         max_iterations: 10,
         tie_tolerance: kinfault::freeswing::TIE_TOLERANCE,
     };
-    tolerance_map(&m, &o, &settings(samples, 30.0), &|_| {}).unwrap()
+    tolerance_map(&m, &o, &settings(samples, 30.0), &SweepCache::new(), &|_| {}).unwrap()
 }
 
 #[test]
@@ -89,7 +91,7 @@ fn depth_one_map_agrees_with_the_coping_strategy() {
             events: vec![event],
         };
         let co = CopingOptions { eval: EvalOptions::default(), transform: CostTransform::Reciprocal };
-        let rep = cope(&m, &sc, &samples, &co, &|_| {}).unwrap();
+        let rep = cope(&m, &sc, &samples, &co, &SweepCache::new(), &|_| {}).unwrap();
         let step = &rep.events[0];
         assert!((step.lock_angle.unwrap() - angle).abs() < 1e-9, "J{} {:?}", f.joint, f.kind);
         let v = step.value.unwrap();

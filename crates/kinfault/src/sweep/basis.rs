@@ -20,7 +20,7 @@
 
 use crate::error::{Error, Result};
 use crate::indices::{Lanes, LANES};
-use crate::kinematics::{cross, dot, mat_vec, Chain, Pose, M3, V3};
+use crate::kinematics::{cross, dot, mat_mul, mat_vec, Chain, Pose, M3, V3};
 use crate::model::{JointRange, Model};
 use crate::sampling::JointSamples;
 use crate::simd;
@@ -102,11 +102,15 @@ pub struct SweepBasis {
     roll: Vec<[TurningLanes; 2]>,
     /// Tool position after the swept joint (indices only).
     tool: Vec<[Lanes; 3]>,
-    /// Per group, `prefix` columns as (axis, moment), turning by −θ (indices only).
-    prefix_columns: Vec<[TurningLanes; 2]>,
+    /// Per group, `prefix` columns as (axis, moment), turning by −θ about z (indices only).
+    prefix_columns: Vec<[[Lanes; 3]; 2]>,
     /// Per group, `dof − prefix` constant columns (indices only).
     suffix_columns: Vec<[Lanes; 6]>,
 }
+
+/// Lock angles filled together by [`SweepBasis::fill_many`]: each chunk's part of the basis
+/// is read from memory once for all of them.
+pub const ANGLE_BLOCK: usize = 12;
 
 /// Groups of [`LANES`] samples in a chunk of `len` samples.
 fn groups(len: usize) -> usize {
@@ -139,7 +143,11 @@ impl SweepBasis {
         let dof = chain.dof();
         let cols: Vec<&[f64]> = model.joints.iter().map(|j| samples.column(j.number)).collect();
         let a = chain.joints[i].axis.vector();
-        let minus_a = [-a[0], -a[1], -a[2]];
+        // The Jacobian is expressed in joint i's frame turned so that its axis is z: a prefix
+        // column then turns by Rot(z, −θ), two products per coordinate pair.
+        let helper = if a[0].abs() < 0.9 { [1.0, 0.0, 0.0] } else { [0.0, 1.0, 0.0] };
+        let e1 = normalize(&cross(&a, &helper));
+        let to_axis: M3 = [e1, cross(&a, &e1), a];
         let start = Pose::from_isometry(&model.joints[0].origin).inverse();
         let (roll_ref, perp_ref) = (frame.partition.roll, frame.partition.perp);
         let (suffix, prefix) = (dof - 1 - i, i);
@@ -158,7 +166,7 @@ impl SweepBasis {
             position: vec![TurningLanes::default(); ng],
             roll: vec![[TurningLanes::default(); 2]; if orientation { ng } else { 0 }],
             tool: vec![[[0.0; LANES]; 3]; if opts.indices { ng } else { 0 }],
-            prefix_columns: vec![[TurningLanes::default(); 2]; if opts.indices { ng * prefix } else { 0 }],
+            prefix_columns: vec![[[[0.0; LANES]; 3]; 2]; if opts.indices { ng * prefix } else { 0 }],
             suffix_columns: vec![[[0.0; LANES]; 6]; if opts.indices { ng * suffix } else { 0 }],
         };
         let angle = |k: usize, idx: usize| {
@@ -175,7 +183,7 @@ impl SweepBasis {
         let ind_chunk = if opts.indices { per } else { 0 };
         let mut roll_parts: Vec<&mut [[TurningLanes; 2]]> = chunks(&mut b.roll, roll_chunk, n);
         let mut tool_parts: Vec<&mut [[Lanes; 3]]> = chunks(&mut b.tool, ind_chunk, n);
-        let mut pre_parts: Vec<&mut [[TurningLanes; 2]]> = chunks(&mut b.prefix_columns, ind_chunk * prefix, n);
+        let mut pre_parts: Vec<&mut [[[Lanes; 3]; 2]]> = chunks(&mut b.prefix_columns, ind_chunk * prefix, n);
         let mut suf_parts: Vec<&mut [[Lanes; 6]]> = chunks(&mut b.suffix_columns, ind_chunk * suffix, n);
         let work: Vec<_> = b
             .position
@@ -223,23 +231,28 @@ impl SweepBasis {
                             roll[g][1].set(l, &Turning::new(&a, &w).mapped(&pre.r, &[0.0; 3]));
                         }
                         if opts.indices {
+                            let tool_p = mat_vec(&to_axis, &end.p);
                             for r in 0..3 {
-                                tool[g][r][l] = end.p[r];
+                                tool[g][r][l] = tool_p[r];
                             }
                             for (m, col) in suffix_points[..suffix].iter().enumerate() {
-                                let z = [col[3], col[4], col[5]];
-                                let v = column(&z, &end.p, &cross(&z, &[col[0], col[1], col[2]]));
-                                for r in 0..6 {
-                                    suf[g * suffix + m][r][l] = v[r];
+                                let z = mat_vec(&to_axis, &[col[3], col[4], col[5]]);
+                                let p = mat_vec(&to_axis, &[col[0], col[1], col[2]]);
+                                let v = cross(&z, &[tool_p[0] - p[0], tool_p[1] - p[1], tool_p[2] - p[2]]);
+                                for (r, x) in [v[0], v[1], v[2], z[0], z[1], z[2]].into_iter().enumerate() {
+                                    suf[g * suffix + m][r][l] = x;
                                 }
                             }
-                            let rt = transpose(&pre.r);
+                            // Prefix joints seen from joint i's frame: axis z and moment z × p.
+                            let rt = mat_mul(&to_axis, &transpose(&pre.r));
                             for k in 0..prefix {
                                 let z = mat_vec(&rt, &zs[k]);
                                 let p = mat_vec(&rt, &[ps[k][0] - pre.p[0], ps[k][1] - pre.p[1], ps[k][2] - pre.p[2]]);
+                                let m = cross(&z, &p);
                                 let col = &mut pre_cols[g * prefix + k];
-                                col[0].set(l, &Turning::new(&minus_a, &z));
-                                col[1].set(l, &Turning::new(&minus_a, &cross(&z, &p)));
+                                for r in 0..3 {
+                                    (col[0][r][l], col[1][r][l]) = (z[r], m[r]);
+                                }
                             }
                         }
                     }
@@ -255,30 +268,49 @@ impl SweepBasis {
 
     /// Writes the points of the arm locked at `angle` (radians).
     pub fn fill(&self, angle: f64, points: &mut Points) {
-        let n = self.samples();
-        points.resize(n);
-        points.axisymmetric = self.frame.axisymmetric;
-        points.orientation_bins = self.frame.partition.bins();
-        points.dof = self.dof;
-        let (s, c) = angle.sin_cos();
-        let Points { coords, bins, s: smin, k, w, .. } = points;
-        coords
-            .par_chunks_mut(CHUNK)
-            .zip(bins.par_chunks_mut(CHUNK))
-            .zip(smin.par_chunks_mut(CHUNK).zip(k.par_chunks_mut(CHUNK)).zip(w.par_chunks_mut(CHUNK)))
-            .enumerate()
-            .for_each(|(ch, ((coords, bins), ((smin, k), w)))| {
-                simd::run(
-                    #[inline(always)]
-                    || self.fill_chunk(ch * (CHUNK / LANES), c, s, coords, bins, [smin, k, w]),
-                )
-            });
+        self.fill_many(&[angle], std::slice::from_mut(points));
     }
 
-    /// One chunk of [`SweepBasis::fill`], from group `first` on, at the angle of cosine `c` and
-    /// sine `s`.
+    /// Writes the points of the arm locked at each of `angles` (radians) into the matching
+    /// entry of `points`. Parallel over chunks of samples, each chunk going through every
+    /// angle while its part of the basis is in cache (best with [`ANGLE_BLOCK`] angles).
+    pub fn fill_many(&self, angles: &[f64], points: &mut [Points]) {
+        assert_eq!(angles.len(), points.len(), "one set of points per angle");
+        let n = self.samples();
+        let trig: Vec<(f64, f64)> = angles.iter().map(|a| a.sin_cos()).collect();
+        // Per chunk, its slices of every angle's points.
+        let mut work: Vec<Vec<ChunkOut>> = (0..n.div_ceil(CHUNK)).map(|_| Vec::with_capacity(angles.len())).collect();
+        for p in points.iter_mut() {
+            p.resize(n);
+            p.axisymmetric = self.frame.axisymmetric;
+            p.orientation_bins = self.frame.partition.bins();
+            p.dof = self.dof;
+            let Points { coords, bins, s, k, w, .. } = p;
+            let parts = coords
+                .chunks_mut(CHUNK)
+                .zip(bins.chunks_mut(CHUNK))
+                .zip(s.chunks_mut(CHUNK).zip(k.chunks_mut(CHUNK)).zip(w.chunks_mut(CHUNK)));
+            for (list, ((coords, bins), ((s, k), w))) in work.iter_mut().zip(parts) {
+                list.push(ChunkOut { coords, bins, s, k, w });
+            }
+        }
+        work.into_par_iter().enumerate().for_each(|(ch, outs)| {
+            simd::run(
+                #[inline(always)]
+                || {
+                    for (&(s, c), out) in trig.iter().zip(outs) {
+                        self.fill_chunk(ch * (CHUNK / LANES), c, s, out);
+                    }
+                },
+            )
+        });
+    }
+
+    /// One chunk of [`SweepBasis::fill_many`], from group `first` on, at the angle of cosine
+    /// `c` and sine `s`.
     #[inline(always)]
-    fn fill_chunk(&self, first: usize, c: f64, s: f64, coords: &mut [[f64; 3]], bins: &mut [u32], [smin, k, w]: [&mut [f64]; 3]) {
+    fn fill_chunk(&self, first: usize, c: f64, s: f64, out: ChunkOut) {
+        let ChunkOut { coords, bins, s: smin, k, w } = out;
         if !self.indices {
             for g in 0..groups(coords.len()) {
                 self.put(first + g, c, s, &mut coords[g * LANES..], &mut bins[g * LANES..]);
@@ -296,17 +328,18 @@ impl SweepBasis {
             |i, jac| {
                 let g = i / LANES;
                 self.put(first + g, c, s, &mut coords[i..], &mut bins[i..]);
-                let tool = &self.tool[first + g];
+                let t = &self.tool[first + g];
                 let pre = &self.prefix_columns[(first + g) * prefix..(first + g + 1) * prefix];
-                for (col, [zt, mt]) in jac.iter_mut().zip(pre) {
-                    let (z, m) = (zt.at(c, s), mt.at(c, s));
+                for (col, [z0, m0]) in jac.iter_mut().zip(pre) {
                     for l in 0..LANES {
-                        // [z × tool − moment; z]
-                        col[0][l] = z[1][l] * tool[2][l] - z[2][l] * tool[1][l] - m[0][l];
-                        col[1][l] = z[2][l] * tool[0][l] - z[0][l] * tool[2][l] - m[1][l];
-                        col[2][l] = z[0][l] * tool[1][l] - z[1][l] * tool[0][l] - m[2][l];
+                        // Rot(z, −θ) of the axis and the moment, then [z × tool − moment; z].
+                        let z = [c * z0[0][l] + s * z0[1][l], c * z0[1][l] - s * z0[0][l], z0[2][l]];
+                        let m = [c * m0[0][l] + s * m0[1][l], c * m0[1][l] - s * m0[0][l], m0[2][l]];
+                        col[0][l] = z[1] * t[2][l] - z[2] * t[1][l] - m[0];
+                        col[1][l] = z[2] * t[0][l] - z[0] * t[2][l] - m[1];
+                        col[2][l] = z[0] * t[1][l] - z[1] * t[0][l] - m[2];
+                        (col[3][l], col[4][l], col[5][l]) = (z[0], z[1], z[2]);
                     }
-                    col[3..].copy_from_slice(&z);
                 }
                 jac[prefix..].copy_from_slice(&self.suffix_columns[(first + g) * suffix..(first + g + 1) * suffix]);
             },
@@ -326,11 +359,18 @@ impl SweepBasis {
     }
 }
 
-/// The Jacobian column `[z × tool − moment; z]`.
-#[inline(always)]
-fn column(z: &V3, tool: &V3, moment: &V3) -> [f64; 6] {
-    let v = cross(z, tool);
-    [v[0] - moment[0], v[1] - moment[1], v[2] - moment[2], z[0], z[1], z[2]]
+/// One chunk of one angle's points.
+struct ChunkOut<'a> {
+    coords: &'a mut [[f64; 3]],
+    bins: &'a mut [u32],
+    s: &'a mut [f64],
+    k: &'a mut [f64],
+    w: &'a mut [f64],
+}
+
+fn normalize(v: &V3) -> V3 {
+    let n = dot(v, v).sqrt();
+    [v[0] / n, v[1] / n, v[2] / n]
 }
 
 fn transpose(r: &M3) -> M3 {

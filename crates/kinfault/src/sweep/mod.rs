@@ -16,13 +16,15 @@ use crate::error::{Error, Result};
 use crate::kinematics::{cross, Pose};
 use crate::model::{JointRange, Model};
 use crate::sampling::JointSamples;
-use crate::workspace::{estimate, EvalOptions, Evaluator, WorkspaceResult};
-pub use basis::SweepBasis;
+use crate::workspace::{estimate, EvalOptions, Evaluator, GridScratch, Points, WorkspaceResult};
+pub use basis::{SweepBasis, ANGLE_BLOCK};
 
 pub mod basis;
 use rayon::prelude::*;
 use serde::Serialize;
+use std::collections::HashMap;
 use std::f64::consts::TAU;
+use std::sync::{Arc, Mutex};
 
 /// The lock angles of a sweep over `range` at `step` (radians).
 pub fn sweep_angles(range: JointRange, step: f64) -> Vec<f64> {
@@ -100,12 +102,17 @@ pub fn sweep(
     samples: &JointSamples,
     opts: &EvalOptions,
 ) -> Result<Sweep> {
+    let mut s = sweep_at(model, ranges, joint, checked_angles(range, step)?, samples, opts)?;
+    s.step = step;
+    Ok(s)
+}
+
+/// [`sweep_angles`] of a step given by the user.
+fn checked_angles(range: JointRange, step: f64) -> Result<Vec<f64>> {
     if !(step.is_finite() && step > 0.0) {
         return Err(Error::invalid("sweep", "step", step.to_degrees(), "the step must be a positive number of degrees"));
     }
-    let mut s = sweep_at(model, ranges, joint, sweep_angles(range, step), samples, opts)?;
-    s.step = step;
-    Ok(s)
+    Ok(sweep_angles(range, step))
 }
 
 /// Like [`sweep`], at explicit lock angles (radians).
@@ -134,17 +141,190 @@ pub fn sweep_at(
     }
     let evaluated: Vec<WorkspaceResult> = if inv == Invariance::None {
         let basis = SweepBasis::new(model, ranges, i, samples, opts)?;
-        distinct
-            .par_iter()
-            .map_init(Evaluator::new, |ev, &a| {
-                basis.fill(a, &mut ev.points);
-                estimate(&ev.points, opts, &mut ev.scratch)
-            })
-            .collect()
+        let mut points: Vec<Points> = (0..ANGLE_BLOCK.min(distinct.len())).map(|_| Points::default()).collect();
+        let mut results = Vec::with_capacity(distinct.len());
+        for block in distinct.chunks(ANGLE_BLOCK) {
+            let points = &mut points[..block.len()];
+            basis.fill_many(block, points);
+            results.par_extend(points.par_iter().map_init(GridScratch::default, |scratch, p| estimate(p, opts, scratch)));
+        }
+        results
     } else {
         let locked = model.locked_at(joint, distinct[0])?;
         vec![Evaluator::new().evaluate(&locked, &others, samples, opts)]
     };
     let results = slot_of.iter().map(|&s| evaluated[s].clone()).collect();
     Ok(Sweep { joint, step, angles, results, invariance: inv })
+}
+
+/// What a sweep depends on (for one healthy arm, named): the arm's locks (those of joints before the first moving joint
+/// left out: everything is expressed in that joint's frame, so their angles change nothing),
+/// the other joints' ranges, the swept joint and its angles, the samples and what is computed.
+#[derive(Clone, PartialEq, Eq, Hash)]
+struct CacheKey {
+    arm: (String, usize),
+    locks: Vec<(usize, u64)>,
+    ranges: Vec<(u64, u64)>,
+    joint: usize,
+    angles: Vec<u64>,
+    samples: (usize, u64),
+    /// The evaluation options, spelled out (every field takes part).
+    eval: String,
+}
+
+/// Sweeps already evaluated, shared by every step of a study that needs the same sweep: the
+/// passes of the prevention strategy, the coping strategy's events, the lock analyses and every
+/// sequence of the failure-tolerance map that reaches the same state. One cache serves one
+/// healthy arm (and the arms made from it by locking joints). Thread-safe.
+#[derive(Default)]
+pub struct SweepCache {
+    sweeps: Mutex<HashMap<CacheKey, Arc<Sweep>>>,
+    counts: Mutex<(usize, usize)>,
+}
+
+impl SweepCache {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// [`sweep`], evaluated once per distinct sweep.
+    #[allow(clippy::too_many_arguments)]
+    pub fn sweep(
+        &self,
+        model: &Model,
+        ranges: &[JointRange],
+        joint: usize,
+        range: JointRange,
+        step: f64,
+        samples: &JointSamples,
+        opts: &EvalOptions,
+    ) -> Result<Arc<Sweep>> {
+        self.get(model, ranges, joint, checked_angles(range, step)?, step, samples, opts)
+    }
+
+    /// [`sweep_at`], evaluated once per distinct sweep.
+    pub fn sweep_at(
+        &self,
+        model: &Model,
+        ranges: &[JointRange],
+        joint: usize,
+        angles: Vec<f64>,
+        samples: &JointSamples,
+        opts: &EvalOptions,
+    ) -> Result<Arc<Sweep>> {
+        let step = if angles.len() > 1 { angles[1] - angles[0] } else { 0.0 };
+        self.get(model, ranges, joint, angles, step, samples, opts)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn get(
+        &self,
+        model: &Model,
+        ranges: &[JointRange],
+        joint: usize,
+        angles: Vec<f64>,
+        step: f64,
+        samples: &JointSamples,
+        opts: &EvalOptions,
+    ) -> Result<Arc<Sweep>> {
+        let i = model.check_moving(joint, "sweep")?;
+        let first = model.joints[0].number;
+        let mut locks: Vec<(usize, u64)> =
+            model.locked.iter().filter(|l| l.number > first).map(|l| (l.number, l.angle.to_bits())).collect();
+        locks.sort_unstable();
+        let key = CacheKey {
+            arm: (model.name.clone(), model.chain_len),
+            locks,
+            ranges: ranges.iter().enumerate().filter(|(k, _)| *k != i).map(|(_, r)| (r.min.to_bits(), r.max.to_bits())).collect(),
+            joint,
+            angles: angles.iter().map(|a| a.to_bits()).collect(),
+            samples: (samples.len(), samples.seed()),
+            eval: format!("{opts:?}"),
+        };
+        if let Some(sw) = self.sweeps.lock().expect("sweep cache").get(&key) {
+            self.counts.lock().expect("sweep cache").1 += 1;
+            return Ok(sw.clone());
+        }
+        let mut sw = sweep_at(model, ranges, joint, angles, samples, opts)?;
+        sw.step = step;
+        let sw = Arc::new(sw);
+        self.counts.lock().expect("sweep cache").0 += 1;
+        self.sweeps.lock().expect("sweep cache").insert(key, sw.clone());
+        Ok(sw)
+    }
+
+    /// Sweeps evaluated, and sweeps served from the cache.
+    pub fn counts(&self) -> (usize, usize) {
+        *self.counts.lock().expect("sweep cache")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::preset;
+
+    fn same(a: &Sweep, b: &Sweep, tol: f64) {
+        assert_eq!(a.angles, b.angles);
+        for (x, y) in a.sub_index_table().iter().zip(b.sub_index_table()) {
+            for h in 0..6 {
+                assert!((x[h] - y[h]).abs() <= tol * x[h].abs().max(1e-300), "{} vs {}", x[h], y[h]);
+            }
+        }
+    }
+
+    #[test]
+    fn the_cache_serves_equal_sweeps_once() {
+        let m = preset("ssrms-5m").unwrap();
+        let samples = JointSamples::new(m.chain_len, 3000, 5);
+        let (opts, step) = (EvalOptions::default(), 45f64.to_radians());
+        let cache = SweepCache::new();
+        let r = m.joints[3].limits;
+        let a = cache.sweep(&m, &m.physical_limits(), 4, r, step, &samples, &opts).unwrap();
+        let b = cache.sweep(&m, &m.physical_limits(), 4, r, step, &samples, &opts).unwrap();
+        assert!(Arc::ptr_eq(&a, &b));
+        assert_eq!(cache.counts(), (1, 1));
+        // A different step, evaluation or sample set is a different sweep.
+        cache.sweep(&m, &m.physical_limits(), 4, r, 2.0 * step, &samples, &opts).unwrap();
+        cache.sweep(&m, &m.physical_limits(), 4, r, step, &samples, &EvalOptions::volume_only()).unwrap();
+        cache.sweep(&m, &m.physical_limits(), 4, r, step, &samples.prefix(2000), &opts).unwrap();
+        assert_eq!(cache.counts(), (4, 1));
+        // The cached sweep is the sweep.
+        same(&a, &sweep(&m, &m.physical_limits(), 4, r, step, &samples, &opts).unwrap(), 0.0);
+    }
+
+    /// Locks before the first moving joint only move the frame everything is expressed in:
+    /// the cache treats them as equal, and evaluating both agrees to rounding.
+    #[test]
+    fn locks_before_the_first_moving_joint_share_sweeps() {
+        let m = preset("ssrms-5m").unwrap();
+        let samples = JointSamples::new(m.chain_len, 3000, 5);
+        let (opts, step) = (EvalOptions::default(), 45f64.to_radians());
+        let (a, b) = (m.locked_at(1, 0.3).unwrap(), m.locked_at(1, -1.2).unwrap());
+        let r = m.joints[3].limits;
+        let cache = SweepCache::new();
+        let sa = cache.sweep(&a, &a.physical_limits(), 4, r, step, &samples, &opts).unwrap();
+        let sb = cache.sweep(&b, &b.physical_limits(), 4, r, step, &samples, &opts).unwrap();
+        assert!(Arc::ptr_eq(&sa, &sb));
+        same(&sa, &sweep(&b, &b.physical_limits(), 4, r, step, &samples, &opts).unwrap(), 1e-9);
+        // A lock after the first moving joint changes the arm.
+        let c = a.locked_at(7, 0.5).unwrap();
+        cache.sweep(&c, &c.physical_limits(), 4, r, step, &samples, &opts).unwrap();
+        assert_eq!(cache.counts(), (2, 1));
+    }
+
+    #[test]
+    fn angles_filled_together_equal_angles_filled_alone() {
+        let m = preset("ssrms-5m").unwrap();
+        let samples = JointSamples::new(m.chain_len, 2 * crate::workspace::CHUNK + 13, 2);
+        let basis = SweepBasis::new(&m, &m.physical_limits(), 3, &samples, &EvalOptions::default()).unwrap();
+        let angles = [-2.0, -0.4, 0.0, 1.3, 2.9];
+        let mut together: Vec<Points> = angles.iter().map(|_| Points::default()).collect();
+        basis.fill_many(&angles, &mut together);
+        for (a, t) in angles.iter().zip(&together) {
+            let mut alone = Points::default();
+            basis.fill(*a, &mut alone);
+            assert_eq!((&alone.coords, &alone.bins, &alone.s, &alone.k, &alone.w), (&t.coords, &t.bins, &t.s, &t.k, &t.w));
+        }
+    }
 }
