@@ -112,6 +112,16 @@ impl Criterion {
         }
     }
 
+    /// Where a joint locking inside `range` hurts most (the paper's "even if J2 locks at
+    /// −15°"): the index of the worst of `values` over the `angles` inside `range`, the first
+    /// of equal ones; `None` when no angle lies inside.
+    pub fn worst_inside(&self, angles: &[f64], values: &[f64], range: JointRange) -> Option<usize> {
+        (0..angles.len()).filter(|&j| range.contains(angles[j])).fold(None, |w, j| match w {
+            Some(b) if !self.better(values[b], values[j]) => Some(b),
+            _ => Some(j),
+        })
+    }
+
     /// Estimator options that compute what this criterion needs, on top of `base`.
     pub fn eval_options(&self, base: &EvalOptions) -> EvalOptions {
         let (indices, orientation) = match self.measure {

@@ -368,19 +368,6 @@ fn coping_event(step: &CopingStep) -> CopingEvent {
     }
 }
 
-/// The worst lock angle of `joint` inside its limits of a solved case: where its curve is
-/// lowest (the paper's "even if J2 locks at −15°").
-fn worst_angle_inside(case: &LimitsCaseResult, joint: usize) -> Option<f64> {
-    let j = case.joints.iter().find(|j| j.joint == joint)?;
-    let [lo, hi] = j.limits_deg;
-    j.angles_deg
-        .iter()
-        .zip(&j.values)
-        .filter(|(a, _)| **a >= lo - 1e-9 && **a <= hi + 1e-9)
-        .min_by(|a, b| a.1.total_cmp(b.1))
-        .map(|(a, _)| a.to_radians())
-}
-
 /// Runs the whole study on `model`. `progress` is told the phase and the current step.
 pub fn run(model: &Model, o: &PaperOptions, progress: &(dyn Fn(&str, &str) + Sync)) -> Result<PaperResults> {
     let t0 = Instant::now();
@@ -419,11 +406,12 @@ pub fn run(model: &Model, o: &PaperOptions, progress: &(dyn Fn(&str, &str) + Syn
     // fails free-swinging.
     let start = Instant::now();
     let coping = (|| {
-        let case = limit_cases.last().and_then(|c| c.outcome.ok()).ok_or_else(|| {
+        let case = ckpi_limits.as_ref().ok_or_else(|| {
             Error::Unreachable("the coping scenario needs the artificial limits of the CKPI case, which could not be solved".into())
         })?;
-        let angle = worst_angle_inside(case, 2).expect("the CKPI case sweeps J2");
         let criterion = Criterion::parse("ckpi:0.006")?;
+        let j2 = case.joints.iter().find(|j| j.joint == 2).expect("the CKPI case sweeps J2");
+        let angle = j2.angles[criterion.worst_inside(&j2.angles, &j2.values, j2.limits).expect("J2's limits hold a lock angle")];
         let scenario = Scenario {
             criterion,
             mode: Mode::Release,

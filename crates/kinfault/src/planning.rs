@@ -277,15 +277,7 @@ fn failures_of(
     let sw = s.sweep(cache, model, &judged, joint, &crit.eval_options(&s.eval))?;
     let values = crit.sweep_values(&sw, s.transform);
     let (angles, values) = (&sw.angles, &values);
-    // Worst inside the range in force (the paper's "even if J2 locks at −15°").
-    let range = limits[i];
-    let worst = (0..angles.len())
-        .filter(|&j| range.contains(angles[j]))
-        .fold(None, |w: Option<usize>, j| match w {
-            Some(b) if !crit.better(values[b], values[j]) => Some(b),
-            _ => Some(j),
-        })
-        .unwrap_or(0);
+    let worst = crit.worst_inside(angles, values, limits[i]).unwrap_or(0);
     // Free swinging: stopped at the joint's zero position (the map has no stop angle).
     let (best, _) = choose_lock_angle(angles, values, 0.0, crit.is_cost(), o.tie_tolerance);
     Ok([(FailureKind::Locked, worst), (FailureKind::FreeSwinging, best)]

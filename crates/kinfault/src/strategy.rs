@@ -300,12 +300,10 @@ pub fn cope_from(
                         angles[near] = angle;
                         let sw = cache.sweep_at(&current, &judged, joint.number, angles, samples, &eval)?;
                         let values = crit.sweep_values(&sw, o.transform);
-                        let worst = |inside: &dyn Fn(f64) -> bool| {
-                            sw.angles.iter().zip(&values).filter(|(a, _)| inside(**a)).map(|(_, v)| *v).fold(f64::INFINITY, f64::min)
-                        };
-                        let w_in = worst(&|a| range.contains(a));
-                        let w_all = worst(&|_| true);
-                        (angle, values[near], Some(w_in), Some(w_all), Some((sw.angles.clone(), values)))
+                        let worst = |r: JointRange| crit.worst_inside(&sw.angles, &values, r).map(|j| values[j]);
+                        // Without limits: every angle, the lock angle too (it may lie outside the physical range).
+                        let (w_in, w_all) = (worst(range), worst(JointRange { min: f64::NEG_INFINITY, max: f64::INFINITY }));
+                        (angle, values[near], w_in, w_all, Some((sw.angles.clone(), values)))
                     }
                 }
             }

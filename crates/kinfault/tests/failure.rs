@@ -82,6 +82,22 @@ fn runs_wrap_only_for_one_turn() {
     assert_eq!(admissible_runs(&ok, true), vec![(3, 3), (7, 3)]);
 }
 
+#[test]
+fn worst_inside_respects_the_range_the_direction_and_ties() {
+    let angles = [-2.0, -1.0, 0.0, 1.0, 2.0];
+    let values = [0.1, 0.5, 0.3, 0.3, 0.9];
+    let inner = JointRange::new(-1.5, 1.5);
+    let benefit = Criterion::parse("volume:1").unwrap();
+    let cost = Criterion::parse("condition_number_mean:10").unwrap();
+    assert!(cost.is_cost() && !benefit.is_cost());
+    // Lowest benefit inside: −2 (0.1) is outside; of the two 0.3s the first.
+    assert_eq!(benefit.worst_inside(&angles, &values, inner), Some(2));
+    assert_eq!(benefit.worst_inside(&angles, &values, JointRange::new(-3.0, 3.0)), Some(0));
+    // Highest cost inside.
+    assert_eq!(cost.worst_inside(&angles, &values, inner), Some(1));
+    assert_eq!(cost.worst_inside(&angles, &values, JointRange::new(5.0, 6.0)), None);
+}
+
 fn limits_opts(spec: &str, mode: Mode, method: Method, step: f64) -> LimitsOptions {
     LimitsOptions {
         criterion: Criterion::parse(spec).unwrap(),
