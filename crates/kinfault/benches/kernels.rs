@@ -7,7 +7,7 @@
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use kinfault::model::load;
 use kinfault::sampling::JointSamples;
-use kinfault::sweep::{sweep_at, SweepBasis};
+use kinfault::sweep::{sweep_at, SweepBasis, ANGLE_BLOCK};
 use kinfault::workspace::{estimate, fill_points, EvalOptions, Evaluator, GridScratch, Points};
 
 const N: usize = 200_000;
@@ -58,12 +58,14 @@ fn sweep(c: &mut Criterion) {
             b.iter(|| sweep_at(&model, &ranges, 4, a.clone(), &samples, &opts).unwrap())
         });
     }
-    // The per-angle part alone: points of every sample from the shared basis, no estimate.
-    let mut points = Points::default();
+    // The per-angle part alone: points of every sample from the shared basis at one block of
+    // lock angles (as a sweep fills them), no estimate.
+    let block: Vec<f64> = (0..ANGLE_BLOCK).map(|j| -3.0 + 0.5 * j as f64).collect();
+    let mut points: Vec<Points> = block.iter().map(|_| Points::default()).collect();
     for (name, opts) in [("positions_fill", EvalOptions::volume_only()), ("all_indices_fill", EvalOptions::default())] {
         let basis = SweepBasis::new(&model, &ranges, 3, &samples, &opts).unwrap();
-        g.throughput(Throughput::Elements(N as u64));
-        g.bench_function(BenchmarkId::new(name, "J4"), |b| b.iter(|| basis.fill(0.7, &mut points)));
+        g.throughput(Throughput::Elements((N * block.len()) as u64));
+        g.bench_function(BenchmarkId::new(name, "J4"), |b| b.iter(|| basis.fill_many(&block, &mut points)));
     }
     g.finish();
 }
