@@ -13,7 +13,7 @@
 //! SVD (pivoted QR first, then Jacobi on a well-conditioned scaled Gram matrix).
 
 // Index loops mirror the matrix formulas; in the batched kernel they must stay index loops
-// with constant bounds (see the note above `each_pair!`).
+// with constant bounds (see the note above `fma`).
 #![allow(clippy::needless_range_loop)]
 
 use nalgebra::DMatrix;
@@ -240,7 +240,8 @@ pub fn batch_singular_value_indices(jac: &JacobianBatch, inv_length: f64, out: &
 /// columns; Householder QR with column pivoting, A P = Q R; the Gram matrix G = R Rᵀ (m × m,
 /// scaled by a power of 4); two-sided Jacobi sweeps on G in a round-robin order, rotating a
 /// pair while |g_pq| > 10⁻¹¹·√(g_pp g_qq), until no pair of any lane needs it (at most
-/// [`MAX_SWEEPS`]; 4–5 for arm Jacobians); σ_i = √λ_i.
+/// [`MAX_SWEEPS`]; 4–5 for arm Jacobians), skipping in the later sweeps a rotation that no
+/// lane of the batch needs; σ_i = √λ_i.
 ///
 /// Accuracy: the pivoting grades the rows of R, so G = D H D with H well conditioned, and
 /// Jacobi with a relative stopping test then finds every eigenvalue to a relative accuracy
@@ -352,7 +353,7 @@ isa_copy!(
 
 // How the kernel vectorises: every step is written as scalar code for one lane on local
 // arrays, with all loops over matrix indices fully unrolled (constant bounds, or spelled out
-// by `each_pair!`) and every data-dependent choice a select, and is called in a
+// by `each_pair_parallel!`) and every data-dependent choice a select, and is called in a
 // `for l in 0..LANES` loop. That loop is then the innermost loop, with a straight-line body
 // and unit-stride accesses `x[..][..][l]`, which LLVM's loop vectoriser turns into one or a
 // few vector iterations; a lane's matrices stay in registers inside the body. (The opposite
@@ -369,27 +370,6 @@ fn fma<const FMA: bool>(a: f64, b: f64, c: f64) -> f64 {
     } else {
         a * b + c
     }
-}
-
-/// Expands `$m!(P, Q)` for every pair 0 ≤ P < Q < 6, in row order.
-macro_rules! each_pair {
-    ($m:ident) => {
-        $m!(0, 1);
-        $m!(0, 2);
-        $m!(0, 3);
-        $m!(0, 4);
-        $m!(0, 5);
-        $m!(1, 2);
-        $m!(1, 3);
-        $m!(1, 4);
-        $m!(1, 5);
-        $m!(2, 3);
-        $m!(2, 4);
-        $m!(2, 5);
-        $m!(3, 4);
-        $m!(3, 5);
-        $m!(4, 5);
-    };
 }
 
 /// Expands `$m!(P, Q)` for every pair 0 ≤ P < Q < 6 in a round-robin order: five rounds of
@@ -486,13 +466,14 @@ fn kernel_rows<const FMA: bool, const SPLIT: bool>(jac: &JacobianBatch, inv_leng
 /// that would only confirm it.
 const STOP_RHO: f64 = 1e-11;
 
-/// Sweeps that (nearly) every lane needs, run before the first convergence check.
+/// Sweeps in which (nearly) every pair of every lane needs its rotation, run without the
+/// per-pair check of [`State::finish`]. For arm Jacobians (m = 6) the next sweep rotates about
+/// half the pairs of a batch and the one after that none.
 const fn first_sweeps(m: usize) -> usize {
     match m {
         0 | 1 => 0,
         2 => 2,
-        3 => 3,
-        _ => 4,
+        _ => 3,
     }
 }
 
@@ -502,19 +483,19 @@ struct State<const M: usize> {
     g: [[Lanes; M]; M],
     /// Per lane: 2^j, so that σ = 2^j √λ(g).
     unscale: Lanes,
-    /// Per lane: some pair still fails the stopping test.
-    open: [bool; LANES],
+    /// Per lane: diagonal entries at or below this are rounding noise (see `start_lane`).
+    noise: Lanes,
 }
 
 impl<const M: usize> State<M> {
     #[inline(always)]
     fn new() -> Self {
-        State { g: [[[0.0; LANES]; M]; M], unscale: [1.0; LANES], open: [false; LANES] }
+        State { g: [[[0.0; LANES]; M]; M], unscale: [1.0; LANES], noise: [0.0; LANES] }
     }
 
     /// Lane `l`: the Gram matrix of the L × M matrix with columns `a` (see
-    /// [`gram_of_pivoted_r`]), scaled by a power of 4 to a trace in [1, 4), the sweeps every
-    /// lane needs and the first convergence check.
+    /// [`gram_of_pivoted_r`]), scaled by a power of 4 to a trace in [1, 4), and the sweeps every
+    /// lane needs.
     #[inline(always)]
     fn start_lane<const L: usize, const FMA: bool>(&mut self, l: usize, a: [[f64; L]; M]) {
         let mut g = gram_of_pivoted_r::<M, L, FMA>(a);
@@ -547,45 +528,65 @@ impl<const M: usize> State<M> {
         if first_sweeps(M) > 2 {
             sweep::<M, FMA>(&mut g, noise);
         }
-        if first_sweeps(M) > 3 {
-            sweep::<M, FMA>(&mut g, noise);
-        }
-        self.open[l] = !converged::<M>(&g, noise);
+        self.noise[l] = noise;
         store_lane(&mut self.g, l, &g);
     }
 
-    /// One more sweep and convergence check of lane `l`.
+    /// The rotation in the (P, Q) plane of every lane, if some lane needs it (the others get
+    /// exactly the identity). Returns whether it was applied.
     #[inline(always)]
-    fn sweep_lane<const FMA: bool>(&mut self, l: usize) {
-        let mut g = load_lane(&self.g, l);
-        let mut trace = 0.0;
-        for i in 0..M {
-            trace += g[i][i];
+    fn rotate_if_needed<const P: usize, const Q: usize, const FMA: bool, const SPLIT: bool>(&mut self) -> bool {
+        let mut any = false;
+        for l in 0..LANES {
+            any |= needs_rotation(self.g[P][P][l], self.g[Q][Q][l], self.g[P][Q][l], self.noise[l]);
         }
-        let eps = M as f64 * f64::EPSILON;
-        let noise = eps * eps * trace;
-        sweep::<M, FMA>(&mut g, noise);
-        self.open[l] = !converged::<M>(&g, noise);
+        if any {
+            if SPLIT {
+                for l in 0..LANES / 2 {
+                    self.rotate_lane::<P, Q, FMA>(l);
+                    self.rotate_lane::<P, Q, FMA>(l + LANES / 2);
+                }
+            } else {
+                for l in 0..LANES {
+                    self.rotate_lane::<P, Q, FMA>(l);
+                }
+            }
+        }
+        any
+    }
+
+    /// [`rotate`] on lane `l` (on its own, from and to memory: with a vector of lanes per
+    /// entry the rotation only touches rows and columns P and Q).
+    #[inline(always)]
+    fn rotate_lane<const P: usize, const Q: usize, const FMA: bool>(&mut self, l: usize) {
+        let mut g = load_lane(&self.g, l);
+        rotate::<M, P, Q, FMA>(&mut g, self.noise[l]);
         store_lane(&mut self.g, l, &g);
     }
 
     /// Sweeps until every lane has converged (or [`MAX_SWEEPS`]), then the singular values,
     /// descending, into `out`. Returns the sweeps run.
+    ///
+    /// After the first sweeps few pairs still fail the stopping test in any lane, so these
+    /// sweeps go pair by pair and skip a rotation no lane needs; a sweep that rotates nothing
+    /// is the convergence check.
     #[inline(always)]
     fn finish<const FMA: bool, const SPLIT: bool>(&mut self, out: &mut [Lanes; 6]) -> usize {
         let mut sweeps = first_sweeps(M);
-        while self.open.iter().any(|&o| o) && sweeps < MAX_SWEEPS {
-            sweeps += 1;
-            if SPLIT {
-                for l in 0..LANES / 2 {
-                    self.sweep_lane::<FMA>(l);
-                    self.sweep_lane::<FMA>(l + LANES / 2);
-                }
-            } else {
-                for l in 0..LANES {
-                    self.sweep_lane::<FMA>(l);
-                }
+        while sweeps < MAX_SWEEPS {
+            let mut rotated = false;
+            macro_rules! rot {
+                ($p:literal, $q:literal) => {
+                    if $q < M {
+                        rotated |= self.rotate_if_needed::<$p, $q, FMA, SPLIT>();
+                    }
+                };
             }
+            each_pair_parallel!(rot);
+            if !rotated {
+                break;
+            }
+            sweeps += 1;
         }
         for l in 0..LANES {
             let mut sv = [0.0; 6];
@@ -710,21 +711,6 @@ fn householder_step<const M: usize, const L: usize, const K: usize, const FMA: b
 #[inline(always)]
 fn needs_rotation(app: f64, aqq: f64, apq: f64, noise: f64) -> bool {
     (app > noise) & (aqq > noise) & (apq * apq > (STOP_RHO * STOP_RHO) * (app * aqq))
-}
-
-/// Every pair of the lane's Gram matrix passes the stopping test.
-#[inline(always)]
-fn converged<const M: usize>(g: &[[f64; M]; M], noise: f64) -> bool {
-    let mut open = false;
-    macro_rules! check {
-        ($p:literal, $q:literal) => {
-            if $q < M {
-                open |= needs_rotation(g[$p][$p], g[$q][$q], g[$p][$q], noise);
-            }
-        };
-    }
-    each_pair!(check);
-    !open
 }
 
 /// One sweep of two-sided Jacobi rotations on one lane's Gram matrix (upper triangle). A
