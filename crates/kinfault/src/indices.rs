@@ -710,7 +710,9 @@ fn householder_step<const M: usize, const L: usize, const K: usize, const FMA: b
 /// the noise level.
 #[inline(always)]
 fn needs_rotation(app: f64, aqq: f64, apq: f64, noise: f64) -> bool {
-    (app > noise) & (aqq > noise) & (apq * apq > (STOP_RHO * STOP_RHO) * (app * aqq))
+    // In terms of 2·g_pq (exactly), which the rotation squares too.
+    let a2 = apq + apq;
+    (app > noise) & (aqq > noise) & (a2 * a2 > (4.0 * STOP_RHO * STOP_RHO) * (app * aqq))
 }
 
 /// One sweep of two-sided Jacobi rotations on one lane's Gram matrix (upper triangle). A
@@ -752,7 +754,7 @@ fn rotate<const M: usize, const P: usize, const Q: usize, const FMA: bool>(g: &m
     let a2 = a + a;
     let f = flip_sign(a2, d);
     let af = a2.abs();
-    let f2 = af * af;
+    let f2 = a2 * a2;
     let pn = f * fma::<FMA>(e, fma::<FMA>(0.25, e, B * af), K * f2);
     let qn = fma::<FMA>(e, fma::<FMA>(e, e + G * af, D * f2), U * af * f2);
     let (p2, q2) = (pn * pn, qn * qn);
@@ -760,11 +762,11 @@ fn rotate<const M: usize, const P: usize, const Q: usize, const FMA: bool>(g: &m
     let c = (q2 - p2) * r;
     let s = ((pn + pn) * qn) * r;
     // g_pp' = g_pp − s·x and g_qq' = g_qq + s·x with x = 2a·c − s·d (any θ);
-    // g_pq' = (c² − s²)·a − cs·d.
+    // g_pq' = (c² − s²)·a − cs·d = c·x − a (as c² + s² = 1).
     let x = fma::<FMA>(-s, d, a2 * c);
     let npp = fma::<FMA>(-s, x, app);
     let nqq = fma::<FMA>(s, x, aqq);
-    let npq = fma::<FMA>((c - s) * (c + s), a, -(c * s) * d);
+    let npq = fma::<FMA>(c, x, -a);
     g[P][P] = if need { npp } else { app };
     g[Q][Q] = if need { nqq } else { aqq };
     g[P][Q] = if need { npq } else { a };
