@@ -249,8 +249,9 @@ pub fn batch_singular_value_indices(jac: &JacobianBatch, inv_length: f64, out: &
 /// [`gram_singular_values`]: σ_min comes out about as accurately as from an SVD (relative
 /// error ≲ ε·σ_max/σ_min; the tests see ≤ 2·10⁻¹⁰ against nalgebra's SVD at condition
 /// numbers up to 10⁶). The rotation angles come from a rational approximation (no square
-/// root; one division), exact to third order for small angles, so convergence stays
-/// quadratic; the rotations themselves are orthogonal to rounding.
+/// root; one division) with a relative error O(θ²) for small angles, so the residual it
+/// leaves is O(g_pq³) and convergence stays quadratic; the rotations themselves are
+/// orthogonal to rounding.
 ///
 /// Each lane's matrices are worked on as scalar code in a `for lane in 0..LANES` loop that
 /// LLVM vectorises (stable Rust, no intrinsics). On x86-64 builds without AVX2 and FMA
@@ -504,7 +505,7 @@ impl<const M: usize> State<M> {
             trace += g[i][i];
         }
         // trace = 2^e·(1 + f): scale by 4^−j with j = ⌊e / 2⌋, exactly (not for a zero,
-        // subnormal or non-finite trace). The rotation formula takes 6th powers of the
+        // subnormal or non-finite trace). The rotation formula takes 4th powers of the
         // entries, which must neither overflow nor underflow.
         let e = ((trace.to_bits() >> 52) & 0x7ff) as i64 - 1023;
         let j = if (f64::MIN_POSITIVE..=f64::MAX).contains(&trace) { e >> 1 } else { 0 };
@@ -710,9 +711,7 @@ fn householder_step<const M: usize, const L: usize, const K: usize, const FMA: b
 /// the noise level.
 #[inline(always)]
 fn needs_rotation(app: f64, aqq: f64, apq: f64, noise: f64) -> bool {
-    // In terms of 2·g_pq (exactly), which the rotation squares too.
-    let a2 = apq + apq;
-    (app > noise) & (aqq > noise) & (a2 * a2 > (4.0 * STOP_RHO * STOP_RHO) * (app * aqq))
+    (app > noise) & (aqq > noise) & (apq * apq > (STOP_RHO * STOP_RHO) * (app * aqq))
 }
 
 /// One sweep of two-sided Jacobi rotations on one lane's Gram matrix (upper triangle). A
@@ -734,29 +733,30 @@ fn sweep<const M: usize, const FMA: bool>(g: &mut [[f64; M]; M], noise: f64) {
 ///
 /// The angle: tan 2θ = f / e with e = |g_qq − g_pp|, f = sign(g_qq − g_pp)·2g_pq, |θ| ≤ π/4.
 /// Instead of the exact cos θ, sin θ (two square roots and a division), u = P / Q ≈
-/// tan(θ / 2) with P = f (e²/4 + B e|f| + K f²), Q = e³ + G e²|f| + D e f² + U |f|³, exact
-/// at f = 0 (to O((f/e)³)) and at e = 0, within 0.17 % elsewhere; then cos θ = (Q² − P²) /
-/// (Q² + P²), sin θ = 2PQ / (Q² + P²): one division, and orthogonal to rounding whatever the
-/// error in θ. The small residual g_pq' of the approximate angle is kept, not zeroed.
+/// tan(θ / 2) with P = f (e + β|f|), Q = 4e² + 4β e|f| + δ f²: u = x/4 − δx³/16 + O(x⁴) for
+/// x = f/e → 0 (relative error ≈ 0.08·x², so the last sweeps still converge fast) and exactly
+/// tan(π/8) at e = 0 (δ = β / tan(π/8)); within 6 % in between, which only the first sweeps
+/// see (β = 0.65 needs the fewest rotations on arm Jacobians). Then cos θ = (Q² − P²) / (Q² +
+/// P²), sin θ = 2PQ / (Q² + P²): one division, and orthogonal to rounding whatever the error
+/// in θ. The small residual g_pq' of the approximate angle is kept, not zeroed.
+///
+/// The sweeps are bound by the latency of each round's rotations as much as by their
+/// operation count: this quadratic P/Q has a shorter dependency chain to the division than
+/// a more accurate cubic one (0.17 % error), which outweighs the ~15 % more rotations of the
+/// fourth sweep.
 #[inline(always)]
 fn rotate<const M: usize, const P: usize, const Q: usize, const FMA: bool>(g: &mut [[f64; M]; M], noise: f64) {
-    // G and D fitted for the smallest maximum relative error of u (0.17 %); B, K and U follow
-    // from the constraints u = x/4 − 5x³/64 + O(x⁴) (x = f/e) and u → tan(π/8) as e → 0.
-    const G: f64 = 1.125;
-    const D: f64 = 0.98515625;
-    const B: f64 = 0.25 * G;
-    const K: f64 = 0.25 * D - 5.0 / 64.0;
-    const U: f64 = K * (std::f64::consts::SQRT_2 + 1.0);
+    // With f = 2a', a' = sign(g_qq − g_pp)·g_pq and t = e + 2β|a'|, P/Q = a't / (2(e t + δa'²)).
+    const BETA: f64 = 0.65;
+    const DELTA: f64 = BETA * (std::f64::consts::SQRT_2 + 1.0);
     let (app, aqq, a) = (g[P][P], g[Q][Q], g[P][Q]);
     let need = needs_rotation(app, aqq, a, noise);
     let d = aqq - app;
     let e = d.abs();
+    let t = fma::<FMA>(2.0 * BETA, a.abs(), e);
+    let pn = flip_sign(a, d) * t;
+    let qn = fma::<FMA>(e + e, t, (2.0 * DELTA) * (a * a));
     let a2 = a + a;
-    let f = flip_sign(a2, d);
-    let af = a2.abs();
-    let f2 = a2 * a2;
-    let pn = f * fma::<FMA>(e, fma::<FMA>(0.25, e, B * af), K * f2);
-    let qn = fma::<FMA>(e, fma::<FMA>(e, e + G * af, D * f2), U * af * f2);
     let (p2, q2) = (pn * pn, qn * qn);
     let r = 1.0 / (q2 + p2);
     let c = (q2 - p2) * r;
