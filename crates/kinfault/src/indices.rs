@@ -757,13 +757,13 @@ fn rotate<const M: usize, const P: usize, const Q: usize, const FMA: bool>(g: &m
     let pn = flip_sign(a, d) * t;
     let qn = fma::<FMA>(e + e, t, (2.0 * DELTA) * (a * a));
     let a2 = a + a;
-    let (p2, q2) = (pn * pn, qn * qn);
-    let r = 1.0 / (q2 + p2);
-    let c = (q2 - p2) * r;
-    let s = ((pn + pn) * qn) * r;
-    // g_pp' = g_pp − s·x and g_qq' = g_qq + s·x with x = 2a·c − s·d (any θ);
-    // g_pq' = (c² − s²)·a − cs·d = c·x − a (as c² + s² = 1).
-    let x = fma::<FMA>(-s, d, a2 * c);
+    let p2 = pn * pn;
+    let (cn, sn) = (fma::<FMA>(qn, qn, -p2), (pn + pn) * qn);
+    let r = 1.0 / fma::<FMA>(qn, qn, p2);
+    let (c, s) = (cn * r, sn * r);
+    // g_pp' = g_pp − s·x and g_qq' = g_qq + s·x with x = 2a·c − s·d (any θ), its numerator
+    // formed while the division is pending; g_pq' = (c² − s²)·a − cs·d = c·x − a (as c² + s² = 1).
+    let x = fma::<FMA>(a2, cn, -(sn * d)) * r;
     let npp = fma::<FMA>(-s, x, app);
     let nqq = fma::<FMA>(s, x, aqq);
     let npq = fma::<FMA>(c, x, -a);
