@@ -1096,6 +1096,35 @@ mod batch_tests {
     }
 
     #[test]
+    fn rotation_is_orthogonal_and_nearly_annihilating() {
+        // One rotation of [[g_pp, g_pq], [g_pq, g_qq]] over tan 2θ = x from 10⁻⁶ to 10⁶ (both
+        // signs, both orders of the diagonal): trace and determinant are kept to rounding (an
+        // orthogonal similarity), and the residual g_pq' of the approximate angle is below
+        // 8 % of g_pq, and below 0.1·x²·g_pq for small x (so convergence stays quadratic).
+        let mut worst = (0.0f64, 0.0f64);
+        for i in 0..=240 {
+            let x = 10f64.powf(-6.0 + 0.05 * i as f64);
+            for (sign, swap) in [(1.0, false), (-1.0, false), (1.0, true), (-1.0, true)] {
+                let (lo, hi) = (0.3, 0.3 + 1.0 / x);
+                let (app, aqq) = if swap { (hi, lo) } else { (lo, hi) };
+                let a = sign * 0.5;
+                let mut g = [[app, a], [0.0, aqq]];
+                rotate::<2, 0, 1, true>(&mut g, 0.0);
+                let trace = app + aqq;
+                let det = app * aqq - a * a;
+                let ndet = g[0][0] * g[1][1] - g[0][1] * g[0][1];
+                assert!(rel(g[0][0] + g[1][1], trace) <= 4.0 * f64::EPSILON, "x = {x}: trace");
+                assert!((ndet - det).abs() <= 16.0 * f64::EPSILON * trace * trace, "x = {x}: det {ndet} vs {det}");
+                let resid = (g[0][1] / a).abs();
+                assert!(resid <= 0.08, "x = {x}: residual {resid}");
+                assert!(x > 0.1 || resid <= 0.1 * x * x, "x = {x}: residual {resid}");
+                worst = (worst.0.max(resid), worst.1.max(if x <= 0.1 { resid / (x * x) } else { 0.0 }));
+            }
+        }
+        eprintln!("rotation residual |g_pq'/g_pq| ≤ {:.3}, ≤ {:.3}·x² for x ≤ 0.1", worst.0, worst.1);
+    }
+
+    #[test]
     fn lanes_are_independent() {
         // The same Jacobian gives bit-identical results in any lane, whatever the other lanes
         // hold: slow or fast convergers, zeros, rank-deficient, huge, NaN.
