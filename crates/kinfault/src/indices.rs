@@ -237,7 +237,8 @@ pub fn batch_singular_value_indices(jac: &JacobianBatch, inv_length: f64, out: &
 /// `inv_length`), descending: `out[i][lane]` is σ_{i+1}. Returns min(6, D_f).
 ///
 /// Method, branch-free across lanes: A = J (D_f ≤ 6) or Jᵀ (D_f = 7), with m = min(6, D_f)
-/// columns; Householder QR with column pivoting, A P = Q R; the Gram matrix G = R Rᵀ (m × m,
+/// columns; QR with column pivoting by modified Gram–Schmidt, A P = Q R (only R is formed,
+/// as accurately as by Householder QR); the Gram matrix G = R Rᵀ (m × m,
 /// scaled by a power of 4); two-sided Jacobi sweeps on G in a round-robin order, rotating a
 /// pair while |g_pq| > 10⁻¹¹·√(g_pp g_qq), until no pair of any lane needs it (at most
 /// [`MAX_SWEEPS`]; 4–5 for arm Jacobians), skipping in the later sweeps a rotation that no
@@ -627,21 +628,29 @@ fn store_lane<const M: usize>(g: &mut [[Lanes; M]; M], l: usize, x: &[[f64; M]; 
 }
 
 /// G = R Rᵀ (upper triangle) of A P = Q R for the L × M matrix A with columns `a` (L ≥ M),
-/// by Householder QR with column pivoting. One lane, branch-free.
+/// by modified Gram–Schmidt with column pivoting. One lane, branch-free.
+///
+/// Modified Gram–Schmidt gives an R as good as Householder QR's (it is Householder QR of A
+/// stacked under zeros, Björck–Paige: A + E = Q̂ R with Q̂ orthonormal, ‖E e_j‖ ≲ ε‖A e_j‖);
+/// only its Q loses orthogonality, and Q is not needed. It is used for its shorter chain of
+/// dependent long-latency operations: a step waits for one division (1/‖a_K‖²), while the
+/// square root for R's row K is off that chain (Householder needs √ then ÷ in sequence).
 #[inline(always)]
 fn gram_of_pivoted_r<const M: usize, const L: usize, const FMA: bool>(mut a: [[f64; L]; M]) -> [[f64; M]; M] {
-    // Squared norms of the columns' remaining parts (rows k..L), downdated after each step;
-    // they only steer the pivoting.
+    // Squared norms of the columns' projected parts, downdated after each step; they only
+    // steer the pivoting.
     let mut rem = [0.0; M];
     for j in 0..M {
         for r in 0..L {
             rem[j] = fma::<FMA>(a[j][r], a[j][r], rem[j]);
         }
     }
+    // Column j of R: rt[j][i] = R[i][j], i ≤ j.
+    let mut rt = [[0.0; M]; M];
     macro_rules! step {
         ($k:literal) => {
             if $k < M {
-                householder_step::<M, L, $k, FMA>(&mut a, &mut rem);
+                gram_schmidt_step::<M, L, $k, FMA>(&mut a, &mut rem, &mut rt);
             }
         };
     }
@@ -651,13 +660,13 @@ fn gram_of_pivoted_r<const M: usize, const L: usize, const FMA: bool>(mut a: [[f
     step!(3);
     step!(4);
     step!(5);
-    // R[i][c] = a[c][i] for c ≥ i; g[i][j] = Σ_{c ≥ j} R[i][c] R[j][c].
+    // g[i][j] = Σ_{c ≥ j} R[i][c] R[j][c].
     let mut g = [[0.0; M]; M];
     for i in 0..M {
         for j in i..M {
             let mut acc = 0.0;
             for c in j..M {
-                acc = fma::<FMA>(a[c][i], a[c][j], acc);
+                acc = fma::<FMA>(rt[c][i], rt[c][j], acc);
             }
             g[i][j] = acc;
         }
@@ -665,12 +674,16 @@ fn gram_of_pivoted_r<const M: usize, const L: usize, const FMA: bool>(mut a: [[f
     g
 }
 
-/// Step K of the pivoted Householder QR: bring the column of largest remaining norm to K (a
-/// tournament of selects), reflect x = a[K][K..L] onto α e₁ with α = −sign(x₀)‖x‖ (H = I − τ v
-/// vᵀ, v = x − α e₁, τ = 1 / (‖x‖ (‖x‖ + |x₀|)), the identity for x = 0) and apply H to the
-/// columns after K. Leaves R[K][j] in a[j][K].
+/// Step K of the pivoted modified Gram–Schmidt: bring the column of largest remaining norm
+/// to K (a tournament of selects, moving the columns' R entries too), then R[K][K] = ‖a_K‖,
+/// R[K][j] = a_Kᵀa_j / ‖a_K‖ and a_j ← a_j − (a_Kᵀa_j / ‖a_K‖²) a_K for j > K (nothing for
+/// a_K = 0).
 #[inline(always)]
-fn householder_step<const M: usize, const L: usize, const K: usize, const FMA: bool>(a: &mut [[f64; L]; M], rem: &mut [f64; M]) {
+fn gram_schmidt_step<const M: usize, const L: usize, const K: usize, const FMA: bool>(
+    a: &mut [[f64; L]; M],
+    rem: &mut [f64; M],
+    rt: &mut [[f64; M]; M],
+) {
     for j in K + 1..M {
         let swap = rem[j] > rem[K];
         let (u, v) = (rem[K], rem[j]);
@@ -681,30 +694,39 @@ fn householder_step<const M: usize, const L: usize, const K: usize, const FMA: b
             a[K][r] = if swap { v } else { u };
             a[j][r] = if swap { u } else { v };
         }
-    }
-    let mut norm2 = 0.0;
-    for r in K..L {
-        norm2 = fma::<FMA>(a[K][r], a[K][r], norm2);
-    }
-    let nrm = norm2.sqrt();
-    let x0 = a[K][K];
-    let alpha = -nrm.copysign(x0);
-    let v0 = x0 - alpha;
-    let den = nrm * (nrm + x0.abs());
-    let tau = if den > 0.0 { 1.0 / den } else { 0.0 };
-    a[K][K] = alpha;
-    for j in K + 1..M {
-        let mut w = v0 * a[j][K];
-        for r in K + 1..L {
-            w = fma::<FMA>(a[K][r], a[j][r], w);
+        for i in 0..K {
+            let (u, v) = (rt[K][i], rt[j][i]);
+            rt[K][i] = if swap { v } else { u };
+            rt[j][i] = if swap { u } else { v };
         }
-        w *= tau;
-        a[j][K] = fma::<FMA>(-w, v0, a[j][K]);
-        rem[j] -= a[j][K] * a[j][K];
-        for r in K + 1..L {
+    }
+    let norm2 = dot::<L, FMA>(&a[K], &a[K]);
+    let inv = if norm2 > 0.0 { 1.0 / norm2 } else { 0.0 };
+    let nrm = norm2.sqrt();
+    rt[K][K] = nrm;
+    for j in K + 1..M {
+        let d = dot::<L, FMA>(&a[K], &a[j]);
+        let w = d * inv;
+        rt[j][K] = w * nrm;
+        rem[j] = fma::<FMA>(-w, d, rem[j]);
+        for r in 0..L {
             a[j][r] = fma::<FMA>(-w, a[K][r], a[j][r]);
         }
     }
+}
+
+/// xᵀy in two interleaved partial sums (half the dependency chain).
+#[inline(always)]
+fn dot<const L: usize, const FMA: bool>(x: &[f64; L], y: &[f64; L]) -> f64 {
+    let (mut s0, mut s1) = (0.0, 0.0);
+    for r in 0..L / 2 {
+        s0 = fma::<FMA>(x[2 * r], y[2 * r], s0);
+        s1 = fma::<FMA>(x[2 * r + 1], y[2 * r + 1], s1);
+    }
+    if L % 2 == 1 {
+        s0 = fma::<FMA>(x[L - 1], y[L - 1], s0);
+    }
+    s0 + s1
 }
 
 /// The pair fails the stopping test: |g_pq| > τ·√(g_pp g_qq), both diagonal entries above
