@@ -13,7 +13,7 @@
 //! SVD (pivoted QR first, then Jacobi on a well-conditioned scaled Gram matrix).
 
 // Index loops mirror the matrix formulas; in the batched kernel they must stay index loops
-// with constant bounds (see the note above `each_pair!`).
+// with constant bounds (see the note above `fma`).
 #![allow(clippy::needless_range_loop)]
 
 use nalgebra::DMatrix;
@@ -237,10 +237,12 @@ pub fn batch_singular_value_indices(jac: &JacobianBatch, inv_length: f64, out: &
 /// `inv_length`), descending: `out[i][lane]` is σ_{i+1}. Returns min(6, D_f).
 ///
 /// Method, branch-free across lanes: A = J (D_f ≤ 6) or Jᵀ (D_f = 7), with m = min(6, D_f)
-/// columns; Householder QR with column pivoting, A P = Q R; the Gram matrix G = R Rᵀ (m × m,
+/// columns; QR with column pivoting by modified Gram–Schmidt, A P = Q R (only R is formed,
+/// as accurately as by Householder QR); the Gram matrix G = R Rᵀ (m × m,
 /// scaled by a power of 4); two-sided Jacobi sweeps on G in a round-robin order, rotating a
 /// pair while |g_pq| > 10⁻¹¹·√(g_pp g_qq), until no pair of any lane needs it (at most
-/// [`MAX_SWEEPS`]; 4–5 for arm Jacobians); σ_i = √λ_i.
+/// [`MAX_SWEEPS`]; 4–5 for arm Jacobians), skipping in the later sweeps a rotation that no
+/// lane of the batch needs; σ_i = √λ_i.
 ///
 /// Accuracy: the pivoting grades the rows of R, so G = D H D with H well conditioned, and
 /// Jacobi with a relative stopping test then finds every eigenvalue to a relative accuracy
@@ -248,8 +250,9 @@ pub fn batch_singular_value_indices(jac: &JacobianBatch, inv_length: f64, out: &
 /// [`gram_singular_values`]: σ_min comes out about as accurately as from an SVD (relative
 /// error ≲ ε·σ_max/σ_min; the tests see ≤ 2·10⁻¹⁰ against nalgebra's SVD at condition
 /// numbers up to 10⁶). The rotation angles come from a rational approximation (no square
-/// root; one division), exact to third order for small angles, so convergence stays
-/// quadratic; the rotations themselves are orthogonal to rounding.
+/// root; one division) with a relative error O(θ²) for small angles, so the residual it
+/// leaves is O(g_pq³) and convergence stays quadratic; the rotations themselves are
+/// orthogonal to rounding.
 ///
 /// Each lane's matrices are worked on as scalar code in a `for lane in 0..LANES` loop that
 /// LLVM vectorises (stable Rust, no intrinsics). On x86-64 builds without AVX2 and FMA
@@ -352,7 +355,7 @@ isa_copy!(
 
 // How the kernel vectorises: every step is written as scalar code for one lane on local
 // arrays, with all loops over matrix indices fully unrolled (constant bounds, or spelled out
-// by `each_pair!`) and every data-dependent choice a select, and is called in a
+// by `each_pair_parallel!`) and every data-dependent choice a select, and is called in a
 // `for l in 0..LANES` loop. That loop is then the innermost loop, with a straight-line body
 // and unit-stride accesses `x[..][..][l]`, which LLVM's loop vectoriser turns into one or a
 // few vector iterations; a lane's matrices stay in registers inside the body. (The opposite
@@ -369,27 +372,6 @@ fn fma<const FMA: bool>(a: f64, b: f64, c: f64) -> f64 {
     } else {
         a * b + c
     }
-}
-
-/// Expands `$m!(P, Q)` for every pair 0 ≤ P < Q < 6, in row order.
-macro_rules! each_pair {
-    ($m:ident) => {
-        $m!(0, 1);
-        $m!(0, 2);
-        $m!(0, 3);
-        $m!(0, 4);
-        $m!(0, 5);
-        $m!(1, 2);
-        $m!(1, 3);
-        $m!(1, 4);
-        $m!(1, 5);
-        $m!(2, 3);
-        $m!(2, 4);
-        $m!(2, 5);
-        $m!(3, 4);
-        $m!(3, 5);
-        $m!(4, 5);
-    };
 }
 
 /// Expands `$m!(P, Q)` for every pair 0 ≤ P < Q < 6 in a round-robin order: five rounds of
@@ -486,13 +468,14 @@ fn kernel_rows<const FMA: bool, const SPLIT: bool>(jac: &JacobianBatch, inv_leng
 /// that would only confirm it.
 const STOP_RHO: f64 = 1e-11;
 
-/// Sweeps that (nearly) every lane needs, run before the first convergence check.
+/// Sweeps in which (nearly) every pair of every lane needs its rotation, run without the
+/// per-pair check of [`State::finish`]. For arm Jacobians (m = 6) the next sweep rotates about
+/// half the pairs of a batch and the one after that none.
 const fn first_sweeps(m: usize) -> usize {
     match m {
         0 | 1 => 0,
         2 => 2,
-        3 => 3,
-        _ => 4,
+        _ => 3,
     }
 }
 
@@ -502,19 +485,19 @@ struct State<const M: usize> {
     g: [[Lanes; M]; M],
     /// Per lane: 2^j, so that σ = 2^j √λ(g).
     unscale: Lanes,
-    /// Per lane: some pair still fails the stopping test.
-    open: [bool; LANES],
+    /// Per lane: diagonal entries at or below this are rounding noise (see `start_lane`).
+    noise: Lanes,
 }
 
 impl<const M: usize> State<M> {
     #[inline(always)]
     fn new() -> Self {
-        State { g: [[[0.0; LANES]; M]; M], unscale: [1.0; LANES], open: [false; LANES] }
+        State { g: [[[0.0; LANES]; M]; M], unscale: [1.0; LANES], noise: [0.0; LANES] }
     }
 
     /// Lane `l`: the Gram matrix of the L × M matrix with columns `a` (see
-    /// [`gram_of_pivoted_r`]), scaled by a power of 4 to a trace in [1, 4), the sweeps every
-    /// lane needs and the first convergence check.
+    /// [`gram_of_pivoted_r`]), scaled by a power of 4 to a trace in [1, 4), and the sweeps every
+    /// lane needs.
     #[inline(always)]
     fn start_lane<const L: usize, const FMA: bool>(&mut self, l: usize, a: [[f64; L]; M]) {
         let mut g = gram_of_pivoted_r::<M, L, FMA>(a);
@@ -523,7 +506,7 @@ impl<const M: usize> State<M> {
             trace += g[i][i];
         }
         // trace = 2^e·(1 + f): scale by 4^−j with j = ⌊e / 2⌋, exactly (not for a zero,
-        // subnormal or non-finite trace). The rotation formula takes 6th powers of the
+        // subnormal or non-finite trace). The rotation formula takes 4th powers of the
         // entries, which must neither overflow nor underflow.
         let e = ((trace.to_bits() >> 52) & 0x7ff) as i64 - 1023;
         let j = if (f64::MIN_POSITIVE..=f64::MAX).contains(&trace) { e >> 1 } else { 0 };
@@ -547,45 +530,68 @@ impl<const M: usize> State<M> {
         if first_sweeps(M) > 2 {
             sweep::<M, FMA>(&mut g, noise);
         }
-        if first_sweeps(M) > 3 {
-            sweep::<M, FMA>(&mut g, noise);
-        }
-        self.open[l] = !converged::<M>(&g, noise);
+        self.noise[l] = noise;
         store_lane(&mut self.g, l, &g);
     }
 
-    /// One more sweep and convergence check of lane `l`.
+    /// The rotation in the (P, Q) plane of every lane, if some lane needs it (the others get
+    /// exactly the identity). Returns whether it was applied.
     #[inline(always)]
-    fn sweep_lane<const FMA: bool>(&mut self, l: usize) {
-        let mut g = load_lane(&self.g, l);
-        let mut trace = 0.0;
-        for i in 0..M {
-            trace += g[i][i];
+    fn rotate_if_needed<const P: usize, const Q: usize, const FMA: bool, const SPLIT: bool>(&mut self) -> bool {
+        let mut any = false;
+        for l in 0..LANES {
+            any |= needs_rotation(self.g[P][P][l], self.g[Q][Q][l], self.g[P][Q][l], self.noise[l]);
         }
-        let eps = M as f64 * f64::EPSILON;
-        let noise = eps * eps * trace;
-        sweep::<M, FMA>(&mut g, noise);
-        self.open[l] = !converged::<M>(&g, noise);
+        if any {
+            if SPLIT {
+                for l in 0..LANES / 2 {
+                    self.rotate_lane::<P, Q, FMA>(l);
+                    self.rotate_lane::<P, Q, FMA>(l + LANES / 2);
+                }
+            } else {
+                for l in 0..LANES {
+                    self.rotate_lane::<P, Q, FMA>(l);
+                }
+            }
+        }
+        any
+    }
+
+    /// [`rotate`] on lane `l` (on its own, from and to memory: with a vector of lanes per
+    /// entry the rotation only touches rows and columns P and Q).
+    #[inline(always)]
+    fn rotate_lane<const P: usize, const Q: usize, const FMA: bool>(&mut self, l: usize) {
+        let mut g = load_lane(&self.g, l);
+        rotate::<M, P, Q, FMA>(&mut g, self.noise[l]);
         store_lane(&mut self.g, l, &g);
     }
 
     /// Sweeps until every lane has converged (or [`MAX_SWEEPS`]), then the singular values,
     /// descending, into `out`. Returns the sweeps run.
+    ///
+    /// After the first sweeps few pairs still fail the stopping test in any lane, so these
+    /// sweeps go pair by pair and skip a rotation no lane needs; a sweep that rotates nothing
+    /// is the convergence check. (Tried: a second QR, of Rᵀ, as preconditioner (Drmač–Veselić)
+    /// lets most lanes converge a sweep earlier, ~46 instead of ~54 rotations per batch, but
+    /// its chain of square roots and divisions costs more than the rotations saved; τ = 10⁻¹⁰
+    /// would save only ~3 % of the rotations.)
     #[inline(always)]
     fn finish<const FMA: bool, const SPLIT: bool>(&mut self, out: &mut [Lanes; 6]) -> usize {
         let mut sweeps = first_sweeps(M);
-        while self.open.iter().any(|&o| o) && sweeps < MAX_SWEEPS {
-            sweeps += 1;
-            if SPLIT {
-                for l in 0..LANES / 2 {
-                    self.sweep_lane::<FMA>(l);
-                    self.sweep_lane::<FMA>(l + LANES / 2);
-                }
-            } else {
-                for l in 0..LANES {
-                    self.sweep_lane::<FMA>(l);
-                }
+        while sweeps < MAX_SWEEPS {
+            let mut rotated = false;
+            macro_rules! rot {
+                ($p:literal, $q:literal) => {
+                    if $q < M {
+                        rotated |= self.rotate_if_needed::<$p, $q, FMA, SPLIT>();
+                    }
+                };
             }
+            each_pair_parallel!(rot);
+            if !rotated {
+                break;
+            }
+            sweeps += 1;
         }
         for l in 0..LANES {
             let mut sv = [0.0; 6];
@@ -625,21 +631,29 @@ fn store_lane<const M: usize>(g: &mut [[Lanes; M]; M], l: usize, x: &[[f64; M]; 
 }
 
 /// G = R Rᵀ (upper triangle) of A P = Q R for the L × M matrix A with columns `a` (L ≥ M),
-/// by Householder QR with column pivoting. One lane, branch-free.
+/// by modified Gram–Schmidt with column pivoting. One lane, branch-free.
+///
+/// Modified Gram–Schmidt gives an R as good as Householder QR's (it is Householder QR of A
+/// stacked under zeros, Björck–Paige: A + E = Q̂ R with Q̂ orthonormal, ‖E e_j‖ ≲ ε‖A e_j‖);
+/// only its Q loses orthogonality, and Q is not needed. It is used for its shorter chain of
+/// dependent long-latency operations: a step waits for one division (1/‖a_K‖²), while the
+/// square root for R's row K is off that chain (Householder needs √ then ÷ in sequence).
 #[inline(always)]
 fn gram_of_pivoted_r<const M: usize, const L: usize, const FMA: bool>(mut a: [[f64; L]; M]) -> [[f64; M]; M] {
-    // Squared norms of the columns' remaining parts (rows k..L), downdated after each step;
-    // they only steer the pivoting.
+    // Squared norms of the columns' projected parts, downdated after each step; they only
+    // steer the pivoting.
     let mut rem = [0.0; M];
     for j in 0..M {
         for r in 0..L {
             rem[j] = fma::<FMA>(a[j][r], a[j][r], rem[j]);
         }
     }
+    // Column j of R: rt[j][i] = R[i][j], i ≤ j.
+    let mut rt = [[0.0; M]; M];
     macro_rules! step {
         ($k:literal) => {
             if $k < M {
-                householder_step::<M, L, $k, FMA>(&mut a, &mut rem);
+                gram_schmidt_step::<M, L, $k, FMA>(&mut a, &mut rem, &mut rt);
             }
         };
     }
@@ -649,13 +663,13 @@ fn gram_of_pivoted_r<const M: usize, const L: usize, const FMA: bool>(mut a: [[f
     step!(3);
     step!(4);
     step!(5);
-    // R[i][c] = a[c][i] for c ≥ i; g[i][j] = Σ_{c ≥ j} R[i][c] R[j][c].
+    // g[i][j] = Σ_{c ≥ j} R[i][c] R[j][c].
     let mut g = [[0.0; M]; M];
     for i in 0..M {
         for j in i..M {
             let mut acc = 0.0;
             for c in j..M {
-                acc = fma::<FMA>(a[c][i], a[c][j], acc);
+                acc = fma::<FMA>(rt[c][i], rt[c][j], acc);
             }
             g[i][j] = acc;
         }
@@ -663,12 +677,16 @@ fn gram_of_pivoted_r<const M: usize, const L: usize, const FMA: bool>(mut a: [[f
     g
 }
 
-/// Step K of the pivoted Householder QR: bring the column of largest remaining norm to K (a
-/// tournament of selects), reflect x = a[K][K..L] onto α e₁ with α = −sign(x₀)‖x‖ (H = I − τ v
-/// vᵀ, v = x − α e₁, τ = 1 / (‖x‖ (‖x‖ + |x₀|)), the identity for x = 0) and apply H to the
-/// columns after K. Leaves R[K][j] in a[j][K].
+/// Step K of the pivoted modified Gram–Schmidt: bring the column of largest remaining norm
+/// to K (a tournament of selects, moving the columns' R entries too), then R[K][K] = ‖a_K‖,
+/// R[K][j] = a_Kᵀa_j / ‖a_K‖ and a_j ← a_j − (a_Kᵀa_j / ‖a_K‖²) a_K for j > K (nothing for
+/// a_K = 0).
 #[inline(always)]
-fn householder_step<const M: usize, const L: usize, const K: usize, const FMA: bool>(a: &mut [[f64; L]; M], rem: &mut [f64; M]) {
+fn gram_schmidt_step<const M: usize, const L: usize, const K: usize, const FMA: bool>(
+    a: &mut [[f64; L]; M],
+    rem: &mut [f64; M],
+    rt: &mut [[f64; M]; M],
+) {
     for j in K + 1..M {
         let swap = rem[j] > rem[K];
         let (u, v) = (rem[K], rem[j]);
@@ -679,30 +697,39 @@ fn householder_step<const M: usize, const L: usize, const K: usize, const FMA: b
             a[K][r] = if swap { v } else { u };
             a[j][r] = if swap { u } else { v };
         }
-    }
-    let mut norm2 = 0.0;
-    for r in K..L {
-        norm2 = fma::<FMA>(a[K][r], a[K][r], norm2);
-    }
-    let nrm = norm2.sqrt();
-    let x0 = a[K][K];
-    let alpha = -nrm.copysign(x0);
-    let v0 = x0 - alpha;
-    let den = nrm * (nrm + x0.abs());
-    let tau = if den > 0.0 { 1.0 / den } else { 0.0 };
-    a[K][K] = alpha;
-    for j in K + 1..M {
-        let mut w = v0 * a[j][K];
-        for r in K + 1..L {
-            w = fma::<FMA>(a[K][r], a[j][r], w);
+        for i in 0..K {
+            let (u, v) = (rt[K][i], rt[j][i]);
+            rt[K][i] = if swap { v } else { u };
+            rt[j][i] = if swap { u } else { v };
         }
-        w *= tau;
-        a[j][K] = fma::<FMA>(-w, v0, a[j][K]);
-        rem[j] -= a[j][K] * a[j][K];
-        for r in K + 1..L {
+    }
+    let norm2 = dot::<L, FMA>(&a[K], &a[K]);
+    let inv = if norm2 > 0.0 { 1.0 / norm2 } else { 0.0 };
+    let nrm = norm2.sqrt();
+    rt[K][K] = nrm;
+    for j in K + 1..M {
+        let d = dot::<L, FMA>(&a[K], &a[j]);
+        let w = d * inv;
+        rt[j][K] = w * nrm;
+        rem[j] = fma::<FMA>(-w, d, rem[j]);
+        for r in 0..L {
             a[j][r] = fma::<FMA>(-w, a[K][r], a[j][r]);
         }
     }
+}
+
+/// xᵀy in two interleaved partial sums (half the dependency chain).
+#[inline(always)]
+fn dot<const L: usize, const FMA: bool>(x: &[f64; L], y: &[f64; L]) -> f64 {
+    let (mut s0, mut s1) = (0.0, 0.0);
+    for r in 0..L / 2 {
+        s0 = fma::<FMA>(x[2 * r], y[2 * r], s0);
+        s1 = fma::<FMA>(x[2 * r + 1], y[2 * r + 1], s1);
+    }
+    if L % 2 == 1 {
+        s0 = fma::<FMA>(x[L - 1], y[L - 1], s0);
+    }
+    s0 + s1
 }
 
 /// The pair fails the stopping test: |g_pq| > τ·√(g_pp g_qq), both diagonal entries above
@@ -710,21 +737,6 @@ fn householder_step<const M: usize, const L: usize, const K: usize, const FMA: b
 #[inline(always)]
 fn needs_rotation(app: f64, aqq: f64, apq: f64, noise: f64) -> bool {
     (app > noise) & (aqq > noise) & (apq * apq > (STOP_RHO * STOP_RHO) * (app * aqq))
-}
-
-/// Every pair of the lane's Gram matrix passes the stopping test.
-#[inline(always)]
-fn converged<const M: usize>(g: &[[f64; M]; M], noise: f64) -> bool {
-    let mut open = false;
-    macro_rules! check {
-        ($p:literal, $q:literal) => {
-            if $q < M {
-                open |= needs_rotation(g[$p][$p], g[$q][$q], g[$p][$q], noise);
-            }
-        };
-    }
-    each_pair!(check);
-    !open
 }
 
 /// One sweep of two-sided Jacobi rotations on one lane's Gram matrix (upper triangle). A
@@ -746,39 +758,40 @@ fn sweep<const M: usize, const FMA: bool>(g: &mut [[f64; M]; M], noise: f64) {
 ///
 /// The angle: tan 2θ = f / e with e = |g_qq − g_pp|, f = sign(g_qq − g_pp)·2g_pq, |θ| ≤ π/4.
 /// Instead of the exact cos θ, sin θ (two square roots and a division), u = P / Q ≈
-/// tan(θ / 2) with P = f (e²/4 + B e|f| + K f²), Q = e³ + G e²|f| + D e f² + U |f|³, exact
-/// at f = 0 (to O((f/e)³)) and at e = 0, within 0.17 % elsewhere; then cos θ = (Q² − P²) /
-/// (Q² + P²), sin θ = 2PQ / (Q² + P²): one division, and orthogonal to rounding whatever the
-/// error in θ. The small residual g_pq' of the approximate angle is kept, not zeroed.
+/// tan(θ / 2) with P = f (e + β|f|), Q = 4e² + 4β e|f| + δ f²: u = x/4 − δx³/16 + O(x⁴) for
+/// x = f/e → 0 (relative error ≈ 0.08·x², so the last sweeps still converge fast) and exactly
+/// tan(π/8) at e = 0 (δ = β / tan(π/8)); within 6 % in between, which only the first sweeps
+/// see (β = 0.65 needs the fewest rotations on arm Jacobians). Then cos θ = (Q² − P²) / (Q² +
+/// P²), sin θ = 2PQ / (Q² + P²): one division, and orthogonal to rounding whatever the error
+/// in θ. The small residual g_pq' of the approximate angle is kept, not zeroed.
+///
+/// The sweeps are bound by the latency of each round's rotations as much as by their
+/// operation count: this quadratic P/Q has a shorter dependency chain to the division than
+/// a more accurate cubic one (0.17 % error), which outweighs the ~15 % more rotations of the
+/// fourth sweep.
 #[inline(always)]
 fn rotate<const M: usize, const P: usize, const Q: usize, const FMA: bool>(g: &mut [[f64; M]; M], noise: f64) {
-    // G and D fitted for the smallest maximum relative error of u (0.17 %); B, K and U follow
-    // from the constraints u = x/4 − 5x³/64 + O(x⁴) (x = f/e) and u → tan(π/8) as e → 0.
-    const G: f64 = 1.125;
-    const D: f64 = 0.98515625;
-    const B: f64 = 0.25 * G;
-    const K: f64 = 0.25 * D - 5.0 / 64.0;
-    const U: f64 = K * (std::f64::consts::SQRT_2 + 1.0);
+    // With f = 2a', a' = sign(g_qq − g_pp)·g_pq and t = e + 2β|a'|, P/Q = a't / (2(e t + δa'²)).
+    const BETA: f64 = 0.65;
+    const DELTA: f64 = BETA * (std::f64::consts::SQRT_2 + 1.0);
     let (app, aqq, a) = (g[P][P], g[Q][Q], g[P][Q]);
     let need = needs_rotation(app, aqq, a, noise);
     let d = aqq - app;
     let e = d.abs();
+    let t = fma::<FMA>(2.0 * BETA, a.abs(), e);
+    let pn = flip_sign(a, d) * t;
+    let qn = fma::<FMA>(e + e, t, (2.0 * DELTA) * (a * a));
     let a2 = a + a;
-    let f = flip_sign(a2, d);
-    let af = a2.abs();
-    let f2 = af * af;
-    let pn = f * fma::<FMA>(e, fma::<FMA>(0.25, e, B * af), K * f2);
-    let qn = fma::<FMA>(e, fma::<FMA>(e, e + G * af, D * f2), U * af * f2);
-    let (p2, q2) = (pn * pn, qn * qn);
-    let r = 1.0 / (q2 + p2);
-    let c = (q2 - p2) * r;
-    let s = ((pn + pn) * qn) * r;
-    // g_pp' = g_pp − s·x and g_qq' = g_qq + s·x with x = 2a·c − s·d (any θ);
-    // g_pq' = (c² − s²)·a − cs·d.
-    let x = fma::<FMA>(-s, d, a2 * c);
+    let p2 = pn * pn;
+    let (cn, sn) = (fma::<FMA>(qn, qn, -p2), (pn + pn) * qn);
+    let r = 1.0 / fma::<FMA>(qn, qn, p2);
+    let (c, s) = (cn * r, sn * r);
+    // g_pp' = g_pp − s·x and g_qq' = g_qq + s·x with x = 2a·c − s·d (any θ), its numerator
+    // formed while the division is pending; g_pq' = (c² − s²)·a − cs·d = c·x − a (as c² + s² = 1).
+    let x = fma::<FMA>(a2, cn, -(sn * d)) * r;
     let npp = fma::<FMA>(-s, x, app);
     let nqq = fma::<FMA>(s, x, aqq);
-    let npq = fma::<FMA>((c - s) * (c + s), a, -(c * s) * d);
+    let npq = fma::<FMA>(c, x, -a);
     g[P][P] = if need { npp } else { app };
     g[Q][Q] = if need { nqq } else { aqq };
     g[P][Q] = if need { npq } else { a };
@@ -1105,6 +1118,35 @@ mod batch_tests {
         }
         eprintln!("batch vs scalar gram_singular_values (k ≤ 100): n = {compared}, max rel. difference {worst:.1e}");
         assert!(compared > mats.len() / 2);
+    }
+
+    #[test]
+    fn rotation_is_orthogonal_and_nearly_annihilating() {
+        // One rotation of [[g_pp, g_pq], [g_pq, g_qq]] over tan 2θ = x from 10⁻⁶ to 10⁶ (both
+        // signs, both orders of the diagonal): trace and determinant are kept to rounding (an
+        // orthogonal similarity), and the residual g_pq' of the approximate angle is below
+        // 8 % of g_pq, and below 0.1·x²·g_pq for small x (so convergence stays quadratic).
+        let mut worst = (0.0f64, 0.0f64);
+        for i in 0..=240 {
+            let x = 10f64.powf(-6.0 + 0.05 * i as f64);
+            for (sign, swap) in [(1.0, false), (-1.0, false), (1.0, true), (-1.0, true)] {
+                let (lo, hi) = (0.3, 0.3 + 1.0 / x);
+                let (app, aqq) = if swap { (hi, lo) } else { (lo, hi) };
+                let a = sign * 0.5;
+                let mut g = [[app, a], [0.0, aqq]];
+                rotate::<2, 0, 1, true>(&mut g, 0.0);
+                let trace = app + aqq;
+                let det = app * aqq - a * a;
+                let ndet = g[0][0] * g[1][1] - g[0][1] * g[0][1];
+                assert!(rel(g[0][0] + g[1][1], trace) <= 4.0 * f64::EPSILON, "x = {x}: trace");
+                assert!((ndet - det).abs() <= 16.0 * f64::EPSILON * trace * trace, "x = {x}: det {ndet} vs {det}");
+                let resid = (g[0][1] / a).abs();
+                assert!(resid <= 0.08, "x = {x}: residual {resid}");
+                assert!(x > 0.1 || resid <= 0.1 * x * x, "x = {x}: residual {resid}");
+                worst = (worst.0.max(resid), worst.1.max(if x <= 0.1 { resid / (x * x) } else { 0.0 }));
+            }
+        }
+        eprintln!("rotation residual |g_pq'/g_pq| ≤ {:.3}, ≤ {:.3}·x² for x ≤ 0.1", worst.0, worst.1);
     }
 
     #[test]
