@@ -431,7 +431,13 @@ impl Chain {
             cos,
             #[inline(always)]
             |i, f| {
-                let z = f.rotate_vector(&self.joints[i].axis.vector());
+                // A coordinate axis picks a column (the same bits as the product).
+                let z = match self.joints[i].axis {
+                    Axis::X => [f.r[0][0], f.r[1][0], f.r[2][0]],
+                    Axis::Y => [f.r[0][1], f.r[1][1], f.r[2][1]],
+                    Axis::Z => [f.r[0][2], f.r[1][2], f.r[2][2]],
+                    Axis::General(a) => f.rotate_vector(&a),
+                };
                 cols[i] = [f.p[0], f.p[1], f.p[2], z[0], z[1], z[2]];
             },
         );
