@@ -305,7 +305,9 @@ impl Frame {
                 let p = [p[0][l], p[1][l], p[2][l]];
                 let (h, x1, x2) = (dot(&p, &self.axis), dot(&p, &self.e1), dot(&p, &self.e2));
                 let r = (x1 * x1 + x2 * x2).sqrt();
-                (c[l], s[l]) = if r > 0.0 { (x1 / r, -x2 / r) } else { (1.0, 0.0) };
+                if orientation.is_some() {
+                    (c[l], s[l]) = if r > 0.0 { (x1 / r, -x2 / r) } else { (1.0, 0.0) };
+                }
                 if l < n {
                     coords[l] = [r, h, 0.0];
                 }
