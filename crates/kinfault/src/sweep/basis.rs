@@ -3,16 +3,18 @@
 //! *suffix*) do not depend on θ. They are computed once per sample; each lock angle then costs
 //! a few multiply-adds per sample instead of a forward-kinematics pass.
 //!
-//! With `Rot(a, θ)·v = a(a·v) + cos θ (v − a(a·v)) + sin θ (a × v)`, every vector that turns
-//! with joint c is stored as those three parts ([`Turning`]):
-//!
-//! * the tool position `p = p_pre + R_pre Rot(θ) p_suf` and the orientation vectors of the
+//! * The tool position `p = p_pre + R_pre Rot(θ) p_suf` and the orientation vectors of the
 //!   partition, in the first moving joint's frame (as [`fill_points`](crate::workspace::fill_points)
-//!   writes them);
-//! * the Jacobian in the frame after joint c, where the suffix columns are constant and each
-//!   prefix column `[z × (p_e − p_k); z]` turns by `Rot(a, −θ)`: its axis z and its moment
-//!   `z × p_k` are stored, and the column is `[z × p_suf − m; z]`. A rotation applied to both
-//!   halves of the Jacobian changes no singular value.
+//!   writes them), are stored as the three parts of
+//!   `Rot(a, θ)·v = a(a·v) + cos θ (v − a(a·v)) + sin θ (a × v)` ([`Turning`]).
+//! * The Jacobian is kept in the frame after joint c, turned so that c's axis is z: there the
+//!   suffix columns are constant and each prefix column `[z × (p_e − p_k); z]` turns by
+//!   `Rot(z, −θ)`; its axis z and its moment `z × p_k` are stored (six numbers), and the
+//!   column is `[z × p_suf − m; z]`. A rotation applied to both halves of the Jacobian changes
+//!   no singular value.
+//!
+//! Everything is stored by groups of [`LANES`] samples, in the layout the lane-batched
+//! kernels read.
 
 // Lane loops (`for l in 0..LANES`) stay index loops over several arrays: that is the form
 // LLVM vectorises (see `simd`).
