@@ -406,7 +406,8 @@ impl Chain {
         t
     }
 
-    /// Tool poses of [`LANES`] configurations (see [`Chain::walk_lanes`] for `sin`, `cos`).
+    /// Tool poses of [`LANES`] configurations given the sines and cosines of every moving
+    /// joint (`sin[i][l]`, `cos[i][l]`).
     #[inline(always)]
     pub fn forward_lanes(&self, base: &Pose, sin: &[Lanes], cos: &[Lanes]) -> PoseLanes {
         self.walk_lanes(

@@ -3,7 +3,7 @@
 //! text layout and its SVG backend writes text as `<text>` elements (and escapes it), so no
 //! font files are needed; the browser picks the sans-serif face.
 //!
-//! Every chart goes through one helper ([`Chart`] → [`svg`]): a failure to draw becomes a
+//! Every chart goes through one helper (`Chart` → `svg`): a failure to draw becomes a
 //! visible note in the page, and non-finite values are skipped (a curve breaks there).
 
 use super::escape;

@@ -6,7 +6,7 @@
 //! * The tool position `p = p_pre + R_pre Rot(θ) p_suf` and the orientation vectors of the
 //!   partition, in the first moving joint's frame (as [`fill_points`](crate::workspace::fill_points)
 //!   writes them), are stored as the three parts of
-//!   `Rot(a, θ)·v = a(a·v) + cos θ (v − a(a·v)) + sin θ (a × v)` ([`Turning`]).
+//!   `Rot(a, θ)·v = a(a·v) + cos θ (v − a(a·v)) + sin θ (a × v)` (`Turning`).
 //! * The Jacobian is kept in the frame after joint c, turned so that c's axis is z: there the
 //!   suffix columns are constant and each prefix column `[z × (p_e − p_k); z]` turns by
 //!   `Rot(z, −θ)`; its axis z and its moment `z × p_k` are stored (six numbers), and the
@@ -89,7 +89,7 @@ impl TurningLanes {
 }
 
 /// The θ-independent part of every sample of a sweep of one joint, by groups of [`LANES`]
-/// samples (the last group of each chunk of [`CHUNK`] samples padded with its last sample).
+/// samples (the last group of each chunk of 2,048 samples padded with its last sample).
 pub struct SweepBasis {
     frame: Frame,
     samples: usize,
