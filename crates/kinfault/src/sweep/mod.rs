@@ -142,11 +142,17 @@ pub fn sweep_at(
     let evaluated: Vec<WorkspaceResult> = if inv == Invariance::None {
         let basis = SweepBasis::new(model, ranges, i, samples, opts)?;
         let mut points: Vec<Points> = (0..ANGLE_BLOCK.min(distinct.len())).map(|_| Points::default()).collect();
+        // One estimator scratch per worker thread, kept across blocks (fresh ones would be
+        // allocated, and page-faulted in, at every block).
+        let scratch: Vec<Mutex<GridScratch>> = (0..rayon::current_num_threads()).map(|_| Mutex::default()).collect();
         let mut results = Vec::with_capacity(distinct.len());
         for block in distinct.chunks(ANGLE_BLOCK) {
             let points = &mut points[..block.len()];
             basis.fill_many(block, points);
-            results.par_extend(points.par_iter().map_init(GridScratch::default, |scratch, p| estimate(p, opts, scratch)));
+            results.par_extend(points.par_iter().map(|p| {
+                let mut scratch = scratch[rayon::current_thread_index().unwrap_or(0)].lock().expect("estimator scratch");
+                estimate(p, opts, &mut scratch)
+            }));
         }
         results
     } else {
