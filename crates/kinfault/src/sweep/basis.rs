@@ -343,7 +343,11 @@ impl SweepBasis {
                         (col[3][l], col[4][l], col[5][l]) = (z[0], z[1], z[2]);
                     }
                 }
-                jac[prefix..].copy_from_slice(&self.suffix_columns[(first + g) * suffix..(first + g + 1) * suffix]);
+                // Column by column: fixed-size copies stay in vector registers (a slice copy
+                // calls memmove).
+                for (col, src) in jac[prefix..].iter_mut().zip(&self.suffix_columns[(first + g) * suffix..(first + g + 1) * suffix]) {
+                    *col = *src;
+                }
             },
         );
     }
