@@ -195,8 +195,8 @@ impl SweepBasis {
             .enumerate()
             .collect();
         work.into_par_iter().for_each_init(
-            || (vec![[0.0; 3]; prefix], vec![[0.0; 3]; prefix]),
-            |(zs, ps), (c, ((pos, roll), (tool, (pre_cols, suf))))| {
+            || (vec![[0.0; 3]; prefix], vec![[0.0; 3]; prefix], vec![[0.0; 6]; suffix]),
+            |(zs, ps, suffix_points), (c, ((pos, roll), (tool, (pre_cols, suf))))| {
                 let len = CHUNK.min(n - c * CHUNK);
                 for (g, slot) in pos.iter_mut().enumerate() {
                     for l in 0..LANES {
@@ -213,7 +213,6 @@ impl SweepBasis {
                         let pre = chain.joint_frame(i, &t);
                         // Suffix: from joint i's (turned) frame to the tool.
                         let mut t = Pose::IDENTITY;
-                        let mut suffix_points = [[0.0; 6]; 7];
                         for (m, k) in (i + 1..dof).enumerate() {
                             let f = chain.joint_frame(k, &t);
                             if opts.indices {
@@ -237,7 +236,7 @@ impl SweepBasis {
                             for r in 0..3 {
                                 tool[g][r][l] = tool_p[r];
                             }
-                            for (m, col) in suffix_points[..suffix].iter().enumerate() {
+                            for (m, col) in suffix_points.iter().enumerate() {
                                 let z = mat_vec(&to_axis, &[col[3], col[4], col[5]]);
                                 let p = mat_vec(&to_axis, &[col[0], col[1], col[2]]);
                                 let v = cross(&z, &[tool_p[0] - p[0], tool_p[1] - p[1], tool_p[2] - p[2]]);
@@ -449,5 +448,24 @@ mod tests {
         ranges[0] = JointRange::from_degrees(-40.0, 75.0);
         ranges[3] = JointRange::from_degrees(-120.0, 10.0);
         check(&m, &ranges);
+    }
+
+    /// More than eight joints: up to eight after the swept one, and the locked arm's indices by
+    /// the scalar route.
+    #[test]
+    fn basis_matches_locked_forward_kinematics_long_arm() {
+        use crate::model::{isometry_xyz_rpy, Joint};
+        use nalgebra::{Unit, Vector3};
+        let joints = (0..10)
+            .map(|i| Joint {
+                name: format!("j{}", i + 1),
+                number: i + 1,
+                origin: isometry_xyz_rpy([0.3, 0.1 * (i % 3) as f64, 0.2], [std::f64::consts::FRAC_PI_2 * (i % 2) as f64, 0.0, 0.0]),
+                axis: Unit::new_normalize(Vector3::new(0.0, 0.0, 1.0)),
+                limits: JointRange::from_degrees(-170.0, 170.0),
+            })
+            .collect();
+        let m = Model::new("long", joints, isometry_xyz_rpy([0.1, 0.0, 0.0], [0.0; 3])).unwrap();
+        check(&m, &m.physical_limits());
     }
 }
