@@ -209,16 +209,10 @@ impl Chain {
     /// Tool pose at `q` (radians, one per moving joint), starting from `base`.
     #[inline]
     pub fn forward_from(&self, base: &Pose, q: &[f64]) -> Pose {
-        self.forward_trig(base, |i| q[i].sin_cos())
-    }
-
-    /// Tool pose given `(sin q_i, cos q_i)` for every moving joint (see [`sin_cos_lanes`]).
-    #[inline]
-    pub fn forward_trig(&self, base: &Pose, trig: impl Fn(usize) -> (f64, f64)) -> Pose {
         let mut t = *base;
         for (i, j) in self.joints.iter().enumerate() {
             let f = self.joint_frame(i, &t);
-            let (s, c) = trig(i);
+            let (s, c) = q[i].sin_cos();
             t = Pose { r: j.axis.rotate_right(&f.r, c, s), p: f.p };
         }
         t.compose(&self.tool)
@@ -234,18 +228,12 @@ impl Chain {
     /// Jacobian is `[z_i × (p_e − p_i); z_i]` (linear rows first), written to `jac`.
     #[inline]
     pub fn jacobian_from(&self, base: &Pose, q: &[f64], data: &mut Data) -> Pose {
-        self.jacobian_trig(base, |i| q[i].sin_cos(), data)
-    }
-
-    /// Like [`Chain::jacobian_from`], given `(sin q_i, cos q_i)` for every moving joint.
-    #[inline]
-    pub fn jacobian_trig(&self, base: &Pose, trig: impl Fn(usize) -> (f64, f64), data: &mut Data) -> Pose {
         let mut t = *base;
         for (i, j) in self.joints.iter().enumerate() {
             let f = self.joint_frame(i, &t);
             data.axes[i] = mat_vec(&f.r, &j.axis.vector());
             data.points[i] = f.p;
-            let (s, c) = trig(i);
+            let (s, c) = q[i].sin_cos();
             t = Pose { r: j.axis.rotate_right(&f.r, c, s), p: f.p };
         }
         let tool = t.compose(&self.tool);
