@@ -49,6 +49,18 @@ pub(crate) fn dot(a: &V3, b: &V3) -> f64 {
 }
 
 #[inline(always)]
+pub(crate) fn normalize(v: V3) -> V3 {
+    let n = dot(&v, &v).sqrt();
+    [v[0] / n, v[1] / n, v[2] / n]
+}
+
+/// A unit vector perpendicular to the unit vector `a` (`a × x`, or `a × y` when `a` is near x).
+pub(crate) fn perpendicular(a: &V3) -> V3 {
+    let helper = if a[0].abs() < 0.9 { [1.0, 0.0, 0.0] } else { [0.0, 1.0, 0.0] };
+    normalize(cross(a, &helper))
+}
+
+#[inline(always)]
 pub(crate) fn add(a: &V3, b: &V3) -> V3 {
     [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
 }

@@ -37,7 +37,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use crate::indices::{batch_singular_value_indices, gram_singular_values, BatchIndices, JacobianBatch, Lanes, LANES, SINGULAR_TOLERANCE};
-use crate::kinematics::{cross, dot, sin_cos_lanes, Chain, Pose, PoseLanes, V3};
+use crate::kinematics::{cross, dot, normalize, perpendicular, sin_cos_lanes, Chain, Pose, PoseLanes, V3};
 use crate::model::{JointRange, Model};
 use crate::sampling::JointSamples;
 use crate::simd;
@@ -165,8 +165,7 @@ impl OrientationPartition {
     pub fn for_samples(n: usize, roll_axis: V3) -> Self {
         let per_cell = 2.0 * (n as f64).sqrt();
         let b = ((per_cell / 6.0 / 2.0).cbrt().floor() as usize).clamp(1, MAX_BANDS);
-        let helper = if roll_axis[0].abs() < 0.9 { [1.0, 0.0, 0.0] } else { [0.0, 1.0, 0.0] };
-        let perp = normalize(cross(&roll_axis, &helper));
+        let perp = perpendicular(&roll_axis);
         OrientationPartition { b, roll: roll_axis, perp, lon: Sectors::new(2 * b), spin: Sectors::new(b) }
     }
 
@@ -235,12 +234,6 @@ impl Sectors {
     }
 }
 
-#[inline(always)]
-fn normalize(v: V3) -> V3 {
-    let n = dot(&v, &v).sqrt();
-    [v[0] / n, v[1] / n, v[2] / n]
-}
-
 /// Rotates `v` about unit `a` by the angle with cosine `c` and sine `s`, per lane.
 #[inline(always)]
 fn rotate_about_lanes(a: &V3, v: &[Lanes; 3], c: &Lanes, s: &Lanes) -> [Lanes; 3] {
@@ -272,8 +265,7 @@ impl Frame {
     pub fn new(model: &Model, ranges: &[JointRange], n: usize) -> Self {
         let a = model.joints[0].axis;
         let axis = [a.x, a.y, a.z];
-        let helper = if axis[0].abs() < 0.9 { [1.0, 0.0, 0.0] } else { [0.0, 1.0, 0.0] };
-        let e1 = normalize(cross(&axis, &helper));
+        let e1 = perpendicular(&axis);
         let e2 = cross(&axis, &e1);
         let r = model.roll_axis;
         Frame {

@@ -22,7 +22,7 @@
 
 use crate::error::{Error, Result};
 use crate::indices::{Lanes, LANES};
-use crate::kinematics::{cross, dot, mat_mul, mat_vec, Chain, Pose, M3, V3};
+use crate::kinematics::{cross, dot, mat_mul, mat_vec, perpendicular, Chain, Pose, M3, V3};
 use crate::model::{JointRange, Model};
 use crate::sampling::JointSamples;
 use crate::simd;
@@ -147,8 +147,7 @@ impl SweepBasis {
         let a = chain.joints[i].axis.vector();
         // The Jacobian is expressed in joint i's frame turned so that its axis is z: a prefix
         // column then turns by Rot(z, −θ), two products per coordinate pair.
-        let helper = if a[0].abs() < 0.9 { [1.0, 0.0, 0.0] } else { [0.0, 1.0, 0.0] };
-        let e1 = normalize(&cross(&a, &helper));
+        let e1 = perpendicular(&a);
         let to_axis: M3 = [e1, cross(&a, &e1), a];
         let start = Pose::from_isometry(&model.joints[0].origin).inverse();
         let (roll_ref, perp_ref) = (frame.partition.roll, frame.partition.perp);
@@ -371,11 +370,6 @@ struct ChunkOut<'a> {
     s: &'a mut [f64],
     k: &'a mut [f64],
     w: &'a mut [f64],
-}
-
-fn normalize(v: &V3) -> V3 {
-    let n = dot(v, v).sqrt();
-    [v[0] / n, v[1] / n, v[2] / n]
 }
 
 fn transpose(r: &M3) -> M3 {
