@@ -184,8 +184,14 @@ struct CacheKey {
 /// healthy arm (and the arms made from it by locking joints). Thread-safe.
 #[derive(Default)]
 pub struct SweepCache {
-    sweeps: Mutex<HashMap<CacheKey, Arc<Sweep>>>,
-    counts: Mutex<(usize, usize)>,
+    inner: Mutex<CacheInner>,
+}
+
+#[derive(Default)]
+struct CacheInner {
+    sweeps: HashMap<CacheKey, Arc<Sweep>>,
+    /// Sweeps evaluated, and sweeps served.
+    counts: (usize, usize),
 }
 
 impl SweepCache {
@@ -205,7 +211,7 @@ impl SweepCache {
         samples: &JointSamples,
         opts: &EvalOptions,
     ) -> Result<Arc<Sweep>> {
-        self.get(model, ranges, joint, checked_angles(range, step)?, step, samples, opts)
+        self.get(model, ranges, joint, checked_angles(range, step)?, Some(step), samples, opts)
     }
 
     /// [`sweep_at`], evaluated once per distinct sweep.
@@ -218,8 +224,7 @@ impl SweepCache {
         samples: &JointSamples,
         opts: &EvalOptions,
     ) -> Result<Arc<Sweep>> {
-        let step = if angles.len() > 1 { angles[1] - angles[0] } else { 0.0 };
-        self.get(model, ranges, joint, angles, step, samples, opts)
+        self.get(model, ranges, joint, angles, None, samples, opts)
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -229,7 +234,7 @@ impl SweepCache {
         ranges: &[JointRange],
         joint: usize,
         angles: Vec<f64>,
-        step: f64,
+        step: Option<f64>,
         samples: &JointSamples,
         opts: &EvalOptions,
     ) -> Result<Arc<Sweep>> {
@@ -247,21 +252,28 @@ impl SweepCache {
             samples: (samples.len(), samples.seed()),
             eval: format!("{opts:?}"),
         };
-        if let Some(sw) = self.sweeps.lock().expect("sweep cache").get(&key) {
-            self.counts.lock().expect("sweep cache").1 += 1;
-            return Ok(sw.clone());
+        {
+            let mut inner = self.inner.lock().expect("sweep cache");
+            if let Some(sw) = inner.sweeps.get(&key).cloned() {
+                inner.counts.1 += 1;
+                return Ok(sw);
+            }
         }
+        // Evaluated without the lock held, so other threads can use the cache meanwhile.
         let mut sw = sweep_at(model, ranges, joint, angles, samples, opts)?;
-        sw.step = step;
+        if let Some(step) = step {
+            sw.step = step;
+        }
         let sw = Arc::new(sw);
-        self.counts.lock().expect("sweep cache").0 += 1;
-        self.sweeps.lock().expect("sweep cache").insert(key, sw.clone());
+        let mut inner = self.inner.lock().expect("sweep cache");
+        inner.counts.0 += 1;
+        inner.sweeps.insert(key, sw.clone());
         Ok(sw)
     }
 
     /// Sweeps evaluated, and sweeps served from the cache.
     pub fn counts(&self) -> (usize, usize) {
-        *self.counts.lock().expect("sweep cache")
+        self.inner.lock().expect("sweep cache").counts
     }
 }
 
