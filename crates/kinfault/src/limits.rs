@@ -47,6 +47,9 @@ pub struct Criterion {
 }
 
 impl Criterion {
+    /// The CKPI without a threshold: what a sweep needs to compute every sub-index.
+    pub const CKPI: Criterion = Criterion { measure: Measure::Ckpi, threshold: None };
+
     /// Parses `MEASURE[:VALUE]` or `MEASURE-ratio:VALUE`; MEASURE is `volume`, `ckpi` or a
     /// sub-index name (`full-orientation-volume`, `condition_number_mean`, …).
     pub fn parse(spec: &str) -> Result<Criterion> {

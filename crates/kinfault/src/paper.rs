@@ -440,7 +440,7 @@ pub fn run(model: &Model, o: &PaperOptions, progress: &(dyn Fn(&str, &str) + Syn
     let analysis = (|| {
         let j4 = &model.joints[model.check_moving(4, "paper")?];
         // Every sub-index, as the CKPI of Fig. 8 needs: the cache serves Fig. 8's sweep of J4.
-        let all = Criterion { measure: crate::limits::Measure::Ckpi, threshold: None }.eval_options(&o.eval);
+        let all = Criterion::CKPI.eval_options(&o.eval);
         let sw = cache.sweep(model, &model.physical_limits(), 4, j4.limits, o.ckpi_step, &samples, &all)?;
         let c = sw.ckpi(o.transform);
         let peak = c.ci.iter().copied().fold(f64::NEG_INFINITY, f64::max);

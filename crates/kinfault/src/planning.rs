@@ -99,7 +99,7 @@ pub fn derive_ckpi_threshold(
         .iter()
         .map(|r| r.threshold_value(|| reference_value(model, &physical, s.samples, r, &s.eval)).expect("checked above"))
         .collect();
-    let ckpi = Criterion { measure: Measure::Ckpi, threshold: None };
+    let ckpi = Criterion::CKPI;
     // The CKPI needs every index: one sweep per joint serves it and every requirement.
     let all = ckpi.eval_options(&s.eval);
     let mut table = Vec::new();

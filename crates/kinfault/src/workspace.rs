@@ -631,8 +631,6 @@ fn count_cells(grid: &Grid, points: &Points, counts: &mut Vec<u32>, cell_of: &mu
         counts.resize(grid.cells(), 0);
     }
     occupied.clear();
-    // The dimension as a constant lets the cell computation unroll.
-    // Cells of LANES points at a time (vectorised), then the counts one by one.
     #[inline(always)]
     fn tally(counts: &mut [u32], occupied: &mut Vec<u32>, c: u32) {
         let n = &mut counts[c as usize];
@@ -641,6 +639,8 @@ fn count_cells(grid: &Grid, points: &Points, counts: &mut Vec<u32>, cell_of: &mu
         }
         *n += 1;
     }
+    // Cells of LANES points at a time (vectorised), then the counts one by one. The dimension
+    // as a constant lets the cell computation unroll.
     fn run<const D: usize>(grid: &Grid, points: &Points, counts: &mut [u32], cell_of: &mut [u32], occupied: &mut Vec<u32>) {
         let blocks = points.coords.chunks_exact(LANES);
         let rest = blocks.remainder();
