@@ -268,13 +268,17 @@ impl Frame {
         let e1 = perpendicular(&axis);
         let e2 = cross(&axis, &e1);
         let r = model.roll_axis;
-        Frame {
-            axisymmetric: model.is_axisymmetric(ranges),
-            axis,
-            e1,
-            e2,
-            partition: OrientationPartition::for_samples(n, [r.x, r.y, r.z]),
+        let mut partition = OrientationPartition::for_samples(n, [r.x, r.y, r.z]);
+        // A tool roll locked at θ turns the tool by θ about the roll axis: the perpendicular
+        // turned back by θ is the one the arm locked at 0 would see.
+        let roll_lock = model.tool_roll_lock();
+        if roll_lock != 0.0 {
+            let (s, c) = (-roll_lock).sin_cos();
+            let (a, v) = (partition.roll, partition.perp);
+            let (t, x) = (dot(&a, &v), cross(&a, &v));
+            partition.perp = std::array::from_fn(|k| a[k] * t + c * (v[k] - a[k] * t) + s * x[k]);
         }
+        Frame { axisymmetric: model.is_axisymmetric(ranges), axis, e1, e2, partition }
     }
 
     /// Writes the coordinates of [`LANES`] tool positions `p` into the first (up to) [`LANES`]

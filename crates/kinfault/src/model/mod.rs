@@ -78,6 +78,11 @@ pub struct LockedJoint {
     pub name: String,
     /// Lock angle in radians.
     pub angle: f64,
+    /// The chain's last joint, locked with its axis through the tool origin (a tool roll): the
+    /// lock only turns the tool about its roll axis, which moves no position, no Jacobian
+    /// column and no orientation measure (see [`Model::tool_roll_lock`]).
+    #[serde(skip)]
+    pub tool_roll: bool,
 }
 
 /// An immutable serial chain. Cheap to clone, `Send + Sync`, shared by all threads.
@@ -155,6 +160,7 @@ impl Model {
         if !angle.is_finite() {
             return Err(Error::invalid("lock", "angle", angle, "the lock angle must be finite"));
         }
+        let tool_roll = number == self.chain_len && crate::sweep::invariance(self, i) == crate::sweep::Invariance::ToolRoll;
         let mut m = self.clone();
         let j = m.joints.remove(i);
         let fixed = j.origin * UnitQuaternion::from_axis_angle(&j.axis, angle);
@@ -162,8 +168,15 @@ impl Model {
             Some(next) => next.origin = fixed * next.origin,
             None => m.tool = fixed * m.tool,
         }
-        m.locked.push(LockedJoint { number, name: j.name, angle });
+        m.locked.push(LockedJoint { number, name: j.name, angle, tool_roll });
         Ok(m)
+    }
+
+    /// The angle of a tool-roll lock (0 without one). The orientation partition turns with it
+    /// (workspace::Frame), so that a tool roll locked at any angle gives the same figures as
+    /// at 0 to rounding, not only in the limit of many samples.
+    pub fn tool_roll_lock(&self) -> f64 {
+        self.locked.iter().find(|l| l.tool_roll).map_or(0.0, |l| l.angle)
     }
 
     /// Locks several joints, given as (number, radians).

@@ -26,6 +26,7 @@ use crate::kinematics::{cross, dot, mat_mul, mat_vec, perpendicular, Chain, Pose
 use crate::model::{JointRange, Model};
 use crate::sampling::JointSamples;
 use crate::simd;
+use crate::sweep::{invariance, Invariance};
 use crate::workspace::{chunk_indices, EvalOptions, Frame, Points, CHUNK};
 use rayon::prelude::*;
 
@@ -127,15 +128,16 @@ fn total_groups(n: usize) -> usize {
 impl SweepBasis {
     /// The basis of sweeping moving joint `i` (> 0) of `model`, with the other moving joints
     /// over `ranges` (indexed like `model.joints`; entry `i` is ignored).
-    /// The first moving joint (`i = 0`) is refused: locking it only rotates the workspace, and
-    /// the locked arm's frame is that of the next joint (evaluate it directly instead).
+    /// Invariant joints ([`invariance`]) are refused: locking the first moving joint only
+    /// rotates the workspace, and the locked arm's frame is that of the next joint; a tool roll
+    /// turns the orientation partition with it. Evaluate them directly instead.
     pub fn new(model: &Model, ranges: &[JointRange], i: usize, samples: &JointSamples, opts: &EvalOptions) -> Result<SweepBasis> {
-        if i == 0 || i >= model.dof() || ranges.len() != model.dof() {
+        if i >= model.dof() || ranges.len() != model.dof() || invariance(model, i) != Invariance::None {
             return Err(Error::invalid(
                 "sweep basis",
                 "joint",
                 i,
-                format!("needs a moving joint index in 1..{} and one range per moving joint", model.dof()),
+                format!("needs the index of a moving joint that is not invariant (1..{}) and one range per moving joint", model.dof()),
             ));
         }
         let n = samples.len();
@@ -397,7 +399,7 @@ mod tests {
     fn check(model: &Model, ranges: &[JointRange]) {
         let samples = JointSamples::new(model.chain_len, 3000, 11);
         let opts = EvalOptions::default();
-        for i in 1..model.dof() {
+        for i in (1..model.dof()).filter(|&i| invariance(model, i) == Invariance::None) {
             let basis = SweepBasis::new(model, ranges, i, &samples, &opts).unwrap();
             let others: Vec<JointRange> = ranges.iter().enumerate().filter(|(k, _)| *k != i).map(|(_, r)| *r).collect();
             for angle in [-2.5f64, -0.3, 0.0, 1.1, 3.0] {

@@ -163,12 +163,15 @@ pub fn sweep_at(
     Ok(Sweep { joint, step, angles, results, invariance: inv })
 }
 
-/// What a sweep depends on (for one healthy arm, named): the arm's locks (those of joints before the first moving joint
-/// left out: everything is expressed in that joint's frame, so their angles change nothing),
+/// What a sweep depends on (for one healthy arm, named): the arm's locks (left out: those of
+/// joints before the first moving joint, as everything is expressed in that joint's frame, and
+/// a tool-roll lock, which the orientation partition turns with; their angles change nothing),
 /// the other joints' ranges, the swept joint and its angles, the samples and what is computed.
 #[derive(Clone, PartialEq, Eq, Hash)]
 struct CacheKey {
     arm: (String, usize),
+    /// Chain numbers of the moving joints (which joints the left-out locks leave moving).
+    moving: Vec<usize>,
     locks: Vec<(usize, u64)>,
     ranges: Vec<(u64, u64)>,
     joint: usize,
@@ -241,10 +244,11 @@ impl SweepCache {
         let i = model.check_moving(joint, "sweep")?;
         let first = model.joints[0].number;
         let mut locks: Vec<(usize, u64)> =
-            model.locked.iter().filter(|l| l.number > first).map(|l| (l.number, l.angle.to_bits())).collect();
+            model.locked.iter().filter(|l| l.number > first && !l.tool_roll).map(|l| (l.number, l.angle.to_bits())).collect();
         locks.sort_unstable();
         let key = CacheKey {
             arm: (model.name.clone(), model.chain_len),
+            moving: model.joints.iter().map(|j| j.number).collect(),
             locks,
             ranges: ranges.iter().enumerate().filter(|(k, _)| *k != i).map(|(_, r)| (r.min.to_bits(), r.max.to_bits())).collect(),
             joint,
@@ -326,9 +330,52 @@ mod tests {
         assert!(Arc::ptr_eq(&sa, &sb));
         same(&sa, &sweep(&b, &b.physical_limits(), 4, r, step, &samples, &opts).unwrap(), 1e-9);
         // A lock after the first moving joint changes the arm.
-        let c = a.locked_at(7, 0.5).unwrap();
+        let c = a.locked_at(6, 0.5).unwrap();
         cache.sweep(&c, &c.physical_limits(), 4, r, step, &samples, &opts).unwrap();
         assert_eq!(cache.counts(), (2, 1));
+    }
+
+    /// A tool roll locked at any angle is one arm: same positions, Jacobians and, with the
+    /// orientation partition turning with the lock, the same orientation bins to rounding.
+    #[test]
+    fn tool_roll_locks_share_sweeps() {
+        let m = preset("ssrms-5m").unwrap();
+        let samples = JointSamples::new(m.chain_len, 3000, 5);
+        let (opts, step) = (EvalOptions::default(), 45f64.to_radians());
+        let (a, b) = (m.locked_at(7, 0.0).unwrap(), m.locked_at(7, 2.1).unwrap());
+        assert!(b.locked[0].tool_roll && b.tool_roll_lock() == 2.1);
+        let r = m.joints[3].limits;
+        let cache = SweepCache::new();
+        let sa = cache.sweep(&a, &a.physical_limits(), 4, r, step, &samples, &opts).unwrap();
+        let sb = cache.sweep(&b, &b.physical_limits(), 4, r, step, &samples, &opts).unwrap();
+        assert!(Arc::ptr_eq(&sa, &sb));
+        same(&sa, &sweep(&b, &b.physical_limits(), 4, r, step, &samples, &opts).unwrap(), 1e-9);
+        // The 6-joint arms themselves, orientation volumes included.
+        let eval = |m: &Model| Evaluator::new().evaluate(m, &m.physical_limits(), &samples, &opts);
+        let (ea, eb) = (eval(&a), eval(&b));
+        assert!(ea.full_orientation_volume_m3 > 0.0);
+        for (x, y) in [(ea.reachable_volume_m3, eb.reachable_volume_m3), (ea.full_orientation_volume_m3, eb.full_orientation_volume_m3)] {
+            assert!((x - y).abs() <= 1e-9 * x, "{x} vs {y}");
+        }
+        // Sample by sample the orientation bins agree (but where rounding crosses a bin edge);
+        // without the turned partition most differ.
+        let bins = |m: &Model| {
+            let mut p = Points::default();
+            crate::workspace::fill_points(m, &m.physical_limits(), &samples, &opts, &mut p);
+            p.bins
+        };
+        let mut unturned = b.clone();
+        unturned.locked[0].tool_roll = false;
+        let (ba, bb, bu) = (bins(&a), bins(&b), bins(&unturned));
+        let differ = |x: &[u32], y: &[u32]| x.iter().zip(y).filter(|(u, v)| u != v).count();
+        assert!(differ(&ba, &bb) <= 2, "{} bins differ", differ(&ba, &bb));
+        assert!(differ(&ba, &bu) > samples.len() / 2);
+        // J1 locked leaves other joints moving than a locked tool roll, with the same ranges.
+        let first = m.locked_at(1, 0.0).unwrap();
+        let sf = cache.sweep(&first, &first.physical_limits(), 4, r, step, &samples, &opts).unwrap();
+        assert!(!Arc::ptr_eq(&sa, &sf));
+        // Another joint locked last is not a tool roll.
+        assert!(!m.locked_at(6, 0.5).unwrap().locked[0].tool_roll);
     }
 
     #[test]
