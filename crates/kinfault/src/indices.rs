@@ -522,13 +522,13 @@ impl<const M: usize> State<M> {
         let noise = eps * eps * (trace * down);
         // Written out: a loop here would stop the lane loop from vectorising.
         if first_sweeps(M) > 0 {
-            sweep::<M, FMA>(&mut g, noise);
+            sweep::<M, FMA>(&mut g);
         }
         if first_sweeps(M) > 1 {
-            sweep::<M, FMA>(&mut g, noise);
+            sweep::<M, FMA>(&mut g);
         }
         if first_sweeps(M) > 2 {
-            sweep::<M, FMA>(&mut g, noise);
+            sweep::<M, FMA>(&mut g);
         }
         self.noise[l] = noise;
         store_lane(&mut self.g, l, &g);
@@ -562,7 +562,7 @@ impl<const M: usize> State<M> {
     #[inline(always)]
     fn rotate_lane<const P: usize, const Q: usize, const FMA: bool>(&mut self, l: usize) {
         let mut g = load_lane(&self.g, l);
-        rotate::<M, P, Q, FMA>(&mut g, self.noise[l]);
+        rotate::<M, P, Q, FMA, true>(&mut g, self.noise[l]);
         store_lane(&mut self.g, l, &g);
     }
 
@@ -739,15 +739,15 @@ fn needs_rotation(app: f64, aqq: f64, apq: f64, noise: f64) -> bool {
     (app > noise) & (aqq > noise) & (apq * apq > (STOP_RHO * STOP_RHO) * (app * aqq))
 }
 
-/// One sweep of two-sided Jacobi rotations on one lane's Gram matrix (upper triangle). A
-/// pair that passes the stopping test gets exactly the identity, so a converged lane is
-/// left bit-for-bit unchanged however many sweeps the other lanes need.
+/// One of the first sweeps of two-sided Jacobi rotations on one lane's Gram matrix (upper
+/// triangle): every pair is rotated, without the stopping test (nearly every pair needs its
+/// rotation there, and one that does not gets a rotation by about its own tiny angle).
 #[inline(always)]
-fn sweep<const M: usize, const FMA: bool>(g: &mut [[f64; M]; M], noise: f64) {
+fn sweep<const M: usize, const FMA: bool>(g: &mut [[f64; M]; M]) {
     macro_rules! rot {
         ($p:literal, $q:literal) => {
             if $q < M {
-                rotate::<M, $p, $q, FMA>(g, noise);
+                rotate::<M, $p, $q, FMA, false>(g, 0.0);
             }
         };
     }
@@ -769,18 +769,26 @@ fn sweep<const M: usize, const FMA: bool>(g: &mut [[f64; M]; M], noise: f64) {
 /// operation count: this quadratic P/Q has a shorter dependency chain to the division than
 /// a more accurate cubic one (0.17 % error), which outweighs the ~15 % more rotations of the
 /// fourth sweep.
+///
+/// With `CHECK`, a pair that passes the stopping test ([`needs_rotation`], `noise` the
+/// lane's noise level) gets exactly the identity, so a converged lane is left bit-for-bit
+/// unchanged however many sweeps the other lanes need. Without it every pair is rotated,
+/// which saves the test and its selects (a quarter of the operations): Q is raised by
+/// 10⁻¹⁵⁰, far below any entry that is not rounding noise, so that a pair with g_pq = 0 and
+/// g_pp = g_qq gets the identity instead of 0/0.
 #[inline(always)]
-fn rotate<const M: usize, const P: usize, const Q: usize, const FMA: bool>(g: &mut [[f64; M]; M], noise: f64) {
+fn rotate<const M: usize, const P: usize, const Q: usize, const FMA: bool, const CHECK: bool>(g: &mut [[f64; M]; M], noise: f64) {
     // With f = 2a', a' = sign(g_qq − g_pp)·g_pq and t = e + 2β|a'|, P/Q = a't / (2(e t + δa'²)).
     const BETA: f64 = 0.65;
     const DELTA: f64 = BETA * (std::f64::consts::SQRT_2 + 1.0);
     let (app, aqq, a) = (g[P][P], g[Q][Q], g[P][Q]);
-    let need = needs_rotation(app, aqq, a, noise);
+    let need = !CHECK || needs_rotation(app, aqq, a, noise);
     let d = aqq - app;
     let e = d.abs();
     let t = fma::<FMA>(2.0 * BETA, a.abs(), e);
     let pn = flip_sign(a, d) * t;
     let qn = fma::<FMA>(e + e, t, (2.0 * DELTA) * (a * a));
+    let qn = if CHECK { qn } else { qn + 1e-150 };
     let a2 = a + a;
     let p2 = pn * pn;
     let (cn, sn) = (fma::<FMA>(qn, qn, -p2), (pn + pn) * qn);
@@ -1134,7 +1142,13 @@ mod batch_tests {
                 let (app, aqq) = if swap { (hi, lo) } else { (lo, hi) };
                 let a = sign * 0.5;
                 let mut g = [[app, a], [0.0, aqq]];
-                rotate::<2, 0, 1, true>(&mut g, 0.0);
+                let mut unchecked = g;
+                rotate::<2, 0, 1, true, true>(&mut g, 0.0);
+                // The first sweeps' rotation (no stopping test) is the same rotation.
+                rotate::<2, 0, 1, true, false>(&mut unchecked, 0.0);
+                for (u, c) in unchecked.as_flattened().iter().zip(g.as_flattened()) {
+                    assert!((u - c).abs() <= 1e-15 * trace_of(&g), "x = {x}: unchecked {u} vs {c}");
+                }
                 let trace = app + aqq;
                 let det = app * aqq - a * a;
                 let ndet = g[0][0] * g[1][1] - g[0][1] * g[0][1];
@@ -1147,6 +1161,16 @@ mod batch_tests {
             }
         }
         eprintln!("rotation residual |g_pq'/g_pq| ≤ {:.3}, ≤ {:.3}·x² for x ≤ 0.1", worst.0, worst.1);
+        // A diagonal pair with equal entries (0/0 for the angle): the identity, and no NaN.
+        for v in [0.0, 1e-30, 1.0, 3.5] {
+            let mut g = [[v, 0.0], [0.0, v]];
+            rotate::<2, 0, 1, true, false>(&mut g, 0.0);
+            assert_eq!(g, [[v, 0.0], [0.0, v]]);
+        }
+    }
+
+    fn trace_of(g: &[[f64; 2]; 2]) -> f64 {
+        g[0][0].abs() + g[1][1].abs()
     }
 
     #[test]
