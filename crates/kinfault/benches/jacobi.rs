@@ -1,6 +1,7 @@
 //! Singular-value indices per configuration: scalar Gram + Jacobi (`gram_singular_values`)
 //! against the lane-batched kernel (`batch_singular_value_indices`), on Jacobians of
-//! `ssrms-5m` at random configurations (D_f = 7, and D_f = 6 with joint 3 locked).
+//! `ssrms-5m` at random configurations (D_f = 7, D_f = 6 with joint 3 locked, and D_f = 5 with
+//! joint 5 locked too).
 //!
 //! `cargo bench -p kinfault --bench jacobi`; throughput is in configurations. The Jacobians
 //! are computed (and, for `batch`, packed into `JacobianBatch`es) outside the timed loop;
@@ -45,7 +46,10 @@ fn pack(jacs: &[Vec<[f64; 6]>]) -> Vec<JacobianBatch> {
 fn bench(c: &mut Criterion) {
     let arm = preset("ssrms-5m").unwrap();
     let inv_length = 1.0 / arm.link_length_sum();
-    for (name, model) in [("dof7", arm.clone()), ("dof6", arm.locked_at(3, 0.4).unwrap())] {
+    let dof6 = arm.locked_at(3, 0.4).unwrap();
+    // D_f = 5: the arms a depth-2 failure-tolerance map evaluates (two joints locked).
+    let dof5 = dof6.locked_at(5, -0.7).unwrap();
+    for (name, model) in [("dof7", arm.clone()), ("dof6", dof6), ("dof5", dof5)] {
         let jacs = jacobians(&model, N);
         let batches = pack(&jacs);
         let mut group = c.benchmark_group(format!("indices/{name}"));
