@@ -20,6 +20,12 @@ fn sweep_angles_cover_one_turn_once() {
     let b = sweep_angles(JointRange::from_degrees(-79.0, 79.0), 1f64.to_radians());
     assert_eq!(b.len(), 159);
     assert!((b[158].to_degrees() - 79.0).abs() < 1e-9);
+    // The zero position is exactly zero (not −π plus 180 rounded steps).
+    for step in [1.0f64, 3.0, 7.5] {
+        let c = sweep_angles(JointRange::from_degrees(-180.0, 180.0), step.to_radians());
+        assert!(c.contains(&0.0), "step {step}°");
+        assert!(c.iter().all(|a| *a == 0.0 || a.abs() > 1e-9));
+    }
 }
 
 #[test]

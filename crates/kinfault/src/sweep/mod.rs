@@ -30,7 +30,17 @@ use std::sync::{Arc, Mutex};
 pub fn sweep_angles(range: JointRange, step: f64) -> Vec<f64> {
     let width = range.width();
     let m = (width / step - 1e-9).ceil().max(0.0) as usize;
-    let mut angles: Vec<f64> = (0..=m).map(|j| (range.min + j as f64 * step).min(range.max)).collect();
+    // An angle that is zero but for rounding (−π + 60·(π/60) = 4e-16) is the joint's zero
+    // position: written as 0, not 2.5e-14°.
+    let at = |j: usize| {
+        let a = (range.min + j as f64 * step).min(range.max);
+        if a.abs() < 1e-12 {
+            0.0
+        } else {
+            a
+        }
+    };
+    let mut angles: Vec<f64> = (0..=m).map(at).collect();
     angles.dedup_by(|a, b| (*a - *b).abs() < 1e-12);
     if (width - TAU).abs() < 1e-9 && angles.len() > 1 {
         angles.pop();
