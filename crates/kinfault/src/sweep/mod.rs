@@ -331,18 +331,28 @@ mod tests {
     fn locks_before_the_first_moving_joint_share_sweeps() {
         let m = preset("ssrms-5m").unwrap();
         let samples = JointSamples::new(m.chain_len, 3000, 5);
-        let (opts, step) = (EvalOptions::default(), 45f64.to_radians());
         let (a, b) = (m.locked_at(1, 0.3).unwrap(), m.locked_at(1, -1.2).unwrap());
-        let r = m.joints[3].limits;
-        let cache = SweepCache::new();
-        let sa = cache.sweep(&a, &a.physical_limits(), 4, r, step, &samples, &opts).unwrap();
-        let sb = cache.sweep(&b, &b.physical_limits(), 4, r, step, &samples, &opts).unwrap();
-        assert!(Arc::ptr_eq(&sa, &sb));
-        same(&sa, &sweep(&b, &b.physical_limits(), 4, r, step, &samples, &opts).unwrap(), 1e-9);
+        let (cache, _) = served_as_one(&a, &b, &samples);
         // A lock after the first moving joint changes the arm.
         let c = a.locked_at(6, 0.5).unwrap();
-        cache.sweep(&c, &c.physical_limits(), 4, r, step, &samples, &opts).unwrap();
+        j4_sweep(&cache, &c, &samples);
         assert_eq!(cache.counts(), (2, 1));
+    }
+
+    /// The sweep of J4 at 45° steps, through `cache`.
+    fn j4_sweep(cache: &SweepCache, m: &Model, samples: &JointSamples) -> Arc<Sweep> {
+        let r = m.joints[m.moving_index(4).unwrap()].limits;
+        cache.sweep(m, &m.physical_limits(), 4, r, 45f64.to_radians(), samples, &EvalOptions::default()).unwrap()
+    }
+
+    /// Sweeps J4 of `a`, then of `b`, through one cache: `b`'s is served by `a`'s and agrees
+    /// with evaluating `b` on its own to 1e-9. Returns the cache and the sweep.
+    fn served_as_one(a: &Model, b: &Model, samples: &JointSamples) -> (SweepCache, Arc<Sweep>) {
+        let cache = SweepCache::new();
+        let sa = j4_sweep(&cache, a, samples);
+        assert!(Arc::ptr_eq(&sa, &j4_sweep(&cache, b, samples)));
+        same(&sa, &j4_sweep(&SweepCache::new(), b, samples), 1e-9);
+        (cache, sa)
     }
 
     /// A tool roll locked at any angle is one arm: same positions, Jacobians and, with the
@@ -351,15 +361,10 @@ mod tests {
     fn tool_roll_locks_share_sweeps() {
         let m = preset("ssrms-5m").unwrap();
         let samples = JointSamples::new(m.chain_len, 3000, 5);
-        let (opts, step) = (EvalOptions::default(), 45f64.to_radians());
+        let opts = EvalOptions::default();
         let (a, b) = (m.locked_at(7, 0.0).unwrap(), m.locked_at(7, 2.1).unwrap());
         assert!(b.locked[0].tool_roll && b.tool_roll_lock() == 2.1);
-        let r = m.joints[3].limits;
-        let cache = SweepCache::new();
-        let sa = cache.sweep(&a, &a.physical_limits(), 4, r, step, &samples, &opts).unwrap();
-        let sb = cache.sweep(&b, &b.physical_limits(), 4, r, step, &samples, &opts).unwrap();
-        assert!(Arc::ptr_eq(&sa, &sb));
-        same(&sa, &sweep(&b, &b.physical_limits(), 4, r, step, &samples, &opts).unwrap(), 1e-9);
+        let (cache, sa) = served_as_one(&a, &b, &samples);
         // The 6-joint arms themselves, orientation volumes included.
         let eval = |m: &Model| Evaluator::new().evaluate(m, &m.physical_limits(), &samples, &opts);
         let (ea, eb) = (eval(&a), eval(&b));
@@ -381,9 +386,7 @@ mod tests {
         assert!(differ(&ba, &bb) <= 2, "{} bins differ", differ(&ba, &bb));
         assert!(differ(&ba, &bu) > samples.len() / 2);
         // J1 locked leaves other joints moving than a locked tool roll, with the same ranges.
-        let first = m.locked_at(1, 0.0).unwrap();
-        let sf = cache.sweep(&first, &first.physical_limits(), 4, r, step, &samples, &opts).unwrap();
-        assert!(!Arc::ptr_eq(&sa, &sf));
+        assert!(!Arc::ptr_eq(&sa, &j4_sweep(&cache, &m.locked_at(1, 0.0).unwrap(), &samples)));
         // Another joint locked last is not a tool roll.
         assert!(!m.locked_at(6, 0.5).unwrap().locked[0].tool_roll);
     }
