@@ -14,6 +14,7 @@ takes per configuration (> 1 = kinfault faster).
 import argparse
 import datetime
 import json
+import re
 import os
 import sys
 
@@ -35,6 +36,27 @@ def criterion_ns(crit_dir, bench_id):
         return None
     elements = thr.get("Elements") or thr.get("Bytes") or 1
     return mean / elements, elements, os.path.getmtime(est)
+
+
+# best_of's line for each criterion bench id it also measures.
+BEST_OF_LABELS = {
+    "per_config/fk_jacobian_indices": "per configuration: FK + Jacobian + σ_min, k, w",
+    "per_config/fk_positions": "per configuration: tool positions",
+}
+
+
+def best_of_ns(path):
+    """{label: ns} from the output of `cargo bench --bench best_of` ({} if absent)."""
+    out = {}
+    try:
+        with open(path, encoding="utf-8") as f:
+            for line in f:
+                m = re.match(r"^(.*?)\s+([0-9.]+) ns$", line.rstrip())
+                if m:
+                    out[m.group(1)] = float(m.group(2))
+    except OSError:
+        pass
+    return out
 
 
 def load_json(path):
@@ -75,6 +97,8 @@ def main():
     ap.add_argument("--pinocchio", default=os.path.join(HERE, "target", "results", "pinocchio.json"))
     ap.add_argument("--kinfault-workspace", default=os.path.join(HERE, "target", "results", "kinfault_workspace.json"),
                     help="optional `kinfault workspace --json` output, for V_P")
+    ap.add_argument("--best-of", default=os.path.join(HERE, "target", "results", "best_of.log"),
+                    help="optional output of `cargo bench --bench best_of` (fastest repetitions)")
     ap.add_argument("--json", action="store_true", help="print the table as JSON rows instead")
     args = ap.parse_args()
 
@@ -109,6 +133,7 @@ def main():
          ploop.get("frame_jacobian_eigvalsh"), "Python-loop (bindings)"),
     ]
 
+    best = best_of_ns(args.best_of)
     table = []
     stale = []
     for item, bid, nv, pv, plabel in rows:
@@ -116,25 +141,28 @@ def main():
         kv = k[0] if k else None
         if k:
             stale.append((bid, k[2]))
-        table.append({"work_item": item, "kinfault_bench": bid, "kinfault_ns": kv, "numpy_ns": nv,
-                      "pinocchio_ns": pv, "pinocchio_route": plabel,
-                      "numpy_over_kinfault": ratio(nv, kv), "pinocchio_over_kinfault": ratio(pv, kv)})
+        kb = best.get(BEST_OF_LABELS.get(bid))
+        table.append({"work_item": item, "kinfault_bench": bid, "kinfault_ns": kv, "kinfault_best_ns": kb,
+                      "numpy_ns": nv, "pinocchio_ns": pv, "pinocchio_route": plabel,
+                      "numpy_over_kinfault": ratio(nv, kv), "pinocchio_over_kinfault": ratio(pv, kv),
+                      "numpy_over_best": ratio(nv, kb), "pinocchio_over_best": ratio(pv, kb)})
 
     if args.json:
         print(json.dumps(table))
         return
 
     w0 = max(len(r["work_item"]) for r in table)
-    head = (f"{'work item':{w0}s} | {'kinfault bench id':31s} | {'kinfault':>9s} | {'NumPy':>9s} |"
-            f" {'Pinocchio':>9s} | {'NumPy/kf':>8s} | {'Pin/kf':>7s} | Pinocchio route")
-    print("ns per configuration (lower is better); ratios = baseline / kinfault (>1: kinfault faster)")
+    head = (f"{'work item':{w0}s} | {'kinfault bench id':31s} | {'kinfault':>9s} | {'kf best':>8s} | {'NumPy':>9s} |"
+            f" {'Pinocchio':>9s} | {'NumPy/kf':>8s} | {'Pin/kf':>7s} | {'Pin/best':>8s} | Pinocchio route")
+    print("ns per configuration (lower is better); ratios = baseline / kinfault (>1: kinfault faster);")
+    print("kinfault = criterion's mean, kf best = fastest repetition (bench best_of), as the baselines' best-of-N")
     print(head)
     print("-" * len(head))
     for r in table:
         print(f"{r['work_item']:{w0}s} | {(r['kinfault_bench'] or '— (no kinfault bench)'):31s} |"
-              f" {fmt(r['kinfault_ns'], 9)} | {fmt(r['numpy_ns'], 9)} | {fmt(r['pinocchio_ns'], 9)} |"
-              f" {fmt(r['numpy_over_kinfault'], 8, 2)} | {fmt(r['pinocchio_over_kinfault'], 7, 2)} |"
-              f" {r['pinocchio_route']}")
+              f" {fmt(r['kinfault_ns'], 9)} | {fmt(r['kinfault_best_ns'], 8)} | {fmt(r['numpy_ns'], 9)} |"
+              f" {fmt(r['pinocchio_ns'], 9)} | {fmt(r['numpy_over_kinfault'], 8, 2)} |"
+              f" {fmt(r['pinocchio_over_kinfault'], 7, 2)} | {fmt(r['pinocchio_over_best'], 8, 2)} | {r['pinocchio_route']}")
 
     missing = sorted({r["kinfault_bench"] for r in table if r["kinfault_bench"] and r["kinfault_ns"] is None})
     if missing:

@@ -60,6 +60,15 @@ else
 fi
 echo
 
+# The fastest of many repetitions of the same kernels (criterion's means follow this VM's load).
+rm -f "$out/best_of.log"
+if [ "$skip_cargo" = 0 ]; then
+  echo "== kinfault: cargo bench -p kinfault --bench best_of"
+  (cd "$root" && cargo bench -p kinfault --bench best_of) 2>/dev/null | tee "$out/best_of.log" | grep ' ns$' \
+    || echo "best_of failed; the table has criterion's figures only"
+  echo
+fi
+
 echo "== NumPy baseline (bench/numpy_baseline.py --n $n)"
 rm -f "$out/numpy.json"
 "$PY" "$here/numpy_baseline.py" --n "$n" | tee "$out/numpy.log" | grep -v '^{'
@@ -90,4 +99,5 @@ fi
 
 echo "== comparison"
 "$PY" "$here/compare.py" --criterion "${CARGO_TARGET_DIR:-$root/target}/criterion" \
-  --numpy "$out/numpy.json" --pinocchio "$out/pinocchio.json" --kinfault-workspace "$out/kinfault_workspace.json"
+  --numpy "$out/numpy.json" --pinocchio "$out/pinocchio.json" --kinfault-workspace "$out/kinfault_workspace.json" \
+  --best-of "$out/best_of.log"
