@@ -297,6 +297,9 @@ impl Frame {
         let n = LANES.min(coords.len());
         let (mut c, mut s) = ([1.0; LANES], [0.0; LANES]);
         if self.axisymmetric {
+            // The arithmetic on whole lanes, then the stores (a conditional store into the
+            // interleaved coordinates kept the whole loop scalar).
+            let (mut rs, mut hs) = ([0.0; LANES], [0.0; LANES]);
             for l in 0..LANES {
                 let p = [p[0][l], p[1][l], p[2][l]];
                 let (h, x1, x2) = (dot(&p, &self.axis), dot(&p, &self.e1), dot(&p, &self.e2));
@@ -304,9 +307,10 @@ impl Frame {
                 if orientation.is_some() {
                     (c[l], s[l]) = if r > 0.0 { (x1 / r, -x2 / r) } else { (1.0, 0.0) };
                 }
-                if l < n {
-                    coords[l] = [r, h, 0.0];
-                }
+                (rs[l], hs[l]) = (r, h);
+            }
+            for (l, slot) in coords.iter_mut().enumerate().take(n) {
+                *slot = [rs[l], hs[l], 0.0];
             }
         } else {
             for (l, slot) in coords.iter_mut().enumerate().take(n) {

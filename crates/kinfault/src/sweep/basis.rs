@@ -330,18 +330,22 @@ impl SweepBasis {
             |i, jac| {
                 let g = i / LANES;
                 self.put(first + g, c, s, &mut coords[i..], &mut bins[i..]);
-                let t = &self.tool[first + g];
+                // Copies in and out of locals: LLVM cannot tell that `jac` and the basis do not
+                // overlap, and left the lane loop scalar when it read and wrote them directly.
+                let t = self.tool[first + g];
                 let pre = &self.prefix_columns[(first + g) * prefix..(first + g + 1) * prefix];
-                for (col, [z0, m0]) in jac.iter_mut().zip(pre) {
+                for (col, &[z0, m0]) in jac.iter_mut().zip(pre) {
+                    let mut out = [[0.0; LANES]; 6];
                     for l in 0..LANES {
                         // Rot(z, −θ) of the axis and the moment, then [z × tool − moment; z].
                         let z = [c * z0[0][l] + s * z0[1][l], c * z0[1][l] - s * z0[0][l], z0[2][l]];
                         let m = [c * m0[0][l] + s * m0[1][l], c * m0[1][l] - s * m0[0][l], m0[2][l]];
-                        col[0][l] = z[1] * t[2][l] - z[2] * t[1][l] - m[0];
-                        col[1][l] = z[2] * t[0][l] - z[0] * t[2][l] - m[1];
-                        col[2][l] = z[0] * t[1][l] - z[1] * t[0][l] - m[2];
-                        (col[3][l], col[4][l], col[5][l]) = (z[0], z[1], z[2]);
+                        out[0][l] = z[1] * t[2][l] - z[2] * t[1][l] - m[0];
+                        out[1][l] = z[2] * t[0][l] - z[0] * t[2][l] - m[1];
+                        out[2][l] = z[0] * t[1][l] - z[1] * t[0][l] - m[2];
+                        (out[3][l], out[4][l], out[5][l]) = (z[0], z[1], z[2]);
                     }
+                    *col = out;
                 }
                 // Column by column: fixed-size copies stay in vector registers (a slice copy
                 // calls memmove).
