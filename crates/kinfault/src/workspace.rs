@@ -37,7 +37,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use crate::indices::{batch_singular_value_indices, gram_singular_values, BatchIndices, JacobianBatch, Lanes, LANES, SINGULAR_TOLERANCE};
-use crate::kinematics::{cross, dot, normalize, perpendicular, sin_cos_lanes, Chain, Pose, PoseLanes, V3};
+use crate::kinematics::{cross, dot, mat_vec, normalize, perpendicular, rodrigues, sin_cos_lanes, Chain, Pose, PoseLanes, V3};
 use crate::model::{JointRange, Model};
 use crate::sampling::JointSamples;
 use crate::simd;
@@ -274,9 +274,7 @@ impl Frame {
         let roll_lock = model.tool_roll_lock();
         if roll_lock != 0.0 {
             let (s, c) = (-roll_lock).sin_cos();
-            let (a, v) = (partition.roll, partition.perp);
-            let (t, x) = (dot(&a, &v), cross(&a, &v));
-            partition.perp = std::array::from_fn(|k| a[k] * t + c * (v[k] - a[k] * t) + s * x[k]);
+            partition.perp = mat_vec(&rodrigues(&partition.roll, c, s), &partition.perp);
         }
         Frame { axisymmetric: model.is_axisymmetric(ranges), axis, e1, e2, partition }
     }

@@ -160,7 +160,7 @@ impl Model {
         if !angle.is_finite() {
             return Err(Error::invalid("lock", "angle", angle, "the lock angle must be finite"));
         }
-        let tool_roll = number == self.chain_len && crate::sweep::invariance(self, i) == crate::sweep::Invariance::ToolRoll;
+        let tool_roll = number == self.chain_len && self.is_tool_roll(i);
         let mut m = self.clone();
         let j = m.joints.remove(i);
         let fixed = j.origin * UnitQuaternion::from_axis_angle(&j.axis, angle);
@@ -170,6 +170,18 @@ impl Model {
         }
         m.locked.push(LockedJoint { number, name: j.name, angle, tool_roll });
         Ok(m)
+    }
+
+    /// Whether moving joint `i` is a tool roll: the last moving joint, with its axis through
+    /// the tool origin. It then moves neither the tool point nor any other joint's Jacobian
+    /// column, and turns the reachable orientations by one fixed rotation.
+    pub fn is_tool_roll(&self, i: usize) -> bool {
+        if i + 1 != self.dof() {
+            return false;
+        }
+        let p = self.tool.translation.vector;
+        let scale = 1.0 + p.abs().sum();
+        self.joints[i].axis.into_inner().cross(&p).iter().all(|v| v.abs() <= 1e-12 * scale)
     }
 
     /// The angle of a tool-roll lock (0 without one). The orientation partition turns with it

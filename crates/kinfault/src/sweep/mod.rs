@@ -13,7 +13,6 @@
 
 use crate::ckpi::{ckpi, Ckpi, CostTransform, CKPI_SUB_INDICES};
 use crate::error::{Error, Result};
-use crate::kinematics::{cross, Pose};
 use crate::model::{JointRange, Model};
 use crate::sampling::JointSamples;
 use crate::workspace::{estimate, EvalOptions, Evaluator, GridScratch, Points, WorkspaceResult};
@@ -88,14 +87,8 @@ pub fn invariance(model: &Model, i: usize) -> Invariance {
     if i == 0 {
         return Invariance::FirstJoint;
     }
-    if i + 1 == model.dof() {
-        let tool = Pose::from_isometry(&model.tool);
-        let a = model.joints[i].axis;
-        let c = cross(&[a.x, a.y, a.z], &tool.p);
-        let scale = 1.0 + tool.p.iter().map(|v| v.abs()).sum::<f64>();
-        if c.iter().all(|v| v.abs() <= 1e-12 * scale) {
-            return Invariance::ToolRoll;
-        }
+    if model.is_tool_roll(i) {
+        return Invariance::ToolRoll;
     }
     Invariance::None
 }
