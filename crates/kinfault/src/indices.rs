@@ -240,9 +240,10 @@ pub fn batch_singular_value_indices(jac: &JacobianBatch, inv_length: f64, out: &
 /// columns; QR with column pivoting by modified Gram–Schmidt, A P = Q R (only R is formed,
 /// as accurately as by Householder QR); the Gram matrix G = R Rᵀ (m × m,
 /// scaled by a power of 4); two-sided Jacobi sweeps on G in a round-robin order, rotating a
-/// pair while |g_pq| > 10⁻¹¹·√(g_pp g_qq), until no pair of any lane needs it (at most
-/// [`MAX_SWEEPS`]; 4–5 for arm Jacobians), skipping in the later sweeps a rotation that no
-/// lane of the batch needs; σ_i = √λ_i.
+/// pair until it passes the stopping test of [`needs_rotation`] (its off-diagonal entry
+/// small against the diagonal, or against the gap between the two diagonal entries) and no
+/// pair of any lane needs it (at most [`MAX_SWEEPS`]; 4 for arm Jacobians), skipping in the
+/// later sweeps a rotation that no lane of the batch needs; σ_i = √λ_i.
 ///
 /// Accuracy: the pivoting grades the rows of R, so G = D H D with H well conditioned, and
 /// Jacobi with a relative stopping test then finds every eigenvalue to a relative accuracy
@@ -460,17 +461,22 @@ fn kernel_rows<const FMA: bool, const SPLIT: bool>(jac: &JacobianBatch, inv_leng
     st.finish::<FMA, SPLIT>(out)
 }
 
-/// Relative off-diagonal level |g_pq| / √(g_pp g_qq) above which a pair is rotated; a lane
-/// has converged when no pair is above it. Then G = D (I + E) D with ‖E‖₂ ≤ (m − 1)·τ, so
-/// every eigenvalue is within a relative (m − 1)·τ of its diagonal entry (Demmel–Veselić):
-/// 5·10⁻¹¹ for m = 6, half that for σ. Convergence is quadratic, so the sweep that brings a
-/// lane below τ usually brings it to ε anyway; stopping at τ rather than ε saves the sweep
-/// that would only confirm it.
+/// τ, the relative accuracy the stopping test of [`needs_rotation`] asks of each pair: with
+/// every pair passing it, every eigenvalue is within a relative (m − 1)·τ of a diagonal
+/// entry (5·10⁻¹¹ for m = 6, half that for σ). Convergence is quadratic, so the sweep that
+/// brings a lane below τ usually brings it to ε anyway; stopping at τ rather than ε saves the
+/// sweep that would only confirm it.
 const STOP_RHO: f64 = 1e-11;
 
+/// The second branch of the stopping test applies where |g_pq| is below this fraction of the
+/// gap |g_pp − g_qq|, so that the second-order term of the perturbation series bounds the
+/// shift of the eigenvalues to within 0.1 %.
+const GAP_RATIO: f64 = 1e-3;
+
 /// Sweeps in which (nearly) every pair of every lane needs its rotation, run without the
-/// per-pair check of [`State::finish`]. For arm Jacobians (m = 6) the next sweep rotates about
-/// half the pairs of a batch and the one after that none.
+/// per-pair check of [`State::finish`]. For arm Jacobians (m = 6) the next sweep rotates 2–4
+/// of a batch's 15 pairs and the one after that usually none (with 2 fixed sweeps the third
+/// would rotate 13–17 pairs per batch, counting repeats).
 const fn first_sweeps(m: usize) -> usize {
     match m {
         0 | 1 => 0,
@@ -732,11 +738,28 @@ fn dot<const L: usize, const FMA: bool>(x: &[f64; L], y: &[f64; L]) -> f64 {
     s0 + s1
 }
 
-/// The pair fails the stopping test: |g_pq| > τ·√(g_pp g_qq), both diagonal entries above
-/// the noise level.
+/// The pair fails the stopping test: both diagonal entries are above the noise level and
+/// neither of its two branches holds.
+///
+/// - |g_pq| ≤ τ·√(g_pp g_qq): if every pair is so, G = D (I + E) D with ‖E‖₂ ≤ (m − 1)·τ
+///   and every eigenvalue is within a relative (m − 1)·τ of its diagonal entry (first-order
+///   relative perturbation theory, Demmel–Veselić).
+/// - g_pq² ≤ τ·min(g_pp, g_qq)·|g_pp − g_qq| and |g_pq| ≤ [`GAP_RATIO`]·|g_pp − g_qq|: the
+///   pair's diagonal entries are far apart against g_pq, so g_pq moves them only at second
+///   order, by g_pq² / |g_pp − g_qq| (the 2 × 2 case is exact up to the 0.1 %), a relative τ
+///   of the smaller one at most.
+///
+/// The second branch is what convergence looks like for well-separated singular values: a
+/// pair whose off-diagonal entry is still 10⁻⁸ of its diagonal after the first sweeps passes
+/// it and needs no fourth sweep (measured on `ssrms-5m` Jacobians: 1.6–3.5 rotations per
+/// batch after the three fixed sweeps, against about 9 with the first branch alone).
 #[inline(always)]
 fn needs_rotation(app: f64, aqq: f64, apq: f64, noise: f64) -> bool {
-    (app > noise) & (aqq > noise) & (apq * apq > (STOP_RHO * STOP_RHO) * (app * aqq))
+    let a2 = apq * apq;
+    let gap = (app - aqq).abs();
+    let first_order = a2 > (STOP_RHO * STOP_RHO) * (app * aqq);
+    let second_order = (a2 > STOP_RHO * (app.min(aqq) * gap)) | (a2 > (GAP_RATIO * GAP_RATIO) * (gap * gap));
+    (app > noise) & (aqq > noise) & first_order & second_order
 }
 
 /// One of the first sweeps of two-sided Jacobi rotations on one lane's Gram matrix (upper
@@ -1167,6 +1190,34 @@ mod batch_tests {
             rotate::<2, 0, 1, true, false>(&mut g, 0.0);
             assert_eq!(g, [[v, 0.0], [0.0, v]]);
         }
+    }
+
+    #[test]
+    fn stopping_test_bounds_the_eigenvalue_error() {
+        // A 2 × 2 pair that passes the stopping test has eigenvalues within a relative τ of
+        // its diagonal entries (closed form: λ = g_pp − g_pq² / (h + √(h² + g_pq²)) with
+        // h = (g_qq − g_pp) / 2 > 0, written without cancellation). Off-diagonal entries just
+        // below the test's boundary, gaps from 10⁻¹⁴ to 10⁶ of the diagonal.
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let (mut worst, mut second_order_passes) = (0.0f64, 0);
+        for _ in 0..200_000 {
+            let app = 10f64.powf(rng.gen_range(-6.0..2.0));
+            let aqq = app * (1.0 + 10f64.powf(rng.gen_range(-14.0..6.0)));
+            // Larger than either branch alone allows, then halved until the pair passes.
+            let mut a = aqq.sqrt() * app.sqrt() * rng.gen_range(0.5..1.0);
+            while needs_rotation(app, aqq, a, 0.0) {
+                a *= 0.5;
+            }
+            second_order_passes += usize::from(a * a > STOP_RHO * STOP_RHO * app * aqq);
+            let h = 0.5 * (aqq - app);
+            let shift = a * a / (h + (h * h + a * a).sqrt());
+            let err = (shift / app).max(shift / aqq);
+            assert!(err <= STOP_RHO * (1.0 + 2.0 * GAP_RATIO), "g = [{app}, {a}; {a}, {aqq}]: relative shift {err}");
+            worst = worst.max(err);
+            assert!(!needs_rotation(app, aqq, 0.0, 0.0), "a diagonal pair is never rotated");
+        }
+        eprintln!("stopping test: relative eigenvalue shift ≤ {worst:.2e} (τ = {STOP_RHO:e}); {second_order_passes} passes by the second-order branch");
+        assert!(second_order_passes > 10_000);
     }
 
     fn trace_of(g: &[[f64; 2]; 2]) -> f64 {
