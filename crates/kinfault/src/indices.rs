@@ -221,16 +221,9 @@ pub struct BatchIndices {
 /// hold. See [`batch_singular_values`] for the method and its accuracy.
 #[inline]
 pub fn batch_singular_value_indices(jac: &JacobianBatch, inv_length: f64, out: &mut BatchIndices) {
-    let mut sv = [[0.0; LANES]; 6];
-    let m = batch_singular_values(jac, inv_length, &mut sv);
-    out.smax = sv[0];
-    out.smin = sv[m - 1];
-    out.product = sv[0];
-    for s in &sv[1..m] {
-        for l in 0..LANES {
-            out.product[l] *= s[l];
-        }
-    }
+    let mut x = [[0.0; LANES]; 6];
+    select::<true>(jac, inv_length, &mut x);
+    (out.smax, out.smin, out.product) = (x[0], x[1], x[2]);
 }
 
 /// The min(6, D_f) singular values of each lane's Jacobian (linear rows scaled by
@@ -269,27 +262,35 @@ pub fn batch_singular_values(jac: &JacobianBatch, inv_length: f64, out: &mut [La
 /// [`batch_singular_values`], also returning the number of Jacobi sweeps run (the largest
 /// over the lanes): `(min(6, D_f), sweeps)`.
 pub fn batch_singular_values_sweeps(jac: &JacobianBatch, inv_length: f64, out: &mut [Lanes; 6]) -> (usize, usize) {
+    select::<false>(jac, inv_length, out)
+}
+
+/// The best copy of the kernel this CPU runs. `INDICES`: write only σ_max, σ_min and ∏σ, to
+/// `out[0..3]` (they need neither the sort nor the square roots of the other singular values);
+/// otherwise every singular value, descending.
+#[inline(always)]
+fn select<const INDICES: bool>(jac: &JacobianBatch, inv_length: f64, out: &mut [Lanes; 6]) -> (usize, usize) {
     #[cfg(all(target_arch = "x86_64", feature = "avx512"))]
     {
         if avx512::available() {
             // SAFETY: the CPU has the features `avx512::dispatch` is compiled for.
-            return unsafe { avx512::dispatch(jac, inv_length, out) };
+            return unsafe { avx512::dispatch::<INDICES>(jac, inv_length, out) };
         }
     }
     #[cfg(all(target_arch = "x86_64", not(all(target_feature = "avx2", target_feature = "fma"))))]
     {
         if avx2_fma::available() {
             // SAFETY: as above.
-            return unsafe { avx2_fma::dispatch(jac, inv_length, out) };
+            return unsafe { avx2_fma::dispatch::<INDICES>(jac, inv_length, out) };
         }
     }
-    portable(jac, inv_length, out)
+    portable::<INDICES>(jac, inv_length, out)
 }
 
 /// The kernel compiled for the build's target features.
 #[inline(never)]
-fn portable(jac: &JacobianBatch, inv_length: f64, out: &mut [Lanes; 6]) -> (usize, usize) {
-    dispatch::<{ cfg!(target_feature = "fma") }, true>(jac, inv_length, out)
+fn portable<const INDICES: bool>(jac: &JacobianBatch, inv_length: f64, out: &mut [Lanes; 6]) -> (usize, usize) {
+    dispatch::<{ cfg!(target_feature = "fma") }, true, INDICES>(jac, inv_length, out)
 }
 
 /// The kernel for each D_f, instantiated with `FMA` (fused multiply–adds) and `SPLIT`
@@ -297,15 +298,19 @@ fn portable(jac: &JacobianBatch, inv_length: f64, out: &mut [Lanes; 6]) -> (usiz
 /// streams when a vector holds LANES/2 values, which hides the latency of the rotations'
 /// dependency chains; with 8-wide vectors it would halve the vector width instead).
 #[inline(always)]
-fn dispatch<const FMA: bool, const SPLIT: bool>(jac: &JacobianBatch, inv_length: f64, out: &mut [Lanes; 6]) -> (usize, usize) {
+fn dispatch<const FMA: bool, const SPLIT: bool, const INDICES: bool>(
+    jac: &JacobianBatch,
+    inv_length: f64,
+    out: &mut [Lanes; 6],
+) -> (usize, usize) {
     match jac.dof {
-        1 => (1, kernel_cols::<1, FMA, SPLIT>(jac, inv_length, out)),
-        2 => (2, kernel_cols::<2, FMA, SPLIT>(jac, inv_length, out)),
-        3 => (3, kernel_cols::<3, FMA, SPLIT>(jac, inv_length, out)),
-        4 => (4, kernel_cols::<4, FMA, SPLIT>(jac, inv_length, out)),
-        5 => (5, kernel_cols::<5, FMA, SPLIT>(jac, inv_length, out)),
-        6 => (6, kernel_cols::<6, FMA, SPLIT>(jac, inv_length, out)),
-        7 => (6, kernel_rows::<FMA, SPLIT>(jac, inv_length, out)),
+        1 => (1, kernel_cols::<1, FMA, SPLIT, INDICES>(jac, inv_length, out)),
+        2 => (2, kernel_cols::<2, FMA, SPLIT, INDICES>(jac, inv_length, out)),
+        3 => (3, kernel_cols::<3, FMA, SPLIT, INDICES>(jac, inv_length, out)),
+        4 => (4, kernel_cols::<4, FMA, SPLIT, INDICES>(jac, inv_length, out)),
+        5 => (5, kernel_cols::<5, FMA, SPLIT, INDICES>(jac, inv_length, out)),
+        6 => (6, kernel_cols::<6, FMA, SPLIT, INDICES>(jac, inv_length, out)),
+        7 => (6, kernel_rows::<FMA, SPLIT, INDICES>(jac, inv_length, out)),
         d => panic!("JacobianBatch: dof {d} not in 1..=7"),
     }
 }
@@ -326,8 +331,8 @@ macro_rules! isa_copy {
             /// ([`available`]).
             #[target_feature(enable = $features)]
             #[inline(never)]
-            pub(super) unsafe fn dispatch(jac: &JacobianBatch, inv_length: f64, out: &mut [Lanes; 6]) -> (usize, usize) {
-                super::dispatch::<true, $split>(jac, inv_length, out)
+            pub(super) unsafe fn dispatch<const INDICES: bool>(jac: &JacobianBatch, inv_length: f64, out: &mut [Lanes; 6]) -> (usize, usize) {
+                super::dispatch::<true, $split, INDICES>(jac, inv_length, out)
             }
         }
     };
@@ -410,7 +415,11 @@ fn row_scale(r: usize, inv_length: f64) -> f64 {
 
 /// D_f ≤ 6: A = J, 6 × M.
 #[inline(always)]
-fn kernel_cols<const M: usize, const FMA: bool, const SPLIT: bool>(jac: &JacobianBatch, inv_length: f64, out: &mut [Lanes; 6]) -> usize {
+fn kernel_cols<const M: usize, const FMA: bool, const SPLIT: bool, const INDICES: bool>(
+    jac: &JacobianBatch,
+    inv_length: f64,
+    out: &mut [Lanes; 6],
+) -> usize {
     let mut st = State::<M>::new();
     let load = |l: usize| {
         let mut a = [[0.0; 6]; M];
@@ -431,12 +440,16 @@ fn kernel_cols<const M: usize, const FMA: bool, const SPLIT: bool>(jac: &Jacobia
             st.start_lane::<6, FMA>(l, load(l));
         }
     }
-    st.finish::<FMA, SPLIT>(out)
+    st.finish::<FMA, SPLIT, INDICES>(out)
 }
 
 /// D_f = 7: A = Jᵀ, 7 × 6 (σ(J) = σ(Jᵀ)).
 #[inline(always)]
-fn kernel_rows<const FMA: bool, const SPLIT: bool>(jac: &JacobianBatch, inv_length: f64, out: &mut [Lanes; 6]) -> usize {
+fn kernel_rows<const FMA: bool, const SPLIT: bool, const INDICES: bool>(
+    jac: &JacobianBatch,
+    inv_length: f64,
+    out: &mut [Lanes; 6],
+) -> usize {
     let mut st = State::<6>::new();
     let load = |l: usize| {
         let mut a = [[0.0; 7]; 6];
@@ -458,7 +471,7 @@ fn kernel_rows<const FMA: bool, const SPLIT: bool>(jac: &JacobianBatch, inv_leng
             st.start_lane::<7, FMA>(l, load(l));
         }
     }
-    st.finish::<FMA, SPLIT>(out)
+    st.finish::<FMA, SPLIT, INDICES>(out)
 }
 
 /// τ, the relative accuracy the stopping test of [`needs_rotation`] asks of each pair: with
@@ -573,7 +586,8 @@ impl<const M: usize> State<M> {
     }
 
     /// Sweeps until every lane has converged (or [`MAX_SWEEPS`]), then the singular values,
-    /// descending, into `out`. Returns the sweeps run.
+    /// descending, into `out`, or with `INDICES` σ_max, σ_min and ∏σ into `out[0..3]`.
+    /// Returns the sweeps run.
     ///
     /// After the first sweeps few pairs still fail the stopping test in any lane, so these
     /// sweeps go pair by pair and skip a rotation no lane needs; a sweep that rotates nothing
@@ -582,7 +596,7 @@ impl<const M: usize> State<M> {
     /// its chain of square roots and divisions costs more than the rotations saved; τ = 10⁻¹⁰
     /// would save only ~3 % of the rotations.)
     #[inline(always)]
-    fn finish<const FMA: bool, const SPLIT: bool>(&mut self, out: &mut [Lanes; 6]) -> usize {
+    fn finish<const FMA: bool, const SPLIT: bool, const INDICES: bool>(&mut self, out: &mut [Lanes; 6]) -> usize {
         let mut sweeps = first_sweeps(M);
         while sweeps < MAX_SWEEPS {
             let mut rotated = false;
@@ -600,16 +614,34 @@ impl<const M: usize> State<M> {
             sweeps += 1;
         }
         for l in 0..LANES {
-            let mut sv = [0.0; 6];
+            let mut lambda = [0.0; 6];
             for i in 0..M {
                 // Negative rounding noise → 0; NaN stays NaN.
                 let x = self.g[i][i][l];
-                let x = if x > 0.0 || x.is_nan() { x } else { 0.0 };
-                sv[i] = x.sqrt() * self.unscale[l];
+                lambda[i] = if x > 0.0 || x.is_nan() { x } else { 0.0 };
             }
-            sort_descending::<M>(&mut sv);
-            for i in 0..M {
-                out[i][l] = sv[i];
+            let u = self.unscale[l];
+            if INDICES {
+                // NaN wins every comparison, as in the sort.
+                let (mut max, mut min, mut prod, mut um) = (lambda[0], lambda[0], lambda[0], u);
+                for &x in &lambda[1..M] {
+                    max = if x > max || x.is_nan() { x } else { max };
+                    min = if x < min || x.is_nan() { x } else { min };
+                    prod *= x;
+                    um *= u;
+                }
+                out[0][l] = max.sqrt() * u;
+                out[1][l] = min.sqrt() * u;
+                out[2][l] = prod.sqrt() * um;
+            } else {
+                let mut sv = [0.0; 6];
+                for i in 0..M {
+                    sv[i] = lambda[i].sqrt() * u;
+                }
+                sort_descending::<M>(&mut sv);
+                for i in 0..M {
+                    out[i][l] = sv[i];
+                }
             }
         }
         sweeps
@@ -881,14 +913,14 @@ mod batch_tests {
 
     /// The public entry point and every compiled copy of the kernel this CPU can run.
     fn paths() -> Vec<(&'static str, Path)> {
-        let mut p: Vec<(&'static str, Path)> = vec![("public", batch_singular_values_sweeps), ("portable", portable)];
+        let mut p: Vec<(&'static str, Path)> = vec![("public", batch_singular_values_sweeps), ("portable", portable::<false>)];
         #[cfg(all(target_arch = "x86_64", not(all(target_feature = "avx2", target_feature = "fma"))))]
         if avx2_fma::available() {
-            p.push(("avx2_fma", |j, i, o| unsafe { avx2_fma::dispatch(j, i, o) }));
+            p.push(("avx2_fma", |j, i, o| unsafe { avx2_fma::dispatch::<false>(j, i, o) }));
         }
         #[cfg(all(target_arch = "x86_64", feature = "avx512"))]
         if avx512::available() {
-            p.push(("avx512", |j, i, o| unsafe { avx512::dispatch(j, i, o) }));
+            p.push(("avx512", |j, i, o| unsafe { avx512::dispatch::<false>(j, i, o) }));
         }
         p
     }
@@ -1070,10 +1102,11 @@ mod batch_tests {
                     assert!(bmin <= 1e-5 * smax, "{name}: σ_min {bmin} at a singularity (σ_max {smax})");
                     assert!(bprod <= 1e-5 * smax.powi(m as i32));
                 }
-                // The indices agree with the singular values (bit for bit on the public path).
+                // The indices agree with the singular values (σ bit for bit, ∏σ to rounding,
+                // on the public path).
                 if name.starts_with("public") {
                     assert_eq!((ind.smax[l], ind.smin[l]), (bmax, bmin));
-                    assert_eq!(ind.product[l], bprod);
+                    assert!(rel(ind.product[l], bprod) <= 16.0 * f64::EPSILON, "{name}: ∏σ {} vs {bprod}", ind.product[l]);
                 }
             }
         }
@@ -1222,6 +1255,56 @@ mod batch_tests {
 
     fn trace_of(g: &[[f64; 2]; 2]) -> f64 {
         g[0][0].abs() + g[1][1].abs()
+    }
+
+    #[test]
+    fn indices_output_matches_the_singular_values() {
+        // The kernel's `INDICES` output (σ_max, σ_min, ∏σ without the sort) against its full
+        // output, on every compiled copy: σ_max and σ_min bit for bit, ∏σ to rounding.
+        type IndexPath = fn(&JacobianBatch, f64, &mut [Lanes; 6]) -> (usize, usize);
+        let mut copies: Vec<(&str, Path, IndexPath)> = vec![("portable", portable::<false>, portable::<true>)];
+        #[cfg(all(target_arch = "x86_64", not(all(target_feature = "avx2", target_feature = "fma"))))]
+        if avx2_fma::available() {
+            copies.push((
+                "avx2_fma",
+                |j, i, o| unsafe { avx2_fma::dispatch::<false>(j, i, o) },
+                |j, i, o| unsafe { avx2_fma::dispatch::<true>(j, i, o) },
+            ));
+        }
+        #[cfg(all(target_arch = "x86_64", feature = "avx512"))]
+        if avx512::available() {
+            copies.push((
+                "avx512",
+                |j, i, o| unsafe { avx512::dispatch::<false>(j, i, o) },
+                |j, i, o| unsafe { avx512::dispatch::<true>(j, i, o) },
+            ));
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(23);
+        for (name, full, indices) in copies {
+            for d in 1..=7 {
+                for kind in 0..5 {
+                    let mats: Vec<_> = (0..LANES * 20).map(|_| random_matrix(d, kind, &mut rng)).collect();
+                    for chunk in mats.chunks(LANES) {
+                        let batch = pack(chunk);
+                        let (mut sv, mut x) = ([[0.0; LANES]; 6], [[0.0; LANES]; 6]);
+                        let (m, _) = full(&batch, 0.3, &mut sv);
+                        assert_eq!(indices(&batch, 0.3, &mut x).0, m);
+                        for l in 0..LANES {
+                            let prod: f64 = (0..m).map(|i| sv[i][l]).product();
+                            assert_eq!(x[0][l], sv[0][l], "{name} D = {d}: σ_max");
+                            assert_eq!(x[1][l], sv[m - 1][l], "{name} D = {d}: σ_min");
+                            assert!(rel(x[2][l], prod) <= 16.0 * f64::EPSILON, "{name} D = {d}: ∏σ {} vs {prod}", x[2][l]);
+                        }
+                    }
+                }
+            }
+        }
+        // And the public entry point is that output.
+        let batch = pack(&arm_jacobians(&preset("ssrms-5m").unwrap(), LANES, &mut rng));
+        let (mut x, mut out) = ([[0.0; LANES]; 6], BatchIndices::default());
+        select::<true>(&batch, 0.1, &mut x);
+        batch_singular_value_indices(&batch, 0.1, &mut out);
+        assert_eq!((out.smax, out.smin, out.product), (x[0], x[1], x[2]));
     }
 
     #[test]
