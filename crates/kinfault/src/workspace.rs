@@ -347,12 +347,13 @@ pub(crate) fn chunk_indices(
     // A numerically singular sample is exactly singular (as in `LocalIndices`): rounding must
     // not hand a structurally singular arm tiny non-zero s and ŝ_G, which a reciprocal cost
     // transform would turn into the best values of a sweep.
-    let mut put = |i: usize, smin: f64, smax: f64, prod: f64| {
+    #[inline(always)]
+    fn put(s: &mut f64, k: &mut f64, w: &mut f64, smin: f64, smax: f64, prod: f64) {
         let regular = smin > SINGULAR_TOLERANCE * smax;
-        s[i] = if regular { smin } else { 0.0 };
-        k[i] = if regular { smax / smin } else { f64::INFINITY };
-        w[i] = if regular { prod } else { 0.0 };
-    };
+        *s = if regular { smin } else { 0.0 };
+        *k = if regular { smax / smin } else { f64::INFINITY };
+        *w = if regular { prod } else { 0.0 };
+    }
     if dof > 7 {
         let mut lanes = vec![[[0.0; LANES]; 6]; dof];
         let mut big = vec![[0.0; 6]; dof];
@@ -364,18 +365,27 @@ pub(crate) fn chunk_indices(
                 }
                 let mut sv = [0.0; 6];
                 let m = gram_singular_values(&big, inv_length, &mut sv);
-                put(g + l, sv[m - 1], sv[0], sv[..m].iter().product());
+                let i = g + l;
+                put(&mut s[i], &mut k[i], &mut w[i], sv[m - 1], sv[0], sv[..m].iter().product());
             }
         }
         return;
     }
     let mut batch = JacobianBatch::new(dof);
     let mut out = BatchIndices::default();
-    for g in (0..n).step_by(LANES) {
-        jacobians(g, &mut batch.cols[..dof]);
+    let lanes = s.chunks_mut(LANES).zip(k.chunks_mut(LANES)).zip(w.chunks_mut(LANES));
+    for (g, ((s, k), w)) in lanes.enumerate() {
+        jacobians(g * LANES, &mut batch.cols[..dof]);
         batch_singular_value_indices(&batch, inv_length, &mut out);
-        for l in 0..LANES.min(n - g) {
-            put(g + l, out.smin[l], out.smax[l], out.product[l]);
+        if let (Ok(s), Ok(k), Ok(w)) = (<&mut Lanes>::try_from(&mut *s), <&mut Lanes>::try_from(&mut *k), <&mut Lanes>::try_from(&mut *w)) {
+            // A whole batch: one vector loop (the divisions k = σ_max / σ_min included).
+            for l in 0..LANES {
+                put(&mut s[l], &mut k[l], &mut w[l], out.smin[l], out.smax[l], out.product[l]);
+            }
+        } else {
+            for l in 0..s.len() {
+                put(&mut s[l], &mut k[l], &mut w[l], out.smin[l], out.smax[l], out.product[l]);
+            }
         }
     }
 }
