@@ -115,11 +115,20 @@ pub struct JointSpaceMeans {
     pub condition_number_std: f64,
 }
 
+/// The positions of [`LANES`] consecutive samples, axis by axis: lane loops store and load
+/// them as whole vectors, and a 2-D grid reads x and y without touching z (a cache line of
+/// its own, by the alignment).
+#[repr(C, align(64))]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PointBlock(pub [Lanes; 3]);
+
 /// Per-sample points in structure-of-arrays layout, reused across evaluations.
 #[derive(Default, Clone)]
 pub struct Points {
-    /// 2-D: (r, h, 0); 3-D: (x, y, z), in the first moving joint's frame.
-    pub coords: Vec<[f64; 3]>,
+    /// 2-D: (r, h, 0); 3-D: (x, y, z), in the first moving joint's frame; sample i is lane
+    /// i mod [`LANES`] of block i / [`LANES`] (see [`Points::point`]). Lanes past the last
+    /// sample are not part of the points.
+    pub coords: Vec<PointBlock>,
     pub bins: Vec<u32>,
     pub s: Vec<f64>,
     pub k: Vec<f64>,
@@ -133,7 +142,7 @@ pub struct Points {
 impl Points {
     /// Sizes every column for `n` samples (unused columns are simply not written).
     pub fn resize(&mut self, n: usize) {
-        self.coords.resize(n, [0.0; 3]);
+        self.coords.resize(n.div_ceil(LANES), PointBlock::default());
         self.bins.resize(n, 0);
         self.s.resize(n, 0.0);
         self.k.resize(n, 0.0);
@@ -141,11 +150,25 @@ impl Points {
     }
 
     pub fn len(&self) -> usize {
-        self.coords.len()
+        self.bins.len()
     }
 
     pub fn is_empty(&self) -> bool {
-        self.coords.is_empty()
+        self.bins.is_empty()
+    }
+
+    /// The coordinates of sample `i`.
+    pub fn point(&self, i: usize) -> [f64; 3] {
+        let b = &self.coords[i / LANES].0;
+        let l = i % LANES;
+        [b[0][l], b[1][l], b[2][l]]
+    }
+
+    pub fn set_point(&mut self, i: usize, p: [f64; 3]) {
+        let b = &mut self.coords[i / LANES].0;
+        for a in 0..3 {
+            b[a][i % LANES] = p[a];
+        }
     }
 }
 
@@ -279,25 +302,23 @@ impl Frame {
         Frame { axisymmetric: model.is_axisymmetric(ranges), axis, e1, e2, partition }
     }
 
-    /// Writes the coordinates of [`LANES`] tool positions `p` into the first (up to) [`LANES`]
-    /// entries of `coords`, and with `orientation = Some((d, w))` (the tool's roll axis and the
-    /// partition's perpendicular) their orientation bins into `bins`; all in the first moving
-    /// joint's frame. An axisymmetric frame reduces positions to (r, h) and turns the
+    /// Writes the coordinates of [`LANES`] tool positions `p` into `block`, and with
+    /// `orientation = Some((d, w))` (the tool's roll axis and the partition's perpendicular)
+    /// their orientation bins into the first (up to) [`LANES`] entries of `bins`; all in the
+    /// first moving joint's frame. An axisymmetric frame reduces positions to (r, h) and turns the
     /// orientations back by the azimuth.
     #[inline(always)]
     pub(crate) fn put_lanes(
         &self,
         p: &[Lanes; 3],
         orientation: Option<(&[Lanes; 3], &[Lanes; 3])>,
-        coords: &mut [[f64; 3]],
+        block: &mut PointBlock,
         bins: &mut [u32],
     ) {
-        let n = LANES.min(coords.len());
+        let n = LANES.min(bins.len());
         let (mut c, mut s) = ([1.0; LANES], [0.0; LANES]);
         if self.axisymmetric {
-            // The arithmetic on whole lanes, then the stores (a conditional store into the
-            // interleaved coordinates kept the whole loop scalar).
-            let (mut rs, mut hs) = ([0.0; LANES], [0.0; LANES]);
+            let mut out = [[0.0; LANES]; 3];
             for l in 0..LANES {
                 let p = [p[0][l], p[1][l], p[2][l]];
                 let (h, x1, x2) = (dot(&p, &self.axis), dot(&p, &self.e1), dot(&p, &self.e2));
@@ -305,15 +326,11 @@ impl Frame {
                 if orientation.is_some() {
                     (c[l], s[l]) = if r > 0.0 { (x1 / r, -x2 / r) } else { (1.0, 0.0) };
                 }
-                (rs[l], hs[l]) = (r, h);
+                (out[0][l], out[1][l]) = (r, h);
             }
-            for (l, slot) in coords.iter_mut().enumerate().take(n) {
-                *slot = [rs[l], hs[l], 0.0];
-            }
+            block.0 = out;
         } else {
-            for (l, slot) in coords.iter_mut().enumerate().take(n) {
-                *slot = [p[0][l], p[1][l], p[2][l]];
-            }
+            block.0 = *p;
         }
         if let Some((d, w)) = orientation {
             let b = if self.axisymmetric {
@@ -413,7 +430,7 @@ pub fn fill_points(model: &Model, ranges: &[JointRange], samples: &JointSamples,
     let dof = model.dof();
     let Points { coords, bins, s, k, w, .. } = points;
     coords
-        .par_chunks_mut(CHUNK)
+        .par_chunks_mut(CHUNK / LANES)
         .zip(bins.par_chunks_mut(CHUNK))
         .zip(s.par_chunks_mut(CHUNK).zip(k.par_chunks_mut(CHUNK)).zip(w.par_chunks_mut(CHUNK)))
         .enumerate()
@@ -442,18 +459,18 @@ struct Fill<'a> {
 }
 
 impl Fill<'_> {
-    /// The chunk of samples `base..base + coords.len()`; `sin`, `cos` are scratch.
+    /// The chunk of samples `base..base + bins.len()`; `sin`, `cos` are scratch.
     #[inline(always)]
     fn chunk(
         &self,
         base: usize,
-        coords: &mut [[f64; 3]],
+        coords: &mut [PointBlock],
         bins: &mut [u32],
         [s, k, w]: [&mut [f64]; 3],
         sin: &mut [Lanes],
         cos: &mut [Lanes],
     ) {
-        let len = coords.len();
+        let len = bins.len();
         if self.opts.indices {
             chunk_indices(
                 self.chain.dof(),
@@ -465,14 +482,14 @@ impl Fill<'_> {
                 |g, jac| {
                     self.trig(base + g, base + len - 1, sin, cos);
                     let tool = self.chain.jacobian_lanes(&self.start, sin, cos, jac);
-                    self.put(&tool, &mut coords[g..], &mut bins[g..]);
+                    self.put(&tool, &mut coords[g / LANES], &mut bins[g..]);
                 },
             );
         } else {
             for g in (0..len).step_by(LANES) {
                 self.trig(base + g, base + len - 1, sin, cos);
                 let tool = self.chain.forward_lanes(&self.start, sin, cos);
-                self.put(&tool, &mut coords[g..], &mut bins[g..]);
+                self.put(&tool, &mut coords[g / LANES], &mut bins[g..]);
             }
         }
     }
@@ -492,12 +509,12 @@ impl Fill<'_> {
         }
     }
 
-    /// The points of the tool poses `tool`, into the first (up to) [`LANES`] slots.
+    /// The points of the tool poses `tool`, into `block` and the first (up to) [`LANES`] bins.
     #[inline(always)]
-    fn put(&self, tool: &PoseLanes, coords: &mut [[f64; 3]], bins: &mut [u32]) {
+    fn put(&self, tool: &PoseLanes, block: &mut PointBlock, bins: &mut [u32]) {
         let part = &self.frame.partition;
         let orientation = self.orientation.then(|| (tool.rotate_vector(&part.roll), tool.rotate_vector(&part.perp)));
-        self.frame.put_lanes(&tool.p, orientation.as_ref().map(|(d, w)| (d, w)), coords, bins);
+        self.frame.put_lanes(&tool.p, orientation.as_ref().map(|(d, w)| (d, w)), block, bins);
     }
 }
 
@@ -545,6 +562,26 @@ impl Grid {
             idx = idx * self.dims[a] + i;
         }
         idx as u32
+    }
+
+    /// [`Grid::cell`] of the [`LANES`] points of a block, as one lane loop.
+    #[inline(always)]
+    fn cells_lanes<const D: usize>(&self, b: &PointBlock) -> [u32; LANES] {
+        // In floating point (exact: integers below 2⁵³), one conversion per point: the same
+        // cell as `cell`, the coordinates being ≥ lo.
+        let inv = 1.0 / self.delta;
+        let mut idx = [0.0f64; LANES];
+        for a in (0..D).rev() {
+            let (top, dim) = ((self.dims[a] - 1) as f64, self.dims[a] as f64);
+            for l in 0..LANES {
+                let i = ((b.0[a][l] - self.lo[a]) * inv).trunc();
+                let i = if i < top { i } else { top };
+                idx[l] = idx[l] * dim + i;
+            }
+        }
+        // An integer below 2³² plus 2⁵² has it in the low bits of its representation (a
+        // saturating `as u32` costs more than the rest of the loop).
+        idx.map(|i| (i + 4_503_599_627_370_496.0).to_bits() as u32)
     }
 
     fn coords_of(&self, cell: u32) -> [usize; 3] {
@@ -598,39 +635,38 @@ impl Grid {
 }
 
 fn bounding_box(points: &Points, dim: usize, axisymmetric: bool) -> ([f64; 3], [f64; 3]) {
-    // Over the flat coordinates, 8 points (24 values) at a time: value v·8 + l of a block is
-    // coordinate (v·8 + l) mod 3, so each accumulator lane sees one coordinate.
-    let flat = points.coords.as_flattened();
+    let n = points.len();
+    let full = &points.coords[..n / LANES];
     let (mut lo, mut hi) = simd::run(
         #[inline(always)]
         || {
             let (mut lo, mut hi) = ([[f64::INFINITY; LANES]; 3], [[f64::NEG_INFINITY; LANES]; 3]);
-            let blocks = flat.chunks_exact(3 * LANES);
-            let rest = blocks.remainder();
-            for b in blocks {
-                for v in 0..3 {
+            for b in full {
+                for a in 0..3 {
                     for l in 0..LANES {
-                        let x = b[v * LANES + l];
-                        lo[v][l] = if x < lo[v][l] { x } else { lo[v][l] };
-                        hi[v][l] = if x > hi[v][l] { x } else { hi[v][l] };
+                        let x = b.0[a][l];
+                        lo[a][l] = if x < lo[a][l] { x } else { lo[a][l] };
+                        hi[a][l] = if x > hi[a][l] { x } else { hi[a][l] };
                     }
                 }
             }
             let (mut out_lo, mut out_hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
-            for v in 0..3 {
+            for a in 0..3 {
                 for l in 0..LANES {
-                    let a = (v * LANES + l) % 3;
-                    out_lo[a] = out_lo[a].min(lo[v][l]);
-                    out_hi[a] = out_hi[a].max(hi[v][l]);
+                    out_lo[a] = out_lo[a].min(lo[a][l]);
+                    out_hi[a] = out_hi[a].max(hi[a][l]);
                 }
-            }
-            for (j, &x) in rest.iter().enumerate() {
-                out_lo[j % 3] = out_lo[j % 3].min(x);
-                out_hi[j % 3] = out_hi[j % 3].max(x);
             }
             (out_lo, out_hi)
         },
     );
+    for i in full.len() * LANES..n {
+        let p = points.point(i);
+        for a in 0..3 {
+            lo[a] = lo[a].min(p[a]);
+            hi[a] = hi[a].max(p[a]);
+        }
+    }
     if axisymmetric {
         lo[0] = 0.0;
     }
@@ -658,17 +694,13 @@ fn count_cells(grid: &Grid, points: &Points, counts: &mut Vec<u32>, cell_of: &mu
     // Cells of LANES points at a time (vectorised), then the counts one by one. The dimension
     // as a constant lets the cell computation unroll.
     fn run<const D: usize>(grid: &Grid, points: &Points, counts: &mut [u32], cell_of: &mut [u32], occupied: &mut Vec<u32>) {
-        let blocks = points.coords.chunks_exact(LANES);
-        let rest = blocks.remainder();
-        let mut slots = cell_of.chunks_exact_mut(LANES);
+        let n = points.len();
+        let full = n / LANES;
         simd::run(
             #[inline(always)]
             || {
-                for (ps, slot) in blocks.zip(&mut slots) {
-                    let cells: [u32; LANES] = std::array::from_fn(
-                        #[inline(always)]
-                        |l| grid.cell::<D>(&ps[l]),
-                    );
+                for (b, slot) in points.coords[..full].iter().zip(cell_of.chunks_exact_mut(LANES)) {
+                    let cells = grid.cells_lanes::<D>(b);
                     slot.copy_from_slice(&cells);
                     for c in cells {
                         tally(counts, occupied, c);
@@ -676,9 +708,9 @@ fn count_cells(grid: &Grid, points: &Points, counts: &mut Vec<u32>, cell_of: &mu
                 }
             },
         );
-        for (p, slot) in rest.iter().zip(slots.into_remainder()) {
-            *slot = grid.cell::<D>(p);
-            tally(counts, occupied, *slot);
+        for i in full * LANES..n {
+            cell_of[i] = grid.cell::<D>(&points.point(i));
+            tally(counts, occupied, cell_of[i]);
         }
     }
     if grid.dim == 2 {
@@ -967,7 +999,7 @@ mod tests {
         let mut p = Points { dof: 7, ..Default::default() };
         p.resize(n);
         for i in 0..n {
-            p.coords[i] = [rng.gen_range(0.0..3.0), rng.gen_range(-2.0..2.0), rng.gen_range(-1.0..1.0)];
+            p.set_point(i, [rng.gen_range(0.0..3.0), rng.gen_range(-2.0..2.0), rng.gen_range(-1.0..1.0)]);
             p.s[i] = 0.125;
             p.k[i] = if i % 2 == 0 { f64::INFINITY } else { 2e3 };
             p.w[i] = 0.0;
@@ -980,6 +1012,40 @@ mod tests {
         assert_eq!(r.min_singular_value_std, 0.0);
         assert_eq!(r.joint_space.condition_number_std, 0.0);
         assert_eq!(r.condition_clamped_fraction, 1.0);
+    }
+
+    #[test]
+    fn lane_cells_agree_with_the_scalar_cell() {
+        // Blocks of random points, some on the box's faces and cell edges, on 2-D and 3-D
+        // grids whose last cells are clamped (hi beyond the last whole cell).
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
+        let (lo, hi) = ([0.0, -2.0, -1.0], [3.0, 2.0, 1.0]);
+        for dim in [2, 3] {
+            for delta in [0.07, 0.25, 0.5, 1.3] {
+                let grid = Grid::new(dim, delta, lo, hi);
+                for _ in 0..2000 {
+                    let mut b = PointBlock::default();
+                    for a in 0..3 {
+                        for l in 0..LANES {
+                            b.0[a][l] = match rng.gen_range(0..4) {
+                                0 => lo[a],
+                                1 => hi[a],
+                                2 => lo[a] + delta * rng.gen_range(0..8) as f64,
+                                _ => rng.gen_range(lo[a]..hi[a]),
+                            }
+                            .min(hi[a]);
+                        }
+                    }
+                    let cells = if dim == 2 { grid.cells_lanes::<2>(&b) } else { grid.cells_lanes::<3>(&b) };
+                    for l in 0..LANES {
+                        let p = [b.0[0][l], b.0[1][l], b.0[2][l]];
+                        let one = if dim == 2 { grid.cell::<2>(&p) } else { grid.cell::<3>(&p) };
+                        assert_eq!(cells[l], one, "dim {dim}, Δ {delta}, {p:?}");
+                        assert!((one as usize) < grid.cells());
+                    }
+                }
+            }
+        }
     }
 
     #[test]

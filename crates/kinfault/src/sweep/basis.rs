@@ -27,7 +27,7 @@ use crate::model::{JointRange, Model};
 use crate::sampling::JointSamples;
 use crate::simd;
 use crate::sweep::{invariance, Invariance};
-use crate::workspace::{chunk_indices, EvalOptions, Frame, Points, CHUNK};
+use crate::workspace::{chunk_indices, EvalOptions, Frame, PointBlock, Points, CHUNK};
 use rayon::prelude::*;
 
 /// A vector turning with the swept joint: `Rot(a, θ)·v = par + cos θ·perp + sin θ·cr`.
@@ -289,7 +289,7 @@ impl SweepBasis {
             p.dof = self.dof;
             let Points { coords, bins, s, k, w, .. } = p;
             let parts = coords
-                .chunks_mut(CHUNK)
+                .chunks_mut(CHUNK / LANES)
                 .zip(bins.chunks_mut(CHUNK))
                 .zip(s.chunks_mut(CHUNK).zip(k.chunks_mut(CHUNK)).zip(w.chunks_mut(CHUNK)));
             for (list, ((coords, bins), ((s, k), w))) in work.iter_mut().zip(parts) {
@@ -314,8 +314,8 @@ impl SweepBasis {
     fn fill_chunk(&self, first: usize, c: f64, s: f64, out: ChunkOut) {
         let ChunkOut { coords, bins, s: smin, k, w } = out;
         if !self.indices {
-            for g in 0..groups(coords.len()) {
-                self.put(first + g, c, s, &mut coords[g * LANES..], &mut bins[g * LANES..]);
+            for g in 0..groups(bins.len()) {
+                self.put(first + g, c, s, &mut coords[g], &mut bins[g * LANES..]);
             }
             return;
         }
@@ -329,7 +329,7 @@ impl SweepBasis {
             #[inline(always)]
             |i, jac| {
                 let g = i / LANES;
-                self.put(first + g, c, s, &mut coords[i..], &mut bins[i..]);
+                self.put(first + g, c, s, &mut coords[g], &mut bins[i..]);
                 // Copies in and out of locals: LLVM cannot tell that `jac` and the basis do not
                 // overlap, and left the lane loop scalar when it read and wrote them directly.
                 let t = self.tool[first + g];
@@ -356,22 +356,23 @@ impl SweepBasis {
         );
     }
 
-    /// Positions (and orientation bins) of group `g` into the first (up to) [`LANES`] slots.
+    /// Positions of group `g` into `block` (and orientation bins into the first, up to
+    /// [`LANES`], slots of `bins`).
     #[inline(always)]
-    fn put(&self, g: usize, c: f64, s: f64, coords: &mut [[f64; 3]], bins: &mut [u32]) {
+    fn put(&self, g: usize, c: f64, s: f64, block: &mut PointBlock, bins: &mut [u32]) {
         let p = self.position[g].at(c, s);
         if self.orientation {
             let [d, w] = &self.roll[g];
-            self.frame.put_lanes(&p, Some((&d.at(c, s), &w.at(c, s))), coords, bins);
+            self.frame.put_lanes(&p, Some((&d.at(c, s), &w.at(c, s))), block, bins);
         } else {
-            self.frame.put_lanes(&p, None, coords, bins);
+            self.frame.put_lanes(&p, None, block, bins);
         }
     }
 }
 
 /// One chunk of one angle's points.
 struct ChunkOut<'a> {
-    coords: &'a mut [[f64; 3]],
+    coords: &'a mut [PointBlock],
     bins: &'a mut [u32],
     s: &'a mut [f64],
     k: &'a mut [f64],
@@ -415,7 +416,7 @@ mod tests {
                 let mut bin_mismatch = 0;
                 for j in 0..samples.len() {
                     for a in 0..3 {
-                        assert!((fast.coords[j][a] - slow.coords[j][a]).abs() < 1e-9, "joint {i} angle {angle} sample {j}");
+                        assert!((fast.point(j)[a] - slow.point(j)[a]).abs() < 1e-9, "joint {i} angle {angle} sample {j}");
                     }
                     let rel = |x: f64, y: f64| (x - y).abs() / y.abs().max(1e-300);
                     // Singular values from a Gram matrix carry a relative rounding error of
