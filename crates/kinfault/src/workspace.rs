@@ -116,9 +116,10 @@ pub struct JointSpaceMeans {
 }
 
 /// The positions of [`LANES`] consecutive samples, axis by axis: lane loops store and load
-/// them as whole vectors, and a 2-D grid reads x and y without touching z (a cache line of
-/// its own, by the alignment).
-#[repr(C, align(64))]
+/// them as whole vectors, and a 2-D grid reads x and y and not z. (Aligned to 64 bytes, z
+/// would have cache lines of its own, but glibc keeps aligned allocations of this size on
+/// its heap: peak memory of `paper` 290 → 550 MB, for no measurable speed.)
+#[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct PointBlock(pub [Lanes; 3]);
 
