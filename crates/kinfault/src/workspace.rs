@@ -165,6 +165,7 @@ impl Points {
         [b[0][l], b[1][l], b[2][l]]
     }
 
+    /// Sets the coordinates of sample `i` (for points made by hand, as in the tests).
     pub fn set_point(&mut self, i: usize, p: [f64; 3]) {
         let b = &mut self.coords[i / LANES].0;
         for a in 0..3 {
