@@ -233,9 +233,9 @@ pub fn batch_singular_value_indices(jac: &JacobianBatch, inv_length: f64, out: &
 /// columns; QR with column pivoting by modified Gram–Schmidt, A P = Q R (only R is formed,
 /// as accurately as by Householder QR); the Gram matrix G = R Rᵀ (m × m,
 /// scaled by a power of 4); two-sided Jacobi sweeps on G in a round-robin order, rotating a
-/// pair until it passes the stopping test (`needs_rotation`) (its off-diagonal entry
-/// small against the diagonal, or against the gap between the two diagonal entries) and no
-/// pair of any lane needs it (at most [`MAX_SWEEPS`]; 4 for arm Jacobians), skipping in the
+/// pair until it passes the stopping test `needs_rotation` (its off-diagonal entry small
+/// against the diagonal, or against the gap between the two diagonal entries) and no pair
+/// of any lane needs it (at most [`MAX_SWEEPS`]; 4 for arm Jacobians), skipping in the
 /// later sweeps a rotation that no lane of the batch needs; σ_i = √λ_i.
 ///
 /// Accuracy: the pivoting grades the rows of R, so G = D H D with H well conditioned, and
