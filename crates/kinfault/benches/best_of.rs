@@ -5,13 +5,14 @@
 //! the fastest repetition is what the code costs when nothing else runs, and moves by a few
 //! per cent. docs/PERFORMANCE.md gives both.
 
-use kinfault::indices::{batch_singular_value_indices, BatchIndices, JacobianBatch, LANES};
-use kinfault::kinematics::{Chain, Data, Pose};
+mod common;
+
+use common::{jacobians, kernel_arms, pack};
+use kinfault::indices::{batch_singular_value_indices, BatchIndices, LANES};
 use kinfault::model::{load, Model};
 use kinfault::sampling::JointSamples;
 use kinfault::sweep::{SweepBasis, ANGLE_BLOCK};
 use kinfault::workspace::{estimate, fill_points, EvalOptions, GridScratch, Points};
-use rand::{Rng, SeedableRng};
 use std::hint::black_box;
 use std::time::Instant;
 
@@ -24,24 +25,6 @@ fn best<R>(reps: usize, mut f: impl FnMut() -> R) -> f64 {
             t.elapsed().as_secs_f64()
         })
         .fold(f64::INFINITY, f64::min)
-}
-
-/// Jacobians of `model` at `n` random configurations, packed in lanes.
-fn jacobian_batches(model: &Model, n: usize) -> Vec<JacobianBatch> {
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(42);
-    let chain = Chain::new(model);
-    let mut data = Data::new(&chain);
-    (0..n / LANES)
-        .map(|_| {
-            let mut b = JacobianBatch::new(model.joints.len());
-            for l in 0..LANES {
-                let q: Vec<f64> = model.joints.iter().map(|j| rng.gen_range(j.limits.min..j.limits.max)).collect();
-                chain.jacobian_from(&Pose::IDENTITY, &q, &mut data);
-                b.set_lane(l, &data.jac);
-            }
-            b
-        })
-        .collect()
 }
 
 fn report(what: &str, seconds: f64, elements: usize) {
@@ -64,10 +47,9 @@ fn main() {
 
     // The singular-value kernel alone, on prepacked batches of Jacobians at random
     // configurations (as `benches/jacobi.rs`): the healthy arm, J3 locked, J3 and J5 locked.
-    let dof6 = model.locked_at(3, 0.4).unwrap();
-    let dof5 = dof6.locked_at(5, -0.7).unwrap();
-    for (name, m) in [("D_f = 7", model.clone()), ("D_f = 6", dof6), ("D_f = 5", dof5)] {
-        let batches = jacobian_batches(&m, 4096);
+    for (dof, m) in kernel_arms(&model) {
+        let name = format!("D_f = {dof}");
+        let batches = pack(&jacobians(&m, 4096));
         let inv_length = 1.0 / m.link_length_sum();
         let t = best(2000, || {
             let mut out = BatchIndices::default();

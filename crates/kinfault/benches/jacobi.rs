@@ -9,47 +9,20 @@
 //! (the AVX-512 copy of the kernel), and `RUSTFLAGS="-C target-cpu=native"` with its own
 //! `CARGO_TARGET_DIR`.
 
+mod common;
+
+use common::{jacobians, kernel_arms, pack};
 use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use kinfault::indices::{batch_singular_value_indices, gram_singular_values, BatchIndices, JacobianBatch, LANES};
-use kinfault::kinematics::{Chain, Data, Pose};
 use kinfault::model::preset;
-use kinfault::Model;
-use rand::{Rng, SeedableRng};
 
 const N: usize = 4096;
-
-fn jacobians(model: &Model, n: usize) -> Vec<Vec<[f64; 6]>> {
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(42);
-    let chain = Chain::new(model);
-    let mut data = Data::new(&chain);
-    (0..n)
-        .map(|_| {
-            let q: Vec<f64> = model.joints.iter().map(|j| rng.gen_range(j.limits.min..j.limits.max)).collect();
-            chain.jacobian_from(&Pose::IDENTITY, &q, &mut data);
-            data.jac.clone()
-        })
-        .collect()
-}
-
-fn pack(jacs: &[Vec<[f64; 6]>]) -> Vec<JacobianBatch> {
-    jacs.chunks(LANES)
-        .map(|chunk| {
-            let mut b = JacobianBatch::new(chunk[0].len());
-            for (l, j) in chunk.iter().enumerate() {
-                b.set_lane(l, j);
-            }
-            b
-        })
-        .collect()
-}
 
 fn bench(c: &mut Criterion) {
     let arm = preset("ssrms-5m").unwrap();
     let inv_length = 1.0 / arm.link_length_sum();
-    let dof6 = arm.locked_at(3, 0.4).unwrap();
-    // D_f = 5: the arms a depth-2 failure-tolerance map evaluates (two joints locked).
-    let dof5 = dof6.locked_at(5, -0.7).unwrap();
-    for (name, model) in [("dof7", arm.clone()), ("dof6", dof6), ("dof5", dof5)] {
+    for (dof, model) in kernel_arms(&arm) {
+        let name = format!("dof{dof}");
         let jacs = jacobians(&model, N);
         let batches = pack(&jacs);
         let mut group = c.benchmark_group(format!("indices/{name}"));
