@@ -911,17 +911,33 @@ mod batch_tests {
 
     type Path = fn(&JacobianBatch, f64, &mut [Lanes; 6]) -> (usize, usize);
 
-    /// The public entry point and every compiled copy of the kernel this CPU can run.
-    fn paths() -> Vec<(&'static str, Path)> {
-        let mut p: Vec<(&'static str, Path)> = vec![("public", batch_singular_values_sweeps), ("portable", portable::<false>)];
+    /// Every compiled copy of the kernel this CPU can run: its full output (every singular
+    /// value) and its `INDICES` output.
+    fn copies() -> Vec<(&'static str, Path, Path)> {
+        let mut p: Vec<(&'static str, Path, Path)> = vec![("portable", portable::<false>, portable::<true>)];
         #[cfg(all(target_arch = "x86_64", not(all(target_feature = "avx2", target_feature = "fma"))))]
         if avx2_fma::available() {
-            p.push(("avx2_fma", |j, i, o| unsafe { avx2_fma::dispatch::<false>(j, i, o) }));
+            p.push((
+                "avx2_fma",
+                |j, i, o| unsafe { avx2_fma::dispatch::<false>(j, i, o) },
+                |j, i, o| unsafe { avx2_fma::dispatch::<true>(j, i, o) },
+            ));
         }
         #[cfg(all(target_arch = "x86_64", feature = "avx512"))]
         if avx512::available() {
-            p.push(("avx512", |j, i, o| unsafe { avx512::dispatch::<false>(j, i, o) }));
+            p.push((
+                "avx512",
+                |j, i, o| unsafe { avx512::dispatch::<false>(j, i, o) },
+                |j, i, o| unsafe { avx512::dispatch::<true>(j, i, o) },
+            ));
         }
+        p
+    }
+
+    /// The public entry point and every compiled copy's full output.
+    fn paths() -> Vec<(&'static str, Path)> {
+        let mut p: Vec<(&'static str, Path)> = vec![("public", batch_singular_values_sweeps)];
+        p.extend(copies().into_iter().map(|(name, full, _)| (name, full)));
         p
     }
 
@@ -1261,26 +1277,8 @@ mod batch_tests {
     fn indices_output_matches_the_singular_values() {
         // The kernel's `INDICES` output (σ_max, σ_min, ∏σ without the sort) against its full
         // output, on every compiled copy: σ_max and σ_min bit for bit, ∏σ to rounding.
-        type IndexPath = fn(&JacobianBatch, f64, &mut [Lanes; 6]) -> (usize, usize);
-        let mut copies: Vec<(&str, Path, IndexPath)> = vec![("portable", portable::<false>, portable::<true>)];
-        #[cfg(all(target_arch = "x86_64", not(all(target_feature = "avx2", target_feature = "fma"))))]
-        if avx2_fma::available() {
-            copies.push((
-                "avx2_fma",
-                |j, i, o| unsafe { avx2_fma::dispatch::<false>(j, i, o) },
-                |j, i, o| unsafe { avx2_fma::dispatch::<true>(j, i, o) },
-            ));
-        }
-        #[cfg(all(target_arch = "x86_64", feature = "avx512"))]
-        if avx512::available() {
-            copies.push((
-                "avx512",
-                |j, i, o| unsafe { avx512::dispatch::<false>(j, i, o) },
-                |j, i, o| unsafe { avx512::dispatch::<true>(j, i, o) },
-            ));
-        }
         let mut rng = ChaCha8Rng::seed_from_u64(23);
-        for (name, full, indices) in copies {
+        for (name, full, indices) in copies() {
             for d in 1..=7 {
                 for kind in 0..5 {
                     let mats: Vec<_> = (0..LANES * 20).map(|_| random_matrix(d, kind, &mut rng)).collect();
