@@ -8,7 +8,7 @@
 mod common;
 
 use common::{jacobians, kernel_arms, pack};
-use kinfault::indices::{batch_singular_value_indices, BatchIndices, LANES};
+use kinfault::indices::{batch_singular_value_indices, batch_singular_value_indices_pair, BatchIndices, LANES};
 use kinfault::model::{load, Model};
 use kinfault::sampling::JointSamples;
 use kinfault::sweep::{SweepBasis, ANGLE_BLOCK};
@@ -59,6 +59,14 @@ fn main() {
             }
         });
         report(&format!("per configuration: σ_min, σ_max, ∏σ alone, {name}"), t, batches.len() * LANES);
+        let t = best(2000, || {
+            let mut out = [BatchIndices::default(); 2];
+            for b in batches.chunks_exact(2) {
+                batch_singular_value_indices_pair(b.try_into().unwrap(), inv_length, &mut out);
+                black_box(&out);
+            }
+        });
+        report(&format!("per configuration: σ_min, σ_max, ∏σ alone, {name}, batch pairs"), t, batches.len() / 2 * 2 * LANES);
     }
 
     // Sweeps of J4 (chain number 4) at one block of lock angles, on the healthy arm (the

@@ -8,13 +8,15 @@
 //! [`gram_singular_values`] computes the same values as square roots of the eigenvalues of
 //! the smaller Gram matrix (`JᵀJ` for D_f ≤ 6, `JJᵀ` otherwise) with a cyclic Jacobi method
 //! on the stack, for hot loops (the Gram route loses relative accuracy in σ_min of about
-//! `ε·k²`; the tests bound it against the SVD); and [`batch_singular_value_indices`] does
+//! `ε·k²`; the tests bound it against the SVD); and the lane-batched kernel, which does
 //! [`LANES`] configurations at once in vectorised, branch-free code, as accurately as the
-//! SVD (pivoted QR first, then Jacobi on a well-conditioned scaled Gram matrix).
+//! SVD: pivoted QR first, then either σ_max, σ_min and ∏σ only, as the largest eigenvalues of
+//! R Rᵀ and R⁻¹R⁻ᵀ ([`batch_singular_value_indices`], the hot path), or every singular value
+//! by Jacobi on R Rᵀ ([`batch_singular_values`]).
 
 // Index loops mirror the matrix formulas; in the batched kernel they must stay index loops
-// with constant bounds (see the note above `fma`).
-#![allow(clippy::needless_range_loop)]
+// with constant bounds (see the note above `fma`; a slice copy would call memmove).
+#![allow(clippy::needless_range_loop, clippy::manual_memcpy)]
 
 use nalgebra::DMatrix;
 use serde::Serialize;
@@ -41,6 +43,8 @@ impl LocalIndices {
     pub fn from_singular_values(sv: Vec<f64>) -> Self {
         let max = sv.first().copied().unwrap_or(0.0);
         let min = sv.last().copied().unwrap_or(0.0);
+        // NaN counts as singular.
+        #[allow(clippy::neg_cmp_op_on_partial_ord)]
         let singular = !(min > SINGULAR_TOLERANCE * max);
         let condition_number = if singular { None } else { Some(max / min) };
         LocalIndices {
@@ -217,13 +221,40 @@ pub struct BatchIndices {
 
 /// σ_min, σ_max and ∏σ of the [`LANES`] Jacobians in `jac`, linear rows scaled by `inv_length`.
 ///
+/// Method, branch-free across lanes: A = J (D_f ≤ 6) or Jᵀ (D_f = 7); QR with column
+/// pivoting, A P = Q R, as in [`batch_singular_values`]; ∏σ = ∏ R[k][k]; R⁻¹ by back
+/// substitution; the Householder tridiagonal forms of G = R Rᵀ and H = R⁻¹R⁻ᵀ (each scaled
+/// by a power of 4); then σ_max² = λ_max(G) and 1/σ_min² = λ_max(H), each by Laguerre's
+/// method from an upper bound, which converges to λ_max monotonically (cubically, linearly
+/// for a multiple λ_max), stopped when a bracket around λ_max that each step certifies is
+/// 10⁻¹² wide (relative; see `laguerre_step`). No other singular value is computed.
+///
+/// Accuracy: the largest eigenvalue of a positive semidefinite matrix is found to a relative
+/// ε·m by any backward-stable method, so σ_max is as accurate as the data (≤ 2·10⁻¹⁵ against
+/// nalgebra's SVD in the tests). σ_min is the largest singular value of R⁻¹, which the
+/// substitution gets to about ε·κ relative as R is graded by the pivoting: it comes out as
+/// accurately as from an SVD (the tests see ≤ 1.3·10⁻¹⁰ at condition numbers up to 10⁶,
+/// as for the Jacobi route). Where R is singular to rounding (a diagonal entry at or below
+/// (m·ε)·‖A‖_F), or σ_min² is, σ_min = ∏σ = 0.
+///
 /// Every lane is computed as if alone: its result is bit-identical whatever the other lanes
-/// hold. See [`batch_singular_values`] for the method and its accuracy.
+/// hold. On which copy of the kernel runs, see [`batch_singular_values`].
 #[inline]
 pub fn batch_singular_value_indices(jac: &JacobianBatch, inv_length: f64, out: &mut BatchIndices) {
-    let mut x = [[0.0; LANES]; 6];
-    select::<true>(jac, inv_length, &mut x);
-    (out.smax, out.smin, out.product) = (x[0], x[1], x[2]);
+    let mut x = [[[0.0; LANES]; 6]; 1];
+    select::<true, 1>(std::array::from_ref(jac), inv_length, &mut x);
+    (out.smax, out.smin, out.product) = (x[0][0], x[0][1], x[0][2]);
+}
+
+/// [`batch_singular_value_indices`] of two batches with the same D_f at once, with the same
+/// results: the method is a chain of dependent steps, and two batches' chains interleave.
+#[inline]
+pub fn batch_singular_value_indices_pair(jac: &[JacobianBatch; 2], inv_length: f64, out: &mut [BatchIndices; 2]) {
+    let mut x = [[[0.0; LANES]; 6]; 2];
+    select::<true, 2>(jac, inv_length, &mut x);
+    for (o, x) in out.iter_mut().zip(&x) {
+        (o.smax, o.smin, o.product) = (x[0], x[1], x[2]);
+    }
 }
 
 /// The min(6, D_f) singular values of each lane's Jacobian (linear rows scaled by
@@ -262,55 +293,67 @@ pub fn batch_singular_values(jac: &JacobianBatch, inv_length: f64, out: &mut [La
 /// [`batch_singular_values`], also returning the number of Jacobi sweeps run (the largest
 /// over the lanes): `(min(6, D_f), sweeps)`.
 pub fn batch_singular_values_sweeps(jac: &JacobianBatch, inv_length: f64, out: &mut [Lanes; 6]) -> (usize, usize) {
-    select::<false>(jac, inv_length, out)
+    select::<false, 1>(std::array::from_ref(jac), inv_length, std::array::from_mut(out))
 }
 
-/// The best copy of the kernel this CPU runs. `INDICES`: write only σ_max, σ_min and ∏σ, to
-/// `out[0..3]` (they need neither the sort nor the square roots of the other singular values);
-/// otherwise every singular value, descending.
+/// The best copy of the kernel this CPU runs, on `B` batches of the same D_f. `INDICES`: only
+/// σ_max, σ_min and ∏σ, into `out[b][0..3]` (the [`Extremes`] route); otherwise every
+/// singular value, descending (the Jacobi route, `B` = 1). Returns (min(6, D_f), iterations:
+/// Jacobi sweeps or Laguerre steps).
 #[inline(always)]
-fn select<const INDICES: bool>(jac: &JacobianBatch, inv_length: f64, out: &mut [Lanes; 6]) -> (usize, usize) {
+fn select<const INDICES: bool, const B: usize>(jac: &[JacobianBatch; B], inv_length: f64, out: &mut [[Lanes; 6]; B]) -> (usize, usize) {
     #[cfg(all(target_arch = "x86_64", feature = "avx512"))]
     {
         if avx512::available() {
             // SAFETY: the CPU has the features `avx512::dispatch` is compiled for.
-            return unsafe { avx512::dispatch::<INDICES>(jac, inv_length, out) };
+            return unsafe { avx512::dispatch::<INDICES, B>(jac, inv_length, out) };
         }
     }
     #[cfg(all(target_arch = "x86_64", not(all(target_feature = "avx2", target_feature = "fma"))))]
     {
         if avx2_fma::available() {
             // SAFETY: as above.
-            return unsafe { avx2_fma::dispatch::<INDICES>(jac, inv_length, out) };
+            return unsafe { avx2_fma::dispatch::<INDICES, B>(jac, inv_length, out) };
         }
     }
-    portable::<INDICES>(jac, inv_length, out)
+    portable::<INDICES, B>(jac, inv_length, out)
 }
 
 /// The kernel compiled for the build's target features.
 #[inline(never)]
-fn portable<const INDICES: bool>(jac: &JacobianBatch, inv_length: f64, out: &mut [Lanes; 6]) -> (usize, usize) {
-    dispatch::<{ cfg!(target_feature = "fma") }, true, INDICES>(jac, inv_length, out)
+fn portable<const INDICES: bool, const B: usize>(jac: &[JacobianBatch; B], inv_length: f64, out: &mut [[Lanes; 6]; B]) -> (usize, usize) {
+    dispatch::<{ cfg!(target_feature = "fma") }, true, INDICES, B>(jac, inv_length, out)
 }
 
 /// The kernel for each D_f, instantiated with `FMA` (fused multiply–adds) and `SPLIT`
 /// (work on lanes l and l + LANES/2 in one loop iteration: two independent instruction
-/// streams when a vector holds LANES/2 values, which hides the latency of the rotations'
-/// dependency chains; with 8-wide vectors it would halve the vector width instead).
+/// streams when a vector holds LANES/2 values, which hides the latency of the dependency
+/// chains; with 8-wide vectors it would halve the vector width instead).
 #[inline(always)]
-fn dispatch<const FMA: bool, const SPLIT: bool, const INDICES: bool>(
-    jac: &JacobianBatch,
+fn dispatch<const FMA: bool, const SPLIT: bool, const INDICES: bool, const B: usize>(
+    jac: &[JacobianBatch; B],
     inv_length: f64,
-    out: &mut [Lanes; 6],
+    out: &mut [[Lanes; 6]; B],
 ) -> (usize, usize) {
-    match jac.dof {
-        1 => (1, kernel_cols::<1, FMA, SPLIT, INDICES>(jac, inv_length, out)),
-        2 => (2, kernel_cols::<2, FMA, SPLIT, INDICES>(jac, inv_length, out)),
-        3 => (3, kernel_cols::<3, FMA, SPLIT, INDICES>(jac, inv_length, out)),
-        4 => (4, kernel_cols::<4, FMA, SPLIT, INDICES>(jac, inv_length, out)),
-        5 => (5, kernel_cols::<5, FMA, SPLIT, INDICES>(jac, inv_length, out)),
-        6 => (6, kernel_cols::<6, FMA, SPLIT, INDICES>(jac, inv_length, out)),
-        7 => (6, kernel_rows::<FMA, SPLIT, INDICES>(jac, inv_length, out)),
+    let dof = jac[0].dof;
+    assert!(jac.iter().all(|j| j.dof == dof), "JacobianBatch: batches of different D_f");
+    macro_rules! route {
+        ($m:literal, $l:literal) => {
+            if INDICES {
+                extremes::<$m, $l, FMA, SPLIT, B>(jac, inv_length, out)
+            } else {
+                jacobi::<$m, $l, FMA, SPLIT>(&jac[0], inv_length, &mut out[0])
+            }
+        };
+    }
+    match dof {
+        1 => (1, route!(1, 6)),
+        2 => (2, route!(2, 6)),
+        3 => (3, route!(3, 6)),
+        4 => (4, route!(4, 6)),
+        5 => (5, route!(5, 6)),
+        6 => (6, route!(6, 6)),
+        7 => (6, route!(6, 7)),
         d => panic!("JacobianBatch: dof {d} not in 1..=7"),
     }
 }
@@ -331,8 +374,12 @@ macro_rules! isa_copy {
             /// ([`available`]).
             #[target_feature(enable = $features)]
             #[inline(never)]
-            pub(super) unsafe fn dispatch<const INDICES: bool>(jac: &JacobianBatch, inv_length: f64, out: &mut [Lanes; 6]) -> (usize, usize) {
-                super::dispatch::<true, $split, INDICES>(jac, inv_length, out)
+            pub(super) unsafe fn dispatch<const INDICES: bool, const B: usize>(
+                jac: &[JacobianBatch; B],
+                inv_length: f64,
+                out: &mut [[Lanes; 6]; B],
+            ) -> (usize, usize) {
+                super::dispatch::<true, $split, INDICES, B>(jac, inv_length, out)
             }
         }
     };
@@ -344,7 +391,7 @@ isa_copy!(
     avx2_fma,
     "avx2,fma",
     ["avx2", "fma"],
-    split = true
+    split = false
 );
 
 // AVX-512 target features need Rust ≥ 1.89 (the crate's MSRV is 1.80), hence the opt-in
@@ -413,65 +460,74 @@ fn row_scale(r: usize, inv_length: f64) -> f64 {
     }
 }
 
-/// D_f ≤ 6: A = J, 6 × M.
+/// `$body` for every lane `$l`, in the order `SPLIT` asks for (see [`dispatch`]).
+macro_rules! each_lane {
+    ($split:expr, |$l:ident| $body:block) => {
+        if $split {
+            for l in 0..LANES / 2 {
+                {
+                    let $l = l;
+                    $body
+                }
+                {
+                    let $l = l + LANES / 2;
+                    $body
+                }
+            }
+        } else {
+            for $l in 0..LANES {
+                $body
+            }
+        }
+    };
+}
+
+/// Lane `l`'s matrix A, L × M with σ(A) = σ(J) and L ≥ M: J with its linear rows scaled, as
+/// columns (L = 6, D_f = M ≤ 6), or Jᵀ as columns (L = 7 = D_f, M = 6).
 #[inline(always)]
-fn kernel_cols<const M: usize, const FMA: bool, const SPLIT: bool, const INDICES: bool>(
+fn load<const M: usize, const L: usize>(jac: &JacobianBatch, inv_length: f64, l: usize) -> [[f64; L]; M] {
+    let mut a = [[0.0; L]; M];
+    for x in 0..M {
+        for y in 0..L {
+            a[x][y] = if L == 7 { jac.cols[y][x][l] * row_scale(x, inv_length) } else { jac.cols[x][y][l] * row_scale(y, inv_length) };
+        }
+    }
+    a
+}
+
+/// Every singular value by Jacobi ([`State`]), into `out`; returns the sweeps.
+#[inline(always)]
+fn jacobi<const M: usize, const L: usize, const FMA: bool, const SPLIT: bool>(
     jac: &JacobianBatch,
     inv_length: f64,
     out: &mut [Lanes; 6],
 ) -> usize {
     let mut st = State::<M>::new();
-    let load = |l: usize| {
-        let mut a = [[0.0; 6]; M];
-        for j in 0..M {
-            for r in 0..6 {
-                a[j][r] = jac.cols[j][r][l] * row_scale(r, inv_length);
-            }
-        }
-        a
-    };
-    if SPLIT {
-        for l in 0..LANES / 2 {
-            st.start_lane::<6, FMA>(l, load(l));
-            st.start_lane::<6, FMA>(l + LANES / 2, load(l + LANES / 2));
-        }
-    } else {
-        for l in 0..LANES {
-            st.start_lane::<6, FMA>(l, load(l));
-        }
-    }
-    st.finish::<FMA, SPLIT, INDICES>(out)
+    each_lane!(SPLIT, |l| {
+        st.start_lane::<L, FMA>(l, load::<M, L>(jac, inv_length, l));
+    });
+    st.finish::<FMA, SPLIT>(out)
 }
 
-/// D_f = 7: A = Jᵀ, 7 × 6 (σ(J) = σ(Jᵀ)).
+/// σ_max, σ_min and ∏σ of `B` batches ([`Extremes`]), into `out[b][0..3]`; returns the
+/// Laguerre steps. The batches go through each step together, in one lane loop.
 #[inline(always)]
-fn kernel_rows<const FMA: bool, const SPLIT: bool, const INDICES: bool>(
-    jac: &JacobianBatch,
+fn extremes<const M: usize, const L: usize, const FMA: bool, const SPLIT: bool, const B: usize>(
+    jac: &[JacobianBatch; B],
     inv_length: f64,
-    out: &mut [Lanes; 6],
+    out: &mut [[Lanes; 6]; B],
 ) -> usize {
-    let mut st = State::<6>::new();
-    let load = |l: usize| {
-        let mut a = [[0.0; 7]; 6];
-        for r in 0..6 {
-            let s = row_scale(r, inv_length);
-            for j in 0..7 {
-                a[r][j] = jac.cols[j][r][l] * s;
-            }
-        }
-        a
-    };
-    if SPLIT {
-        for l in 0..LANES / 2 {
-            st.start_lane::<7, FMA>(l, load(l));
-            st.start_lane::<7, FMA>(l + LANES / 2, load(l + LANES / 2));
-        }
-    } else {
-        for l in 0..LANES {
-            st.start_lane::<7, FMA>(l, load(l));
+    let mut st = Extremes::<M, B>::new();
+    let (first, last) = (&jac[0], &jac[B - 1]);
+    // Batch by batch in the loop body, written out: an inner loop over batches would be the
+    // innermost loop, and the lane loop would not vectorise.
+    for l in 0..LANES {
+        st.start_lane::<L, FMA>(0, l, load::<M, L>(first, inv_length, l));
+        if B == 2 {
+            st.start_lane::<L, FMA>(1, l, load::<M, L>(last, inv_length, l));
         }
     }
-    st.finish::<FMA, SPLIT, INDICES>(out)
+    st.finish::<FMA, SPLIT>(out)
 }
 
 /// τ, the relative accuracy the stopping test of [`needs_rotation`] asks of each pair: with
@@ -514,45 +570,6 @@ impl<const M: usize> State<M> {
         State { g: [[[0.0; LANES]; M]; M], unscale: [1.0; LANES], noise: [0.0; LANES] }
     }
 
-    /// Lane `l`: the Gram matrix of the L × M matrix with columns `a` (see
-    /// [`gram_of_pivoted_r`]), scaled by a power of 4 to a trace in [1, 4), and the sweeps every
-    /// lane needs.
-    #[inline(always)]
-    fn start_lane<const L: usize, const FMA: bool>(&mut self, l: usize, a: [[f64; L]; M]) {
-        let mut g = gram_of_pivoted_r::<M, L, FMA>(a);
-        let mut trace = 0.0;
-        for i in 0..M {
-            trace += g[i][i];
-        }
-        // trace = 2^e·(1 + f): scale by 4^−j with j = ⌊e / 2⌋, exactly (not for a zero,
-        // subnormal or non-finite trace). The rotation formula takes 4th powers of the
-        // entries, which must neither overflow nor underflow.
-        let e = ((trace.to_bits() >> 52) & 0x7ff) as i64 - 1023;
-        let j = if (f64::MIN_POSITIVE..=f64::MAX).contains(&trace) { e >> 1 } else { 0 };
-        let down = f64::from_bits(((1023 - 2 * j) as u64) << 52);
-        for i in 0..M {
-            for k in i..M {
-                g[i][k] *= down;
-            }
-        }
-        self.unscale[l] = f64::from_bits(((1023 + j) as u64) << 52);
-        // Diagonal entries below (m·ε)²·trace are rounding noise (a rank-deficient matrix).
-        let eps = M as f64 * f64::EPSILON;
-        let noise = eps * eps * (trace * down);
-        // Written out: a loop here would stop the lane loop from vectorising.
-        if first_sweeps(M) > 0 {
-            sweep::<M, FMA>(&mut g);
-        }
-        if first_sweeps(M) > 1 {
-            sweep::<M, FMA>(&mut g);
-        }
-        if first_sweeps(M) > 2 {
-            sweep::<M, FMA>(&mut g);
-        }
-        self.noise[l] = noise;
-        store_lane(&mut self.g, l, &g);
-    }
-
     /// The rotation in the (P, Q) plane of every lane, if some lane needs it (the others get
     /// exactly the identity). Returns whether it was applied.
     #[inline(always)]
@@ -584,10 +601,46 @@ impl<const M: usize> State<M> {
         rotate::<M, P, Q, FMA, true>(&mut g, self.noise[l]);
         store_lane(&mut self.g, l, &g);
     }
+}
+
+impl<const M: usize> State<M> {
+    /// Lane `l`: the Gram matrix of the L × M matrix with columns `a` (see
+    /// [`pivoted_r`]), scaled by a power of 4 to a trace in [1, 4), and the sweeps every
+    /// lane needs.
+    #[inline(always)]
+    fn start_lane<const L: usize, const FMA: bool>(&mut self, l: usize, a: [[f64; L]; M]) {
+        let mut g = upper_gram::<M, FMA>(&pivoted_r::<M, L, FMA>(a).0);
+        let mut trace = 0.0;
+        for i in 0..M {
+            trace += g[i][i];
+        }
+        // The rotation formula takes 4th powers of the entries, which must neither overflow
+        // nor underflow.
+        let j = half_exponent(trace);
+        let down = pow2(-2 * j);
+        for i in 0..M {
+            for k in i..M {
+                g[i][k] *= down;
+            }
+        }
+        self.unscale[l] = pow2(j);
+        let noise = noise_level::<M>(trace * down);
+        // Written out: a loop here would stop the lane loop from vectorising.
+        if first_sweeps(M) > 0 {
+            sweep::<M, FMA>(&mut g);
+        }
+        if first_sweeps(M) > 1 {
+            sweep::<M, FMA>(&mut g);
+        }
+        if first_sweeps(M) > 2 {
+            sweep::<M, FMA>(&mut g);
+        }
+        self.noise[l] = noise;
+        store_lane(&mut self.g, l, &g);
+    }
 
     /// Sweeps until every lane has converged (or [`MAX_SWEEPS`]), then the singular values,
-    /// descending, into `out`, or with `INDICES` σ_max, σ_min and ∏σ into `out[0..3]`.
-    /// Returns the sweeps run.
+    /// descending, into `out`. Returns the sweeps run.
     ///
     /// After the first sweeps few pairs still fail the stopping test in any lane, so these
     /// sweeps go pair by pair and skip a rotation no lane needs; a sweep that rotates nothing
@@ -596,7 +649,7 @@ impl<const M: usize> State<M> {
     /// its chain of square roots and divisions costs more than the rotations saved; τ = 10⁻¹⁰
     /// would save only ~3 % of the rotations.)
     #[inline(always)]
-    fn finish<const FMA: bool, const SPLIT: bool, const INDICES: bool>(&mut self, out: &mut [Lanes; 6]) -> usize {
+    fn finish<const FMA: bool, const SPLIT: bool>(&mut self, out: &mut [Lanes; 6]) -> usize {
         let mut sweeps = first_sweeps(M);
         while sweeps < MAX_SWEEPS {
             let mut rotated = false;
@@ -614,38 +667,53 @@ impl<const M: usize> State<M> {
             sweeps += 1;
         }
         for l in 0..LANES {
-            let mut lambda = [0.0; 6];
+            let mut sv = [0.0; 6];
             for i in 0..M {
-                // Negative rounding noise → 0; NaN stays NaN.
-                let x = self.g[i][i][l];
-                lambda[i] = if x > 0.0 || x.is_nan() { x } else { 0.0 };
+                sv[i] = non_negative(self.g[i][i][l]).sqrt() * self.unscale[l];
             }
-            let u = self.unscale[l];
-            if INDICES {
-                // NaN wins every comparison, as in the sort.
-                let (mut max, mut min, mut prod, mut um) = (lambda[0], lambda[0], lambda[0], u);
-                for &x in &lambda[1..M] {
-                    max = if x > max || x.is_nan() { x } else { max };
-                    min = if x < min || x.is_nan() { x } else { min };
-                    prod *= x;
-                    um *= u;
-                }
-                out[0][l] = max.sqrt() * u;
-                out[1][l] = min.sqrt() * u;
-                out[2][l] = prod.sqrt() * um;
-            } else {
-                let mut sv = [0.0; 6];
-                for i in 0..M {
-                    sv[i] = lambda[i].sqrt() * u;
-                }
-                sort_descending::<M>(&mut sv);
-                for i in 0..M {
-                    out[i][l] = sv[i];
-                }
+            sort_descending::<M>(&mut sv);
+            for i in 0..M {
+                out[i][l] = sv[i];
             }
         }
         sweeps
     }
+}
+
+/// `x`, or 0 for negative rounding noise; NaN stays NaN.
+#[inline(always)]
+fn non_negative(x: f64) -> f64 {
+    if x > 0.0 || x.is_nan() {
+        x
+    } else {
+        0.0
+    }
+}
+
+/// j with 4^−j·x in [1, 4): x = 2^e·(1 + f), j = ⌊e / 2⌋ (0 for a zero, subnormal or
+/// non-finite x). Scaling by powers of two is exact.
+#[inline(always)]
+fn half_exponent(x: f64) -> i64 {
+    let e = ((x.to_bits() >> 52) & 0x7ff) as i64 - 1023;
+    if (f64::MIN_POSITIVE..=f64::MAX).contains(&x) {
+        e >> 1
+    } else {
+        0
+    }
+}
+
+/// 2^k for −1022 ≤ k ≤ 1023.
+#[inline(always)]
+fn pow2(k: i64) -> f64 {
+    f64::from_bits(((1023 + k) as u64) << 52)
+}
+
+/// Eigenvalues of an M × M Gram matrix of trace `trace` at or below (M·ε)²·trace are
+/// rounding noise (a rank-deficient matrix): they count as 0.
+#[inline(always)]
+fn noise_level<const M: usize>(trace: f64) -> f64 {
+    let eps = M as f64 * f64::EPSILON;
+    eps * eps * trace
 }
 
 #[inline(always)]
@@ -668,8 +736,9 @@ fn store_lane<const M: usize>(g: &mut [[Lanes; M]; M], l: usize, x: &[[f64; M]; 
     }
 }
 
-/// G = R Rᵀ (upper triangle) of A P = Q R for the L × M matrix A with columns `a` (L ≥ M),
-/// by modified Gram–Schmidt with column pivoting. One lane, branch-free.
+/// R of A P = Q R for the L × M matrix A with columns `a` (L ≥ M), by modified Gram–Schmidt
+/// with column pivoting, as columns (`rt[j][i]` = R[i][j], i ≤ j), and 1 / R[k][k] (0 where
+/// R[k][k] = 0). One lane, branch-free.
 ///
 /// Modified Gram–Schmidt gives an R as good as Householder QR's (it is Householder QR of A
 /// stacked under zeros, Björck–Paige: A + E = Q̂ R with Q̂ orthonormal, ‖E e_j‖ ≲ ε‖A e_j‖);
@@ -677,7 +746,7 @@ fn store_lane<const M: usize>(g: &mut [[Lanes; M]; M], l: usize, x: &[[f64; M]; 
 /// dependent long-latency operations: a step waits for one division (1/‖a_K‖²), while the
 /// square root for R's row K is off that chain (Householder needs √ then ÷ in sequence).
 #[inline(always)]
-fn gram_of_pivoted_r<const M: usize, const L: usize, const FMA: bool>(mut a: [[f64; L]; M]) -> [[f64; M]; M] {
+fn pivoted_r<const M: usize, const L: usize, const FMA: bool>(mut a: [[f64; L]; M]) -> ([[f64; M]; M], [f64; M]) {
     // Squared norms of the columns' projected parts, downdated after each step; they only
     // steer the pivoting.
     let mut rem = [0.0; M];
@@ -686,12 +755,12 @@ fn gram_of_pivoted_r<const M: usize, const L: usize, const FMA: bool>(mut a: [[f
             rem[j] = fma::<FMA>(a[j][r], a[j][r], rem[j]);
         }
     }
-    // Column j of R: rt[j][i] = R[i][j], i ≤ j.
     let mut rt = [[0.0; M]; M];
+    let mut rinv = [0.0; M];
     macro_rules! step {
         ($k:literal) => {
             if $k < M {
-                gram_schmidt_step::<M, L, $k, FMA>(&mut a, &mut rem, &mut rt);
+                rinv[$k] = gram_schmidt_step::<M, L, $k, FMA>(&mut a, &mut rem, &mut rt);
             }
         };
     }
@@ -701,13 +770,19 @@ fn gram_of_pivoted_r<const M: usize, const L: usize, const FMA: bool>(mut a: [[f
     step!(3);
     step!(4);
     step!(5);
-    // g[i][j] = Σ_{c ≥ j} R[i][c] R[j][c].
+    (rt, rinv)
+}
+
+/// The upper triangle of T Tᵀ for the upper-triangular T given by columns (`tc[j][i]` =
+/// T[i][j]): g[i][j] = Σ_{c ≥ j} T[i][c] T[j][c].
+#[inline(always)]
+fn upper_gram<const M: usize, const FMA: bool>(tc: &[[f64; M]; M]) -> [[f64; M]; M] {
     let mut g = [[0.0; M]; M];
     for i in 0..M {
         for j in i..M {
             let mut acc = 0.0;
             for c in j..M {
-                acc = fma::<FMA>(rt[c][i], rt[c][j], acc);
+                acc = fma::<FMA>(tc[c][i], tc[c][j], acc);
             }
             g[i][j] = acc;
         }
@@ -718,13 +793,13 @@ fn gram_of_pivoted_r<const M: usize, const L: usize, const FMA: bool>(mut a: [[f
 /// Step K of the pivoted modified Gram–Schmidt: bring the column of largest remaining norm
 /// to K (a tournament of selects, moving the columns' R entries too), then R[K][K] = ‖a_K‖,
 /// R[K][j] = a_Kᵀa_j / ‖a_K‖ and a_j ← a_j − (a_Kᵀa_j / ‖a_K‖²) a_K for j > K (nothing for
-/// a_K = 0).
+/// a_K = 0). Returns 1 / R[K][K] (0 for a_K = 0).
 #[inline(always)]
 fn gram_schmidt_step<const M: usize, const L: usize, const K: usize, const FMA: bool>(
     a: &mut [[f64; L]; M],
     rem: &mut [f64; M],
     rt: &mut [[f64; M]; M],
-) {
+) -> f64 {
     for j in K + 1..M {
         let swap = rem[j] > rem[K];
         let (u, v) = (rem[K], rem[j]);
@@ -754,6 +829,7 @@ fn gram_schmidt_step<const M: usize, const L: usize, const K: usize, const FMA: 
             a[j][r] = fma::<FMA>(-w, a[K][r], a[j][r]);
         }
     }
+    nrm * inv
 }
 
 /// xᵀy in two interleaved partial sums (half the dependency chain).
@@ -899,6 +975,324 @@ fn sort_descending<const M: usize>(v: &mut [f64; 6]) {
     }
 }
 
+// ---------------------------------------------------------------------------------------------
+// The indices path: σ_max, σ_min and ∏σ without the other singular values.
+// ---------------------------------------------------------------------------------------------
+
+/// Relative width of the bracket around λ_max at which [`laguerre_step`] stops (σ then has
+/// at most half this relative error).
+const BRACKET_TOL: f64 = 1e-12;
+
+/// Upper bound on the Laguerre iterations of [`Extremes`] (arm Jacobians need 3–4; a
+/// multiple largest eigenvalue, where convergence is linear, about 25).
+pub const MAX_ITERATIONS: usize = 64;
+
+/// The lanes' two tridiagonal matrices during the Laguerre iteration for σ_max, σ_min and ∏σ
+/// of A with A P = Q R (see [`batch_singular_value_indices`]), for `B` batches (`[b]`):
+/// matrix 0 is G = R Rᵀ (λ_max = σ_max²), 1 is H = R⁻¹ R⁻ᵀ (λ_max = 1 / σ_min²), each scaled
+/// by a power of 4.
+struct Extremes<const M: usize, const B: usize> {
+    /// Diagonals.
+    d: [[[Lanes; M]; 2]; B],
+    /// Squared off-diagonals: `b[..][t][i]` = T[i − 1][i]², `b[..][t][0]` = 0.
+    b: [[[Lanes; M]; 2]; B],
+    /// Upper bounds on λ_max, decreasing to it.
+    x: [[Lanes; 2]; B],
+    /// 1 while the lane's iteration goes on, then 0.
+    active: [[Lanes; 2]; B],
+    /// Per lane: 2^j with σ = 2^j σ(R'), R' = 2^−j R (trace of R' R'ᵀ in [1, 4)).
+    up: [Lanes; B],
+    /// Per lane: 2^−j₂ with H = 4^−j₂ R'⁻¹ R'⁻ᵀ, so that σ_min(R') = 2^−j₂ / √λ_max(H).
+    inv_down: [Lanes; B],
+    /// Per lane: ∏ R'[k][k] (∏σ(R')), or NaN where R' is singular (then σ_min = ∏σ = 0).
+    prod: [Lanes; B],
+    /// Per lane: [`noise_level`] of R' R'ᵀ.
+    noise: [Lanes; B],
+}
+
+impl<const M: usize, const B: usize> Extremes<M, B> {
+    #[inline(always)]
+    fn new() -> Self {
+        let (z, one) = ([0.0; LANES], [1.0; LANES]);
+        Extremes {
+            d: [[[z; M]; 2]; B],
+            b: [[[z; M]; 2]; B],
+            x: [[z; 2]; B],
+            active: [[one; 2]; B],
+            up: [one; B],
+            inv_down: [one; B],
+            prod: [z; B],
+            noise: [z; B],
+        }
+    }
+
+    /// Lane `l` of batch `b`: R' (see [`pivoted_r`]), R'⁻¹, both Gram matrices, their
+    /// tridiagonal forms and the starting upper bounds.
+    #[inline(always)]
+    fn start_lane<const L: usize, const FMA: bool>(&mut self, b: usize, l: usize, a: [[f64; L]; M]) {
+        let (mut rt, mut rinv) = pivoted_r::<M, L, FMA>(a);
+        let mut trace = 0.0;
+        for j in 0..M {
+            for i in 0..j + 1 {
+                trace = fma::<FMA>(rt[j][i], rt[j][i], trace);
+            }
+        }
+        let j = half_exponent(trace);
+        let (down, up) = (pow2(-j), pow2(j));
+        let mut prod = 1.0;
+        let mut rmin2 = f64::INFINITY;
+        for c in 0..M {
+            for i in 0..c + 1 {
+                rt[c][i] *= down;
+            }
+            rinv[c] *= up;
+            prod *= rt[c][c];
+            let r2 = rt[c][c] * rt[c][c];
+            rmin2 = if r2 < rmin2 { r2 } else { rmin2 };
+        }
+        let noise = noise_level::<M>(trace * (down * down));
+        // R' singular to rounding: σ_min = 0, and R'⁻¹ would overflow, so invert R' with a
+        // unit diagonal instead (finite; its result is not used).
+        let singular = rmin2 <= noise;
+        for c in 0..M {
+            rinv[c] = if singular { 1.0 } else { rinv[c] };
+        }
+        self.prod[b][l] = if singular { f64::NAN } else { prod };
+        self.noise[b][l] = noise;
+        self.up[b][l] = up;
+        // S = R'⁻¹ by columns (`st[c][i]` = S[i][c]), back substitution: S[i][c] =
+        // −(Σ_{i<k≤c} R'[i][k] S[k][c]) / R'[i][i]. With pivoting R' is graded, and the
+        // substitution is accurate to about ε in each σ(S).
+        let mut st = [[0.0; M]; M];
+        for c in 0..M {
+            st[c][c] = rinv[c];
+            for i in (0..c).rev() {
+                let mut acc = 0.0;
+                for k in i + 1..c + 1 {
+                    acc = fma::<FMA>(rt[k][i], st[c][k], acc);
+                }
+                st[c][i] = -(acc * rinv[i]);
+            }
+        }
+        let g = upper_gram::<M, FMA>(&rt);
+        let mut h = upper_gram::<M, FMA>(&st);
+        let mut htrace = 0.0;
+        for i in 0..M {
+            htrace += h[i][i];
+        }
+        let j2 = half_exponent(htrace);
+        let hdown = pow2(-2 * j2);
+        for i in 0..M {
+            for k in i..M {
+                h[i][k] *= hdown;
+            }
+        }
+        self.inv_down[b][l] = pow2(-j2);
+        self.start_iteration::<0, FMA>(b, l, g);
+        self.start_iteration::<1, FMA>(b, l, h);
+    }
+
+    /// Lane `l` of batch `b`, matrix T: the tridiagonal form of `m` and the starting upper
+    /// bound min(trace, Gershgorin bound) ≥ λ_max (`m` positive semidefinite).
+    #[inline(always)]
+    fn start_iteration<const T: usize, const FMA: bool>(&mut self, b: usize, l: usize, m: [[f64; M]; M]) {
+        let (d, e) = tridiagonal::<M, FMA>(m);
+        let (mut tr, mut gersh) = (0.0, 0.0);
+        for i in 0..M {
+            let right = if i + 1 < M { e[i + 1].abs() } else { 0.0 };
+            let row = d[i] + e[i].abs() + right;
+            gersh = if row > gersh || row.is_nan() { row } else { gersh };
+            tr += d[i];
+            self.d[b][T][i][l] = d[i];
+            self.b[b][T][i][l] = e[i] * e[i];
+        }
+        self.x[b][T][l] = if tr < gersh { tr } else { gersh };
+    }
+
+    /// Lane `l` of batch `b`: one Laguerre step on matrix T where still active.
+    #[inline(always)]
+    fn step_lane<const T: usize, const FMA: bool>(&mut self, b: usize, l: usize) {
+        let mut d = [0.0; M];
+        let mut sq = [0.0; M];
+        for i in 0..M {
+            d[i] = self.d[b][T][i][l];
+            sq[i] = self.b[b][T][i][l];
+        }
+        let x = self.x[b][T][l];
+        let (next, done) = laguerre_step::<M, FMA>(&d, &sq, x);
+        let on = self.active[b][T][l] > 0.0;
+        self.x[b][T][l] = if on { next } else { x };
+        self.active[b][T][l] = if on && !done { 1.0 } else { 0.0 };
+    }
+
+    /// One Laguerre step on matrix T of every lane, if some lane is still active; returns
+    /// whether one was.
+    #[inline(always)]
+    fn step<const T: usize, const FMA: bool, const SPLIT: bool>(&mut self) -> bool {
+        let mut any = false;
+        for b in 0..B {
+            for l in 0..LANES {
+                any |= self.active[b][T][l] > 0.0;
+            }
+        }
+        if any {
+            // Batch by batch in the loop body, written out (see `extremes`).
+            each_lane!(SPLIT, |l| {
+                self.step_lane::<T, FMA>(0, l);
+                if B == 2 {
+                    self.step_lane::<T, FMA>(1, l);
+                }
+            });
+        }
+        any
+    }
+
+    /// Laguerre steps until every lane's bracket is narrow enough (or [`MAX_ITERATIONS`]), then
+    /// σ_max, σ_min and ∏σ into `out[b][0..3]`. Returns the steps run. The two matrices
+    /// step separately: one whose lanes have all converged is left alone.
+    #[inline(always)]
+    fn finish<const FMA: bool, const SPLIT: bool>(&mut self, out: &mut [[Lanes; 6]; B]) -> usize {
+        let mut steps = 0;
+        while steps < MAX_ITERATIONS {
+            let g = self.step::<0, FMA, SPLIT>();
+            let h = self.step::<1, FMA, SPLIT>();
+            if !(g | h) {
+                break;
+            }
+            steps += 1;
+        }
+        for b in 0..B {
+            for l in 0..LANES {
+                let up = self.up[b][l];
+                let smax = non_negative(self.x[b][0][l]).sqrt();
+                let smin = self.inv_down[b][l] / non_negative(self.x[b][1][l]).sqrt();
+                let prod = self.prod[b][l];
+                // Singular, or σ_min² at the noise level: σ_min = ∏σ = 0 (NaN stays NaN).
+                let zero = (prod.is_nan() && !smax.is_nan()) || smin * smin <= self.noise[b][l];
+                let mut um = up;
+                for _ in 1..M {
+                    um *= up;
+                }
+                out[b][0][l] = smax * up;
+                out[b][1][l] = if zero { 0.0 } else { smin * up };
+                out[b][2][l] = if zero { 0.0 } else { prod * um };
+            }
+        }
+        steps
+    }
+}
+
+/// Householder tridiagonalisation of the symmetric M × M matrix with upper triangle `a`:
+/// the diagonal d and off-diagonal e (`e[i]` = T[i − 1][i], `e[0]` = 0) of T = Uᵀ a U, U
+/// orthogonal. One lane, branch-free.
+#[inline(always)]
+fn tridiagonal<const M: usize, const FMA: bool>(mut a: [[f64; M]; M]) -> ([f64; M], [f64; M]) {
+    let mut d = [0.0; M];
+    let mut e = [0.0; M];
+    macro_rules! step {
+        ($k:literal) => {
+            if $k + 2 < M {
+                householder_step::<M, $k, FMA>(&mut a, &mut d, &mut e);
+            }
+        };
+    }
+    step!(0);
+    step!(1);
+    step!(2);
+    step!(3);
+    if M >= 2 {
+        d[M - 2] = a[M - 2][M - 2];
+        e[M - 1] = a[M - 2][M - 1];
+    }
+    d[M - 1] = a[M - 1][M - 1];
+    (d, e)
+}
+
+/// Step K of [`tridiagonal`]: the reflector I − β v vᵀ on rows and columns K + 1.. that maps
+/// x = a[K][K + 1..] to α e₁ (α = −sign(x₀)‖x‖, v = x − α e₁, β = 2 / vᵀv = 1 / (‖x‖(‖x‖ +
+/// |x₀|)); the identity for x = 0), applied as B ← B − v wᵀ − w vᵀ with p = β B v,
+/// w = p − (β pᵀv / 2) v.
+#[inline(always)]
+fn householder_step<const M: usize, const K: usize, const FMA: bool>(a: &mut [[f64; M]; M], d: &mut [f64; M], e: &mut [f64; M]) {
+    let mut s2 = 0.0;
+    for i in K + 1..M {
+        s2 = fma::<FMA>(a[K][i], a[K][i], s2);
+    }
+    let nx = s2.sqrt();
+    let x0 = a[K][K + 1];
+    let alpha = -flip_sign(nx, x0);
+    let den = nx * (nx + x0.abs());
+    let beta = if den > 0.0 { 1.0 / den } else { 0.0 };
+    let mut v = [0.0; M];
+    v[K + 1] = x0 - alpha;
+    for i in K + 2..M {
+        v[i] = a[K][i];
+    }
+    let mut w = [0.0; M];
+    for i in K + 1..M {
+        let mut acc = 0.0;
+        for j in K + 1..M {
+            let bij = if i <= j { a[i][j] } else { a[j][i] };
+            acc = fma::<FMA>(bij, v[j], acc);
+        }
+        w[i] = acc * beta;
+    }
+    let mut pv = 0.0;
+    for i in K + 1..M {
+        pv = fma::<FMA>(w[i], v[i], pv);
+    }
+    let half = 0.5 * beta * pv;
+    for i in K + 1..M {
+        w[i] = fma::<FMA>(-half, v[i], w[i]);
+    }
+    for i in K + 1..M {
+        for j in i..M {
+            a[i][j] = fma::<FMA>(-v[i], w[j], fma::<FMA>(-w[i], v[j], a[i][j]));
+        }
+    }
+    d[K] = a[K][K];
+    e[K + 1] = alpha;
+}
+
+/// One Laguerre step for the largest eigenvalue λ_max of the symmetric tridiagonal T (diagonal
+/// `d`, squared off-diagonal `b`) from an upper bound `x`: the next upper bound, and whether
+/// λ_max is known to a relative [`BRACKET_TOL`].
+///
+/// p(x) = det(T − xI) and its first two derivatives come from the three-term recurrence of
+/// the leading minors (differentiated twice). With G = p'/p = Σ 1/(x − λ_i) and
+/// H = G² − p''/p = Σ 1/(x − λ_i)², for x ≥ λ_max: x − λ_max ≥ n / (G + √((n − 1)(nH − G²)))
+/// (Cauchy–Schwarz on the other n − 1 roots; the Laguerre step, which thus never passes
+/// λ_max and converges to it cubically, linearly for a multiple one) and x − λ_max ≤ G / H
+/// (as H ≤ G / (x − λ_max)). The step stops when that bracket is narrow.
+#[inline(always)]
+fn laguerre_step<const M: usize, const FMA: bool>(d: &[f64; M], b: &[f64; M], x: f64) -> (f64, bool) {
+    let (mut p0, mut p1) = (1.0, d[0] - x);
+    let (mut q0, mut q1) = (0.0, -1.0);
+    let (mut r0, mut r1) = (0.0, 0.0);
+    for i in 1..M {
+        let t = d[i] - x;
+        let p2 = fma::<FMA>(t, p1, -(b[i] * p0));
+        let q2 = fma::<FMA>(t, q1, -fma::<FMA>(b[i], q0, p1));
+        let r2 = fma::<FMA>(t, r1, -fma::<FMA>(b[i], r0, q1 + q1));
+        (p0, p1, q0, q1, r0, r1) = (p1, p2, q1, q2, r1, r2);
+    }
+    let n = M as f64;
+    // h = p²H, and the Laguerre step n·p / (p' + sign(p')·√((n − 1)(n h − p'²))).
+    let h = fma::<FMA>(q1, q1, -(p1 * r1));
+    let disc = (n - 1.0) * fma::<FMA>(n, h, -(q1 * q1));
+    let root = if disc > 0.0 { disc.sqrt() } else { 0.0 };
+    let den = q1 + flip_sign(root, q1);
+    let next = x - n * p1 / den;
+    // At an exact root (p = 0, and p' = 0 for a zero matrix) the step is 0/0: stay.
+    let next = if next.is_finite() || x.is_nan() { next } else { x };
+    // Bracket width G/H − step = p (p' den − n h) / (h den), relative to λ_max ≈ next.
+    let width = (p1 * fma::<FMA>(q1, den, -(n * h))).abs();
+    // NaN (a NaN lane) counts as done.
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
+    let done = !(width > BRACKET_TOL * next.abs() * (h * den).abs());
+    (next, done)
+}
+
 #[cfg(test)]
 mod batch_tests {
     use super::*;
@@ -911,33 +1305,38 @@ mod batch_tests {
 
     type Path = fn(&JacobianBatch, f64, &mut [Lanes; 6]) -> (usize, usize);
 
-    /// Every compiled copy of the kernel this CPU can run: its full output (every singular
-    /// value) and its `INDICES` output.
-    fn copies() -> Vec<(&'static str, Path, Path)> {
-        let mut p: Vec<(&'static str, Path, Path)> = vec![("portable", portable::<false>, portable::<true>)];
+    /// The public entry points and every compiled copy of the kernel this CPU can run: each
+    /// one's full output (every singular value) and its `INDICES` output (σ_max, σ_min, ∏σ).
+    fn paths() -> Vec<(&'static str, Path, Path)> {
+        let mut p: Vec<(&'static str, Path, Path)> = vec![
+            ("public", batch_singular_values_sweeps, |j, i, o| {
+                let mut x = BatchIndices::default();
+                batch_singular_value_indices(j, i, &mut x);
+                (o[0], o[1], o[2]) = (x.smax, x.smin, x.product);
+                (j.dof.min(6), 0)
+            }),
+            (
+                "portable",
+                |j, i, o| portable::<false, 1>(std::array::from_ref(j), i, std::array::from_mut(o)),
+                |j, i, o| portable::<true, 1>(std::array::from_ref(j), i, std::array::from_mut(o)),
+            ),
+        ];
         #[cfg(all(target_arch = "x86_64", not(all(target_feature = "avx2", target_feature = "fma"))))]
         if avx2_fma::available() {
             p.push((
                 "avx2_fma",
-                |j, i, o| unsafe { avx2_fma::dispatch::<false>(j, i, o) },
-                |j, i, o| unsafe { avx2_fma::dispatch::<true>(j, i, o) },
+                |j, i, o| unsafe { avx2_fma::dispatch::<false, 1>(std::array::from_ref(j), i, std::array::from_mut(o)) },
+                |j, i, o| unsafe { avx2_fma::dispatch::<true, 1>(std::array::from_ref(j), i, std::array::from_mut(o)) },
             ));
         }
         #[cfg(all(target_arch = "x86_64", feature = "avx512"))]
         if avx512::available() {
             p.push((
                 "avx512",
-                |j, i, o| unsafe { avx512::dispatch::<false>(j, i, o) },
-                |j, i, o| unsafe { avx512::dispatch::<true>(j, i, o) },
+                |j, i, o| unsafe { avx512::dispatch::<false, 1>(std::array::from_ref(j), i, std::array::from_mut(o)) },
+                |j, i, o| unsafe { avx512::dispatch::<true, 1>(std::array::from_ref(j), i, std::array::from_mut(o)) },
             ));
         }
-        p
-    }
-
-    /// The public entry point and every compiled copy's full output.
-    fn paths() -> Vec<(&'static str, Path)> {
-        let mut p: Vec<(&'static str, Path)> = vec![("public", batch_singular_values_sweeps)];
-        p.extend(copies().into_iter().map(|(name, full, _)| (name, full)));
         p
     }
 
@@ -1046,7 +1445,8 @@ mod batch_tests {
         }
     }
 
-    /// Largest relative errors seen: σ_min, σ_max, ∏σ, any σ ≥ 10⁻⁶ σ_max.
+    /// Largest relative errors seen: σ_min, σ_max, ∏σ, any σ ≥ 10⁻⁶ σ_max of the full output,
+    /// and σ_min, σ_max, ∏σ of the indices output.
     #[derive(Default)]
     struct MaxErr {
         smin: f64,
@@ -1054,6 +1454,8 @@ mod batch_tests {
         prod: f64,
         all: f64,
         sweeps: usize,
+        indices: [f64; 3],
+        steps: usize,
         count: usize,
     }
 
@@ -1064,6 +1466,10 @@ mod batch_tests {
             self.prod = self.prod.max(o.prod);
             self.all = self.all.max(o.all);
             self.sweeps = self.sweeps.max(o.sweeps);
+            for i in 0..3 {
+                self.indices[i] = self.indices[i].max(o.indices[i]);
+            }
+            self.steps = self.steps.max(o.steps);
             self.count += o.count;
         }
     }
@@ -1072,30 +1478,29 @@ mod batch_tests {
         fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
             write!(
                 f,
-                "n = {:6}, max rel. error σ_min {:.1e}, σ_max {:.1e}, ∏σ {:.1e}, any σ {:.1e}; ≤ {} sweeps",
-                self.count, self.smin, self.smax, self.prod, self.all, self.sweeps
+                "n = {:6}, max rel. error σ_min {:.1e}, σ_max {:.1e}, ∏σ {:.1e}, any σ {:.1e}, ≤ {} sweeps; indices {:.1e}, {:.1e}, {:.1e}, ≤ {} steps",
+                self.count, self.smin, self.smax, self.prod, self.all, self.sweeps, self.indices[0], self.indices[1], self.indices[2], self.steps
             )
         }
     }
 
-    /// Runs `path` on `mats` (batches of LANES) and checks σ_min, σ_max, ∏σ (through
-    /// [`batch_singular_value_indices`] for the public path) and every singular value against
-    /// nalgebra's SVD: relative error ≤ `tol` where σ_min / σ_max ≥ 10⁻⁶, and at or near a
-    /// singularity finite, non-negative, σ_min ≈ 0.
-    fn check_against_svd(name: &str, path: Path, mats: &[DMatrix<f64>], inv_length: f64, tol: f64) -> MaxErr {
+    /// Runs both outputs of a path on `mats` (batches of LANES) and checks every singular value
+    /// of the full output, and σ_min, σ_max and ∏σ of both, against nalgebra's SVD: relative
+    /// error ≤ `tol` where σ_min / σ_max ≥ 10⁻⁶, and at or near a singularity finite,
+    /// non-negative, σ_min ≈ 0.
+    fn check_against_svd(name: &str, (full, indices): (Path, Path), mats: &[DMatrix<f64>], inv_length: f64, tol: f64) -> MaxErr {
         let mut e = MaxErr::default();
         for chunk in mats.chunks(LANES) {
-            let (sv, m, sweeps) = run(path, chunk, inv_length);
+            let (sv, m, sweeps) = run(full, chunk, inv_length);
+            let (ind, mi, steps) = run(indices, chunk, inv_length);
+            assert_eq!(m, mi);
             e.sweeps = e.sweeps.max(sweeps);
-            let mut ind = BatchIndices::default();
-            batch_singular_value_indices(&pack(chunk), inv_length, &mut ind);
+            e.steps = e.steps.max(steps);
             for (l, j) in chunk.iter().enumerate() {
                 let reference = svd_desc(j, inv_length);
                 assert_eq!(reference.len(), m);
                 let (smax, smin) = (reference[0], reference[m - 1]);
                 let prod: f64 = reference.iter().product();
-                let (bmax, bmin) = (sv[0][l], sv[m - 1][l]);
-                let bprod: f64 = (0..m).map(|i| sv[i][l]).product();
                 e.count += 1;
                 for i in 0..m {
                     let x = sv[i][l];
@@ -1107,22 +1512,29 @@ mod batch_tests {
                         assert!(x <= 1e-5 * smax, "{name}: tiny σ {x} vs {} (σ_max {smax})", reference[i]);
                     }
                 }
-                e.smax = e.smax.max(rel(bmax, smax));
-                assert!(rel(bmax, smax) <= tol, "{name}: σ_max {bmax} vs {smax}");
-                if smin >= 1e-6 * smax {
-                    e.smin = e.smin.max(rel(bmin, smin));
-                    e.prod = e.prod.max(rel(bprod, prod));
-                    assert!(rel(bmin, smin) <= tol, "{name}: σ_min {bmin} vs {smin} (k = {:.1e})", smax / smin);
-                    assert!(rel(bprod, prod) <= tol, "{name}: ∏σ {bprod} vs {prod}");
-                } else {
-                    assert!(bmin <= 1e-5 * smax, "{name}: σ_min {bmin} at a singularity (σ_max {smax})");
-                    assert!(bprod <= 1e-5 * smax.powi(m as i32));
-                }
-                // The indices agree with the singular values (σ bit for bit, ∏σ to rounding,
-                // on the public path).
-                if name.starts_with("public") {
-                    assert_eq!((ind.smax[l], ind.smin[l]), (bmax, bmin));
-                    assert!(rel(ind.product[l], bprod) <= 16.0 * f64::EPSILON, "{name}: ∏σ {} vs {bprod}", ind.product[l]);
+                let bprod: f64 = (0..m).map(|i| sv[i][l]).product();
+                for (what, (bmax, bmin, bprod)) in
+                    [("full", (sv[0][l], sv[m - 1][l], bprod)), ("indices", (ind[0][l], ind[1][l], ind[2][l]))]
+                {
+                    let name = format!("{name} ({what})");
+                    assert!([bmax, bmin, bprod].iter().all(|x| x.is_finite() && *x >= 0.0), "{name}: {bmax}, {bmin}, {bprod}");
+                    assert!(rel(bmax, smax) <= tol, "{name}: σ_max {bmax} vs {smax}");
+                    let errs = if smin >= 1e-6 * smax {
+                        assert!(rel(bmin, smin) <= tol, "{name}: σ_min {bmin} vs {smin} (k = {:.1e})", smax / smin);
+                        assert!(rel(bprod, prod) <= tol, "{name}: ∏σ {bprod} vs {prod}");
+                        [rel(bmax, smax), rel(bmin, smin), rel(bprod, prod)]
+                    } else {
+                        assert!(bmin <= 1e-5 * smax, "{name}: σ_min {bmin} at a singularity (σ_max {smax})");
+                        assert!(bprod <= 1e-5 * smax.powi(m as i32));
+                        [rel(bmax, smax), 0.0, 0.0]
+                    };
+                    if what == "full" {
+                        (e.smax, e.smin, e.prod) = (e.smax.max(errs[0]), e.smin.max(errs[1]), e.prod.max(errs[2]));
+                    } else {
+                        for i in 0..3 {
+                            e.indices[i] = e.indices[i].max(errs[i]);
+                        }
+                    }
                 }
             }
         }
@@ -1131,13 +1543,13 @@ mod batch_tests {
 
     #[test]
     fn batch_matches_svd_on_random_matrices() {
-        for (pname, path) in paths() {
+        for (pname, full, indices) in paths() {
             let mut rng = ChaCha8Rng::seed_from_u64(17);
             let mut total = MaxErr::default();
             for d in 1..=7 {
                 for kind in 0..5 {
                     let mats: Vec<_> = (0..LANES * 250).map(|_| random_matrix(d, kind, &mut rng)).collect();
-                    let e = check_against_svd(&format!("{pname} D={d} kind={kind}"), path, &mats, 1.0, 1e-9);
+                    let e = check_against_svd(&format!("{pname} D={d} kind={kind}"), (full, indices), &mats, 1.0, 1e-9);
                     if d >= 6 {
                         eprintln!("{pname:8} D = {d}, kind {kind}: {e}");
                     }
@@ -1152,7 +1564,7 @@ mod batch_tests {
     fn batch_matches_svd_on_arm_jacobians() {
         let arm = preset("ssrms-5m").unwrap();
         let inv_l = 1.0 / arm.link_length_sum();
-        for (pname, path) in paths() {
+        for (pname, full, indices) in paths() {
             let mut rng = ChaCha8Rng::seed_from_u64(5);
             for (name, model) in [
                 ("ssrms-5m", arm.clone()),
@@ -1161,9 +1573,10 @@ mod batch_tests {
             ] {
                 let mats = arm_jacobians(&model, LANES * 500, &mut rng);
                 for inv_length in [1.0, inv_l, 0.37] {
-                    let e = check_against_svd(&format!("{pname} {name}"), path, &mats, inv_length, 1e-9);
+                    let e = check_against_svd(&format!("{pname} {name}"), (full, indices), &mats, inv_length, 1e-9);
                     eprintln!("{pname:8} {name:28} 1/L = {inv_length:.3}: {e}");
                     assert!(e.sweeps <= 8, "{name}: {} sweeps", e.sweeps);
+                    assert!(e.steps <= 8, "{name}: {} Laguerre steps", e.steps);
                 }
             }
         }
@@ -1274,35 +1687,40 @@ mod batch_tests {
     }
 
     #[test]
-    fn indices_output_matches_the_singular_values() {
-        // The kernel's `INDICES` output (σ_max, σ_min, ∏σ without the sort) against its full
-        // output, on every compiled copy: σ_max and σ_min bit for bit, ∏σ to rounding.
-        let mut rng = ChaCha8Rng::seed_from_u64(23);
-        for (name, full, indices) in copies() {
-            for d in 1..=7 {
-                for kind in 0..5 {
-                    let mats: Vec<_> = (0..LANES * 20).map(|_| random_matrix(d, kind, &mut rng)).collect();
-                    for chunk in mats.chunks(LANES) {
-                        let batch = pack(chunk);
-                        let (mut sv, mut x) = ([[0.0; LANES]; 6], [[0.0; LANES]; 6]);
-                        let (m, _) = full(&batch, 0.3, &mut sv);
-                        assert_eq!(indices(&batch, 0.3, &mut x).0, m);
-                        for l in 0..LANES {
-                            let prod: f64 = (0..m).map(|i| sv[i][l]).product();
-                            assert_eq!(x[0][l], sv[0][l], "{name} D = {d}: σ_max");
-                            assert_eq!(x[1][l], sv[m - 1][l], "{name} D = {d}: σ_min");
-                            assert!(rel(x[2][l], prod) <= 16.0 * f64::EPSILON, "{name} D = {d}: ∏σ {} vs {prod}", x[2][l]);
+    fn indices_on_clustered_extremes() {
+        // Where λ_max of R Rᵀ or of R⁻¹R⁻ᵀ is multiple or nearly so, the Laguerre iteration
+        // converges only linearly; it must still stop at the stated accuracy, before
+        // MAX_ITERATIONS. U Σ Vᵀ with σ_max and/or σ_min repeated (exactly, or 10⁻¹² or 10⁻⁶
+        // apart), up to all singular values equal.
+        let mut rng = ChaCha8Rng::seed_from_u64(41);
+        for (pname, full, indices) in paths() {
+            let mut total = MaxErr::default();
+            for d in [7, 6, 5, 3, 2] {
+                let m = d.min(6);
+                let mut mats = Vec::new();
+                for trial in 0..LANES * 40 {
+                    let split = [0.0, 1e-12, 1e-6][trial % 3];
+                    let mut sig: Vec<f64> = (0..m).map(|_| 10f64.powf(-rng.gen_range(0.0..3.0))).collect();
+                    sig.sort_by(|a, b| b.total_cmp(a));
+                    let reps = 2 + (trial / 3) % (m - 1).max(1);
+                    match (trial / 6) % 4 {
+                        0 => (1..reps.min(m)).for_each(|i| sig[i] = sig[0] * (1.0 - split * i as f64)),
+                        1 => (1..reps.min(m)).for_each(|i| sig[m - 1 - i] = sig[m - 1] * (1.0 + split * i as f64)),
+                        2 => (0..m).for_each(|i| sig[i] = sig[0] * (1.0 - split * i as f64)),
+                        _ => {
+                            sig[1] = sig[0];
+                            sig[m - 2] = sig[m - 1];
                         }
                     }
+                    let s = DMatrix::from_fn(6, d, |r, c| if r == c { sig[r] } else { 0.0 });
+                    mats.push(random_orthogonal(6, &mut rng) * s * random_orthogonal(d, &mut rng).transpose());
                 }
+                let e = check_against_svd(&format!("{pname} clustered D={d}"), (full, indices), &mats, 1.0, 1e-9);
+                assert!(e.steps < MAX_ITERATIONS, "{pname} D = {d}: {} Laguerre steps", e.steps);
+                total.merge(&e);
             }
+            eprintln!("{pname:8} clustered extremes: {total}");
         }
-        // And the public entry point is that output.
-        let batch = pack(&arm_jacobians(&preset("ssrms-5m").unwrap(), LANES, &mut rng));
-        let (mut x, mut out) = ([[0.0; LANES]; 6], BatchIndices::default());
-        select::<true>(&batch, 0.1, &mut x);
-        batch_singular_value_indices(&batch, 0.1, &mut out);
-        assert_eq!((out.smax, out.smin, out.product), (x[0], x[1], x[2]));
     }
 
     #[test]
@@ -1311,7 +1729,7 @@ mod batch_tests {
         // hold: slow or fast convergers, zeros, rank-deficient, huge, NaN.
         let arm = preset("ssrms-5m").unwrap();
         let mut rng = ChaCha8Rng::seed_from_u64(23);
-        for (pname, path) in paths() {
+        for (pname, full, indices) in paths() {
             for trial in 0..200 {
                 let d = [7, 6, 5, 3][trial % 4];
                 let subject = match trial % 3 {
@@ -1320,7 +1738,7 @@ mod batch_tests {
                     _ => random_matrix(d, 0, &mut rng),
                 };
                 let mut reference = None;
-                for variant in 0..4 {
+                for variant in 0..8 {
                     let mut mats: Vec<DMatrix<f64>> = (0..LANES)
                         .map(|l| match (variant + l) % 5 {
                             0 => DMatrix::zeros(6, d),
@@ -1329,15 +1747,55 @@ mod batch_tests {
                             _ => random_matrix(d, rng.gen_range(0..5), &mut rng),
                         })
                         .collect();
-                    let lane = [0, 5, 3, 7][variant];
+                    let lane = [0, 5, 3, 7][variant % 4];
                     mats[lane] = subject.clone();
-                    let (sv, m, _) = run(path, &mats, 0.2);
-                    let bits: Vec<u64> = (0..m).map(|i| sv[i][lane].to_bits()).collect();
+                    // Variants 0–3 the full output, 4–7 the indices.
+                    let (sv, m, _) = run(if variant < 4 { full } else { indices }, &mats, 0.2);
+                    let bits: Vec<u64> = (0..if variant < 4 { m } else { 3 }).map(|i| sv[i][lane].to_bits()).collect();
+                    if variant == 4 {
+                        reference = None;
+                    }
                     match &reference {
                         None => reference = Some(bits),
-                        Some(r) => assert_eq!(r, &bits, "{pname}: trial {trial}, lane {lane}"),
+                        Some(r) => assert_eq!(r, &bits, "{pname}: trial {trial}, lane {lane}, variant {variant}"),
                     }
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn batch_pairs_match_single_batches() {
+        // Two batches through the kernel together give, bit for bit, what each gives alone
+        // (public entry points and the portable copy), whatever the other batch holds.
+        let arm = preset("ssrms-5m").unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(43);
+        for trial in 0..100 {
+            let d = [7, 6, 5, 2][trial % 4];
+            let mut make = |kind: usize| -> Vec<DMatrix<f64>> {
+                (0..LANES)
+                    .map(|_| match kind {
+                        0 if d == 7 => arm_jacobians(&arm, 1, &mut rng).pop().unwrap(),
+                        1 => DMatrix::from_element(6, d, f64::NAN),
+                        2 => DMatrix::zeros(6, d),
+                        _ => random_matrix(d, rng.gen_range(0..5), &mut rng),
+                    })
+                    .collect()
+            };
+            let batches = [pack(&make(trial % 5)), pack(&make((trial / 5) % 5))];
+            let mut pair = [BatchIndices::default(); 2];
+            batch_singular_value_indices_pair(&batches, 0.4, &mut pair);
+            let mut portable_pair = [[[0.0; LANES]; 6]; 2];
+            portable::<true, 2>(&batches, 0.4, &mut portable_pair);
+            for b in 0..2 {
+                let mut single = BatchIndices::default();
+                batch_singular_value_indices(&batches[b], 0.4, &mut single);
+                let bits = |x: &BatchIndices| [x.smax, x.smin, x.product].map(|v| v.map(f64::to_bits));
+                assert_eq!(bits(&pair[b]), bits(&single), "trial {trial}, batch {b}");
+                let mut portable_single = [[[0.0; LANES]; 6]; 1];
+                portable::<true, 1>(std::array::from_ref(&batches[b]), 0.4, &mut portable_single);
+                let top = |x: &[Lanes; 6]| [x[0], x[1], x[2]].map(|v| v.map(f64::to_bits));
+                assert_eq!(top(&portable_pair[b]), top(&portable_single[0]), "portable: trial {trial}, batch {b}");
             }
         }
     }
@@ -1358,14 +1816,19 @@ mod batch_tests {
         let mut one_col = DMatrix::zeros(6, 7);
         one_col[(4, 2)] = 1.0;
         mats.push(one_col);
-        for (pname, path) in paths() {
-            check_against_svd(&format!("{pname} singular poses"), path, &mats, 1.0 / 10.6, 1e-9);
-            let (sv, m, _) = run(path, &mats, 1.0 / 10.6);
+        for (pname, full, indices) in paths() {
+            check_against_svd(&format!("{pname} singular poses"), (full, indices), &mats, 1.0 / 10.6, 1e-9);
+            let (sv, m, _) = run(full, &mats, 1.0 / 10.6);
             // q = 0: the tool lies on the first axis and the three pitch axes are parallel.
             assert!(sv[m - 1][0] <= 1e-14 * sv[0][0], "{pname}: σ_min {} at q = 0", sv[m - 1][0]);
             assert!((0..m).all(|i| sv[i][4] == 0.0), "{pname}: zero Jacobian");
             assert_eq!(sv[0][5], 1.0);
             assert!((1..m).all(|i| sv[i][5] == 0.0));
+            // The indices: σ_max, σ_min, ∏σ.
+            let (x, _, _) = run(indices, &mats, 1.0 / 10.6);
+            assert!(x[1][0] <= 1e-14 * x[0][0] && x[2][0] == 0.0, "{pname}: σ_min {} at q = 0", x[1][0]);
+            assert!((0..3).all(|i| x[i][4] == 0.0), "{pname}: zero Jacobian");
+            assert_eq!((x[0][5], x[1][5], x[2][5]), (1.0, 0.0, 0.0));
         }
         let mut nan = JacobianBatch::new(7);
         nan.cols[2][1][3] = f64::NAN;
@@ -1379,21 +1842,25 @@ mod batch_tests {
         // Scaling by a power of two scales the singular values exactly; by 10^±30 (rounding
         // the input, so up to ε·κ relative), within the accuracy bound: no overflow, no underflow.
         let mut rng = ChaCha8Rng::seed_from_u64(31);
-        for (pname, path) in paths() {
+        for (pname, full, indices) in paths() {
             for d in [7, 6, 4] {
                 let mats: Vec<_> = (0..LANES).map(|i| random_matrix(d, i % 5, &mut rng)).collect();
-                let (base, m, _) = run(path, &mats, 0.5);
-                for (factor, tol) in [(2f64.powi(200), 0.0), (2f64.powi(-150), 0.0), (1e30, 1e-9), (1e-30, 1e-9)] {
-                    let scaled: Vec<_> = mats.iter().map(|j| j * factor).collect();
-                    let (sv, _, _) = run(path, &scaled, 0.5);
-                    for i in 0..m {
-                        for l in 0..LANES {
-                            let expect = base[i][l] * factor;
-                            assert!(
-                                rel(sv[i][l], expect) <= tol || (base[i][l] <= 1e-12 * base[0][l]),
-                                "{pname}: {} vs {expect}",
-                                sv[i][l]
-                            );
+                // The full output's singular values; the indices' σ_max and σ_min (∏σ scales by
+                // factor^m, which overflows).
+                for (path, outputs) in [(full, d.min(6)), (indices, 2)] {
+                    let (base, _, _) = run(path, &mats, 0.5);
+                    for (factor, tol) in [(2f64.powi(200), 0.0), (2f64.powi(-150), 0.0), (1e30, 1e-9), (1e-30, 1e-9)] {
+                        let scaled: Vec<_> = mats.iter().map(|j| j * factor).collect();
+                        let (sv, _, _) = run(path, &scaled, 0.5);
+                        for i in 0..outputs {
+                            for l in 0..LANES {
+                                let expect = base[i][l] * factor;
+                                assert!(
+                                    rel(sv[i][l], expect) <= tol || (base[i][l] <= 1e-12 * base[0][l]),
+                                    "{pname}: output {i}: {} vs {expect}",
+                                    sv[i][l]
+                                );
+                            }
                         }
                     }
                 }

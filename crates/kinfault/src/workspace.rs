@@ -36,7 +36,10 @@
 // LLVM vectorises (see `simd`).
 #![allow(clippy::needless_range_loop)]
 
-use crate::indices::{batch_singular_value_indices, gram_singular_values, BatchIndices, JacobianBatch, Lanes, LANES, SINGULAR_TOLERANCE};
+use crate::indices::{
+    batch_singular_value_indices, batch_singular_value_indices_pair, gram_singular_values, BatchIndices, JacobianBatch, Lanes, LANES,
+    SINGULAR_TOLERANCE,
+};
 use crate::kinematics::{cross, dot, mat_vec, normalize, perpendicular, rodrigues, sin_cos_lanes, Chain, Pose, PoseLanes, V3};
 use crate::model::{JointRange, Model};
 use crate::sampling::JointSamples;
@@ -390,20 +393,33 @@ pub(crate) fn chunk_indices(
         }
         return;
     }
-    let mut batch = JacobianBatch::new(dof);
-    let mut out = BatchIndices::default();
-    let lanes = s.chunks_mut(LANES).zip(k.chunks_mut(LANES)).zip(w.chunks_mut(LANES));
-    for (g, ((s, k), w)) in lanes.enumerate() {
-        jacobians(g * LANES, &mut batch.cols[..dof]);
-        batch_singular_value_indices(&batch, inv_length, &mut out);
-        if let (Ok(s), Ok(k), Ok(w)) = (<&mut Lanes>::try_from(&mut *s), <&mut Lanes>::try_from(&mut *k), <&mut Lanes>::try_from(&mut *w)) {
-            // A whole batch: one vector loop (the divisions k = σ_max / σ_min included).
-            for l in 0..LANES {
-                put(&mut s[l], &mut k[l], &mut w[l], out.smin[l], out.smax[l], out.product[l]);
-            }
+    // Two batches at a time through the kernel (their dependency chains interleave), the last
+    // one alone if the chunk has an odd number.
+    let mut batches = [JacobianBatch::new(dof); 2];
+    let mut out = [BatchIndices::default(); 2];
+    let pairs = s.chunks_mut(2 * LANES).zip(k.chunks_mut(2 * LANES)).zip(w.chunks_mut(2 * LANES));
+    for (p, ((s, k), w)) in pairs.enumerate() {
+        let g = p * 2 * LANES;
+        jacobians(g, &mut batches[0].cols[..dof]);
+        if s.len() > LANES {
+            jacobians(g + LANES, &mut batches[1].cols[..dof]);
+            batch_singular_value_indices_pair(&batches, inv_length, &mut out);
         } else {
-            for l in 0..s.len() {
-                put(&mut s[l], &mut k[l], &mut w[l], out.smin[l], out.smax[l], out.product[l]);
+            batch_singular_value_indices(&batches[0], inv_length, &mut out[0]);
+        }
+        let lanes = s.chunks_mut(LANES).zip(k.chunks_mut(LANES)).zip(w.chunks_mut(LANES));
+        for (out, ((s, k), w)) in out.iter().zip(lanes) {
+            if let (Ok(s), Ok(k), Ok(w)) =
+                (<&mut Lanes>::try_from(&mut *s), <&mut Lanes>::try_from(&mut *k), <&mut Lanes>::try_from(&mut *w))
+            {
+                // A whole batch: one vector loop (the divisions k = σ_max / σ_min included).
+                for l in 0..LANES {
+                    put(&mut s[l], &mut k[l], &mut w[l], out.smin[l], out.smax[l], out.product[l]);
+                }
+            } else {
+                for l in 0..s.len() {
+                    put(&mut s[l], &mut k[l], &mut w[l], out.smin[l], out.smax[l], out.product[l]);
+                }
             }
         }
     }
@@ -818,7 +834,10 @@ pub fn estimate(points: &Points, opts: &EvalOptions, scratch: &mut GridScratch) 
         for i in 0..n {
             let wgt = weight[cell_of[i] as usize];
             let (s, k) = (points.s[i] - s0, clampk(i) - k0);
-            clamped += !(points.k[i] <= cap) as usize;
+            // NaN counts as clamped.
+            #[allow(clippy::neg_cmp_op_on_partial_ord)]
+            let over = !(points.k[i] <= cap);
+            clamped += usize::from(over);
             sw += wgt;
             ss += wgt * s;
             sk += wgt * k;

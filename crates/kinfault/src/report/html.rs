@@ -914,8 +914,8 @@ fn lock_body(r: &PaperResults, a: &LockAnalysis) -> String {
     let mut subs = Chart::angles((560, 340), "sub-index / its maximum", range);
     subs.scale = Scale::Linear;
     subs.legend = true;
-    for k in 0..6 {
-        subs = subs.curve(symbol(a, k), &a.angles_deg, normalised_column(a, k), PALETTE[k]);
+    for (k, &colour) in PALETTE.iter().enumerate() {
+        subs = subs.curve(symbol(a, k), &a.angles_deg, normalised_column(a, k), colour);
     }
     let mut ckpi = Chart::angles((560, 340), "CI", range).curve(
         format!("CI of the arm with J{} locked at the angle", a.joint),
