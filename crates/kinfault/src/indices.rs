@@ -241,20 +241,14 @@ pub struct BatchIndices {
 /// hold. On which copy of the kernel runs, see [`batch_singular_values`].
 #[inline]
 pub fn batch_singular_value_indices(jac: &JacobianBatch, inv_length: f64, out: &mut BatchIndices) {
-    let mut x = [[[0.0; LANES]; 6]; 1];
-    select::<true, 1>(std::array::from_ref(jac), inv_length, &mut x);
-    (out.smax, out.smin, out.product) = (x[0][0], x[0][1], x[0][2]);
+    select_indices::<1>(std::array::from_ref(jac), inv_length, std::array::from_mut(out));
 }
 
 /// [`batch_singular_value_indices`] of two batches with the same D_f at once, with the same
 /// results: the method is a chain of dependent steps, and two batches' chains interleave.
 #[inline]
 pub fn batch_singular_value_indices_pair(jac: &[JacobianBatch; 2], inv_length: f64, out: &mut [BatchIndices; 2]) {
-    let mut x = [[[0.0; LANES]; 6]; 2];
-    select::<true, 2>(jac, inv_length, &mut x);
-    for (o, x) in out.iter_mut().zip(&x) {
-        (o.smax, o.smin, o.product) = (x[0], x[1], x[2]);
-    }
+    select_indices::<2>(jac, inv_length, out);
 }
 
 /// The min(6, D_f) singular values of each lane's Jacobian (linear rows scaled by
@@ -293,93 +287,138 @@ pub fn batch_singular_values(jac: &JacobianBatch, inv_length: f64, out: &mut [La
 /// [`batch_singular_values`], also returning the number of Jacobi sweeps run (the largest
 /// over the lanes): `(min(6, D_f), sweeps)`.
 pub fn batch_singular_values_sweeps(jac: &JacobianBatch, inv_length: f64, out: &mut [Lanes; 6]) -> (usize, usize) {
-    select::<false, 1>(std::array::from_ref(jac), inv_length, std::array::from_mut(out))
+    select_full(jac, inv_length, out)
 }
 
-/// The best copy of the kernel this CPU runs, on `B` batches of the same D_f. `INDICES`: only
-/// σ_max, σ_min and ∏σ, into `out[b][0..3]` (the [`Extremes`] route); otherwise every
-/// singular value, descending (the Jacobi route, `B` = 1). Returns (min(6, D_f), iterations:
-/// Jacobi sweeps or Laguerre steps).
+/// `$copy::$f::<$g..>(..)` for the best copy of the kernel this CPU runs: an instruction-set
+/// copy (runtime detection) or `portable`.
+macro_rules! best_copy {
+    ($f:ident [$($g:tt),*] ($($arg:expr),*)) => {{
+        #[cfg(all(target_arch = "x86_64", feature = "avx512"))]
+        {
+            if avx512::available() {
+                // SAFETY: the CPU has the features the copy is compiled for.
+                return unsafe { avx512::$f::<$($g),*>($($arg),*) };
+            }
+        }
+        #[cfg(all(target_arch = "x86_64", not(all(target_feature = "avx2", target_feature = "fma"))))]
+        {
+            if avx2_fma::available() {
+                // SAFETY: as above.
+                return unsafe { avx2_fma::$f::<$($g),*>($($arg),*) };
+            }
+        }
+        portable::$f::<$($g),*>($($arg),*)
+    }};
+}
+
+/// Every singular value, descending (the Jacobi route). Returns (min(6, D_f), sweeps).
 #[inline(always)]
-fn select<const INDICES: bool, const B: usize>(jac: &[JacobianBatch; B], inv_length: f64, out: &mut [[Lanes; 6]; B]) -> (usize, usize) {
-    #[cfg(all(target_arch = "x86_64", feature = "avx512"))]
-    {
-        if avx512::available() {
-            // SAFETY: the CPU has the features `avx512::dispatch` is compiled for.
-            return unsafe { avx512::dispatch::<INDICES, B>(jac, inv_length, out) };
-        }
-    }
-    #[cfg(all(target_arch = "x86_64", not(all(target_feature = "avx2", target_feature = "fma"))))]
-    {
-        if avx2_fma::available() {
-            // SAFETY: as above.
-            return unsafe { avx2_fma::dispatch::<INDICES, B>(jac, inv_length, out) };
-        }
-    }
-    portable::<INDICES, B>(jac, inv_length, out)
+fn select_full(jac: &JacobianBatch, inv_length: f64, out: &mut [Lanes; 6]) -> (usize, usize) {
+    best_copy!(full[](jac, inv_length, out))
 }
 
-/// The kernel compiled for the build's target features.
-#[inline(never)]
-fn portable<const INDICES: bool, const B: usize>(jac: &[JacobianBatch; B], inv_length: f64, out: &mut [[Lanes; 6]; B]) -> (usize, usize) {
-    dispatch::<{ cfg!(target_feature = "fma") }, true, INDICES, B>(jac, inv_length, out)
+/// σ_max, σ_min and ∏σ of `B` batches of the same D_f (the [`Extremes`] route). Returns
+/// (min(6, D_f), Laguerre steps).
+#[inline(always)]
+fn select_indices<const B: usize>(jac: &[JacobianBatch; B], inv_length: f64, out: &mut [BatchIndices; B]) -> (usize, usize) {
+    best_copy!(indices[B](jac, inv_length, out))
 }
 
-/// The kernel for each D_f, instantiated with `FMA` (fused multiply–adds) and `SPLIT`
+/// `$run!(M, L)` for the batch's D_f (M = min(6, D_f) columns of length L, see [`load`]),
+/// with min(6, D_f).
+macro_rules! by_dof {
+    ($dof:expr, $run:ident) => {
+        match $dof {
+            1 => (1, $run!(1, 6)),
+            2 => (2, $run!(2, 6)),
+            3 => (3, $run!(3, 6)),
+            4 => (4, $run!(4, 6)),
+            5 => (5, $run!(5, 6)),
+            6 => (6, $run!(6, 6)),
+            7 => (6, $run!(6, 7)),
+            d => panic!("JacobianBatch: dof {d} not in 1..=7"),
+        }
+    };
+}
+
+/// The Jacobi route for each D_f, instantiated with `FMA` (fused multiply–adds) and `SPLIT`
 /// (work on lanes l and l + LANES/2 in one loop iteration: two independent instruction
 /// streams when a vector holds LANES/2 values, which hides the latency of the dependency
 /// chains; with 8-wide vectors it would halve the vector width instead).
 #[inline(always)]
-fn dispatch<const FMA: bool, const SPLIT: bool, const INDICES: bool, const B: usize>(
+fn dispatch_full<const FMA: bool, const SPLIT: bool>(jac: &JacobianBatch, inv_length: f64, out: &mut [Lanes; 6]) -> (usize, usize) {
+    macro_rules! run {
+        ($m:literal, $l:literal) => {
+            jacobi::<$m, $l, FMA, SPLIT>(jac, inv_length, out)
+        };
+    }
+    by_dof!(jac.dof, run)
+}
+
+/// The indices route for each D_f, as [`dispatch_full`].
+#[inline(always)]
+fn dispatch_indices<const FMA: bool, const SPLIT: bool, const B: usize>(
     jac: &[JacobianBatch; B],
     inv_length: f64,
-    out: &mut [[Lanes; 6]; B],
+    out: &mut [BatchIndices; B],
 ) -> (usize, usize) {
     let dof = jac[0].dof;
     assert!(jac.iter().all(|j| j.dof == dof), "JacobianBatch: batches of different D_f");
-    macro_rules! route {
+    macro_rules! run {
         ($m:literal, $l:literal) => {
-            if INDICES {
-                extremes::<$m, $l, FMA, SPLIT, B>(jac, inv_length, out)
-            } else {
-                jacobi::<$m, $l, FMA, SPLIT>(&jac[0], inv_length, &mut out[0])
-            }
+            extremes::<$m, $l, FMA, SPLIT, B>(jac, inv_length, out)
         };
     }
-    match dof {
-        1 => (1, route!(1, 6)),
-        2 => (2, route!(2, 6)),
-        3 => (3, route!(3, 6)),
-        4 => (4, route!(4, 6)),
-        5 => (5, route!(5, 6)),
-        6 => (6, route!(6, 6)),
-        7 => (6, route!(6, 7)),
-        d => panic!("JacobianBatch: dof {d} not in 1..=7"),
+    by_dof!(dof, run)
+}
+
+/// The kernel compiled for the build's target features.
+mod portable {
+    use super::{BatchIndices, JacobianBatch, Lanes};
+
+    const FMA: bool = cfg!(target_feature = "fma");
+
+    #[inline(never)]
+    pub(super) fn full(jac: &JacobianBatch, inv_length: f64, out: &mut [Lanes; 6]) -> (usize, usize) {
+        super::dispatch_full::<FMA, true>(jac, inv_length, out)
+    }
+
+    #[inline(never)]
+    pub(super) fn indices<const B: usize>(jac: &[JacobianBatch; B], inv_length: f64, out: &mut [BatchIndices; B]) -> (usize, usize) {
+        super::dispatch_indices::<FMA, true, B>(jac, inv_length, out)
     }
 }
 
-/// Copies of [`dispatch`] compiled for an instruction-set extension (runtime detection).
+/// Copies of the kernel compiled for an instruction-set extension (runtime detection).
 #[cfg(target_arch = "x86_64")]
 macro_rules! isa_copy {
     ($(#[$attr:meta])* $name:ident, $features:literal, [$($detect:tt),*], split = $split:literal) => {
         $(#[$attr])*
         mod $name {
-            use super::{JacobianBatch, Lanes};
+            use super::{BatchIndices, JacobianBatch, Lanes};
 
             pub(super) fn available() -> bool {
                 $(std::is_x86_feature_detected!($detect))&&*
             }
 
-            /// [`super::dispatch`] compiled for these features. Safety: the CPU must have them
-            /// ([`available`]).
+            /// [`super::dispatch_full`] compiled for these features. Safety: the CPU must have
+            /// them ([`available`]).
             #[target_feature(enable = $features)]
             #[inline(never)]
-            pub(super) unsafe fn dispatch<const INDICES: bool, const B: usize>(
+            pub(super) unsafe fn full(jac: &JacobianBatch, inv_length: f64, out: &mut [Lanes; 6]) -> (usize, usize) {
+                super::dispatch_full::<true, $split>(jac, inv_length, out)
+            }
+
+            /// [`super::dispatch_indices`] compiled for these features. Safety: as [`full`].
+            #[target_feature(enable = $features)]
+            #[inline(never)]
+            pub(super) unsafe fn indices<const B: usize>(
                 jac: &[JacobianBatch; B],
                 inv_length: f64,
-                out: &mut [[Lanes; 6]; B],
+                out: &mut [BatchIndices; B],
             ) -> (usize, usize) {
-                super::dispatch::<true, $split, INDICES, B>(jac, inv_length, out)
+                super::dispatch_indices::<true, $split, B>(jac, inv_length, out)
             }
         }
     };
@@ -391,7 +430,7 @@ isa_copy!(
     avx2_fma,
     "avx2,fma",
     ["avx2", "fma"],
-    split = false
+    split = true
 );
 
 // AVX-512 target features need Rust ≥ 1.89 (the crate's MSRV is 1.80), hence the opt-in
@@ -509,13 +548,13 @@ fn jacobi<const M: usize, const L: usize, const FMA: bool, const SPLIT: bool>(
     st.finish::<FMA, SPLIT>(out)
 }
 
-/// σ_max, σ_min and ∏σ of `B` batches ([`Extremes`]), into `out[b][0..3]`; returns the
+/// σ_max, σ_min and ∏σ of `B` batches ([`Extremes`]), into `out[b]`; returns the
 /// Laguerre steps. The batches go through each step together, in one lane loop.
 #[inline(always)]
 fn extremes<const M: usize, const L: usize, const FMA: bool, const SPLIT: bool, const B: usize>(
     jac: &[JacobianBatch; B],
     inv_length: f64,
-    out: &mut [[Lanes; 6]; B],
+    out: &mut [BatchIndices; B],
 ) -> usize {
     let mut st = Extremes::<M, B>::new();
     let (first, last) = (&jac[0], &jac[B - 1]);
@@ -1148,10 +1187,10 @@ impl<const M: usize, const B: usize> Extremes<M, B> {
     }
 
     /// Laguerre steps until every lane's bracket is narrow enough (or [`MAX_ITERATIONS`]), then
-    /// σ_max, σ_min and ∏σ into `out[b][0..3]`. Returns the steps run. The two matrices
+    /// σ_max, σ_min and ∏σ into `out[b]`. Returns the steps run. The two matrices
     /// step separately: one whose lanes have all converged is left alone.
     #[inline(always)]
-    fn finish<const FMA: bool, const SPLIT: bool>(&mut self, out: &mut [[Lanes; 6]; B]) -> usize {
+    fn finish<const FMA: bool, const SPLIT: bool>(&mut self, out: &mut [BatchIndices; B]) -> usize {
         let mut steps = 0;
         while steps < MAX_ITERATIONS {
             let g = self.step::<0, FMA, SPLIT>();
@@ -1173,9 +1212,9 @@ impl<const M: usize, const B: usize> Extremes<M, B> {
                 for _ in 1..M {
                     um *= up;
                 }
-                out[b][0][l] = smax * up;
-                out[b][1][l] = if zero { 0.0 } else { smin * up };
-                out[b][2][l] = if zero { 0.0 } else { prod * um };
+                out[b].smax[l] = smax * up;
+                out[b].smin[l] = if zero { 0.0 } else { smin * up };
+                out[b].product[l] = if zero { 0.0 } else { prod * um };
             }
         }
         steps
@@ -1305,36 +1344,40 @@ mod batch_tests {
 
     type Path = fn(&JacobianBatch, f64, &mut [Lanes; 6]) -> (usize, usize);
 
+    /// An indices route's output as rows: σ_max, σ_min, ∏σ.
+    fn rows(o: &mut [Lanes; 6], run: impl FnOnce(&mut [BatchIndices; 1]) -> (usize, usize)) -> (usize, usize) {
+        let mut x = [BatchIndices::default()];
+        let r = run(&mut x);
+        (o[0], o[1], o[2]) = (x[0].smax, x[0].smin, x[0].product);
+        r
+    }
+
     /// The public entry points and every compiled copy of the kernel this CPU can run: each
-    /// one's full output (every singular value) and its `INDICES` output (σ_max, σ_min, ∏σ).
+    /// one's full output (every singular value) and its indices output (σ_max, σ_min, ∏σ).
     fn paths() -> Vec<(&'static str, Path, Path)> {
         let mut p: Vec<(&'static str, Path, Path)> = vec![
             ("public", batch_singular_values_sweeps, |j, i, o| {
-                let mut x = BatchIndices::default();
-                batch_singular_value_indices(j, i, &mut x);
-                (o[0], o[1], o[2]) = (x.smax, x.smin, x.product);
-                (j.dof.min(6), 0)
+                rows(o, |x| {
+                    batch_singular_value_indices(j, i, &mut x[0]);
+                    (j.dof.min(6), 0)
+                })
             }),
-            (
-                "portable",
-                |j, i, o| portable::<false, 1>(std::array::from_ref(j), i, std::array::from_mut(o)),
-                |j, i, o| portable::<true, 1>(std::array::from_ref(j), i, std::array::from_mut(o)),
-            ),
+            ("portable", portable::full, |j, i, o| rows(o, |x| portable::indices::<1>(std::array::from_ref(j), i, x))),
         ];
         #[cfg(all(target_arch = "x86_64", not(all(target_feature = "avx2", target_feature = "fma"))))]
         if avx2_fma::available() {
             p.push((
                 "avx2_fma",
-                |j, i, o| unsafe { avx2_fma::dispatch::<false, 1>(std::array::from_ref(j), i, std::array::from_mut(o)) },
-                |j, i, o| unsafe { avx2_fma::dispatch::<true, 1>(std::array::from_ref(j), i, std::array::from_mut(o)) },
+                |j, i, o| unsafe { avx2_fma::full(j, i, o) },
+                |j, i, o| rows(o, |x| unsafe { avx2_fma::indices::<1>(std::array::from_ref(j), i, x) }),
             ));
         }
         #[cfg(all(target_arch = "x86_64", feature = "avx512"))]
         if avx512::available() {
             p.push((
                 "avx512",
-                |j, i, o| unsafe { avx512::dispatch::<false, 1>(std::array::from_ref(j), i, std::array::from_mut(o)) },
-                |j, i, o| unsafe { avx512::dispatch::<true, 1>(std::array::from_ref(j), i, std::array::from_mut(o)) },
+                |j, i, o| unsafe { avx512::full(j, i, o) },
+                |j, i, o| rows(o, |x| unsafe { avx512::indices::<1>(std::array::from_ref(j), i, x) }),
             ));
         }
         p
@@ -1785,17 +1828,16 @@ mod batch_tests {
             let batches = [pack(&make(trial % 5)), pack(&make((trial / 5) % 5))];
             let mut pair = [BatchIndices::default(); 2];
             batch_singular_value_indices_pair(&batches, 0.4, &mut pair);
-            let mut portable_pair = [[[0.0; LANES]; 6]; 2];
-            portable::<true, 2>(&batches, 0.4, &mut portable_pair);
+            let mut portable_pair = [BatchIndices::default(); 2];
+            portable::indices::<2>(&batches, 0.4, &mut portable_pair);
+            let bits = |x: &BatchIndices| [x.smax, x.smin, x.product].map(|v| v.map(f64::to_bits));
             for b in 0..2 {
                 let mut single = BatchIndices::default();
                 batch_singular_value_indices(&batches[b], 0.4, &mut single);
-                let bits = |x: &BatchIndices| [x.smax, x.smin, x.product].map(|v| v.map(f64::to_bits));
                 assert_eq!(bits(&pair[b]), bits(&single), "trial {trial}, batch {b}");
-                let mut portable_single = [[[0.0; LANES]; 6]; 1];
-                portable::<true, 1>(std::array::from_ref(&batches[b]), 0.4, &mut portable_single);
-                let top = |x: &[Lanes; 6]| [x[0], x[1], x[2]].map(|v| v.map(f64::to_bits));
-                assert_eq!(top(&portable_pair[b]), top(&portable_single[0]), "portable: trial {trial}, batch {b}");
+                let mut portable_single = [BatchIndices::default()];
+                portable::indices::<1>(std::array::from_ref(&batches[b]), 0.4, &mut portable_single);
+                assert_eq!(bits(&portable_pair[b]), bits(&portable_single[0]), "portable: trial {trial}, batch {b}");
             }
         }
     }

@@ -407,19 +407,23 @@ pub(crate) fn chunk_indices(
         } else {
             batch_singular_value_indices(&batches[0], inv_length, &mut out[0]);
         }
-        let lanes = s.chunks_mut(LANES).zip(k.chunks_mut(LANES)).zip(w.chunks_mut(LANES));
-        for (out, ((s, k), w)) in out.iter().zip(lanes) {
-            if let (Ok(s), Ok(k), Ok(w)) =
-                (<&mut Lanes>::try_from(&mut *s), <&mut Lanes>::try_from(&mut *k), <&mut Lanes>::try_from(&mut *w))
-            {
-                // A whole batch: one vector loop (the divisions k = σ_max / σ_min included).
-                for l in 0..LANES {
-                    put(&mut s[l], &mut k[l], &mut w[l], out.smin[l], out.smax[l], out.product[l]);
-                }
-            } else {
-                for l in 0..s.len() {
-                    put(&mut s[l], &mut k[l], &mut w[l], out.smin[l], out.smax[l], out.product[l]);
-                }
+        type Pair = [f64; 2 * LANES];
+        if let (Ok(s), Ok(k), Ok(w)) = (<&mut Pair>::try_from(&mut *s), <&mut Pair>::try_from(&mut *k), <&mut Pair>::try_from(&mut *w)) {
+            // A whole pair: one vector loop (the divisions k = σ_max / σ_min included), over
+            // the two batches' results laid end to end.
+            let (smin, smax, prod): (Pair, Pair, Pair) = (
+                std::array::from_fn(|l| out[l / LANES].smin[l % LANES]),
+                std::array::from_fn(|l| out[l / LANES].smax[l % LANES]),
+                std::array::from_fn(|l| out[l / LANES].product[l % LANES]),
+            );
+            for l in 0..2 * LANES {
+                put(&mut s[l], &mut k[l], &mut w[l], smin[l], smax[l], prod[l]);
+            }
+        } else {
+            for l in 0..s.len() {
+                let o = &out[l / LANES];
+                let i = l % LANES;
+                put(&mut s[l], &mut k[l], &mut w[l], o.smin[i], o.smax[i], o.product[i]);
             }
         }
     }
