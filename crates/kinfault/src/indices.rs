@@ -367,7 +367,18 @@ fn dispatch_indices<const FMA: bool, const SPLIT: bool, const B: usize>(
     assert!(jac.iter().all(|j| j.dof == dof), "JacobianBatch: batches of different D_f");
     macro_rules! run {
         ($m:literal, $l:literal) => {
-            extremes::<$m, $l, FMA, SPLIT, B>(jac, inv_length, out)
+            if SPLIT && B == 2 {
+                // The lanes already go as two interleaved halves: two batches would make four
+                // streams, more than the registers hold (slower, measured); one after the other.
+                let first = extremes::<$m, $l, FMA, SPLIT, 1>(std::array::from_ref(&jac[0]), inv_length, std::array::from_mut(&mut out[0]));
+                first.max(extremes::<$m, $l, FMA, SPLIT, 1>(
+                    std::array::from_ref(&jac[B - 1]),
+                    inv_length,
+                    std::array::from_mut(&mut out[B - 1]),
+                ))
+            } else {
+                extremes::<$m, $l, FMA, SPLIT, B>(jac, inv_length, out)
+            }
         };
     }
     by_dof!(dof, run)
