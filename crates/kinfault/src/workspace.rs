@@ -394,19 +394,23 @@ pub(crate) fn chunk_indices(
         return;
     }
     // Two batches at a time through the kernel (their dependency chains interleave), the last
-    // one alone if the chunk has an odd number.
+    // one alone if the chunk has an odd number. `jacobians` has one call site, so that it is
+    // inlined once (twice, it was not inlined into the AVX2 copy's code any more).
     let mut batches = [JacobianBatch::new(dof); 2];
     let mut out = [BatchIndices::default(); 2];
-    let pairs = s.chunks_mut(2 * LANES).zip(k.chunks_mut(2 * LANES)).zip(w.chunks_mut(2 * LANES));
-    for (p, ((s, k), w)) in pairs.enumerate() {
-        let g = p * 2 * LANES;
-        jacobians(g, &mut batches[0].cols[..dof]);
-        if s.len() > LANES {
-            jacobians(g + LANES, &mut batches[1].cols[..dof]);
+    let groups = n.div_ceil(LANES);
+    for first in (0..groups).step_by(2) {
+        let count = (groups - first).min(2);
+        for (h, batch) in batches[..count].iter_mut().enumerate() {
+            jacobians((first + h) * LANES, &mut batch.cols[..dof]);
+        }
+        if count == 2 {
             batch_singular_value_indices_pair(&batches, inv_length, &mut out);
         } else {
             batch_singular_value_indices(&batches[0], inv_length, &mut out[0]);
         }
+        let range = first * LANES..n.min((first + count) * LANES);
+        let (s, k, w) = (&mut s[range.clone()], &mut k[range.clone()], &mut w[range]);
         type Pair = [f64; 2 * LANES];
         if let (Ok(s), Ok(k), Ok(w)) = (<&mut Pair>::try_from(&mut *s), <&mut Pair>::try_from(&mut *k), <&mut Pair>::try_from(&mut *w)) {
             // A whole pair: one vector loop (the divisions k = σ_max / σ_min included), over
