@@ -1,5 +1,6 @@
 //! Singular-value indices per configuration: scalar Gram + Jacobi (`gram_singular_values`)
-//! against the lane-batched kernel (`batch_singular_value_indices`), on Jacobians of
+//! against the lane-batched kernel (`batch_singular_value_indices`, and
+//! `batch_singular_value_indices_pair` as the workspace and sweep fills call it), on Jacobians of
 //! `ssrms-5m` at random configurations (D_f = 7, D_f = 6 with joint 3 locked, and D_f = 5 with
 //! joint 5 locked too).
 //!
@@ -13,7 +14,9 @@ mod common;
 
 use common::{jacobians, kernel_arms, pack};
 use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use kinfault::indices::{batch_singular_value_indices, gram_singular_values, BatchIndices, JacobianBatch, LANES};
+use kinfault::indices::{
+    batch_singular_value_indices, batch_singular_value_indices_pair, gram_singular_values, BatchIndices, JacobianBatch, LANES,
+};
 use kinfault::model::preset;
 
 const N: usize = 4096;
@@ -45,6 +48,17 @@ fn bench(c: &mut Criterion) {
                 for batch in &batches {
                     batch_singular_value_indices(black_box(batch), inv_length, &mut out);
                     acc += out.smin[0] + out.smax[LANES - 1] + out.product[3];
+                }
+                acc
+            })
+        });
+        group.bench_function(BenchmarkId::from_parameter("batch_pairs"), |b| {
+            b.iter(|| {
+                let mut acc = 0.0;
+                let mut out = [BatchIndices::default(); 2];
+                for pair in batches.chunks_exact(2) {
+                    batch_singular_value_indices_pair(black_box(pair.try_into().unwrap()), inv_length, &mut out);
+                    acc += out[0].smin[0] + out[1].smax[LANES - 1] + out[1].product[3];
                 }
                 acc
             })
