@@ -222,7 +222,7 @@ pub struct BatchIndices {
 /// σ_min, σ_max and ∏σ of the [`LANES`] Jacobians in `jac`, linear rows scaled by `inv_length`.
 ///
 /// Method, branch-free across lanes: A = J (D_f ≤ 6) or Jᵀ (D_f = 7); QR with column
-/// pivoting, A P = Q R, as in [`batch_singular_values`]; ∏σ = ∏ R[k][k]; R⁻¹ by back
+/// pivoting, A P = Q R, as in [`batch_singular_values`]; ∏σ = ∏ R_kk; R⁻¹ by back
 /// substitution; the Householder tridiagonal forms of G = R Rᵀ and H = R⁻¹R⁻ᵀ (each scaled
 /// by a power of 4); then σ_max² = λ_max(G) and 1/σ_min² = λ_max(H), each by Laguerre's
 /// method from an upper bound, which converges to λ_max monotonically (cubically, linearly
@@ -1033,8 +1033,8 @@ fn sort_descending<const M: usize>(v: &mut [f64; 6]) {
 /// at most half this relative error).
 const BRACKET_TOL: f64 = 1e-12;
 
-/// Upper bound on the Laguerre iterations of [`Extremes`] (arm Jacobians need 3–4; a
-/// multiple largest eigenvalue, where convergence is linear, about 25).
+/// Upper bound on the Laguerre iterations of [`batch_singular_value_indices`] (arm Jacobians need 3–4; a
+/// multiple largest eigenvalue, where convergence is linear, up to about 30).
 pub const MAX_ITERATIONS: usize = 64;
 
 /// The lanes' two tridiagonal matrices during the Laguerre iteration for σ_max, σ_min and ∏σ
