@@ -510,7 +510,7 @@ fn row_scale(r: usize, inv_length: f64) -> f64 {
     }
 }
 
-/// `$body` for every lane `$l`, in the order `SPLIT` asks for (see [`dispatch`]).
+/// `$body` for every lane `$l`, in the order `SPLIT` asks for (see [`dispatch_full`]).
 macro_rules! each_lane {
     ($split:expr, |$l:ident| $body:block) => {
         if $split {
