@@ -660,21 +660,11 @@ impl<const M: usize> State<M> {
     #[inline(always)]
     fn start_lane<const L: usize, const FMA: bool>(&mut self, l: usize, a: [[f64; L]; M]) {
         let mut g = upper_gram::<M, FMA>(&pivoted_r::<M, L, FMA>(a).0);
-        let mut trace = 0.0;
-        for i in 0..M {
-            trace += g[i][i];
-        }
         // The rotation formula takes 4th powers of the entries, which must neither overflow
         // nor underflow.
-        let j = half_exponent(trace);
-        let down = pow2(-2 * j);
-        for i in 0..M {
-            for k in i..M {
-                g[i][k] *= down;
-            }
-        }
+        let (j, trace) = scale_to_unit_trace(&mut g);
         self.unscale[l] = pow2(j);
-        let noise = noise_level::<M>(trace * down);
+        let noise = noise_level::<M>(trace);
         // Written out: a loop here would stop the lane loop from vectorising.
         if first_sweeps(M) > 0 {
             sweep::<M, FMA>(&mut g);
@@ -750,6 +740,25 @@ fn half_exponent(x: f64) -> i64 {
     } else {
         0
     }
+}
+
+/// Scales the upper triangle of the Gram matrix `g` by 4^−j, exactly, to a trace in [1, 4)
+/// (see [`half_exponent`]): σ of its factor are then 2^−j times the original ones. Returns j
+/// and the scaled trace.
+#[inline(always)]
+fn scale_to_unit_trace<const M: usize>(g: &mut [[f64; M]; M]) -> (i64, f64) {
+    let mut trace = 0.0;
+    for i in 0..M {
+        trace += g[i][i];
+    }
+    let j = half_exponent(trace);
+    let down = pow2(-2 * j);
+    for i in 0..M {
+        for k in i..M {
+            g[i][k] *= down;
+        }
+    }
+    (j, trace * down)
 }
 
 /// 2^k for −1022 ≤ k ≤ 1023.
@@ -1054,7 +1063,8 @@ struct Extremes<const M: usize, const B: usize> {
     up: [Lanes; B],
     /// Per lane: 2^−j₂ with H = 4^−j₂ R'⁻¹ R'⁻ᵀ, so that σ_min(R') = 2^−j₂ / √λ_max(H).
     inv_down: [Lanes; B],
-    /// Per lane: ∏ R'[k][k] (∏σ(R')), or NaN where R' is singular (then σ_min = ∏σ = 0).
+    /// Per lane: ∏ R'[k][k] (∏σ(R')), or 0 where R' is singular (then σ_min = 0 too; a
+    /// regular R' has every R'[k][k] above √noise, so its product is far from underflow).
     prod: [Lanes; B],
     /// Per lane: [`noise_level`] of R' R'ᵀ.
     noise: [Lanes; B],
@@ -1107,7 +1117,7 @@ impl<const M: usize, const B: usize> Extremes<M, B> {
         for c in 0..M {
             rinv[c] = if singular { 1.0 } else { rinv[c] };
         }
-        self.prod[b][l] = if singular { f64::NAN } else { prod };
+        self.prod[b][l] = if singular { 0.0 } else { prod };
         self.noise[b][l] = noise;
         self.up[b][l] = up;
         // S = R'⁻¹ by columns (`st[c][i]` = S[i][c]), back substitution: S[i][c] =
@@ -1126,17 +1136,7 @@ impl<const M: usize, const B: usize> Extremes<M, B> {
         }
         let g = upper_gram::<M, FMA>(&rt);
         let mut h = upper_gram::<M, FMA>(&st);
-        let mut htrace = 0.0;
-        for i in 0..M {
-            htrace += h[i][i];
-        }
-        let j2 = half_exponent(htrace);
-        let hdown = pow2(-2 * j2);
-        for i in 0..M {
-            for k in i..M {
-                h[i][k] *= hdown;
-            }
-        }
+        let (j2, _) = scale_to_unit_trace(&mut h);
         self.inv_down[b][l] = pow2(-j2);
         self.start_iteration::<0, FMA>(b, l, g);
         self.start_iteration::<1, FMA>(b, l, h);
@@ -1218,7 +1218,7 @@ impl<const M: usize, const B: usize> Extremes<M, B> {
                 let smin = self.inv_down[b][l] / non_negative(self.x[b][1][l]).sqrt();
                 let prod = self.prod[b][l];
                 // Singular, or σ_min² at the noise level: σ_min = ∏σ = 0 (NaN stays NaN).
-                let zero = (prod.is_nan() && !smax.is_nan()) || smin * smin <= self.noise[b][l];
+                let zero = prod == 0.0 || smin * smin <= self.noise[b][l];
                 let mut um = up;
                 for _ in 1..M {
                     um *= up;
