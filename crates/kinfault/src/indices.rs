@@ -10,9 +10,9 @@
 //! on the stack, for hot loops (the Gram route loses relative accuracy in σ_min of about
 //! `ε·k²`; the tests bound it against the SVD); and the lane-batched kernel, which does
 //! [`LANES`] configurations at once in vectorised, branch-free code, as accurately as the
-//! SVD: pivoted QR first, then either σ_max, σ_min and ∏σ only, as the largest eigenvalues of
-//! R Rᵀ and R⁻¹R⁻ᵀ ([`batch_singular_value_indices`], the hot path), or every singular value
-//! by Jacobi on R Rᵀ ([`batch_singular_values`]).
+//! SVD: either σ_max, σ_min and ∏σ only, as the extreme eigenvalues of BᵀB for the
+//! bidiagonal form B of the Jacobian ([`batch_singular_value_indices`], the hot path), or
+//! every singular value by pivoted QR and Jacobi on R Rᵀ ([`batch_singular_values`]).
 
 // Index loops mirror the matrix formulas; in the batched kernel they must stay index loops
 // with constant bounds (see the note above `fma`; a slice copy would call memmove).
@@ -221,21 +221,22 @@ pub struct BatchIndices {
 
 /// σ_min, σ_max and ∏σ of the [`LANES`] Jacobians in `jac`, linear rows scaled by `inv_length`.
 ///
-/// Method, branch-free across lanes: A = J (D_f ≤ 6) or Jᵀ (D_f = 7); QR with column
-/// pivoting, A P = Q R, as in [`batch_singular_values`]; ∏σ = ∏ R_kk; R⁻¹ by back
-/// substitution; the Householder tridiagonal forms of G = R Rᵀ and H = R⁻¹R⁻ᵀ (each scaled
-/// by a power of 4); then σ_max² = λ_max(G) and 1/σ_min² = λ_max(H), each by Laguerre's
-/// method from an upper bound, which converges to λ_max monotonically (cubically, linearly
-/// for a multiple λ_max), stopped when a bracket around λ_max that each step certifies is
-/// 10⁻¹² wide (relative; see `laguerre_step`). No other singular value is computed.
+/// Method, branch-free across lanes: A = J (D_f ≤ 6) or Jᵀ (D_f = 7), with m = min(6, D_f)
+/// columns; Householder bidiagonalisation (Golub–Kahan), B = Uᵀ A V upper bidiagonal (scaled
+/// by a power of 2); ∏σ = ∏ |B_kk|; then σ_max² = λ_max(BᵀB) by Laguerre's method down from
+/// an upper bound and σ_min² = λ_min(BᵀB) up from 0, both on the characteristic polynomial
+/// as the differential qd transform of B gives it (see `laguerre_step`). Laguerre's method
+/// converges to the extreme eigenvalue monotonically (cubically, linearly for a multiple
+/// one); each iteration stops when a bracket around its eigenvalue that each step certifies
+/// is 10⁻¹² wide (relative). No other singular value is computed.
 ///
-/// Accuracy: the largest eigenvalue of a positive semidefinite matrix is found to a relative
-/// ε·m by any backward-stable method, so σ_max is as accurate as the data (≤ 2·10⁻¹⁵ against
-/// nalgebra's SVD in the tests). σ_min is the largest singular value of R⁻¹, which the
-/// substitution gets to about ε·κ relative as R is graded by the pivoting: it comes out as
-/// accurately as from an SVD (the tests see ≤ 1.3·10⁻¹⁰ at condition numbers up to 10⁶,
-/// as for the Jacobi route). Where R is singular to rounding (a diagonal entry at or below
-/// (m·ε)·‖A‖_F), or σ_min² is, σ_min = ∏σ = 0.
+/// Accuracy: the bidiagonalisation is backward stable (B is exactly bidiagonal for A + E,
+/// ‖E‖ ≲ ε‖A‖), so σ_min is as accurate as from an SVD, to about ε·κ relative, and σ_max to
+/// ε; the qd form keeps the small eigenvalue of BᵀB to a relative accuracy set by B's
+/// entries (not ε·σ_max², as BᵀB's own entries would). The tests see σ_max to ≤ 2·10⁻¹⁵
+/// against nalgebra's SVD and σ_min to ≤ 1.6·10⁻¹⁰ at condition numbers up to 10⁶ (the
+/// Jacobi route: 1.3·10⁻¹⁰). Where σ_min² is at or below (m·ε)²·‖A‖_F², rounding noise,
+/// σ_min = ∏σ = 0.
 ///
 /// Every lane is computed as if alone: its result is bit-identical whatever the other lanes
 /// hold. On which copy of the kernel runs, see [`batch_singular_values`].
@@ -1038,35 +1039,31 @@ fn sort_descending<const M: usize>(v: &mut [f64; 6]) {
 // The indices path: σ_max, σ_min and ∏σ without the other singular values.
 // ---------------------------------------------------------------------------------------------
 
-/// Relative width of the bracket around λ_max at which [`laguerre_step`] stops (σ then has
-/// at most half this relative error).
+/// Relative width of the bracket around an extreme eigenvalue at which [`laguerre_step`]
+/// stops (σ then has at most half this relative error).
 const BRACKET_TOL: f64 = 1e-12;
 
 /// Upper bound on the Laguerre iterations of [`batch_singular_value_indices`] (arm Jacobians need 3–4; a
 /// multiple largest eigenvalue, where convergence is linear, up to about 30).
 pub const MAX_ITERATIONS: usize = 64;
 
-/// The lanes' two tridiagonal matrices during the Laguerre iteration for σ_max, σ_min and ∏σ
-/// of A with A P = Q R (see [`batch_singular_value_indices`]), for `B` batches (`[b]`):
-/// matrix 0 is G = R Rᵀ (λ_max = σ_max²), 1 is H = R⁻¹ R⁻ᵀ (λ_max = 1 / σ_min²), each scaled
-/// by a power of 4.
+/// The lanes' bidiagonal matrices during the Laguerre iterations for σ_max and σ_min of A
+/// (see [`batch_singular_value_indices`]), for `B` batches (`[b]`): iteration 0 goes down to
+/// λ_max(BᵀB) = σ_max², iteration 1 up to λ_min(BᵀB) = σ_min².
 struct Extremes<const M: usize, const B: usize> {
-    /// Diagonals.
-    d: [[[Lanes; M]; 2]; B],
-    /// Squared off-diagonals: `b[..][t][i]` = T[i − 1][i]², `b[..][t][0]` = 0.
-    b: [[[Lanes; M]; 2]; B],
-    /// Upper bounds on λ_max, decreasing to it.
+    /// Squared diagonal of B, scaled by a power of 4 (see `up`).
+    q: [[Lanes; M]; B],
+    /// Squared superdiagonal: `e[..][k]` = B[k][k + 1]², `e[..][M − 1]` = 0.
+    e: [[Lanes; M]; B],
+    /// Iterates: an upper bound decreasing to λ_max, a lower bound increasing to λ_min.
     x: [[Lanes; 2]; B],
     /// 1 while the lane's iteration goes on, then 0.
     active: [[Lanes; 2]; B],
-    /// Per lane: 2^j with σ = 2^j σ(R'), R' = 2^−j R (trace of R' R'ᵀ in [1, 4)).
+    /// Per lane: 2^j with σ(A) = 2^j σ(B') (trace of B'ᵀB' in [1, 4)).
     up: [Lanes; B],
-    /// Per lane: 2^−j₂ with H = 4^−j₂ R'⁻¹ R'⁻ᵀ, so that σ_min(R') = 2^−j₂ / √λ_max(H).
-    inv_down: [Lanes; B],
-    /// Per lane: ∏ R'[k][k] (∏σ(R')), or 0 where R' is singular (then σ_min = 0 too; a
-    /// regular R' has every R'[k][k] above √noise, so its product is far from underflow).
+    /// Per lane: ∏ |B'[k][k]| = ∏σ(B').
     prod: [Lanes; B],
-    /// Per lane: [`noise_level`] of R' R'ᵀ.
+    /// Per lane: [`noise_level`] of B'ᵀB'.
     noise: [Lanes; B],
 }
 
@@ -1074,108 +1071,62 @@ impl<const M: usize, const B: usize> Extremes<M, B> {
     #[inline(always)]
     fn new() -> Self {
         let (z, one) = ([0.0; LANES], [1.0; LANES]);
-        Extremes {
-            d: [[[z; M]; 2]; B],
-            b: [[[z; M]; 2]; B],
-            x: [[z; 2]; B],
-            active: [[one; 2]; B],
-            up: [one; B],
-            inv_down: [one; B],
-            prod: [z; B],
-            noise: [z; B],
-        }
+        Extremes { q: [[z; M]; B], e: [[z; M]; B], x: [[z; 2]; B], active: [[one; 2]; B], up: [one; B], prod: [z; B], noise: [z; B] }
     }
 
-    /// Lane `l` of batch `b`: R' (see [`pivoted_r`]), R'⁻¹, both Gram matrices, their
-    /// tridiagonal forms and the starting upper bounds.
+    /// Lane `l` of batch `b`: the bidiagonal form of A (columns `a`), scaled, and the starting
+    /// bounds: min(trace, Gershgorin bound) ≥ λ_max and 0 ≤ λ_min (BᵀB is positive
+    /// semidefinite).
     #[inline(always)]
     fn start_lane<const L: usize, const FMA: bool>(&mut self, b: usize, l: usize, a: [[f64; L]; M]) {
-        let (mut rt, mut rinv) = pivoted_r::<M, L, FMA>(a);
+        let (mut d, mut f) = bidiagonal::<M, L, FMA>(a);
         let mut trace = 0.0;
-        for j in 0..M {
-            for i in 0..j + 1 {
-                trace = fma::<FMA>(rt[j][i], rt[j][i], trace);
-            }
+        for k in 0..M {
+            trace = fma::<FMA>(d[k], d[k], fma::<FMA>(f[k], f[k], trace));
         }
         let j = half_exponent(trace);
         let (down, up) = (pow2(-j), pow2(j));
         let mut prod = 1.0;
-        let mut rmin2 = f64::INFINITY;
-        for c in 0..M {
-            for i in 0..c + 1 {
-                rt[c][i] *= down;
-            }
-            rinv[c] *= up;
-            prod *= rt[c][c];
-            let r2 = rt[c][c] * rt[c][c];
-            rmin2 = if r2 < rmin2 { r2 } else { rmin2 };
+        for k in 0..M {
+            d[k] *= down;
+            f[k] *= down;
+            prod *= d[k].abs();
         }
-        let noise = noise_level::<M>(trace * (down * down));
-        // R' singular to rounding: σ_min = 0, and R'⁻¹ would overflow, so invert R' with a
-        // unit diagonal instead (finite; its result is not used).
-        let singular = rmin2 <= noise;
-        for c in 0..M {
-            rinv[c] = if singular { 1.0 } else { rinv[c] };
-        }
-        self.prod[b][l] = if singular { 0.0 } else { prod };
-        self.noise[b][l] = noise;
-        self.up[b][l] = up;
-        // S = R'⁻¹ by columns (`st[c][i]` = S[i][c]), back substitution: S[i][c] =
-        // −(Σ_{i<k≤c} R'[i][k] S[k][c]) / R'[i][i]. With pivoting R' is graded, and the
-        // substitution is accurate to about ε in each σ(S).
-        let mut st = [[0.0; M]; M];
-        for c in 0..M {
-            st[c][c] = rinv[c];
-            for i in (0..c).rev() {
-                let mut acc = 0.0;
-                for k in i + 1..c + 1 {
-                    acc = fma::<FMA>(rt[k][i], st[c][k], acc);
-                }
-                st[c][i] = -(acc * rinv[i]);
-            }
-        }
-        let g = upper_gram::<M, FMA>(&rt);
-        let mut h = upper_gram::<M, FMA>(&st);
-        let (j2, _) = scale_to_unit_trace(&mut h);
-        self.inv_down[b][l] = pow2(-j2);
-        self.start_iteration::<0, FMA>(b, l, g);
-        self.start_iteration::<1, FMA>(b, l, h);
-    }
-
-    /// Lane `l` of batch `b`, matrix T: the tridiagonal form of `m` and the starting upper
-    /// bound min(trace, Gershgorin bound) ≥ λ_max (`m` positive semidefinite).
-    #[inline(always)]
-    fn start_iteration<const T: usize, const FMA: bool>(&mut self, b: usize, l: usize, m: [[f64; M]; M]) {
-        let (d, e) = tridiagonal::<M, FMA>(m);
-        let (mut tr, mut gersh) = (0.0, 0.0);
-        for i in 0..M {
-            let right = if i + 1 < M { e[i + 1].abs() } else { 0.0 };
-            let row = d[i] + e[i].abs() + right;
+        let trace = trace * (down * down);
+        // Gershgorin on BᵀB: diagonal d_k² + f_{k−1}², off-diagonal entries d_{k−1} f_{k−1}
+        // and d_k f_k.
+        let mut gersh = 0.0;
+        for k in 0..M {
+            let (left, left_off) = if k > 0 { (f[k - 1] * f[k - 1], (d[k - 1] * f[k - 1]).abs()) } else { (0.0, 0.0) };
+            let row = fma::<FMA>(d[k], d[k], left) + left_off + (d[k] * f[k]).abs();
             gersh = if row > gersh || row.is_nan() { row } else { gersh };
-            tr += d[i];
-            self.d[b][T][i][l] = d[i];
-            self.b[b][T][i][l] = e[i] * e[i];
+            self.q[b][k][l] = d[k] * d[k];
+            self.e[b][k][l] = f[k] * f[k];
         }
-        self.x[b][T][l] = if tr < gersh { tr } else { gersh };
+        self.x[b][0][l] = if trace < gersh { trace } else { gersh };
+        self.x[b][1][l] = 0.0;
+        self.up[b][l] = up;
+        self.prod[b][l] = prod;
+        self.noise[b][l] = noise_level::<M>(trace);
     }
 
-    /// Lane `l` of batch `b`: one Laguerre step on matrix T where still active.
+    /// Lane `l` of batch `b`: one Laguerre step of iteration T where still active.
     #[inline(always)]
     fn step_lane<const T: usize, const FMA: bool>(&mut self, b: usize, l: usize) {
-        let mut d = [0.0; M];
-        let mut sq = [0.0; M];
-        for i in 0..M {
-            d[i] = self.d[b][T][i][l];
-            sq[i] = self.b[b][T][i][l];
+        let mut q = [0.0; M];
+        let mut e = [0.0; M];
+        for k in 0..M {
+            q[k] = self.q[b][k][l];
+            e[k] = self.e[b][k][l];
         }
         let x = self.x[b][T][l];
-        let (next, done) = laguerre_step::<M, FMA>(&d, &sq, x);
+        let (next, done) = laguerre_step::<M, FMA>(&q, &e, x);
         let on = self.active[b][T][l] > 0.0;
         self.x[b][T][l] = if on { next } else { x };
         self.active[b][T][l] = if on && !done { 1.0 } else { 0.0 };
     }
 
-    /// One Laguerre step on matrix T of every lane, if some lane is still active; returns
+    /// One Laguerre step of iteration T of every lane, if some lane is still active; returns
     /// whether one was.
     #[inline(always)]
     fn step<const T: usize, const FMA: bool, const SPLIT: bool>(&mut self) -> bool {
@@ -1198,8 +1149,8 @@ impl<const M: usize, const B: usize> Extremes<M, B> {
     }
 
     /// Laguerre steps until every lane's bracket is narrow enough (or [`MAX_ITERATIONS`]), then
-    /// σ_max, σ_min and ∏σ into `out[b]`. Returns the steps run. The two matrices
-    /// step separately: one whose lanes have all converged is left alone.
+    /// σ_max, σ_min and ∏σ into `out[b]`. Returns the steps run. The two iterations step
+    /// separately: one whose lanes have all converged is left alone.
     #[inline(always)]
     fn finish<const FMA: bool, const SPLIT: bool>(&mut self, out: &mut [BatchIndices; B]) -> usize {
         let mut steps = 0;
@@ -1215,16 +1166,16 @@ impl<const M: usize, const B: usize> Extremes<M, B> {
             for l in 0..LANES {
                 let up = self.up[b][l];
                 let smax = non_negative(self.x[b][0][l]).sqrt();
-                let smin = self.inv_down[b][l] / non_negative(self.x[b][1][l]).sqrt();
+                let smin2 = non_negative(self.x[b][1][l]);
                 let prod = self.prod[b][l];
                 // Singular, or σ_min² at the noise level: σ_min = ∏σ = 0 (NaN stays NaN).
-                let zero = prod == 0.0 || smin * smin <= self.noise[b][l];
+                let zero = prod == 0.0 || smin2 <= self.noise[b][l];
                 let mut um = up;
                 for _ in 1..M {
                     um *= up;
                 }
                 out[b].smax[l] = smax * up;
-                out[b].smin[l] = if zero { 0.0 } else { smin * up };
+                out[b].smin[l] = if zero { 0.0 } else { smin2.sqrt() * up };
                 out[b].product[l] = if zero { 0.0 } else { prod * um };
             }
         }
@@ -1232,17 +1183,17 @@ impl<const M: usize, const B: usize> Extremes<M, B> {
     }
 }
 
-/// Householder tridiagonalisation of the symmetric M × M matrix with upper triangle `a`:
-/// the diagonal d and off-diagonal e (`e[i]` = T[i − 1][i], `e[0]` = 0) of T = Uᵀ a U, U
-/// orthogonal. One lane, branch-free.
+/// Householder bidiagonalisation of the L × M matrix A with columns `a` (L ≥ M): the
+/// diagonal d and superdiagonal f (`f[k]` = B[k][k + 1], `f[M − 1]` = 0) of the upper
+/// bidiagonal B = Uᵀ A V, U and V orthogonal (Golub–Kahan). One lane, branch-free.
 #[inline(always)]
-fn tridiagonal<const M: usize, const FMA: bool>(mut a: [[f64; M]; M]) -> ([f64; M], [f64; M]) {
+fn bidiagonal<const M: usize, const L: usize, const FMA: bool>(mut a: [[f64; L]; M]) -> ([f64; M], [f64; M]) {
     let mut d = [0.0; M];
-    let mut e = [0.0; M];
+    let mut f = [0.0; M];
     macro_rules! step {
         ($k:literal) => {
-            if $k + 2 < M {
-                householder_step::<M, $k, FMA>(&mut a, &mut d, &mut e);
+            if $k < M {
+                bidiagonal_step::<M, L, $k, FMA>(&mut a, &mut d, &mut f);
             }
         };
     }
@@ -1250,97 +1201,127 @@ fn tridiagonal<const M: usize, const FMA: bool>(mut a: [[f64; M]; M]) -> ([f64; 
     step!(1);
     step!(2);
     step!(3);
-    if M >= 2 {
-        d[M - 2] = a[M - 2][M - 2];
-        e[M - 1] = a[M - 2][M - 1];
-    }
-    d[M - 1] = a[M - 1][M - 1];
-    (d, e)
+    step!(4);
+    step!(5);
+    (d, f)
 }
 
-/// Step K of [`tridiagonal`]: the reflector I − β v vᵀ on rows and columns K + 1.. that maps
-/// x = a[K][K + 1..] to α e₁ (α = −sign(x₀)‖x‖, v = x − α e₁, β = 2 / vᵀv = 1 / (‖x‖(‖x‖ +
-/// |x₀|)); the identity for x = 0), applied as B ← B − v wᵀ − w vᵀ with p = β B v,
-/// w = p − (β pᵀv / 2) v.
+/// The reflector I − β v vᵀ that maps x to α e₁: α = −sign(x₀)‖x‖, v = x − α e₁ (only v₀
+/// differs from x), β = 2 / vᵀv = 1 / (‖x‖(‖x‖ + |x₀|)) (0 for x = 0, the identity), from
+/// x₀ and ‖x‖². Returns (α, v₀, β).
 #[inline(always)]
-fn householder_step<const M: usize, const K: usize, const FMA: bool>(a: &mut [[f64; M]; M], d: &mut [f64; M], e: &mut [f64; M]) {
-    let mut s2 = 0.0;
-    for i in K + 1..M {
-        s2 = fma::<FMA>(a[K][i], a[K][i], s2);
-    }
-    let nx = s2.sqrt();
-    let x0 = a[K][K + 1];
+fn reflector(x0: f64, norm2: f64) -> (f64, f64, f64) {
+    let nx = norm2.sqrt();
     let alpha = -flip_sign(nx, x0);
     let den = nx * (nx + x0.abs());
-    let beta = if den > 0.0 { 1.0 / den } else { 0.0 };
-    let mut v = [0.0; M];
-    v[K + 1] = x0 - alpha;
-    for i in K + 2..M {
-        v[i] = a[K][i];
-    }
-    let mut w = [0.0; M];
-    for i in K + 1..M {
-        let mut acc = 0.0;
-        for j in K + 1..M {
-            let bij = if i <= j { a[i][j] } else { a[j][i] };
-            acc = fma::<FMA>(bij, v[j], acc);
-        }
-        w[i] = acc * beta;
-    }
-    let mut pv = 0.0;
-    for i in K + 1..M {
-        pv = fma::<FMA>(w[i], v[i], pv);
-    }
-    let half = 0.5 * beta * pv;
-    for i in K + 1..M {
-        w[i] = fma::<FMA>(-half, v[i], w[i]);
-    }
-    for i in K + 1..M {
-        for j in i..M {
-            a[i][j] = fma::<FMA>(-v[i], w[j], fma::<FMA>(-w[i], v[j], a[i][j]));
-        }
-    }
-    d[K] = a[K][K];
-    e[K + 1] = alpha;
+    (alpha, x0 - alpha, if den > 0.0 { 1.0 / den } else { 0.0 })
 }
 
-/// One Laguerre step for the largest eigenvalue λ_max of the symmetric tridiagonal T (diagonal
-/// `d`, squared off-diagonal `b`) from an upper bound `x`: the next upper bound, and whether
-/// λ_max is known to a relative [`BRACKET_TOL`].
-///
-/// p(x) = det(T − xI) and its first two derivatives come from the three-term recurrence of
-/// the leading minors (differentiated twice). With G = p'/p = Σ 1/(x − λ_i) and
-/// H = G² − p''/p = Σ 1/(x − λ_i)², for x ≥ λ_max: x − λ_max ≥ n / (G + √((n − 1)(nH − G²)))
-/// (Cauchy–Schwarz on the other n − 1 roots; the Laguerre step, which thus never passes
-/// λ_max and converges to it cubically, linearly for a multiple one) and x − λ_max ≤ G / H
-/// (as H ≤ G / (x − λ_max)). The step stops when that bracket is narrow.
+/// Step K of [`bidiagonal`]: a reflector from the left maps column K's rows K.. to d_K e₁,
+/// and one from the right maps row K's columns K + 1.. to f_K e₁; each is applied to the rest
+/// of the matrix, A ← A − v (β vᵀA) and A ← A − (β A v) vᵀ.
 #[inline(always)]
-fn laguerre_step<const M: usize, const FMA: bool>(d: &[f64; M], b: &[f64; M], x: f64) -> (f64, bool) {
-    let (mut p0, mut p1) = (1.0, d[0] - x);
-    let (mut q0, mut q1) = (0.0, -1.0);
-    let (mut r0, mut r1) = (0.0, 0.0);
-    for i in 1..M {
-        let t = d[i] - x;
-        let p2 = fma::<FMA>(t, p1, -(b[i] * p0));
-        let q2 = fma::<FMA>(t, q1, -fma::<FMA>(b[i], q0, p1));
-        let r2 = fma::<FMA>(t, r1, -fma::<FMA>(b[i], r0, q1 + q1));
-        (p0, p1, q0, q1, r0, r1) = (p1, p2, q1, q2, r1, r2);
+fn bidiagonal_step<const M: usize, const L: usize, const K: usize, const FMA: bool>(
+    a: &mut [[f64; L]; M],
+    d: &mut [f64; M],
+    f: &mut [f64; M],
+) {
+    let mut s2 = 0.0;
+    for r in K..L {
+        s2 = fma::<FMA>(a[K][r], a[K][r], s2);
     }
+    let (alpha, v0, beta) = reflector(a[K][K], s2);
+    a[K][K] = v0;
+    for j in K + 1..M {
+        let mut acc = 0.0;
+        for r in K..L {
+            acc = fma::<FMA>(a[K][r], a[j][r], acc);
+        }
+        let w = acc * beta;
+        for r in K..L {
+            a[j][r] = fma::<FMA>(-w, a[K][r], a[j][r]);
+        }
+    }
+    d[K] = alpha;
+    if K + 1 < M {
+        let mut s2 = 0.0;
+        for j in K + 1..M {
+            s2 = fma::<FMA>(a[j][K], a[j][K], s2);
+        }
+        let (alpha, v0, beta) = reflector(a[K + 1][K], s2);
+        a[K + 1][K] = v0;
+        for r in K + 1..L {
+            let mut acc = 0.0;
+            for j in K + 1..M {
+                acc = fma::<FMA>(a[j][r], a[j][K], acc);
+            }
+            let w = acc * beta;
+            for j in K + 1..M {
+                a[j][r] = fma::<FMA>(-w, a[j][K], a[j][r]);
+            }
+        }
+        f[K] = alpha;
+    }
+}
+
+/// One Laguerre step for an extreme eigenvalue of BᵀB, B upper bidiagonal with squared
+/// diagonal `q` and superdiagonal `e`, from a bound `x` outside the spectrum (above λ_max or
+/// below λ_min): the next bound, and whether that eigenvalue is known to a relative
+/// [`BRACKET_TOL`].
+///
+/// p(x) = det(BᵀB − xI) and its first two derivatives come from the differential form of the
+/// LDLᵀ factorisation of BᵀB − xI (the stationary qd transform, dstqds: pivots
+/// D_k = q_k + s_k, s_{k+1} = e_k s_k / D_k − x, s₀ = −x), multiplied through by the leading
+/// minors P_k = D_0⋯D_k so that no step divides: P_k = q_k P_{k−1} + σ_k,
+/// σ_{k+1} = e_k σ_k − x P_k (σ_k = s_k P_{k−1}), differentiated twice. Unlike the three-term
+/// recurrence of BᵀB's entries it never subtracts the large entries from each other near a
+/// tiny λ_min, so λ_min comes out to a relative accuracy set by the data (Dhillon–Parlett:
+/// dstqds is mixed relatively stable), not to ε·λ_max.
+///
+/// With G = p'/p = Σ 1/(x − λ_i) and H = G² − p''/p = Σ 1/(x − λ_i)², for x outside the
+/// spectrum and λ the nearest eigenvalue, |x − λ| ≥ n / |G ± √((n − 1)(nH − G²))| (the
+/// Laguerre step, by Cauchy–Schwarz on the other n − 1 roots; it never passes λ and converges
+/// to it cubically, linearly for a multiple one) and |x − λ| ≤ |G| / H (as H ≤ |G| / |x − λ|).
+/// The step stops when that bracket is narrow.
+#[inline(always)]
+fn laguerre_step<const M: usize, const FMA: bool>(q: &[f64; M], e: &[f64; M], x: f64) -> (f64, bool) {
+    let (p0, p1, p2) = characteristic::<M, FMA>(q, e, x);
     let n = M as f64;
     // h = p²H, and the Laguerre step n·p / (p' + sign(p')·√((n − 1)(n h − p'²))).
-    let h = fma::<FMA>(q1, q1, -(p1 * r1));
-    let disc = (n - 1.0) * fma::<FMA>(n, h, -(q1 * q1));
+    let h = fma::<FMA>(p1, p1, -(p0 * p2));
+    let disc = (n - 1.0) * fma::<FMA>(n, h, -(p1 * p1));
     let root = if disc > 0.0 { disc.sqrt() } else { 0.0 };
-    let den = q1 + flip_sign(root, q1);
-    let next = x - n * p1 / den;
-    // At an exact root (p = 0, and p' = 0 for a zero matrix) the step is 0/0: stay.
-    let next = if next.is_finite() || x.is_nan() { next } else { x };
-    // Bracket width G/H − step = p (p' den − n h) / (h den), relative to λ_max ≈ next.
-    let width = (p1 * fma::<FMA>(q1, den, -(n * h))).abs();
+    let den = p1 + flip_sign(root, p1);
+    let next = x - n * p0 / den;
+    // At an exact root (p = 0, and p' = 0 for a zero matrix) the step is 0/0: stay; NaN data
+    // stays NaN.
+    let next = if next.is_finite() || p0.is_nan() { next } else { x };
+    // Bracket width |G/H − step| = |p (p' den − n h)| / |h den|, relative to λ ≈ next.
+    let width = (p0 * fma::<FMA>(p1, den, -(n * h))).abs();
     // NaN (a NaN lane) counts as done.
     #[allow(clippy::neg_cmp_op_on_partial_ord)]
     let done = !(width > BRACKET_TOL * next.abs() * (h * den).abs());
     (next, done)
+}
+
+/// p(x) = det(BᵀB − xI), p'(x) and p''(x) for the upper bidiagonal B with squared diagonal
+/// `q` and superdiagonal `e`, by the recurrence of [`laguerre_step`].
+#[inline(always)]
+fn characteristic<const M: usize, const FMA: bool>(q: &[f64; M], e: &[f64; M], x: f64) -> (f64, f64, f64) {
+    // (P, P', P'') and (σ, σ', σ''), from P_{−1} = 1 and σ_0 = −x.
+    let (mut p0, mut p1, mut p2) = (1.0, 0.0, 0.0);
+    let (mut s0, mut s1, mut s2) = (-x, -1.0, 0.0);
+    for k in 0..M {
+        p0 = fma::<FMA>(q[k], p0, s0);
+        p1 = fma::<FMA>(q[k], p1, s1);
+        p2 = fma::<FMA>(q[k], p2, s2);
+        if k + 1 < M {
+            s2 = fma::<FMA>(e[k], s2, -fma::<FMA>(x, p2, p1 + p1));
+            s1 = fma::<FMA>(e[k], s1, -fma::<FMA>(x, p1, p0));
+            s0 = fma::<FMA>(e[k], s0, -(x * p0));
+        }
+    }
+    (p0, p1, p2)
 }
 
 #[cfg(test)]
@@ -1738,6 +1719,85 @@ mod batch_tests {
 
     fn trace_of(g: &[[f64; 2]; 2]) -> f64 {
         g[0][0].abs() + g[1][1].abs()
+    }
+
+    /// B from `bidiagonal` has A's singular values (nalgebra's SVD of both), for tall and
+    /// square A.
+    #[test]
+    fn bidiagonal_keeps_the_singular_values() {
+        fn check<const M: usize, const L: usize>(rng: &mut ChaCha8Rng) -> f64 {
+            let mut worst = 0.0f64;
+            for _ in 0..200 {
+                let a: [[f64; L]; M] = std::array::from_fn(|_| std::array::from_fn(|_| rng.gen_range(-1.0..1.0)));
+                let (d, f) = bidiagonal::<M, L, true>(a);
+                assert_eq!(f[M - 1], 0.0);
+                let am = DMatrix::from_fn(L, M, |r, c| a[c][r]);
+                let bm = DMatrix::from_fn(M, M, |r, c| {
+                    if r == c {
+                        d[r]
+                    } else if c == r + 1 {
+                        f[r]
+                    } else {
+                        0.0
+                    }
+                });
+                let (sa, sb) = (am.singular_values(), bm.singular_values());
+                let (mut sa, mut sb): (Vec<f64>, Vec<f64>) = (sa.iter().copied().collect(), sb.iter().copied().collect());
+                sa.sort_by(f64::total_cmp);
+                sb.sort_by(f64::total_cmp);
+                for (x, y) in sa.iter().zip(&sb) {
+                    worst = worst.max((x - y).abs() / sa[M - 1]);
+                }
+            }
+            worst
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(23);
+        for (shape, worst) in [("7 × 6", check::<6, 7>(&mut rng)), ("6 × 6", check::<6, 6>(&mut rng)), ("6 × 3", check::<3, 6>(&mut rng))]
+        {
+            eprintln!("bidiagonal {shape}: σ within {worst:.1e} of σ_max");
+            assert!(worst < 1e-14, "{shape}: {worst}");
+        }
+    }
+
+    /// The recurrence of `laguerre_step` is p(x) = det(BᵀB − xI) = ∏(λᵢ − x) and its first two
+    /// derivatives, p' = p S₁ and p'' = p (S₁² − S₂) with S_k = Σ (x − λᵢ)^−k, from the
+    /// eigenvalues λᵢ by nalgebra, at points below, inside and above the spectrum.
+    #[test]
+    fn characteristic_polynomial_of_the_bidiagonal() {
+        const M: usize = 6;
+        let mut rng = ChaCha8Rng::seed_from_u64(29);
+        let mut checked = 0;
+        for _ in 0..300 {
+            let d: [f64; M] = std::array::from_fn(|_| rng.gen_range(0.1..1.5));
+            let f: [f64; M] = std::array::from_fn(|k| if k + 1 < M { rng.gen_range(-1.0..1.0) } else { 0.0 });
+            let bm = DMatrix::from_fn(M, M, |r, c| {
+                if r == c {
+                    d[r]
+                } else if c == r + 1 {
+                    f[r]
+                } else {
+                    0.0
+                }
+            });
+            let lambda = (bm.transpose() * &bm).symmetric_eigenvalues();
+            let (q, e) = (d.map(|x| x * x), f.map(|x| x * x));
+            for x in [-0.5, rng.gen_range(0.0..4.0), 9.0] {
+                if lambda.iter().any(|l| (l - x).abs() < 1e-2) {
+                    continue;
+                }
+                let p: f64 = lambda.iter().map(|l| l - x).product();
+                let s1: f64 = lambda.iter().map(|l| 1.0 / (x - l)).sum();
+                let s2: f64 = lambda.iter().map(|l| (x - l).powi(-2)).sum();
+                let (dp, ddp) = (p * s1, p * (s1 * s1 - s2));
+                let got = characteristic::<M, false>(&q, &e, x);
+                let scale = p.abs().max(dp.abs()).max(ddp.abs());
+                for (what, g, want) in [("p", got.0, p), ("p'", got.1, dp), ("p''", got.2, ddp)] {
+                    assert!((g - want).abs() <= 1e-11 * scale, "{what}({x}) = {g} vs {want}");
+                }
+                checked += 1;
+            }
+        }
+        assert!(checked > 600);
     }
 
     #[test]
