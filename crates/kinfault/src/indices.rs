@@ -1315,10 +1315,12 @@ fn characteristic<const M: usize, const FMA: bool>(q: &[f64; M], e: &[f64; M], x
         p0 = fma::<FMA>(q[k], p0, s0);
         p1 = fma::<FMA>(q[k], p1, s1);
         p2 = fma::<FMA>(q[k], p2, s2);
+        // The P_k just computed enter last: each link of the chain P_{k−1} → σ_k → P_k is one
+        // fused multiply–add.
         if k + 1 < M {
-            s2 = fma::<FMA>(e[k], s2, -fma::<FMA>(x, p2, p1 + p1));
-            s1 = fma::<FMA>(e[k], s1, -fma::<FMA>(x, p1, p0));
-            s0 = fma::<FMA>(e[k], s0, -(x * p0));
+            s2 = fma::<FMA>(-x, p2, fma::<FMA>(e[k], s2, -(p1 + p1)));
+            s1 = fma::<FMA>(-x, p1, fma::<FMA>(e[k], s1, -p0));
+            s0 = fma::<FMA>(-x, p0, e[k] * s0);
         }
     }
     (p0, p1, p2)
