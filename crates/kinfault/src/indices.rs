@@ -1219,13 +1219,20 @@ fn reflector(x0: f64, norm2: f64) -> (f64, f64, f64) {
 
 /// Step K of [`bidiagonal`]: a reflector from the left maps column K's rows K.. to d_K e₁,
 /// and one from the right maps row K's columns K + 1.. to f_K e₁; each is applied to the rest
-/// of the matrix, A ← A − v (β vᵀA) and A ← A − (β A v) vᵀ.
+/// of the matrix, A ← A − v (β vᵀA) and A ← A − (β A v) vᵀ. Where only one entry is left
+/// (the last column of a square A, the last superdiagonal entry) it is B's entry as it is:
+/// its sign does not matter, and a square root and a division are saved.
 #[inline(always)]
 fn bidiagonal_step<const M: usize, const L: usize, const K: usize, const FMA: bool>(
     a: &mut [[f64; L]; M],
     d: &mut [f64; M],
     f: &mut [f64; M],
 ) {
+    if K + 1 == L {
+        // K = M − 1 = L − 1: no column to the right either.
+        d[K] = a[K][K];
+        return;
+    }
     let mut s2 = 0.0;
     for r in K..L {
         s2 = fma::<FMA>(a[K][r], a[K][r], s2);
@@ -1243,7 +1250,9 @@ fn bidiagonal_step<const M: usize, const L: usize, const K: usize, const FMA: bo
         }
     }
     d[K] = alpha;
-    if K + 1 < M {
+    if K + 2 == M {
+        f[K] = a[K + 1][K];
+    } else if K + 2 < M {
         let mut s2 = 0.0;
         for j in K + 1..M {
             s2 = fma::<FMA>(a[j][K], a[j][K], s2);
