@@ -1077,6 +1077,39 @@ mod tests {
         }
     }
 
+    /// `bins_lanes` against the bins from the spherical angles by arctangents.
+    #[test]
+    fn orientation_bins_agree_with_the_angles() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        for n in [100usize, 50_000, 10_000_000] {
+            let part = OrientationPartition::for_samples(n, [0.0, 0.0, 1.0]);
+            let b = part.b;
+            let sector = |y: f64, x: f64, m: usize| {
+                let t = (y.atan2(x) + PI) / (2.0 * PI) * m as f64;
+                ((t as usize).min(m - 1), (t - t.round()).abs())
+            };
+            for _ in 0..5_000 {
+                let mut unit = || crate::kinematics::normalize(std::array::from_fn(|_| rng.gen_range(-1.0..1.0)));
+                let d = unit();
+                let w = crate::kinematics::normalize(cross(&d, &unit()));
+                let t = (d[2] + 1.0) * 0.5 * b as f64;
+                let band = (t as usize).min(b - 1);
+                let (lon, lon_edge) = sector(d[1], d[0], 2 * b);
+                let k = if d[2].abs() >= 0.9 { [1.0, 0.0, 0.0] } else { [0.0, 0.0, 1.0] };
+                let f1 = crate::kinematics::normalize(cross(&k, &d));
+                let (roll, roll_edge) = sector(dot(&w, &cross(&d, &f1)), dot(&w, &f1), b);
+                // Rounding may differ right on a boundary.
+                if (t - t.round()).abs() < 1e-9 || lon_edge < 1e-9 || roll_edge < 1e-9 {
+                    continue;
+                }
+                let lanes = |v: V3| v.map(|x| [x; LANES]);
+                let got = part.bins_lanes(&lanes(d), &lanes(w));
+                assert_eq!(got[LANES - 1] as usize, (band * 2 * b + lon) * b + roll, "N {n}, d {d:?}, w {w:?}");
+                assert!((got[0] as usize) < part.bins());
+            }
+        }
+    }
+
     #[test]
     fn sectors_agree_with_the_arctangent() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
