@@ -1043,8 +1043,9 @@ fn sort_descending<const M: usize>(v: &mut [f64; 6]) {
 /// stops (σ then has at most half this relative error).
 const BRACKET_TOL: f64 = 1e-12;
 
-/// Upper bound on the Laguerre iterations of [`batch_singular_value_indices`] (arm Jacobians need 3–4; a
-/// multiple largest eigenvalue, where convergence is linear, up to about 30).
+/// Upper bound on the Laguerre iterations of [`batch_singular_value_indices`] (a batch of arm
+/// Jacobians needs 3–5; a multiple extreme eigenvalue, where convergence is linear, up to
+/// about 32).
 pub const MAX_ITERATIONS: usize = 64;
 
 /// The lanes' bidiagonal matrices during the Laguerre iterations for σ_max and σ_min of A
@@ -1813,7 +1814,7 @@ mod batch_tests {
 
     #[test]
     fn indices_on_clustered_extremes() {
-        // Where λ_max of R Rᵀ or of R⁻¹R⁻ᵀ is multiple or nearly so, the Laguerre iteration
+        // Where the largest or smallest eigenvalue of BᵀB is multiple or nearly so, the Laguerre iteration
         // converges only linearly; it must still stop at the stated accuracy, before
         // MAX_ITERATIONS. U Σ Vᵀ with σ_max and/or σ_min repeated (exactly, or 10⁻¹² or 10⁻⁶
         // apart), up to all singular values equal.
