@@ -1812,6 +1812,47 @@ mod batch_tests {
         assert!(checked > 600);
     }
 
+    /// Matrices with one to m − 1 singular values between 10⁻⁶⁰ and 10⁻¹⁴ of σ_max (far below
+    /// rounding): σ_max stays exact and σ_min stays below the singularity threshold in both
+    /// outputs, however the iterations meet the underflowing products of tiny eigenvalues.
+    #[test]
+    fn numerically_singular_lanes_stay_singular() {
+        let mut rng = ChaCha8Rng::seed_from_u64(43);
+        for (pname, full, indices) in paths() {
+            let mut worst = 0.0f64;
+            for d in [7, 6, 5, 3] {
+                let m = d.min(6);
+                let mats: Vec<_> = (0..LANES * 200)
+                    .map(|t| {
+                        let tiny = 1 + t % (m - 1);
+                        let mut sig: Vec<f64> = (0..m).map(|_| 10f64.powf(-rng.gen_range(0.0..2.0))).collect();
+                        sig.sort_by(|a, b| b.total_cmp(a));
+                        for i in 0..tiny {
+                            sig[m - 1 - i] = 10f64.powf(-rng.gen_range(14.0..60.0));
+                        }
+                        let s = DMatrix::from_fn(6, d, |r, c| if r == c { sig[r] } else { 0.0 });
+                        random_orthogonal(6, &mut rng) * s * random_orthogonal(d, &mut rng).transpose()
+                    })
+                    .collect();
+                for chunk in mats.chunks(LANES) {
+                    let (x, _, _) = run(indices, chunk, 1.0);
+                    let (sv, _, _) = run(full, chunk, 1.0);
+                    for (l, j) in chunk.iter().enumerate() {
+                        let smax = svd_desc(j, 1.0)[0];
+                        // (Jacobi's σ_max is good to about 10⁻¹², the indices kernel's to ε.)
+                        for (what, (bmax, bmin), tol) in [("indices", (x[0][l], x[1][l]), 1e-13), ("full", (sv[0][l], sv[m - 1][l]), 1e-9)]
+                        {
+                            assert!(rel(bmax, smax) < tol, "{pname} {what} D={d}: σ_max {bmax} vs {smax}");
+                            assert!(bmin.is_finite() && bmin >= 0.0 && bmin <= 1e-12 * smax, "{pname} {what} D={d}: σ_min {bmin}");
+                            worst = worst.max(bmin / smax);
+                        }
+                    }
+                }
+            }
+            eprintln!("{pname:8} numerically singular: largest σ_min / σ_max {worst:.1e}");
+        }
+    }
+
     #[test]
     fn indices_on_clustered_extremes() {
         // Where the largest or smallest eigenvalue of BᵀB is multiple or nearly so, the Laguerre iteration
