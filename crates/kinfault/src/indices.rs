@@ -1733,6 +1733,20 @@ mod batch_tests {
         g[0][0].abs() + g[1][1].abs()
     }
 
+    /// The upper bidiagonal matrix with diagonal `d` and superdiagonal `f` (`f[k]` = B[k][k + 1]).
+    fn upper_bidiagonal(d: &[f64], f: &[f64]) -> DMatrix<f64> {
+        let m = d.len();
+        DMatrix::from_fn(m, m, |r, c| {
+            if r == c {
+                d[r]
+            } else if c == r + 1 {
+                f[r]
+            } else {
+                0.0
+            }
+        })
+    }
+
     /// B from `bidiagonal` has A's singular values (nalgebra's SVD of both), for tall and
     /// square A.
     #[test]
@@ -1744,15 +1758,7 @@ mod batch_tests {
                 let (d, f) = bidiagonal::<M, L, true>(a);
                 assert_eq!(f[M - 1], 0.0);
                 let am = DMatrix::from_fn(L, M, |r, c| a[c][r]);
-                let bm = DMatrix::from_fn(M, M, |r, c| {
-                    if r == c {
-                        d[r]
-                    } else if c == r + 1 {
-                        f[r]
-                    } else {
-                        0.0
-                    }
-                });
+                let bm = upper_bidiagonal(&d, &f);
                 let (sa, sb) = (am.singular_values(), bm.singular_values());
                 let (mut sa, mut sb): (Vec<f64>, Vec<f64>) = (sa.iter().copied().collect(), sb.iter().copied().collect());
                 sa.sort_by(f64::total_cmp);
@@ -1782,15 +1788,7 @@ mod batch_tests {
         for _ in 0..300 {
             let d: [f64; M] = std::array::from_fn(|_| rng.gen_range(0.1..1.5));
             let f: [f64; M] = std::array::from_fn(|k| if k + 1 < M { rng.gen_range(-1.0..1.0) } else { 0.0 });
-            let bm = DMatrix::from_fn(M, M, |r, c| {
-                if r == c {
-                    d[r]
-                } else if c == r + 1 {
-                    f[r]
-                } else {
-                    0.0
-                }
-            });
+            let bm = upper_bidiagonal(&d, &f);
             let lambda = (bm.transpose() * &bm).symmetric_eigenvalues();
             let (q, e) = (d.map(|x| x * x), f.map(|x| x * x));
             for x in [-0.5, rng.gen_range(0.0..4.0), 9.0] {
