@@ -511,6 +511,19 @@ fn row_scale(r: usize, inv_length: f64) -> f64 {
     }
 }
 
+/// `$step!(K)` for K = 0, …, 5 in order: the steps of a factorisation, each with its column
+/// index K a constant (the step's loops then unroll; `$step!` skips K ≥ M).
+macro_rules! each_column {
+    ($step:ident) => {
+        $step!(0);
+        $step!(1);
+        $step!(2);
+        $step!(3);
+        $step!(4);
+        $step!(5);
+    };
+}
+
 /// `$body` for every lane `$l`, in the order `SPLIT` asks for (see [`dispatch_full`]).
 macro_rules! each_lane {
     ($split:expr, |$l:ident| $body:block) => {
@@ -824,12 +837,7 @@ fn pivoted_r<const M: usize, const L: usize, const FMA: bool>(mut a: [[f64; L]; 
             }
         };
     }
-    step!(0);
-    step!(1);
-    step!(2);
-    step!(3);
-    step!(4);
-    step!(5);
+    each_column!(step);
     (rt, rinv)
 }
 
@@ -1198,12 +1206,7 @@ fn bidiagonal<const M: usize, const L: usize, const FMA: bool>(mut a: [[f64; L];
             }
         };
     }
-    step!(0);
-    step!(1);
-    step!(2);
-    step!(3);
-    step!(4);
-    step!(5);
+    each_column!(step);
     (d, f)
 }
 
