@@ -320,7 +320,17 @@ impl PoseLanes {
     /// `pose` in every lane.
     #[inline(always)]
     pub fn splat(pose: &Pose) -> PoseLanes {
-        PoseLanes { r: pose.r.map(|row| row.map(|x| [x; LANES])), p: pose.p.map(|x| [x; LANES]) }
+        // Index loops, not `array::map`: inside the hot loops of the AVX-512 copy, `map` was
+        // once left as a call into code without those features (a `vzeroupper` per call),
+        // which made the positions-only fill 17 % slower.
+        let mut out = PoseLanes { r: [[[0.0; LANES]; 3]; 3], p: [[0.0; LANES]; 3] };
+        for i in 0..3 {
+            for j in 0..3 {
+                out.r[i][j] = [pose.r[i][j]; LANES];
+            }
+            out.p[i] = [pose.p[i]; LANES];
+        }
+        out
     }
 
     /// Lane `l` as a [`Pose`].
