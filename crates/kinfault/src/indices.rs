@@ -584,11 +584,15 @@ fn extremes<const M: usize, const L: usize, const FMA: bool, const SPLIT: bool, 
     let mut st = Extremes::<M, B>::new();
     let (first, last) = (&jac[0], &jac[B - 1]);
     // Batch by batch in the loop body, written out: an inner loop over batches would be the
-    // innermost loop, and the lane loop would not vectorise.
+    // innermost loop, and the lane loop would not vectorise. Two batches' bidiagonalisations go
+    // step by step in turn (one after the other, their chains hardly overlapped: 10 % slower).
     for l in 0..LANES {
-        st.start_lane::<L, FMA>(0, l, load::<M, L>(first, inv_length, l));
         if B == 2 {
-            st.start_lane::<L, FMA>(1, l, load::<M, L>(last, inv_length, l));
+            let (b0, b1) = bidiagonal_pair::<M, L, FMA>(load::<M, L>(first, inv_length, l), load::<M, L>(last, inv_length, l));
+            st.start_lane::<FMA>(0, l, b0);
+            st.start_lane::<FMA>(1, l, b1);
+        } else {
+            st.start_lane::<FMA>(0, l, bidiagonal::<M, L, FMA>(load::<M, L>(first, inv_length, l)));
         }
     }
     st.finish::<FMA, SPLIT>(out)
@@ -1083,12 +1087,11 @@ impl<const M: usize, const B: usize> Extremes<M, B> {
         Extremes { q: [[z; M]; B], e: [[z; M]; B], x: [[z; 2]; B], active: [[one; 2]; B], up: [one; B], prod: [z; B], noise: [z; B] }
     }
 
-    /// Lane `l` of batch `b`: the bidiagonal form of A (columns `a`), scaled, and the starting
-    /// bounds: min(trace, Gershgorin bound) ≥ λ_max and 0 ≤ λ_min (BᵀB is positive
-    /// semidefinite).
+    /// Lane `l` of batch `b`, from the diagonal and superdiagonal of A's bidiagonal form
+    /// ([`bidiagonal`]): B scaled, and the starting bounds min(trace, Gershgorin bound) ≥ λ_max
+    /// and 0 ≤ λ_min (BᵀB is positive semidefinite).
     #[inline(always)]
-    fn start_lane<const L: usize, const FMA: bool>(&mut self, b: usize, l: usize, a: [[f64; L]; M]) {
-        let (mut d, mut f) = bidiagonal::<M, L, FMA>(a);
+    fn start_lane<const FMA: bool>(&mut self, b: usize, l: usize, (mut d, mut f): Bidiagonal<M>) {
         let mut trace = 0.0;
         for k in 0..M {
             trace = fma::<FMA>(d[k], d[k], fma::<FMA>(f[k], f[k], trace));
@@ -1192,11 +1195,14 @@ impl<const M: usize, const B: usize> Extremes<M, B> {
     }
 }
 
+/// The diagonal and superdiagonal of an upper bidiagonal M × M matrix (see [`bidiagonal`]).
+type Bidiagonal<const M: usize> = ([f64; M], [f64; M]);
+
 /// Householder bidiagonalisation of the L × M matrix A with columns `a` (L ≥ M): the
 /// diagonal d and superdiagonal f (`f[k]` = B[k][k + 1], `f[M − 1]` = 0) of the upper
 /// bidiagonal B = Uᵀ A V, U and V orthogonal (Golub–Kahan). One lane, branch-free.
 #[inline(always)]
-fn bidiagonal<const M: usize, const L: usize, const FMA: bool>(mut a: [[f64; L]; M]) -> ([f64; M], [f64; M]) {
+fn bidiagonal<const M: usize, const L: usize, const FMA: bool>(mut a: [[f64; L]; M]) -> Bidiagonal<M> {
     let mut d = [0.0; M];
     let mut f = [0.0; M];
     macro_rules! step {
@@ -1208,6 +1214,26 @@ fn bidiagonal<const M: usize, const L: usize, const FMA: bool>(mut a: [[f64; L];
     }
     each_column!(step);
     (d, f)
+}
+
+/// [`bidiagonal`] of two matrices, step by step in turn, so that their chains of dependent
+/// operations overlap.
+#[inline(always)]
+fn bidiagonal_pair<const M: usize, const L: usize, const FMA: bool>(
+    mut a0: [[f64; L]; M],
+    mut a1: [[f64; L]; M],
+) -> (Bidiagonal<M>, Bidiagonal<M>) {
+    let (mut d0, mut f0, mut d1, mut f1) = ([0.0; M], [0.0; M], [0.0; M], [0.0; M]);
+    macro_rules! step {
+        ($k:literal) => {
+            if $k < M {
+                bidiagonal_step::<M, L, $k, FMA>(&mut a0, &mut d0, &mut f0);
+                bidiagonal_step::<M, L, $k, FMA>(&mut a1, &mut d1, &mut f1);
+            }
+        };
+    }
+    each_column!(step);
+    ((d0, f0), (d1, f1))
 }
 
 /// The reflector I − β v vᵀ that maps x to α e₁: α = −sign(x₀)‖x‖, v = x − α e₁ (only v₀
