@@ -366,20 +366,13 @@ fn dispatch_indices<const FMA: bool, const SPLIT: bool, const B: usize>(
 ) -> (usize, usize) {
     let dof = jac[0].dof;
     assert!(jac.iter().all(|j| j.dof == dof), "JacobianBatch: batches of different D_f");
+    // With SPLIT (two interleaved halves of the lanes) a pair of batches makes four streams of
+    // Laguerre steps; with the paired bidiagonalisation that is still faster on AVX2 (a pair
+    // 74 against 96 ns per configuration for D_f = 7), though four streams of last round's
+    // kernel were slower there.
     macro_rules! run {
         ($m:literal, $l:literal) => {
-            if SPLIT && B == 2 {
-                // The lanes already go as two interleaved halves: two batches would make four
-                // streams, more than the registers hold (slower, measured); one after the other.
-                let first = extremes::<$m, $l, FMA, SPLIT, 1>(std::array::from_ref(&jac[0]), inv_length, std::array::from_mut(&mut out[0]));
-                first.max(extremes::<$m, $l, FMA, SPLIT, 1>(
-                    std::array::from_ref(&jac[B - 1]),
-                    inv_length,
-                    std::array::from_mut(&mut out[B - 1]),
-                ))
-            } else {
-                extremes::<$m, $l, FMA, SPLIT, B>(jac, inv_length, out)
-            }
+            extremes::<$m, $l, FMA, SPLIT, B>(jac, inv_length, out)
         };
     }
     by_dof!(dof, run)
@@ -1961,7 +1954,7 @@ mod batch_tests {
     #[test]
     fn batch_pairs_match_single_batches() {
         // Two batches through the kernel together give, bit for bit, what each gives alone
-        // (public entry points and the portable copy), whatever the other batch holds.
+        // (public entry points, the portable and AVX2 copies), whatever the other batch holds.
         let arm = preset("ssrms-5m").unwrap();
         let mut rng = ChaCha8Rng::seed_from_u64(43);
         for trial in 0..100 {
@@ -1982,6 +1975,17 @@ mod batch_tests {
             let mut portable_pair = [BatchIndices::default(); 2];
             portable::indices::<2>(&batches, 0.4, &mut portable_pair);
             let bits = |x: &BatchIndices| [x.smax, x.smin, x.product].map(|v| v.map(f64::to_bits));
+            // The AVX2 copy (two interleaved halves of the lanes, as `portable`) against itself.
+            #[cfg(all(target_arch = "x86_64", not(all(target_feature = "avx2", target_feature = "fma"))))]
+            if avx2_fma::available() {
+                let (mut two, mut one) = ([BatchIndices::default(); 2], [BatchIndices::default()]);
+                // SAFETY: the CPU has the copy's features.
+                unsafe { avx2_fma::indices::<2>(&batches, 0.4, &mut two) };
+                for b in 0..2 {
+                    unsafe { avx2_fma::indices::<1>(std::array::from_ref(&batches[b]), 0.4, &mut one) };
+                    assert_eq!(bits(&two[b]), bits(&one[0]), "avx2_fma: trial {trial}, batch {b}");
+                }
+            }
             for b in 0..2 {
                 let mut single = BatchIndices::default();
                 batch_singular_value_indices(&batches[b], 0.4, &mut single);
