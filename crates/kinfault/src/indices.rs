@@ -670,7 +670,7 @@ impl<const M: usize> State<M> {
     /// lane needs.
     #[inline(always)]
     fn start_lane<const L: usize, const FMA: bool>(&mut self, l: usize, a: [[f64; L]; M]) {
-        let mut g = upper_gram::<M, FMA>(&pivoted_r::<M, L, FMA>(a).0);
+        let mut g = upper_gram::<M, FMA>(&pivoted_r::<M, L, FMA>(a));
         // The rotation formula takes 4th powers of the entries, which must neither overflow
         // nor underflow.
         let (j, trace) = scale_to_unit_trace(&mut g);
@@ -807,8 +807,7 @@ fn store_lane<const M: usize>(g: &mut [[Lanes; M]; M], l: usize, x: &[[f64; M]; 
 }
 
 /// R of A P = Q R for the L × M matrix A with columns `a` (L ≥ M), by modified Gram–Schmidt
-/// with column pivoting, as columns (`rt[j][i]` = R[i][j], i ≤ j), and 1 / R[k][k] (0 where
-/// R[k][k] = 0). One lane, branch-free.
+/// with column pivoting, as columns (`rt[j][i]` = R[i][j], i ≤ j). One lane, branch-free.
 ///
 /// Modified Gram–Schmidt gives an R as good as Householder QR's (it is Householder QR of A
 /// stacked under zeros, Björck–Paige: A + E = Q̂ R with Q̂ orthonormal, ‖E e_j‖ ≲ ε‖A e_j‖);
@@ -816,7 +815,7 @@ fn store_lane<const M: usize>(g: &mut [[Lanes; M]; M], l: usize, x: &[[f64; M]; 
 /// dependent long-latency operations: a step waits for one division (1/‖a_K‖²), while the
 /// square root for R's row K is off that chain (Householder needs √ then ÷ in sequence).
 #[inline(always)]
-fn pivoted_r<const M: usize, const L: usize, const FMA: bool>(mut a: [[f64; L]; M]) -> ([[f64; M]; M], [f64; M]) {
+fn pivoted_r<const M: usize, const L: usize, const FMA: bool>(mut a: [[f64; L]; M]) -> [[f64; M]; M] {
     // Squared norms of the columns' projected parts, downdated after each step; they only
     // steer the pivoting.
     let mut rem = [0.0; M];
@@ -826,16 +825,15 @@ fn pivoted_r<const M: usize, const L: usize, const FMA: bool>(mut a: [[f64; L]; 
         }
     }
     let mut rt = [[0.0; M]; M];
-    let mut rinv = [0.0; M];
     macro_rules! step {
         ($k:literal) => {
             if $k < M {
-                rinv[$k] = gram_schmidt_step::<M, L, $k, FMA>(&mut a, &mut rem, &mut rt);
+                gram_schmidt_step::<M, L, $k, FMA>(&mut a, &mut rem, &mut rt);
             }
         };
     }
     each_column!(step);
-    (rt, rinv)
+    rt
 }
 
 /// The upper triangle of T Tᵀ for the upper-triangular T given by columns (`tc[j][i]` =
@@ -858,13 +856,13 @@ fn upper_gram<const M: usize, const FMA: bool>(tc: &[[f64; M]; M]) -> [[f64; M];
 /// Step K of the pivoted modified Gram–Schmidt: bring the column of largest remaining norm
 /// to K (a tournament of selects, moving the columns' R entries too), then R[K][K] = ‖a_K‖,
 /// R[K][j] = a_Kᵀa_j / ‖a_K‖ and a_j ← a_j − (a_Kᵀa_j / ‖a_K‖²) a_K for j > K (nothing for
-/// a_K = 0). Returns 1 / R[K][K] (0 for a_K = 0).
+/// a_K = 0).
 #[inline(always)]
 fn gram_schmidt_step<const M: usize, const L: usize, const K: usize, const FMA: bool>(
     a: &mut [[f64; L]; M],
     rem: &mut [f64; M],
     rt: &mut [[f64; M]; M],
-) -> f64 {
+) {
     for j in K + 1..M {
         let swap = rem[j] > rem[K];
         let (u, v) = (rem[K], rem[j]);
@@ -894,7 +892,6 @@ fn gram_schmidt_step<const M: usize, const L: usize, const K: usize, const FMA: 
             a[j][r] = fma::<FMA>(-w, a[K][r], a[j][r]);
         }
     }
-    nrm * inv
 }
 
 /// xᵀy in two interleaved partial sums (half the dependency chain).
