@@ -15,8 +15,8 @@
 //! every singular value by pivoted QR and Jacobi on R Rᵀ ([`batch_singular_values`]).
 
 // Index loops mirror the matrix formulas; in the batched kernel they must stay index loops
-// with constant bounds (see the note above `fma`; a slice copy would call memmove).
-#![allow(clippy::needless_range_loop, clippy::manual_memcpy)]
+// with constant bounds (see the note above `fma`).
+#![allow(clippy::needless_range_loop)]
 
 use nalgebra::DMatrix;
 use serde::Serialize;
@@ -1752,6 +1752,12 @@ mod batch_tests {
         g[0][0].abs() + g[1][1].abs()
     }
 
+    /// U Σ Vᵀ, 6 × d, with singular values `sig` and random orthogonal U then V.
+    fn with_singular_values(sig: &[f64], d: usize, rng: &mut impl Rng) -> DMatrix<f64> {
+        let s = DMatrix::from_fn(6, d, |r, c| if r == c { sig[r] } else { 0.0 });
+        random_orthogonal(6, rng) * s * random_orthogonal(d, rng).transpose()
+    }
+
     /// The upper bidiagonal matrix with diagonal `d` and superdiagonal `f` (`f[k]` = B[k][k + 1]).
     fn upper_bidiagonal(d: &[f64], f: &[f64]) -> DMatrix<f64> {
         let m = d.len();
@@ -1847,8 +1853,7 @@ mod batch_tests {
                         for i in 0..tiny {
                             sig[m - 1 - i] = 10f64.powf(-rng.gen_range(14.0..60.0));
                         }
-                        let s = DMatrix::from_fn(6, d, |r, c| if r == c { sig[r] } else { 0.0 });
-                        random_orthogonal(6, &mut rng) * s * random_orthogonal(d, &mut rng).transpose()
+                        with_singular_values(&sig, d, &mut rng)
                     })
                     .collect();
                 for chunk in mats.chunks(LANES) {
@@ -1896,8 +1901,7 @@ mod batch_tests {
                             sig[m - 2] = sig[m - 1];
                         }
                     }
-                    let s = DMatrix::from_fn(6, d, |r, c| if r == c { sig[r] } else { 0.0 });
-                    mats.push(random_orthogonal(6, &mut rng) * s * random_orthogonal(d, &mut rng).transpose());
+                    mats.push(with_singular_values(&sig, d, &mut rng));
                 }
                 let e = check_against_svd(&format!("{pname} clustered D={d}"), (full, indices), &mats, 1.0, 1e-9);
                 assert!(e.steps < MAX_ITERATIONS, "{pname} D = {d}: {} Laguerre steps", e.steps);

@@ -1089,14 +1089,14 @@ mod tests {
                 ((t as usize).min(m - 1), (t - t.round()).abs())
             };
             for _ in 0..5_000 {
-                let mut unit = || crate::kinematics::normalize(std::array::from_fn(|_| rng.gen_range(-1.0..1.0)));
+                let mut unit = || normalize(std::array::from_fn(|_| rng.gen_range(-1.0..1.0)));
                 let d = unit();
-                let w = crate::kinematics::normalize(cross(&d, &unit()));
+                let w = normalize(cross(&d, &unit()));
                 let t = (d[2] + 1.0) * 0.5 * b as f64;
                 let band = (t as usize).min(b - 1);
                 let (lon, lon_edge) = sector(d[1], d[0], 2 * b);
                 let k = if d[2].abs() >= 0.9 { [1.0, 0.0, 0.0] } else { [0.0, 0.0, 1.0] };
-                let f1 = crate::kinematics::normalize(cross(&k, &d));
+                let f1 = normalize(cross(&k, &d));
                 let (roll, roll_edge) = sector(dot(&w, &cross(&d, &f1)), dot(&w, &f1), b);
                 // Rounding may differ right on a boundary.
                 if (t - t.round()).abs() < 1e-9 || lon_edge < 1e-9 || roll_edge < 1e-9 {
