@@ -18,6 +18,7 @@
 // with constant bounds (see the note above `fma`).
 #![allow(clippy::needless_range_loop)]
 
+use crate::simd::select;
 use nalgebra::DMatrix;
 use serde::Serialize;
 
@@ -1171,14 +1172,14 @@ impl<const M: usize, const B: usize> Extremes<M, B> {
                 let smin2 = non_negative(self.x[b][1][l]);
                 let prod = self.prod[b][l];
                 // Singular, or σ_min² at the noise level: σ_min = ∏σ = 0 (NaN stays NaN).
-                let zero = prod == 0.0 || smin2 <= self.noise[b][l];
+                let zero = (prod == 0.0) | (smin2 <= self.noise[b][l]);
                 let mut um = up;
                 for _ in 1..M {
                     um *= up;
                 }
                 out[b].smax[l] = smax * up;
-                out[b].smin[l] = if zero { 0.0 } else { smin2.sqrt() * up };
-                out[b].product[l] = if zero { 0.0 } else { prod * um };
+                out[b].smin[l] = select(zero, 0.0, smin2.sqrt() * up);
+                out[b].product[l] = select(zero, 0.0, prod * um);
             }
         }
         steps

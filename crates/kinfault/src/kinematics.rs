@@ -391,11 +391,15 @@ impl PoseLanes {
             }
         };
         for row in 0..3 {
+            // Through copies: with i and j known only at run time, LLVM could not rule out
+            // that the two rows overlap, and left the loop scalar.
+            let (bi, bj) = (self.r[row][i], self.r[row][j]);
+            let (mut ri, mut rj) = ([0.0; LANES], [0.0; LANES]);
             for l in 0..LANES {
-                let (bi, bj) = (self.r[row][i][l], self.r[row][j][l]);
-                self.r[row][i][l] = c[l] * bi + s[l] * bj;
-                self.r[row][j][l] = c[l] * bj - s[l] * bi;
+                ri[l] = c[l] * bi[l] + s[l] * bj[l];
+                rj[l] = c[l] * bj[l] - s[l] * bi[l];
             }
+            (self.r[row][i], self.r[row][j]) = (ri, rj);
         }
     }
 }

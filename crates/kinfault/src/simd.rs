@@ -48,3 +48,13 @@ unsafe fn avx512<R>(f: impl FnOnce() -> R) -> R {
 unsafe fn avx2_fma<R>(f: impl FnOnce() -> R) -> R {
     f()
 }
+
+/// `a` where `cond` holds, else `b`, through a bit mask. In a lane loop this stays a vector
+/// blend: where an arm of an `if` holds a division or a square root, LLVM may keep the `if`
+/// a branch and leave the whole loop scalar (it did in the indices kernel's outputs and in
+/// the orientation frame of axisymmetric arms, 7–9 % of each).
+#[inline(always)]
+pub(crate) fn select(cond: bool, a: f64, b: f64) -> f64 {
+    let mask = 0u64.wrapping_sub(u64::from(cond));
+    f64::from_bits((a.to_bits() & mask) | (b.to_bits() & !mask))
+}

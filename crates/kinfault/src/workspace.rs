@@ -328,9 +328,10 @@ impl Frame {
                 let p = [p[0][l], p[1][l], p[2][l]];
                 let (h, x1, x2) = (dot(&p, &self.axis), dot(&p, &self.e1), dot(&p, &self.e2));
                 let r = (x1 * x1 + x2 * x2).sqrt();
-                if orientation.is_some() {
-                    (c[l], s[l]) = if r > 0.0 { (x1 / r, -x2 / r) } else { (1.0, 0.0) };
-                }
+                // Whether orientations are wanted or not (a test on `orientation` here would be
+                // a branch in the loop where it is not known at compile time, and keep the loop
+                // scalar); unused, the azimuth's cosine and sine are optimised away.
+                (c[l], s[l]) = (simd::select(r > 0.0, x1 / r, 1.0), simd::select(r > 0.0, -x2 / r, 0.0));
                 (out[0][l], out[1][l]) = (r, h);
             }
             block.0 = out;
@@ -372,9 +373,9 @@ pub(crate) fn chunk_indices(
     #[inline(always)]
     fn put(s: &mut f64, k: &mut f64, w: &mut f64, smin: f64, smax: f64, prod: f64) {
         let regular = smin > SINGULAR_TOLERANCE * smax;
-        *s = if regular { smin } else { 0.0 };
-        *k = if regular { smax / smin } else { f64::INFINITY };
-        *w = if regular { prod } else { 0.0 };
+        *s = simd::select(regular, smin, 0.0);
+        *k = simd::select(regular, smax / smin, f64::INFINITY);
+        *w = simd::select(regular, prod, 0.0);
     }
     if dof > 7 {
         let mut lanes = vec![[[0.0; LANES]; 6]; dof];
