@@ -141,11 +141,6 @@ pub struct Points {
     pub orientation_bins: usize,
     /// Moving joints of the arm that made the points.
     pub dof: usize,
-    /// Per chunk of [`CHUNK`] samples, the bounds of its coordinates, written by the fills
-    /// while the chunk is in cache (the estimates' bounding box then needs no pass over
-    /// memory); valid while `bounded` (cleared by `resize` and `set_point`).
-    pub(crate) chunk_bounds: Vec<BlockBounds>,
-    bounded: bool,
 }
 
 impl Points {
@@ -156,13 +151,6 @@ impl Points {
         self.s.resize(n, 0.0);
         self.k.resize(n, 0.0);
         self.w.resize(n, 0.0);
-        self.chunk_bounds.resize(n.div_ceil(CHUNK), BlockBounds::EMPTY);
-        self.bounded = false;
-    }
-
-    /// For a fill, once it has written every chunk's bounds.
-    pub(crate) fn mark_bounded(&mut self) {
-        self.bounded = true;
     }
 
     pub fn len(&self) -> usize {
@@ -182,53 +170,10 @@ impl Points {
 
     /// Sets the coordinates of sample `i` (for points made by hand, as in the tests).
     pub fn set_point(&mut self, i: usize, p: [f64; 3]) {
-        self.bounded = false;
         let b = &mut self.coords[i / LANES].0;
         for a in 0..3 {
             b[a][i % LANES] = p[a];
         }
-    }
-}
-
-/// Lane by lane, the smallest and largest coordinates of a run of [`PointBlock`]s (NaN left
-/// out).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub(crate) struct BlockBounds {
-    lo: [Lanes; 3],
-    hi: [Lanes; 3],
-}
-
-impl BlockBounds {
-    const EMPTY: BlockBounds = BlockBounds { lo: [[f64::INFINITY; LANES]; 3], hi: [[f64::NEG_INFINITY; LANES]; 3] };
-
-    /// The bounds of `blocks`, every lane of them (one vector loop).
-    #[inline(always)]
-    pub(crate) fn of(blocks: &[PointBlock]) -> BlockBounds {
-        let mut b = BlockBounds::EMPTY;
-        for block in blocks {
-            for a in 0..3 {
-                for l in 0..LANES {
-                    let x = block.0[a][l];
-                    b.lo[a][l] = if x < b.lo[a][l] { x } else { b.lo[a][l] };
-                    b.hi[a][l] = if x > b.hi[a][l] { x } else { b.hi[a][l] };
-                }
-            }
-        }
-        b
-    }
-
-    /// Per axis, the smallest and largest coordinate over every lane of `bounds`.
-    fn reduce<'a>(bounds: impl IntoIterator<Item = &'a BlockBounds>) -> ([f64; 3], [f64; 3]) {
-        let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
-        for b in bounds {
-            for a in 0..3 {
-                for l in 0..LANES {
-                    lo[a] = lo[a].min(b.lo[a][l]);
-                    hi[a] = hi[a].max(b.hi[a][l]);
-                }
-            }
-        }
-        (lo, hi)
     }
 }
 
@@ -510,25 +455,21 @@ pub fn fill_points(model: &Model, ranges: &[JointRange], samples: &JointSamples,
         opts,
     };
     let dof = model.dof();
-    let Points { coords, bins, s, k, w, chunk_bounds, .. } = &mut *points;
+    let Points { coords, bins, s, k, w, .. } = points;
     coords
         .par_chunks_mut(CHUNK / LANES)
-        .zip(bins.par_chunks_mut(CHUNK).zip(chunk_bounds.par_iter_mut()))
+        .zip(bins.par_chunks_mut(CHUNK))
         .zip(s.par_chunks_mut(CHUNK).zip(k.par_chunks_mut(CHUNK)).zip(w.par_chunks_mut(CHUNK)))
         .enumerate()
         .for_each_init(
             || (vec![[0.0; LANES]; dof], vec![[0.0; LANES]; dof]),
-            |(sin, cos), (c, ((coords, (bins, bounds)), ((s, k), w)))| {
+            |(sin, cos), (c, ((coords, bins), ((s, k), w)))| {
                 simd::run(
                     #[inline(always)]
-                    || {
-                        fill.chunk(c * CHUNK, coords, bins, [s, k, w], sin, cos);
-                        *bounds = BlockBounds::of(coords);
-                    },
+                    || fill.chunk(c * CHUNK, coords, bins, [s, k, w], sin, cos),
                 )
             },
         );
-    points.mark_bounded();
     frame
 }
 
@@ -720,28 +661,39 @@ impl Grid {
     }
 }
 
-/// The points' bounding box: from the fills' per-chunk bounds where they are valid (a fill
-/// pads a chunk's last block with copies of its last sample, so whole blocks count), else by
-/// a pass over the coordinates.
 fn bounding_box(points: &Points, dim: usize, axisymmetric: bool) -> ([f64; 3], [f64; 3]) {
     let n = points.len();
-    let (mut lo, mut hi) = if points.bounded {
-        BlockBounds::reduce(&points.chunk_bounds)
-    } else {
-        let full = &points.coords[..n / LANES];
-        let (mut lo, mut hi) = BlockBounds::reduce(&[simd::run(
-            #[inline(always)]
-            || BlockBounds::of(full),
-        )]);
-        for i in full.len() * LANES..n {
-            let p = points.point(i);
-            for a in 0..3 {
-                lo[a] = lo[a].min(p[a]);
-                hi[a] = hi[a].max(p[a]);
+    let full = &points.coords[..n / LANES];
+    let (mut lo, mut hi) = simd::run(
+        #[inline(always)]
+        || {
+            let (mut lo, mut hi) = ([[f64::INFINITY; LANES]; 3], [[f64::NEG_INFINITY; LANES]; 3]);
+            for b in full {
+                for a in 0..3 {
+                    for l in 0..LANES {
+                        let x = b.0[a][l];
+                        lo[a][l] = if x < lo[a][l] { x } else { lo[a][l] };
+                        hi[a][l] = if x > hi[a][l] { x } else { hi[a][l] };
+                    }
+                }
             }
+            let (mut out_lo, mut out_hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+            for a in 0..3 {
+                for l in 0..LANES {
+                    out_lo[a] = out_lo[a].min(lo[a][l]);
+                    out_hi[a] = out_hi[a].max(hi[a][l]);
+                }
+            }
+            (out_lo, out_hi)
+        },
+    );
+    for i in full.len() * LANES..n {
+        let p = points.point(i);
+        for a in 0..3 {
+            lo[a] = lo[a].min(p[a]);
+            hi[a] = hi[a].max(p[a]);
         }
-        (lo, hi)
-    };
+    }
     if axisymmetric {
         lo[0] = 0.0;
     }
@@ -1090,38 +1042,6 @@ mod tests {
         assert_eq!(r.min_singular_value_std, 0.0);
         assert_eq!(r.joint_space.condition_number_std, 0.0);
         assert_eq!(r.condition_clamped_fraction, 1.0);
-    }
-
-    /// The bounding box from the fills' per-chunk bounds is the box of a pass over the points,
-    /// for forward kinematics and a sweep's fill, 2-D and 3-D frames, with a last chunk and a
-    /// last block that are not whole; a point set by hand drops the fills' bounds.
-    #[test]
-    fn fill_bounds_are_the_points_bounding_box() {
-        let n = 2 * CHUNK + 13;
-        for (name, joint) in [("ssrms-5m", 4), ("ssrms", 3)] {
-            let m = crate::model::preset(name).unwrap();
-            let samples = JointSamples::new(m.chain_len, n, 4);
-            let opts = EvalOptions::default();
-            let mut fk = Points::default();
-            fill_points(&m, &m.physical_limits(), &samples, &opts, &mut fk);
-            let basis = crate::sweep::SweepBasis::new(&m, &m.physical_limits(), joint - 1, &samples, &opts).unwrap();
-            let mut swept = Points::default();
-            basis.fill(0.7, &mut swept);
-            for mut p in [fk, swept] {
-                assert!(p.bounded);
-                let dim = if p.axisymmetric { 2 } else { 3 };
-                let from_fill = bounding_box(&p, dim, p.axisymmetric);
-                p.bounded = false;
-                let by_pass = bounding_box(&p, dim, p.axisymmetric);
-                assert_eq!(from_fill, by_pass, "{name}");
-                assert!(from_fill.0[1] < from_fill.1[1]);
-                // A point outside the box, set by hand, is in the next box.
-                p.bounded = true;
-                p.set_point(n - 1, [1e3, 1e3, 1e3]);
-                assert!(!p.bounded);
-                assert_eq!(bounding_box(&p, dim, p.axisymmetric).1[..dim], [1e3; 3][..dim]);
-            }
-        }
     }
 
     #[test]

@@ -27,7 +27,7 @@ use crate::model::{JointRange, Model};
 use crate::sampling::JointSamples;
 use crate::simd;
 use crate::sweep::{invariance, Invariance};
-use crate::workspace::{chunk_indices, BlockBounds, EvalOptions, Frame, PointBlock, Points, CHUNK};
+use crate::workspace::{chunk_indices, EvalOptions, Frame, PointBlock, Points, CHUNK};
 use rayon::prelude::*;
 
 /// A vector turning with the swept joint: `Rot(a, θ)·v = par + cos θ·perp + sin θ·cr`.
@@ -287,13 +287,13 @@ impl SweepBasis {
             p.axisymmetric = self.frame.axisymmetric;
             p.orientation_bins = self.frame.partition.bins();
             p.dof = self.dof;
-            let Points { coords, bins, s, k, w, chunk_bounds, .. } = p;
+            let Points { coords, bins, s, k, w, .. } = p;
             let parts = coords
                 .chunks_mut(CHUNK / LANES)
-                .zip(bins.chunks_mut(CHUNK).zip(chunk_bounds.iter_mut()))
+                .zip(bins.chunks_mut(CHUNK))
                 .zip(s.chunks_mut(CHUNK).zip(k.chunks_mut(CHUNK)).zip(w.chunks_mut(CHUNK)));
-            for (list, ((coords, (bins, bounds)), ((s, k), w))) in work.iter_mut().zip(parts) {
-                list.push(ChunkOut { coords, bins, s, k, w, bounds });
+            for (list, ((coords, bins), ((s, k), w))) in work.iter_mut().zip(parts) {
+                list.push(ChunkOut { coords, bins, s, k, w });
             }
         }
         work.into_par_iter().enumerate().for_each(|(ch, outs)| {
@@ -306,21 +306,17 @@ impl SweepBasis {
                 },
             )
         });
-        for p in points.iter_mut() {
-            p.mark_bounded();
-        }
     }
 
     /// One chunk of [`SweepBasis::fill_many`], from group `first` on, at the angle of cosine
     /// `c` and sine `s`.
     #[inline(always)]
     fn fill_chunk(&self, first: usize, c: f64, s: f64, out: ChunkOut) {
-        let ChunkOut { coords, bins, s: smin, k, w, bounds } = out;
+        let ChunkOut { coords, bins, s: smin, k, w } = out;
         if !self.indices {
             for g in 0..groups(bins.len()) {
                 self.put(first + g, c, s, &mut coords[g], &mut bins[g * LANES..]);
             }
-            *bounds = BlockBounds::of(coords);
             return;
         }
         let (prefix, suffix) = (self.prefix, self.dof - self.prefix);
@@ -358,7 +354,6 @@ impl SweepBasis {
                 }
             },
         );
-        *bounds = BlockBounds::of(coords);
     }
 
     /// Positions of group `g` into `block` (and orientation bins into the first, up to
@@ -382,7 +377,6 @@ struct ChunkOut<'a> {
     s: &'a mut [f64],
     k: &'a mut [f64],
     w: &'a mut [f64],
-    bounds: &'a mut BlockBounds,
 }
 
 fn transpose(r: &M3) -> M3 {
