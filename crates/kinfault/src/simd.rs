@@ -58,3 +58,21 @@ pub(crate) fn select(cond: bool, a: f64, b: f64) -> f64 {
     let mask = 0u64.wrapping_sub(u64::from(cond));
     f64::from_bits((a.to_bits() & mask) | (b.to_bits() & !mask))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::select;
+
+    /// Bit for bit the chosen value, special values included (a mask must not turn −0 into 0,
+    /// or a NaN payload into another).
+    #[test]
+    fn select_returns_the_chosen_bits() {
+        let values = [0.0, -0.0, 1.5, -2.0e-310, f64::INFINITY, f64::NEG_INFINITY, f64::NAN, f64::from_bits(0x7ff8_0000_dead_beef)];
+        for &a in &values {
+            for &b in &values {
+                assert_eq!(select(true, a, b).to_bits(), a.to_bits());
+                assert_eq!(select(false, a, b).to_bits(), b.to_bits());
+            }
+        }
+    }
+}
