@@ -369,8 +369,8 @@ fn dispatch_indices<const FMA: bool, const SPLIT: bool, const B: usize>(
     assert!(jac.iter().all(|j| j.dof == dof), "JacobianBatch: batches of different D_f");
     // With SPLIT (two interleaved halves of the lanes) a pair of batches makes four streams of
     // Laguerre steps; with the paired bidiagonalisation that is still faster on AVX2 (a pair
-    // 74 against 96 ns per configuration for D_f = 7), though four streams of last round's
-    // kernel were slower there.
+    // 74 against 96 ns per configuration for D_f = 7), though four streams of the earlier
+    // QR-based indices kernel were slower there.
     macro_rules! run {
         ($m:literal, $l:literal) => {
             extremes::<$m, $l, FMA, SPLIT, B>(jac, inv_length, out)

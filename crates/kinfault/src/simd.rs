@@ -51,8 +51,8 @@ unsafe fn avx2_fma<R>(f: impl FnOnce() -> R) -> R {
 
 /// `a` where `cond` holds, else `b`, through a bit mask. In a lane loop this stays a vector
 /// blend: where an arm of an `if` holds a division or a square root, LLVM may keep the `if`
-/// a branch and leave the whole loop scalar (it did in the indices kernel's outputs and in
-/// the orientation frame of axisymmetric arms, 7–9 % of each).
+/// a branch and leave the whole loop scalar (it did in the indices kernel's outputs, 7–9 % of
+/// the kernel, in `chunk_indices`' k = σ_max/σ_min and in the azimuth of axisymmetric arms).
 #[inline(always)]
 pub(crate) fn select(cond: bool, a: f64, b: f64) -> f64 {
     let mask = 0u64.wrapping_sub(u64::from(cond));

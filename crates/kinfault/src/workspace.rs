@@ -331,7 +331,8 @@ impl Frame {
                 // Whether orientations are wanted or not (a test on `orientation` here would be
                 // a branch in the loop where it is not known at compile time, and keep the loop
                 // scalar); unused, the azimuth's cosine and sine are optimised away.
-                (c[l], s[l]) = (simd::select(r > 0.0, x1 / r, 1.0), simd::select(r > 0.0, -x2 / r, 0.0));
+                let off_axis = r > 0.0;
+                (c[l], s[l]) = (simd::select(off_axis, x1 / r, 1.0), simd::select(off_axis, -x2 / r, 0.0));
                 (out[0][l], out[1][l]) = (r, h);
             }
             block.0 = out;
