@@ -2,6 +2,9 @@
 
 use clap::{Args, Parser, Subcommand};
 use kinfault::error::{Error, Result};
+use kinfault::settings::{
+    DEFAULT_CKPI_STEP_DEG, DEFAULT_MAX_ITERATIONS, DEFAULT_SAMPLES, DEFAULT_STEP_DEG, DEFAULT_TIE_TOLERANCE, DEFAULT_TOLERANCE_DEG,
+};
 
 #[derive(Parser)]
 #[command(
@@ -51,7 +54,7 @@ pub enum Command {
 #[derive(Args, Clone)]
 pub struct AnalysisArgs {
     /// Sweep step Δq in degrees.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = DEFAULT_STEP_DEG)]
     pub step: f64,
     /// How cost-type sub-indices (ŝ_G, k̄_G, k̂_G) become benefits in the CKPI: reciprocal or flip.
     #[arg(long, default_value = "reciprocal")]
@@ -103,10 +106,10 @@ pub struct LimitsArgs {
     #[arg(long, default_value = "auto")]
     pub method: String,
     /// Convergence tolerance ν in degrees.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = DEFAULT_TOLERANCE_DEG)]
     pub tolerance: f64,
     /// Largest number of passes K_max.
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = DEFAULT_MAX_ITERATIONS)]
     pub max_iterations: usize,
     #[command(flatten)]
     pub analysis: AnalysisArgs,
@@ -131,7 +134,7 @@ pub struct FreeswingArgs {
     #[arg(long, default_value = "ckpi")]
     pub criterion: String,
     /// Relative tolerance within which values tie with the best.
-    #[arg(long, default_value_t = 1e-3)]
+    #[arg(long, default_value_t = DEFAULT_TIE_TOLERANCE)]
     pub tie_tolerance: f64,
     #[command(flatten)]
     pub analysis: AnalysisArgs,
@@ -184,7 +187,7 @@ pub struct PaperArgs {
     #[arg(long)]
     pub step: Option<f64>,
     /// Δq of the CKPI case, the coping scenario and the J4 analysis (Figs. 8–10), degrees.
-    #[arg(long, default_value_t = 3.0)]
+    #[arg(long, default_value_t = DEFAULT_CKPI_STEP_DEG)]
     pub ckpi_step: f64,
     /// How cost-type sub-indices (ŝ_G, k̄_G, k̂_G) become benefits in the CKPI: reciprocal or flip.
     #[arg(long, default_value = "reciprocal")]
@@ -205,7 +208,7 @@ pub struct PaperArgs {
 #[derive(Args, Clone)]
 pub struct PlanningArgs {
     /// Sweep step Δq in degrees (the CKPI of a sweep sums to 1 over its 360/Δq angles).
-    #[arg(long, default_value_t = 3.0)]
+    #[arg(long, default_value_t = DEFAULT_CKPI_STEP_DEG)]
     pub step: f64,
     /// How cost-type sub-indices (ŝ_G, k̄_G, k̂_G) become benefits in the CKPI: reciprocal or flip.
     #[arg(long, default_value = "reciprocal")]
@@ -239,8 +242,11 @@ pub struct ToleranceArgs {
     #[arg(long, default_value_t = 1)]
     pub depth: usize,
     /// Convergence tolerance ν of the artificial limits, degrees.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = DEFAULT_TOLERANCE_DEG)]
     pub tolerance: f64,
+    /// Largest number of passes K_max of the artificial limits.
+    #[arg(long, default_value_t = DEFAULT_MAX_ITERATIONS)]
+    pub max_iterations: usize,
     #[command(flatten)]
     pub planning: PlanningArgs,
     #[command(flatten)]
@@ -312,7 +318,7 @@ pub struct IndicesArgs {
 #[derive(Args, Clone)]
 pub struct SampleArgs {
     /// Number of joint-space samples N.
-    #[arg(long, default_value_t = 200_000)]
+    #[arg(long, default_value_t = DEFAULT_SAMPLES)]
     pub samples: usize,
     /// Seed of the sample generator (same seed, same result, whatever the thread count).
     #[arg(long, default_value_t = 1)]

@@ -2,25 +2,26 @@
 
 use crate::args::{
     parse_degrees, parse_limits, parse_lock, Cli, Command, CopeArgs, FkArgs, FreeswingArgs, IndicesArgs, LimitsArgs, ModelAction,
-    ModelArgs, PaperArgs, PlanningArgs, SampleArgs, SweepArgs, ThresholdArgs, ToleranceArgs, WorkspaceArgs,
+    ModelArgs, PaperArgs, SampleArgs, SweepArgs, ThresholdArgs, ToleranceArgs, WorkspaceArgs,
 };
 use crate::output::{num, print_json, Progress};
-use kinfault::ckpi::{CostTransform, ALL_SUB_INDICES, CKPI_SUB_INDICES};
+use kinfault::ckpi::{Ckpi, CostTransform, ALL_SUB_INDICES, CKPI_SUB_INDICES};
+use kinfault::control;
+use kinfault::criterion::Criterion;
 use kinfault::error::{Error, Result};
-use kinfault::freeswing::optimal_lock_angle;
-use kinfault::indices::{local_indices, scale_linear_rows};
+use kinfault::freeswing::{optimal_lock_angle, FreeSwingResult};
+use kinfault::indices::{local_indices, scale_linear_rows, LocalIndices};
 use kinfault::kinematics::{forward_kinematics, jacobian};
-use kinfault::limits::{artificial_limits, Criterion, LimitsOptions, LimitsResult, Method, Mode};
-use kinfault::model::JointRange;
-use kinfault::model::{self, Model};
-use kinfault::paper::{self, PaperOptions, PaperResults};
-use kinfault::planning::{derive_ckpi_threshold, tolerance_map, FailureKind, SweepSettings, ToleranceMap, ToleranceOptions};
-use kinfault::report;
-use kinfault::sampling::JointSamples;
-use kinfault::strategy::{cope, CopingOptions, CopingStep, FailureEvent, Scenario};
-use kinfault::sweep::{sweep, Invariance, SweepCache};
-use kinfault::workspace::{convergence, ConvergencePoint, EvalOptions, Evaluator};
-use serde_json::json;
+use kinfault::limits::{artificial_limits, LimitsResult};
+use kinfault::model::{self, rpy_degrees, JointRange, Model, ModelSummary};
+use kinfault::paper::{self, PaperOptions};
+use kinfault::planning::{derive_ckpi_threshold, tolerance_map, FailureKind, ThresholdResult, ToleranceMap};
+use kinfault::settings::{Method, Mode, PreventionSettings, Settings, Task};
+use kinfault::strategy::{cope, CopingReport, Scenario, StateSummary};
+use kinfault::sweep::{Invariance, Sweep};
+use kinfault::units::SCHEMA_VERSION;
+use kinfault::workspace::{convergence, ConvergencePoint, EvalOptions, Evaluator, WorkspaceResult};
+use serde::Serialize;
 use std::io::BufRead;
 use std::time::Instant;
 
@@ -40,64 +41,117 @@ pub fn run(cli: Cli) -> Result<()> {
     }
 }
 
-fn step_radians(step: f64) -> Result<f64> {
-    if !(step.is_finite() && step > 0.0 && step <= 360.0) {
-        return Err(Error::invalid("--step", "DEG", step, "must be a positive number of degrees up to 360"));
-    }
-    Ok(step.to_radians())
+/// The library names a setting by its field; the user typed a flag.
+pub fn for_the_command_line(e: Error) -> Error {
+    let Error::Invalid { context, field, value, reason } = e else { return e };
+    let flag = match (context.as_str(), field.as_str()) {
+        ("settings", "tau_partial/tau_full") => "--tau-partial/--tau-full".to_string(),
+        ("settings" | "prevention", f) => format!("--{}", f.replace('_', "-")),
+        ("task" | "criterion", _) => "--criterion".into(),
+        ("tolerance map", "depth") => "--depth".into(),
+        ("threshold", _) => "--require".into(),
+        ("mode", _) => "--mode".into(),
+        ("method", _) => "--method".into(),
+        _ => return Error::Invalid { context, field, value, reason },
+    };
+    Error::Invalid { context: flag, field: "value".into(), value, reason }
 }
 
+/// Every `--json` document: what was asked and the library's result as it serialises itself
+/// (the same structures `results.json` holds).
+#[derive(Serialize)]
+struct Document<'a, T: Serialize> {
+    schema_version: u32,
+    command: &'static str,
+    model: &'a str,
+    samples: Option<usize>,
+    seed: Option<u64>,
+    seconds: f64,
+    result: &'a T,
+}
+
+fn print_document<T: Serialize>(command: &'static str, m: &Model, s: Option<&Settings>, started: Instant, result: &T) -> Result<()> {
+    print_json(&Document {
+        schema_version: SCHEMA_VERSION,
+        command,
+        model: &m.name,
+        samples: s.map(|s| s.samples),
+        seed: s.map(|s| s.seed),
+        seconds: started.elapsed().as_secs_f64(),
+        result,
+    })
+}
+
+/// Maps the sampling flags, Δq and the cost transform onto the library's settings.
+fn settings(s: &SampleArgs, step_deg: f64, transform: &str, progress: control::Progress) -> Result<Settings> {
+    let settings = Settings {
+        samples: s.samples,
+        seed: s.seed,
+        eval: EvalOptions {
+            inv_length: s.length.map_or(1.0, |l| 1.0 / l),
+            condition_cap: s.condition_cap,
+            tau_full: s.tau_full,
+            tau_partial: s.tau_partial,
+            ..Default::default()
+        },
+        transform: CostTransform::parse(transform)?,
+        step: step_deg.to_radians(),
+        progress,
+        ..Default::default()
+    };
+    settings.validate()?;
+    Ok(settings)
+}
+
+/// A progress sink that moves `bar` one step per report.
+fn progress_of(bar: &std::sync::Arc<Progress>) -> control::Progress {
+    let bar = bar.clone();
+    control::Progress::new(move |_, step| {
+        bar.set_message(step);
+        bar.inc();
+    })
+}
+
+/// Angles for text output: rounded to 1e-9°, so a grid angle prints as it was meant.
 fn deg(r: f64) -> f64 {
     (r.to_degrees() * 1e9).round() / 1e9
+}
+
+/// A sweep and its CKPI, as `sweep --json` prints them.
+#[derive(Serialize)]
+struct SweepDocument<'a> {
+    sweep: &'a Sweep,
+    ckpi: &'a Ckpi,
 }
 
 fn sweep_cmd(a: &SweepArgs) -> Result<()> {
     let m = load_model(&a.model)?;
     let ranges = joint_ranges(&m, &a.limits)?;
+    let s = settings(&a.sampling, a.analysis.step, &a.analysis.cost_transform, control::Progress::default())?;
     let i = m.check_moving(a.joint, "--joint")?;
-    let step = step_radians(a.analysis.step)?;
-    let transform = CostTransform::parse(&a.analysis.cost_transform)?;
-    let opts = eval_options(&a.sampling)?;
-    let samples = JointSamples::new(m.chain_len, a.sampling.samples, a.sampling.seed);
     let started = Instant::now();
-    let sw = sweep(&m, &ranges, a.joint, ranges[i], step, &samples, &opts)?;
-    let c = sw.ckpi(transform);
+    let sw = s.sweep_at(&m, &ranges, a.joint, kinfault::sweep::sweep_angles(ranges[i], s.step), &Criterion::CKPI)?;
+    let c = sw.ckpi(s.transform);
     if sw.invariance != Invariance::None {
         eprintln!("note: J{} is invariant ({:?}): evaluated once for all {} angles", a.joint, sw.invariance, sw.angles.len());
     }
-    let rows: Vec<serde_json::Value> = sw
-        .angles
-        .iter()
-        .zip(&sw.results)
-        .enumerate()
-        .map(|(j, (ang, r))| {
-            let mut o = serde_json::Map::new();
-            o.insert("angle".into(), json!(deg(*ang)));
-            for sub in ALL_SUB_INDICES {
-                o.insert(sub.field().into(), json!(sub.value(r)));
-            }
-            o.insert("ckpi".into(), json!(c.ci[j]));
-            o.insert("ckpi_normalized".into(), json!(c.normalized[j]));
-            serde_json::Value::Object(o)
-        })
-        .collect();
-    let weights: serde_json::Map<String, serde_json::Value> =
-        CKPI_SUB_INDICES.iter().zip(c.weights).map(|(s, w)| (s.field().to_string(), json!(w))).collect();
     if a.json {
-        return print_json(&json!({"joint": a.joint, "step": a.analysis.step, "samples": a.sampling.samples, "seed": a.sampling.seed,
-            "model": m.name, "invariance": sw.invariance, "rows": rows, "weights": weights, "entropy": c.entropy, "seconds": started.elapsed().as_secs_f64()}));
+        return print_document("sweep", &m, Some(&s), started, &SweepDocument { sweep: &sw, ckpi: &c });
     }
-    let mut head: Vec<&str> = vec!["angle"];
-    head.extend(ALL_SUB_INDICES.iter().map(|s| s.field()));
-    head.extend(["ckpi", "ckpi_normalized"]);
     if a.csv {
+        let mut head: Vec<&str> = vec!["angle_deg"];
+        head.extend(ALL_SUB_INDICES.iter().map(|s| s.field()));
+        head.extend(["ckpi", "ckpi_normalized"]);
         println!("{}", head.join(","));
-        for r in &rows {
-            println!("{}", head.iter().map(|h| r[*h].to_string()).collect::<Vec<_>>().join(","));
+        for (j, r) in sw.results.iter().enumerate() {
+            let mut row = vec![deg(sw.angles[j]).to_string()];
+            row.extend(ALL_SUB_INDICES.iter().map(|s| s.value(r).to_string()));
+            row.extend([c.ci[j].to_string(), c.normalized[j].to_string()]);
+            println!("{}", row.join(","));
         }
         return Ok(());
     }
-    println!("sweep of J{} on {} (step {}°, N = {}, seed {})", a.joint, m.name, num(a.analysis.step), a.sampling.samples, a.sampling.seed);
+    println!("sweep of J{} on {} (step {}°, N = {}, seed {})", a.joint, m.name, num(a.analysis.step), s.samples, s.seed);
     println!(
         "{:>8} {:>11} {:>11} {:>11} {:>9} {:>9} {:>9} {:>9} {:>10} {:>8}",
         "angle", "W_P", "W_OP", "W_OF", "s̄_G", "ŝ_G", "k̄_G", "k̂_G", "CI", "m·CI"
@@ -124,81 +178,33 @@ fn sweep_cmd(a: &SweepArgs) -> Result<()> {
     Ok(())
 }
 
-fn limits_json(m: &Model, r: &LimitsResult, criterion: &Criterion, mode: &str) -> serde_json::Value {
-    let joints: Vec<_> = r
-        .joints
-        .iter()
-        .map(|j| {
-            json!({"joint": j.joint, "name": j.name, "min": deg(j.limits.min), "max": deg(j.limits.max),
-        "full_range": j.full_range, "threshold": j.threshold, "invariance": j.invariance,
-        "runs": j.runs.iter().map(|x| [deg(x[0]), deg(x[1])]).collect::<Vec<_>>(),
-        "curve": j.angles.iter().zip(&j.values).map(|(a, v)| json!([deg(*a), v])).collect::<Vec<_>>()})
-        })
-        .collect();
-    let history: Vec<_> = r
-        .history
-        .iter()
-        .map(|h| h.iter().zip(&m.joints).map(|(x, j)| json!({"joint": j.number, "min": deg(x.min), "max": deg(x.max)})).collect::<Vec<_>>())
-        .collect();
-    json!({"criterion": criterion.to_string(), "mode": mode, "method": r.method, "converged": r.converged.unwrap_or(true),
-        "iterations": r.iterations, "joints": joints, "history": history, "reference": r.reference.iter().filter(|v| v.is_finite()).collect::<Vec<_>>()})
-}
-
-fn progress_fn(p: &Progress) -> impl Fn(&str) + Sync + '_ {
-    move |msg: &str| {
-        p.set_message(msg);
-        p.inc();
-    }
-}
-
 fn limits_cmd(a: &LimitsArgs) -> Result<()> {
     let m = load_model(&a.model)?;
-    let criterion = Criterion::parse(&a.task.criterion)?;
-    let mode = Mode::parse(&a.task.mode)?;
-    let method = Method::parse(&a.method)?;
-    if !(a.tolerance.is_finite() && a.tolerance >= 0.0) {
-        return Err(Error::invalid("--tolerance", "DEG", a.tolerance, "must be a non-negative number of degrees"));
-    }
-    if a.max_iterations == 0 {
-        return Err(Error::invalid("--max-iterations", "K", 0, "must be at least 1"));
-    }
-    let opts = LimitsOptions {
-        criterion,
-        mode,
-        method,
-        step: step_radians(a.analysis.step)?,
-        tolerance: a.tolerance.to_radians(),
-        max_iterations: a.max_iterations,
-        transform: CostTransform::parse(&a.analysis.cost_transform)?,
-        eval: eval_options(&a.sampling)?,
-    };
-    let samples = JointSamples::new(m.chain_len, a.sampling.samples, a.sampling.seed);
-    let progress = Progress::new("limits", (m.dof() * a.max_iterations) as u64);
+    let task = Task::new(Criterion::parse(&a.task.criterion)?, Mode::parse(&a.task.mode)?);
+    let prevention =
+        PreventionSettings { method: Method::parse(&a.method)?, tolerance: a.tolerance.to_radians(), max_iterations: a.max_iterations };
+    let bar = std::sync::Arc::new(Progress::new("limits", (m.dof() * a.max_iterations) as u64));
+    let s = settings(&a.sampling, a.analysis.step, &a.analysis.cost_transform, progress_of(&bar))?;
     let started = Instant::now();
-    let r = artificial_limits(&m, &samples, &opts, &SweepCache::new(), &progress_fn(&progress));
-    progress.finish();
-    let r = r?;
+    let r = artificial_limits(&m, &task, &prevention, &s);
+    bar.finish();
+    let r: LimitsResult = r?;
     if a.json {
-        let mut v = limits_json(&m, &r, &criterion, &a.task.mode);
-        v["seconds"] = json!(started.elapsed().as_secs_f64());
-        v["samples"] = json!(a.sampling.samples);
-        v["seed"] = json!(a.sampling.seed);
-        v["step"] = json!(a.analysis.step);
-        return print_json(&v);
+        return print_document("limits", &m, Some(&s), started, &r);
     }
     println!(
-        "artificial limits of {} for {} ({} mode, {:?} method, {} pass(es){}), N = {}, Δq = {}°",
+        "artificial limits of {} for {} ({} mode, {} method, {} pass(es){}), N = {}, Δq = {}°",
         m.name,
-        criterion,
-        a.task.mode,
-        r.method,
+        task.criterion,
+        task.mode,
+        r.method.name(),
         r.iterations,
         match r.converged {
             Some(true) => ", converged",
             Some(false) => ", not converged",
             None => "",
         },
-        a.sampling.samples,
+        s.samples,
         num(a.analysis.step)
     );
     for j in &r.joints {
@@ -221,6 +227,16 @@ fn limits_cmd(a: &LimitsArgs) -> Result<()> {
     Ok(())
 }
 
+/// The treatment and how its value is judged, as `freeswing --json` prints them.
+#[derive(Serialize)]
+struct FreeswingDocument<'a> {
+    criterion: String,
+    #[serde(flatten)]
+    treatment: &'a FreeSwingResult,
+    threshold: Option<f64>,
+    pass: Option<bool>,
+}
+
 fn freeswing_cmd(a: &FreeswingArgs) -> Result<()> {
     let m = load_model(&a.model)?;
     let criterion = Criterion::parse(&a.criterion)?;
@@ -233,30 +249,18 @@ fn freeswing_cmd(a: &FreeswingArgs) -> Result<()> {
             format!("outside joint {}'s physical range {:?}", a.joint, m.joints[i].limits.degrees()),
         ));
     }
-    if !(a.tie_tolerance.is_finite() && a.tie_tolerance >= 0.0) {
-        return Err(Error::invalid("--tie-tolerance", "value", a.tie_tolerance, "must be a non-negative number"));
-    }
-    let samples = JointSamples::new(m.chain_len, a.sampling.samples, a.sampling.seed);
-    let eval = eval_options(&a.sampling)?;
-    let r = optimal_lock_angle(
-        &m,
-        &m.physical_limits(),
-        a.joint,
-        a.stop.to_radians(),
-        &criterion,
-        step_radians(a.analysis.step)?,
-        &samples,
-        &eval,
-        CostTransform::parse(&a.analysis.cost_transform)?,
-        a.tie_tolerance,
-        &SweepCache::new(),
-    )?;
-    let threshold = criterion.threshold_value(|| kinfault::limits::reference_value(&m, &m.physical_limits(), &samples, &criterion, &eval));
+    let s = Settings {
+        tie_tolerance: a.tie_tolerance,
+        ..settings(&a.sampling, a.analysis.step, &a.analysis.cost_transform, control::Progress::default())?
+    };
+    s.validate()?;
+    let started = Instant::now();
+    let r = optimal_lock_angle(&m, &m.physical_limits(), a.joint, a.stop.to_radians(), &criterion, &s)?;
+    let threshold = criterion.threshold.is_some().then(|| s.threshold(&m, &m.physical_limits(), &criterion)).transpose()?;
     let pass = threshold.map(|t| criterion.satisfied(r.value, t));
     if a.json {
-        return print_json(&json!({"joint": a.joint, "stop": a.stop, "lock_angle": deg(r.lock_angle), "value": r.value,
-            "tied": r.tied.iter().map(|x| deg(*x)).collect::<Vec<_>>(), "criterion": criterion.to_string(), "threshold": threshold, "pass": pass,
-            "curve": r.angles.iter().zip(&r.values).map(|(x, v)| json!([deg(*x), v])).collect::<Vec<_>>()}));
+        let doc = FreeswingDocument { criterion: criterion.to_string(), treatment: &r, threshold, pass };
+        return print_document("freeswing", &m, Some(&s), started, &doc);
     }
     println!(
         "J{} free-swinging, stopped at {}°: lock at {}° ({} = {})",
@@ -278,61 +282,47 @@ fn cope_cmd(a: &CopeArgs) -> Result<()> {
     let path = std::path::Path::new(&a.scenario);
     let text = std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
     let sc = Scenario::from_toml(&text, path, &m)?;
-    let samples = JointSamples::new(m.chain_len, a.sampling.samples, a.sampling.seed);
-    let o = CopingOptions { eval: eval_options(&a.sampling)?, transform: CostTransform::parse(&a.cost_transform)? };
-    let progress = Progress::new("cope", 100);
-    let r = cope(&m, &sc, &samples, &o, &SweepCache::new(), &progress_fn(&progress));
-    progress.finish();
-    let r = r?;
-    let step_json = |s: &CopingStep| {
-        json!({"event": s.event.map(|e| match e {
-                FailureEvent::Locked { joint, angle } => json!({"kind": "locked", "joint": joint, "angle": deg(angle)}),
-                FailureEvent::FreeSwinging { joint, stop } => json!({"kind": "free-swinging", "joint": joint, "stop": deg(stop)}),
-            }),
-            "moving_joints": s.moving_joints, "artificial_limits": s.artificial,
-            "limits": s.limits.iter().map(|l| json!({"joint": l.joint, "min": deg(l.limits.min), "max": deg(l.limits.max)})).collect::<Vec<_>>(),
-            "lock_angle": s.lock_angle.map(deg), "value": s.value, "threshold": s.threshold, "pass": s.pass,
-            "worst_within_limits": s.worst_within_limits, "worst_without_limits": s.worst_without_limits, "warnings": s.warnings})
-    };
+    let bar = std::sync::Arc::new(Progress::new("cope", 100));
+    let s = settings(&a.sampling, sc.step.to_degrees(), &a.cost_transform, progress_of(&bar))?;
+    let started = Instant::now();
+    let r = cope(&m, &sc, &s);
+    bar.finish();
+    let r: CopingReport = r?;
     if a.json {
-        return print_json(&json!({"criterion": sc.criterion.to_string(), "mode": sc.mode, "initial": step_json(&r.initial),
-            "events": r.events.iter().map(step_json).collect::<Vec<_>>()}));
+        return print_document("cope", &m, Some(&s), started, &r);
     }
-    let show_limits = |s: &CopingStep| {
+    let show_limits = |s: &StateSummary| {
         s.limits
             .iter()
             .map(|l| format!("J{} [{}, {}]", l.joint, num(deg(l.limits.min)), num(deg(l.limits.max))))
             .collect::<Vec<_>>()
             .join(" ")
     };
-    println!("coping with {} events on {} for {} ({:?} mode)", r.events.len(), m.name, sc.criterion, sc.mode);
-    println!(
-        "start: D_f = {}, {} limits: {}",
-        r.initial.moving_joints,
-        if r.initial.artificial { "artificial" } else { "physical" },
-        show_limits(&r.initial)
-    );
-    for s in &r.events {
-        let e = s.event.unwrap();
-        let what = match e {
-            FailureEvent::Locked { joint, angle } => format!("J{joint} locked at {}°", num(deg(angle))),
-            FailureEvent::FreeSwinging { joint, stop } => {
-                format!("J{joint} free-swinging (stopped at {}°), locked at {}°", num(deg(stop)), num(deg(s.lock_angle.unwrap())))
-            }
+    let kind = |s: &StateSummary| if s.artificial_limits { "artificial" } else { "physical" };
+    println!("coping with {} events on {} for {} ({} mode)", r.events.len(), m.name, sc.task.criterion, sc.task.mode);
+    println!("start: D_f = {}, {} limits: {}", r.initial.moving_joints, kind(&r.initial), show_limits(&r.initial));
+    if let Some(n) = &r.initial.note {
+        println!("  warning: the artificial limits could not be solved; the arm runs on its physical limits: {n}");
+    }
+    for step in &r.events {
+        let o = &step.outcome;
+        let what = match o.event.kind() {
+            "locked" => format!("J{} locked at {}°", o.event.joint(), num(deg(o.event.angle()))),
+            _ => format!(
+                "J{} free-swinging (stopped at {}°), locked at {}°",
+                o.event.joint(),
+                num(deg(o.event.angle())),
+                num(deg(o.lock_angle))
+            ),
         };
-        println!(
-            "{what}: value {} vs threshold {} -> {}",
-            num(s.value.unwrap()),
-            num(s.threshold.unwrap()),
-            if s.pass.unwrap() { "pass" } else { "FAIL" }
-        );
-        if let (Some(wi), Some(wa)) = (s.worst_within_limits, s.worst_without_limits) {
+        println!("{what}: value {} vs threshold {} -> {}", num(o.value), num(o.threshold), if o.pass { "pass" } else { "FAIL" });
+        if let (Some(wi), Some(wa)) = (o.worst_within_limits, o.worst_without_limits) {
             println!("  worst case inside the limits in force {}; without artificial limits {}", num(wi), num(wa));
         }
-        for w in &s.warnings {
+        for w in &o.warnings {
             println!("  warning: {w}");
         }
-        println!("  now D_f = {}, {} limits: {}", s.moving_joints, if s.artificial { "artificial" } else { "physical" }, show_limits(s));
+        println!("  now D_f = {}, {} limits: {}", step.after.moving_joints, kind(&step.after), show_limits(&step.after));
     }
     Ok(())
 }
@@ -343,32 +333,6 @@ fn check_length(length: Option<f64>) -> Result<()> {
         Some(l) if !(l.is_finite() && l > 0.0) => Err(Error::invalid("--length", "L", l, "must be a positive length in metres")),
         _ => Ok(()),
     }
-}
-
-/// Checks the sampling options and turns them into estimator options.
-pub fn eval_options(s: &SampleArgs) -> Result<EvalOptions> {
-    if s.samples < 100 {
-        return Err(Error::invalid("--samples", "N", s.samples, "use at least 100 samples"));
-    }
-    check_length(s.length)?;
-    if !(s.condition_cap.is_finite() && s.condition_cap >= 1.0) {
-        return Err(Error::invalid("--condition-cap", "value", s.condition_cap, "must be a finite number ≥ 1"));
-    }
-    if !(s.tau_partial > 0.0 && s.tau_partial < s.tau_full && s.tau_full <= 1.0) {
-        return Err(Error::invalid(
-            "--tau-partial/--tau-full",
-            "value",
-            format!("{}/{}", s.tau_partial, s.tau_full),
-            "need 0 < τ_P < τ_F ≤ 1",
-        ));
-    }
-    Ok(EvalOptions {
-        inv_length: s.length.map_or(1.0, |l| 1.0 / l),
-        condition_cap: s.condition_cap,
-        tau_full: s.tau_full,
-        tau_partial: s.tau_partial,
-        ..Default::default()
-    })
 }
 
 /// The ranges of the moving joints: physical limits overridden by `--limits`.
@@ -387,12 +351,24 @@ pub fn joint_ranges(m: &Model, specs: &[String]) -> Result<Vec<JointRange>> {
     Ok(ranges)
 }
 
+/// A workspace evaluation with its convergence record, as `workspace --json` prints it.
+#[derive(Serialize)]
+struct WorkspaceDocument<'a> {
+    #[serde(flatten)]
+    workspace: &'a WorkspaceResult,
+    limits: Vec<kinfault::strategy::JointState>,
+    convergence: &'a [ConvergencePoint],
+    reachable_volume_relative_change: f64,
+    full_orientation_volume_relative_change: f64,
+}
+
 fn workspace(args: &WorkspaceArgs) -> Result<()> {
     let m = load_model(&args.model)?;
     let ranges = joint_ranges(&m, &args.limits)?;
-    let opts = eval_options(&args.sampling)?;
+    let s = settings(&args.sampling, kinfault::settings::DEFAULT_STEP_DEG, "reciprocal", control::Progress::default())?;
+    let opts = Criterion::CKPI.eval_options(&s.eval);
     let progress = Progress::new("workspace", 3);
-    let samples = JointSamples::new(m.chain_len, args.sampling.samples, args.sampling.seed);
+    let samples = s.joint_samples(&m);
     let started = Instant::now();
     let mut ev = Evaluator::new();
     let r = ev.evaluate(&m, &ranges, &samples, &opts);
@@ -411,23 +387,15 @@ fn workspace(args: &WorkspaceArgs) -> Result<()> {
     let v_change = settled(|c| c.reachable_volume_m3);
     let of_change = settled(|c| c.full_orientation_volume_m3);
     if args.json {
-        let mut v = serde_json::to_value(&r).map_err(|e| Error::Unreachable(e.to_string()))?;
-        let o = v.as_object_mut().unwrap();
-        o.insert("seed".into(), json!(args.sampling.seed));
-        o.insert("model".into(), json!(m.name));
-        o.insert(
-            "limits_deg".into(),
-            json!(ranges
-                .iter()
-                .zip(&m.joints)
-                .map(|(r, j)| json!({"joint": j.number, "min": r.degrees()[0], "max": r.degrees()[1]}))
-                .collect::<Vec<_>>()),
-        );
-        o.insert("convergence".into(), json!(conv));
-        o.insert("reachable_volume_relative_change".into(), json!(v_change));
-        o.insert("full_orientation_volume_relative_change".into(), json!(of_change));
-        o.insert("seconds".into(), json!(elapsed));
-        return print_json(&v);
+        let limits = ranges.iter().zip(&m.joints).map(|(r, j)| kinfault::strategy::JointState { joint: j.number, limits: *r }).collect();
+        let doc = WorkspaceDocument {
+            workspace: &r,
+            limits,
+            convergence: &conv,
+            reachable_volume_relative_change: v_change,
+            full_orientation_volume_relative_change: of_change,
+        };
+        return print_document("workspace", &m, Some(&s), started, &doc);
     }
     println!(
         "model {} ({} moving joints), N = {}, seed {}, {} grid",
@@ -500,31 +468,21 @@ fn joint_values(m: &Model, text: &str, what: &str) -> Result<Vec<f64>> {
     Ok(q.iter().map(|d| d.to_radians()).collect())
 }
 
-fn rpy_degrees(iso: &kinfault::nalgebra::Isometry3<f64>) -> [f64; 3] {
-    let (r, p, y) = iso.rotation.euler_angles();
-    [r.to_degrees(), p.to_degrees(), y.to_degrees()]
+/// The model's geometry and reach, as `model show --json` prints it.
+#[derive(Serialize)]
+struct ModelDocument {
+    #[serde(flatten)]
+    model: ModelSummary,
+    reach_m: f64,
+    link_length_sum_m: f64,
 }
 
 fn model_show(args: &ModelArgs, as_json: bool) -> Result<()> {
     let m = load_model(args)?;
     let reach = kinfault::workspace::sampled_reach(&m, 20_000, 0);
-    let joints: Vec<_> = m
-        .joints
-        .iter()
-        .map(|j| {
-            json!({"joint": j.number, "name": j.name, "axis": [j.axis.x, j.axis.y, j.axis.z],
-                   "origin_xyz": j.origin.translation.vector.as_slice(),
-                   "origin_rpy_deg": rpy_degrees(&j.origin),
-                   "limits_deg": j.limits.degrees()})
-        })
-        .collect();
-    let locked: Vec<_> = m.locked.iter().map(|l| json!({"joint": l.number, "name": l.name, "angle_deg": l.angle.to_degrees()})).collect();
     if as_json {
-        return print_json(&json!({
-            "name": m.name, "dof": m.dof(), "joints": joints, "locked": locked,
-            "tool": {"xyz": m.tool.translation.vector.as_slice(), "rpy_deg": rpy_degrees(&m.tool)},
-            "reach_m": reach, "link_length_sum_m": m.link_length_sum(),
-        }));
+        let doc = ModelDocument { model: ModelSummary::of(&m), reach_m: reach, link_length_sum_m: m.link_length_sum() };
+        return print_document("model show", &m, None, Instant::now(), &doc);
     }
     println!("model {}  ({} moving joints)", m.name, m.dof());
     println!("{:>3}  {:<16} {:>22}  {:>24}  {:>18}", "J", "name", "axis", "origin xyz (m)", "limits (deg)");
@@ -548,6 +506,15 @@ fn model_show(args: &ModelArgs, as_json: bool) -> Result<()> {
     println!("reach: {} m (largest of 20,000 random configurations; link-length sum {} m)", num(reach), num(m.link_length_sum()));
     Ok(())
 }
+/// One configuration's pose (and local indices), as `fk --json` and `indices --json` print it.
+#[derive(Serialize)]
+struct PoseRecord<'a> {
+    position_m: [f64; 3],
+    rotation: Vec<[f64; 3]>,
+    rpy_deg: [f64; 3],
+    #[serde(flatten)]
+    indices: Option<&'a LocalIndices>,
+}
 
 fn fk(args: &FkArgs) -> Result<()> {
     let m = load_model(&args.model)?;
@@ -557,7 +524,7 @@ fn fk(args: &FkArgs) -> Result<()> {
     let r = pose.rotation.to_rotation_matrix();
     let rows: Vec<[f64; 3]> = (0..3).map(|i| [r[(i, 0)], r[(i, 1)], r[(i, 2)]]).collect();
     if args.json {
-        return print_json(&json!({"position": [p.x, p.y, p.z], "rotation": rows, "rpy_deg": rpy_degrees(&pose)}));
+        return print_json(&PoseRecord { position_m: [p.x, p.y, p.z], rotation: rows, rpy_deg: rpy_degrees(&pose), indices: None });
     }
     println!("position (m): [{}, {}, {}]", num(p.x), num(p.y), num(p.z));
     println!("rotation:");
@@ -582,15 +549,8 @@ fn indices(args: &IndicesArgs) -> Result<()> {
         let p = pose.translation.vector;
         let r = pose.rotation.to_rotation_matrix();
         if args.json {
-            print_json(&json!({
-                "position": [p.x, p.y, p.z],
-                "rotation": (0..3).map(|i| [r[(i, 0)], r[(i, 1)], r[(i, 2)]]).collect::<Vec<_>>(),
-                "singular_values": ix.singular_values,
-                "min_singular_value": ix.min_singular_value,
-                "condition_number": ix.condition_number,
-                "dexterity": ix.dexterity,
-                "manipulability": ix.manipulability,
-            }))
+            let rotation = (0..3).map(|i| [r[(i, 0)], r[(i, 1)], r[(i, 2)]]).collect();
+            print_json(&PoseRecord { position_m: [p.x, p.y, p.z], rotation, rpy_deg: rpy_degrees(&pose), indices: Some(&ix) })
         } else {
             let sv: Vec<String> = ix.singular_values.iter().map(|v| num(*v)).collect();
             println!(
@@ -624,57 +584,49 @@ fn indices(args: &IndicesArgs) -> Result<()> {
 
 fn paper_cmd(a: &PaperArgs) -> Result<()> {
     let m = model::load(&a.model, a.tip.as_deref())?;
-    let mut o = if a.quick { PaperOptions::quick() } else { PaperOptions::paper() };
+    let mut o = if a.quick { PaperOptions::quick() } else { PaperOptions::default() };
     if let Some(n) = a.samples {
-        if n < 100 {
-            return Err(Error::invalid("--samples", "N", n, "use at least 100 samples"));
-        }
-        o.samples = n;
+        o.settings.samples = n;
     }
-    o.seed = a.seed;
-    for (flag, value, slot) in [("--step", a.step, &mut o.step), ("--ckpi-step", Some(a.ckpi_step), &mut o.ckpi_step)] {
-        if let Some(v) = value {
-            if !(v.is_finite() && v > 0.0 && v <= 90.0) {
-                return Err(Error::invalid(flag, "DEG", v, "must be a positive number of degrees up to 90"));
-            }
-            *slot = v.to_radians();
-        }
+    o.settings.seed = a.seed;
+    if let Some(step) = a.step {
+        o.settings.step = step.to_radians();
     }
-    o.transform = CostTransform::parse(&a.cost_transform)?;
-    if a.tolerance_depth > 2 {
-        return Err(Error::invalid("--tolerance-depth", "value", a.tolerance_depth, "the depth is 0, 1 or 2"));
-    }
+    o.ckpi_step = a.ckpi_step.to_radians();
+    o.settings.transform = CostTransform::parse(&a.cost_transform)?;
     o.tolerance_depth = a.tolerance_depth;
     let dir = std::path::Path::new(&a.out);
     if dir.exists() && !dir.is_dir() {
         return Err(Error::invalid("--out", "DIR", dir.display(), "exists and is not a folder"));
     }
-    let progress = Progress::new("paper", 8);
+    let bar = std::sync::Arc::new(Progress::new("paper", 8));
     let phase = std::sync::Mutex::new(String::new());
-    let r = paper::run(&m, &o, &|p: &str, step: &str| {
+    let b = bar.clone();
+    o.settings.progress = control::Progress::new(move |p: &str, step: &str| {
         let mut last = phase.lock().expect("progress lock");
         if *last != p {
             if !last.is_empty() {
-                progress.inc();
+                b.inc();
             }
             *last = p.to_string();
         }
-        progress.set_message(&format!("{p} ({step})"));
+        b.set_message(&format!("{p} ({step})"));
     });
-    progress.finish();
+    let r = paper::run(&m, &o);
+    bar.finish();
     let r = r?;
-    let written = report::write_paper(&r, dir)?;
+    let written = kinfault_report::write_paper(&r, dir)?;
     if a.json {
-        return print_json(&paper_summary_json(&r, dir));
+        return print_json(&r);
     }
     println!(
         "{} on {}: N = {}, Δq = {}° (CKPI {}°), seed {}, {} threads",
         if o.quick { "paper --quick" } else { "paper" },
         m.name,
-        o.samples,
-        num(o.step.to_degrees()),
+        o.settings.samples,
+        num(o.settings.step.to_degrees()),
         num(o.ckpi_step.to_degrees()),
-        o.seed,
+        o.settings.seed,
         r.settings.threads
     );
     println!(
@@ -684,15 +636,13 @@ fn paper_cmd(a: &PaperArgs) -> Result<()> {
         m.joints.iter().map(|j| format!("{:>12}", format!("J{}", j.number))).collect::<String>()
     );
     for c in &r.limit_cases {
-        let label = format!("Fig. {} {} {}", c.figure, c.criterion, format!("{:?}", c.mode).to_lowercase());
+        let label = format!("Fig. {} {} {}", c.figure, c.criterion, c.mode);
         match c.outcome.ok() {
             Some(res) => {
-                let cells: String = res.joints.iter().map(|j| format!("{:>12}", show_range(j.limits_deg, j.full_range))).collect();
+                let cells: String = res.joints.iter().map(|j| format!("{:>12}", show_range(j.limits.degrees(), j.full_range))).collect();
                 println!("{label:<34} {:<10.1} {cells}", c.outcome.seconds);
-                if let Some(p) =
-                    res.joints.first().and_then(|j| j.paper_limits_deg).map(|_| res.joints.iter().map(|j| j.paper_limits_deg.unwrap()))
-                {
-                    let cells: String = p.map(|l| format!("{:>12}", show_range(l, l == [-180.0, 180.0]))).collect();
+                if let Some(p) = &c.paper_limits_deg {
+                    let cells: String = p.iter().map(|&l| format!("{:>12}", show_range(l, l == [-180.0, 180.0]))).collect();
                     println!("{:<34} {:<10} {cells}", "  paper", "");
                 }
             }
@@ -701,15 +651,16 @@ fn paper_cmd(a: &PaperArgs) -> Result<()> {
     }
     match (r.coping.ok(), &r.coping.error) {
         (Some(c), _) => {
-            for e in &c.events {
+            for e in c.events.iter().map(|e| &e.outcome) {
                 let extra = match e.worst_without_limits {
                     Some(w) => format!(" (without artificial limits: {})", num(w)),
                     None => String::new(),
                 };
-                let what = if e.kind == "locked" {
-                    format!("J{} locks at {}° (its worst angle inside the limits in force)", e.joint, num(e.lock_angle_deg))
+                let (joint, at, lock) = (e.event.joint(), num(deg(e.event.angle())), num(deg(e.lock_angle)));
+                let what = if e.event.kind() == "locked" {
+                    format!("J{joint} locks at {lock}° (its worst angle inside the limits in force)")
                 } else {
-                    format!("J{} swings free (stopped at {}°), locked at {}°", e.joint, num(e.event_angle_deg), num(e.lock_angle_deg))
+                    format!("J{joint} swings free (stopped at {at}°), locked at {lock}°")
                 };
                 println!(
                     "coping: {what}: CKPI {} vs {} -> {}{extra}",
@@ -727,7 +678,7 @@ fn paper_cmd(a: &PaperArgs) -> Result<()> {
             l.joint,
             num(l.peak_ckpi),
             l.joint,
-            l.peak_angles_deg.iter().map(|a| num(*a)).collect::<Vec<_>>().join("°, ")
+            l.peak_angles.iter().map(|a| num(deg(*a))).collect::<Vec<_>>().join("°, ")
         ),
         (None, err) => println!("J4 analysis: error: {}", err.as_deref().unwrap_or("")),
     }
@@ -751,58 +702,30 @@ fn show_range(l: [f64; 2], full: bool) -> String {
     }
 }
 
-fn paper_summary_json(r: &PaperResults, dir: &std::path::Path) -> serde_json::Value {
-    json!({
-        "out": dir.display().to_string(),
-        "settings": r.settings,
-        "limit_cases": r.limit_cases.iter().map(|c| json!({
-            "figure": c.figure, "criterion": c.criterion, "mode": c.mode, "status": c.outcome.status, "error": c.outcome.error,
-            "seconds": c.outcome.seconds,
-            "limits_deg": c.outcome.ok().map(|res| res.joints.iter().map(|j| json!({"joint": j.joint, "limits": j.limits_deg, "full_range": j.full_range, "paper": j.paper_limits_deg})).collect::<Vec<_>>()),
-        })).collect::<Vec<_>>(),
-        "coping": r.coping.ok().map(|c| c.events.iter().map(|e| json!({"joint": e.joint, "kind": e.kind, "lock_angle_deg": e.lock_angle_deg,
-            "value": e.value, "threshold": e.threshold, "pass": e.pass, "worst_without_limits": e.worst_without_limits})).collect::<Vec<_>>()),
-        "tolerance": r.tolerance.as_ref().and_then(|t| t.ok()).map(|m| json!({"criterion": m.criterion, "depth": m.depth,
-            "single_survival_with_limits": m.with_limits.single_survival, "single_survival_without_limits": m.without_limits.single_survival,
-            "double_survival_with_limits": m.with_limits.double_survival, "double_survival_without_limits": m.without_limits.double_survival})),
-        "lock_analysis": r.lock_analysis.ok().map(|l| json!({"joint": l.joint, "peak_ckpi": l.peak_ckpi, "peak_angles_deg": l.peak_angles_deg})),
-        "total_seconds": r.total_seconds,
-    })
-}
-
-fn planning_settings<'a>(p: &PlanningArgs, samples: &'a JointSamples, sampling: &SampleArgs) -> Result<SweepSettings<'a>> {
-    Ok(SweepSettings {
-        samples,
-        step: step_radians(p.step)?,
-        eval: eval_options(sampling)?,
-        transform: CostTransform::parse(&p.cost_transform)?,
-    })
-}
-
 fn threshold_cmd(a: &ThresholdArgs) -> Result<()> {
     let m = load_model(&a.model)?;
     let reqs: Vec<Criterion> = a.requirements.iter().map(|r| Criterion::parse(r)).collect::<Result<_>>()?;
-    let samples = JointSamples::new(m.chain_len, a.sampling.samples, a.sampling.seed);
-    let s = planning_settings(&a.planning, &samples, &a.sampling)?;
-    let progress = Progress::new("threshold", m.dof() as u64);
-    let r = derive_ckpi_threshold(&m, &reqs, &s, &SweepCache::new(), &progress_fn(&progress));
-    progress.finish();
-    let r = r?;
+    let bar = std::sync::Arc::new(Progress::new("threshold", m.dof() as u64));
+    let s = settings(&a.sampling, a.planning.step, &a.planning.cost_transform, progress_of(&bar))?;
+    let started = Instant::now();
+    let r = derive_ckpi_threshold(&m, &reqs, &s);
+    bar.finish();
+    let r: ThresholdResult = r?;
     if a.json {
-        return print_json(&r);
+        return print_document("threshold", &m, Some(&s), started, &r);
     }
     println!(
         "CKPI threshold implied by {} on {} (Δq = {}°, N = {})",
         r.requirements.join(" and "),
         m.name,
         num(a.planning.step),
-        samples.len()
+        s.samples
     );
     println!("  raw CI_j ≥ {}   normalised m·CI_j ≥ {}", num(r.ckpi_threshold), num(r.normalized_threshold));
     println!(
         "  attained with J{} locked at {}° ({} of {} locked-failure conditions meet every requirement)",
         r.attained_at.joint,
-        num(r.attained_at.angle_deg),
+        num(deg(r.attained_at.angle)),
         r.qualified,
         r.conditions
     );
@@ -814,48 +737,36 @@ fn threshold_cmd(a: &ThresholdArgs) -> Result<()> {
 
 fn tolerance_cmd(a: &ToleranceArgs) -> Result<()> {
     let m = load_model(&a.model)?;
-    let criterion = Criterion::parse(&a.task.criterion)?;
-    let mode = Mode::parse(&a.task.mode)?;
-    if !(a.tolerance.is_finite() && a.tolerance >= 0.0) {
-        return Err(Error::invalid("--tolerance", "DEG", a.tolerance, "must be a non-negative number of degrees"));
-    }
-    let samples = JointSamples::new(m.chain_len, a.sampling.samples, a.sampling.seed);
-    let s = planning_settings(&a.planning, &samples, &a.sampling)?;
-    let o = ToleranceOptions {
-        criterion,
-        mode,
-        depth: a.depth,
-        tolerance: a.tolerance.to_radians(),
-        max_iterations: 10,
-        tie_tolerance: kinfault::freeswing::TIE_TOLERANCE,
-    };
-    let progress = Progress::new("tolerance", 2 * m.dof() as u64);
-    let t0 = Instant::now();
-    let r = tolerance_map(&m, &o, &s, &SweepCache::new(), &progress_fn(&progress));
-    progress.finish();
-    let r = r?;
+    let task = Task::new(Criterion::parse(&a.task.criterion)?, Mode::parse(&a.task.mode)?);
+    let prevention = PreventionSettings { tolerance: a.tolerance.to_radians(), max_iterations: a.max_iterations, ..Default::default() };
+    let bar = std::sync::Arc::new(Progress::new("tolerance", 2 * m.dof() as u64));
+    let s = settings(&a.sampling, a.planning.step, &a.planning.cost_transform, progress_of(&bar))?;
+    let started = Instant::now();
+    let r = tolerance_map(&m, &task, &prevention, a.depth, &s);
+    bar.finish();
+    let r: ToleranceMap = r?;
     if let Some(dir) = &a.out {
-        let written = report::write_tolerance(&r, &m.name, std::path::Path::new(dir))?;
+        let written = kinfault_report::write_tolerance(&r, &m.name, std::path::Path::new(dir))?;
         eprintln!("wrote {} files to {dir}", written.len());
     }
     if a.json {
-        return print_json(&r);
+        return print_document("tolerance", &m, Some(&s), started, &r);
     }
-    print_tolerance(&r, &m.name, t0.elapsed().as_secs_f64());
+    print_tolerance(&r, &m.name, started.elapsed().as_secs_f64());
     Ok(())
 }
 
 fn print_tolerance(r: &ToleranceMap, model: &str, seconds: f64) {
     let kind = |k: FailureKind| if k == FailureKind::Locked { "locked" } else { "free" };
-    let mode = format!("{:?}", r.mode).to_lowercase();
-    println!("failure-tolerance map of {model} for {} ({mode} mode, depth {}, Δq = {}°)", r.criterion, r.depth, num(r.step_deg));
+    println!("failure-tolerance map of {model} for {} ({} mode, depth {}, Δq = {}°)", r.criterion, r.mode, r.depth, num(deg(r.step)));
     for (label, run) in [("with artificial limits", &r.with_limits), ("without artificial limits", &r.without_limits)] {
         let double = run.double_survival.map(|d| format!(", double failures {:.1} %", 100.0 * d)).unwrap_or_default();
         println!("{label}: single failures survived {:.1} %{double}", 100.0 * run.single_survival);
         if let Some(e) = &run.prevention_error {
             println!("  prevention could not be solved (physical limits used): {e}");
         }
-        let weakest: Vec<String> = run.weakest_joints.iter().take(3).map(|(j, n)| format!("J{j} ({n} failing sequences)")).collect();
+        let weakest: Vec<String> =
+            run.weakest_joints.iter().map(|w| format!("J{} ({} failing sequences)", w.joint, w.failing_sequences)).collect();
         if !weakest.is_empty() {
             println!("  weakest joints: {}", weakest.join(", "));
         }
@@ -867,7 +778,7 @@ fn print_tolerance(r: &ToleranceMap, model: &str, seconds: f64) {
             "J{} {:<19} {:>10} {:>12} {:>6}",
             f.joint,
             kind(f.kind),
-            num(f.lock_angle_deg),
+            num(deg(f.lock_angle)),
             num(f.value),
             if f.pass { "pass" } else { "FAIL" }
         );

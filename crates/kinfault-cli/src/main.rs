@@ -18,7 +18,7 @@ fn main() -> ExitCode {
     match commands::run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e}");
+            eprintln!("error: {}", commands::for_the_command_line(e));
             ExitCode::from(2)
         }
     }

@@ -5,7 +5,7 @@ use std::io::Write;
 
 /// Prints a JSON value on one line to stdout.
 pub fn print_json<T: serde::Serialize>(value: &T) -> Result<()> {
-    let text = serde_json::to_string(value).map_err(|e| Error::Unreachable(format!("cannot encode JSON: {e}")))?;
+    let text = serde_json::to_string(value).map_err(|e| Error::encoding("the JSON output", e))?;
     let mut out = std::io::stdout().lock();
     writeln!(out, "{text}").ok();
     Ok(())

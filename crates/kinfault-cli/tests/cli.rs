@@ -55,6 +55,14 @@ fn bad_inputs_exit_2_with_a_named_error() {
     fails_with(&["limits", "--criterion", "volume:1500", "--mode", "hold", "--samples", "1000"], &["hold"]);
     fails_with(&["workspace", "--limits", "2=10:-10", "--samples", "1000"], &["min > max"]);
     fails_with(&["cope", "--scenario", "/nonexistent/s.toml"], &["/nonexistent/s.toml"]);
+    // Settings the library validates are named by the flag that set them.
+    fails_with(&["workspace", "--samples", "10"], &["--samples", "10", "at least 100"]);
+    fails_with(&["sweep", "--joint", "4", "--step", "0", "--samples", "1000"], &["--step", "0"]);
+    fails_with(
+        &["limits", "--criterion", "volume:1500", "--mode", "release", "--max-iterations", "0", "--samples", "1000"],
+        &["--max-iterations"],
+    );
+    fails_with(&["workspace", "--tau-partial", "0.99", "--samples", "1000"], &["--tau-partial/--tau-full", "0.99"]);
 }
 
 #[test]
@@ -77,7 +85,16 @@ fn indices_json_has_exactly_the_contract_fields() {
         keys.sort();
         assert_eq!(
             keys,
-            ["condition_number", "dexterity", "manipulability", "min_singular_value", "position", "rotation", "singular_values"]
+            [
+                "condition_number",
+                "dexterity",
+                "manipulability",
+                "min_singular_value",
+                "position_m",
+                "rotation",
+                "rpy_deg",
+                "singular_values"
+            ]
         );
     }
     // The stretched pose is singular: condition number null, dexterity 0.
@@ -90,10 +107,11 @@ fn indices_json_has_exactly_the_contract_fields() {
 fn workspace_and_sweep_json_shapes() {
     let out = kinfault(&["workspace", "--samples", "4000", "--json"]);
     assert!(out.status.success());
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let doc: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!((doc["schema_version"].as_u64(), doc["command"].as_str(), doc["seed"].as_u64()), (Some(2), Some("workspace"), Some(1)));
+    let v = &doc["result"];
     for k in [
         "samples",
-        "seed",
         "reachable_volume_m3",
         "partial_orientation_volume_m3",
         "full_orientation_volume_m3",
@@ -108,10 +126,13 @@ fn workspace_and_sweep_json_shapes() {
     let out = kinfault(&["sweep", "--joint", "4", "--step", "60", "--samples", "3000", "--json"]);
     assert!(out.status.success());
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    assert_eq!(v["rows"].as_array().unwrap().len(), 6);
-    let ci: f64 = v["rows"].as_array().unwrap().iter().map(|r| r["ckpi"].as_f64().unwrap()).sum();
+    let sweep = &v["result"]["sweep"];
+    assert_eq!(sweep["angles_deg"].as_array().unwrap().len(), 6);
+    assert_eq!(sweep["angles_deg"][0], -180.0);
+    assert!(sweep["results"][0].get("full_orientation_volume_m3").is_some());
+    let ci: f64 = v["result"]["ckpi"]["ci"].as_array().unwrap().iter().map(|c| c.as_f64().unwrap()).sum();
     assert!((ci - 1.0).abs() < 1e-9);
-    assert!(v["weights"].get("full_orientation_volume_m3").is_some());
+    assert_eq!(v["result"]["ckpi"]["weights"].as_array().unwrap().len(), 6);
 }
 
 #[test]
@@ -146,7 +167,8 @@ fn tolerance_writes_its_files() {
     ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    assert_eq!(v["depth"], 2);
+    assert_eq!(v["result"]["depth"], 2);
+    assert_eq!(v["result"]["schema_version"], 2);
     let html = std::fs::read_to_string(dir.join("tolerance.html")).unwrap();
     assert_eq!(html.matches("<table class=\"map\">").count(), 2 * (1 + 4), "a single-failure table and four heatmaps per run");
     let csv = std::fs::read_to_string(dir.join("tolerance.csv")).unwrap();

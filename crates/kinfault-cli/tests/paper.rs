@@ -25,6 +25,8 @@ fn paper_quick_writes_a_consistent_report() {
     let text = std::fs::read_to_string(dir.join("results.json")).unwrap();
     let r: Value = serde_json::from_str(&text).unwrap();
     // The documented shape.
+    assert_eq!(r["schema_version"], 2);
+    assert_eq!(summary["schema_version"], 2, "--json prints results.json");
     for key in ["settings", "model", "normal", "limit_cases", "coping", "lock_analysis", "paper", "total_seconds"] {
         assert!(r.get(key).is_some(), "results.json lacks `{key}`");
     }
@@ -82,9 +84,9 @@ fn paper_quick_writes_a_consistent_report() {
     assert_eq!(r["coping"]["status"], "ok", "{}", r["coping"]["error"]);
     let events = r["coping"]["result"]["events"].as_array().unwrap();
     assert_eq!(events.len(), 2);
-    assert_eq!(events[0]["kind"], "locked");
-    assert_eq!(events[1]["kind"], "free-swinging");
-    assert_eq!(events[1]["moving_joints"], 5);
+    assert_eq!(events[0]["event"]["kind"], "locked");
+    assert_eq!(events[1]["event"]["kind"], "free-swinging");
+    assert_eq!(events[1]["after"]["moving_joints"], 5);
     // The J2 lock is at the worst angle inside its limits, so it meets the threshold there.
     assert_eq!(events[0]["pass"], Value::Bool(true));
     assert!(num(&events[0]["worst_without_limits"]) <= num(&events[0]["value"]));

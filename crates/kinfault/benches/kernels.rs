@@ -5,9 +5,10 @@
 //! `RAYON_NUM_THREADS=1`.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use kinfault::control::CancelToken;
 use kinfault::model::load;
 use kinfault::sampling::JointSamples;
-use kinfault::sweep::{sweep_at, SweepBasis, ANGLE_BLOCK};
+use kinfault::sweep::{sweep_at, SweepBasis, SweepQuery, ANGLE_BLOCK};
 use kinfault::workspace::{estimate, fill_points, EvalOptions, Evaluator, GridScratch, Points};
 
 const N: usize = 200_000;
@@ -55,7 +56,8 @@ fn sweep(c: &mut Criterion) {
         let angles: Vec<f64> = (0..count).map(|j| -3.0 + 6.0 * j as f64 / count as f64).collect();
         g.throughput(Throughput::Elements((N * count) as u64));
         g.bench_with_input(BenchmarkId::new(name, "J4"), &angles, |b, a| {
-            b.iter(|| sweep_at(&model, &ranges, 4, a.clone(), &samples, &opts).unwrap())
+            let q = SweepQuery { model: &model, ranges: &ranges, joint: 4, samples: &samples, eval: &opts };
+            b.iter(|| sweep_at(&q, a.clone(), &CancelToken::new()).unwrap())
         });
     }
     // The per-angle part alone: points of every sample from the shared basis at one block of

@@ -10,269 +10,59 @@
 //! (eq. 28), at least two passes, at most K_max. A single pass is exact only in release mode
 //! with a constant criterion (the paper's Table 3); `Method::Auto` follows that rule.
 
-use crate::ckpi::{CostTransform, SubIndex};
 use crate::error::{Error, Result};
 use crate::model::{JointRange, Model};
-use crate::sampling::JointSamples;
-use crate::sweep::{Invariance, Sweep, SweepCache};
-use crate::workspace::{EvalOptions, Evaluator};
+use crate::settings::{Method, Mode, PreventionSettings, Settings, Task};
+use crate::sweep::Invariance;
+use crate::units::{deg_vec, history_deg, intervals_deg, range_deg, ranges_deg};
 use serde::Serialize;
 use std::f64::consts::TAU;
-
-/// What a criterion measures.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Measure {
-    Index(SubIndex),
-    /// CI_j of the sweep (eq. 16).
-    Ckpi,
-}
-
-/// A constant threshold, or a ratio to the normal arm under the current artificial limits.
-/// For the CKPI, which is relative by construction, the ratio is to the sweep average: it
-/// applies to the normalised CKPI m·CI_j.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Threshold {
-    Constant(f64),
-    Ratio(f64),
-}
-
-/// A task requirement such as `volume:1500`, `volume-ratio:0.4` or `ckpi:0.006`.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
-pub struct Criterion {
-    pub measure: Measure,
-    /// Optional only where a command just maximises (`freeswing`).
-    pub threshold: Option<Threshold>,
-}
-
-impl Criterion {
-    /// The CKPI without a threshold: what a sweep needs to compute every sub-index.
-    pub const CKPI: Criterion = Criterion { measure: Measure::Ckpi, threshold: None };
-
-    /// Parses `MEASURE[:VALUE]` or `MEASURE-ratio:VALUE`; MEASURE is `volume`, `ckpi` or a
-    /// sub-index name (`full-orientation-volume`, `condition_number_mean`, …).
-    pub fn parse(spec: &str) -> Result<Criterion> {
-        let bad = |why: String| Error::invalid("criterion", "value", format!("`{spec}`"), why);
-        let (name, value) = match spec.split_once(':') {
-            Some((n, v)) => {
-                let x: f64 = v.trim().parse().map_err(|_| bad("the threshold must be a number".into()))?;
-                if !x.is_finite() {
-                    return Err(bad("the threshold must be finite".into()));
-                }
-                (n.trim(), Some(x))
-            }
-            None => (spec.trim(), None),
-        };
-        let (base, ratio) = match name.strip_suffix("-ratio").or_else(|| name.strip_suffix("_ratio")) {
-            Some(b) => (b, true),
-            None => (name, false),
-        };
-        let measure = if base == "ckpi" {
-            Measure::Ckpi
-        } else {
-            Measure::Index(SubIndex::parse(base).ok_or_else(|| {
-                bad(format!(
-                    "unknown measure `{base}` (use volume, ckpi or one of: {})",
-                    crate::ckpi::ALL_SUB_INDICES.iter().map(|s| s.field()).collect::<Vec<_>>().join(", ")
-                ))
-            })?)
-        };
-        let threshold = match (value, ratio) {
-            (None, true) => return Err(bad("a ratio criterion needs a value, e.g. volume-ratio:0.4".into())),
-            (None, false) => None,
-            (Some(x), true) => {
-                if x <= 0.0 {
-                    return Err(bad("a ratio must be positive".into()));
-                }
-                Some(Threshold::Ratio(x))
-            }
-            (Some(x), false) => Some(Threshold::Constant(x)),
-        };
-        Ok(Criterion { measure, threshold })
-    }
-
-    /// Larger is better, except for the cost-type sub-indices.
-    pub fn is_cost(&self) -> bool {
-        matches!(self.measure, Measure::Index(s) if s.is_cost())
-    }
-
-    /// Does `value` meet `threshold`?
-    pub fn satisfied(&self, value: f64, threshold: f64) -> bool {
-        if self.is_cost() {
-            value <= threshold
-        } else {
-            value >= threshold
-        }
-    }
-
-    /// Is `a` better than `b`?
-    pub fn better(&self, a: f64, b: f64) -> bool {
-        if self.is_cost() {
-            a < b
-        } else {
-            a > b
-        }
-    }
-
-    /// Where a joint locking inside `range` hurts most (the paper's "even if J2 locks at
-    /// −15°"): the index of the worst of `values` over the `angles` inside `range`, the first
-    /// of equal ones; `None` when no angle lies inside.
-    pub fn worst_inside(&self, angles: &[f64], values: &[f64], range: JointRange) -> Option<usize> {
-        (0..angles.len()).filter(|&j| range.contains(angles[j])).fold(None, |w, j| match w {
-            Some(b) if !self.better(values[b], values[j]) => Some(b),
-            _ => Some(j),
-        })
-    }
-
-    /// Estimator options that compute what this criterion needs, on top of `base`.
-    pub fn eval_options(&self, base: &EvalOptions) -> EvalOptions {
-        let (indices, orientation) = match self.measure {
-            Measure::Ckpi => (true, true),
-            Measure::Index(s) => s.needs(),
-        };
-        EvalOptions { indices, orientation, ..base.clone() }
-    }
-
-    /// The criterion's value at every angle of a sweep (raw CI_j for a constant CKPI
-    /// threshold, m·CI_j for a ratio).
-    pub fn sweep_values(&self, sweep: &Sweep, transform: CostTransform) -> Vec<f64> {
-        match self.measure {
-            Measure::Index(s) => sweep.results.iter().map(|r| s.value(r)).collect(),
-            Measure::Ckpi => {
-                let c = sweep.ckpi(transform);
-                if matches!(self.threshold, Some(Threshold::Ratio(_))) {
-                    c.normalized
-                } else {
-                    c.ci
-                }
-            }
-        }
-    }
-
-    pub fn is_ratio(&self) -> bool {
-        matches!(self.threshold, Some(Threshold::Ratio(_)))
-    }
-
-    /// The threshold in the units of [`Criterion::sweep_values`], given the reference value of
-    /// the normal arm (used by index ratios only).
-    pub fn threshold_value(&self, reference: impl FnOnce() -> f64) -> Option<f64> {
-        match (self.threshold?, self.measure) {
-            (Threshold::Constant(x), _) => Some(x),
-            (Threshold::Ratio(r), Measure::Ckpi) => Some(r),
-            (Threshold::Ratio(r), Measure::Index(_)) => Some(r * reference()),
-        }
-    }
-}
-
-impl std::fmt::Display for Criterion {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let name = match self.measure {
-            Measure::Ckpi => "ckpi".to_string(),
-            Measure::Index(SubIndex::ReachableVolume) => "volume".to_string(),
-            Measure::Index(s) => s.field().replace('_', "-"),
-        };
-        match self.threshold {
-            None => write!(f, "{name}"),
-            Some(Threshold::Constant(x)) => write!(f, "{name}:{x}"),
-            Some(Threshold::Ratio(x)) => write!(f, "{name}-ratio:{x}"),
-        }
-    }
-}
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Mode {
-    /// After a lock, healthy joints return to their physical limits.
-    Release,
-    /// After a lock, healthy joints keep their artificial limits.
-    Maintain,
-}
-
-impl Mode {
-    pub fn parse(s: &str) -> Result<Mode> {
-        match s {
-            "release" => Ok(Mode::Release),
-            "maintain" => Ok(Mode::Maintain),
-            _ => Err(Error::invalid("mode", "value", format!("`{s}`"), "expected `release` or `maintain`")),
-        }
-    }
-}
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Method {
-    Auto,
-    SinglePass,
-    Iterative,
-}
-
-impl Method {
-    pub fn parse(s: &str) -> Result<Method> {
-        match s {
-            "auto" => Ok(Method::Auto),
-            "single-pass" => Ok(Method::SinglePass),
-            "iterative" => Ok(Method::Iterative),
-            _ => Err(Error::invalid("--method", "value", format!("`{s}`"), "expected auto, single-pass or iterative")),
-        }
-    }
-
-    /// The paper's Table 3: a single pass is exact only for release mode with a constant
-    /// criterion.
-    pub fn resolve(self, mode: Mode, criterion: &Criterion) -> Method {
-        match self {
-            Method::Auto if mode == Mode::Release && !criterion.is_ratio() => Method::SinglePass,
-            Method::Auto => Method::Iterative,
-            m => m,
-        }
-    }
-}
-
-/// Settings of the prevention strategy.
-#[derive(Clone, Debug)]
-pub struct LimitsOptions {
-    pub criterion: Criterion,
-    pub mode: Mode,
-    pub method: Method,
-    /// Δq, radians.
-    pub step: f64,
-    /// ν, radians.
-    pub tolerance: f64,
-    /// K_max.
-    pub max_iterations: usize,
-    pub transform: CostTransform,
-    pub eval: EvalOptions,
-}
 
 /// One joint's outcome of the last pass.
 #[derive(Clone, Debug, Serialize)]
 pub struct JointLimits {
+    /// Chain number.
     pub joint: usize,
+    /// Joint name.
     pub name: String,
+    /// The artificial limit chosen.
+    #[serde(rename = "limits_deg", serialize_with = "range_deg")]
     pub limits: JointRange,
+    /// Every lock angle met the criterion: the joint keeps its physical range.
     pub full_range: bool,
     /// Every admissible run found, as [first, last] angle (radians).
+    #[serde(rename = "runs_deg", serialize_with = "intervals_deg")]
     pub runs: Vec<[f64; 2]>,
     /// The threshold the joint's sweep was judged against.
     pub threshold: f64,
+    /// The sweep's lock angles, radians.
+    #[serde(rename = "angles_deg", serialize_with = "deg_vec")]
     pub angles: Vec<f64>,
+    /// The criterion's value at each angle.
     pub values: Vec<f64>,
+    /// Why the sweep was evaluated at one angle, if it was.
     pub invariance: Invariance,
 }
 
 /// Outcome of the prevention strategy.
 #[derive(Clone, Debug, Serialize)]
 pub struct LimitsResult {
+    /// The method that ran (`auto` resolved).
     pub method: Method,
     /// `None` for a single pass (nothing to converge).
     pub converged: Option<bool>,
+    /// Passes run.
     pub iterations: usize,
     /// Limits per moving joint of the model.
+    #[serde(rename = "limits_deg", serialize_with = "ranges_deg")]
     pub limits: Vec<JointRange>,
+    /// Each joint's last pass.
     pub joints: Vec<JointLimits>,
     /// Limits after every pass.
+    #[serde(rename = "history_deg", serialize_with = "history_deg")]
     pub history: Vec<Vec<JointRange>>,
-    /// Reference value of the normal arm per pass (index ratios only).
+    /// Reference value of the normal arm per pass (ratio criteria only; NaN, written null,
+    /// otherwise).
     pub reference: Vec<f64>,
 }
 
@@ -336,53 +126,37 @@ fn widest_run(runs: &[[f64; 2]], physical: JointRange) -> Option<[f64; 2]> {
     })
 }
 
-/// Reference value of `measure` for the normal arm (`model` as it is) over `ranges`.
-pub fn reference_value(model: &Model, ranges: &[JointRange], samples: &JointSamples, criterion: &Criterion, eval: &EvalOptions) -> f64 {
-    match criterion.measure {
-        Measure::Index(s) => s.value(&Evaluator::new().evaluate(model, ranges, samples, &criterion.eval_options(eval))),
-        Measure::Ckpi => 1.0,
-    }
-}
-
-/// Solves the artificial limits of every moving joint of `model` (paper Steps 1–5).
-/// Sweeps come from `cache`. `progress` is told about every joint sweep.
-pub fn artificial_limits(
-    model: &Model,
-    samples: &JointSamples,
-    opts: &LimitsOptions,
-    cache: &SweepCache,
-    progress: &(dyn Fn(&str) + Sync),
-) -> Result<LimitsResult> {
-    if opts.criterion.threshold.is_none() {
-        return Err(Error::invalid("criterion", "threshold", opts.criterion, "artificial limits need a threshold, e.g. volume:1500"));
-    }
-    let method = opts.method.resolve(opts.mode, &opts.criterion);
-    let eval = opts.criterion.eval_options(&opts.eval);
+/// Solves the artificial limits of every moving joint of `model` for `task` (paper Steps 1–5).
+/// Sweeps come from the settings' cache; every joint sweep is reported to its progress sink.
+pub fn artificial_limits(model: &Model, task: &Task, prevention: &PreventionSettings, settings: &Settings) -> Result<LimitsResult> {
+    task.validate()?;
+    prevention.validate()?;
+    let criterion = &task.criterion;
+    let method = prevention.method.resolve(task.mode, criterion);
     let physical = model.physical_limits();
     let mut limits = physical.clone();
     let mut history = Vec::new();
     let mut reference = Vec::new();
-    let max_passes = if method == Method::SinglePass { 1 } else { opts.max_iterations.max(2) };
+    let max_passes = if method == Method::SinglePass { 1 } else { prevention.max_iterations.max(2) };
     let mut joints_out = Vec::new();
     for pass in 1..=max_passes {
         let previous = limits.clone();
-        let ref_value =
-            if opts.criterion.is_ratio() { reference_value(model, &previous, samples, &opts.criterion, &opts.eval) } else { f64::NAN };
+        let ref_value = if criterion.is_ratio() { settings.reference_value(model, &previous, criterion) } else { f64::NAN };
         reference.push(ref_value);
-        let threshold = opts.criterion.threshold_value(|| ref_value).expect("checked above");
+        let threshold = criterion.threshold_value(|| ref_value).expect("validated: the task has a threshold");
         joints_out.clear();
         for (i, joint) in model.joints.iter().enumerate() {
-            progress(&format!("pass {pass}: J{}", joint.number));
-            let others = match opts.mode {
+            settings.progress.step(&format!("pass {pass}: J{}", joint.number));
+            let others = match task.mode {
                 Mode::Release => &physical,
                 Mode::Maintain => &previous,
             };
             // Release-mode sweeps do not depend on the limits: the cache serves passes 2, 3, ….
-            let sw = cache.sweep(model, others, joint.number, joint.limits, opts.step, samples, &eval)?;
-            let values = opts.criterion.sweep_values(&sw, opts.transform);
-            let ok: Vec<bool> = values.iter().map(|&v| opts.criterion.satisfied(v, threshold)).collect();
-            let wrap = (joint.limits.width() - TAU).abs() < 1e-9;
-            let runs: Vec<[f64; 2]> = admissible_runs(&ok, wrap).into_iter().map(|r| run_interval(&sw.angles, r, opts.step)).collect();
+            let sw = settings.sweep(model, others, joint.number, criterion)?;
+            let values = sw.values(criterion, settings.transform);
+            let ok: Vec<bool> = values.iter().map(|&v| criterion.satisfied(v, threshold)).collect();
+            let runs: Vec<[f64; 2]> =
+                admissible_runs(&ok, joint.limits.is_one_turn()).into_iter().map(|r| run_interval(&sw.angles, r, settings.step)).collect();
             let full_range = ok.iter().all(|&b| b);
             let chosen = if full_range {
                 joint.limits
@@ -394,16 +168,16 @@ pub fn artificial_limits(
                             values
                                 .iter()
                                 .enumerate()
-                                .fold((0, values[0]), |(bj, bv), (j, &v)| if opts.criterion.better(v, bv) { (j, v) } else { (bj, bv) });
+                                .fold((0, values[0]), |(bj, bv), (j, &v)| if criterion.better(v, bv) { (j, v) } else { (bj, bv) });
                         return Err(Error::Unreachable(format!(
                             "joint {} ({}): no lock angle meets {} (threshold {:.6}); the best value is {:.6} at {:.1}°; suggested threshold: {} {:.6}",
                             joint.number,
                             joint.name,
-                            opts.criterion,
+                            criterion,
                             threshold,
                             bv,
                             sw.angles[bj].to_degrees(),
-                            if opts.criterion.is_cost() { "at least" } else { "at most" },
+                            if criterion.is_cost() { "at least" } else { "at most" },
                             bv
                         )));
                     }
@@ -427,7 +201,7 @@ pub fn artificial_limits(
             return Ok(LimitsResult { method, converged: None, iterations: 1, limits, joints: joints_out, history, reference });
         }
         let moved = limits.iter().zip(&previous).map(|(a, b)| (a.min - b.min).abs().max((a.max - b.max).abs())).fold(0.0f64, f64::max);
-        if pass >= 2 && moved <= opts.tolerance + 1e-9 {
+        if pass >= 2 && moved <= prevention.tolerance + 1e-9 {
             return Ok(LimitsResult { method, converged: Some(true), iterations: pass, limits, joints: joints_out, history, reference });
         }
     }
@@ -448,8 +222,8 @@ pub fn artificial_limits(
         .collect();
     Err(Error::NotConverged(format!(
         "the artificial limits for {} did not settle within ν = {:.3}° after {} passes; revise the threshold. History: {}",
-        opts.criterion,
-        opts.tolerance.to_degrees(),
+        criterion,
+        prevention.tolerance.to_degrees(),
         max_passes,
         text.join("; ")
     )))

@@ -1,37 +1,35 @@
 //! The reproduction of the paper's Section IV as one study ([`run`]): the four volume cases
 //! of artificial limits (Figs. 4–7), the CKPI case (Fig. 8), the coping scenario (Fig. 9) and
-//! the J4 lock-angle analysis (Fig. 10). The result is plain data ([`PaperResults`]) with
-//! every angle in degrees; [`crate::report`] turns it into files.
+//! the J4 lock-angle analysis (Fig. 10), and beyond the paper the failure-tolerance map of
+//! the scenario's task. The result ([`PaperResults`]) is plain data that serialises itself
+//! as `results.json` (docs/RESULTS.md); `kinfault-report` turns it into files.
 //!
 //! A case that cannot be solved (a threshold no lock angle meets on another arm, say) is
 //! recorded with its error and the study goes on: one failed case must not hide the others.
 
 use crate::ckpi::{CostTransform, CKPI_SUB_INDICES};
+use crate::criterion::{Criterion, Measure};
 use crate::error::{Error, Result};
-use crate::limits::{artificial_limits, Criterion, LimitsOptions, LimitsResult, Method, Mode};
-use crate::model::{JointRange, Model};
-use crate::planning::{tolerance_map, SweepSettings, ToleranceMap, ToleranceOptions};
-use crate::sampling::JointSamples;
-use crate::strategy::{cope_from, CopingOptions, CopingStep, FailureEvent, Scenario};
-use crate::sweep::{Invariance, SweepCache};
-use crate::workspace::{evaluate, EvalOptions, WorkspaceResult};
+use crate::limits::{artificial_limits, LimitsResult};
+use crate::model::{Model, ModelSummary};
+use crate::planning::{tolerance_map, ToleranceMap};
+use crate::settings::{Mode, PreventionSettings, Settings, Task, DEFAULT_CKPI_STEP_DEG, DEFAULT_STEP_DEG};
+use crate::strategy::{cope, CopingReport, FailureEvent, Scenario};
+use crate::units::{deg, deg_vec, SCHEMA_VERSION};
+use crate::workspace::WorkspaceResult;
 use serde::Serialize;
 use std::time::Instant;
 
 /// Settings of the study. Angles in radians.
 #[derive(Clone, Debug)]
 pub struct PaperOptions {
-    pub samples: usize,
-    pub seed: u64,
-    /// Δq of the volume cases.
-    pub step: f64,
-    /// Δq of the CKPI case, the coping scenario and the J4 analysis (the paper's 3°).
+    /// N, the seed, the estimator options, the cost transform and Δq of the volume cases, and
+    /// the run's cache, progress sink and cancellation token.
+    pub settings: Settings,
+    /// Δq of the CKPI case, the coping scenario, the J4 analysis and the map (the paper's 3°).
     pub ckpi_step: f64,
-    /// ν.
-    pub tolerance: f64,
-    pub max_iterations: usize,
-    pub transform: CostTransform,
-    pub eval: EvalOptions,
+    /// ν and K_max of the artificial limits.
+    pub prevention: PreventionSettings,
     /// Where the free-swinging joint of the scenario stopped (the paper does not say).
     pub free_swing_stop: f64,
     /// Depth of the failure-tolerance map of the scenario's criterion (0: no map).
@@ -40,40 +38,60 @@ pub struct PaperOptions {
     pub quick: bool,
 }
 
-impl PaperOptions {
+impl Default for PaperOptions {
     /// The paper's settings: N = 200,000, Δq = 1° (3° for the CKPI), ν = 1°.
-    pub fn paper() -> Self {
+    fn default() -> Self {
         PaperOptions {
-            samples: 200_000,
-            seed: 1,
-            step: 1f64.to_radians(),
-            ckpi_step: 3f64.to_radians(),
-            tolerance: 1f64.to_radians(),
-            max_iterations: 10,
-            transform: CostTransform::Reciprocal,
-            eval: EvalOptions::default(),
+            settings: Settings { step: DEFAULT_STEP_DEG.to_radians(), ..Default::default() },
+            ckpi_step: DEFAULT_CKPI_STEP_DEG.to_radians(),
+            prevention: PreventionSettings::default(),
             free_swing_stop: 30f64.to_radians(),
             tolerance_depth: 2,
             quick: false,
         }
     }
+}
 
+impl PaperOptions {
     /// The same pipeline at small settings (N = 20,000, Δq = 5°, CKPI Δq = 3°). Limits move in
     /// steps of Δq, so ν = Δq: a smaller ν could only be met by a limit that does not move.
     pub fn quick() -> Self {
         let step = 5f64.to_radians();
-        PaperOptions { samples: 20_000, step, tolerance: step, quick: true, ..Self::paper() }
+        let d = PaperOptions::default();
+        PaperOptions {
+            settings: Settings { samples: 20_000, step, ..d.settings },
+            prevention: PreventionSettings { tolerance: step, ..d.prevention },
+            quick: true,
+            ..d
+        }
+    }
+
+    /// Checks every setting and the map's depth.
+    pub fn validate(&self) -> Result<()> {
+        self.settings.validate()?;
+        self.settings.with_step(self.ckpi_step).validate().map_err(|e| match e {
+            Error::Invalid { value, reason, .. } => Error::invalid("settings", "ckpi_step", value, reason),
+            e => e,
+        })?;
+        self.prevention.validate()?;
+        if self.tolerance_depth > 2 {
+            return Err(Error::invalid("settings", "tolerance_depth", self.tolerance_depth, "the depth is 0, 1 or 2"));
+        }
+        Ok(())
     }
 }
 
 /// The four volume cases and the CKPI case of §IV, in figure order.
-pub const LIMIT_CASES: [(u32, &str, &str); 5] = [
-    (4, "volume-ratio:0.4", "release"),
-    (5, "volume:1500", "release"),
-    (6, "volume-ratio:0.4", "maintain"),
-    (7, "volume:1500", "maintain"),
-    (8, "ckpi:0.006", "release"),
+pub const LIMIT_CASES: [(u32, &str, Mode); 5] = [
+    (4, "volume-ratio:0.4", Mode::Release),
+    (5, "volume:1500", Mode::Release),
+    (6, "volume-ratio:0.4", Mode::Maintain),
+    (7, "volume:1500", Mode::Maintain),
+    (8, "ckpi:0.006", Mode::Release),
 ];
+
+/// The task of the coping scenario and of the map (§IV.B).
+const SCENARIO_CRITERION: &str = "ckpi:0.006";
 
 /// What the paper reports for its arm (SPEC, `shared/models/README.md`), in degrees per joint.
 pub fn paper_limits(figure: u32) -> Option<[[f64; 2]; 7]> {
@@ -92,16 +110,25 @@ pub fn paper_limits(figure: u32) -> Option<[[f64; 2]; 7]> {
 /// The paper's figures of the coping scenario and the J4 analysis.
 #[derive(Clone, Debug, Serialize)]
 pub struct PaperCopingFigures {
+    /// Where J2 locks in the scenario.
     pub j2_lock_angle_deg: f64,
+    /// Its CKPI inside the artificial limits…
     pub j2_ckpi: f64,
+    /// …and the worst without them.
     pub j2_ckpi_without_limits: f64,
+    /// The free-swinging J6's optimal lock angles.
     pub j6_lock_angle_deg: [f64; 2],
+    /// Its CKPI there.
     pub j6_ckpi: f64,
+    /// The task's CKPI threshold.
     pub threshold: f64,
+    /// Fig. 10's CKPI peak…
     pub j4_peak_ckpi: f64,
+    /// …and where it lies.
     pub j4_peak_angle_deg: [f64; 2],
 }
 
+/// The paper's values of [`PaperCopingFigures`].
 pub const PAPER_COPING: PaperCopingFigures = PaperCopingFigures {
     j2_lock_angle_deg: -15.0,
     j2_ckpi: 0.0161,
@@ -118,8 +145,11 @@ pub const PAPER_COPING: PaperCopingFigures = PaperCopingFigures {
 pub struct Outcome<T> {
     /// `ok` or `error`.
     pub status: &'static str,
+    /// What stopped it.
     pub error: Option<String>,
+    /// The result.
     pub result: Option<T>,
+    /// Wall time.
     pub seconds: f64,
 }
 
@@ -132,168 +162,119 @@ impl<T> Outcome<T> {
         }
     }
 
+    /// The result, if there is one.
     pub fn ok(&self) -> Option<&T> {
         self.result.as_ref()
     }
 }
 
+/// The settings of a study as recorded in `results.json`.
 #[derive(Clone, Debug, Serialize)]
-pub struct Settings {
+pub struct RunRecord {
+    /// The model's name.
     pub model: String,
+    /// N.
     pub samples: usize,
+    /// Seed of the joint samples.
     pub seed: u64,
-    pub step_deg: f64,
-    pub ckpi_step_deg: f64,
-    pub tolerance_deg: f64,
+    /// Δq of the volume cases.
+    #[serde(rename = "step_deg", serialize_with = "deg")]
+    pub step: f64,
+    /// Δq of the CKPI cases.
+    #[serde(rename = "ckpi_step_deg", serialize_with = "deg")]
+    pub ckpi_step: f64,
+    /// ν.
+    #[serde(rename = "tolerance_deg", serialize_with = "deg")]
+    pub tolerance: f64,
+    /// K_max.
     pub max_iterations: usize,
+    /// The CKPI's cost transform.
     pub cost_transform: CostTransform,
+    /// k cap.
     pub condition_cap: f64,
+    /// τ_F.
     pub tau_full: f64,
+    /// τ_P.
     pub tau_partial: f64,
-    pub free_swing_stop_deg: f64,
+    /// The scenario's free-swing stop angle.
+    #[serde(rename = "free_swing_stop_deg", serialize_with = "deg")]
+    pub free_swing_stop: f64,
+    /// Whether these are the `--quick` settings.
     pub quick: bool,
+    /// Worker threads.
     pub threads: usize,
+    /// The library's version.
     pub kinfault_version: &'static str,
 }
 
-#[derive(Clone, Debug, Serialize)]
-pub struct JointSummary {
-    pub number: usize,
-    pub name: String,
-    pub axis: [f64; 3],
-    pub origin_xyz: [f64; 3],
-    pub limits_deg: [f64; 2],
-}
-
-#[derive(Clone, Debug, Serialize)]
-pub struct ModelSummary {
-    pub name: String,
-    pub dof: usize,
-    pub joints: Vec<JointSummary>,
-    pub tool_xyz: [f64; 3],
-}
-
-/// One joint's curve and limit in a limits case.
-#[derive(Clone, Debug, Serialize)]
-pub struct JointCurve {
-    pub joint: usize,
-    pub name: String,
-    pub limits_deg: [f64; 2],
-    pub full_range: bool,
-    pub runs_deg: Vec<[f64; 2]>,
-    pub threshold: f64,
-    pub angles_deg: Vec<f64>,
-    pub values: Vec<f64>,
-    pub invariance: Invariance,
-    /// What the paper reports for this joint, when the model is its arm.
-    pub paper_limits_deg: Option<[f64; 2]>,
-}
-
-#[derive(Clone, Debug, Serialize)]
-pub struct LimitsCaseResult {
-    pub method: Method,
-    pub iterations: usize,
-    pub converged: Option<bool>,
-    pub joints: Vec<JointCurve>,
-    /// Limits after every pass, degrees.
-    pub history_deg: Vec<Vec<[f64; 2]>>,
-}
-
+/// One artificial-limits case of §IV.
 #[derive(Clone, Debug, Serialize)]
 pub struct LimitsCase {
+    /// The paper's figure number.
     pub figure: u32,
+    /// The criterion.
     pub criterion: String,
+    /// Release or maintain.
     pub mode: Mode,
-    pub step_deg: f64,
-    pub outcome: Outcome<LimitsCaseResult>,
-}
-
-/// One step of the coping timeline.
-#[derive(Clone, Debug, Serialize)]
-pub struct CopingEvent {
-    /// `locked` or `free-swinging`.
-    pub kind: &'static str,
-    pub joint: usize,
-    /// The given lock angle, or the free-swinging joint's stop angle.
-    pub event_angle_deg: f64,
-    pub lock_angle_deg: f64,
-    pub value: f64,
-    pub threshold: f64,
-    pub pass: bool,
-    pub moving_joints: usize,
-    pub artificial_limits: bool,
-    pub limits_deg: Vec<(usize, [f64; 2])>,
-    pub worst_within_limits: Option<f64>,
-    /// The counterfactual: the worst value over the whole physical range, and where.
-    pub worst_without_limits: Option<f64>,
-    pub worst_without_limits_angle_deg: Option<f64>,
-    pub warnings: Vec<String>,
-    pub angles_deg: Vec<f64>,
-    pub values: Vec<f64>,
-}
-
-#[derive(Clone, Debug, Serialize)]
-pub struct CopingSummary {
-    pub criterion: String,
-    pub mode: Mode,
-    pub initial_limits_deg: Vec<(usize, [f64; 2])>,
-    pub events: Vec<CopingEvent>,
+    /// Δq.
+    #[serde(rename = "step_deg", serialize_with = "deg")]
+    pub step: f64,
+    /// What the paper reports per joint, when the model is its arm.
+    pub paper_limits_deg: Option<Vec<[f64; 2]>>,
+    /// The solved limits.
+    pub outcome: Outcome<LimitsResult>,
 }
 
 /// Every sub-index and the CKPI against one joint's lock angle (Fig. 10).
 #[derive(Clone, Debug, Serialize)]
 pub struct LockAnalysis {
+    /// Chain number.
     pub joint: usize,
-    pub angles_deg: Vec<f64>,
+    /// Lock angles, radians.
+    #[serde(rename = "angles_deg", serialize_with = "deg_vec")]
+    pub angles: Vec<f64>,
     /// Sub-index names, in the column order of `sub_indices`.
     pub names: Vec<&'static str>,
+    /// The paper's symbols, same order.
     pub symbols: Vec<&'static str>,
+    /// The six sub-indices per angle.
     pub sub_indices: Vec<[f64; 6]>,
+    /// Entropy weights ω_h.
     pub weights: [f64; 6],
+    /// CI_j.
     pub ckpi: Vec<f64>,
+    /// m·CI_j.
     pub normalized: Vec<f64>,
+    /// The largest CI_j…
     pub peak_ckpi: f64,
-    pub peak_angles_deg: Vec<f64>,
+    /// …and every angle that attains it, radians.
+    #[serde(rename = "peak_angles_deg", serialize_with = "deg_vec")]
+    pub peak_angles: Vec<f64>,
 }
 
+/// Everything the study found: `results.json`.
 #[derive(Clone, Debug, Serialize)]
 pub struct PaperResults {
-    pub settings: Settings,
+    /// See [`SCHEMA_VERSION`].
+    pub schema_version: u32,
+    /// How the study was run.
+    pub settings: RunRecord,
+    /// The arm.
     pub model: ModelSummary,
     /// The healthy arm over its physical limits, every index.
     pub normal: WorkspaceResult,
+    /// Figs. 4–8.
     pub limit_cases: Vec<LimitsCase>,
-    pub coping: Outcome<CopingSummary>,
+    /// Fig. 9.
+    pub coping: Outcome<CopingReport>,
+    /// Fig. 10.
     pub lock_analysis: Outcome<LockAnalysis>,
     /// The failure-tolerance map of the scenario's criterion (absent when not asked for).
     pub tolerance: Option<Outcome<ToleranceMap>>,
     /// Present when the model is the paper's arm (`ssrms-5m`).
     pub paper: Option<PaperCopingFigures>,
+    /// Wall time of the study.
     pub total_seconds: f64,
-}
-
-fn deg(r: &JointRange) -> [f64; 2] {
-    r.degrees()
-}
-
-fn summary(model: &Model) -> ModelSummary {
-    let xyz = |v: &nalgebra::Vector3<f64>| [v.x, v.y, v.z];
-    ModelSummary {
-        name: model.name.clone(),
-        dof: model.dof(),
-        joints: model
-            .joints
-            .iter()
-            .map(|j| JointSummary {
-                number: j.number,
-                name: j.name.clone(),
-                axis: xyz(&j.axis),
-                origin_xyz: xyz(&j.origin.translation.vector),
-                limits_deg: deg(&j.limits),
-            })
-            .collect(),
-        tool_xyz: xyz(&model.tool.translation.vector),
-    }
 }
 
 /// Is this the paper's arm? Its reference figures are shown only then.
@@ -301,76 +282,11 @@ fn is_paper_arm(model: &Model) -> bool {
     model.name == "ssrms-5m" && model.dof() == 7
 }
 
-fn limits_case(model: &Model, figure: u32, r: &LimitsResult) -> LimitsCaseResult {
-    let paper = if is_paper_arm(model) { paper_limits(figure) } else { None };
-    LimitsCaseResult {
-        method: r.method,
-        iterations: r.iterations,
-        converged: r.converged,
-        joints: r
-            .joints
-            .iter()
-            .map(|j| JointCurve {
-                joint: j.joint,
-                name: j.name.clone(),
-                limits_deg: deg(&j.limits),
-                full_range: j.full_range,
-                runs_deg: j.runs.iter().map(|r| [r[0].to_degrees(), r[1].to_degrees()]).collect(),
-                threshold: j.threshold,
-                angles_deg: j.angles.iter().map(|a| a.to_degrees()).collect(),
-                values: j.values.clone(),
-                invariance: j.invariance,
-                paper_limits_deg: paper.map(|p| p[j.joint - 1]),
-            })
-            .collect(),
-        history_deg: r.history.iter().map(|h| h.iter().map(deg).collect()).collect(),
-    }
-}
-
-fn limits_options(o: &PaperOptions, criterion: Criterion, mode: Mode, step: f64) -> LimitsOptions {
-    LimitsOptions {
-        criterion,
-        mode,
-        method: Method::Auto,
-        step,
-        tolerance: o.tolerance,
-        max_iterations: o.max_iterations,
-        transform: o.transform,
-        eval: o.eval.clone(),
-    }
-}
-
-fn coping_event(step: &CopingStep) -> CopingEvent {
-    let ev = step.event.expect("events have an event");
-    let (kind, event_angle) = match ev {
-        FailureEvent::Locked { angle, .. } => ("locked", angle),
-        FailureEvent::FreeSwinging { stop, .. } => ("free-swinging", stop),
-    };
-    let (angles, values) = step.curve.clone().unwrap_or_default();
-    let worst_at = step.worst_without_limits.and_then(|w| values.iter().position(|&v| v == w).map(|j| angles[j].to_degrees()));
-    CopingEvent {
-        kind,
-        joint: ev.joint(),
-        event_angle_deg: event_angle.to_degrees(),
-        lock_angle_deg: step.lock_angle.unwrap_or(event_angle).to_degrees(),
-        value: step.value.unwrap_or(f64::NAN),
-        threshold: step.threshold.unwrap_or(f64::NAN),
-        pass: step.pass.unwrap_or(false),
-        moving_joints: step.moving_joints,
-        artificial_limits: step.artificial,
-        limits_deg: step.limits.iter().map(|s| (s.joint, deg(&s.limits))).collect(),
-        worst_within_limits: step.worst_within_limits,
-        worst_without_limits: step.worst_without_limits,
-        worst_without_limits_angle_deg: worst_at,
-        warnings: step.warnings.clone(),
-        angles_deg: angles.iter().map(|a| a.to_degrees()).collect(),
-        values,
-    }
-}
-
-/// Runs the whole study on `model`. `progress` is told the phase and the current step.
-pub fn run(model: &Model, o: &PaperOptions, progress: &(dyn Fn(&str, &str) + Sync)) -> Result<PaperResults> {
+/// Runs the whole study on `model`; progress goes to `o.settings.progress`, one phase per
+/// figure.
+pub fn run(model: &Model, o: &PaperOptions) -> Result<PaperResults> {
     let t0 = Instant::now();
+    o.validate()?;
     if model.dof() < 7 {
         return Err(Error::invalid(
             "paper",
@@ -379,75 +295,69 @@ pub fn run(model: &Model, o: &PaperOptions, progress: &(dyn Fn(&str, &str) + Syn
             format!("the study needs a redundant arm (at least 7 moving joints); this one has {}", model.dof()),
         ));
     }
-    let samples = JointSamples::new(model.chain_len, o.samples, o.seed);
-    // Phases share sweeps: Fig. 8's serve the coping scenario, Fig. 10 and the map's first level.
-    let cache = SweepCache::new();
-    progress("normal arm", "all indices");
-    let normal = evaluate(model, &samples, &o.eval);
+    // Phases share the settings' cache: Fig. 8's sweeps serve the coping scenario, Fig. 10 and
+    // the map's first level.
+    let volume = &o.settings;
+    let ckpi = volume.with_step(o.ckpi_step);
+    volume.in_phase("normal arm").progress.step("all indices");
+    let normal = volume.evaluate(model, &model.physical_limits(), &Criterion::CKPI);
 
     let mut limit_cases = Vec::new();
-    let mut ckpi_limits: Option<LimitsResult> = None;
     for (figure, spec, mode) in LIMIT_CASES {
-        let criterion = Criterion::parse(spec)?;
-        let mode = Mode::parse(mode)?;
-        let step = if matches!(criterion.measure, crate::limits::Measure::Ckpi) { o.ckpi_step } else { o.step };
-        let lo = limits_options(o, criterion, mode, step);
-        let phase = format!("Fig. {figure}: {spec}, {mode:?}").to_lowercase();
+        let task = Task::new(Criterion::parse(spec)?, mode);
+        let base = if task.criterion.measure == Measure::Ckpi { &ckpi } else { volume };
+        let settings = base.in_phase(&format!("Fig. {figure}: {spec}, {mode}"));
         let start = Instant::now();
-        let r = artificial_limits(model, &samples, &lo, &cache, &|s: &str| progress(&phase, s));
-        if figure == 8 {
-            ckpi_limits = r.as_ref().ok().cloned();
-        }
-        let outcome = Outcome::from(r.map(|r| limits_case(model, figure, &r)), start);
-        limit_cases.push(LimitsCase { figure, criterion: criterion.to_string(), mode, step_deg: step.to_degrees(), outcome });
+        let r = artificial_limits(model, &task, &o.prevention, &settings);
+        volume.cancel.check()?;
+        let paper_limits_deg = paper_limits(figure).filter(|_| is_paper_arm(model)).map(|p| p.to_vec());
+        limit_cases.push(LimitsCase {
+            figure,
+            criterion: spec.to_string(),
+            mode,
+            step: settings.step,
+            paper_limits_deg,
+            outcome: Outcome::from(r, start),
+        });
     }
 
     // The coping scenario (§IV.B): J2 locks at its worst angle inside the CKPI limits, then J6
     // fails free-swinging.
     let start = Instant::now();
     let coping = (|| {
-        let case = ckpi_limits.as_ref().ok_or_else(|| {
+        let case = limit_cases.iter().find(|c| c.figure == 8).and_then(|c| c.outcome.ok()).ok_or_else(|| {
             Error::Unreachable("the coping scenario needs the artificial limits of the CKPI case, which could not be solved".into())
         })?;
-        let criterion = Criterion::parse("ckpi:0.006")?;
+        let task = Task::new(Criterion::parse(SCENARIO_CRITERION)?, Mode::Release);
         let j2 = case.joints.iter().find(|j| j.joint == 2).expect("the CKPI case sweeps J2");
-        let angle = j2.angles[criterion.worst_inside(&j2.angles, &j2.values, j2.limits).expect("J2's limits hold a lock angle")];
+        let worst = task.criterion.worst_inside(&j2.angles, &j2.values, j2.limits).expect("J2's limits hold a lock angle");
         let scenario = Scenario {
-            criterion,
-            mode: Mode::Release,
+            task,
+            prevention: o.prevention,
             step: o.ckpi_step,
-            tolerance: o.tolerance,
-            max_iterations: o.max_iterations,
-            tie_tolerance: crate::freeswing::TIE_TOLERANCE,
-            events: vec![FailureEvent::Locked { joint: 2, angle }, FailureEvent::FreeSwinging { joint: 6, stop: o.free_swing_stop }],
+            tie_tolerance: ckpi.tie_tolerance,
+            events: vec![
+                FailureEvent::Locked { joint: 2, angle: j2.angles[worst] },
+                FailureEvent::FreeSwinging { joint: 6, stop: o.free_swing_stop },
+            ],
         };
-        let co = CopingOptions { eval: o.eval.clone(), transform: o.transform };
-        let report =
-            cope_from(model, &scenario, &samples, &co, ckpi_limits.clone(), &cache, &|s: &str| progress("Fig. 9: coping scenario", s))?;
-        Ok(CopingSummary {
-            criterion: criterion.to_string(),
-            mode: scenario.mode,
-            initial_limits_deg: report.initial.limits.iter().map(|s| (s.joint, deg(&s.limits))).collect(),
-            events: report.events.iter().map(coping_event).collect(),
-        })
+        cope(model, &scenario, &ckpi.in_phase("Fig. 9: coping scenario"))
     })();
+    volume.cancel.check()?;
     let coping = Outcome::from(coping, start);
 
     // Fig. 10: every sub-index and the CKPI against J4's lock angle, the others at their
-    // physical limits.
+    // physical limits (the cache serves Fig. 8's sweep of J4).
     let start = Instant::now();
-    progress("Fig. 10: J4 lock analysis", "sweep");
+    ckpi.in_phase("Fig. 10: J4 lock analysis").progress.step("sweep");
     let analysis = (|| {
-        let j4 = &model.joints[model.check_moving(4, "paper")?];
-        // Every sub-index, as the CKPI of Fig. 8 needs: the cache serves Fig. 8's sweep of J4.
-        let all = Criterion::CKPI.eval_options(&o.eval);
-        let sw = cache.sweep(model, &model.physical_limits(), 4, j4.limits, o.ckpi_step, &samples, &all)?;
-        let c = sw.ckpi(o.transform);
+        let sw = ckpi.sweep(model, &model.physical_limits(), 4, &Criterion::CKPI)?;
+        let c = sw.ckpi(ckpi.transform);
         let peak = c.ci.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        let peak_angles = sw.angles.iter().zip(&c.ci).filter(|(_, v)| **v >= peak * (1.0 - 1e-9)).map(|(a, _)| a.to_degrees()).collect();
+        let peak_angles = sw.angles.iter().zip(&c.ci).filter(|(_, v)| **v >= peak * (1.0 - 1e-9)).map(|(a, _)| *a).collect();
         Ok(LockAnalysis {
             joint: 4,
-            angles_deg: sw.angles.iter().map(|a| a.to_degrees()).collect(),
+            angles: sw.angles.clone(),
             names: CKPI_SUB_INDICES.iter().map(|s| s.field()).collect(),
             symbols: CKPI_SUB_INDICES.iter().map(|s| s.symbol()).collect(),
             sub_indices: sw.sub_index_table(),
@@ -455,48 +365,44 @@ pub fn run(model: &Model, o: &PaperOptions, progress: &(dyn Fn(&str, &str) + Syn
             ckpi: c.ci,
             normalized: c.normalized,
             peak_ckpi: peak,
-            peak_angles_deg: peak_angles,
+            peak_angles,
         })
     })();
+    volume.cancel.check()?;
     let lock_analysis = Outcome::from(analysis, start);
 
     // Beyond the paper: every single and double failure under the scenario's criterion.
-    let tolerance = (o.tolerance_depth > 0).then(|| {
+    let tolerance = if o.tolerance_depth > 0 {
         let start = Instant::now();
-        let map = (|| {
-            let to = ToleranceOptions {
-                criterion: Criterion::parse("ckpi:0.006")?,
-                mode: Mode::Release,
-                depth: o.tolerance_depth,
-                tolerance: o.tolerance,
-                max_iterations: o.max_iterations,
-                tie_tolerance: crate::freeswing::TIE_TOLERANCE,
-            };
-            let s = SweepSettings { samples: &samples, step: o.ckpi_step, eval: o.eval.clone(), transform: o.transform };
-            tolerance_map(model, &to, &s, &cache, &|st: &str| progress("failure-tolerance map", st))
-        })();
-        Outcome::from(map, start)
-    });
+        let map = Criterion::parse(SCENARIO_CRITERION).and_then(|c| {
+            tolerance_map(model, &Task::new(c, Mode::Release), &o.prevention, o.tolerance_depth, &ckpi.in_phase("failure-tolerance map"))
+        });
+        volume.cancel.check()?;
+        Some(Outcome::from(map, start))
+    } else {
+        None
+    };
 
     Ok(PaperResults {
-        settings: Settings {
+        schema_version: SCHEMA_VERSION,
+        settings: RunRecord {
             model: model.name.clone(),
-            samples: o.samples,
-            seed: o.seed,
-            step_deg: o.step.to_degrees(),
-            ckpi_step_deg: o.ckpi_step.to_degrees(),
-            tolerance_deg: o.tolerance.to_degrees(),
-            max_iterations: o.max_iterations,
-            cost_transform: o.transform,
-            condition_cap: o.eval.condition_cap,
-            tau_full: o.eval.tau_full,
-            tau_partial: o.eval.tau_partial,
-            free_swing_stop_deg: o.free_swing_stop.to_degrees(),
+            samples: volume.samples,
+            seed: volume.seed,
+            step: volume.step,
+            ckpi_step: o.ckpi_step,
+            tolerance: o.prevention.tolerance,
+            max_iterations: o.prevention.max_iterations,
+            cost_transform: volume.transform,
+            condition_cap: volume.eval.condition_cap,
+            tau_full: volume.eval.tau_full,
+            tau_partial: volume.eval.tau_partial,
+            free_swing_stop: o.free_swing_stop,
             quick: o.quick,
             threads: rayon::current_num_threads(),
             kinfault_version: env!("CARGO_PKG_VERSION"),
         },
-        model: summary(model),
+        model: ModelSummary::of(model),
         normal,
         limit_cases,
         coping,

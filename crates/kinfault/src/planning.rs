@@ -4,37 +4,18 @@
 //!
 //! Both are built from locked-joint sweeps. A sweep depends only on the arm's state (which
 //! joints are locked where), the ranges of the other joints and the swept joint, so sweeps are
-//! kept in a [`SweepCache`] and shared by every sequence that reaches the same state (and with
-//! the rest of a study that passes the same cache).
+//! kept in the settings' [`crate::sweep::SweepCache`] and shared by every sequence that reaches
+//! the same state (and with the rest of a study that shares the settings).
 
-use crate::ckpi::CostTransform;
+use crate::control::Progress;
+use crate::criterion::{Criterion, Measure};
 use crate::error::{Error, Result};
-use crate::freeswing::choose_lock_angle;
-use crate::limits::{artificial_limits, reference_value, Criterion, LimitsOptions, Measure, Method, Mode};
-use crate::model::{JointRange, Model};
-use crate::sampling::JointSamples;
-use crate::sweep::{Sweep, SweepCache};
-use crate::workspace::EvalOptions;
+use crate::model::Model;
+use crate::settings::{Mode, PreventionSettings, Settings, Task};
+use crate::strategy::{coping_step, CopingState, FailureEvent, JointState, StepOutcome};
+use crate::units::{deg, SCHEMA_VERSION};
 use serde::Serialize;
 use std::collections::HashMap;
-use std::sync::Arc;
-
-/// What every sweep of a study shares.
-pub struct SweepSettings<'a> {
-    pub samples: &'a JointSamples,
-    pub step: f64,
-    pub eval: EvalOptions,
-    pub transform: CostTransform,
-}
-
-impl SweepSettings<'_> {
-    /// The sweep of joint `joint` of `model` over its physical range at `self.step`, the
-    /// others over `ranges`, computing what `eval` asks for.
-    fn sweep(&self, cache: &SweepCache, model: &Model, ranges: &[JointRange], joint: usize, eval: &EvalOptions) -> Result<Arc<Sweep>> {
-        let i = model.check_moving(joint, "sweep")?;
-        cache.sweep(model, ranges, joint, model.joints[i].limits, self.step, self.samples, eval)
-    }
-}
 
 // ---------------------------------------------------------------------------------------------
 // The CKPI threshold from single-aspect requirements.
@@ -43,30 +24,51 @@ impl SweepSettings<'_> {
 /// physical limits.
 #[derive(Clone, Debug, Serialize)]
 pub struct Condition {
+    /// Chain number of the locked joint.
     pub joint: usize,
-    pub angle_deg: f64,
-    /// CI_j within the joint's sweep, and m·CI_j.
+    /// Lock angle, radians.
+    #[serde(rename = "angle_deg", serialize_with = "deg")]
+    pub angle: f64,
+    /// CI_j within the joint's sweep.
     pub ckpi: f64,
+    /// m·CI_j.
     pub normalized_ckpi: f64,
     /// Each requirement's value, in the order given.
     pub values: Vec<f64>,
 }
 
+/// Lock angles of one joint's sweep.
+#[derive(Clone, Debug, Serialize)]
+pub struct SweepSize {
+    /// Chain number.
+    pub joint: usize,
+    /// m: the CKPI of the sweep sums to 1 over these angles.
+    pub angles: usize,
+}
+
+/// The CKPI threshold a task's requirements imply.
 #[derive(Clone, Debug, Serialize)]
 pub struct ThresholdResult {
+    /// See [`SCHEMA_VERSION`].
+    pub schema_version: u32,
+    /// The requirements, as given.
     pub requirements: Vec<String>,
     /// The requirements' thresholds in the units of their values (ratios resolved against the
     /// healthy arm).
     pub thresholds: Vec<f64>,
-    /// The derived thresholds: the minimum CKPI over the qualifying conditions.
+    /// The derived threshold: the minimum CKPI over the qualifying conditions…
     pub ckpi_threshold: f64,
+    /// …and its m·CI_j.
     pub normalized_threshold: f64,
     /// The condition that attains the minimum.
     pub attained_at: Condition,
+    /// Conditions that meet every requirement.
     pub qualified: usize,
+    /// Conditions in all.
     pub conditions: usize,
-    /// Lock angles per sweep (the CKPI of a sweep sums to 1 over them).
-    pub angles_per_sweep: Vec<(usize, usize)>,
+    /// Lock angles per sweep.
+    pub angles_per_sweep: Vec<SweepSize>,
+    /// Every condition.
     #[serde(skip)]
     pub table: Vec<Condition>,
 }
@@ -80,41 +82,37 @@ pub fn qualifying_minimum(table: &[Condition], requirements: &[Criterion], thres
 }
 
 /// Derives the CKPI threshold implied by `requirements` (each with a threshold) from every
-/// locked-failure condition of `model` at `step`.
-pub fn derive_ckpi_threshold(
-    model: &Model,
-    requirements: &[Criterion],
-    s: &SweepSettings,
-    cache: &SweepCache,
-    progress: &(dyn Fn(&str) + Sync),
-) -> Result<ThresholdResult> {
+/// locked-failure condition of `model` at the settings' Δq.
+pub fn derive_ckpi_threshold(model: &Model, requirements: &[Criterion], settings: &Settings) -> Result<ThresholdResult> {
+    settings.validate()?;
     if requirements.is_empty() {
-        return Err(Error::invalid("threshold", "--require", "none", "give at least one requirement, e.g. --require volume:1500"));
+        return Err(Error::invalid("threshold", "requirements", "none", "give at least one requirement, e.g. volume:1500"));
     }
     if let Some(r) = requirements.iter().find(|r| r.threshold.is_none() || r.measure == Measure::Ckpi) {
-        return Err(Error::invalid("--require", "value", r, "a requirement is a single-aspect index with a threshold, e.g. volume:1500"));
+        return Err(Error::invalid(
+            "threshold",
+            "requirement",
+            r,
+            "a requirement is a single-aspect index with a threshold, e.g. volume:1500",
+        ));
     }
     let physical = model.physical_limits();
-    let thresholds: Vec<f64> = requirements
-        .iter()
-        .map(|r| r.threshold_value(|| reference_value(model, &physical, s.samples, r, &s.eval)).expect("checked above"))
-        .collect();
-    let ckpi = Criterion::CKPI;
+    let thresholds: Vec<f64> = requirements.iter().map(|r| settings.threshold(model, &physical, r)).collect::<Result<_>>()?;
     // The CKPI needs every index: one sweep per joint serves it and every requirement.
-    let all = ckpi.eval_options(&s.eval);
+    let ckpi = Criterion::CKPI;
     let mut table = Vec::new();
     let mut per_sweep = Vec::new();
     for joint in &model.joints {
-        progress(&format!("J{}", joint.number));
-        let sw = s.sweep(cache, model, &physical, joint.number, &all)?;
-        let c = ckpi.sweep_values(&sw, s.transform);
-        let req: Vec<Vec<f64>> = requirements.iter().map(|r| r.sweep_values(&sw, s.transform)).collect();
+        settings.progress.step(&format!("J{}", joint.number));
+        let sw = settings.sweep(model, &physical, joint.number, &ckpi)?;
+        let c = sw.values(&ckpi, settings.transform);
+        let req: Vec<Vec<f64>> = requirements.iter().map(|r| sw.values(r, settings.transform)).collect();
         let m = sw.angles.len();
-        per_sweep.push((joint.number, m));
+        per_sweep.push(SweepSize { joint: joint.number, angles: m });
         for j in 0..m {
             table.push(Condition {
                 joint: joint.number,
-                angle_deg: sw.angles[j].to_degrees(),
+                angle: sw.angles[j],
                 ckpi: c[j],
                 normalized_ckpi: c[j] * m as f64,
                 values: req.iter().map(|r| r[j]).collect(),
@@ -139,6 +137,7 @@ pub fn derive_ckpi_threshold(
         Error::Unreachable(format!("no locked-failure condition meets every requirement: {}", worst.join("; ")))
     })?;
     Ok(ThresholdResult {
+        schema_version: SCHEMA_VERSION,
         requirements: requirements.iter().map(|r| r.to_string()).collect(),
         thresholds,
         ckpi_threshold: table[best].ckpi,
@@ -154,6 +153,7 @@ pub fn derive_ckpi_threshold(
 // ---------------------------------------------------------------------------------------------
 // The failure-tolerance map.
 
+/// The kind of a failure of the map.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum FailureKind {
@@ -166,173 +166,145 @@ pub enum FailureKind {
 /// One failure of a sequence and the state it leaves.
 #[derive(Clone, Debug, Serialize)]
 pub struct FailureOutcome {
+    /// Chain number.
     pub joint: usize,
+    /// Locked or free-swinging.
     pub kind: FailureKind,
-    pub lock_angle_deg: f64,
+    /// Where the joint ends up locked, radians.
+    #[serde(rename = "lock_angle_deg", serialize_with = "deg")]
+    pub lock_angle: f64,
+    /// The criterion's value of the degraded arm.
     pub value: f64,
+    /// The threshold in force before the failure.
     pub threshold: f64,
+    /// Whether the value meets it.
     pub pass: bool,
     /// Whether the limits in force after the failure are artificial (maintained/solved
     /// again, D_f > 6) or physical (released).
     pub artificial_after: bool,
 }
 
+impl FailureOutcome {
+    fn new(o: &StepOutcome, after: &CopingState) -> Self {
+        let kind = match o.event {
+            FailureEvent::Locked { .. } => FailureKind::Locked,
+            FailureEvent::FreeSwinging { .. } => FailureKind::FreeSwinging,
+        };
+        FailureOutcome {
+            joint: o.event.joint(),
+            kind,
+            lock_angle: o.lock_angle,
+            value: o.value,
+            threshold: o.threshold,
+            pass: o.pass,
+            artificial_after: after.artificial(),
+        }
+    }
+}
+
+/// One sequence of failures.
 #[derive(Clone, Debug, Serialize)]
 pub struct Sequence {
+    /// The failures in order.
     pub failures: Vec<FailureOutcome>,
     /// Every failure of the sequence passed.
     pub survives: bool,
 }
 
+/// How often a joint's failure breaks a sequence.
+#[derive(Clone, Debug, Serialize)]
+pub struct WeakJoint {
+    /// Chain number.
+    pub joint: usize,
+    /// Sequences that fail at a failure of this joint.
+    pub failing_sequences: usize,
+}
+
 /// The map of one way of running the arm (with or without the prevention strategy).
 #[derive(Clone, Debug, Serialize)]
 pub struct MapRun {
+    /// Whether artificial limits are in force on the healthy arm.
     pub artificial_limits: bool,
-    pub initial_limits_deg: Vec<(usize, [f64; 2])>,
+    /// The healthy arm's limits in force.
+    pub initial_limits: Vec<JointState>,
     /// Why the artificial limits could not be solved (the map then runs on physical limits).
     pub prevention_error: Option<String>,
+    /// Every sequence.
     pub sequences: Vec<Sequence>,
+    /// Fraction of single failures survived.
     pub single_survival: f64,
+    /// Fraction of double failures survived (depth 2).
     pub double_survival: Option<f64>,
-    /// Joints ordered by how many sequences fail at a failure of theirs: (joint, count).
-    pub weakest_joints: Vec<(usize, usize)>,
+    /// Every joint whose failure breaks a sequence, most often first.
+    pub weakest_joints: Vec<WeakJoint>,
 }
 
+/// The failure-tolerance map.
 #[derive(Clone, Debug, Serialize)]
 pub struct ToleranceMap {
+    /// See [`SCHEMA_VERSION`].
+    pub schema_version: u32,
+    /// The task requirement.
     pub criterion: String,
+    /// Release or maintain.
     pub mode: Mode,
+    /// 1: single failures; 2: ordered pairs.
     pub depth: usize,
-    pub step_deg: f64,
+    /// Δq, radians.
+    #[serde(rename = "step_deg", serialize_with = "deg")]
+    pub step: f64,
+    /// Run with the prevention strategy.
     pub with_limits: MapRun,
+    /// Run on physical limits throughout.
     pub without_limits: MapRun,
+    /// Sweeps evaluated for the map.
     pub sweeps_evaluated: usize,
+    /// Sweeps served from the cache.
     pub sweeps_reused: usize,
 }
 
-/// Settings of the map.
-pub struct ToleranceOptions {
-    pub criterion: Criterion,
-    pub mode: Mode,
-    pub depth: usize,
-    pub tolerance: f64,
-    pub max_iterations: usize,
-    pub tie_tolerance: f64,
+/// The two failures of `joint` the map tries from `state`: locked at its worst angle inside
+/// the limits in force, and free-swinging from the joint's zero position (the map has no stop
+/// angle).
+fn failures_of(state: &CopingState, joint: usize, task: &Task, settings: &Settings) -> Result<[FailureEvent; 2]> {
+    let crit = &task.criterion;
+    let i = state.model.check_moving(joint, "failure")?;
+    let sw = settings.sweep(&state.model, &state.judged_ranges(task.mode), joint, crit)?;
+    let values = sw.values(crit, settings.transform);
+    let worst = crit.worst_inside(&sw.angles, &values, state.limits[i]).unwrap_or(0);
+    Ok([FailureEvent::Locked { joint, angle: sw.angles[worst] }, FailureEvent::FreeSwinging { joint, stop: 0.0 }])
 }
 
-/// The limits in force for a state: artificial when D_f > 6 and prevention is used, else
-/// physical. An unsolvable prevention falls back to physical limits and says why.
-fn limits_in_force(
-    model: &Model,
-    prevent: bool,
-    o: &ToleranceOptions,
-    s: &SweepSettings,
-    cache: &SweepCache,
-) -> (Vec<JointRange>, bool, Option<String>) {
-    if !(prevent && model.dof() > 6) {
-        return (model.physical_limits(), false, None);
-    }
-    let lo = LimitsOptions {
-        criterion: o.criterion,
-        mode: o.mode,
-        method: Method::Auto,
-        step: s.step,
-        tolerance: o.tolerance,
-        max_iterations: o.max_iterations,
-        transform: s.transform,
-        eval: s.eval.clone(),
-    };
-    match artificial_limits(model, s.samples, &lo, cache, &|_| {}) {
-        Ok(r) => (r.limits, true, None),
-        Err(e) => (model.physical_limits(), false, Some(e.to_string())),
-    }
-}
-
-/// One failure judged from a state: (kind, lock angle, value, threshold, pass).
-type Judged = (FailureKind, f64, f64, f64, bool);
-
-/// The criterion's threshold in a state (a ratio is resolved against the arm of that state
-/// under its limits in force); the same for every joint that may fail next.
-fn state_threshold(model: &Model, limits: &[JointRange], o: &ToleranceOptions, s: &SweepSettings) -> f64 {
-    let crit = &o.criterion;
-    crit.threshold_value(|| reference_value(model, limits, s.samples, crit, &s.eval)).expect("the map's criterion has a threshold")
-}
-
-/// Both failures of `joint` from a state whose threshold is `threshold`.
-fn failures_of(
-    model: &Model,
-    limits: &[JointRange],
-    threshold: f64,
-    joint: usize,
-    o: &ToleranceOptions,
-    s: &SweepSettings,
-    cache: &SweepCache,
-) -> Result<Vec<Judged>> {
-    let crit = &o.criterion;
-    let i = model.check_moving(joint, "failure")?;
-    let judged = match o.mode {
-        Mode::Release => model.physical_limits(),
-        Mode::Maintain => limits.to_vec(),
-    };
-    let sw = s.sweep(cache, model, &judged, joint, &crit.eval_options(&s.eval))?;
-    let values = crit.sweep_values(&sw, s.transform);
-    let (angles, values) = (&sw.angles, &values);
-    let worst = crit.worst_inside(angles, values, limits[i]).unwrap_or(0);
-    // Free swinging: stopped at the joint's zero position (the map has no stop angle).
-    let (best, _) = choose_lock_angle(angles, values, 0.0, crit.is_cost(), o.tie_tolerance);
-    Ok([(FailureKind::Locked, worst), (FailureKind::FreeSwinging, best)]
-        .into_iter()
-        .map(|(k, j)| (k, angles[j], values[j], threshold, crit.satisfied(values[j], threshold)))
-        .collect())
-}
-
+/// One run of the map; its own steps go to `progress`, the prevention passes inside it to
+/// `settings`.
 fn map_run(
     model: &Model,
-    prevent: bool,
-    o: &ToleranceOptions,
-    s: &SweepSettings,
-    cache: &SweepCache,
-    progress: &(dyn Fn(&str) + Sync),
+    task: &Task,
+    strategy: Option<PreventionSettings>,
+    depth: usize,
+    settings: &Settings,
+    progress: &Progress,
 ) -> Result<MapRun> {
-    let (limits, artificial, prevention_error) = limits_in_force(model, prevent, o, s, cache);
-    let threshold = state_threshold(model, &limits, o, s);
+    let start = CopingState::new(model.clone(), task, strategy, settings)?;
+    let label = if strategy.is_some() { "with limits" } else { "without limits" };
     let mut sequences = Vec::new();
     let mut singles = (0usize, 0usize);
     let mut doubles = (0usize, 0usize);
     for a in model.joints.iter().map(|j| j.number) {
-        progress(&format!("{} J{a}", if prevent { "with limits" } else { "without limits" }));
-        for (kind, angle, value, threshold, pass) in failures_of(model, &limits, threshold, a, o, s, cache)? {
-            let state = model.locked_at(a, angle)?;
-            let (next, next_artificial, _) = limits_in_force(&state, prevent, o, s, cache);
-            let first = FailureOutcome {
-                joint: a,
-                kind,
-                lock_angle_deg: angle.to_degrees(),
-                value,
-                threshold,
-                pass,
-                artificial_after: next_artificial,
-            };
-            singles = (singles.0 + pass as usize, singles.1 + 1);
-            sequences.push(Sequence { failures: vec![first.clone()], survives: pass });
-            if o.depth < 2 {
+        progress.step(&format!("{label} J{a}"));
+        for event in failures_of(&start, a, task, settings)? {
+            let (o, state) = coping_step(&start, &event, task, settings)?;
+            let first = FailureOutcome::new(&o, &state);
+            singles = (singles.0 + first.pass as usize, singles.1 + 1);
+            sequences.push(Sequence { failures: vec![first.clone()], survives: first.pass });
+            if depth < 2 {
                 continue;
             }
-            let next_threshold = state_threshold(&state, &next, o, s);
-            for b in state.joints.iter().map(|j| j.number) {
-                let state_b: Vec<_> = failures_of(&state, &next, next_threshold, b, o, s, cache)?;
-                for (kind_b, angle_b, value_b, threshold_b, pass_b) in state_b {
-                    let after = state.locked_at(b, angle_b)?;
-                    let second = FailureOutcome {
-                        joint: b,
-                        kind: kind_b,
-                        lock_angle_deg: angle_b.to_degrees(),
-                        value: value_b,
-                        threshold: threshold_b,
-                        pass: pass_b,
-                        artificial_after: prevent && after.dof() > 6,
-                    };
-                    let survives = pass && pass_b;
+            for b in state.model.joints.iter().map(|j| j.number) {
+                for event_b in failures_of(&state, b, task, settings)? {
+                    let (o_b, after) = coping_step(&state, &event_b, task, settings)?;
+                    let second = FailureOutcome::new(&o_b, &after);
+                    let survives = first.pass && second.pass;
                     doubles = (doubles.0 + survives as usize, doubles.1 + 1);
                     sequences.push(Sequence { failures: vec![first.clone(), second], survives });
                 }
@@ -345,51 +317,55 @@ fn map_run(
             *weak.entry(f.joint).or_default() += 1;
         }
     }
-    let mut weakest_joints: Vec<(usize, usize)> = weak.into_iter().collect();
-    weakest_joints.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(&b.0)));
+    let mut weakest_joints: Vec<WeakJoint> =
+        weak.into_iter().map(|(joint, failing_sequences)| WeakJoint { joint, failing_sequences }).collect();
+    weakest_joints.sort_by(|a, b| b.failing_sequences.cmp(&a.failing_sequences).then(a.joint.cmp(&b.joint)));
     Ok(MapRun {
-        artificial_limits: artificial,
-        initial_limits_deg: model.joints.iter().zip(&limits).map(|(j, r)| (j.number, r.degrees())).collect(),
-        prevention_error,
+        artificial_limits: start.artificial(),
+        initial_limits: start.summary().limits,
+        prevention_error: start.note.clone(),
         sequences,
         single_survival: singles.0 as f64 / singles.1.max(1) as f64,
-        double_survival: (o.depth >= 2).then(|| doubles.0 as f64 / doubles.1.max(1) as f64),
+        double_survival: (depth >= 2).then(|| doubles.0 as f64 / doubles.1.max(1) as f64),
         weakest_joints,
     })
 }
 
-/// The failure-tolerance map of `model` for `o.criterion`: every single failure (depth 1) or
-/// every ordered pair of failures of distinct joints and every combination of kinds (depth 2),
-/// each handled by the coping strategy, with and without artificial limits.
+/// The failure-tolerance map of `model` for `task`: every single failure (depth 1) or every
+/// ordered pair of failures of distinct joints and every combination of kinds (depth 2),
+/// each handled by the coping step, with and without artificial limits (solved by
+/// `prevention`).
 pub fn tolerance_map(
     model: &Model,
-    o: &ToleranceOptions,
-    s: &SweepSettings,
-    cache: &SweepCache,
-    progress: &(dyn Fn(&str) + Sync),
+    task: &Task,
+    prevention: &PreventionSettings,
+    depth: usize,
+    settings: &Settings,
 ) -> Result<ToleranceMap> {
-    if o.criterion.threshold.is_none() {
-        return Err(Error::invalid("tolerance", "--criterion", o.criterion, "the map needs a threshold, e.g. ckpi:0.006"));
+    settings.validate()?;
+    task.validate()?;
+    prevention.validate()?;
+    if !(1..=2).contains(&depth) {
+        return Err(Error::invalid("tolerance map", "depth", depth, "the depth is 1 or 2"));
     }
-    if !(1..=2).contains(&o.depth) {
-        return Err(Error::invalid("tolerance", "--depth", o.depth, "the depth is 1 or 2"));
+    if depth == 2 && model.dof() < 2 {
+        return Err(Error::invalid("tolerance map", "depth", depth, "depth 2 needs at least two moving joints"));
     }
-    if o.depth == 2 && model.dof() < 2 {
-        return Err(Error::invalid("tolerance", "--depth", o.depth, "depth 2 needs at least two moving joints"));
-    }
-    let before = cache.counts();
-    let with_limits = map_run(model, true, o, s, cache, progress)?;
-    let without_limits = map_run(model, false, o, s, cache, progress)?;
-    let after = cache.counts();
-    let (sweeps_evaluated, sweeps_reused) = (after.0 - before.0, after.1 - before.1);
+    // The map reports per failure; the prevention passes inside it stay quiet.
+    let quiet = Settings { progress: Progress::default(), ..settings.clone() };
+    let before = settings.cache.counts();
+    let with_limits = map_run(model, task, Some(*prevention), depth, &quiet, &settings.progress)?;
+    let without_limits = map_run(model, task, None, depth, &quiet, &settings.progress)?;
+    let after = settings.cache.counts();
     Ok(ToleranceMap {
-        criterion: o.criterion.to_string(),
-        mode: o.mode,
-        depth: o.depth,
-        step_deg: s.step.to_degrees(),
+        schema_version: SCHEMA_VERSION,
+        criterion: task.criterion.to_string(),
+        mode: task.mode,
+        depth,
+        step: settings.step,
         with_limits,
         without_limits,
-        sweeps_evaluated,
-        sweeps_reused,
+        sweeps_evaluated: after.0 - before.0,
+        sweeps_reused: after.1 - before.1,
     })
 }

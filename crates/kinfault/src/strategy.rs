@@ -1,54 +1,92 @@
 //! The coping strategy for multi-joint multi-type asynchronous failure (paper §III.C, Fig. 2,
 //! eqs. 33–34, SPEC §5): a state machine over an ordered list of failure events.
 //!
-//! Start: with D_f > 6 the prevention strategy's artificial limits apply (eq. 33), otherwise
-//! the physical limits. A `Locked` event locks the joint where it is (a warning is recorded
-//! when that lies outside its range in force); a `FreeSwinging` event is treated by locking
-//! the joint at its optimal lock angle. After every event, D_f > 6 solves the artificial
-//! limits again for the healthy joints, D_f ≤ 6 releases them to their physical limits
-//! (eq. 34). The degraded arm is judged like the prevention strategy judges it: healthy
-//! joints at physical limits in release mode, at the limits in force in maintain mode; a CKPI
-//! value is the CI of the lock angle within the sweep of the failed joint over its physical
-//! range (the lock angle replaces the nearest sweep angle, so m stays the same).
+//! A [`CopingState`] is the arm as it is (failed joints locked) with the limits in force:
+//! with D_f > 6 the prevention strategy's artificial limits (eq. 33), otherwise the physical
+//! limits (eq. 34). [`coping_step`] takes a state and one failure event to the outcome of
+//! that event and the next state: a `Locked` event locks the joint where it is (a warning is
+//! recorded when that lies outside its range in force); a `FreeSwinging` event is treated by
+//! locking the joint at its optimal lock angle; then the limits in force are solved again for
+//! the healthy joints. [`cope`] folds the step over a scenario, and the failure-tolerance map
+//! ([`crate::planning::tolerance_map`]) enumerates it over every failure.
+//!
+//! The degraded arm is judged like the prevention strategy judges it: healthy joints at
+//! physical limits in release mode, at the limits in force in maintain mode. The value of a
+//! locked joint is read from the sweep of that joint over its physical range, with the lock
+//! angle in place of the nearest sweep angle (so a CKPI keeps its m). When the artificial
+//! limits a state calls for cannot be solved, the state runs on physical limits and says why.
 
-use crate::ckpi::CostTransform;
+use crate::criterion::Criterion;
 use crate::error::{Error, Result};
 use crate::freeswing::optimal_lock_angle;
-use crate::limits::{artificial_limits, reference_value, Criterion, LimitsOptions, LimitsResult, Measure, Method, Mode};
+use crate::limits::{artificial_limits, LimitsResult};
 use crate::model::{JointRange, Model};
-use crate::sampling::JointSamples;
-use crate::sweep::{sweep_angles, SweepCache};
-use crate::workspace::{EvalOptions, Evaluator};
+use crate::settings::{Mode, PreventionSettings, Settings, Task, DEFAULT_MAX_ITERATIONS, DEFAULT_TOLERANCE_DEG};
+use crate::sweep::sweep_angles;
+use crate::units::{deg, deg_opt, deg_vec, range_deg};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
+use std::sync::OnceLock;
 
 /// A failure of one joint.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 #[serde(tag = "kind", rename_all = "kebab-case")]
 pub enum FailureEvent {
     /// The joint loses its motion and stays at `angle` (radians).
-    Locked { joint: usize, angle: f64 },
+    Locked {
+        /// Chain number.
+        joint: usize,
+        /// Where it stays, radians.
+        #[serde(rename = "angle_deg", serialize_with = "deg")]
+        angle: f64,
+    },
     /// The joint loses its drive but keeps its brake; it came to rest at `stop` (radians).
-    FreeSwinging { joint: usize, stop: f64 },
+    FreeSwinging {
+        /// Chain number.
+        joint: usize,
+        /// Where it came to rest, radians.
+        #[serde(rename = "stop_deg", serialize_with = "deg")]
+        stop: f64,
+    },
 }
 
 impl FailureEvent {
+    /// Chain number of the failed joint.
     pub fn joint(&self) -> usize {
         match *self {
             FailureEvent::Locked { joint, .. } | FailureEvent::FreeSwinging { joint, .. } => joint,
         }
     }
+
+    /// `locked` or `free-swinging`.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            FailureEvent::Locked { .. } => "locked",
+            FailureEvent::FreeSwinging { .. } => "free-swinging",
+        }
+    }
+
+    /// The given lock angle, or the free-swinging joint's stop angle (radians).
+    pub fn angle(&self) -> f64 {
+        match *self {
+            FailureEvent::Locked { angle, .. } => angle,
+            FailureEvent::FreeSwinging { stop, .. } => stop,
+        }
+    }
 }
 
-/// A coping scenario: the task requirement, the prevention settings and the failures.
+/// A coping scenario: the task, the prevention settings, the sweep step and the failures.
 #[derive(Clone, Debug)]
 pub struct Scenario {
-    pub criterion: Criterion,
-    pub mode: Mode,
+    /// The task requirement and mode.
+    pub task: Task,
+    /// How the artificial limits are solved.
+    pub prevention: PreventionSettings,
+    /// Δq of the scenario's sweeps, radians.
     pub step: f64,
-    pub tolerance: f64,
-    pub max_iterations: usize,
+    /// Relative tie tolerance of the treatment strategy.
     pub tie_tolerance: f64,
+    /// The failures, in the order they happen.
     pub events: Vec<FailureEvent>,
 }
 
@@ -81,17 +119,18 @@ impl Scenario {
         let raw: RawScenario = toml::from_str(text)
             .map_err(|e| Error::Parse { path: path.to_path_buf(), message: e.to_string().trim_end().replace('\n', " ") })?;
         let criterion = Criterion::parse(&raw.criterion).map_err(|e| Error::invalid(&file, "criterion", &raw.criterion, e.to_string()))?;
-        if criterion.threshold.is_none() {
-            return Err(Error::invalid(&file, "criterion", &raw.criterion, "the task requirement needs a threshold, e.g. ckpi:0.006"));
-        }
         let mode = Mode::parse(&raw.mode).map_err(|_| Error::invalid(&file, "mode", &raw.mode, "expected \"release\" or \"maintain\""))?;
-        if !(raw.step.is_finite() && raw.step > 0.0) {
-            return Err(Error::invalid(&file, "step", raw.step, "must be a positive number of degrees"));
-        }
-        let tolerance = raw.tolerance.unwrap_or(1.0);
-        if !(tolerance.is_finite() && tolerance >= 0.0) {
-            return Err(Error::invalid(&file, "tolerance", tolerance, "must be a non-negative number of degrees"));
-        }
+        let task = Task::new(criterion, mode);
+        task.validate().map_err(|e| e.in_context(&file))?;
+        let prevention = PreventionSettings {
+            tolerance: raw.tolerance.unwrap_or(DEFAULT_TOLERANCE_DEG).to_radians(),
+            max_iterations: raw.max_iterations.unwrap_or(DEFAULT_MAX_ITERATIONS),
+            ..Default::default()
+        };
+        prevention.validate().map_err(|e| e.in_context(&file))?;
+        let tie_tolerance = raw.tie_tolerance.unwrap_or(crate::settings::DEFAULT_TIE_TOLERANCE);
+        // The scenario's own settings are checked as every setting is.
+        Settings { step: raw.step.to_radians(), tie_tolerance, ..Default::default() }.validate().map_err(|e| e.in_context(&file))?;
         let mut seen = Vec::new();
         let mut events = Vec::new();
         for (k, e) in raw.events.iter().enumerate() {
@@ -127,221 +166,251 @@ impl Scenario {
                 other => return Err(Error::invalid(ctx, "kind", format!("\"{other}\""), "expected \"locked\" or \"free-swinging\"")),
             });
         }
-        Ok(Scenario {
-            criterion,
-            mode,
-            step: raw.step.to_radians(),
-            tolerance: tolerance.to_radians(),
-            max_iterations: raw.max_iterations.unwrap_or(10),
-            tie_tolerance: raw.tie_tolerance.unwrap_or(crate::freeswing::TIE_TOLERANCE),
-            events,
-        })
+        Ok(Scenario { task, prevention, step: raw.step.to_radians(), tie_tolerance, events })
+    }
+
+    /// `base` with the scenario's Δq and tie tolerance.
+    pub fn settings(&self, base: &Settings) -> Settings {
+        Settings { step: self.step, tie_tolerance: self.tie_tolerance, ..base.clone() }
     }
 }
 
-/// Limits of one joint at some state.
+/// The arm as it is after the failures so far, with the limits in force.
+#[derive(Clone, Debug)]
+pub struct CopingState {
+    /// The arm with its failed joints locked.
+    pub model: Model,
+    /// The limits in force of its moving joints (in `model.joints` order).
+    pub limits: Vec<JointRange>,
+    /// The solved artificial limits, when they are in force.
+    pub prevention: Option<LimitsResult>,
+    /// Why the artificial limits the strategy calls for are not in force.
+    pub note: Option<String>,
+    /// How this run solves artificial limits; `None` runs on physical limits throughout.
+    pub strategy: Option<PreventionSettings>,
+    threshold: OnceLock<f64>,
+}
+
+impl CopingState {
+    /// The state of `model` (healthy or with joints already locked): artificial limits for
+    /// `task` when `strategy` is given and D_f > 6, physical limits otherwise, or when the
+    /// artificial limits cannot be solved (then `note` says why).
+    pub fn new(model: Model, task: &Task, strategy: Option<PreventionSettings>, settings: &Settings) -> Result<CopingState> {
+        let (mut limits, mut prevention, mut note) = (model.physical_limits(), None, None);
+        if let Some(p) = strategy.filter(|_| model.dof() > 6) {
+            match artificial_limits(&model, task, &p, settings) {
+                Ok(r) => {
+                    limits = r.limits.clone();
+                    prevention = Some(r);
+                }
+                Err(Error::Cancelled) => return Err(Error::Cancelled),
+                Err(e) => note = Some(e.to_string()),
+            }
+        }
+        Ok(CopingState { model, limits, prevention, note, strategy, threshold: OnceLock::new() })
+    }
+
+    /// Whether artificial limits are in force.
+    pub fn artificial(&self) -> bool {
+        self.prevention.is_some()
+    }
+
+    /// The task's threshold in this state (a ratio is resolved against this arm under its
+    /// limits in force); the same for every joint that may fail next.
+    pub fn threshold(&self, task: &Task, settings: &Settings) -> Result<f64> {
+        if let Some(t) = self.threshold.get() {
+            return Ok(*t);
+        }
+        let t = settings.threshold(&self.model, &self.limits, &task.criterion)?;
+        Ok(*self.threshold.get_or_init(|| t))
+    }
+
+    /// The ranges the healthy joints are judged over after a failure: physical limits in
+    /// release mode, the limits in force in maintain mode.
+    pub fn judged_ranges(&self, mode: Mode) -> Vec<JointRange> {
+        match mode {
+            Mode::Release => self.model.physical_limits(),
+            Mode::Maintain => self.limits.clone(),
+        }
+    }
+
+    /// What the state looks like in a report.
+    pub fn summary(&self) -> StateSummary {
+        StateSummary {
+            moving_joints: self.model.dof(),
+            limits: self.model.joints.iter().zip(&self.limits).map(|(j, r)| JointState { joint: j.number, limits: *r }).collect(),
+            artificial_limits: self.artificial(),
+            note: self.note.clone(),
+        }
+    }
+}
+
+/// Limits of one joint in some state.
 #[derive(Clone, Debug, Serialize)]
 pub struct JointState {
+    /// Chain number.
     pub joint: usize,
+    /// Its range in force.
+    #[serde(rename = "limits_deg", serialize_with = "range_deg")]
     pub limits: JointRange,
 }
 
-/// The state after the start or after one event.
+/// A state as reported.
+#[derive(Clone, Debug, Serialize)]
+pub struct StateSummary {
+    /// D_f.
+    pub moving_joints: usize,
+    /// The limits in force.
+    pub limits: Vec<JointState>,
+    /// Whether they are artificial (D_f > 6 and solved) or physical.
+    pub artificial_limits: bool,
+    /// Why artificial limits the strategy calls for are not in force.
+    pub note: Option<String>,
+}
+
+/// The outcome of one failure event.
+#[derive(Clone, Debug, Serialize)]
+pub struct StepOutcome {
+    /// The event.
+    pub event: FailureEvent,
+    /// The angle the failed joint is locked at, radians.
+    #[serde(rename = "lock_angle_deg", serialize_with = "deg")]
+    pub lock_angle: f64,
+    /// The criterion's value of the degraded arm.
+    pub value: f64,
+    /// The threshold in force.
+    pub threshold: f64,
+    /// Whether the value meets the threshold.
+    pub pass: bool,
+    /// Locked events: the worst value over lock angles inside the range in force.
+    pub worst_within_limits: Option<f64>,
+    /// Locked events: the worst value over the whole sweep, what the arm would risk without
+    /// artificial limits, and where.
+    pub worst_without_limits: Option<f64>,
+    /// Where `worst_without_limits` lies, radians.
+    #[serde(rename = "worst_without_limits_angle_deg", serialize_with = "deg_opt")]
+    pub worst_without_limits_angle: Option<f64>,
+    /// Free-swinging events: the angles tied with the best.
+    #[serde(rename = "tied_deg", serialize_with = "deg_vec")]
+    pub tied: Vec<f64>,
+    /// Anything the operator should know.
+    pub warnings: Vec<String>,
+    /// The failed joint's sweep that judged the event: lock angles (radians)…
+    #[serde(rename = "angles_deg", serialize_with = "deg_vec")]
+    pub angles: Vec<f64>,
+    /// …and the criterion's value at each.
+    pub values: Vec<f64>,
+}
+
+/// One failure event of a coping run: its outcome and the state it leaves.
 #[derive(Clone, Debug, Serialize)]
 pub struct CopingStep {
-    pub event: Option<FailureEvent>,
-    /// D_f after the event.
-    pub moving_joints: usize,
-    pub limits: Vec<JointState>,
-    /// Whether the limits in force are artificial (D_f > 6) or physical.
-    pub artificial: bool,
-    /// The angle the failed joint is locked at (radians).
-    pub lock_angle: Option<f64>,
-    pub value: Option<f64>,
-    pub threshold: Option<f64>,
-    pub pass: Option<bool>,
-    /// Locked events with a CKPI criterion: the worst value inside the range in force, and
-    /// over the whole physical range (what the arm would risk without artificial limits).
-    pub worst_within_limits: Option<f64>,
-    pub worst_without_limits: Option<f64>,
-    pub warnings: Vec<String>,
-    #[serde(skip)]
-    pub prevention: Option<LimitsResult>,
-    /// The failed joint's sweep (angles, values) that judged the event.
-    pub curve: Option<(Vec<f64>, Vec<f64>)>,
+    /// What the event did.
+    #[serde(flatten)]
+    pub outcome: StepOutcome,
+    /// The state after it.
+    pub after: StateSummary,
 }
 
 /// The whole run of the coping strategy.
 #[derive(Clone, Debug, Serialize)]
 pub struct CopingReport {
-    pub initial: CopingStep,
+    /// The task requirement.
+    pub criterion: String,
+    /// Release or maintain.
+    pub mode: Mode,
+    /// Δq of the sweeps, radians.
+    #[serde(rename = "step_deg", serialize_with = "deg")]
+    pub step: f64,
+    /// The state before the first failure.
+    pub initial: StateSummary,
+    /// One entry per event.
     pub events: Vec<CopingStep>,
 }
 
-/// Settings shared by every step.
-#[derive(Clone, Debug)]
-pub struct CopingOptions {
-    pub eval: EvalOptions,
-    pub transform: CostTransform,
-}
-
-fn limits_in_force(
-    model: &Model,
-    sc: &Scenario,
-    samples: &JointSamples,
-    o: &CopingOptions,
-    cache: &SweepCache,
-    progress: &(dyn Fn(&str) + Sync),
-) -> Result<(Vec<JointRange>, Option<LimitsResult>)> {
-    if model.dof() > 6 {
-        let lo = LimitsOptions {
-            criterion: sc.criterion,
-            mode: sc.mode,
-            method: Method::Auto,
-            step: sc.step,
-            tolerance: sc.tolerance,
-            max_iterations: sc.max_iterations,
-            transform: o.transform,
-            eval: o.eval.clone(),
-        };
-        let r = artificial_limits(model, samples, &lo, cache, progress)?;
-        Ok((r.limits.clone(), Some(r)))
-    } else {
-        Ok((model.physical_limits(), None))
-    }
-}
-
-fn states(model: &Model, limits: &[JointRange]) -> Vec<JointState> {
-    model.joints.iter().zip(limits).map(|(j, r)| JointState { joint: j.number, limits: *r }).collect()
-}
-
-/// Runs the coping strategy over `scenario` from the healthy `model`, with sweeps from
-/// `cache`.
-pub fn cope(
-    model: &Model,
-    scenario: &Scenario,
-    samples: &JointSamples,
-    o: &CopingOptions,
-    cache: &SweepCache,
-    progress: &(dyn Fn(&str) + Sync),
-) -> Result<CopingReport> {
-    cope_from(model, scenario, samples, o, None, cache, progress)
-}
-
-/// Like [`cope`], starting from artificial limits already solved for the healthy arm with the
-/// scenario's criterion and mode (used only when D_f > 6, as the strategy prescribes).
-pub fn cope_from(
-    model: &Model,
-    scenario: &Scenario,
-    samples: &JointSamples,
-    o: &CopingOptions,
-    initial: Option<LimitsResult>,
-    cache: &SweepCache,
-    progress: &(dyn Fn(&str) + Sync),
-) -> Result<CopingReport> {
-    let crit = &scenario.criterion;
-    let eval = crit.eval_options(&o.eval);
-    let (mut limits, prevention) = match initial {
-        Some(r) if model.dof() > 6 => (r.limits.clone(), Some(r)),
-        _ => limits_in_force(model, scenario, samples, o, cache, progress)?,
-    };
-    let initial = CopingStep {
-        event: None,
-        moving_joints: model.dof(),
-        limits: states(model, &limits),
-        artificial: prevention.is_some(),
-        lock_angle: None,
-        value: None,
-        threshold: None,
-        pass: None,
+/// The coping step: the outcome of `event` in `state` and the state it leaves.
+pub fn coping_step(state: &CopingState, event: &FailureEvent, task: &Task, settings: &Settings) -> Result<(StepOutcome, CopingState)> {
+    settings.cancel.check()?;
+    let crit = &task.criterion;
+    let current = &state.model;
+    let i = current.check_moving(event.joint(), "event")?;
+    let joint = &current.joints[i];
+    let judged = state.judged_ranges(task.mode);
+    let threshold = state.threshold(task, settings)?;
+    let mut outcome = StepOutcome {
+        event: *event,
+        lock_angle: event.angle(),
+        value: f64::NAN,
+        threshold,
+        pass: false,
         worst_within_limits: None,
         worst_without_limits: None,
+        worst_without_limits_angle: None,
+        tied: vec![],
         warnings: vec![],
-        prevention,
-        curve: None,
+        angles: vec![],
+        values: vec![],
     };
-    let mut current = model.clone();
-    let mut steps = Vec::new();
-    for ev in &scenario.events {
-        progress(&format!("event: J{}", ev.joint()));
-        let i = current.check_moving(ev.joint(), "event")?;
-        let joint = &current.joints[i];
-        // Ranges of the healthy joints while judging the degraded arm.
-        let judged: Vec<JointRange> = match scenario.mode {
-            Mode::Release => current.physical_limits(),
-            Mode::Maintain => limits.clone(),
-        };
-        let reference = if crit.is_ratio() { reference_value(&current, &limits, samples, crit, &o.eval) } else { f64::NAN };
-        let threshold = crit.threshold_value(|| reference).expect("scenario criteria have thresholds");
-        let mut warnings = Vec::new();
-        let (lock_angle, value, worst_in, worst_all, curve) = match *ev {
-            FailureEvent::Locked { angle, .. } => {
-                let range = limits[i];
-                if !range.contains(angle) {
-                    warnings.push(format!(
-                        "J{} locked at {:.2}°, outside its limits in force [{:.2}°, {:.2}°]",
-                        joint.number,
-                        angle.to_degrees(),
-                        range.degrees()[0],
-                        range.degrees()[1]
-                    ));
-                }
-                match crit.measure {
-                    Measure::Index(s) => {
-                        let others: Vec<JointRange> = judged.iter().enumerate().filter(|(k, _)| *k != i).map(|(_, r)| *r).collect();
-                        let degraded = current.locked_at(joint.number, angle)?;
-                        let v = s.value(&Evaluator::new().evaluate(&degraded, &others, samples, &eval));
-                        (angle, v, None, None, None)
-                    }
-                    Measure::Ckpi => {
-                        let mut angles = sweep_angles(joint.limits, scenario.step);
-                        let near =
-                            (0..angles.len()).min_by(|&a, &b| (angles[a] - angle).abs().total_cmp(&(angles[b] - angle).abs())).unwrap();
-                        angles[near] = angle;
-                        let sw = cache.sweep_at(&current, &judged, joint.number, angles, samples, &eval)?;
-                        let values = crit.sweep_values(&sw, o.transform);
-                        let worst = |r: JointRange| crit.worst_inside(&sw.angles, &values, r).map(|j| values[j]);
-                        // Without limits: every angle, the lock angle too (it may lie outside the physical range).
-                        let (w_in, w_all) = (worst(range), worst(JointRange { min: f64::NEG_INFINITY, max: f64::INFINITY }));
-                        (angle, values[near], w_in, w_all, Some((sw.angles.clone(), values)))
-                    }
-                }
-            }
-            FailureEvent::FreeSwinging { stop, .. } => {
-                let r = optimal_lock_angle(
-                    &current,
-                    &judged,
+    match *event {
+        FailureEvent::Locked { angle, .. } => {
+            let range = state.limits[i];
+            if !range.contains(angle) {
+                outcome.warnings.push(format!(
+                    "J{} locked at {:.2}°, outside its limits in force [{:.2}°, {:.2}°]",
                     joint.number,
-                    stop,
-                    crit,
-                    scenario.step,
-                    samples,
-                    &o.eval,
-                    o.transform,
-                    scenario.tie_tolerance,
-                    cache,
-                )?;
-                (r.lock_angle, r.value, None, None, Some((r.angles, r.values)))
+                    angle.to_degrees(),
+                    range.degrees()[0],
+                    range.degrees()[1]
+                ));
             }
-        };
-        current = current.locked_at(ev.joint(), lock_angle)?;
-        let (next, prevention) = limits_in_force(&current, scenario, samples, o, cache, progress)?;
-        limits = next;
-        steps.push(CopingStep {
-            event: Some(*ev),
-            moving_joints: current.dof(),
-            limits: states(&current, &limits),
-            artificial: prevention.is_some(),
-            lock_angle: Some(lock_angle),
-            value: Some(value),
-            threshold: Some(threshold),
-            pass: Some(crit.satisfied(value, threshold)),
-            worst_within_limits: worst_in,
-            worst_without_limits: worst_all,
-            warnings,
-            prevention,
-            curve,
-        });
+            let mut angles = sweep_angles(joint.limits, settings.step);
+            let near = (0..angles.len())
+                .min_by(|&a, &b| (angles[a] - angle).abs().total_cmp(&(angles[b] - angle).abs()))
+                .ok_or_else(|| Error::invalid("event", "joint", joint.number, "the joint's sweep has no lock angle"))?;
+            angles[near] = angle;
+            let sw = settings.sweep_at(current, &judged, joint.number, angles, crit)?;
+            let values = sw.values(crit, settings.transform);
+            // Without limits: every angle, the lock angle too (it may lie outside the physical range).
+            let everywhere = JointRange { min: f64::NEG_INFINITY, max: f64::INFINITY };
+            let worst_all = crit.worst_inside(&sw.angles, &values, everywhere);
+            outcome.worst_within_limits = crit.worst_inside(&sw.angles, &values, range).map(|j| values[j]);
+            outcome.worst_without_limits = worst_all.map(|j| values[j]);
+            outcome.worst_without_limits_angle = worst_all.map(|j| sw.angles[j]);
+            outcome.value = values[near];
+            outcome.angles = sw.angles.clone();
+            outcome.values = values;
+        }
+        FailureEvent::FreeSwinging { stop, .. } => {
+            let r = optimal_lock_angle(current, &judged, joint.number, stop, crit, settings)?;
+            outcome.lock_angle = r.lock_angle;
+            outcome.value = r.value;
+            outcome.tied = r.tied;
+            outcome.angles = r.angles;
+            outcome.values = r.values;
+        }
     }
-    Ok(CopingReport { initial, events: steps })
+    outcome.pass = crit.satisfied(outcome.value, threshold);
+    let next = CopingState::new(current.locked_at(joint.number, outcome.lock_angle)?, task, state.strategy, settings)?;
+    if let Some(n) = &next.note {
+        outcome.warnings.push(format!("the artificial limits could not be solved; the arm runs on its physical limits: {n}"));
+    }
+    Ok((outcome, next))
+}
+
+/// Runs the coping strategy over `scenario` from `model`, with the scenario's Δq and tie
+/// tolerance on top of `settings`.
+pub fn cope(model: &Model, scenario: &Scenario, settings: &Settings) -> Result<CopingReport> {
+    let settings = scenario.settings(settings);
+    settings.validate()?;
+    scenario.task.validate()?;
+    let mut state = CopingState::new(model.clone(), &scenario.task, Some(scenario.prevention), &settings)?;
+    let initial = state.summary();
+    let mut events = Vec::new();
+    for ev in &scenario.events {
+        settings.progress.step(&format!("event: J{}", ev.joint()));
+        let (outcome, next) = coping_step(&state, ev, &scenario.task, &settings)?;
+        events.push(CopingStep { outcome, after: next.summary() });
+        state = next;
+    }
+    Ok(CopingReport { criterion: scenario.task.criterion.to_string(), mode: scenario.task.mode, step: settings.step, initial, events })
 }

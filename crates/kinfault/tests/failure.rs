@@ -3,12 +3,14 @@
 mod common;
 use common::{example, shell};
 use kinfault::ckpi::{ckpi, CostTransform};
+use kinfault::criterion::Criterion;
 use kinfault::freeswing::{choose_lock_angle, optimal_lock_angle};
-use kinfault::limits::{admissible_runs, artificial_limits, Criterion, LimitsOptions, Method, Mode};
-use kinfault::model::preset;
+use kinfault::limits::{admissible_runs, artificial_limits};
+use kinfault::model::{preset, Model};
 use kinfault::sampling::JointSamples;
-use kinfault::strategy::{cope, CopingOptions, Scenario};
-use kinfault::sweep::{sweep, sweep_angles, Invariance, SweepCache};
+use kinfault::settings::{Method, Mode, PreventionSettings, Settings, Task};
+use kinfault::strategy::{cope, Scenario};
+use kinfault::sweep::{sweep, sweep_angles, Invariance, SweepQuery};
 use kinfault::workspace::{EvalOptions, Evaluator};
 use kinfault::JointRange;
 use std::path::Path;
@@ -32,8 +34,7 @@ fn sweep_angles_cover_one_turn_once() {
 fn sweep_follows_the_locked_elbow_thin_shell() {
     let m = example("spherical-6r.toml");
     let s = JointSamples::new(6, 100_000, 1);
-    let sw = sweep(&m, &m.physical_limits(), 3, JointRange::from_degrees(-90.0, 90.0), 30f64.to_radians(), &s, &EvalOptions::volume_only())
-        .unwrap();
+    let sw = sweep(&query(&m, 3, &s, &EvalOptions::volume_only()), JointRange::from_degrees(-90.0, 90.0), 30f64.to_radians()).unwrap();
     for (a, r) in sw.angles.iter().zip(&sw.results) {
         let rho = (1.64 + 1.6 * a.sin()).sqrt();
         let exact = shell(rho - 0.3, rho + 0.3);
@@ -72,8 +73,7 @@ fn entropy_method_on_a_hand_computed_table() {
 fn ckpi_of_a_real_sweep_sums_to_one() {
     let m = preset("ssrms-5m").unwrap();
     let s = JointSamples::new(7, 5_000, 2);
-    let sw = sweep(&m, &m.physical_limits(), 4, JointRange::from_degrees(-180.0, 180.0), 30f64.to_radians(), &s, &EvalOptions::default())
-        .unwrap();
+    let sw = sweep(&query(&m, 4, &s, &EvalOptions::default()), JointRange::from_degrees(-180.0, 180.0), 30f64.to_radians()).unwrap();
     for t in [CostTransform::Reciprocal, CostTransform::Flip] {
         let c = sw.ckpi(t);
         assert!((c.weights.iter().sum::<f64>() - 1.0).abs() < 1e-12);
@@ -104,25 +104,32 @@ fn worst_inside_respects_the_range_the_direction_and_ties() {
     assert_eq!(cost.worst_inside(&angles, &values, JointRange::new(5.0, 6.0)), None);
 }
 
-fn limits_opts(spec: &str, mode: Mode, method: Method, step: f64) -> LimitsOptions {
-    LimitsOptions {
-        criterion: Criterion::parse(spec).unwrap(),
-        mode,
-        method,
-        step: step.to_radians(),
-        tolerance: step.to_radians(),
-        max_iterations: 10,
-        transform: CostTransform::Reciprocal,
-        eval: EvalOptions::default(),
-    }
+/// A sweep of `joint` over the physical limits of the others.
+fn query<'a>(m: &'a Model, joint: usize, samples: &'a JointSamples, eval: &'a EvalOptions) -> SweepQuery<'a> {
+    // The ranges live as long as the model: a leaked vector is fine in a test.
+    let ranges: &'a [JointRange] = Box::leak(m.physical_limits().into_boxed_slice());
+    SweepQuery { model: m, ranges, joint, samples, eval }
+}
+
+/// The artificial limits of `m` for `spec` at Δq = ν = `step` degrees, on `n` samples of `seed`.
+fn limits(
+    m: &Model,
+    spec: &str,
+    mode: Mode,
+    method: Method,
+    step: f64,
+    n: usize,
+    seed: u64,
+) -> kinfault::Result<kinfault::limits::LimitsResult> {
+    let task = Task::new(Criterion::parse(spec).unwrap(), mode);
+    let prevention = PreventionSettings { method, tolerance: step.to_radians(), max_iterations: 10 };
+    artificial_limits(m, &task, &prevention, &Settings { samples: n, seed, step: step.to_radians(), ..Default::default() })
 }
 
 #[test]
 fn volume_limits_on_ssrms_5m() {
     let m = preset("ssrms-5m").unwrap();
-    let s = JointSamples::new(7, 30_000, 3);
-    let o = limits_opts("volume:1500", Mode::Release, Method::Auto, 3.0);
-    let r = artificial_limits(&m, &s, &o, &SweepCache::new(), &|_| {}).unwrap();
+    let r = limits(&m, "volume:1500", Mode::Release, Method::Auto, 3.0, 30_000, 3).unwrap();
     assert_eq!(r.method, Method::SinglePass);
     for j in &r.joints {
         if j.joint == 1 || j.joint == 7 {
@@ -136,7 +143,7 @@ fn volume_limits_on_ssrms_5m() {
             }
         }
         if !j.full_range {
-            let step = o.step;
+            let step = 3f64.to_radians();
             for edge in [j.limits.min - step, j.limits.max + step] {
                 if let Some(k) = j.angles.iter().position(|a| (a - edge).abs() < 1e-9) {
                     assert!(j.values[k] < 1500.0);
@@ -148,17 +155,16 @@ fn volume_limits_on_ssrms_5m() {
     for n in [2usize, 4] {
         let l = r.limits[n - 1];
         assert!(l.width() < std::f64::consts::TAU * 0.9);
-        assert!((l.min + l.max).abs() <= 2.0 * o.step + 1e-9, "J{n}: {:?}", l.degrees());
+        assert!((l.min + l.max).abs() <= 2.0 * 3f64.to_radians() + 1e-9, "J{n}: {:?}", l.degrees());
     }
     // Where Table 3 says one pass is exact, the iteration agrees with it.
-    let it =
-        artificial_limits(&m, &s, &limits_opts("volume:1500", Mode::Release, Method::Iterative, 3.0), &SweepCache::new(), &|_| {}).unwrap();
+    let it = limits(&m, "volume:1500", Mode::Release, Method::Iterative, 3.0, 30_000, 3).unwrap();
     assert_eq!(it.limits, r.limits);
     assert_eq!(it.converged, Some(true));
     assert_eq!(it.iterations, 2);
     // Ratio and maintain cases converge in a few passes.
     for (spec, mode) in [("volume-ratio:0.4", Mode::Release), ("volume:1500", Mode::Maintain)] {
-        let r = artificial_limits(&m, &s, &limits_opts(spec, mode, Method::Auto, 3.0), &SweepCache::new(), &|_| {}).unwrap();
+        let r = limits(&m, spec, mode, Method::Auto, 3.0, 30_000, 3).unwrap();
         assert_eq!(r.method, Method::Iterative);
         // The ratio case oscillates with shrinking amplitude (V̂ moves with the limits).
         assert!(r.iterations <= 8, "{spec} {mode:?}: {} passes", r.iterations);
@@ -170,8 +176,7 @@ fn volume_limits_on_ssrms_5m() {
 #[test]
 fn maintain_ratio_reports_the_infeasible_joint() {
     let m = preset("ssrms-5m").unwrap();
-    let s = JointSamples::new(7, 30_000, 3);
-    match artificial_limits(&m, &s, &limits_opts("volume-ratio:0.4", Mode::Maintain, Method::Auto, 3.0), &SweepCache::new(), &|_| {}) {
+    match limits(&m, "volume-ratio:0.4", Mode::Maintain, Method::Auto, 3.0, 30_000, 3) {
         Ok(r) => assert!(r.iterations <= 8),
         Err(e) => {
             let e = e.to_string();
@@ -183,55 +188,40 @@ fn maintain_ratio_reports_the_infeasible_joint() {
 #[test]
 fn unreachable_threshold_is_a_clear_error() {
     let m = preset("ssrms-5m").unwrap();
-    let s = JointSamples::new(7, 5_000, 3);
-    let e = artificial_limits(&m, &s, &limits_opts("volume:1e9", Mode::Release, Method::Auto, 10.0), &SweepCache::new(), &|_| {})
-        .unwrap_err()
-        .to_string();
+    let e = limits(&m, "volume:1e9", Mode::Release, Method::Auto, 10.0, 5_000, 3).unwrap_err().to_string();
     assert!(e.contains("best value") && e.contains("suggested threshold"), "{e}");
 }
 
 #[test]
 fn invariant_joint_ties_everywhere_and_keeps_its_stop_angle() {
     let m = preset("ssrms-5m").unwrap();
-    let s = JointSamples::new(7, 5_000, 4);
     let stop = 37f64.to_radians();
     let c = Criterion::parse("volume").unwrap();
-    let r = optimal_lock_angle(
-        &m,
-        &m.physical_limits(),
-        1,
-        stop,
-        &c,
-        1f64.to_radians(),
-        &s,
-        &EvalOptions::default(),
-        CostTransform::Reciprocal,
-        1e-9,
-        &SweepCache::new(),
-    )
-    .unwrap();
+    let s = Settings { samples: 5_000, seed: 4, tie_tolerance: 1e-9, ..Default::default() };
+    let r = optimal_lock_angle(&m, &m.physical_limits(), 1, stop, &c, &s).unwrap();
     assert_eq!(r.tied.len(), 360);
     assert!((r.lock_angle - stop).abs() < 1e-9);
     // Nearest in travel among ties.
-    let (k, _) = choose_lock_angle(&[-1.0, 0.5, 2.0], &[3.0, 3.0, 3.0], 1.9, false, 0.0);
+    let (k, _) = choose_lock_angle(&[-1.0, 0.5, 2.0], &[3.0, 3.0, 3.0], 1.9, false, 0.0).unwrap();
     assert_eq!(k, 2);
+    // An empty sweep has no choice, rather than a panic.
+    assert!(choose_lock_angle(&[], &[], 0.0, false, 0.0).is_none());
 }
 
 #[test]
 fn paper_scenario_runs_end_to_end() {
     let m = preset("ssrms-5m").unwrap();
-    let s = JointSamples::new(7, 4_000, 5);
     let text = "criterion = \"ckpi:0.006\"\nmode = \"release\"\nstep = 15.0\n[[events]]\nkind = \"locked\"\njoint = 2\nangle = -15.0\n[[events]]\nkind = \"free-swinging\"\njoint = 6\nstop = 30.0\n";
     let sc = Scenario::from_toml(text, Path::new("s.toml"), &m).unwrap();
-    let o = CopingOptions { eval: EvalOptions::default(), transform: CostTransform::Reciprocal };
-    let r = cope(&m, &sc, &s, &o, &SweepCache::new(), &|_| {}).unwrap();
-    assert!(r.initial.artificial);
+    let r = cope(&m, &sc, &Settings { samples: 4_000, seed: 5, ..Default::default() }).unwrap();
+    assert!(r.initial.artificial_limits);
     assert_eq!(r.events.len(), 2);
-    assert_eq!(r.events[0].moving_joints, 6);
-    assert!(!r.events[0].artificial, "D_f = 6 releases the limits");
-    assert_eq!(r.events[1].moving_joints, 5);
-    assert!(r.events[1].lock_angle.is_some() && r.events[1].value.is_some());
-    assert!(r.events[0].worst_without_limits.unwrap() <= r.events[0].worst_within_limits.unwrap());
+    assert_eq!(r.events[0].after.moving_joints, 6);
+    assert!(!r.events[0].after.artificial_limits, "D_f = 6 releases the limits");
+    assert_eq!(r.events[1].after.moving_joints, 5);
+    assert!(r.events[1].outcome.value.is_finite());
+    let first = &r.events[0].outcome;
+    assert!(first.worst_without_limits.unwrap() <= first.worst_within_limits.unwrap());
 }
 
 #[test]
@@ -262,7 +252,7 @@ fn tool_roll_lock_changes_only_orientation_estimator_noise() {
     let m = preset("ssrms-5m").unwrap();
     let samples = JointSamples::new(m.chain_len, 20_000, 2);
     let opts = EvalOptions::default();
-    let sw = sweep(&m, &m.physical_limits(), 7, m.joints[6].limits, 60f64.to_radians(), &samples, &opts).unwrap();
+    let sw = sweep(&query(&m, 7, &samples, &opts), m.joints[6].limits, 60f64.to_radians()).unwrap();
     assert_eq!(sw.invariance, Invariance::ToolRoll);
     let others = &m.physical_limits()[..6];
     let at = |deg: f64| Evaluator::new().evaluate(&m.locked_at(7, deg.to_radians()).unwrap(), others, &samples, &opts);
@@ -286,7 +276,7 @@ fn tool_roll_lock_changes_only_orientation_estimator_noise() {
 fn structurally_singular_lock_ranks_last_in_the_ckpi() {
     let m = preset("ssrms-5m").unwrap();
     let samples = JointSamples::new(m.chain_len, 5000, 3);
-    let sw = sweep(&m, &m.physical_limits(), 4, m.joints[3].limits, 30f64.to_radians(), &samples, &EvalOptions::default()).unwrap();
+    let sw = sweep(&query(&m, 4, &samples, &EvalOptions::default()), m.joints[3].limits, 30f64.to_radians()).unwrap();
     assert_eq!(sw.angles[0], -std::f64::consts::PI);
     let folded = &sw.results[0];
     assert_eq!(folded.min_singular_value_mean, 0.0);

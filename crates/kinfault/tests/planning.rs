@@ -1,19 +1,14 @@
 //! Mission planning: the CKPI threshold from single-aspect requirements and the
 //! failure-tolerance map, checked against hand-computed tables and the coping strategy.
 
-use kinfault::ckpi::CostTransform;
-use kinfault::limits::{Criterion, Mode};
+use kinfault::criterion::Criterion;
 use kinfault::model::load;
-use kinfault::planning::{
-    derive_ckpi_threshold, qualifying_minimum, tolerance_map, Condition, FailureKind, SweepSettings, ToleranceMap, ToleranceOptions,
-};
-use kinfault::sampling::JointSamples;
-use kinfault::strategy::{cope, CopingOptions, FailureEvent, Scenario};
-use kinfault::sweep::SweepCache;
-use kinfault::workspace::EvalOptions;
+use kinfault::planning::{derive_ckpi_threshold, qualifying_minimum, tolerance_map, Condition, FailureKind, ToleranceMap};
+use kinfault::settings::{Mode, PreventionSettings, Settings, Task};
+use kinfault::strategy::{cope, FailureEvent, Scenario};
 
 fn cond(joint: usize, angle: f64, ckpi: f64, values: &[f64]) -> Condition {
-    Condition { joint, angle_deg: angle, ckpi, normalized_ckpi: ckpi * 4.0, values: values.to_vec() }
+    Condition { joint, angle: angle.to_radians(), ckpi, normalized_ckpi: ckpi * 4.0, values: values.to_vec() }
 }
 
 #[test]
@@ -33,70 +28,61 @@ fn derived_threshold_is_the_minimum_over_qualifying_conditions() {
     assert!(qualifying_minimum(&table, &[Criterion::parse("volume:5000").unwrap()], &[5000.0]).is_none());
 }
 
-fn settings(samples: &JointSamples, step_deg: f64) -> SweepSettings<'_> {
-    SweepSettings { samples, step: step_deg.to_radians(), eval: EvalOptions::default(), transform: CostTransform::Reciprocal }
+fn settings(samples: usize, step_deg: f64) -> Settings {
+    Settings { samples, seed: 5, step: step_deg.to_radians(), ..Default::default() }
 }
 
 #[test]
 fn threshold_command_matches_its_sweeps_and_refuses_impossible_requirements() {
     let m = load("ssrms-5m", None).unwrap();
-    let samples = JointSamples::new(m.chain_len, 3000, 5);
-    let s = settings(&samples, 30.0);
+    let s = settings(3000, 30.0);
     let reqs = [Criterion::parse("volume:1500").unwrap()];
-    let r = derive_ckpi_threshold(&m, &reqs, &s, &SweepCache::new(), &|_| {}).unwrap();
+    let r = derive_ckpi_threshold(&m, &reqs, &s).unwrap();
     assert_eq!(r.conditions, 7 * 12);
     let qualifying: Vec<&Condition> = r.table.iter().filter(|c| c.values[0] >= 1500.0).collect();
     assert_eq!(r.qualified, qualifying.len());
     let min = qualifying.iter().map(|c| c.ckpi).fold(f64::INFINITY, f64::min);
     assert_eq!(r.ckpi_threshold, min);
     assert!(r.attained_at.values[0] >= 1500.0);
-    let err =
-        derive_ckpi_threshold(&m, &[Criterion::parse("volume:1e9").unwrap()], &s, &SweepCache::new(), &|_| {}).unwrap_err().to_string();
+    let err = derive_ckpi_threshold(&m, &[Criterion::parse("volume:1e9").unwrap()], &s).unwrap_err().to_string();
     assert!(err.contains("volume:1000000000"), "{err}");
 }
 
-fn map(criterion: &str, depth: usize, samples: &JointSamples) -> ToleranceMap {
+fn prevention() -> PreventionSettings {
+    PreventionSettings { tolerance: 30f64.to_radians(), ..Default::default() }
+}
+
+fn map(criterion: &str, depth: usize, samples: usize) -> ToleranceMap {
     let m = load("ssrms-5m", None).unwrap();
-    let o = ToleranceOptions {
-        criterion: Criterion::parse(criterion).unwrap(),
-        mode: Mode::Release,
-        depth,
-        tolerance: 30f64.to_radians(),
-        max_iterations: 10,
-        tie_tolerance: kinfault::freeswing::TIE_TOLERANCE,
-    };
-    tolerance_map(&m, &o, &settings(samples, 30.0), &SweepCache::new(), &|_| {}).unwrap()
+    let task = Task::new(Criterion::parse(criterion).unwrap(), Mode::Release);
+    tolerance_map(&m, &task, &prevention(), depth, &settings(samples, 30.0)).unwrap()
 }
 
 #[test]
 fn depth_one_map_agrees_with_the_coping_strategy() {
     let m = load("ssrms-5m", None).unwrap();
-    let samples = JointSamples::new(m.chain_len, 3000, 5);
-    let t = map("volume:1500", 1, &samples);
+    let t = map("volume:1500", 1, 3000);
     assert_eq!(t.with_limits.sequences.len(), 14);
     for sq in &t.with_limits.sequences {
         let f = &sq.failures[0];
-        let angle = f.lock_angle_deg.to_radians();
+        let angle = f.lock_angle;
         let event = match f.kind {
             FailureKind::Locked => FailureEvent::Locked { joint: f.joint, angle },
             FailureKind::FreeSwinging => FailureEvent::FreeSwinging { joint: f.joint, stop: 0.0 },
         };
         let sc = Scenario {
-            criterion: Criterion::parse("volume:1500").unwrap(),
-            mode: Mode::Release,
+            task: Task::new(Criterion::parse("volume:1500").unwrap(), Mode::Release),
+            prevention: prevention(),
             step: 30f64.to_radians(),
-            tolerance: 30f64.to_radians(),
-            max_iterations: 10,
-            tie_tolerance: kinfault::freeswing::TIE_TOLERANCE,
+            tie_tolerance: kinfault::settings::DEFAULT_TIE_TOLERANCE,
             events: vec![event],
         };
-        let co = CopingOptions { eval: EvalOptions::default(), transform: CostTransform::Reciprocal };
-        let rep = cope(&m, &sc, &samples, &co, &SweepCache::new(), &|_| {}).unwrap();
-        let step = &rep.events[0];
-        assert!((step.lock_angle.unwrap() - angle).abs() < 1e-9, "J{} {:?}", f.joint, f.kind);
-        let v = step.value.unwrap();
-        assert!((v - f.value).abs() <= 1e-6 * v.abs(), "J{} {:?}: map {} vs cope {v}", f.joint, f.kind, f.value);
-        assert_eq!(step.pass.unwrap(), f.pass);
+        // One coping step serves both: the same lock, value and verdict, bit for bit.
+        let rep = cope(&m, &sc, &settings(3000, 30.0)).unwrap();
+        let step = &rep.events[0].outcome;
+        assert_eq!(step.lock_angle, angle, "J{} {:?}", f.joint, f.kind);
+        assert_eq!(step.value.to_bits(), f.value.to_bits(), "J{} {:?}: map {} vs cope {}", f.joint, f.kind, f.value, step.value);
+        assert_eq!(step.pass, f.pass);
     }
     // J1 only rotates the workspace: its worst lock and its best lock are worth the same.
     let j1: Vec<f64> = t.with_limits.sequences.iter().filter(|s| s.failures[0].joint == 1).map(|s| s.failures[0].value).collect();
@@ -113,16 +99,44 @@ fn depth_one_map_agrees_with_the_coping_strategy() {
 
 #[test]
 fn impossible_and_trivial_criteria() {
-    let m = load("ssrms-5m", None).unwrap();
-    let samples = JointSamples::new(m.chain_len, 2000, 5);
-    let none = map("volume:1e9", 2, &samples);
+    let none = map("volume:1e9", 2, 2000);
     assert!(none.with_limits.prevention_error.is_some());
     assert!(none.with_limits.sequences.iter().all(|s| !s.survives));
     assert_eq!(none.with_limits.double_survival, Some(0.0));
-    let all = map("volume:0", 2, &samples);
+    let all = map("volume:0", 2, 2000);
     assert!(all.with_limits.sequences.iter().all(|s| s.survives));
     assert_eq!(all.with_limits.single_survival, 1.0);
     // Every ordered pair of distinct joints, every combination of kinds.
     assert_eq!(all.with_limits.sequences.len(), 14 + 14 * 12);
     assert!(all.sweeps_reused > 0, "sequences that reach the same state share sweeps");
+}
+
+/// Where the prevention strategy cannot be solved, `cope` runs on physical limits and says
+/// why (as the map does), instead of stopping with an error.
+#[test]
+fn an_unsolvable_prevention_falls_back_to_physical_limits_with_a_warning() {
+    let m = load("ssrms-5m", None).unwrap();
+    let sc = Scenario {
+        task: Task::new(Criterion::parse("volume:1e9").unwrap(), Mode::Release),
+        prevention: prevention(),
+        step: 30f64.to_radians(),
+        tie_tolerance: 0.0,
+        events: vec![FailureEvent::Locked { joint: 2, angle: 0.0 }],
+    };
+    let r = cope(&m, &sc, &settings(2000, 30.0)).unwrap();
+    assert!(!r.initial.artificial_limits);
+    assert!(r.initial.note.as_deref().is_some_and(|n| n.contains("no lock angle meets")), "{:?}", r.initial.note);
+    assert!(!r.events[0].outcome.pass);
+    assert_eq!(r.initial.limits.iter().map(|l| l.limits).collect::<Vec<_>>(), m.physical_limits());
+}
+
+/// A cancelled run stops with `Error::Cancelled`, whichever analysis it is in.
+#[test]
+fn a_cancelled_run_stops() {
+    let m = load("ssrms-5m", None).unwrap();
+    let s = settings(2000, 30.0);
+    s.cancel.cancel();
+    let task = Task::new(Criterion::parse("ckpi:0.006").unwrap(), Mode::Release);
+    assert!(matches!(tolerance_map(&m, &task, &prevention(), 1, &s), Err(kinfault::Error::Cancelled)));
+    assert!(matches!(kinfault::limits::artificial_limits(&m, &task, &prevention(), &s), Err(kinfault::Error::Cancelled)));
 }

@@ -20,6 +20,10 @@ use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, Unit, UnitQuaternion
 use serde::Serialize;
 use std::path::Path;
 
+/// How far (radians) a range's width may be from a whole turn and still count as one: a
+/// micro-radian, so that ±π written with seven digits in a URDF still closes the circle.
+pub const FULL_TURN_TOLERANCE: f64 = 1e-6;
+
 /// A closed interval of joint travel in radians. Unwrapped: a range may exceed one turn.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct JointRange {
@@ -43,9 +47,16 @@ impl JointRange {
         self.max - self.min
     }
 
-    /// True when the range covers at least one full turn (within a micro-radian).
+    /// True when the range covers at least one full turn (within [`FULL_TURN_TOLERANCE`]).
     pub fn is_full_turn(&self) -> bool {
-        self.width() >= std::f64::consts::TAU - 1e-6
+        self.width() >= std::f64::consts::TAU - FULL_TURN_TOLERANCE
+    }
+
+    /// True when the range is exactly one turn (within [`FULL_TURN_TOLERANCE`]): its ends are
+    /// the same physical angle, so a sweep drops the end that repeats the start and a run of
+    /// admissible angles may wrap around.
+    pub fn is_one_turn(&self) -> bool {
+        (self.width() - std::f64::consts::TAU).abs() <= FULL_TURN_TOLERANCE
     }
 
     pub fn contains(&self, q: f64) -> bool {
@@ -210,6 +221,85 @@ impl Model {
     /// it, so every workspace is a solid of revolution about its axis (SPEC §2).
     pub fn is_axisymmetric(&self, ranges: &[JointRange]) -> bool {
         ranges.first().is_some_and(|r| r.is_full_turn())
+    }
+}
+
+/// One moving joint as reported.
+#[derive(Clone, Debug, Serialize)]
+pub struct JointSummary {
+    /// Chain number.
+    pub number: usize,
+    /// Name.
+    pub name: String,
+    /// Rotation axis in the joint frame.
+    pub axis: [f64; 3],
+    /// Origin offset from the previous frame, metres.
+    pub origin_xyz_m: [f64; 3],
+    /// Origin rotation from the previous frame, URDF roll-pitch-yaw in degrees.
+    pub origin_rpy_deg: [f64; 3],
+    /// Physical limits.
+    #[serde(rename = "limits_deg", serialize_with = "crate::units::range_deg")]
+    pub limits: JointRange,
+}
+
+/// A locked joint as reported.
+#[derive(Clone, Debug, Serialize)]
+pub struct LockSummary {
+    /// Chain number.
+    pub number: usize,
+    /// Name.
+    pub name: String,
+    /// Lock angle.
+    #[serde(rename = "angle_deg", serialize_with = "crate::units::deg")]
+    pub angle: f64,
+}
+
+/// A model's whole geometry as reported (`model show`, `results.json`).
+#[derive(Clone, Debug, Serialize)]
+pub struct ModelSummary {
+    /// Name.
+    pub name: String,
+    /// D_f.
+    pub dof: usize,
+    /// The moving joints.
+    pub joints: Vec<JointSummary>,
+    /// The locked joints, in the order they were locked.
+    pub locked: Vec<LockSummary>,
+    /// Tool offset from the last moving joint's frame, metres.
+    pub tool_xyz_m: [f64; 3],
+    /// Tool rotation, roll-pitch-yaw in degrees.
+    pub tool_rpy_deg: [f64; 3],
+}
+
+/// URDF roll-pitch-yaw of an isometry's rotation, degrees.
+pub fn rpy_degrees(iso: &Isometry3<f64>) -> [f64; 3] {
+    let (r, p, y) = iso.rotation.euler_angles();
+    [r.to_degrees(), p.to_degrees(), y.to_degrees()]
+}
+
+impl ModelSummary {
+    /// The summary of `model`.
+    pub fn of(model: &Model) -> Self {
+        let xyz = |v: &Vector3<f64>| [v.x, v.y, v.z];
+        ModelSummary {
+            name: model.name.clone(),
+            dof: model.dof(),
+            joints: model
+                .joints
+                .iter()
+                .map(|j| JointSummary {
+                    number: j.number,
+                    name: j.name.clone(),
+                    axis: xyz(&j.axis),
+                    origin_xyz_m: xyz(&j.origin.translation.vector),
+                    origin_rpy_deg: rpy_degrees(&j.origin),
+                    limits: j.limits,
+                })
+                .collect(),
+            locked: model.locked.iter().map(|l| LockSummary { number: l.number, name: l.name.clone(), angle: l.angle }).collect(),
+            tool_xyz_m: xyz(&model.tool.translation.vector),
+            tool_rpy_deg: rpy_degrees(&model.tool),
+        }
     }
 }
 

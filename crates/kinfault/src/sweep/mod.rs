@@ -12,6 +12,8 @@
 //! would differ only by how the fixed partition of SO(3) happens to cut the turned set).
 
 use crate::ckpi::{ckpi, Ckpi, CostTransform, CKPI_SUB_INDICES};
+use crate::control::CancelToken;
+use crate::criterion::{Criterion, Measure};
 use crate::error::{Error, Result};
 use crate::model::{JointRange, Model};
 use crate::sampling::JointSamples;
@@ -41,7 +43,7 @@ pub fn sweep_angles(range: JointRange, step: f64) -> Vec<f64> {
     };
     let mut angles: Vec<f64> = (0..=m).map(at).collect();
     angles.dedup_by(|a, b| (*a - *b).abs() < 1e-12);
-    if (width - TAU).abs() < 1e-9 && angles.len() > 1 {
+    if range.is_one_turn() && angles.len() > 1 {
         angles.pop();
     }
     angles
@@ -65,7 +67,8 @@ pub enum Invariance {
 pub struct Sweep {
     /// Chain number of the swept joint.
     pub joint: usize,
-    pub step: f64,
+    /// Lock angles, radians.
+    #[serde(rename = "angles_deg", serialize_with = "crate::units::deg_vec")]
     pub angles: Vec<f64>,
     pub results: Vec<WorkspaceResult>,
     pub invariance: Invariance,
@@ -77,8 +80,25 @@ impl Sweep {
         self.results.iter().map(|r| CKPI_SUB_INDICES.map(|s| s.value(r))).collect()
     }
 
+    /// The entropy-method table of the sweep (eqs. 16–20).
     pub fn ckpi(&self, transform: CostTransform) -> Ckpi {
         ckpi(&self.sub_index_table(), transform)
+    }
+
+    /// `criterion`'s value at every angle (raw CI_j for a constant CKPI threshold, m·CI_j for
+    /// a ratio).
+    pub fn values(&self, criterion: &Criterion, transform: CostTransform) -> Vec<f64> {
+        match criterion.measure {
+            Measure::Index(s) => self.results.iter().map(|r| s.value(r)).collect(),
+            Measure::Ckpi => {
+                let c = self.ckpi(transform);
+                if criterion.is_ratio() {
+                    c.normalized
+                } else {
+                    c.ci
+                }
+            }
+        }
     }
 }
 
@@ -93,21 +113,27 @@ pub fn invariance(model: &Model, i: usize) -> Invariance {
     Invariance::None
 }
 
-/// Sweeps joint `joint` (chain number) of `model` over `range` at `step` radians, with the
-/// other moving joints over `ranges` (indexed like `model.joints`; the swept joint's entry is
-/// ignored). Parallel over angles; the result does not depend on the thread count.
-pub fn sweep(
-    model: &Model,
-    ranges: &[JointRange],
-    joint: usize,
-    range: JointRange,
-    step: f64,
-    samples: &JointSamples,
-    opts: &EvalOptions,
-) -> Result<Sweep> {
-    let mut s = sweep_at(model, ranges, joint, checked_angles(range, step)?, samples, opts)?;
-    s.step = step;
-    Ok(s)
+/// What a sweep is over: joint `joint` (chain number) of `model` is locked at each angle, the
+/// other moving joints range over `ranges` (indexed like `model.joints`; the swept joint's
+/// entry is ignored), on `samples`, computing what `eval` asks for.
+#[derive(Clone, Copy, Debug)]
+pub struct SweepQuery<'a> {
+    /// The arm before the lock.
+    pub model: &'a Model,
+    /// Ranges of the moving joints.
+    pub ranges: &'a [JointRange],
+    /// Chain number of the swept joint.
+    pub joint: usize,
+    /// The joint samples every angle is evaluated on (common random numbers).
+    pub samples: &'a JointSamples,
+    /// What to compute.
+    pub eval: &'a EvalOptions,
+}
+
+/// Sweeps `q.joint` over `range` at `step` radians ([`sweep_angles`]). Parallel over angles;
+/// the result does not depend on the thread count.
+pub fn sweep(q: &SweepQuery, range: JointRange, step: f64) -> Result<Sweep> {
+    sweep_at(q, checked_angles(range, step)?, &CancelToken::new())
 }
 
 /// [`sweep_angles`] of a step given by the user.
@@ -118,17 +144,11 @@ fn checked_angles(range: JointRange, step: f64) -> Result<Vec<f64>> {
     Ok(sweep_angles(range, step))
 }
 
-/// Like [`sweep`], at explicit lock angles (radians).
-pub fn sweep_at(
-    model: &Model,
-    ranges: &[JointRange],
-    joint: usize,
-    angles: Vec<f64>,
-    samples: &JointSamples,
-    opts: &EvalOptions,
-) -> Result<Sweep> {
+/// Like [`sweep`], at explicit lock angles (radians); `cancel` is checked between blocks of
+/// angles.
+pub fn sweep_at(q: &SweepQuery, angles: Vec<f64>, cancel: &CancelToken) -> Result<Sweep> {
+    let SweepQuery { model, ranges, joint, samples, eval: opts } = *q;
     let i = model.check_moving(joint, "sweep")?;
-    let step = if angles.len() > 1 { angles[1] - angles[0] } else { 0.0 };
     let others: Vec<JointRange> = ranges.iter().enumerate().filter(|(k, _)| *k != i).map(|(_, r)| *r).collect();
     let inv = invariance(model, i);
     // Physical angles to evaluate: each distinct one once (or a single one if invariant).
@@ -150,6 +170,7 @@ pub fn sweep_at(
         let scratch: Vec<Mutex<GridScratch>> = (0..rayon::current_num_threads()).map(|_| Mutex::default()).collect();
         let mut results = Vec::with_capacity(distinct.len());
         for block in distinct.chunks(ANGLE_BLOCK) {
+            cancel.check()?;
             let points = &mut points[..block.len()];
             basis.fill_many(block, points);
             results.par_extend(points.par_iter().map(|p| {
@@ -163,7 +184,7 @@ pub fn sweep_at(
         vec![Evaluator::new().evaluate(&locked, &others, samples, opts)]
     };
     let results = slot_of.iter().map(|&s| evaluated[s].clone()).collect();
-    Ok(Sweep { joint, step, angles, results, invariance: inv })
+    Ok(Sweep { joint, angles, results, invariance: inv })
 }
 
 /// What a sweep depends on (for one healthy arm, named): the arm's locks (left out: those of
@@ -198,53 +219,24 @@ struct CacheInner {
     sweeps: HashMap<CacheKey, Arc<Sweep>>,
     /// Sweeps evaluated, and sweeps served.
     counts: (usize, usize),
+    samples: HashMap<(usize, usize, u64), Arc<JointSamples>>,
 }
 
 impl SweepCache {
+    /// An empty cache.
     pub fn new() -> Self {
         Self::default()
     }
 
     /// [`sweep`], evaluated once per distinct sweep.
-    #[allow(clippy::too_many_arguments)]
-    pub fn sweep(
-        &self,
-        model: &Model,
-        ranges: &[JointRange],
-        joint: usize,
-        range: JointRange,
-        step: f64,
-        samples: &JointSamples,
-        opts: &EvalOptions,
-    ) -> Result<Arc<Sweep>> {
-        self.get(model, ranges, joint, checked_angles(range, step)?, Some(step), samples, opts)
+    pub fn sweep(&self, q: &SweepQuery, range: JointRange, step: f64, cancel: &CancelToken) -> Result<Arc<Sweep>> {
+        self.sweep_at(q, checked_angles(range, step)?, cancel)
     }
 
     /// [`sweep_at`], evaluated once per distinct sweep.
-    pub fn sweep_at(
-        &self,
-        model: &Model,
-        ranges: &[JointRange],
-        joint: usize,
-        angles: Vec<f64>,
-        samples: &JointSamples,
-        opts: &EvalOptions,
-    ) -> Result<Arc<Sweep>> {
-        self.get(model, ranges, joint, angles, None, samples, opts)
-    }
-
-    #[allow(clippy::too_many_arguments)]
-    fn get(
-        &self,
-        model: &Model,
-        ranges: &[JointRange],
-        joint: usize,
-        angles: Vec<f64>,
-        step: Option<f64>,
-        samples: &JointSamples,
-        opts: &EvalOptions,
-    ) -> Result<Arc<Sweep>> {
-        let i = model.check_moving(joint, "sweep")?;
+    pub fn sweep_at(&self, q: &SweepQuery, angles: Vec<f64>, cancel: &CancelToken) -> Result<Arc<Sweep>> {
+        let model = q.model;
+        let i = model.check_moving(q.joint, "sweep")?;
         let first = model.joints[0].number;
         let mut locks: Vec<(usize, u64)> =
             model.locked.iter().filter(|l| l.number > first && !l.tool_roll).map(|l| (l.number, l.angle.to_bits())).collect();
@@ -253,11 +245,11 @@ impl SweepCache {
             arm: (model.name.clone(), model.chain_len),
             moving: model.joints.iter().map(|j| j.number).collect(),
             locks,
-            ranges: ranges.iter().enumerate().filter(|(k, _)| *k != i).map(|(_, r)| (r.min.to_bits(), r.max.to_bits())).collect(),
-            joint,
+            ranges: q.ranges.iter().enumerate().filter(|(k, _)| *k != i).map(|(_, r)| (r.min.to_bits(), r.max.to_bits())).collect(),
+            joint: q.joint,
             angles: angles.iter().map(|a| a.to_bits()).collect(),
-            samples: (samples.len(), samples.seed()),
-            eval: format!("{opts:?}"),
+            samples: (q.samples.len(), q.samples.seed()),
+            eval: format!("{:?}", q.eval),
         };
         {
             let mut inner = self.inner.lock().expect("sweep cache");
@@ -267,20 +259,30 @@ impl SweepCache {
             }
         }
         // Evaluated without the lock held, so other threads can use the cache meanwhile.
-        let mut sw = sweep_at(model, ranges, joint, angles, samples, opts)?;
-        if let Some(step) = step {
-            sw.step = step;
-        }
-        let sw = Arc::new(sw);
+        let sw = Arc::new(sweep_at(q, angles, cancel)?);
         let mut inner = self.inner.lock().expect("sweep cache");
         inner.counts.0 += 1;
         inner.sweeps.insert(key, sw.clone());
         Ok(sw)
     }
 
+    /// The joint samples of a chain of `chain_len` joints, drawn once per (chain length, N,
+    /// seed) and shared by every sweep of the study.
+    pub fn samples(&self, chain_len: usize, n: usize, seed: u64) -> Arc<JointSamples> {
+        let mut inner = self.inner.lock().expect("sweep cache");
+        inner.samples.entry((chain_len, n, seed)).or_insert_with(|| Arc::new(JointSamples::new(chain_len, n, seed))).clone()
+    }
+
     /// Sweeps evaluated, and sweeps served from the cache.
     pub fn counts(&self) -> (usize, usize) {
         self.inner.lock().expect("sweep cache").counts
+    }
+}
+
+impl std::fmt::Debug for SweepCache {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let (evaluated, served) = self.counts();
+        f.debug_struct("SweepCache").field("evaluated", &evaluated).field("served", &served).finish()
     }
 }
 
@@ -303,19 +305,28 @@ mod tests {
         let m = preset("ssrms-5m").unwrap();
         let samples = JointSamples::new(m.chain_len, 3000, 5);
         let (opts, step) = (EvalOptions::default(), 45f64.to_radians());
+        let (volume, fewer) = (EvalOptions::volume_only(), samples.prefix(2000));
         let cache = SweepCache::new();
+        let physical = m.physical_limits();
+        let q = |samples, eval| SweepQuery { model: &m, ranges: &physical, joint: 4, samples, eval };
         let r = m.joints[3].limits;
-        let a = cache.sweep(&m, &m.physical_limits(), 4, r, step, &samples, &opts).unwrap();
-        let b = cache.sweep(&m, &m.physical_limits(), 4, r, step, &samples, &opts).unwrap();
+        let never = CancelToken::new();
+        let a = cache.sweep(&q(&samples, &opts), r, step, &never).unwrap();
+        let b = cache.sweep(&q(&samples, &opts), r, step, &never).unwrap();
         assert!(Arc::ptr_eq(&a, &b));
         assert_eq!(cache.counts(), (1, 1));
         // A different step, evaluation or sample set is a different sweep.
-        cache.sweep(&m, &m.physical_limits(), 4, r, 2.0 * step, &samples, &opts).unwrap();
-        cache.sweep(&m, &m.physical_limits(), 4, r, step, &samples, &EvalOptions::volume_only()).unwrap();
-        cache.sweep(&m, &m.physical_limits(), 4, r, step, &samples.prefix(2000), &opts).unwrap();
+        cache.sweep(&q(&samples, &opts), r, 2.0 * step, &never).unwrap();
+        cache.sweep(&q(&samples, &volume), r, step, &never).unwrap();
+        cache.sweep(&q(&fewer, &opts), r, step, &never).unwrap();
         assert_eq!(cache.counts(), (4, 1));
         // The cached sweep is the sweep.
-        same(&a, &sweep(&m, &m.physical_limits(), 4, r, step, &samples, &opts).unwrap(), 0.0);
+        same(&a, &sweep(&q(&samples, &opts), r, step).unwrap(), 0.0);
+        // A cancelled token stops a sweep that is not cached yet, and serves one that is.
+        let cancelled = CancelToken::new();
+        cancelled.cancel();
+        assert!(matches!(cache.sweep(&q(&samples, &opts), r, 3.0 * step, &cancelled), Err(Error::Cancelled)));
+        assert!(cache.sweep(&q(&samples, &opts), r, step, &cancelled).is_ok());
     }
 
     /// Locks before the first moving joint only move the frame everything is expressed in:
@@ -335,7 +346,8 @@ mod tests {
     /// The sweep of J4 at 45° steps, through `cache`.
     fn j4_sweep(cache: &SweepCache, m: &Model, samples: &JointSamples) -> Arc<Sweep> {
         let r = m.joints[m.moving_index(4).unwrap()].limits;
-        cache.sweep(m, &m.physical_limits(), 4, r, 45f64.to_radians(), samples, &EvalOptions::default()).unwrap()
+        let q = SweepQuery { model: m, ranges: &m.physical_limits(), joint: 4, samples, eval: &EvalOptions::default() };
+        cache.sweep(&q, r, 45f64.to_radians(), &CancelToken::new()).unwrap()
     }
 
     /// Sweeps J4 of `a`, then of `b`, through one cache: `b`'s is served by `a`'s and agrees

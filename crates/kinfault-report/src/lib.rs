@@ -1,9 +1,12 @@
-//! Output files, written whole or not at all: the study's `results.json`, a CSV file per
-//! curve and the self-contained `report.html` ([`html`]).
+//! The files of a kinfault study, each written whole or not at all: the study's
+//! `results.json` (the library's result types serialised as they are), a CSV file per curve
+//! and the self-contained `report.html` ([`html`]), and the failure-tolerance map's
+//! `tolerance.json`, `tolerance.csv` and `tolerance.html` ([`tolerance`]). The science crate
+//! knows nothing of plotting; this crate depends on it and on plotters.
 
-use crate::error::{Error, Result};
-use crate::paper::PaperResults;
-use crate::planning::ToleranceMap;
+use kinfault::error::{Error, Result};
+use kinfault::paper::PaperResults;
+use kinfault::planning::ToleranceMap;
 use std::path::{Path, PathBuf};
 
 pub mod html;
@@ -14,7 +17,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     let name = path.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
     let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
-    let io = |source| Error::Io { path: path.to_path_buf(), source };
+    let io = |source| Error::Write { path: path.to_path_buf(), source };
     std::fs::write(&tmp, bytes).map_err(io)?;
     std::fs::rename(&tmp, path).map_err(|e| {
         let _ = std::fs::remove_file(&tmp);
@@ -40,8 +43,9 @@ pub fn paper_csv_files(r: &PaperResults) -> Vec<(String, String)> {
     for case in &r.limit_cases {
         let Some(res) = case.outcome.ok() else { continue };
         for j in &res.joints {
-            let [lo, hi] = j.limits_deg;
-            let rows = j.angles_deg.iter().zip(&j.values).map(|(&a, &v)| {
+            let [lo, hi] = j.limits.degrees();
+            let rows = j.angles.iter().zip(&j.values).map(|(&a, &v)| {
+                let a = a.to_degrees();
                 let inside = (a >= lo - 1e-9 && a <= hi + 1e-9) as u8 as f64;
                 vec![a, v, j.threshold, inside]
             });
@@ -49,17 +53,17 @@ pub fn paper_csv_files(r: &PaperResults) -> Vec<(String, String)> {
         }
     }
     if let Some(c) = r.coping.ok() {
-        for (k, e) in c.events.iter().enumerate() {
-            let rows = e.angles_deg.iter().zip(&e.values).map(|(&a, &v)| vec![a, v, e.threshold]);
-            files.push((format!("fig9_event{}_J{}.csv", k + 1, e.joint), csv(&["angle_deg", "value", "threshold"], rows)));
+        for (k, e) in c.events.iter().map(|e| &e.outcome).enumerate() {
+            let rows = e.angles.iter().zip(&e.values).map(|(&a, &v)| vec![a.to_degrees(), v, e.threshold]);
+            files.push((format!("fig9_event{}_J{}.csv", k + 1, e.event.joint()), csv(&["angle_deg", "value", "threshold"], rows)));
         }
     }
     if let Some(a) = r.lock_analysis.ok() {
         let mut header = vec!["angle_deg"];
         header.extend(a.names.iter());
         header.extend(["ckpi", "normalized_ckpi"]);
-        let rows = (0..a.angles_deg.len()).map(|j| {
-            let mut row = vec![a.angles_deg[j]];
+        let rows = (0..a.angles.len()).map(|j| {
+            let mut row = vec![a.angles[j].to_degrees()];
             row.extend(a.sub_indices[j]);
             row.extend([a.ckpi[j], a.normalized[j]]);
             row
@@ -72,7 +76,7 @@ pub fn paper_csv_files(r: &PaperResults) -> Vec<(String, String)> {
 /// Writes `results.json`, the CSV files and `report.html` into `dir` (created if needed).
 /// Every file is written atomically; the list of written paths is returned.
 pub fn write_paper(r: &PaperResults, dir: &Path) -> Result<Vec<PathBuf>> {
-    let json = serde_json::to_string_pretty(r).map_err(|e| Error::Unreachable(format!("cannot encode results.json: {e}")))?;
+    let json = serde_json::to_string_pretty(r).map_err(|e| Error::encoding("results.json", e))?;
     let mut files = vec![("results.json".to_string(), json)];
     files.extend(paper_csv_files(r));
     if let Some(t) = r.tolerance.as_ref().and_then(|t| t.ok()) {
@@ -84,14 +88,14 @@ pub fn write_paper(r: &PaperResults, dir: &Path) -> Result<Vec<PathBuf>> {
 
 /// Writes `tolerance.json`, `tolerance.csv` and `tolerance.html` into `dir`, atomically.
 pub fn write_tolerance(r: &ToleranceMap, model: &str, dir: &Path) -> Result<Vec<PathBuf>> {
-    let json = serde_json::to_string_pretty(r).map_err(|e| Error::Unreachable(format!("cannot encode tolerance.json: {e}")))?;
+    let json = serde_json::to_string_pretty(r).map_err(|e| Error::encoding("tolerance.json", e))?;
     let files =
         [("tolerance.json", json), ("tolerance.csv", tolerance::tolerance_csv(r)), ("tolerance.html", tolerance::tolerance_page(r, model))];
     write_files(dir, files.into_iter().map(|(n, t)| (n.to_string(), t)))
 }
 
 fn write_files(dir: &Path, files: impl Iterator<Item = (String, String)>) -> Result<Vec<PathBuf>> {
-    std::fs::create_dir_all(dir).map_err(|source| Error::Io { path: dir.to_path_buf(), source })?;
+    std::fs::create_dir_all(dir).map_err(|source| Error::Write { path: dir.to_path_buf(), source })?;
     let mut written = Vec::new();
     for (name, text) in files {
         let path = dir.join(name);
@@ -102,7 +106,7 @@ fn write_files(dir: &Path, files: impl Iterator<Item = (String, String)>) -> Res
 }
 
 /// Escapes text for HTML.
-pub(crate) fn escape(s: &str) -> String {
+fn escape(s: &str) -> String {
     let mut out = String::with_capacity(s.len());
     for ch in s.chars() {
         match ch {

@@ -1,7 +1,7 @@
 //! Files of the failure-tolerance map: a CSV row per sequence and an HTML page of heatmaps.
 
 use super::escape;
-use crate::planning::{FailureKind, MapRun, Sequence, ToleranceMap};
+use kinfault::planning::{FailureKind, MapRun, Sequence, ToleranceMap};
 
 const KINDS: [FailureKind; 2] = [FailureKind::Locked, FailureKind::FreeSwinging];
 
@@ -24,14 +24,14 @@ pub fn tolerance_csv(r: &ToleranceMap) -> String {
             let second = sq
                 .failures
                 .get(1)
-                .map(|s| format!("{},{},{},{},{}", s.joint, kind_name(s.kind), s.lock_angle_deg, s.value, s.pass))
+                .map(|s| format!("{},{},{},{},{}", s.joint, kind_name(s.kind), s.lock_angle.to_degrees(), s.value, s.pass))
                 .unwrap_or_else(|| ",,,,".into());
             let threshold = sq.failures.last().map(|f| f.threshold).unwrap_or(f64::NAN);
             out.push_str(&format!(
                 "{name},{},{},{},{},{},{second},{threshold},{}\n",
                 f.joint,
                 kind_name(f.kind),
-                f.lock_angle_deg,
+                f.lock_angle.to_degrees(),
                 f.value,
                 f.pass,
                 sq.survives
@@ -67,7 +67,7 @@ fn singles_table(run: &MapRun, joints: &[usize]) -> String {
             match run.sequences.iter().find(|s| s.failures.len() == 1 && s.failures[0].joint == j && s.failures[0].kind == k) {
                 Some(s) => {
                     let f = &s.failures[0];
-                    out.push_str(&cell(f.value, f.pass, &format!("J{j} {} at {:.1}°", kind_name(k), f.lock_angle_deg)));
+                    out.push_str(&cell(f.value, f.pass, &format!("J{j} {} at {:.1}°", kind_name(k), f.lock_angle.to_degrees())));
                 }
                 None => out.push_str("<td></td>"),
             }
@@ -104,10 +104,10 @@ fn pairs_table(run: &MapRun, joints: &[usize], k1: FailureKind, k2: FailureKind)
                     let title = format!(
                         "J{a} {} at {:.1}° ({}), then J{b} {} at {:.1}°",
                         kind_name(k1),
-                        f.lock_angle_deg,
+                        f.lock_angle.to_degrees(),
                         fmt(f.value),
                         kind_name(k2),
-                        g.lock_angle_deg
+                        g.lock_angle.to_degrees()
                     );
                     out.push_str(&cell(g.value, s.survives, &title));
                 }
@@ -127,7 +127,7 @@ pub fn tolerance_section(r: &ToleranceMap) -> String {
     joints.dedup();
     let mut out = format!(
         "<p>Criterion <code>{}</code>, {} mode, depth {}, Δq = {}°. Green: the task survives (every failure meets the criterion); red: it does not. Cells show the criterion's value after the last failure; hover for the lock angles. {} sweeps evaluated, {} served from the cache.</p>",
-        escape(&r.criterion), format!("{:?}", r.mode).to_lowercase(), r.depth, fmt(r.step_deg), r.sweeps_evaluated, r.sweeps_reused
+        escape(&r.criterion), format!("{:?}", r.mode).to_lowercase(), r.depth, fmt(r.step.to_degrees()), r.sweeps_evaluated, r.sweeps_reused
     );
     for (label, run) in [("With artificial limits (prevention strategy)", &r.with_limits), ("Without artificial limits", &r.without_limits)]
     {
@@ -135,7 +135,7 @@ pub fn tolerance_section(r: &ToleranceMap) -> String {
         if let Some(d) = run.double_survival {
             out.push_str(&format!("; double failures survived: {:.1} %", 100.0 * d));
         }
-        let weak: Vec<String> = run.weakest_joints.iter().take(3).map(|(j, n)| format!("J{j} ({n})")).collect();
+        let weak: Vec<String> = run.weakest_joints.iter().map(|w| format!("J{} ({})", w.joint, w.failing_sequences)).collect();
         if !weak.is_empty() {
             out.push_str(&format!(". Weakest joints (failing sequences): {}", weak.join(", ")));
         }

@@ -8,8 +8,10 @@
 
 use super::escape;
 use super::tolerance::{tolerance_section, MAP_STYLE};
-use crate::paper::{CopingEvent, CopingSummary, JointCurve, LimitsCase, LimitsCaseResult, LockAnalysis, Outcome, PaperResults};
-use crate::sweep::Invariance;
+use kinfault::limits::{JointLimits, LimitsResult};
+use kinfault::paper::{LimitsCase, LockAnalysis, Outcome, PaperResults};
+use kinfault::strategy::{CopingReport, CopingStep, JointState};
+use kinfault::sweep::Invariance;
 use plotters::backend::SVGBackend;
 use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
 use plotters::coord::Shift;
@@ -104,6 +106,11 @@ fn signed_deg(v: f64) -> String {
     } else {
         deg(v)
     }
+}
+
+/// Angles in radians as degrees, for an axis.
+fn degrees(v: &[f64]) -> Vec<f64> {
+    v.iter().map(|a| a.to_degrees()).collect()
 }
 
 fn seconds(s: f64) -> String {
@@ -213,7 +220,7 @@ fn pass_fail(pass: bool) -> &'static str {
 /// One curve: y against x (the shorter of the two decides the length).
 struct Curve<'a> {
     label: String,
-    xs: &'a [f64],
+    xs: Cow<'a, [f64]>,
     ys: Cow<'a, [f64]>,
     color: RGBColor,
 }
@@ -279,8 +286,8 @@ impl<'a> Chart<'a> {
         }
     }
 
-    fn curve(mut self, label: impl Into<String>, xs: &'a [f64], ys: impl Into<Cow<'a, [f64]>>, color: RGBColor) -> Self {
-        self.curves.push(Curve { label: label.into(), xs, ys: ys.into(), color });
+    fn curve(mut self, label: impl Into<String>, xs: impl Into<Cow<'a, [f64]>>, ys: impl Into<Cow<'a, [f64]>>, color: RGBColor) -> Self {
+        self.curves.push(Curve { label: label.into(), xs: xs.into(), ys: ys.into(), color });
         self
     }
 
@@ -455,7 +462,7 @@ where
     }
     for cv in &c.curves {
         let style = cv.color.stroke_width(2);
-        for seg in segments(cv.xs, &cv.ys, log) {
+        for seg in segments(&cv.xs, &cv.ys, log) {
             if seg.len() == 1 {
                 chart.draw_series(seg.into_iter().map(|p| Circle::new(p, 3, style.filled()))).map_err(e)?;
             } else {
@@ -509,7 +516,7 @@ fn chart_html(c: &Chart) -> String {
 // Sections
 
 fn physical_limits(r: &PaperResults, joint: usize) -> Option<[f64; 2]> {
-    r.model.joints.iter().find(|j| j.number == joint).map(|j| j.limits_deg)
+    r.model.joints.iter().find(|j| j.number == joint).map(|j| j.limits.degrees())
 }
 
 fn is_physical(r: &PaperResults, joint: usize, l: [f64; 2]) -> bool {
@@ -517,7 +524,8 @@ fn is_physical(r: &PaperResults, joint: usize, l: [f64; 2]) -> bool {
 }
 
 /// `J2 [-90°, -90°], J3 [96°, 447°]; J1, J5, J7 physical`.
-fn limits_list(r: &PaperResults, limits: &[(usize, [f64; 2])]) -> String {
+fn limits_list(r: &PaperResults, limits: &[JointState]) -> String {
+    let limits: Vec<(usize, [f64; 2])> = limits.iter().map(|s| (s.joint, s.limits.degrees())).collect();
     let set: Vec<String> = limits.iter().filter(|(j, l)| !is_physical(r, *j, *l)).map(|(j, l)| format!("J{j} {}", interval(*l))).collect();
     let physical: Vec<String> = limits.iter().filter(|(j, l)| is_physical(r, *j, *l)).map(|(j, _)| format!("J{j}")).collect();
     let mut parts = Vec::new();
@@ -557,11 +565,13 @@ fn model_section(r: &PaperResults) -> String {
     let rows: Vec<Vec<String>> = m
         .joints
         .iter()
-        .map(|j| vec![format!("J{}", j.number), esc(&j.name), esc(xyz(j.axis)), esc(xyz(j.origin_xyz)), esc(interval(j.limits_deg))])
+        .map(|j| {
+            vec![format!("J{}", j.number), esc(&j.name), esc(xyz(j.axis)), esc(xyz(j.origin_xyz_m)), esc(interval(j.limits.degrees()))]
+        })
         .collect();
     format!(
         "<section id=\"model\"><h2>Model</h2>\n{}{}</section>\n",
-        meta(&[("name", m.name.clone()), ("D_f (moving joints)", m.dof.to_string()), ("tool offset (m)", xyz(m.tool_xyz))]),
+        meta(&[("name", m.name.clone()), ("D_f (moving joints)", m.dof.to_string()), ("tool offset (m)", xyz(m.tool_xyz_m))]),
         table("joints", &["joint", "name", "axis", "origin offset (m)", "physical limits"], &rows)
     )
 }
@@ -592,7 +602,7 @@ fn limits_figure(r: &PaperResults, case: &LimitsCase) -> String {
     let mode = name_of(&case.mode);
     let verb = if mode == "maintain" { "Maintain" } else { "Release" };
     let title = format!("{verb} the artificial limits of healthy joints; criterion {}", case.criterion);
-    let mut facts = vec![("criterion", case.criterion.clone()), ("mode", mode), ("Δq", deg(case.step_deg))];
+    let mut facts = vec![("criterion", case.criterion.clone()), ("mode", mode), ("Δq", deg(case.step.to_degrees()))];
     if let Some(res) = case.outcome.ok() {
         facts.push(("method", name_of(&res.method)));
         facts.push(("iterations", res.iterations.to_string()));
@@ -603,7 +613,7 @@ fn limits_figure(r: &PaperResults, case: &LimitsCase) -> String {
     figure_section(case.figure, &title, &facts, &body)
 }
 
-fn limits_body(r: &PaperResults, case: &LimitsCase, res: &LimitsCaseResult) -> String {
+fn limits_body(r: &PaperResults, case: &LimitsCase, res: &LimitsResult) -> String {
     let y_desc = criterion_axis(&case.criterion);
     let threshold = res.joints.first().map(|j| num(j.threshold)).unwrap_or_default();
     let mut out = format!(
@@ -625,13 +635,13 @@ fn limits_body(r: &PaperResults, case: &LimitsCase, res: &LimitsCaseResult) -> S
     out
 }
 
-fn joint_chart(r: &PaperResults, j: &JointCurve, y_desc: &str) -> String {
-    let limits = if j.full_range { "full range".to_string() } else { interval(j.limits_deg) };
+fn joint_chart(r: &PaperResults, j: &JointLimits, y_desc: &str) -> String {
+    let limits = if j.full_range { "full range".to_string() } else { interval(j.limits.degrees()) };
     let title = format!("J{} {}: {limits}", j.joint, j.name);
     let chart = Chart::angles((380, 250), y_desc, physical_limits(r, j.joint))
-        .curve("", &j.angles_deg, j.values.as_slice(), CURVE)
+        .curve("", degrees(&j.angles), j.values.as_slice(), CURVE)
         .threshold(j.threshold)
-        .band(j.limits_deg, if j.full_range { 0.08 } else { 0.22 }, "");
+        .band(j.limits.degrees(), if j.full_range { 0.08 } else { 0.22 }, "");
     let mut notes = Vec::new();
     if let Some(n) = invariance_note(j.invariance) {
         notes.push(format!("<span class=\"invariant\">{}</span>", esc(n)));
@@ -642,8 +652,9 @@ fn joint_chart(r: &PaperResults, j: &JointCurve, y_desc: &str) -> String {
     chart_cell(&title, &notes, chart_html(&chart))
 }
 
-fn limits_table(case: &LimitsCase, res: &LimitsCaseResult) -> String {
-    let paper = res.joints.iter().any(|j| j.paper_limits_deg.is_some());
+fn limits_table(case: &LimitsCase, res: &LimitsResult) -> String {
+    let paper = case.paper_limits_deg.is_some();
+    let step = case.step.to_degrees();
     let mut header = vec!["joint", "name", "ours"];
     if paper {
         header.extend(["paper", "Δ lower", "Δ upper"]);
@@ -653,11 +664,11 @@ fn limits_table(case: &LimitsCase, res: &LimitsCaseResult) -> String {
         .joints
         .iter()
         .map(|j| {
-            let mut row = vec![format!("J{}", j.joint), esc(&j.name), esc(interval(j.limits_deg))];
+            let mut row = vec![format!("J{}", j.joint), esc(&j.name), esc(interval(j.limits.degrees()))];
             if paper {
-                row.extend(paper_cells(case.step_deg, j));
+                row.extend(paper_cells(step, case.paper_limits_deg.as_ref().and_then(|p| p.get(j.joint - 1)).copied(), j));
             }
-            let runs: Vec<String> = j.runs_deg.iter().map(|r| interval(*r)).collect();
+            let runs: Vec<String> = j.runs.iter().map(|r| interval([r[0].to_degrees(), r[1].to_degrees()])).collect();
             row.push(esc(if runs.is_empty() { "none".into() } else { runs.join(" ∪ ") }));
             row.push(esc(if j.invariance == Invariance::None {
                 "swept".into()
@@ -668,19 +679,19 @@ fn limits_table(case: &LimitsCase, res: &LimitsCaseResult) -> String {
         })
         .collect();
     let mut out = table(if paper { "compare paper-compare" } else { "compare" }, &header, &rows);
-    if let Some(j) = res.joints.iter().find(|j| wraps(j.limits_deg)) {
-        let [lo, hi] = j.limits_deg;
+    if let Some(j) = res.joints.iter().find(|j| wraps(j.limits.degrees())) {
+        let [lo, hi] = j.limits.degrees();
         let (a, b) = if hi > 180.0 { (lo, hi - 360.0) } else { (lo + 360.0, hi) };
         out.push_str(&format!(
             "<p class=\"note\">Limits past ±180° wrap around: J{}'s {} runs from {} up to 180° and on from −180° to {}.</p>\n",
             j.joint,
-            esc(interval(j.limits_deg)),
+            esc(interval(j.limits.degrees())),
             esc(deg(a)),
             esc(deg(b))
         ));
     }
     if paper {
-        out.push_str(&format!("<p class=\"note\">Δ = ours − paper; highlighted when larger than Δq = {}.</p>\n", esc(deg(case.step_deg))));
+        out.push_str(&format!("<p class=\"note\">Δ = ours − paper; highlighted when larger than Δq = {}.</p>\n", esc(deg(step))));
     } else {
         out.push_str("<p class=\"note\">The paper reports limits only for its own arm (ssrms-5m).</p>\n");
     }
@@ -692,33 +703,30 @@ fn wraps([lo, hi]: [f64; 2]) -> bool {
     (lo < -180.0 - 1e-9 || hi > 180.0 + 1e-9) && hi - lo < 360.0 - 1e-9
 }
 
-fn paper_cells(step: f64, j: &JointCurve) -> Vec<String> {
-    let Some(p) = j.paper_limits_deg else { return vec!["—".into(), "—".into(), "—".into()] };
+fn paper_cells(step: f64, paper: Option<[f64; 2]>, j: &JointLimits) -> Vec<String> {
+    let Some(p) = paper else { return vec!["—".into(), "—".into(), "—".into()] };
     let cell = |d: f64| {
         let class = if d.abs() > step + 1e-9 { " class=\"big\"" } else { "" };
         format!("<span{class}>{}</span>", esc(signed_deg(d)))
     };
-    vec![esc(interval(p)), cell(j.limits_deg[0] - p[0]), cell(j.limits_deg[1] - p[1])]
+    let l = j.limits.degrees();
+    vec![esc(interval(p)), cell(l[0] - p[0]), cell(l[1] - p[1])]
 }
 
-fn history(res: &LimitsCaseResult) -> String {
-    if res.history_deg.len() < 2 {
+fn history(res: &LimitsResult) -> String {
+    if res.history.len() < 2 {
         return String::new();
     }
     let joints: Vec<String> = res.joints.iter().map(|j| format!("J{}", j.joint)).collect();
     let mut header = vec!["pass"];
     header.extend(joints.iter().map(String::as_str));
     let rows: Vec<Vec<String>> = res
-        .history_deg
+        .history
         .iter()
         .enumerate()
-        .map(|(k, pass)| std::iter::once((k + 1).to_string()).chain(pass.iter().map(|l| esc(interval(*l)))).collect())
+        .map(|(k, pass)| std::iter::once((k + 1).to_string()).chain(pass.iter().map(|l| esc(interval(l.degrees())))).collect())
         .collect();
-    format!(
-        "<details><summary>Limits after each pass ({})</summary>\n{}</details>\n",
-        res.history_deg.len(),
-        table("history", &header, &rows)
-    )
+    format!("<details><summary>Limits after each pass ({})</summary>\n{}</details>\n", res.history.len(), table("history", &header, &rows))
 }
 
 fn coping_figure(r: &PaperResults) -> String {
@@ -729,14 +737,14 @@ fn coping_figure(r: &PaperResults) -> String {
         facts.push(("mode", name_of(&c.mode)));
         facts.push(("events", c.events.len().to_string()));
     }
-    facts.push(("Δq", deg(r.settings.ckpi_step_deg)));
-    facts.push(("free-swinging stop", deg(r.settings.free_swing_stop_deg)));
+    facts.push(("Δq", deg(r.settings.ckpi_step.to_degrees())));
+    facts.push(("free-swinging stop", deg(r.settings.free_swing_stop.to_degrees())));
     facts.push(("time", seconds(o.seconds)));
     let body = outcome_body(o, |c| coping_body(r, c));
     figure_section(9, "Coping with a J2 lock, then a J6 free-swinging failure", &facts, &body)
 }
 
-fn coping_body(r: &PaperResults, c: &CopingSummary) -> String {
+fn coping_body(r: &PaperResults, c: &CopingReport) -> String {
     let mut out = String::from("<h3>Timeline</h3>\n");
     out.push_str(&timeline(r, c));
     if let Some(p) = paper_coping_table(r, c) {
@@ -744,24 +752,30 @@ fn coping_body(r: &PaperResults, c: &CopingSummary) -> String {
         out.push_str(&p);
     }
     out.push_str("<div class=\"grid wide\">\n");
-    let mut before = c.initial_limits_deg.as_slice();
+    let mut before = c.initial.limits.as_slice();
     for (k, e) in c.events.iter().enumerate() {
         out.push_str(&event_chart(r, k + 1, e, before));
-        before = e.limits_deg.as_slice();
+        before = e.after.limits.as_slice();
     }
     out.push_str("</div>\n");
     out
 }
 
-fn event_title(k: usize, e: &CopingEvent) -> String {
-    if e.kind == "free-swinging" {
-        format!("Event {k}: J{} free-swinging (stopped at {}), locked at {}", e.joint, deg(e.event_angle_deg), deg(e.lock_angle_deg))
+fn event_title(k: usize, e: &CopingStep) -> String {
+    let (ev, o) = (&e.outcome.event, &e.outcome);
+    if ev.kind() == "free-swinging" {
+        format!(
+            "Event {k}: J{} free-swinging (stopped at {}), locked at {}",
+            ev.joint(),
+            deg(ev.angle().to_degrees()),
+            deg(o.lock_angle.to_degrees())
+        )
     } else {
-        format!("Event {k}: J{} {} at {}", e.joint, e.kind, deg(e.lock_angle_deg))
+        format!("Event {k}: J{} {} at {}", ev.joint(), ev.kind(), deg(o.lock_angle.to_degrees()))
     }
 }
 
-fn timeline(r: &PaperResults, c: &CopingSummary) -> String {
+fn timeline(r: &PaperResults, c: &CopingReport) -> String {
     let header = [
         "step",
         "event",
@@ -785,12 +799,17 @@ fn timeline(r: &PaperResults, c: &CopingSummary) -> String {
         "—".into(),
         "—".into(),
         r.model.dof.to_string(),
-        format!("<b>artificial</b> (Fig. 8)<br>{}", esc(limits_list(r, &c.initial_limits_deg))),
+        format!(
+            "<b>{}</b> (Fig. 8)<br>{}",
+            if c.initial.artificial_limits { "artificial" } else { "physical" },
+            esc(limits_list(r, &c.initial.limits))
+        ),
         "—".into(),
         "—".into(),
         String::new(),
     ]];
-    for (k, e) in c.events.iter().enumerate() {
+    for (k, step) in c.events.iter().enumerate() {
+        let e = &step.outcome;
         let cmp = if e.value >= e.threshold {
             "≥"
         } else if e.value < e.threshold {
@@ -798,21 +817,21 @@ fn timeline(r: &PaperResults, c: &CopingSummary) -> String {
         } else {
             "vs"
         };
-        let worst_without = match (e.worst_without_limits, e.worst_without_limits_angle_deg) {
-            (Some(w), Some(a)) => format!("{} (at {})", num(w), deg(a)),
+        let worst_without = match (e.worst_without_limits, e.worst_without_limits_angle) {
+            (Some(w), Some(a)) => format!("{} (at {})", num(w), deg(a.to_degrees())),
             (w, _) => opt(w, num),
         };
-        let kind_of_limits = if e.artificial_limits { "artificial" } else { "physical" };
+        let kind_of_limits = if step.after.artificial_limits { "artificial" } else { "physical" };
         rows.push(vec![
             (k + 1).to_string(),
-            esc(e.kind),
-            format!("J{}", e.joint),
-            esc(deg(e.event_angle_deg)),
-            esc(deg(e.lock_angle_deg)),
+            esc(e.event.kind()),
+            format!("J{}", e.event.joint()),
+            esc(deg(e.event.angle().to_degrees())),
+            esc(deg(e.lock_angle.to_degrees())),
             esc(format!("{} {cmp} {}", num(e.value), num(e.threshold))),
             pass_fail(e.pass).into(),
-            e.moving_joints.to_string(),
-            format!("<b>{kind_of_limits}</b><br>{}", esc(limits_list(r, &e.limits_deg))),
+            step.after.moving_joints.to_string(),
+            format!("<b>{kind_of_limits}</b><br>{}", esc(limits_list(r, &step.after.limits))),
             esc(opt(e.worst_within_limits, num)),
             esc(worst_without),
             e.warnings.iter().map(esc).collect::<Vec<_>>().join("<br>"),
@@ -821,60 +840,62 @@ fn timeline(r: &PaperResults, c: &CopingSummary) -> String {
     table("timeline", &header, &rows)
 }
 
-fn event_of<'a>(c: &'a CopingSummary, kind: &str, joint: usize) -> Option<&'a CopingEvent> {
-    c.events.iter().find(|e| e.kind == kind && e.joint == joint)
+fn event_of<'a>(c: &'a CopingReport, kind: &str, joint: usize) -> Option<&'a kinfault::strategy::StepOutcome> {
+    c.events.iter().map(|e| &e.outcome).find(|e| e.event.kind() == kind && e.event.joint() == joint)
 }
 
-fn paper_coping_table(r: &PaperResults, c: &CopingSummary) -> Option<String> {
+fn paper_coping_table(r: &PaperResults, c: &CopingReport) -> Option<String> {
     let p = r.paper.as_ref()?;
     let j2 = event_of(c, "locked", 2);
     let j6 = event_of(c, "free-swinging", 6);
     let pm = |a: [f64; 2]| format!("{} / {}", deg(a[0]), deg(a[1]));
     let rows = [
-        ("J2 lock angle (its worst inside the limits)", opt(j2.map(|e| e.lock_angle_deg), deg), deg(p.j2_lock_angle_deg)),
+        ("J2 lock angle (its worst inside the limits)", opt(j2.map(|e| e.lock_angle.to_degrees()), deg), deg(p.j2_lock_angle_deg)),
         ("CI with J2 locked there", opt(j2.map(|e| e.value), num), num(p.j2_ckpi)),
         ("CI without artificial limits (worst J2 lock)", opt(j2.and_then(|e| e.worst_without_limits), num), num(p.j2_ckpi_without_limits)),
-        ("J6 optimal lock angle", opt(j6.map(|e| e.lock_angle_deg), deg), pm(p.j6_lock_angle_deg)),
+        ("J6 optimal lock angle", opt(j6.map(|e| e.lock_angle.to_degrees()), deg), pm(p.j6_lock_angle_deg)),
         ("CI with J6 locked there", opt(j6.map(|e| e.value), num), num(p.j6_ckpi)),
-        ("threshold", opt(c.events.first().map(|e| e.threshold), num), num(p.threshold)),
+        ("threshold", opt(c.events.first().map(|e| e.outcome.threshold), num), num(p.threshold)),
     ];
     let rows: Vec<Vec<String>> = rows.iter().map(|(k, ours, paper)| vec![esc(k), esc(ours), esc(paper)]).collect();
     Some(table("compare paper-compare", &["quantity", "ours", "paper"], &rows))
 }
 
 /// The paper's points for an event of its scenario.
-fn paper_points(r: &PaperResults, e: &CopingEvent) -> Vec<(f64, f64)> {
+fn paper_points(r: &PaperResults, e: &CopingStep) -> Vec<(f64, f64)> {
     let Some(p) = &r.paper else { return Vec::new() };
-    match (e.kind, e.joint) {
+    match (e.outcome.event.kind(), e.outcome.event.joint()) {
         ("locked", 2) => vec![(p.j2_lock_angle_deg, p.j2_ckpi)],
         ("free-swinging", 6) => p.j6_lock_angle_deg.iter().map(|&a| (a, p.j6_ckpi)).collect(),
         _ => Vec::new(),
     }
 }
 
-fn event_chart(r: &PaperResults, k: usize, e: &CopingEvent, before: &[(usize, [f64; 2])]) -> String {
-    let curve = format!("CI of the arm with J{} locked at the angle", e.joint);
-    let ours = format!("our lock: {}, CI {}", deg(e.lock_angle_deg), num(e.value));
-    let mut chart = Chart::angles((560, 320), "CI", physical_limits(r, e.joint))
-        .curve(curve, &e.angles_deg, e.values.as_slice(), CURVE)
+fn event_chart(r: &PaperResults, k: usize, step: &CopingStep, before: &[JointState]) -> String {
+    let e = &step.outcome;
+    let joint = e.event.joint();
+    let curve = format!("CI of the arm with J{joint} locked at the angle");
+    let ours = format!("our lock: {}, CI {}", deg(e.lock_angle.to_degrees()), num(e.value));
+    let mut chart = Chart::angles((560, 320), "CI", physical_limits(r, joint))
+        .curve(curve, degrees(&e.angles), e.values.as_slice(), CURVE)
         .threshold(e.threshold)
-        .marker(e.lock_angle_deg, e.value, ours, OURS);
+        .marker(e.lock_angle.to_degrees(), e.value, ours, OURS);
     chart.legend = true;
-    if let (Some(w), Some(a)) = (e.worst_without_limits, e.worst_without_limits_angle_deg) {
+    if let (Some(w), Some(a)) = (e.worst_without_limits, e.worst_without_limits_angle.map(f64::to_degrees)) {
         chart = chart.marker(a, w, format!("worst lock without limits: {}, CI {}", deg(a), num(w)), GRAY);
     }
-    for (a, v) in paper_points(r, e) {
+    for (a, v) in paper_points(r, step) {
         chart = chart.marker(a, v, format!("paper: {}, CI {}", deg(a), num(v)), PAPER);
     }
-    if let Some(&(_, l)) = before.iter().find(|(j, _)| *j == e.joint) {
-        let full = l[1] - l[0] >= 360.0 - 1e-9 || is_physical(r, e.joint, l);
-        chart = chart.band(l, if full { 0.08 } else { 0.22 }, format!("J{}'s limits before the event: {}", e.joint, interval(l)));
+    if let Some(l) = before.iter().find(|s| s.joint == joint).map(|s| s.limits.degrees()) {
+        let full = l[1] - l[0] >= 360.0 - 1e-9 || is_physical(r, joint, l);
+        chart = chart.band(l, if full { 0.08 } else { 0.22 }, format!("J{joint}'s limits before the event: {}", interval(l)));
     }
     let mut notes = Vec::new();
-    if e.angles_deg.is_empty() {
+    if e.angles.is_empty() {
         notes.push("no curve recorded for this event".into());
     }
-    chart_cell(&event_title(k, e), &notes, chart_html(&chart))
+    chart_cell(&event_title(k, step), &notes, chart_html(&chart))
 }
 
 fn lock_figure(r: &PaperResults) -> String {
@@ -882,11 +903,11 @@ fn lock_figure(r: &PaperResults) -> String {
     let mut facts = Vec::new();
     if let Some(a) = o.ok() {
         facts.push(("joint", format!("J{}", a.joint)));
-        facts.push(("angles", a.angles_deg.len().to_string()));
-        let at: Vec<String> = a.peak_angles_deg.iter().map(|&x| deg(x)).collect();
+        facts.push(("angles", a.angles.len().to_string()));
+        let at: Vec<String> = a.peak_angles.iter().map(|&x| deg(x.to_degrees())).collect();
         facts.push(("peak CI", format!("{} at {}", num(a.peak_ckpi), at.join(", "))));
     }
-    facts.push(("Δq", deg(r.settings.ckpi_step_deg)));
+    facts.push(("Δq", deg(r.settings.ckpi_step.to_degrees())));
     facts.push(("time", seconds(o.seconds)));
     let joint = o.ok().map(|a| a.joint).unwrap_or(4);
     let title = format!("CKPI and its sub-indices against J{joint}'s lock angle");
@@ -915,16 +936,16 @@ fn lock_body(r: &PaperResults, a: &LockAnalysis) -> String {
     subs.scale = Scale::Linear;
     subs.legend = true;
     for (k, &colour) in PALETTE.iter().enumerate() {
-        subs = subs.curve(symbol(a, k), &a.angles_deg, normalised_column(a, k), colour);
+        subs = subs.curve(symbol(a, k), degrees(&a.angles), normalised_column(a, k), colour);
     }
     let mut ckpi = Chart::angles((560, 340), "CI", range).curve(
         format!("CI of the arm with J{} locked at the angle", a.joint),
-        &a.angles_deg,
+        degrees(&a.angles),
         a.ckpi.as_slice(),
         CURVE,
     );
     ckpi.legend = true;
-    for &x in &a.peak_angles_deg {
+    for x in degrees(&a.peak_angles) {
         ckpi = ckpi.marker(x, a.peak_ckpi, format!("our peak: {}, CI {}", deg(x), num(a.peak_ckpi)), OURS);
     }
     if let Some(p) = &r.paper {
@@ -944,7 +965,7 @@ fn lock_body(r: &PaperResults, a: &LockAnalysis) -> String {
         .collect();
     out.push_str(&table("weights", &["symbol", "sub-index", "weight", "maximum over the sweep"], &rows));
     if let Some(p) = &r.paper {
-        let ours: Vec<String> = a.peak_angles_deg.iter().map(|&x| deg(x)).collect();
+        let ours: Vec<String> = a.peak_angles.iter().map(|&x| deg(x.to_degrees())).collect();
         let rows = vec![
             vec!["peak CI".into(), esc(num(a.peak_ckpi)), esc(num(p.j4_peak_ckpi))],
             vec!["at".into(), esc(ours.join(" / ")), esc(format!("{} / {}", deg(p.j4_peak_angle_deg[0]), deg(p.j4_peak_angle_deg[1])))],
@@ -961,15 +982,15 @@ fn settings_section(r: &PaperResults) -> String {
         ("model", s.model.clone()),
         ("samples N", s.samples.to_string()),
         ("seed", s.seed.to_string()),
-        ("Δq of the volume cases", deg(s.step_deg)),
-        ("Δq of the CKPI case, Fig. 9 and Fig. 10", deg(s.ckpi_step_deg)),
-        ("tolerance ν", deg(s.tolerance_deg)),
+        ("Δq of the volume cases", deg(s.step.to_degrees())),
+        ("Δq of the CKPI case, Fig. 9 and Fig. 10", deg(s.ckpi_step.to_degrees())),
+        ("tolerance ν", deg(s.tolerance.to_degrees())),
         ("most passes", s.max_iterations.to_string()),
         ("cost transform", name_of(&s.cost_transform)),
         ("condition-number cap", num(s.condition_cap)),
         ("τ_F (full orientation)", num(s.tau_full)),
         ("τ_P (partial orientation)", num(s.tau_partial)),
-        ("free-swinging stop", deg(s.free_swing_stop_deg)),
+        ("free-swinging stop", deg(s.free_swing_stop.to_degrees())),
         ("quick settings", yes_no(s.quick).to_string()),
         ("threads", s.threads.to_string()),
         ("kinfault version", s.kinfault_version.to_string()),
@@ -1019,17 +1040,24 @@ pub fn paper_report(r: &PaperResults) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::paper::{run, PaperOptions};
+    use kinfault::paper::{run, PaperOptions};
+    use kinfault::settings::{PreventionSettings, Settings};
     use std::sync::OnceLock;
 
     /// A tiny study of the paper's arm, run once for every test.
     fn tiny() -> &'static PaperResults {
         static R: OnceLock<PaperResults> = OnceLock::new();
         R.get_or_init(|| {
-            let model = crate::model::load("ssrms-5m", None).expect("the paper's arm loads");
+            let model = kinfault::model::load("ssrms-5m", None).expect("the paper's arm loads");
             let step = 30f64.to_radians();
-            let o = PaperOptions { samples: 2000, step, ckpi_step: step, tolerance: step, ..PaperOptions::quick() };
-            run(&model, &o, &|_: &str, _: &str| {}).expect("the tiny study runs")
+            let q = PaperOptions::quick();
+            let o = PaperOptions {
+                settings: Settings { samples: 2000, step, ..q.settings.clone() },
+                ckpi_step: step,
+                prevention: PreventionSettings { tolerance: step, ..q.prevention },
+                ..q
+            };
+            run(&model, &o).expect("the tiny study runs")
         })
     }
 
@@ -1139,15 +1167,16 @@ mod tests {
         res.joints[0].values = (0..n).map(|k| [f64::NAN, f64::INFINITY, 1.0, f64::NEG_INFINITY][k % 4]).collect();
         res.joints[1].values = vec![f64::NAN; n];
         res.joints[1].threshold = f64::NAN;
-        res.joints[2].angles_deg.clear();
+        res.joints[2].angles.clear();
         res.joints[2].values.clear();
         res.joints[3].values = vec![0.0; n];
         res.joints[3].threshold = 0.0;
-        res.joints[4].limits_deg = [f64::NAN, f64::INFINITY];
+        res.joints[4].limits = kinfault::JointRange { min: f64::NAN, max: f64::INFINITY };
         if let Some(c) = r.coping.result.as_mut() {
-            c.events[0].values = vec![f64::NAN; c.events[0].values.len()];
-            c.events[0].value = f64::NAN;
-            c.events[0].worst_without_limits = Some(f64::INFINITY);
+            let e = &mut c.events[0].outcome;
+            e.values = vec![f64::NAN; e.values.len()];
+            e.value = f64::NAN;
+            e.worst_without_limits = Some(f64::INFINITY);
         }
         if let Some(a) = r.lock_analysis.result.as_mut() {
             a.sub_indices.iter_mut().for_each(|row| row[0] = f64::NAN);
@@ -1173,12 +1202,12 @@ mod tests {
     }
 
     /// Writes the page of a `--quick` study for a person to look at:
-    /// `cargo test --release -p kinfault --lib report::html -- --ignored`.
+    /// `cargo test --release -p kinfault-report --lib html -- --ignored`.
     #[test]
     #[ignore]
     fn write_quick_report_for_review() {
-        let model = crate::model::load("ssrms-5m", None).expect("the paper's arm loads");
-        let r = run(&model, &PaperOptions::quick(), &|_: &str, _: &str| {}).expect("the quick study runs");
+        let model = kinfault::model::load("ssrms-5m", None).expect("the paper's arm loads");
+        let r = run(&model, &PaperOptions::quick()).expect("the quick study runs");
         let path = std::env::var("KINFAULT_REPORT").unwrap_or_else(|_| "/tmp/report-test.html".into());
         std::fs::write(&path, paper_report(&r)).expect("the page is written");
         std::fs::write(format!("{path}.tiny.html"), paper_report(tiny())).expect("the page is written");

@@ -1,0 +1,332 @@
+//! One set of settings for every analysis, validated in one place, that the CLI and the
+//! Python package both map their options onto.
+//!
+//! * [`Settings`]: how every evaluation is made — N and the seed of the joint samples, the
+//!   estimator options, the CKPI's cost transform, the sweep step Δq, the treatment's tie
+//!   tolerance — and the run's handles: the sweep cache shared by the whole study, the
+//!   progress sink and the cancellation token.
+//! * [`Task`]: what the task requires (the criterion) and what happens to the healthy joints'
+//!   limits after a lock (the mode).
+//! * [`PreventionSettings`]: how the artificial limits are solved (method, ν, K_max).
+//!
+//! Angles are radians. Each type has one `Default` (the paper's settings) and one
+//! `validate()`, which names the field and the value at fault.
+
+use crate::ckpi::CostTransform;
+use crate::control::{CancelToken, Progress};
+use crate::criterion::{Criterion, Measure};
+use crate::error::{Error, Result};
+use crate::model::{JointRange, Model};
+use crate::sampling::JointSamples;
+use crate::sweep::{Sweep, SweepCache, SweepQuery};
+use crate::workspace::{EvalOptions, Evaluator, WorkspaceResult};
+use serde::Serialize;
+use std::sync::Arc;
+
+/// The paper's N.
+pub const DEFAULT_SAMPLES: usize = 200_000;
+/// Fewer samples than this leave the estimators' grids meaningless.
+pub const MIN_SAMPLES: usize = 100;
+/// The paper's Δq of the volume criteria, degrees.
+pub const DEFAULT_STEP_DEG: f64 = 1.0;
+/// The paper's Δq of the CKPI (m = 120 lock angles over a full turn), degrees.
+pub const DEFAULT_CKPI_STEP_DEG: f64 = 3.0;
+/// The paper's ν, degrees.
+pub const DEFAULT_TOLERANCE_DEG: f64 = 1.0;
+/// K_max.
+pub const DEFAULT_MAX_ITERATIONS: usize = 10;
+/// Relative tolerance within which a lock angle's value ties with the best (eq. 32).
+pub const DEFAULT_TIE_TOLERANCE: f64 = 1e-3;
+
+/// How every evaluation of a study is made, and the handles of the run.
+#[derive(Clone, Debug)]
+pub struct Settings {
+    /// Monte Carlo samples N.
+    pub samples: usize,
+    /// Seed of the joint samples (same seed, same result, whatever the thread count).
+    pub seed: u64,
+    /// Estimator options; what to compute (`indices`, `orientation`) is set per criterion.
+    pub eval: EvalOptions,
+    /// How cost-type sub-indices become benefits in the CKPI.
+    pub transform: CostTransform,
+    /// Sweep step Δq, radians.
+    pub step: f64,
+    /// Relative tolerance within which lock angles tie with the best (treatment strategy).
+    pub tie_tolerance: f64,
+    /// Sweeps (and joint samples) already evaluated, shared by every step of the study.
+    pub cache: Arc<SweepCache>,
+    /// Where the run reports what it is doing.
+    pub progress: Progress,
+    /// Checked between chunks of work; a cancelled run returns [`Error::Cancelled`].
+    pub cancel: CancelToken,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
+            samples: DEFAULT_SAMPLES,
+            seed: 1,
+            eval: EvalOptions::default(),
+            transform: CostTransform::Reciprocal,
+            step: DEFAULT_STEP_DEG.to_radians(),
+            tie_tolerance: DEFAULT_TIE_TOLERANCE,
+            cache: Arc::new(SweepCache::new()),
+            progress: Progress::default(),
+            cancel: CancelToken::new(),
+        }
+    }
+}
+
+fn invalid(field: &str, value: impl std::fmt::Display, reason: &str) -> Error {
+    Error::invalid("settings", field, value, reason)
+}
+
+impl Settings {
+    /// Checks every field; the error names the field (`samples`, `step`, …) and its value.
+    pub fn validate(&self) -> Result<()> {
+        if self.samples < MIN_SAMPLES {
+            return Err(invalid("samples", self.samples, &format!("use at least {MIN_SAMPLES} samples")));
+        }
+        let step = self.step.to_degrees();
+        if !(step.is_finite() && step > 0.0 && step <= 360.0) {
+            return Err(invalid("step", step, "must be a positive number of degrees up to 360"));
+        }
+        if !(self.tie_tolerance.is_finite() && self.tie_tolerance >= 0.0) {
+            return Err(invalid("tie_tolerance", self.tie_tolerance, "must be a non-negative number"));
+        }
+        let e = &self.eval;
+        if !(e.inv_length.is_finite() && e.inv_length > 0.0) {
+            return Err(invalid("length", 1.0 / e.inv_length, "must be a positive length in metres"));
+        }
+        if !(e.condition_cap.is_finite() && e.condition_cap >= 1.0) {
+            return Err(invalid("condition_cap", e.condition_cap, "must be a finite number ≥ 1"));
+        }
+        if !(e.tau_partial > 0.0 && e.tau_partial < e.tau_full && e.tau_full <= 1.0) {
+            return Err(invalid("tau_partial/tau_full", format!("{}/{}", e.tau_partial, e.tau_full), "need 0 < τ_P < τ_F ≤ 1"));
+        }
+        Ok(())
+    }
+
+    /// The same settings with Δq = `step` radians (the cache and handles are shared).
+    pub fn with_step(&self, step: f64) -> Settings {
+        Settings { step, ..self.clone() }
+    }
+
+    /// The same settings reporting progress under `phase`.
+    pub fn in_phase(&self, phase: &str) -> Settings {
+        Settings { progress: self.progress.phase(phase), ..self.clone() }
+    }
+
+    /// The joint samples of `model`'s chain (drawn once per study).
+    pub fn joint_samples(&self, model: &Model) -> Arc<JointSamples> {
+        self.cache.samples(model.chain_len, self.samples, self.seed)
+    }
+
+    /// One evaluation of `model` with its moving joints over `ranges`, computing what
+    /// `criterion` needs.
+    pub fn evaluate(&self, model: &Model, ranges: &[JointRange], criterion: &Criterion) -> WorkspaceResult {
+        Evaluator::new().evaluate(model, ranges, &self.joint_samples(model), &criterion.eval_options(&self.eval))
+    }
+
+    /// The sweep of joint `joint` of `model` over its physical range at Δq, the others over
+    /// `ranges`, computing what `criterion` needs; served from the cache when already made.
+    pub fn sweep(&self, model: &Model, ranges: &[JointRange], joint: usize, criterion: &Criterion) -> Result<Arc<Sweep>> {
+        let i = model.check_moving(joint, "sweep")?;
+        self.sweep_at(model, ranges, joint, crate::sweep::sweep_angles(model.joints[i].limits, self.step), criterion)
+    }
+
+    /// Like [`Settings::sweep`], at explicit lock angles (radians).
+    pub fn sweep_at(
+        &self,
+        model: &Model,
+        ranges: &[JointRange],
+        joint: usize,
+        angles: Vec<f64>,
+        criterion: &Criterion,
+    ) -> Result<Arc<Sweep>> {
+        self.cancel.check()?;
+        let samples = self.joint_samples(model);
+        let eval = criterion.eval_options(&self.eval);
+        self.cache.sweep_at(&SweepQuery { model, ranges, joint, samples: &samples, eval: &eval }, angles, &self.cancel)
+    }
+
+    /// The reference value of `criterion` for the normal arm (`model` as it is) over
+    /// `ranges`: what a ratio threshold is a ratio of (1 for the CKPI, whose ratios apply to
+    /// m·CI_j).
+    pub fn reference_value(&self, model: &Model, ranges: &[JointRange], criterion: &Criterion) -> f64 {
+        match criterion.measure {
+            Measure::Index(s) => s.value(&self.evaluate(model, ranges, criterion)),
+            Measure::Ckpi => 1.0,
+        }
+    }
+
+    /// `criterion`'s threshold in the units of its values for `model` over `ranges` (a ratio
+    /// resolved against that arm); an error when the criterion has none.
+    pub fn threshold(&self, model: &Model, ranges: &[JointRange], criterion: &Criterion) -> Result<f64> {
+        let needs_reference = criterion.is_ratio() && criterion.measure != Measure::Ckpi;
+        let reference = if needs_reference { self.reference_value(model, ranges, criterion) } else { f64::NAN };
+        criterion
+            .threshold_value(|| reference)
+            .ok_or_else(|| Error::invalid("criterion", "threshold", criterion, "this analysis needs a threshold, e.g. ckpi:0.006"))
+    }
+}
+
+/// After a lock, what happens to the healthy joints' artificial limits (paper §III.A).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Mode {
+    /// After a lock, healthy joints return to their physical limits.
+    Release,
+    /// After a lock, healthy joints keep their artificial limits.
+    Maintain,
+}
+
+impl Mode {
+    /// Parses `release` or `maintain`.
+    pub fn parse(s: &str) -> Result<Mode> {
+        match s {
+            "release" => Ok(Mode::Release),
+            "maintain" => Ok(Mode::Maintain),
+            _ => Err(Error::invalid("mode", "value", format!("`{s}`"), "expected `release` or `maintain`")),
+        }
+    }
+
+    /// The name as written in files and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Release => "release",
+            Mode::Maintain => "maintain",
+        }
+    }
+}
+
+impl std::fmt::Display for Mode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// How the artificial limits are solved.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Method {
+    /// The paper's Table 3: a single pass where it is exact, else the iteration.
+    Auto,
+    /// One pass of Steps 1–4 (the paper's "analytical method").
+    SinglePass,
+    /// Passes until no limit moves by more than ν (the paper's "Newton–Raphson method").
+    Iterative,
+}
+
+impl Method {
+    /// Parses `auto`, `single-pass` or `iterative`.
+    pub fn parse(s: &str) -> Result<Method> {
+        match s {
+            "auto" => Ok(Method::Auto),
+            "single-pass" => Ok(Method::SinglePass),
+            "iterative" => Ok(Method::Iterative),
+            _ => Err(Error::invalid("method", "value", format!("`{s}`"), "expected auto, single-pass or iterative")),
+        }
+    }
+
+    /// The paper's Table 3: a single pass is exact only for release mode with a constant
+    /// criterion.
+    pub fn resolve(self, mode: Mode, criterion: &Criterion) -> Method {
+        match self {
+            Method::Auto if mode == Mode::Release && !criterion.is_ratio() => Method::SinglePass,
+            Method::Auto => Method::Iterative,
+            m => m,
+        }
+    }
+
+    /// The name as written on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Auto => "auto",
+            Method::SinglePass => "single-pass",
+            Method::Iterative => "iterative",
+        }
+    }
+}
+
+/// What the task requires and what the healthy joints' limits do after a lock.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Task {
+    /// The task requirement, e.g. `ckpi:0.006` or `volume-ratio:0.4`.
+    pub criterion: Criterion,
+    /// Release or maintain.
+    pub mode: Mode,
+}
+
+impl Task {
+    /// A task; see [`Task::validate`].
+    pub fn new(criterion: Criterion, mode: Mode) -> Self {
+        Task { criterion, mode }
+    }
+
+    /// A task must carry a threshold to judge against.
+    pub fn validate(&self) -> Result<()> {
+        if self.criterion.threshold.is_none() {
+            return Err(Error::invalid("task", "criterion", self.criterion, "a task requirement needs a threshold, e.g. ckpi:0.006"));
+        }
+        Ok(())
+    }
+}
+
+/// How the prevention strategy solves the artificial limits (eqs. 27–28).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct PreventionSettings {
+    /// Single pass, iteration, or the paper's rule.
+    pub method: Method,
+    /// ν, radians: the iteration stops when no limit moves by more.
+    pub tolerance: f64,
+    /// K_max: the largest number of passes.
+    pub max_iterations: usize,
+}
+
+impl Default for PreventionSettings {
+    fn default() -> Self {
+        PreventionSettings { method: Method::Auto, tolerance: DEFAULT_TOLERANCE_DEG.to_radians(), max_iterations: DEFAULT_MAX_ITERATIONS }
+    }
+}
+
+impl PreventionSettings {
+    /// ν must be a non-negative angle and K_max at least 1.
+    pub fn validate(&self) -> Result<()> {
+        let nu = self.tolerance.to_degrees();
+        if !(nu.is_finite() && nu >= 0.0) {
+            return Err(Error::invalid("prevention", "tolerance", nu, "must be a non-negative number of degrees"));
+        }
+        if self.max_iterations == 0 {
+            return Err(Error::invalid("prevention", "max_iterations", 0, "must be at least 1"));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid_and_bad_values_are_named() {
+        Settings::default().validate().unwrap();
+        PreventionSettings::default().validate().unwrap();
+        let bad = [
+            (Settings { samples: 10, ..Default::default() }, "samples = 10"),
+            (Settings { step: 0.0, ..Default::default() }, "step = 0"),
+            (Settings { step: f64::NAN, ..Default::default() }, "step = NaN"),
+            (Settings { tie_tolerance: -1.0, ..Default::default() }, "tie_tolerance = -1"),
+            (Settings { eval: EvalOptions { condition_cap: 0.5, ..Default::default() }, ..Default::default() }, "condition_cap = 0.5"),
+            (Settings { eval: EvalOptions { tau_partial: 0.99, ..Default::default() }, ..Default::default() }, "0.99/0.95"),
+        ];
+        for (s, needle) in bad {
+            let e = s.validate().unwrap_err().to_string();
+            assert!(e.contains(needle), "{e}");
+        }
+        let e = PreventionSettings { max_iterations: 0, ..Default::default() }.validate().unwrap_err().to_string();
+        assert!(e.contains("max_iterations = 0"), "{e}");
+        let e = Task::new(Criterion::parse("ckpi").unwrap(), Mode::Release).validate().unwrap_err().to_string();
+        assert!(e.contains("threshold"), "{e}");
+    }
+}
