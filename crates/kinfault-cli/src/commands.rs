@@ -21,6 +21,7 @@ use kinfault::strategy::{cope, CopingReport, Scenario, StateSummary};
 use kinfault::sweep::{Invariance, Sweep};
 use kinfault::units::SCHEMA_VERSION;
 use kinfault::workspace::{convergence, ConvergencePoint, EvalOptions, Evaluator, WorkspaceResult};
+use kinfault_report::OutputDir;
 use serde::Serialize;
 use std::io::BufRead;
 use std::time::Instant;
@@ -49,6 +50,7 @@ pub fn for_the_command_line(e: Error) -> Error {
         ("settings" | "prevention", f) => format!("--{}", f.replace('_', "-")),
         ("task" | "criterion", _) => "--criterion".into(),
         ("tolerance map", "depth") => "--depth".into(),
+        ("model", "tip") => "--tip".into(),
         ("threshold", _) => "--require".into(),
         ("mode", _) => "--mode".into(),
         ("method", _) => "--method".into(),
@@ -595,10 +597,11 @@ fn paper_cmd(a: &PaperArgs) -> Result<()> {
     o.ckpi_step = a.ckpi_step.to_radians();
     o.settings.transform = CostTransform::parse(&a.cost_transform)?;
     o.tolerance_depth = a.tolerance_depth;
-    let dir = std::path::Path::new(&a.out);
-    if dir.exists() && !dir.is_dir() {
-        return Err(Error::invalid("--out", "DIR", dir.display(), "exists and is not a folder"));
-    }
+    o.validate()?;
+    // Checked (and locked) before the computation, not after it.
+    let out = OutputDir::prepare(std::path::Path::new(&a.out))?;
+    let dir = out.path().to_path_buf();
+    o.settings.cancel = crate::signals::cancel_token();
     let bar = std::sync::Arc::new(Progress::new("paper", 8));
     let phase = std::sync::Mutex::new(String::new());
     let b = bar.clone();
@@ -615,7 +618,7 @@ fn paper_cmd(a: &PaperArgs) -> Result<()> {
     let r = paper::run(&m, &o);
     bar.finish();
     let r = r?;
-    let written = kinfault_report::write_paper(&r, dir)?;
+    let written = kinfault_report::write_paper(&r, out)?;
     if a.json {
         return print_json(&r);
     }
@@ -740,13 +743,18 @@ fn tolerance_cmd(a: &ToleranceArgs) -> Result<()> {
     let task = Task::new(Criterion::parse(&a.task.criterion)?, Mode::parse(&a.task.mode)?);
     let prevention = PreventionSettings { tolerance: a.tolerance.to_radians(), max_iterations: a.max_iterations, ..Default::default() };
     let bar = std::sync::Arc::new(Progress::new("tolerance", 2 * m.dof() as u64));
-    let s = settings(&a.sampling, a.planning.step, &a.planning.cost_transform, progress_of(&bar))?;
+    let s = Settings {
+        cancel: crate::signals::cancel_token(),
+        ..settings(&a.sampling, a.planning.step, &a.planning.cost_transform, progress_of(&bar))?
+    };
+    let out = a.out.as_deref().map(|d| OutputDir::prepare(std::path::Path::new(d))).transpose()?;
     let started = Instant::now();
     let r = tolerance_map(&m, &task, &prevention, a.depth, &s);
     bar.finish();
     let r: ToleranceMap = r?;
-    if let Some(dir) = &a.out {
-        let written = kinfault_report::write_tolerance(&r, &m.name, std::path::Path::new(dir))?;
+    if let Some(out) = out {
+        let dir = out.path().display().to_string();
+        let written = kinfault_report::write_tolerance(&r, &m.name, out)?;
         eprintln!("wrote {} files to {dir}", written.len());
     }
     if a.json {

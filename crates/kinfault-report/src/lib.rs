@@ -7,23 +7,13 @@
 use kinfault::error::{Error, Result};
 use kinfault::paper::PaperResults;
 use kinfault::planning::ToleranceMap;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 pub mod html;
+mod output;
 pub mod tolerance;
 
-/// Writes `bytes` to `path` atomically: a temporary file in the same folder, then a rename.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let name = path.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
-    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
-    let io = |source| Error::Write { path: path.to_path_buf(), source };
-    std::fs::write(&tmp, bytes).map_err(io)?;
-    std::fs::rename(&tmp, path).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        io(e)
-    })
-}
+pub use output::{OutputDir, MARKER};
 
 /// A CSV table: a header and rows of numbers (`NaN` and infinities written as empty cells).
 fn csv(header: &[&str], rows: impl Iterator<Item = Vec<f64>>) -> String {
@@ -73,9 +63,9 @@ pub fn paper_csv_files(r: &PaperResults) -> Vec<(String, String)> {
     files
 }
 
-/// Writes `results.json`, the CSV files and `report.html` into `dir` (created if needed).
-/// Every file is written atomically; the list of written paths is returned.
-pub fn write_paper(r: &PaperResults, dir: &Path) -> Result<Vec<PathBuf>> {
+/// Writes `results.json`, the CSV files and `report.html` into `out`, replacing its earlier
+/// contents whole. The list of written paths is returned.
+pub fn write_paper(r: &PaperResults, out: OutputDir) -> Result<Vec<PathBuf>> {
     let json = serde_json::to_string_pretty(r).map_err(|e| Error::encoding("results.json", e))?;
     let mut files = vec![("results.json".to_string(), json)];
     files.extend(paper_csv_files(r));
@@ -83,26 +73,15 @@ pub fn write_paper(r: &PaperResults, dir: &Path) -> Result<Vec<PathBuf>> {
         files.push(("tolerance.csv".to_string(), tolerance::tolerance_csv(t)));
     }
     files.push(("report.html".to_string(), html::paper_report(r)));
-    write_files(dir, files.into_iter())
+    out.commit(files)
 }
 
-/// Writes `tolerance.json`, `tolerance.csv` and `tolerance.html` into `dir`, atomically.
-pub fn write_tolerance(r: &ToleranceMap, model: &str, dir: &Path) -> Result<Vec<PathBuf>> {
+/// Writes `tolerance.json`, `tolerance.csv` and `tolerance.html` into `out`, whole.
+pub fn write_tolerance(r: &ToleranceMap, model: &str, out: OutputDir) -> Result<Vec<PathBuf>> {
     let json = serde_json::to_string_pretty(r).map_err(|e| Error::encoding("tolerance.json", e))?;
     let files =
         [("tolerance.json", json), ("tolerance.csv", tolerance::tolerance_csv(r)), ("tolerance.html", tolerance::tolerance_page(r, model))];
-    write_files(dir, files.into_iter().map(|(n, t)| (n.to_string(), t)))
-}
-
-fn write_files(dir: &Path, files: impl Iterator<Item = (String, String)>) -> Result<Vec<PathBuf>> {
-    std::fs::create_dir_all(dir).map_err(|source| Error::Write { path: dir.to_path_buf(), source })?;
-    let mut written = Vec::new();
-    for (name, text) in files {
-        let path = dir.join(name);
-        write_atomic(&path, text.as_bytes())?;
-        written.push(path);
-    }
-    Ok(written)
+    out.commit(files.into_iter().map(|(n, t)| (n.to_string(), t)))
 }
 
 /// Escapes text for HTML.

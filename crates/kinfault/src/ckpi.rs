@@ -152,7 +152,7 @@ impl CostTransform {
         match s {
             "reciprocal" => Ok(CostTransform::Reciprocal),
             "flip" => Ok(CostTransform::Flip),
-            _ => Err(Error::invalid("--cost-transform", "value", s, "expected `reciprocal` or `flip`")),
+            _ => Err(Error::invalid("settings", "cost_transform", s, "expected `reciprocal` or `flip`")),
         }
     }
 }

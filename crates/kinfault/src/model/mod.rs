@@ -333,7 +333,7 @@ pub fn load(spec: &str, tip: Option<&str>) -> Result<Model> {
     let lower = spec.to_ascii_lowercase();
     let is_urdf = lower.ends_with(".urdf");
     if let Some(t) = tip.filter(|_| !is_urdf) {
-        return Err(Error::invalid("--tip", "tip", t, "--tip only applies to URDF models"));
+        return Err(Error::invalid("model", "tip", t, "a tip link only applies to URDF models"));
     }
     if !is_urdf && !lower.ends_with(".toml") {
         return preset(spec);
