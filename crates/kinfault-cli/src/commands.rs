@@ -76,7 +76,7 @@ fn print_document<T: Serialize>(command: &'static str, m: &Model, s: Option<&Set
     print_json(&Document {
         schema_version: SCHEMA_VERSION,
         command,
-        model: &m.name,
+        model: &m.name(),
         samples: s.map(|s| s.samples),
         seed: s.map(|s| s.seed),
         seconds: started.elapsed().as_secs_f64(),
@@ -153,7 +153,7 @@ fn sweep_cmd(a: &SweepArgs) -> Result<()> {
         }
         return Ok(());
     }
-    println!("sweep of J{} on {} (step {}°, N = {}, seed {})", a.joint, m.name, num(a.analysis.step), s.samples, s.seed);
+    println!("sweep of J{} on {} (step {}°, N = {}, seed {})", a.joint, m.name(), num(a.analysis.step), s.samples, s.seed);
     println!(
         "{:>8} {:>11} {:>11} {:>11} {:>9} {:>9} {:>9} {:>9} {:>10} {:>8}",
         "angle", "W_P", "W_OP", "W_OF", "s̄_G", "ŝ_G", "k̄_G", "k̂_G", "CI", "m·CI"
@@ -196,7 +196,7 @@ fn limits_cmd(a: &LimitsArgs) -> Result<()> {
     }
     println!(
         "artificial limits of {} for {} ({} mode, {} method, {} pass(es){}), N = {}, Δq = {}°",
-        m.name,
+        m.name(),
         task.criterion,
         task.mode,
         r.method.name(),
@@ -243,12 +243,12 @@ fn freeswing_cmd(a: &FreeswingArgs) -> Result<()> {
     let m = load_model(&a.model)?;
     let criterion = Criterion::parse(&a.criterion)?;
     let i = m.check_moving(a.joint, "--joint")?;
-    if !m.joints[i].limits.contains(a.stop.to_radians()) {
+    if !m.joints()[i].limits.contains(a.stop.to_radians()) {
         return Err(Error::invalid(
             "--stop",
             "DEG",
             a.stop,
-            format!("outside joint {}'s physical range {:?}", a.joint, m.joints[i].limits.degrees()),
+            format!("outside joint {}'s physical range {:?}", a.joint, m.joints()[i].limits.degrees()),
         ));
     }
     let s = Settings {
@@ -301,7 +301,7 @@ fn cope_cmd(a: &CopeArgs) -> Result<()> {
             .join(" ")
     };
     let kind = |s: &StateSummary| if s.artificial_limits { "artificial" } else { "physical" };
-    println!("coping with {} events on {} for {} ({} mode)", r.events.len(), m.name, sc.task.criterion, sc.task.mode);
+    println!("coping with {} events on {} for {} ({} mode)", r.events.len(), m.name(), sc.task.criterion, sc.task.mode);
     println!("start: D_f = {}, {} limits: {}", r.initial.moving_joints, kind(&r.initial), show_limits(&r.initial));
     if let Some(n) = &r.initial.note {
         println!("  warning: the artificial limits could not be solved; the arm runs on its physical limits: {n}");
@@ -343,7 +343,7 @@ pub fn joint_ranges(m: &Model, specs: &[String]) -> Result<Vec<JointRange>> {
     for spec in specs {
         let (j, min, max) = parse_limits(spec)?;
         let i = m.check_moving(j, &format!("--limits {spec}"))?;
-        let phys = m.joints[i].limits;
+        let phys = m.joints()[i].limits;
         let r = JointRange::from_degrees(min, max);
         if r.min < phys.min - 1e-9 || r.max > phys.max + 1e-9 {
             eprintln!("warning: --limits {spec}: outside joint {j}'s physical limits {:?}", phys.degrees());
@@ -389,7 +389,7 @@ fn workspace(args: &WorkspaceArgs) -> Result<()> {
     let v_change = settled(|c| c.reachable_volume_m3);
     let of_change = settled(|c| c.full_orientation_volume_m3);
     if args.json {
-        let limits = ranges.iter().zip(&m.joints).map(|(r, j)| kinfault::strategy::JointState { joint: j.number, limits: *r }).collect();
+        let limits = ranges.iter().zip(m.joints()).map(|(r, j)| kinfault::strategy::JointState { joint: j.number, limits: *r }).collect();
         let doc = WorkspaceDocument {
             workspace: &r,
             limits,
@@ -401,7 +401,7 @@ fn workspace(args: &WorkspaceArgs) -> Result<()> {
     }
     println!(
         "model {} ({} moving joints), N = {}, seed {}, {} grid",
-        m.name,
+        m.name(),
         m.dof(),
         r.samples,
         args.sampling.seed,
@@ -452,7 +452,7 @@ pub fn load_model(args: &ModelArgs) -> Result<Model> {
     let mut m = model::load(&args.model, args.tip.as_deref())?;
     for spec in &args.locks {
         let (j, deg) = parse_lock(spec)?;
-        let range = m.joints[m.check_moving(j, &format!("--lock {spec}"))?].limits;
+        let range = m.joints()[m.check_moving(j, &format!("--lock {spec}"))?].limits;
         if !range.contains(deg.to_radians()) {
             eprintln!("warning: --lock {spec}: {deg}° lies outside joint {j}'s limits {:?}", range.degrees());
         }
@@ -465,7 +465,7 @@ pub fn load_model(args: &ModelArgs) -> Result<Model> {
 fn joint_values(m: &Model, text: &str, what: &str) -> Result<Vec<f64>> {
     let q = parse_degrees(text, what)?;
     if q.len() != m.dof() {
-        return Err(Error::invalid(what, "joint values", q.len(), format!("the model `{}` has {} moving joints", m.name, m.dof())));
+        return Err(Error::invalid(what, "joint values", q.len(), format!("the model `{}` has {} moving joints", m.name(), m.dof())));
     }
     Ok(q.iter().map(|d| d.to_radians()).collect())
 }
@@ -486,9 +486,9 @@ fn model_show(args: &ModelArgs, as_json: bool) -> Result<()> {
         let doc = ModelDocument { model: ModelSummary::of(&m), reach_m: reach, link_length_sum_m: m.link_length_sum() };
         return print_document("model show", &m, None, Instant::now(), &doc);
     }
-    println!("model {}  ({} moving joints)", m.name, m.dof());
+    println!("model {}  ({} moving joints)", m.name(), m.dof());
     println!("{:>3}  {:<16} {:>22}  {:>24}  {:>18}", "J", "name", "axis", "origin xyz (m)", "limits (deg)");
-    for j in &m.joints {
+    for j in m.joints() {
         let t = j.origin.translation.vector;
         println!(
             "{:>3}  {:<16} {:>22}  {:>24}  {:>18}",
@@ -499,11 +499,11 @@ fn model_show(args: &ModelArgs, as_json: bool) -> Result<()> {
             format!("[{}, {}]", num(j.limits.degrees()[0]), num(j.limits.degrees()[1]))
         );
     }
-    for l in &m.locked {
+    for l in m.locked() {
         println!("  J{} ({}) locked at {}°", l.number, l.name, num(l.angle.to_degrees()));
     }
-    let t = m.tool.translation.vector;
-    let rpy = rpy_degrees(&m.tool);
+    let t = m.tool().translation.vector;
+    let rpy = rpy_degrees(&m.tool());
     println!("tool: xyz [{}, {}, {}] m, rpy [{}, {}, {}] deg", num(t.x), num(t.y), num(t.z), num(rpy[0]), num(rpy[1]), num(rpy[2]));
     println!("reach: {} m (largest of 20,000 random configurations; link-length sum {} m)", num(reach), num(m.link_length_sum()));
     Ok(())
@@ -625,7 +625,7 @@ fn paper_cmd(a: &PaperArgs) -> Result<()> {
     println!(
         "{} on {}: N = {}, Δq = {}° (CKPI {}°), seed {}, {} threads",
         if o.quick { "paper --quick" } else { "paper" },
-        m.name,
+        m.name(),
         o.settings.samples,
         num(o.settings.step.to_degrees()),
         num(o.ckpi_step.to_degrees()),
@@ -636,7 +636,7 @@ fn paper_cmd(a: &PaperArgs) -> Result<()> {
         "{:<34} {:<10} {}",
         "case",
         "time (s)",
-        m.joints.iter().map(|j| format!("{:>12}", format!("J{}", j.number))).collect::<String>()
+        m.joints().iter().map(|j| format!("{:>12}", format!("J{}", j.number))).collect::<String>()
     );
     for c in &r.limit_cases {
         let label = format!("Fig. {} {} {}", c.figure, c.criterion, c.mode);
@@ -720,7 +720,7 @@ fn threshold_cmd(a: &ThresholdArgs) -> Result<()> {
     println!(
         "CKPI threshold implied by {} on {} (Δq = {}°, N = {})",
         r.requirements.join(" and "),
-        m.name,
+        m.name(),
         num(a.planning.step),
         s.samples
     );
@@ -754,13 +754,13 @@ fn tolerance_cmd(a: &ToleranceArgs) -> Result<()> {
     let r: ToleranceMap = r?;
     if let Some(out) = out {
         let dir = out.path().display().to_string();
-        let written = kinfault_report::write_tolerance(&r, &m.name, out)?;
+        let written = kinfault_report::write_tolerance(&r, &m.name(), out)?;
         eprintln!("wrote {} files to {dir}", written.len());
     }
     if a.json {
         return print_document("tolerance", &m, Some(&s), started, &r);
     }
-    print_tolerance(&r, &m.name, started.elapsed().as_secs_f64());
+    print_tolerance(&r, &m.name(), started.elapsed().as_secs_f64());
     Ok(())
 }
 

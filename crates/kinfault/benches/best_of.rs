@@ -36,7 +36,7 @@ fn main() {
     println!("best of many repetitions, {} rayon thread(s), ns per element", rayon::current_num_threads());
 
     let ranges = model.physical_limits();
-    let samples = JointSamples::new(model.chain_len, 8192, 1);
+    let samples = JointSamples::new(model.chain_len(), 8192, 1);
     let mut points = Points::default();
     let all = EvalOptions { orientation: false, ..Default::default() };
     for (what, opts) in
@@ -73,7 +73,7 @@ fn main() {
     // locked arms have 6 joints, with orientation bins) and with J2 locked (5 joints, as in
     // the second failures of a depth-2 map).
     let n = 50_000;
-    let samples = JointSamples::new(model.chain_len, n, 1);
+    let samples = JointSamples::new(model.chain_len(), n, 1);
     let block: Vec<f64> = (0..ANGLE_BLOCK).map(|j| -3.0 + 0.5 * j as f64).collect();
     let opts = EvalOptions::default();
     let arms: [(&str, Model); 2] = [("7 joints", model.clone()), ("J2 locked", model.locked_at(2, 0.4).unwrap())];

@@ -16,7 +16,7 @@ const N: usize = 200_000;
 fn per_config(c: &mut Criterion) {
     let model = load("ssrms-5m", None).unwrap();
     let ranges = model.physical_limits();
-    let samples = JointSamples::new(model.chain_len, 8192, 1);
+    let samples = JointSamples::new(model.chain_len(), 8192, 1);
     let mut g = c.benchmark_group("per_config");
     g.throughput(Throughput::Elements(samples.len() as u64));
     let mut points = Points::default();
@@ -30,7 +30,7 @@ fn per_config(c: &mut Criterion) {
 fn workspace(c: &mut Criterion) {
     let model = load("ssrms-5m", None).unwrap();
     let ranges = model.physical_limits();
-    let samples = JointSamples::new(model.chain_len, N, 1);
+    let samples = JointSamples::new(model.chain_len(), N, 1);
     let mut g = c.benchmark_group("workspace");
     g.sample_size(10);
     g.throughput(Throughput::Elements(N as u64));
@@ -49,7 +49,7 @@ fn workspace(c: &mut Criterion) {
 fn sweep(c: &mut Criterion) {
     let model = load("ssrms-5m", None).unwrap();
     let ranges = model.physical_limits();
-    let samples = JointSamples::new(model.chain_len, N, 1);
+    let samples = JointSamples::new(model.chain_len(), N, 1);
     let mut g = c.benchmark_group("sweep");
     g.sample_size(10);
     for (name, opts, count) in [("volume", EvalOptions::volume_only(), 36usize), ("all_indices", EvalOptions::default(), 8)] {

@@ -48,6 +48,7 @@ pub const CKPI_SUB_INDICES: [SubIndex; 6] = [
     SubIndex::ConditionNumberStd,
 ];
 
+/// Every sub-index a criterion may name, the CKPI's six and the three beside them.
 pub const ALL_SUB_INDICES: [SubIndex; 9] = [
     SubIndex::ReachableVolume,
     SubIndex::PartialOrientationVolume,
@@ -113,6 +114,7 @@ impl SubIndex {
         matches!(self, SubIndex::MinSingularValueStd | SubIndex::ConditionNumberMean | SubIndex::ConditionNumberStd)
     }
 
+    /// Its value in one workspace evaluation.
     pub fn value(self, r: &WorkspaceResult) -> f64 {
         match self {
             SubIndex::ReachableVolume => r.reachable_volume_m3,
@@ -148,6 +150,7 @@ pub enum CostTransform {
 }
 
 impl CostTransform {
+    /// Parses `reciprocal` or `flip`.
     pub fn parse(s: &str) -> Result<Self> {
         match s {
             "reciprocal" => Ok(CostTransform::Reciprocal),

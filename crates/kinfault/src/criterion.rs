@@ -12,6 +12,7 @@ use serde::Serialize;
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Measure {
+    /// One sub-index of a workspace evaluation.
     Index(SubIndex),
     /// CI_j of the sweep (eq. 16).
     Ckpi,
@@ -23,13 +24,16 @@ pub enum Measure {
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Threshold {
+    /// The value itself must meet it.
     Constant(f64),
+    /// A fraction of the normal arm's value (of the sweep average, for the CKPI).
     Ratio(f64),
 }
 
 /// A task requirement such as `volume:1500`, `volume-ratio:0.4` or `ckpi:0.006`.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Criterion {
+    /// What is measured.
     pub measure: Measure,
     /// Optional only where a command just maximises (`freeswing`).
     pub threshold: Option<Threshold>,
@@ -123,6 +127,7 @@ impl Criterion {
         EvalOptions { indices, orientation, ..base.clone() }
     }
 
+    /// Whether the threshold is a ratio.
     pub fn is_ratio(&self) -> bool {
         matches!(self.threshold, Some(Threshold::Ratio(_)))
     }

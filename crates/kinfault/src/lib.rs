@@ -26,6 +26,8 @@
 //! # Ok::<(), kinfault::Error>(())
 //! ```
 
+#![warn(missing_docs)]
+
 pub mod ckpi;
 pub mod control;
 pub mod criterion;

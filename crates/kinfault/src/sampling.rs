@@ -21,6 +21,7 @@ pub struct JointSamples {
 }
 
 impl JointSamples {
+    /// Draws `n` samples per joint of a chain of `chain_len` joints from `seed`.
     pub fn new(chain_len: usize, n: usize, seed: u64) -> Self {
         let mut u = vec![0.0; chain_len * n];
         for (j, col) in u.chunks_mut(n.max(1)).enumerate() {
@@ -33,14 +34,17 @@ impl JointSamples {
         JointSamples { n, seed, u }
     }
 
+    /// N.
     pub fn len(&self) -> usize {
         self.n
     }
 
+    /// Whether N = 0.
     pub fn is_empty(&self) -> bool {
         self.n == 0
     }
 
+    /// The seed they were drawn from.
     pub fn seed(&self) -> u64 {
         self.seed
     }

@@ -250,9 +250,9 @@ fn scenario_validation_names_the_event() {
 #[test]
 fn tool_roll_lock_changes_only_orientation_estimator_noise() {
     let m = preset("ssrms-5m").unwrap();
-    let samples = JointSamples::new(m.chain_len, 20_000, 2);
+    let samples = JointSamples::new(m.chain_len(), 20_000, 2);
     let opts = EvalOptions::default();
-    let sw = sweep(&query(&m, 7, &samples, &opts), m.joints[6].limits, 60f64.to_radians()).unwrap();
+    let sw = sweep(&query(&m, 7, &samples, &opts), m.joints()[6].limits, 60f64.to_radians()).unwrap();
     assert_eq!(sw.invariance, Invariance::ToolRoll);
     let others = &m.physical_limits()[..6];
     let at = |deg: f64| Evaluator::new().evaluate(&m.locked_at(7, deg.to_radians()).unwrap(), others, &samples, &opts);
@@ -275,8 +275,8 @@ fn tool_roll_lock_changes_only_orientation_estimator_noise() {
 #[test]
 fn structurally_singular_lock_ranks_last_in_the_ckpi() {
     let m = preset("ssrms-5m").unwrap();
-    let samples = JointSamples::new(m.chain_len, 5000, 3);
-    let sw = sweep(&query(&m, 4, &samples, &EvalOptions::default()), m.joints[3].limits, 30f64.to_radians()).unwrap();
+    let samples = JointSamples::new(m.chain_len(), 5000, 3);
+    let sw = sweep(&query(&m, 4, &samples, &EvalOptions::default()), m.joints()[3].limits, 30f64.to_radians()).unwrap();
     assert_eq!(sw.angles[0], -std::f64::consts::PI);
     let folded = &sw.results[0];
     assert_eq!(folded.min_singular_value_mean, 0.0);

@@ -10,7 +10,7 @@ use rand::{Rng, SeedableRng};
 use std::path::Path;
 
 fn random_q(m: &Model, rng: &mut impl Rng) -> Vec<f64> {
-    m.joints.iter().map(|j| rng.gen_range(j.limits.min..j.limits.max)).collect()
+    m.joints().iter().map(|j| rng.gen_range(j.limits.min..j.limits.max)).collect()
 }
 
 #[test]
@@ -109,9 +109,10 @@ fn three_descriptions_of_one_arm_agree() {
 #[test]
 fn singular_values_invariant_under_base_rotation_and_w_is_sqrt_det() {
     let m = preset("ssrms-5m").unwrap();
-    let mut rotated = m.clone();
     let rot = Isometry3::from_parts(Default::default(), UnitQuaternion::from_euler_angles(0.3, -1.2, 2.0));
-    rotated.joints[0].origin = rot * rotated.joints[0].origin;
+    let mut joints = m.joints().to_vec();
+    joints[0].origin = rot * joints[0].origin;
+    let rotated = kinfault::Model::new(m.name(), joints, *m.tool()).unwrap();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
     for _ in 0..50 {
         let q = random_q(&m, &mut rng);

@@ -21,7 +21,7 @@ pub fn jacobians(model: &Model, n: usize) -> Vec<Vec<[f64; 6]>> {
     let mut data = Data::new(&chain);
     (0..n)
         .map(|_| {
-            let q: Vec<f64> = model.joints.iter().map(|j| rng.gen_range(j.limits.min..j.limits.max)).collect();
+            let q: Vec<f64> = model.joints().iter().map(|j| rng.gen_range(j.limits.min..j.limits.max)).collect();
             chain.jacobian_from(&Pose::IDENTITY, &q, &mut data);
             data.jac.clone()
         })

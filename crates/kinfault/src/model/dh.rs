@@ -11,10 +11,13 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use serde::Deserialize;
 use std::path::Path;
 
+/// Which Denavit–Hartenberg convention a table uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum DhConvention {
+    /// Standard (distal) DH: Rot_z(θ) Trans_z(d) Trans_x(a) Rot_x(α).
     Standard,
+    /// Modified (proximal, Craig) DH: Rot_x(α) Trans_x(a) Rot_z(θ) Trans_z(d).
     Modified,
 }
 

@@ -27,7 +27,9 @@ pub const FULL_TURN_TOLERANCE: f64 = 1e-6;
 /// A closed interval of joint travel in radians. Unwrapped: a range may exceed one turn.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct JointRange {
+    /// Lower bound, radians.
     pub min: f64,
+    /// Upper bound, radians.
     pub max: f64,
 }
 
@@ -39,10 +41,12 @@ impl JointRange {
         JointRange { min, max }
     }
 
+    /// A range given in degrees.
     pub fn from_degrees(min: f64, max: f64) -> Self {
         JointRange::new(min.to_radians(), max.to_radians())
     }
 
+    /// max − min, radians.
     pub fn width(&self) -> f64 {
         self.max - self.min
     }
@@ -59,10 +63,12 @@ impl JointRange {
         (self.width() - std::f64::consts::TAU).abs() <= FULL_TURN_TOLERANCE
     }
 
+    /// Whether `q` lies inside, to 1e-12 rad.
     pub fn contains(&self, q: f64) -> bool {
         q >= self.min - 1e-12 && q <= self.max + 1e-12
     }
 
+    /// `[min, max]` in degrees.
     pub fn degrees(&self) -> [f64; 2] {
         [self.min.to_degrees(), self.max.to_degrees()]
     }
@@ -71,6 +77,7 @@ impl JointRange {
 /// One moving revolute joint of a chain.
 #[derive(Clone, Debug)]
 pub struct Joint {
+    /// Name, from the file (a DH row without one is `joint{n}`).
     pub name: String,
     /// 1-based position in the chain as imported (J1…Jn), kept across locking.
     pub number: usize,
@@ -85,7 +92,9 @@ pub struct Joint {
 /// A joint that has been locked and folded into the fixed transforms.
 #[derive(Clone, Debug, Serialize)]
 pub struct LockedJoint {
+    /// Chain number.
     pub number: usize,
+    /// Name.
     pub name: String,
     /// Lock angle in radians.
     pub angle: f64,
@@ -99,18 +108,19 @@ pub struct LockedJoint {
 /// An immutable serial chain. Cheap to clone, `Send + Sync`, shared by all threads.
 #[derive(Clone, Debug)]
 pub struct Model {
-    pub name: String,
+    /// Name (the preset's, or from the file).
+    pub(crate) name: String,
     /// Moving joints in chain order.
-    pub joints: Vec<Joint>,
+    pub(crate) joints: Vec<Joint>,
     /// Fixed transform from the last moving joint's frame to the tool frame.
-    pub tool: Isometry3<f64>,
+    pub(crate) tool: Isometry3<f64>,
     /// Joints locked so far, in the order they were locked.
-    pub locked: Vec<LockedJoint>,
+    pub(crate) locked: Vec<LockedJoint>,
     /// Number of joints of the chain as imported (moving + locked).
-    pub chain_len: usize,
+    pub(crate) chain_len: usize,
     /// The imported chain's last joint axis in the tool frame: the tool's roll axis, used to
     /// lay out the orientation partition (SPEC §2). Unchanged by locking.
-    pub roll_axis: Unit<Vector3<f64>>,
+    pub(crate) roll_axis: Unit<Vector3<f64>>,
 }
 
 impl Model {
@@ -133,6 +143,37 @@ impl Model {
         let last = joints.last().expect("checked non-empty");
         let roll_axis = Unit::new_normalize(tool.rotation.inverse() * last.axis.into_inner());
         Ok(Model { name, joints, tool, locked: Vec::new(), chain_len, roll_axis })
+    }
+
+    /// The model's name.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// The moving joints, in chain order.
+    pub fn joints(&self) -> &[Joint] {
+        &self.joints
+    }
+
+    /// The fixed transform from the last moving joint's frame to the tool frame.
+    pub fn tool(&self) -> &Isometry3<f64> {
+        &self.tool
+    }
+
+    /// The joints locked so far, in the order they were locked.
+    pub fn locked(&self) -> &[LockedJoint] {
+        &self.locked
+    }
+
+    /// Number of joints of the chain as imported (moving and locked): joint numbers run from
+    /// 1 to this.
+    pub fn chain_len(&self) -> usize {
+        self.chain_len
+    }
+
+    /// The moving joint with chain number `number`, if it still moves.
+    pub fn joint(&self, number: usize) -> Option<&Joint> {
+        self.joints.iter().find(|j| j.number == number)
     }
 
     /// Number of moving joints, the paper's D_f.

@@ -70,7 +70,9 @@ pub struct Sweep {
     /// Lock angles, radians.
     #[serde(rename = "angles_deg", serialize_with = "crate::units::deg_vec")]
     pub angles: Vec<f64>,
+    /// The degraded arm's figures at each angle.
     pub results: Vec<WorkspaceResult>,
+    /// Why the sweep was evaluated once, if it was.
     pub invariance: Invariance,
 }
 
