@@ -456,7 +456,7 @@ pub fn load_model(args: &ModelArgs) -> Result<Model> {
         if !range.contains(deg.to_radians()) {
             eprintln!("warning: --lock {spec}: {deg}° lies outside joint {j}'s limits {:?}", range.degrees());
         }
-        m = m.locked_at(j, deg.to_radians())?;
+        m = m.locked_at(j, deg.to_radians()).map_err(|e| e.in_context(format!("--lock {spec}")))?;
     }
     Ok(m)
 }

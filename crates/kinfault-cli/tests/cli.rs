@@ -55,6 +55,11 @@ fn bad_inputs_exit_2_with_a_named_error() {
     fails_with(&["limits", "--criterion", "volume:1500", "--mode", "hold", "--samples", "1000"], &["hold"]);
     fails_with(&["workspace", "--limits", "2=10:-10", "--samples", "1000"], &["min > max"]);
     fails_with(&["cope", "--scenario", "/nonexistent/s.toml"], &["/nonexistent/s.toml"]);
+    // No moving joint left: a clear error, not a panic.
+    let all: Vec<String> = (1..=7).flat_map(|j| ["--lock".to_string(), format!("{j}=0")]).collect();
+    let mut args = vec!["workspace", "--samples", "1000"];
+    args.extend(all.iter().map(String::as_str));
+    fails_with(&args, &["--lock 7=0", "last moving joint"]);
     // Settings the library validates are named by the flag that set them.
     fails_with(&["workspace", "--samples", "10"], &["--samples", "10", "at least 100"]);
     fails_with(&["sweep", "--joint", "4", "--step", "0", "--samples", "1000"], &["--step", "0"]);

@@ -212,6 +212,14 @@ impl Model {
         if !angle.is_finite() {
             return Err(Error::invalid("lock", "angle", angle, "the lock angle must be finite"));
         }
+        if self.dof() == 1 {
+            return Err(Error::invalid(
+                "lock",
+                "joint",
+                number,
+                "it is the last moving joint: an arm with no moving joint has no workspace to analyse",
+            ));
+        }
         let tool_roll = number == self.chain_len && self.is_tool_roll(i);
         let mut m = self.clone();
         let j = m.joints.remove(i);
