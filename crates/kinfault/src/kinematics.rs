@@ -8,8 +8,8 @@
 // LLVM vectorises (see `simd`).
 #![allow(clippy::needless_range_loop)]
 
-use crate::indices::{Lanes, LANES};
 use crate::model::Model;
+use crate::simd::{Lanes, LANES};
 use nalgebra::{DMatrix, Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
 
 /// Row-major 3×3 matrix.

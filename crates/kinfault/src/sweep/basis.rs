@@ -21,11 +21,10 @@
 #![allow(clippy::needless_range_loop)]
 
 use crate::error::{Error, Result};
-use crate::indices::{Lanes, LANES};
 use crate::kinematics::{cross, dot, mat_mul, mat_vec, perpendicular, Chain, Pose, M3, V3};
 use crate::model::{JointRange, Model};
 use crate::sampling::JointSamples;
-use crate::simd;
+use crate::simd::{self, Lanes, LANES};
 use crate::sweep::{invariance, Invariance};
 use crate::workspace::{chunk_indices, EvalOptions, Frame, PointBlock, Points, CHUNK};
 use rayon::prelude::*;
