@@ -1,0 +1,297 @@
+//! The estimators' grids: a regular grid over the points' bounding box, fitted to a target
+//! number of occupied cells.
+
+use super::{PointBlock, Points};
+use crate::simd::{self, LANES};
+use std::f64::consts::PI;
+
+/// Reusable scratch of the grid estimators.
+#[derive(Default, Clone)]
+pub struct GridScratch {
+    pub(super) counts: Vec<u32>,
+    pub(super) cell_of: Vec<u32>,
+    pub(super) occupied: Vec<u32>,
+    pub(super) weight: Vec<f64>,
+    pub(super) bits: Vec<u64>,
+    pub(super) ocounts: Vec<u32>,
+    pub(super) ooccupied: Vec<u32>,
+}
+
+/// A regular grid over the points' bounding box.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Grid {
+    dim: usize,
+    pub(super) delta: f64,
+    lo: [f64; 3],
+    dims: [usize; 3],
+}
+
+impl Grid {
+    fn new(dim: usize, delta: f64, lo: [f64; 3], hi: [f64; 3]) -> Grid {
+        let mut dims = [1usize; 3];
+        for a in 0..dim {
+            dims[a] = ((hi[a] - lo[a]) / delta).floor() as usize + 1;
+        }
+        Grid { dim, delta, lo, dims }
+    }
+
+    pub(super) fn cells(&self) -> usize {
+        self.dims[0] * self.dims[1] * self.dims[2]
+    }
+
+    /// Cell of `p` on a `D`-dimensional grid (`D == self.dim`), last axis slowest.
+    #[inline(always)]
+    fn cell<const D: usize>(&self, p: &[f64; 3]) -> u32 {
+        let inv = 1.0 / self.delta;
+        let mut idx = 0usize;
+        for a in (0..D).rev() {
+            let i = (((p[a] - self.lo[a]) * inv) as usize).min(self.dims[a] - 1);
+            idx = idx * self.dims[a] + i;
+        }
+        idx as u32
+    }
+
+    /// [`Grid::cell`] of the [`LANES`] points of a block, as one lane loop.
+    #[inline(always)]
+    fn cells_lanes<const D: usize>(&self, b: &PointBlock) -> [u32; LANES] {
+        // In floating point (exact: integers below 2⁵³), one conversion per point: the same
+        // cell as `cell`, the coordinates being ≥ lo.
+        let inv = 1.0 / self.delta;
+        let mut idx = [0.0f64; LANES];
+        for a in (0..D).rev() {
+            let (top, dim) = ((self.dims[a] - 1) as f64, self.dims[a] as f64);
+            for l in 0..LANES {
+                let i = ((b.0[a][l] - self.lo[a]) * inv).trunc();
+                let i = if i < top { i } else { top };
+                idx[l] = idx[l] * dim + i;
+            }
+        }
+        // An integer below 2³² plus 2⁵² has it in the low bits of its representation (a
+        // saturating `as u32` costs more than the rest of the loop).
+        idx.map(|i| (i + 4_503_599_627_370_496.0).to_bits() as u32)
+    }
+
+    pub(super) fn coords_of(&self, cell: u32) -> [usize; 3] {
+        let mut c = cell as usize;
+        let mut out = [0; 3];
+        for a in 0..self.dim {
+            out[a] = c % self.dims[a];
+            c /= self.dims[a];
+        }
+        out
+    }
+
+    fn index(&self, ijk: [usize; 3]) -> usize {
+        (ijk[2] * self.dims[1] + ijk[1]) * self.dims[0] + ijk[0]
+    }
+
+    /// Volume of a cell: a ring for the axisymmetric (r, h) grid, a cube otherwise.
+    pub(super) fn volume(&self, ijk: [usize; 3], axisymmetric: bool) -> f64 {
+        let d = self.delta;
+        if axisymmetric {
+            PI * (2.0 * (ijk[0] as f64 + self.lo[0] / d) + 1.0) * d * d * d
+        } else {
+            d * d * d
+        }
+    }
+
+    /// Is any face neighbour of `ijk` unoccupied? The (r = 0) side of a 2-D grid is the axis,
+    /// not a boundary.
+    pub(super) fn is_boundary(&self, ijk: [usize; 3], axisymmetric: bool, occupied: impl Fn(usize) -> bool) -> bool {
+        for a in 0..self.dim {
+            for step in [-1i64, 1] {
+                let v = ijk[a] as i64 + step;
+                if v < 0 {
+                    if axisymmetric && a == 0 && self.lo[0] == 0.0 {
+                        continue;
+                    }
+                    return true;
+                }
+                if v as usize >= self.dims[a] {
+                    return true;
+                }
+                let mut n = ijk;
+                n[a] = v as usize;
+                if !occupied(self.index(n)) {
+                    return true;
+                }
+            }
+        }
+        false
+    }
+}
+
+pub(super) fn bounding_box(points: &Points, dim: usize, axisymmetric: bool) -> ([f64; 3], [f64; 3]) {
+    let n = points.len();
+    let full = &points.coords[..n / LANES];
+    let (mut lo, mut hi) = simd::run(
+        #[inline(always)]
+        || {
+            let (mut lo, mut hi) = ([[f64::INFINITY; LANES]; 3], [[f64::NEG_INFINITY; LANES]; 3]);
+            for b in full {
+                for a in 0..3 {
+                    for l in 0..LANES {
+                        let x = b.0[a][l];
+                        lo[a][l] = if x < lo[a][l] { x } else { lo[a][l] };
+                        hi[a][l] = if x > hi[a][l] { x } else { hi[a][l] };
+                    }
+                }
+            }
+            let (mut out_lo, mut out_hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+            for a in 0..3 {
+                for l in 0..LANES {
+                    out_lo[a] = out_lo[a].min(lo[a][l]);
+                    out_hi[a] = out_hi[a].max(hi[a][l]);
+                }
+            }
+            (out_lo, out_hi)
+        },
+    );
+    for i in full.len() * LANES..n {
+        let p = points.point(i);
+        for a in 0..3 {
+            lo[a] = lo[a].min(p[a]);
+            hi[a] = hi[a].max(p[a]);
+        }
+    }
+    if axisymmetric {
+        lo[0] = 0.0;
+    }
+    for a in dim..3 {
+        lo[a] = 0.0;
+        hi[a] = 0.0;
+    }
+    (lo, hi)
+}
+
+/// Counts points per cell of `grid` into `counts` (must be zero), listing occupied cells.
+fn count_cells(grid: &Grid, points: &Points, counts: &mut Vec<u32>, cell_of: &mut [u32], occupied: &mut Vec<u32>) {
+    if counts.len() < grid.cells() {
+        counts.resize(grid.cells(), 0);
+    }
+    occupied.clear();
+    #[inline(always)]
+    fn tally(counts: &mut [u32], occupied: &mut Vec<u32>, c: u32) {
+        let n = &mut counts[c as usize];
+        if *n == 0 {
+            occupied.push(c);
+        }
+        *n += 1;
+    }
+    // Cells of LANES points at a time (vectorised), then the counts one by one. The dimension
+    // as a constant lets the cell computation unroll.
+    fn run<const D: usize>(grid: &Grid, points: &Points, counts: &mut [u32], cell_of: &mut [u32], occupied: &mut Vec<u32>) {
+        let n = points.len();
+        let full = n / LANES;
+        simd::run(
+            #[inline(always)]
+            || {
+                for (b, slot) in points.coords[..full].iter().zip(cell_of.chunks_exact_mut(LANES)) {
+                    let cells = grid.cells_lanes::<D>(b);
+                    slot.copy_from_slice(&cells);
+                    for c in cells {
+                        tally(counts, occupied, c);
+                    }
+                }
+            },
+        );
+        for i in full * LANES..n {
+            cell_of[i] = grid.cell::<D>(&points.point(i));
+            tally(counts, occupied, cell_of[i]);
+        }
+    }
+    if grid.dim == 2 {
+        run::<2>(grid, points, counts, cell_of, occupied)
+    } else {
+        run::<3>(grid, points, counts, cell_of, occupied)
+    }
+}
+
+pub(super) fn clear_cells(counts: &mut [u32], occupied: &[u32]) {
+    for &c in occupied {
+        counts[c as usize] = 0;
+    }
+}
+
+/// Chooses the cell size so that about `target` cells are occupied (fixed-point iteration),
+/// leaving the counts of the final grid in `counts`.
+pub(super) fn fit_grid(
+    points: &Points,
+    (lo, hi): ([f64; 3], [f64; 3]),
+    dim: usize,
+    target: f64,
+    counts: &mut Vec<u32>,
+    cell_of: &mut [u32],
+    occupied: &mut Vec<u32>,
+) -> Grid {
+    let extent: f64 = (0..dim).map(|a| (hi[a] - lo[a]).max(1e-9)).product();
+    let max_cells = (16 * points.len()).max(1024) as f64;
+    let min_delta = (extent / max_cells).powf(1.0 / dim as f64);
+    let mut delta = (extent / target).powf(1.0 / dim as f64).max(min_delta);
+    let mut grid = Grid::new(dim, delta, lo, hi);
+    for iter in 0..8 {
+        count_cells(&grid, points, counts, cell_of, occupied);
+        let ratio = occupied.len() as f64 / target;
+        if (ratio - 1.0).abs() < 0.05 || iter == 7 {
+            break;
+        }
+        let next = (delta * ratio.powf(1.0 / dim as f64)).max(min_delta);
+        if next == delta {
+            break;
+        }
+        clear_cells(counts, occupied);
+        delta = next;
+        grid = Grid::new(dim, delta, lo, hi);
+    }
+    grid
+}
+
+/// Target number of occupied cells for the volume grid.
+pub fn volume_cells(n: usize, dim: usize) -> f64 {
+    let n = n as f64;
+    if dim == 2 {
+        2.5 * n.powf(2.0 / 3.0)
+    } else {
+        n.powf(0.75)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    #[test]
+    fn lane_cells_agree_with_the_scalar_cell() {
+        // Blocks of random points, some on the box's faces and cell edges, on 2-D and 3-D
+        // grids whose last cells are clamped (hi beyond the last whole cell).
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
+        let (lo, hi) = ([0.0, -2.0, -1.0], [3.0, 2.0, 1.0]);
+        for dim in [2, 3] {
+            for delta in [0.07, 0.25, 0.5, 1.3] {
+                let grid = Grid::new(dim, delta, lo, hi);
+                for _ in 0..2000 {
+                    let mut b = PointBlock::default();
+                    for a in 0..3 {
+                        for l in 0..LANES {
+                            b.0[a][l] = match rng.gen_range(0..4) {
+                                0 => lo[a],
+                                1 => hi[a],
+                                2 => lo[a] + delta * rng.gen_range(0..8) as f64,
+                                _ => rng.gen_range(lo[a]..hi[a]),
+                            }
+                            .min(hi[a]);
+                        }
+                    }
+                    let cells = if dim == 2 { grid.cells_lanes::<2>(&b) } else { grid.cells_lanes::<3>(&b) };
+                    for l in 0..LANES {
+                        let p = [b.0[0][l], b.0[1][l], b.0[2][l]];
+                        let one = if dim == 2 { grid.cell::<2>(&p) } else { grid.cell::<3>(&p) };
+                        assert_eq!(cells[l], one, "dim {dim}, Δ {delta}, {p:?}");
+                        assert!((one as usize) < grid.cells());
+                    }
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,200 @@
+//! The Monte Carlo workspace engine (paper eqs. 6–15, SPEC §2).
+//!
+//! An evaluation maps the shared joint samples through the arm to *points* (tool position,
+//! an orientation bin, σ_min and k for each sample) and then estimates, from the points:
+//!
+//! * **W_P** (reachable volume): occupied cells of a grid, boundary cells (an empty face
+//!   neighbour) counted as half. The grid is 2-D (radius, height) with ring volumes when the
+//!   arm is axisymmetric (first moving joint a full turn), 3-D voxels otherwise. The cell
+//!   size is chosen so that the number of *occupied* cells is `C(N)` (2-D: `2.5·N^(2/3)`,
+//!   3-D: `N^(3/4)`), by a fixed-point iteration on the cell size. Occupancy per cell then
+//!   grows with N (holes vanish) while the cells shrink (the boundary band vanishes), so the
+//!   estimate converges; a surface or curve keeps shrinking its cells and comes out near zero.
+//! * **W_OP, W_OF** (partial and full orientation workspaces): on a coarser grid of about
+//!   `√N / 2` occupied cells, the orientation coverage ρ of a cell is the fraction of an
+//!   equal-volume partition of SO(3) hit by the cell's samples. The partition has `4b³` bins:
+//!   `b` equal-area bands × `2b` longitudes of the tool's roll axis direction on S², times `2b`
+//!   roll angles about it, with the largest `b` that leaves about 6 samples per bin. Coverage
+//!   is judged against what a cell that reaches every orientation would show with the same
+//!   number of samples, `ρ_ref(n) = 1 − (1 − 1/M)^n`: full when `ρ ≥ τ_F·ρ_ref` (τ_F = 0.95),
+//!   partial when `ρ ≥ τ_P·ρ_ref` (τ_P = 0.5); cells with fewer than `2M` samples cannot be
+//!   judged and count as neither. Boundary cells again count half. An arm with fewer than six
+//!   moving joints reaches, at any position, only a (D_f − 3)-dimensional set of
+//!   orientations, of zero measure: its W_OP and W_OF are zero by definition, not by estimate.
+//! * **Global indices** (eqs. 7–15): integrals over the workspace volume. Each sample weighs
+//!   (its cell's volume) / (samples in the cell), so the means are volume averages rather than
+//!   joint-space averages. The condition number is clamped at `condition_cap` (default 1000)
+//!   before averaging: near a singular set of codimension one, `P(k > K) ~ 1/K`, so the mean
+//!   of k diverges logarithmically and its variance linearly; unclamped Monte Carlo figures
+//!   would be decided by the few samples nearest a singularity. The clamped fraction is
+//!   reported. Plain joint-space means are reported beside the volume-weighted ones.
+//!
+//! Positions and orientations are expressed in the first moving joint's frame, so locking
+//! the base joint at any angle changes no figure (SPEC §2).
+//!
+//! Layout: `points` maps the samples to points ([`fill_points`]), `orientation` has the
+//! partition of SO(3) the orientation bins come from, `grid` the grids of the estimators, and
+//! `estimators` the estimates from the points ([`estimate`]: W_P, the global indices, then
+//! W_OP and W_OF).
+
+// Lane loops (`for l in 0..LANES`) stay index loops over several arrays: that is the form
+// LLVM vectorises (see `simd`).
+#![allow(clippy::needless_range_loop)]
+
+mod estimators;
+mod grid;
+mod orientation;
+mod points;
+
+pub use estimators::estimate;
+pub use grid::{volume_cells, GridScratch};
+pub use orientation::OrientationPartition;
+pub(crate) use points::{chunk_indices, CHUNK};
+pub use points::{fill_points, Frame, PointBlock, Points};
+
+use crate::kinematics::{dot, Chain, Pose};
+use crate::model::{JointRange, Model};
+use crate::sampling::JointSamples;
+use serde::Serialize;
+
+/// What to compute and with which estimator settings.
+#[derive(Clone, Debug)]
+pub struct EvalOptions {
+    /// Compute σ_min and k per sample (the global indices). Volumes alone need positions only.
+    pub indices: bool,
+    /// Compute the orientation bins (W_OP, W_OF).
+    pub orientation: bool,
+    /// 1 / characteristic length applied to the linear Jacobian rows (1 = no scaling).
+    pub inv_length: f64,
+    /// Condition numbers above this are clamped before averaging.
+    pub condition_cap: f64,
+    /// Full-orientation threshold τ_F (relative to the coverage of a fully dexterous cell).
+    pub tau_full: f64,
+    /// Partial-orientation threshold τ_P.
+    pub tau_partial: f64,
+}
+
+impl Default for EvalOptions {
+    fn default() -> Self {
+        EvalOptions { indices: true, orientation: true, inv_length: 1.0, condition_cap: 1000.0, tau_full: 0.95, tau_partial: 0.5 }
+    }
+}
+
+impl EvalOptions {
+    /// Positions only: the reachable volume.
+    pub fn volume_only() -> Self {
+        EvalOptions { indices: false, orientation: false, ..Default::default() }
+    }
+}
+
+/// Everything one evaluation yields. Volumes in m³.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct WorkspaceResult {
+    pub samples: usize,
+    pub axisymmetric: bool,
+    pub reachable_volume_m3: f64,
+    pub partial_orientation_volume_m3: f64,
+    pub full_orientation_volume_m3: f64,
+    /// s̄_G, eq. 9.
+    pub min_singular_value_mean: f64,
+    /// ŝ_G, eq. 14.
+    pub min_singular_value_std: f64,
+    /// k̄_G, eq. 10.
+    pub condition_number_mean: f64,
+    /// k̂_G, eq. 15.
+    pub condition_number_std: f64,
+    /// Workspace mean of the dexterity D = 1/k.
+    pub dexterity_mean: f64,
+    /// Workspace mean of the manipulability w.
+    pub manipulability_mean: f64,
+    /// Plain means over the joint samples (not volume-weighted).
+    pub joint_space: JointSpaceMeans,
+    /// Fraction of samples whose k was clamped at the cap.
+    pub condition_clamped_fraction: f64,
+    /// Estimator figures: cell size (m), occupied cells, fraction of boundary cells.
+    pub cell_size_m: f64,
+    pub occupied_cells: usize,
+    pub boundary_cell_fraction: f64,
+    pub orientation_cell_size_m: f64,
+    pub orientation_bins: usize,
+}
+
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct JointSpaceMeans {
+    pub min_singular_value_mean: f64,
+    pub min_singular_value_std: f64,
+    pub condition_number_mean: f64,
+    pub condition_number_std: f64,
+}
+
+/// Points and grid scratch for repeated evaluations without allocation.
+#[derive(Default, Clone)]
+pub struct Evaluator {
+    pub points: Points,
+    pub scratch: GridScratch,
+}
+
+impl Evaluator {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Evaluates `model` with its moving joints over `ranges` on `samples`.
+    pub fn evaluate(&mut self, model: &Model, ranges: &[JointRange], samples: &JointSamples, opts: &EvalOptions) -> WorkspaceResult {
+        fill_points(model, ranges, samples, opts, &mut self.points);
+        estimate(&self.points, opts, &mut self.scratch)
+    }
+}
+
+/// One-shot evaluation over the model's physical limits.
+pub fn evaluate(model: &Model, samples: &JointSamples, opts: &EvalOptions) -> WorkspaceResult {
+    Evaluator::new().evaluate(model, &model.physical_limits(), samples, opts)
+}
+
+/// Convergence record: the figures at N/4, N/2 and N samples.
+#[derive(Clone, Debug, Serialize)]
+pub struct ConvergencePoint {
+    pub samples: usize,
+    pub reachable_volume_m3: f64,
+    pub full_orientation_volume_m3: f64,
+    pub min_singular_value_mean: f64,
+    pub condition_number_mean: f64,
+}
+
+/// The estimates at N/4, N/2 and N (same seed: nested sample sets).
+pub fn convergence(model: &Model, ranges: &[JointRange], samples: &JointSamples, opts: &EvalOptions) -> Vec<ConvergencePoint> {
+    let n = samples.len();
+    let mut ev = Evaluator::new();
+    [n / 4, n / 2, n]
+        .iter()
+        .filter(|&&m| m > 0)
+        .map(|&m| {
+            let r = ev.evaluate(model, ranges, &samples.prefix(m), opts);
+            ConvergencePoint {
+                samples: m,
+                reachable_volume_m3: r.reachable_volume_m3,
+                full_orientation_volume_m3: r.full_orientation_volume_m3,
+                min_singular_value_mean: r.min_singular_value_mean,
+                condition_number_mean: r.condition_number_mean,
+            }
+        })
+        .collect()
+}
+
+/// Largest distance of the tool from the first joint's frame origin over `n` random
+/// configurations within the physical limits.
+pub fn sampled_reach(model: &Model, n: usize, seed: u64) -> f64 {
+    let samples = JointSamples::new(model.chain_len, n, seed);
+    let chain = Chain::new(model);
+    let start = Pose::from_isometry(&model.joints[0].origin).inverse();
+    let mut q = vec![0.0; model.dof()];
+    let mut best: f64 = 0.0;
+    for i in 0..n {
+        for (jj, j) in model.joints.iter().enumerate() {
+            q[jj] = j.limits.min + samples.column(j.number)[i] * j.limits.width();
+        }
+        let p = chain.forward_from(&start, &q).p;
+        best = best.max(dot(&p, &p).sqrt());
+    }
+    best
+}

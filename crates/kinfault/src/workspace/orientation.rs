@@ -1,0 +1,171 @@
+//! The equal-volume partition of SO(3) that the orientation bins index (see the module docs
+//! of `workspace`).
+
+use crate::kinematics::{cross, dot, normalize, perpendicular, V3};
+use crate::simd::{Lanes, LANES};
+use std::f64::consts::PI;
+
+/// The equal-volume orientation partition of SO(3) (see the [module docs](super)).
+#[derive(Clone, Copy, Debug)]
+pub struct OrientationPartition {
+    pub b: usize,
+    lon: Sectors,
+    spin: Sectors,
+    /// Roll axis and a perpendicular, in the tool frame.
+    pub(crate) roll: V3,
+    pub(crate) perp: V3,
+}
+
+impl OrientationPartition {
+    /// The partition used for `n` samples: about 6 samples per bin in cells of `2√N` samples.
+    pub fn for_samples(n: usize, roll_axis: V3) -> Self {
+        let per_cell = 2.0 * (n as f64).sqrt();
+        let b = ((per_cell / 6.0 / 2.0).cbrt().floor() as usize).clamp(1, MAX_BANDS);
+        let perp = perpendicular(&roll_axis);
+        OrientationPartition { b, roll: roll_axis, perp, lon: Sectors::new(2 * b), spin: Sectors::new(b) }
+    }
+
+    pub fn bins(&self) -> usize {
+        2 * self.b * self.b * self.b
+    }
+
+    /// Bins of the [`LANES`] orientations whose roll axes point along `d` with the
+    /// perpendiculars at `w` (both already in the reference frame).
+    #[inline(always)]
+    pub(super) fn bins_lanes(&self, d: &[Lanes; 3], w: &[Lanes; 3]) -> [u32; LANES] {
+        let b = self.b as u32;
+        let lon = self.lon.of_lanes(&d[1], &d[0]);
+        let (mut y, mut x, mut band) = ([0.0; LANES], [0.0; LANES], [0u32; LANES]);
+        for l in 0..LANES {
+            let d = [d[0][l], d[1][l], d[2][l]];
+            let w = [w[0][l], w[1][l], w[2][l]];
+            band[l] = (((d[2] + 1.0) * 0.5 * b as f64) as u32).min(b - 1);
+            // f1 = k × d normalised, with k the z axis away from the poles, else the x axis.
+            let pole = d[2].abs() >= 0.9;
+            let f1 = normalize([if pole { 0.0 } else { -d[1] }, if pole { -d[2] } else { d[0] }, if pole { d[1] } else { 0.0 }]);
+            let f2 = cross(&d, &f1);
+            (y[l], x[l]) = (dot(&w, &f2), dot(&w, &f1));
+        }
+        let roll = self.spin.of_lanes(&y, &x);
+        std::array::from_fn(|l| ((band[l] * 2 * b) + lon[l]) * b + roll[l])
+    }
+}
+
+/// Largest number of bands `b` of the orientation partition (N ≈ 10¹¹ samples).
+const MAX_BANDS: usize = 32;
+
+/// `n` equal sectors of the circle starting at −π: `of(y, x)` is
+/// `⌊(atan2(y, x) + π)·n / 2π⌋` without the arctangent. Angle θ lies past the boundary φ
+/// when, on the upper half (y ≥ 0, θ ∈ [0, π]), `x ≤ r cos φ` for φ ≥ 0, and on the lower half
+/// (θ = −acos(x/r)) when `x ≥ r cos φ` for φ < 0; the boundaries' cosines are computed once.
+#[derive(Clone, Copy, Debug)]
+struct Sectors {
+    n: usize,
+    cos: [f64; 2 * MAX_BANDS],
+}
+
+impl Sectors {
+    fn new(n: usize) -> Sectors {
+        let mut cos = [0.0; 2 * MAX_BANDS];
+        for (k, c) in cos.iter_mut().enumerate().take(n).skip(1) {
+            *c = (-PI + 2.0 * PI * k as f64 / n as f64).cos();
+        }
+        Sectors { n, cos }
+    }
+
+    /// The sectors of [`LANES`] points `(x, y)`.
+    #[inline(always)]
+    fn of_lanes(&self, y: &Lanes, x: &Lanes) -> [u32; LANES] {
+        let r: Lanes = std::array::from_fn(|l| (x[l] * x[l] + y[l] * y[l]).sqrt());
+        let mut idx = [0; LANES];
+        for k in 1..self.n {
+            // Boundary k lies at φ = −π + 2πk/n, non-negative from k = n/2 on.
+            let (upper, cos) = (2 * k >= self.n, self.cos[k]);
+            for l in 0..LANES {
+                let (above, left, right) = (y[l] >= 0.0, x[l] <= r[l] * cos, x[l] >= r[l] * cos);
+                idx[l] += if upper { above & left } else { above | right } as u32;
+            }
+        }
+        idx
+    }
+}
+
+/// Rotates `v` about unit `a` by the angle with cosine `c` and sine `s`, per lane.
+#[inline(always)]
+pub(super) fn rotate_about_lanes(a: &V3, v: &[Lanes; 3], c: &Lanes, s: &Lanes) -> [Lanes; 3] {
+    let mut out = [[0.0; LANES]; 3];
+    for l in 0..LANES {
+        let v = [v[0][l], v[1][l], v[2][l]];
+        let par = dot(a, &v);
+        let x = cross(a, &v);
+        for i in 0..3 {
+            out[i][l] = v[i] * c[l] + x[i] * s[l] + a[i] * par * (1.0 - c[l]);
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// `bins_lanes` against the bins from the spherical angles by arctangents.
+    #[test]
+    fn orientation_bins_agree_with_the_angles() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        for n in [100usize, 50_000, 10_000_000] {
+            let part = OrientationPartition::for_samples(n, [0.0, 0.0, 1.0]);
+            let b = part.b;
+            let sector = |y: f64, x: f64, m: usize| {
+                let t = (y.atan2(x) + PI) / (2.0 * PI) * m as f64;
+                ((t as usize).min(m - 1), (t - t.round()).abs())
+            };
+            for _ in 0..5_000 {
+                let mut unit = || normalize(std::array::from_fn(|_| rng.gen_range(-1.0..1.0)));
+                let d = unit();
+                let w = normalize(cross(&d, &unit()));
+                let t = (d[2] + 1.0) * 0.5 * b as f64;
+                let band = (t as usize).min(b - 1);
+                let (lon, lon_edge) = sector(d[1], d[0], 2 * b);
+                let k = if d[2].abs() >= 0.9 { [1.0, 0.0, 0.0] } else { [0.0, 0.0, 1.0] };
+                let f1 = normalize(cross(&k, &d));
+                let (roll, roll_edge) = sector(dot(&w, &cross(&d, &f1)), dot(&w, &f1), b);
+                // Rounding may differ right on a boundary.
+                if (t - t.round()).abs() < 1e-9 || lon_edge < 1e-9 || roll_edge < 1e-9 {
+                    continue;
+                }
+                let lanes = |v: V3| v.map(|x| [x; LANES]);
+                let got = part.bins_lanes(&lanes(d), &lanes(w));
+                assert_eq!(got[LANES - 1] as usize, (band * 2 * b + lon) * b + roll, "N {n}, d {d:?}, w {w:?}");
+                assert!((got[0] as usize) < part.bins());
+            }
+        }
+    }
+
+    #[test]
+    fn sectors_agree_with_the_arctangent() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        for n in [1usize, 2, 3, 4, 5, 8, 13, 24, 64] {
+            let s = Sectors::new(n);
+            for _ in 0..20_000 {
+                let (x, y): (f64, f64) = (rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0));
+                let t = (y.atan2(x) + PI) / (2.0 * PI) * n as f64;
+                // Rounding may differ right on a boundary.
+                if (t - t.round()).abs() < 1e-9 {
+                    continue;
+                }
+                assert_eq!(s.of_lanes(&[y; LANES], &[x; LANES])[3] as usize, (t as usize).min(n - 1), "n {n}, ({x}, {y})");
+            }
+            // The axes and the boundary at ±π.
+            for (y, x) in [(0.0f64, 1.0f64), (1.0, 0.0), (-1.0, 0.0), (0.0, -1.0), (-1e-300, -1.0)] {
+                let t = ((y.atan2(x) + PI) / (2.0 * PI) * n as f64) as usize;
+                let got = s.of_lanes(&[y; LANES], &[x; LANES])[5] as usize;
+                assert!(
+                    got == t.min(n - 1) || (t as i64 - got as i64).abs() == 1 || (got == 0 && t >= n - 1),
+                    "n {n}, ({x}, {y}): {got} vs {t}"
+                );
+            }
+        }
+    }
+}
