@@ -1011,7 +1011,6 @@ fn settings_section(r: &PaperResults) -> String {
     )
 }
 
-/// The whole page.
 /// Beyond the paper: the failure-tolerance map of the scenario's criterion.
 fn tolerance_part(r: &PaperResults) -> String {
     let Some(t) = &r.tolerance else { return String::new() };
@@ -1022,6 +1021,7 @@ fn tolerance_part(r: &PaperResults) -> String {
     format!("<section id=\"tolerance\"><h2>Beyond the paper: failure-tolerance map</h2>{body}<p>Time: {:.1} s.</p></section>\n", t.seconds)
 }
 
+/// The whole page: one self-contained HTML document with every figure of the study.
 pub fn paper_report(r: &PaperResults) -> String {
     let mut out = head(r);
     out.push_str(&model_section(r));

@@ -4,6 +4,8 @@
 //! `tolerance.json`, `tolerance.csv` and `tolerance.html` ([`tolerance`]). The science crate
 //! knows nothing of plotting; this crate depends on it and on plotters.
 
+#![warn(missing_docs)]
+
 use kinfault::error::{Error, Result};
 use kinfault::paper::PaperResults;
 use kinfault::planning::ToleranceMap;

@@ -13,7 +13,9 @@ use crate::simd::{Lanes, LANES};
 use nalgebra::{DMatrix, Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
 
 /// Row-major 3×3 matrix.
+/// A 3 × 3 matrix, row-major.
 pub type M3 = [[f64; 3]; 3];
+/// A 3-vector.
 pub type V3 = [f64; 3];
 
 pub(crate) const I3: M3 = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
@@ -137,13 +139,17 @@ pub(crate) fn rodrigues(a: &V3, c: f64, s: f64) -> M3 {
 /// A rigid transform in flat arrays.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Pose {
+    /// Rotation.
     pub r: M3,
+    /// Translation.
     pub p: V3,
 }
 
 impl Pose {
+    /// No rotation, no translation.
     pub const IDENTITY: Pose = Pose { r: I3, p: [0.0; 3] };
 
+    /// The same transform as a nalgebra isometry gives it.
     pub fn from_isometry(iso: &Isometry3<f64>) -> Pose {
         let m = iso.rotation.to_rotation_matrix();
         let m = m.matrix();
@@ -154,12 +160,14 @@ impl Pose {
         }
     }
 
+    /// As a nalgebra isometry.
     pub fn to_isometry(&self) -> Isometry3<f64> {
         let r = &self.r;
         let m = Matrix3::new(r[0][0], r[0][1], r[0][2], r[1][0], r[1][1], r[1][2], r[2][0], r[2][1], r[2][2]);
         Isometry3::from_parts(Translation3::new(self.p[0], self.p[1], self.p[2]), UnitQuaternion::from_matrix(&m))
     }
 
+    /// `self · other`.
     #[inline(always)]
     pub fn compose(&self, other: &Pose) -> Pose {
         Pose { r: mat_mul(&self.r, &other.r), p: add(&self.p, &mat_vec(&self.r, &other.p)) }
@@ -193,6 +201,7 @@ pub struct Chain {
 }
 
 impl Chain {
+    /// Compiles `model`'s moving joints and tool.
     pub fn new(model: &Model) -> Chain {
         let joints = model
             .joints
@@ -205,6 +214,7 @@ impl Chain {
         Chain { joints, tool: Pose::from_isometry(&model.tool) }
     }
 
+    /// Moving joints.
     pub fn dof(&self) -> usize {
         self.joints.len()
     }
@@ -259,6 +269,7 @@ impl Chain {
     }
 }
 
+#[doc(hidden)]
 /// `(sin x, cos x)` of [`LANES`] angles at once, in code the compiler vectorises: the
 /// angle is reduced by the nearest multiple k of π/2 (two-part Cody–Waite constants), the
 /// remainder r ∈ [−π/4, π/4] goes through fdlibm's minimax polynomials for sin and cos, and
@@ -308,6 +319,7 @@ pub fn sin_cos_lanes(x: &Lanes) -> (Lanes, Lanes) {
 // Lane-batched chain: LANES configurations at once.
 // ---------------------------------------------------------------------------------------------
 
+#[doc(hidden)]
 /// Rigid transforms of [`LANES`] configurations in structure-of-arrays layout: `r[i][j][l]`
 /// is entry (i, j) of lane l's rotation.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -544,13 +556,16 @@ mod tests {
 /// columns. Allocated once, reused for every configuration.
 #[derive(Clone, Debug)]
 pub struct Data {
+    /// Joint axes in the base frame.
     pub axes: Vec<V3>,
+    /// Points on the joint axes in the base frame.
     pub points: Vec<V3>,
     /// Jacobian columns: `jac[i]` is column i, linear part first.
     pub jac: Vec<[f64; 6]>,
 }
 
 impl Data {
+    /// Scratch sized for `chain`.
     pub fn new(chain: &Chain) -> Data {
         let n = chain.dof();
         Data { axes: vec![[0.0; 3]; n], points: vec![[0.0; 3]; n], jac: vec![[0.0; 6]; n] }

@@ -13,6 +13,7 @@ use crate::simd::{self, Kernel, Lanes, LANES};
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[repr(C, align(64))]
 pub struct JacobianBatch {
+    /// `cols[j][row][lane]`.
     pub cols: [[Lanes; 6]; 7],
     /// Number of columns D_f, 1..=7.
     pub dof: usize,

@@ -30,12 +30,17 @@ mod jacobi;
 #[cfg(test)]
 mod tests;
 
+// The lane-batched kernels are the engine's internals, public for the benchmarks.
+#[doc(hidden)]
 pub use crate::simd::{Lanes, LANES};
+#[doc(hidden)]
 pub use batch::{
     batch_singular_value_indices, batch_singular_value_indices_pair, batch_singular_values, batch_singular_values_sweeps, BatchIndices,
     JacobianBatch,
 };
+#[doc(hidden)]
 pub use extremes::MAX_ITERATIONS;
+#[doc(hidden)]
 pub use jacobi::MAX_SWEEPS;
 
 use nalgebra::DMatrix;
@@ -46,10 +51,13 @@ use serde::Serialize;
 pub struct LocalIndices {
     /// Singular values, descending.
     pub singular_values: Vec<f64>,
+    /// σ_min, the paper's s (eq. 2).
     pub min_singular_value: f64,
-    /// `None` at a singularity (written `null` in JSON).
+    /// k = σ_max/σ_min (eq. 3); `None` at a singularity (written `null` in JSON).
     pub condition_number: Option<f64>,
+    /// D = 1/k (0 at a singularity).
     pub dexterity: f64,
+    /// w = ∏σ_i = √det(J Jᵀ) (eq. 4).
     pub manipulability: f64,
 }
 
@@ -93,6 +101,7 @@ pub fn local_indices(jac: &DMatrix<f64>) -> LocalIndices {
     LocalIndices::from_singular_values(sv)
 }
 
+#[doc(hidden)]
 /// Singular values (descending) of the 6 × D_f Jacobian given by columns, from the Gram matrix
 /// eigenvalues. Writes `min(6, D_f)` values into `out` and returns that count. `inv_length`
 /// scales the linear rows (1 for no scaling). Allocation-free.

@@ -18,8 +18,10 @@ use crate::error::{Error, Result};
 use crate::model::{JointRange, Model};
 use crate::sampling::JointSamples;
 use crate::workspace::{estimate, EvalOptions, Evaluator, GridScratch, Points, WorkspaceResult};
+#[doc(hidden)]
 pub use basis::{SweepBasis, ANGLE_BLOCK};
 
+#[doc(hidden)]
 pub mod basis;
 use rayon::prelude::*;
 use serde::Serialize;

@@ -46,10 +46,15 @@ mod grid;
 mod orientation;
 mod points;
 
+// The engine's stages, public for the benchmarks and the sweeps.
+#[doc(hidden)]
 pub use estimators::estimate;
+#[doc(hidden)]
 pub use grid::{volume_cells, GridScratch};
+#[doc(hidden)]
 pub use orientation::OrientationPartition;
 pub(crate) use points::{chunk_indices, CHUNK};
+#[doc(hidden)]
 pub use points::{fill_points, Frame, PointBlock, Points};
 
 use crate::kinematics::{dot, Chain, Pose};
@@ -90,10 +95,15 @@ impl EvalOptions {
 /// Everything one evaluation yields. Volumes in m³.
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct WorkspaceResult {
+    /// N.
     pub samples: usize,
+    /// Whether the 2-D (radius, height) grid of a solid of revolution was used.
     pub axisymmetric: bool,
+    /// W_P, the reachable volume (eq. 6).
     pub reachable_volume_m3: f64,
+    /// W_OP, the partial-orientation volume.
     pub partial_orientation_volume_m3: f64,
+    /// W_OF, the full-orientation volume.
     pub full_orientation_volume_m3: f64,
     /// s̄_G, eq. 9.
     pub min_singular_value_mean: f64,
@@ -111,30 +121,42 @@ pub struct WorkspaceResult {
     pub joint_space: JointSpaceMeans,
     /// Fraction of samples whose k was clamped at the cap.
     pub condition_clamped_fraction: f64,
-    /// Estimator figures: cell size (m), occupied cells, fraction of boundary cells.
+    /// Edge of the volume grid's cells.
     pub cell_size_m: f64,
+    /// Occupied cells of the volume grid.
     pub occupied_cells: usize,
+    /// Fraction of them on the boundary (counted half).
     pub boundary_cell_fraction: f64,
+    /// Edge of the orientation grid's cells.
     pub orientation_cell_size_m: f64,
+    /// Bins of the SO(3) partition.
     pub orientation_bins: usize,
 }
 
+/// Plain means and spreads over the joint samples, beside the workspace-integrated ones.
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct JointSpaceMeans {
+    /// Mean σ_min.
     pub min_singular_value_mean: f64,
+    /// Its standard deviation.
     pub min_singular_value_std: f64,
+    /// Mean of the clamped k.
     pub condition_number_mean: f64,
+    /// Its standard deviation.
     pub condition_number_std: f64,
 }
 
 /// Points and grid scratch for repeated evaluations without allocation.
 #[derive(Default, Clone)]
 pub struct Evaluator {
+    #[doc(hidden)]
     pub points: Points,
+    #[doc(hidden)]
     pub scratch: GridScratch,
 }
 
 impl Evaluator {
+    /// Empty scratch; it grows to the first evaluation's size and is reused.
     pub fn new() -> Self {
         Self::default()
     }
@@ -154,10 +176,15 @@ pub fn evaluate(model: &Model, samples: &JointSamples, opts: &EvalOptions) -> Wo
 /// Convergence record: the figures at N/4, N/2 and N samples.
 #[derive(Clone, Debug, Serialize)]
 pub struct ConvergencePoint {
+    /// The samples used (a prefix of the full set).
     pub samples: usize,
+    /// W_P.
     pub reachable_volume_m3: f64,
+    /// W_OF.
     pub full_orientation_volume_m3: f64,
+    /// s̄_G.
     pub min_singular_value_mean: f64,
+    /// k̄_G.
     pub condition_number_mean: f64,
 }
 

@@ -27,11 +27,17 @@ pub struct Points {
     /// i mod [`LANES`] of block i / [`LANES`] (see [`Points::point`]). Lanes past the last
     /// sample are not part of the points.
     pub coords: Vec<PointBlock>,
+    /// Orientation bin per sample.
     pub bins: Vec<u32>,
+    /// σ_min per sample.
     pub s: Vec<f64>,
+    /// k per sample (∞ when singular).
     pub k: Vec<f64>,
+    /// w per sample.
     pub w: Vec<f64>,
+    /// Whether `coords` are (r, h).
     pub axisymmetric: bool,
+    /// Bins of the partition the samples were binned in.
     pub orientation_bins: usize,
     /// Moving joints of the arm that made the points.
     pub dof: usize,
@@ -47,10 +53,12 @@ impl Points {
         self.w.resize(n, 0.0);
     }
 
+    /// Samples.
     pub fn len(&self) -> usize {
         self.bins.len()
     }
 
+    /// Whether there is none.
     pub fn is_empty(&self) -> bool {
         self.bins.is_empty()
     }
@@ -75,15 +83,18 @@ impl Points {
 /// axisymmetric arm reduced to (r, h) with orientations turned back by the azimuth.
 #[derive(Clone, Copy, Debug)]
 pub struct Frame {
+    /// Whether points are reduced to (r, h).
     pub axisymmetric: bool,
     /// First moving joint's axis in its own frame, and two perpendiculars.
     pub axis: V3,
     e1: V3,
     e2: V3,
+    /// The partition orientations are binned in.
     pub partition: OrientationPartition,
 }
 
 impl Frame {
+    /// The frame of `model` over `ranges` for `n` samples.
     pub fn new(model: &Model, ranges: &[JointRange], n: usize) -> Self {
         let a = model.joints[0].axis;
         let axis = [a.x, a.y, a.z];
