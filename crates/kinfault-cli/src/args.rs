@@ -5,6 +5,7 @@ use kinfault::error::{Error, Result};
 use kinfault::settings::{
     DEFAULT_CKPI_STEP_DEG, DEFAULT_MAX_ITERATIONS, DEFAULT_SAMPLES, DEFAULT_STEP_DEG, DEFAULT_TIE_TOLERANCE, DEFAULT_TOLERANCE_DEG,
 };
+use kinfault::JointNumber;
 
 #[derive(Parser)]
 #[command(
@@ -67,7 +68,7 @@ pub struct SweepArgs {
     pub model: ModelArgs,
     /// The joint to lock (1-based).
     #[arg(long)]
-    pub joint: usize,
+    pub joint: JointNumber,
     /// Range of joint J in degrees instead of its physical limits (repeatable).
     #[arg(long = "limits", value_name = "J=MIN:MAX", allow_hyphen_values = true)]
     pub limits: Vec<String>,
@@ -126,7 +127,7 @@ pub struct FreeswingArgs {
     pub model: ModelArgs,
     /// The free-swinging joint (1-based).
     #[arg(long)]
-    pub joint: usize,
+    pub joint: JointNumber,
     /// Angle where the joint came to rest, degrees.
     #[arg(long, allow_hyphen_values = true)]
     pub stop: f64,
@@ -352,10 +353,10 @@ pub struct WorkspaceArgs {
 }
 
 /// Parses `J=MIN:MAX` (degrees).
-pub fn parse_limits(spec: &str) -> Result<(usize, f64, f64)> {
+pub fn parse_limits(spec: &str) -> Result<(JointNumber, f64, f64)> {
     let bad = |why: &str| Error::invalid("--limits", "value", format!("`{spec}`"), why.to_string());
     let (j, r) = spec.split_once('=').ok_or_else(|| bad("expected J=MIN:MAX, e.g. 2=-79:79"))?;
-    let joint: usize = j.trim().parse().map_err(|_| bad("the joint must be a number from 1"))?;
+    let joint: JointNumber = j.trim().parse().map_err(|_| bad("the joint must be a number from 1"))?;
     let (a, b) = r.split_once(':').ok_or_else(|| bad("expected MIN:MAX in degrees"))?;
     let min: f64 = a.trim().parse().map_err(|_| bad("MIN must be a number of degrees"))?;
     let max: f64 = b.trim().parse().map_err(|_| bad("MAX must be a number of degrees"))?;
@@ -369,10 +370,10 @@ pub fn parse_limits(spec: &str) -> Result<(usize, f64, f64)> {
 }
 
 /// Parses `J=DEG`.
-pub fn parse_lock(spec: &str) -> Result<(usize, f64)> {
+pub fn parse_lock(spec: &str) -> Result<(JointNumber, f64)> {
     let bad = |why: &str| Error::invalid("--lock", "value", format!("`{spec}`"), why.to_string());
     let (j, a) = spec.split_once('=').ok_or_else(|| bad("expected J=DEG, e.g. 2=-15"))?;
-    let joint: usize = j.trim().parse().map_err(|_| bad("the joint must be a number from 1"))?;
+    let joint: JointNumber = j.trim().parse().map_err(|_| bad("the joint must be a number from 1"))?;
     let deg: f64 = a.trim().parse().map_err(|_| bad("the angle must be a number of degrees"))?;
     if !deg.is_finite() {
         return Err(bad("the angle must be finite"));

@@ -76,7 +76,7 @@ fn print_document<T: Serialize>(command: &'static str, m: &Model, s: Option<&Set
     print_json(&Document {
         schema_version: SCHEMA_VERSION,
         command,
-        model: &m.name(),
+        model: m.name(),
         samples: s.map(|s| s.samples),
         seed: s.map(|s| s.seed),
         seconds: started.elapsed().as_secs_f64(),
@@ -503,7 +503,7 @@ fn model_show(args: &ModelArgs, as_json: bool) -> Result<()> {
         println!("  J{} ({}) locked at {}°", l.number, l.name, num(l.angle.to_degrees()));
     }
     let t = m.tool().translation.vector;
-    let rpy = rpy_degrees(&m.tool());
+    let rpy = rpy_degrees(m.tool());
     println!("tool: xyz [{}, {}, {}] m, rpy [{}, {}, {}] deg", num(t.x), num(t.y), num(t.z), num(rpy[0]), num(rpy[1]), num(rpy[2]));
     println!("reach: {} m (largest of 20,000 random configurations; link-length sum {} m)", num(reach), num(m.link_length_sum()));
     Ok(())
@@ -754,13 +754,13 @@ fn tolerance_cmd(a: &ToleranceArgs) -> Result<()> {
     let r: ToleranceMap = r?;
     if let Some(out) = out {
         let dir = out.path().display().to_string();
-        let written = kinfault_report::write_tolerance(&r, &m.name(), out)?;
+        let written = kinfault_report::write_tolerance(&r, m.name(), out)?;
         eprintln!("wrote {} files to {dir}", written.len());
     }
     if a.json {
         return print_document("tolerance", &m, Some(&s), started, &r);
     }
-    print_tolerance(&r, &m.name(), started.elapsed().as_secs_f64());
+    print_tolerance(&r, m.name(), started.elapsed().as_secs_f64());
     Ok(())
 }
 

@@ -12,6 +12,7 @@ use kinfault::limits::{JointLimits, LimitsResult};
 use kinfault::paper::{LimitsCase, LockAnalysis, Outcome, PaperResults};
 use kinfault::strategy::{CopingReport, CopingStep, JointState};
 use kinfault::sweep::Invariance;
+use kinfault::JointNumber;
 use plotters::backend::SVGBackend;
 use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
 use plotters::coord::Shift;
@@ -515,17 +516,17 @@ fn chart_html(c: &Chart) -> String {
 // ---------------------------------------------------------------------------------------------
 // Sections
 
-fn physical_limits(r: &PaperResults, joint: usize) -> Option<[f64; 2]> {
+fn physical_limits(r: &PaperResults, joint: JointNumber) -> Option<[f64; 2]> {
     r.model.joints.iter().find(|j| j.number == joint).map(|j| j.limits.degrees())
 }
 
-fn is_physical(r: &PaperResults, joint: usize, l: [f64; 2]) -> bool {
+fn is_physical(r: &PaperResults, joint: JointNumber, l: [f64; 2]) -> bool {
     physical_limits(r, joint).is_some_and(|p| (p[0] - l[0]).abs() < 1e-6 && (p[1] - l[1]).abs() < 1e-6)
 }
 
 /// `J2 [-90°, -90°], J3 [96°, 447°]; J1, J5, J7 physical`.
 fn limits_list(r: &PaperResults, limits: &[JointState]) -> String {
-    let limits: Vec<(usize, [f64; 2])> = limits.iter().map(|s| (s.joint, s.limits.degrees())).collect();
+    let limits: Vec<(JointNumber, [f64; 2])> = limits.iter().map(|s| (s.joint, s.limits.degrees())).collect();
     let set: Vec<String> = limits.iter().filter(|(j, l)| !is_physical(r, *j, *l)).map(|(j, l)| format!("J{j} {}", interval(*l))).collect();
     let physical: Vec<String> = limits.iter().filter(|(j, l)| is_physical(r, *j, *l)).map(|(j, _)| format!("J{j}")).collect();
     let mut parts = Vec::new();
@@ -666,7 +667,7 @@ fn limits_table(case: &LimitsCase, res: &LimitsResult) -> String {
         .map(|j| {
             let mut row = vec![format!("J{}", j.joint), esc(&j.name), esc(interval(j.limits.degrees()))];
             if paper {
-                row.extend(paper_cells(step, case.paper_limits_deg.as_ref().and_then(|p| p.get(j.joint - 1)).copied(), j));
+                row.extend(paper_cells(step, case.paper_limits_deg.as_ref().and_then(|p| p.get(j.joint.get() - 1)).copied(), j));
             }
             let runs: Vec<String> = j.runs.iter().map(|r| interval([r[0].to_degrees(), r[1].to_degrees()])).collect();
             row.push(esc(if runs.is_empty() { "none".into() } else { runs.join(" ∪ ") }));
@@ -841,7 +842,7 @@ fn timeline(r: &PaperResults, c: &CopingReport) -> String {
 }
 
 fn event_of<'a>(c: &'a CopingReport, kind: &str, joint: usize) -> Option<&'a kinfault::strategy::StepOutcome> {
-    c.events.iter().map(|e| &e.outcome).find(|e| e.event.kind() == kind && e.event.joint() == joint)
+    c.events.iter().map(|e| &e.outcome).find(|e| e.event.kind() == kind && e.event.joint().get() == joint)
 }
 
 fn paper_coping_table(r: &PaperResults, c: &CopingReport) -> Option<String> {
@@ -864,7 +865,7 @@ fn paper_coping_table(r: &PaperResults, c: &CopingReport) -> Option<String> {
 /// The paper's points for an event of its scenario.
 fn paper_points(r: &PaperResults, e: &CopingStep) -> Vec<(f64, f64)> {
     let Some(p) = &r.paper else { return Vec::new() };
-    match (e.outcome.event.kind(), e.outcome.event.joint()) {
+    match (e.outcome.event.kind(), e.outcome.event.joint().get()) {
         ("locked", 2) => vec![(p.j2_lock_angle_deg, p.j2_ckpi)],
         ("free-swinging", 6) => p.j6_lock_angle_deg.iter().map(|&a| (a, p.j6_ckpi)).collect(),
         _ => Vec::new(),
@@ -909,7 +910,7 @@ fn lock_figure(r: &PaperResults) -> String {
     }
     facts.push(("Δq", deg(r.settings.ckpi_step.to_degrees())));
     facts.push(("time", seconds(o.seconds)));
-    let joint = o.ok().map(|a| a.joint).unwrap_or(4);
+    let joint = o.ok().map(|a| a.joint).unwrap_or(JointNumber(4));
     let title = format!("CKPI and its sub-indices against J{joint}'s lock angle");
     figure_section(10, &title, &facts, &outcome_body(o, |a| lock_body(r, a)))
 }

@@ -2,6 +2,7 @@
 
 use super::escape;
 use kinfault::planning::{FailureKind, MapRun, Sequence, ToleranceMap};
+use kinfault::JointNumber;
 
 const KINDS: [FailureKind; 2] = [FailureKind::Locked, FailureKind::FreeSwinging];
 
@@ -57,7 +58,7 @@ fn fmt(v: f64) -> String {
     }
 }
 
-fn singles_table(run: &MapRun, joints: &[usize]) -> String {
+fn singles_table(run: &MapRun, joints: &[JointNumber]) -> String {
     let mut out = String::from(
         "<table class=\"map\"><tr><th>failed joint</th><th>locked (worst angle)</th><th>free-swinging (optimal lock)</th></tr>",
     );
@@ -80,8 +81,8 @@ fn singles_table(run: &MapRun, joints: &[usize]) -> String {
 
 /// First failure (rows) × second failure (columns) for one combination of kinds: the value
 /// after the second failure; a sequence whose first failure already failed is marked.
-fn pairs_table(run: &MapRun, joints: &[usize], k1: FailureKind, k2: FailureKind) -> String {
-    let find = |a: usize, b: usize| -> Option<&Sequence> {
+fn pairs_table(run: &MapRun, joints: &[JointNumber], k1: FailureKind, k2: FailureKind) -> String {
+    let find = |a: JointNumber, b: JointNumber| -> Option<&Sequence> {
         run.sequences.iter().find(|s| {
             s.failures.len() == 2
                 && s.failures[0].joint == a
@@ -123,7 +124,7 @@ fn pairs_table(run: &MapRun, joints: &[usize], k1: FailureKind, k2: FailureKind)
 /// The map's section: summary, single failures and (depth 2) the four heatmaps per run. Used
 /// by the tolerance page and by the paper report.
 pub fn tolerance_section(r: &ToleranceMap) -> String {
-    let mut joints: Vec<usize> = r.with_limits.sequences.iter().map(|s| s.failures[0].joint).collect();
+    let mut joints: Vec<JointNumber> = r.with_limits.sequences.iter().map(|s| s.failures[0].joint).collect();
     joints.dedup();
     let mut out = format!(
         "<p>Criterion <code>{}</code>, {} mode, depth {}, Δq = {}°. Green: the task survives (every failure meets the criterion); red: it does not. Cells show the criterion's value after the last failure; hover for the lock angles. {} sweeps evaluated, {} served from the cache.</p>",

@@ -13,6 +13,7 @@ use kinfault::model::{load, Model};
 use kinfault::sampling::JointSamples;
 use kinfault::sweep::{SweepBasis, ANGLE_BLOCK};
 use kinfault::workspace::{estimate, fill_points, EvalOptions, GridScratch, Points};
+use kinfault::JointNumber;
 use std::hint::black_box;
 use std::time::Instant;
 
@@ -76,10 +77,10 @@ fn main() {
     let samples = JointSamples::new(model.chain_len(), n, 1);
     let block: Vec<f64> = (0..ANGLE_BLOCK).map(|j| -3.0 + 0.5 * j as f64).collect();
     let opts = EvalOptions::default();
-    let arms: [(&str, Model); 2] = [("7 joints", model.clone()), ("J2 locked", model.locked_at(2, 0.4).unwrap())];
+    let arms: [(&str, Model); 2] = [("7 joints", model.clone()), ("J2 locked", model.locked_at(JointNumber(2), 0.4).unwrap())];
     for (arm, m) in arms {
         let ranges = m.physical_limits();
-        let i = m.moving_index(4).unwrap();
+        let i = m.moving_index(JointNumber(4)).unwrap();
         let mut points: Vec<Points> = block.iter().map(|_| Points::default()).collect();
         let per = n * block.len();
         for (what, o) in [("positions", EvalOptions::volume_only()), ("every index", opts.clone())] {

@@ -10,6 +10,7 @@ use kinfault::model::load;
 use kinfault::sampling::JointSamples;
 use kinfault::sweep::{sweep_at, SweepBasis, SweepQuery, ANGLE_BLOCK};
 use kinfault::workspace::{estimate, fill_points, EvalOptions, Evaluator, GridScratch, Points};
+use kinfault::JointNumber;
 
 const N: usize = 200_000;
 
@@ -56,7 +57,7 @@ fn sweep(c: &mut Criterion) {
         let angles: Vec<f64> = (0..count).map(|j| -3.0 + 6.0 * j as f64 / count as f64).collect();
         g.throughput(Throughput::Elements((N * count) as u64));
         g.bench_with_input(BenchmarkId::new(name, "J4"), &angles, |b, a| {
-            let q = SweepQuery { model: &model, ranges: &ranges, joint: 4, samples: &samples, eval: &opts };
+            let q = SweepQuery { model: &model, ranges: &ranges, joint: JointNumber(4), samples: &samples, eval: &opts };
             b.iter(|| sweep_at(&q, a.clone(), &CancelToken::new()).unwrap())
         });
     }

@@ -132,7 +132,7 @@ impl Criterion {
         matches!(self.threshold, Some(Threshold::Ratio(_)))
     }
 
-    /// The threshold in the units of [`Criterion::sweep_values`], given the reference value of
+    /// The threshold in the units of [`crate::sweep::Sweep::values`], given the reference value of
     /// the normal arm (used by index ratios only).
     pub fn threshold_value(&self, reference: impl FnOnce() -> f64) -> Option<f64> {
         match (self.threshold?, self.measure) {

@@ -11,7 +11,7 @@
 
 use crate::criterion::Criterion;
 use crate::error::{Error, Result};
-use crate::model::{JointRange, Model};
+use crate::model::{JointNumber, JointRange, Model};
 use crate::settings::Settings;
 use crate::sweep::Sweep;
 use crate::units::{deg, deg_vec};
@@ -21,7 +21,7 @@ use serde::Serialize;
 #[derive(Clone, Debug, Serialize)]
 pub struct FreeSwingResult {
     /// Chain number of the joint.
-    pub joint: usize,
+    pub joint: JointNumber,
     /// Stop angle, radians.
     #[serde(rename = "stop_deg", serialize_with = "deg")]
     pub stop: f64,
@@ -60,7 +60,7 @@ pub fn choose_lock_angle(angles: &[f64], values: &[f64], stop: f64, cost: bool, 
 pub fn optimal_lock_angle(
     model: &Model,
     ranges: &[JointRange],
-    joint: usize,
+    joint: JointNumber,
     stop: f64,
     criterion: &Criterion,
     settings: &Settings,

@@ -496,7 +496,7 @@ mod tests {
             .enumerate()
             .map(|(i, a)| Joint {
                 name: format!("j{i}"),
-                number: i + 1,
+                number: crate::JointNumber(i + 1),
                 origin: isometry_xyz_rpy([0.1 * i as f64, 0.4, -0.2], [0.3 * i as f64, -0.2, 0.7]),
                 axis: Unit::new_normalize(Vector3::new(a[0], a[1], a[2])),
                 limits: JointRange::new(-3.0, 3.0),
@@ -504,7 +504,7 @@ mod tests {
             .collect();
         let odd = Model::new("odd", joints, isometry_xyz_rpy([0.0, 0.1, 0.5], [0.2, 0.4, -0.3])).unwrap();
         let base = Pose::from_isometry(&isometry_xyz_rpy([0.5, -0.3, 0.2], [0.1, 0.2, 0.3]));
-        for model in [odd, preset("ssrms-5m").unwrap(), preset("ssrms-5m").unwrap().locked_at(3, 0.7).unwrap()] {
+        for model in [odd, preset("ssrms-5m").unwrap(), preset("ssrms-5m").unwrap().locked_at(crate::JointNumber(3), 0.7).unwrap()] {
             let chain = Chain::new(&model);
             let n = chain.dof();
             let q: Vec<Lanes> = (0..n).map(|i| std::array::from_fn(|l| -2.5 + 0.37 * (i * LANES + l) as f64)).collect();

@@ -48,5 +48,5 @@ pub mod units;
 pub mod workspace;
 
 pub use error::{Error, Result};
-pub use model::{JointRange, Model};
+pub use model::{JointNumber, JointRange, Model};
 pub use nalgebra;

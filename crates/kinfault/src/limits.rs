@@ -11,7 +11,7 @@
 //! with a constant criterion (the paper's Table 3); `Method::Auto` follows that rule.
 
 use crate::error::{Error, Result};
-use crate::model::{JointRange, Model};
+use crate::model::{JointNumber, JointRange, Model};
 use crate::settings::{Method, Mode, PreventionSettings, Settings, Task};
 use crate::sweep::Invariance;
 use crate::units::{deg_vec, history_deg, intervals_deg, range_deg, ranges_deg};
@@ -22,7 +22,7 @@ use std::f64::consts::TAU;
 #[derive(Clone, Debug, Serialize)]
 pub struct JointLimits {
     /// Chain number.
-    pub joint: usize,
+    pub joint: JointNumber,
     /// Joint name.
     pub name: String,
     /// The artificial limit chosen.

@@ -11,7 +11,7 @@ use crate::ckpi::{CostTransform, CKPI_SUB_INDICES};
 use crate::criterion::{Criterion, Measure};
 use crate::error::{Error, Result};
 use crate::limits::{artificial_limits, LimitsResult};
-use crate::model::{Model, ModelSummary};
+use crate::model::{JointNumber, Model, ModelSummary};
 use crate::planning::{tolerance_map, ToleranceMap};
 use crate::settings::{Mode, PreventionSettings, Settings, Task, DEFAULT_CKPI_STEP_DEG, DEFAULT_STEP_DEG};
 use crate::strategy::{cope, CopingReport, FailureEvent, Scenario};
@@ -229,7 +229,7 @@ pub struct LimitsCase {
 #[derive(Clone, Debug, Serialize)]
 pub struct LockAnalysis {
     /// Chain number.
-    pub joint: usize,
+    pub joint: JointNumber,
     /// Lock angles, radians.
     #[serde(rename = "angles_deg", serialize_with = "deg_vec")]
     pub angles: Vec<f64>,
@@ -329,7 +329,7 @@ pub fn run(model: &Model, o: &PaperOptions) -> Result<PaperResults> {
             Error::Unreachable("the coping scenario needs the artificial limits of the CKPI case, which could not be solved".into())
         })?;
         let task = Task::new(Criterion::parse(SCENARIO_CRITERION)?, Mode::Release);
-        let j2 = case.joints.iter().find(|j| j.joint == 2).expect("the CKPI case sweeps J2");
+        let j2 = case.joints.iter().find(|j| j.joint == JointNumber(2)).expect("the CKPI case sweeps J2");
         let worst = task.criterion.worst_inside(&j2.angles, &j2.values, j2.limits).expect("J2's limits hold a lock angle");
         let scenario = Scenario {
             task,
@@ -337,8 +337,8 @@ pub fn run(model: &Model, o: &PaperOptions) -> Result<PaperResults> {
             step: o.ckpi_step,
             tie_tolerance: ckpi.tie_tolerance,
             events: vec![
-                FailureEvent::Locked { joint: 2, angle: j2.angles[worst] },
-                FailureEvent::FreeSwinging { joint: 6, stop: o.free_swing_stop },
+                FailureEvent::Locked { joint: JointNumber(2), angle: j2.angles[worst] },
+                FailureEvent::FreeSwinging { joint: JointNumber(6), stop: o.free_swing_stop },
             ],
         };
         cope(model, &scenario, &ckpi.in_phase("Fig. 9: coping scenario"))
@@ -351,12 +351,12 @@ pub fn run(model: &Model, o: &PaperOptions) -> Result<PaperResults> {
     let start = Instant::now();
     ckpi.in_phase("Fig. 10: J4 lock analysis").progress.step("sweep");
     let analysis = (|| {
-        let sw = ckpi.sweep(model, &model.physical_limits(), 4, &Criterion::CKPI)?;
+        let sw = ckpi.sweep(model, &model.physical_limits(), JointNumber(4), &Criterion::CKPI)?;
         let c = sw.ckpi(ckpi.transform);
         let peak = c.ci.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         let peak_angles = sw.angles.iter().zip(&c.ci).filter(|(_, v)| **v >= peak * (1.0 - 1e-9)).map(|(a, _)| *a).collect();
         Ok(LockAnalysis {
-            joint: 4,
+            joint: JointNumber(4),
             angles: sw.angles.clone(),
             names: CKPI_SUB_INDICES.iter().map(|s| s.field()).collect(),
             symbols: CKPI_SUB_INDICES.iter().map(|s| s.symbol()).collect(),

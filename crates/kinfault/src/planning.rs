@@ -10,7 +10,7 @@
 use crate::control::Progress;
 use crate::criterion::{Criterion, Measure};
 use crate::error::{Error, Result};
-use crate::model::Model;
+use crate::model::{JointNumber, Model};
 use crate::settings::{Mode, PreventionSettings, Settings, Task};
 use crate::strategy::{coping_step, CopingState, FailureEvent, JointState, StepOutcome};
 use crate::units::{deg, SCHEMA_VERSION};
@@ -25,7 +25,7 @@ use std::collections::HashMap;
 #[derive(Clone, Debug, Serialize)]
 pub struct Condition {
     /// Chain number of the locked joint.
-    pub joint: usize,
+    pub joint: JointNumber,
     /// Lock angle, radians.
     #[serde(rename = "angle_deg", serialize_with = "deg")]
     pub angle: f64,
@@ -41,7 +41,7 @@ pub struct Condition {
 #[derive(Clone, Debug, Serialize)]
 pub struct SweepSize {
     /// Chain number.
-    pub joint: usize,
+    pub joint: JointNumber,
     /// m: the CKPI of the sweep sums to 1 over these angles.
     pub angles: usize,
 }
@@ -167,7 +167,7 @@ pub enum FailureKind {
 #[derive(Clone, Debug, Serialize)]
 pub struct FailureOutcome {
     /// Chain number.
-    pub joint: usize,
+    pub joint: JointNumber,
     /// Locked or free-swinging.
     pub kind: FailureKind,
     /// Where the joint ends up locked, radians.
@@ -215,7 +215,7 @@ pub struct Sequence {
 #[derive(Clone, Debug, Serialize)]
 pub struct WeakJoint {
     /// Chain number.
-    pub joint: usize,
+    pub joint: JointNumber,
     /// Sequences that fail at a failure of this joint.
     pub failing_sequences: usize,
 }
@@ -266,7 +266,7 @@ pub struct ToleranceMap {
 /// The two failures of `joint` the map tries from `state`: locked at its worst angle inside
 /// the limits in force, and free-swinging from the joint's zero position (the map has no stop
 /// angle).
-fn failures_of(state: &CopingState, joint: usize, task: &Task, settings: &Settings) -> Result<[FailureEvent; 2]> {
+fn failures_of(state: &CopingState, joint: JointNumber, task: &Task, settings: &Settings) -> Result<[FailureEvent; 2]> {
     let crit = &task.criterion;
     let i = state.model.check_moving(joint, "failure")?;
     let sw = settings.sweep(&state.model, &state.judged_ranges(task.mode), joint, crit)?;
@@ -311,7 +311,7 @@ fn map_run(
             }
         }
     }
-    let mut weak: HashMap<usize, usize> = HashMap::new();
+    let mut weak: HashMap<JointNumber, usize> = HashMap::new();
     for sq in sequences.iter().filter(|s| !s.survives) {
         if let Some(f) = sq.failures.iter().find(|f| !f.pass) {
             *weak.entry(f.joint).or_default() += 1;

@@ -50,8 +50,9 @@ impl JointSamples {
     }
 
     /// The uniform numbers of joint `number` (1-based).
-    pub fn column(&self, number: usize) -> &[f64] {
-        &self.u[(number - 1) * self.n..number * self.n]
+    pub fn column(&self, number: crate::JointNumber) -> &[f64] {
+        let j = number.get();
+        &self.u[(j - 1) * self.n..j * self.n]
     }
 
     /// The first `n` samples (a prefix keeps every column's first values).

@@ -16,7 +16,7 @@ use crate::ckpi::CostTransform;
 use crate::control::{CancelToken, Progress};
 use crate::criterion::{Criterion, Measure};
 use crate::error::{Error, Result};
-use crate::model::{JointRange, Model};
+use crate::model::{JointNumber, JointRange, Model};
 use crate::sampling::JointSamples;
 use crate::sweep::{Sweep, SweepCache, SweepQuery};
 use crate::workspace::{EvalOptions, Evaluator, WorkspaceResult};
@@ -130,7 +130,7 @@ impl Settings {
 
     /// The sweep of joint `joint` of `model` over its physical range at Δq, the others over
     /// `ranges`, computing what `criterion` needs; served from the cache when already made.
-    pub fn sweep(&self, model: &Model, ranges: &[JointRange], joint: usize, criterion: &Criterion) -> Result<Arc<Sweep>> {
+    pub fn sweep(&self, model: &Model, ranges: &[JointRange], joint: JointNumber, criterion: &Criterion) -> Result<Arc<Sweep>> {
         let i = model.check_moving(joint, "sweep")?;
         self.sweep_at(model, ranges, joint, crate::sweep::sweep_angles(model.joints[i].limits, self.step), criterion)
     }
@@ -140,7 +140,7 @@ impl Settings {
         &self,
         model: &Model,
         ranges: &[JointRange],
-        joint: usize,
+        joint: JointNumber,
         angles: Vec<f64>,
         criterion: &Criterion,
     ) -> Result<Arc<Sweep>> {

@@ -20,7 +20,7 @@ use crate::criterion::Criterion;
 use crate::error::{Error, Result};
 use crate::freeswing::optimal_lock_angle;
 use crate::limits::{artificial_limits, LimitsResult};
-use crate::model::{JointRange, Model};
+use crate::model::{JointNumber, JointRange, Model};
 use crate::settings::{Mode, PreventionSettings, Settings, Task, DEFAULT_MAX_ITERATIONS, DEFAULT_TOLERANCE_DEG};
 use crate::sweep::sweep_angles;
 use crate::units::{deg, deg_opt, deg_vec, range_deg};
@@ -35,7 +35,7 @@ pub enum FailureEvent {
     /// The joint loses its motion and stays at `angle` (radians).
     Locked {
         /// Chain number.
-        joint: usize,
+        joint: JointNumber,
         /// Where it stays, radians.
         #[serde(rename = "angle_deg", serialize_with = "deg")]
         angle: f64,
@@ -43,7 +43,7 @@ pub enum FailureEvent {
     /// The joint loses its drive but keeps its brake; it came to rest at `stop` (radians).
     FreeSwinging {
         /// Chain number.
-        joint: usize,
+        joint: JointNumber,
         /// Where it came to rest, radians.
         #[serde(rename = "stop_deg", serialize_with = "deg")]
         stop: f64,
@@ -52,7 +52,7 @@ pub enum FailureEvent {
 
 impl FailureEvent {
     /// Chain number of the failed joint.
-    pub fn joint(&self) -> usize {
+    pub fn joint(&self) -> JointNumber {
         match *self {
             FailureEvent::Locked { joint, .. } | FailureEvent::FreeSwinging { joint, .. } => joint,
         }
@@ -146,7 +146,7 @@ impl Scenario {
             if seen.contains(&e.joint) {
                 return Err(Error::invalid(ctx, "joint", e.joint, "this joint already failed in an earlier event"));
             }
-            let i = model.check_moving(e.joint, &ctx)?;
+            let i = model.check_moving(JointNumber(e.joint), &ctx)?;
             seen.push(e.joint);
             let limits = model.joints[i].limits;
             let angle_field = |name: &str, v: Option<f64>, other: Option<f64>, other_name: &str| -> Result<f64> {
@@ -161,8 +161,10 @@ impl Scenario {
                 Ok(v.to_radians())
             };
             events.push(match e.kind.as_str() {
-                "locked" => FailureEvent::Locked { joint: e.joint, angle: angle_field("angle", e.angle, e.stop, "stop")? },
-                "free-swinging" => FailureEvent::FreeSwinging { joint: e.joint, stop: angle_field("stop", e.stop, e.angle, "angle")? },
+                "locked" => FailureEvent::Locked { joint: JointNumber(e.joint), angle: angle_field("angle", e.angle, e.stop, "stop")? },
+                "free-swinging" => {
+                    FailureEvent::FreeSwinging { joint: JointNumber(e.joint), stop: angle_field("stop", e.stop, e.angle, "angle")? }
+                }
                 other => return Err(Error::invalid(ctx, "kind", format!("\"{other}\""), "expected \"locked\" or \"free-swinging\"")),
             });
         }
@@ -249,7 +251,7 @@ impl CopingState {
 #[derive(Clone, Debug, Serialize)]
 pub struct JointState {
     /// Chain number.
-    pub joint: usize,
+    pub joint: JointNumber,
     /// Its range in force.
     #[serde(rename = "limits_deg", serialize_with = "range_deg")]
     pub limits: JointRange,

@@ -12,6 +12,7 @@ use kinfault::settings::{Method, Mode, PreventionSettings, Settings, Task};
 use kinfault::strategy::{cope, Scenario};
 use kinfault::sweep::{sweep, sweep_angles, Invariance, SweepQuery};
 use kinfault::workspace::{EvalOptions, Evaluator};
+use kinfault::JointNumber;
 use kinfault::JointRange;
 use std::path::Path;
 
@@ -108,7 +109,7 @@ fn worst_inside_respects_the_range_the_direction_and_ties() {
 fn query<'a>(m: &'a Model, joint: usize, samples: &'a JointSamples, eval: &'a EvalOptions) -> SweepQuery<'a> {
     // The ranges live as long as the model: a leaked vector is fine in a test.
     let ranges: &'a [JointRange] = Box::leak(m.physical_limits().into_boxed_slice());
-    SweepQuery { model: m, ranges, joint, samples, eval }
+    SweepQuery { model: m, ranges, joint: JointNumber(joint), samples, eval }
 }
 
 /// The artificial limits of `m` for `spec` at Δq = ν = `step` degrees, on `n` samples of `seed`.
@@ -132,7 +133,7 @@ fn volume_limits_on_ssrms_5m() {
     let r = limits(&m, "volume:1500", Mode::Release, Method::Auto, 3.0, 30_000, 3).unwrap();
     assert_eq!(r.method, Method::SinglePass);
     for j in &r.joints {
-        if j.joint == 1 || j.joint == 7 {
+        if j.joint == JointNumber(1) || j.joint == JointNumber(7) {
             assert!(j.full_range, "J{} must keep its full range", j.joint);
             assert_ne!(j.invariance, Invariance::None);
         }
@@ -198,7 +199,7 @@ fn invariant_joint_ties_everywhere_and_keeps_its_stop_angle() {
     let stop = 37f64.to_radians();
     let c = Criterion::parse("volume").unwrap();
     let s = Settings { samples: 5_000, seed: 4, tie_tolerance: 1e-9, ..Default::default() };
-    let r = optimal_lock_angle(&m, &m.physical_limits(), 1, stop, &c, &s).unwrap();
+    let r = optimal_lock_angle(&m, &m.physical_limits(), JointNumber(1), stop, &c, &s).unwrap();
     assert_eq!(r.tied.len(), 360);
     assert!((r.lock_angle - stop).abs() < 1e-9);
     // Nearest in travel among ties.
@@ -255,7 +256,7 @@ fn tool_roll_lock_changes_only_orientation_estimator_noise() {
     let sw = sweep(&query(&m, 7, &samples, &opts), m.joints()[6].limits, 60f64.to_radians()).unwrap();
     assert_eq!(sw.invariance, Invariance::ToolRoll);
     let others = &m.physical_limits()[..6];
-    let at = |deg: f64| Evaluator::new().evaluate(&m.locked_at(7, deg.to_radians()).unwrap(), others, &samples, &opts);
+    let at = |deg: f64| Evaluator::new().evaluate(&m.locked_at(JointNumber(7), deg.to_radians()).unwrap(), others, &samples, &opts);
     let (a, b) = (at(0.0), at(130.0));
     let rel = |x: f64, y: f64| (x - y).abs() / y.abs();
     assert!(rel(a.reachable_volume_m3, b.reachable_volume_m3) < 1e-9);

@@ -5,6 +5,7 @@ use kinfault::indices::{gram_singular_values, local_indices};
 use kinfault::kinematics::{forward_kinematics, jacobian, Chain, Data, Pose};
 use kinfault::model::{load_dh_str, load_urdf_str, preset};
 use kinfault::nalgebra::{DMatrix, Isometry3, UnitQuaternion, Vector3};
+use kinfault::JointNumber;
 use kinfault::Model;
 use rand::{Rng, SeedableRng};
 use std::path::Path;
@@ -133,7 +134,7 @@ fn locking_removes_the_column() {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
     for c in 1..=7 {
         let q = random_q(&m, &mut rng);
-        let locked = m.locked_at(c, q[c - 1]).unwrap();
+        let locked = m.locked_at(JointNumber(c), q[c - 1]).unwrap();
         let q_rest: Vec<f64> = q.iter().enumerate().filter(|(i, _)| *i != c - 1).map(|(_, v)| *v).collect();
         let full = jacobian(&m, &q);
         let cols: Vec<usize> = (0..7).filter(|&i| i != c - 1).collect();
@@ -150,8 +151,8 @@ fn gram_route_matches_svd() {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
     for m in [
         preset("ssrms-5m").unwrap(),
-        preset("ssrms-5m").unwrap().locked_at(3, 0.4).unwrap(),
-        preset("ssrms").unwrap().locked_at(2, 1.0).unwrap().locked_at(6, -0.5).unwrap(),
+        preset("ssrms-5m").unwrap().locked_at(JointNumber(3), 0.4).unwrap(),
+        preset("ssrms").unwrap().locked_at(JointNumber(2), 1.0).unwrap().locked_at(JointNumber(6), -0.5).unwrap(),
     ] {
         let chain = Chain::new(&m);
         let mut data = Data::new(&chain);

@@ -6,9 +6,10 @@ use kinfault::model::load;
 use kinfault::planning::{derive_ckpi_threshold, qualifying_minimum, tolerance_map, Condition, FailureKind, ToleranceMap};
 use kinfault::settings::{Mode, PreventionSettings, Settings, Task};
 use kinfault::strategy::{cope, FailureEvent, Scenario};
+use kinfault::JointNumber;
 
 fn cond(joint: usize, angle: f64, ckpi: f64, values: &[f64]) -> Condition {
-    Condition { joint, angle: angle.to_radians(), ckpi, normalized_ckpi: ckpi * 4.0, values: values.to_vec() }
+    Condition { joint: JointNumber(joint), angle: angle.to_radians(), ckpi, normalized_ckpi: ckpi * 4.0, values: values.to_vec() }
 }
 
 #[test]
@@ -85,7 +86,8 @@ fn depth_one_map_agrees_with_the_coping_strategy() {
         assert_eq!(step.pass, f.pass);
     }
     // J1 only rotates the workspace: its worst lock and its best lock are worth the same.
-    let j1: Vec<f64> = t.with_limits.sequences.iter().filter(|s| s.failures[0].joint == 1).map(|s| s.failures[0].value).collect();
+    let j1: Vec<f64> =
+        t.with_limits.sequences.iter().filter(|s| s.failures[0].joint == JointNumber(1)).map(|s| s.failures[0].value).collect();
     assert_eq!(j1.len(), 2);
     assert!((j1[0] - j1[1]).abs() <= 1e-12 * j1[0]);
     // Artificial limits never make a locked failure at its worst angle worse.
@@ -121,7 +123,7 @@ fn an_unsolvable_prevention_falls_back_to_physical_limits_with_a_warning() {
         prevention: prevention(),
         step: 30f64.to_radians(),
         tie_tolerance: 0.0,
-        events: vec![FailureEvent::Locked { joint: 2, angle: 0.0 }],
+        events: vec![FailureEvent::Locked { joint: JointNumber(2), angle: 0.0 }],
     };
     let r = cope(&m, &sc, &settings(2000, 30.0)).unwrap();
     assert!(!r.initial.artificial_limits);

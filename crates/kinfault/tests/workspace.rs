@@ -5,6 +5,7 @@ use common::{example, shell};
 use kinfault::model::preset;
 use kinfault::sampling::JointSamples;
 use kinfault::workspace::{evaluate, EvalOptions, Evaluator};
+use kinfault::JointNumber;
 
 #[test]
 fn elbow_3r_shell_within_3_percent() {
@@ -22,7 +23,7 @@ fn elbow_3r_locked_elbow_is_a_surface() {
     let s = JointSamples::new(3, 200_000, 2);
     let full = shell(0.4, 1.6);
     for deg in [0.0f64, 45.0, 120.0, 179.0] {
-        let locked = m.locked_at(3, deg.to_radians()).unwrap();
+        let locked = m.locked_at(JointNumber(3), deg.to_radians()).unwrap();
         let r = evaluate(&locked, &s, &EvalOptions::volume_only());
         assert!(r.reachable_volume_m3 < 0.01 * full, "elbow {deg}°: {} m³", r.reachable_volume_m3);
     }
@@ -56,7 +57,7 @@ fn spherical_wrist_6r_locked_elbow_thin_shell() {
         // and stretched at θ = 90°: ρ² = a2² + d4² + 2·a2·d4·sin θ.
         let rho = (1.0f64 + 0.64 + 2.0 * 0.8 * t.sin()).sqrt();
         let exact = shell(rho - 0.3, rho + 0.3);
-        let r = evaluate(&m.locked_at(3, t).unwrap(), &s, &EvalOptions::volume_only());
+        let r = evaluate(&m.locked_at(JointNumber(3), t).unwrap(), &s, &EvalOptions::volume_only());
         assert!((r.reachable_volume_m3 / exact - 1.0).abs() < 0.05, "elbow {deg}°: {} vs {exact}", r.reachable_volume_m3);
         assert_eq!(r.full_orientation_volume_m3, 0.0);
     }
@@ -68,9 +69,9 @@ fn base_lock_changes_nothing() {
     let s = JointSamples::new(7, 20_000, 5);
     let mut ev = Evaluator::new();
     let opts = EvalOptions::default();
-    let reference = ev.evaluate(&m.locked_at(1, 0.0).unwrap(), &m.physical_limits()[1..], &s, &opts);
+    let reference = ev.evaluate(&m.locked_at(JointNumber(1), 0.0).unwrap(), &m.physical_limits()[1..], &s, &opts);
     for deg in [-170.0f64, -33.0, 90.0, 179.0] {
-        let r = ev.evaluate(&m.locked_at(1, deg.to_radians()).unwrap(), &m.physical_limits()[1..], &s, &opts);
+        let r = ev.evaluate(&m.locked_at(JointNumber(1), deg.to_radians()).unwrap(), &m.physical_limits()[1..], &s, &opts);
         let (a, b) = (serde_json::to_value(&r).unwrap(), serde_json::to_value(&reference).unwrap());
         assert_eq!(a, b, "base locked at {deg}°");
     }

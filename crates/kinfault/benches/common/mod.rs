@@ -9,8 +9,8 @@ use rand::{Rng, SeedableRng};
 /// `arm` healthy (D_f = 7), with J3 locked (D_f = 6) and with J3 and J5 locked (D_f = 5, the
 /// arms a depth-2 failure-tolerance map evaluates), named by their D_f.
 pub fn kernel_arms(arm: &Model) -> [(usize, Model); 3] {
-    let dof6 = arm.locked_at(3, 0.4).unwrap();
-    let dof5 = dof6.locked_at(5, -0.7).unwrap();
+    let dof6 = arm.locked_at(kinfault::JointNumber(3), 0.4).unwrap();
+    let dof5 = dof6.locked_at(kinfault::JointNumber(5), -0.7).unwrap();
     [(7, arm.clone()), (6, dof6), (5, dof5)]
 }
 

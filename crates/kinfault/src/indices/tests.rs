@@ -277,8 +277,11 @@ fn batch_matches_svd_on_arm_jacobians() {
         let mut rng = ChaCha8Rng::seed_from_u64(5);
         for (name, model) in [
             ("ssrms-5m", arm.clone()),
-            ("ssrms-5m, joint 3 locked", arm.locked_at(3, 0.4).unwrap()),
-            ("ssrms-5m, joints 2, 6 locked", arm.locked_at(2, 1.0).unwrap().locked_at(6, -0.5).unwrap()),
+            ("ssrms-5m, joint 3 locked", arm.locked_at(crate::JointNumber(3), 0.4).unwrap()),
+            (
+                "ssrms-5m, joints 2, 6 locked",
+                arm.locked_at(crate::JointNumber(2), 1.0).unwrap().locked_at(crate::JointNumber(6), -0.5).unwrap(),
+            ),
         ] {
             let mats = arm_jacobians(&model, LANES * 500, &mut rng);
             for inv_length in [1.0, inv_l, 0.37] {
@@ -298,7 +301,7 @@ fn batch_matches_scalar_gram_route() {
     let arm = preset("ssrms-5m").unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(11);
     let mut mats = arm_jacobians(&arm, LANES * 300, &mut rng);
-    mats.extend(arm_jacobians(&arm.locked_at(3, -0.7).unwrap(), LANES * 300, &mut rng));
+    mats.extend(arm_jacobians(&arm.locked_at(crate::JointNumber(3), -0.7).unwrap(), LANES * 300, &mut rng));
     for d in [3, 5, 6, 7] {
         mats.extend((0..LANES * 100).map(|_| random_matrix(d, 0, &mut rng)));
     }

@@ -94,7 +94,7 @@ pub fn load_dh_str(text: &str, path: &Path) -> Result<Model> {
         };
         joints.push(Joint {
             name: row.name.clone().unwrap_or_else(|| format!("joint{number}")),
-            number,
+            number: super::JointNumber(number),
             origin,
             axis: z,
             limits: JointRange::from_degrees(row.limits[0], row.limits[1]),

@@ -24,6 +24,37 @@ use std::path::Path;
 /// micro-radian, so that ±π written with seven digits in a URDF still closes the circle.
 pub const FULL_TURN_TOLERANCE: f64 = 1e-6;
 
+/// A joint's number in the chain as imported: 1-based, the paper's J1…Jn, and kept across
+/// locking. (A position in [`Model::joints`], the moving joints, is a plain `usize` index.)
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
+#[serde(transparent)]
+pub struct JointNumber(pub usize);
+
+impl JointNumber {
+    /// The number, 1-based.
+    pub fn get(self) -> usize {
+        self.0
+    }
+}
+
+impl std::str::FromStr for JointNumber {
+    type Err = String;
+
+    /// Parses a joint number: an integer from 1.
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s.trim().parse::<usize>() {
+            Ok(n) if n >= 1 => Ok(JointNumber(n)),
+            _ => Err(format!("`{s}` is not a joint number (joints are numbered from 1)")),
+        }
+    }
+}
+
+impl std::fmt::Display for JointNumber {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}", self.0)
+    }
+}
+
 /// A closed interval of joint travel in radians. Unwrapped: a range may exceed one turn.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct JointRange {
@@ -79,8 +110,8 @@ impl JointRange {
 pub struct Joint {
     /// Name, from the file (a DH row without one is `joint{n}`).
     pub name: String,
-    /// 1-based position in the chain as imported (J1…Jn), kept across locking.
-    pub number: usize,
+    /// Position in the chain as imported (J1…Jn), kept across locking.
+    pub number: JointNumber,
     /// Fixed transform from the previous joint frame (or the base) to this joint's frame.
     pub origin: Isometry3<f64>,
     /// Rotation axis in this joint's frame.
@@ -93,7 +124,7 @@ pub struct Joint {
 #[derive(Clone, Debug, Serialize)]
 pub struct LockedJoint {
     /// Chain number.
-    pub number: usize,
+    pub number: JointNumber,
     /// Name.
     pub name: String,
     /// Lock angle in radians.
@@ -172,7 +203,7 @@ impl Model {
     }
 
     /// The moving joint with chain number `number`, if it still moves.
-    pub fn joint(&self, number: usize) -> Option<&Joint> {
+    pub fn joint(&self, number: JointNumber) -> Option<&Joint> {
         self.joints.iter().find(|j| j.number == number)
     }
 
@@ -182,7 +213,7 @@ impl Model {
     }
 
     /// Position in `joints` of the moving joint with chain number `number`.
-    pub fn moving_index(&self, number: usize) -> Option<usize> {
+    pub fn moving_index(&self, number: JointNumber) -> Option<usize> {
         self.joints.iter().position(|j| j.number == number)
     }
 
@@ -192,11 +223,11 @@ impl Model {
     }
 
     /// Checks that `number` names a joint of the chain that still moves.
-    pub fn check_moving(&self, number: usize, context: &str) -> Result<usize> {
+    pub fn check_moving(&self, number: JointNumber, context: &str) -> Result<usize> {
         if let Some(i) = self.moving_index(number) {
             return Ok(i);
         }
-        let reason = if number == 0 || number > self.chain_len {
+        let reason = if number == JointNumber(0) || number > JointNumber(self.chain_len) {
             format!("the model `{}` has joints 1 to {}", self.name, self.chain_len)
         } else {
             format!("joint {number} is already locked")
@@ -207,7 +238,7 @@ impl Model {
     /// A new model with joint `number` locked at `angle` (radians), folded into the fixed
     /// transforms. The angle need not lie inside the joint's limits (a failure may happen
     /// anywhere); callers warn about that.
-    pub fn locked_at(&self, number: usize, angle: f64) -> Result<Model> {
+    pub fn locked_at(&self, number: JointNumber, angle: f64) -> Result<Model> {
         let i = self.check_moving(number, "lock")?;
         if !angle.is_finite() {
             return Err(Error::invalid("lock", "angle", angle, "the lock angle must be finite"));
@@ -220,7 +251,7 @@ impl Model {
                 "it is the last moving joint: an arm with no moving joint has no workspace to analyse",
             ));
         }
-        let tool_roll = number == self.chain_len && self.is_tool_roll(i);
+        let tool_roll = number == JointNumber(self.chain_len) && self.is_tool_roll(i);
         let mut m = self.clone();
         let j = m.joints.remove(i);
         let fixed = j.origin * UnitQuaternion::from_axis_angle(&j.axis, angle);
@@ -252,7 +283,7 @@ impl Model {
     }
 
     /// Locks several joints, given as (number, radians).
-    pub fn locked_all(&self, locks: &[(usize, f64)]) -> Result<Model> {
+    pub fn locked_all(&self, locks: &[(JointNumber, f64)]) -> Result<Model> {
         let mut m = self.clone();
         for &(n, a) in locks {
             m = m.locked_at(n, a)?;
@@ -277,7 +308,7 @@ impl Model {
 #[derive(Clone, Debug, Serialize)]
 pub struct JointSummary {
     /// Chain number.
-    pub number: usize,
+    pub number: JointNumber,
     /// Name.
     pub name: String,
     /// Rotation axis in the joint frame.
@@ -295,7 +326,7 @@ pub struct JointSummary {
 #[derive(Clone, Debug, Serialize)]
 pub struct LockSummary {
     /// Chain number.
-    pub number: usize,
+    pub number: JointNumber,
     /// Name.
     pub name: String,
     /// Lock angle.

@@ -53,7 +53,7 @@ pub fn preset(name: &str) -> Result<Model> {
         .enumerate()
         .map(|(i, (xyz, axis))| Joint {
             name: NAMES[i].to_string(),
-            number: i + 1,
+            number: super::JointNumber(i + 1),
             origin: Isometry3::translation(xyz[0], xyz[1], xyz[2]),
             axis: match axis {
                 'x' => Vector3::x_axis(),

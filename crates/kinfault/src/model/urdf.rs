@@ -95,7 +95,13 @@ pub fn load_urdf_str(text: &str, path: &Path, tip: Option<&str>) -> Result<Model
         if let Some(m) = &j.mimic {
             return Err(Error::invalid(ctx, "mimic", &m.joint, "mimic joints are not supported"));
         }
-        joints.push(Joint { name: j.name.clone(), number: joints.len() + 1, origin, axis: unit_axis(j.axis.xyz.0, &ctx)?, limits });
+        joints.push(Joint {
+            name: j.name.clone(),
+            number: super::JointNumber(joints.len() + 1),
+            origin,
+            axis: unit_axis(j.axis.xyz.0, &ctx)?,
+            limits,
+        });
         carry = Isometry3::identity();
     }
     if joints.is_empty() {

@@ -459,7 +459,7 @@ mod tests {
         let joints = (0..10)
             .map(|i| Joint {
                 name: format!("j{}", i + 1),
-                number: i + 1,
+                number: crate::JointNumber(i + 1),
                 origin: isometry_xyz_rpy([0.3, 0.1 * (i % 3) as f64, 0.2], [std::f64::consts::FRAC_PI_2 * (i % 2) as f64, 0.0, 0.0]),
                 axis: Unit::new_normalize(Vector3::new(0.0, 0.0, 1.0)),
                 limits: JointRange::from_degrees(-170.0, 170.0),

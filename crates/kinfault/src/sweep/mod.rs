@@ -15,7 +15,7 @@ use crate::ckpi::{ckpi, Ckpi, CostTransform, CKPI_SUB_INDICES};
 use crate::control::CancelToken;
 use crate::criterion::{Criterion, Measure};
 use crate::error::{Error, Result};
-use crate::model::{JointRange, Model};
+use crate::model::{JointNumber, JointRange, Model};
 use crate::sampling::JointSamples;
 use crate::workspace::{estimate, EvalOptions, Evaluator, GridScratch, Points, WorkspaceResult};
 #[doc(hidden)]
@@ -68,7 +68,7 @@ pub enum Invariance {
 #[derive(Clone, Debug, Serialize)]
 pub struct Sweep {
     /// Chain number of the swept joint.
-    pub joint: usize,
+    pub joint: JointNumber,
     /// Lock angles, radians.
     #[serde(rename = "angles_deg", serialize_with = "crate::units::deg_vec")]
     pub angles: Vec<f64>,
@@ -127,7 +127,7 @@ pub struct SweepQuery<'a> {
     /// Ranges of the moving joints.
     pub ranges: &'a [JointRange],
     /// Chain number of the swept joint.
-    pub joint: usize,
+    pub joint: JointNumber,
     /// The joint samples every angle is evaluated on (common random numbers).
     pub samples: &'a JointSamples,
     /// What to compute.
@@ -199,10 +199,10 @@ pub fn sweep_at(q: &SweepQuery, angles: Vec<f64>, cancel: &CancelToken) -> Resul
 struct CacheKey {
     arm: (String, usize),
     /// Chain numbers of the moving joints (which joints the left-out locks leave moving).
-    moving: Vec<usize>,
-    locks: Vec<(usize, u64)>,
+    moving: Vec<JointNumber>,
+    locks: Vec<(JointNumber, u64)>,
     ranges: Vec<(u64, u64)>,
-    joint: usize,
+    joint: JointNumber,
     angles: Vec<u64>,
     samples: (usize, u64),
     /// The evaluation options, spelled out (every field takes part).
@@ -242,7 +242,7 @@ impl SweepCache {
         let model = q.model;
         let i = model.check_moving(q.joint, "sweep")?;
         let first = model.joints[0].number;
-        let mut locks: Vec<(usize, u64)> =
+        let mut locks: Vec<(JointNumber, u64)> =
             model.locked.iter().filter(|l| l.number > first && !l.tool_roll).map(|l| (l.number, l.angle.to_bits())).collect();
         locks.sort_unstable();
         let key = CacheKey {
@@ -312,7 +312,7 @@ mod tests {
         let (volume, fewer) = (EvalOptions::volume_only(), samples.prefix(2000));
         let cache = SweepCache::new();
         let physical = m.physical_limits();
-        let q = |samples, eval| SweepQuery { model: &m, ranges: &physical, joint: 4, samples, eval };
+        let q = |samples, eval| SweepQuery { model: &m, ranges: &physical, joint: crate::JointNumber(4), samples, eval };
         let r = m.joints[3].limits;
         let never = CancelToken::new();
         let a = cache.sweep(&q(&samples, &opts), r, step, &never).unwrap();
@@ -339,18 +339,18 @@ mod tests {
     fn locks_before_the_first_moving_joint_share_sweeps() {
         let m = preset("ssrms-5m").unwrap();
         let samples = JointSamples::new(m.chain_len, 3000, 5);
-        let (a, b) = (m.locked_at(1, 0.3).unwrap(), m.locked_at(1, -1.2).unwrap());
+        let (a, b) = (m.locked_at(crate::JointNumber(1), 0.3).unwrap(), m.locked_at(crate::JointNumber(1), -1.2).unwrap());
         let (cache, _) = served_as_one(&a, &b, &samples);
         // A lock after the first moving joint changes the arm.
-        let c = a.locked_at(6, 0.5).unwrap();
+        let c = a.locked_at(crate::JointNumber(6), 0.5).unwrap();
         j4_sweep(&cache, &c, &samples);
         assert_eq!(cache.counts(), (2, 1));
     }
 
     /// The sweep of J4 at 45° steps, through `cache`.
     fn j4_sweep(cache: &SweepCache, m: &Model, samples: &JointSamples) -> Arc<Sweep> {
-        let r = m.joints[m.moving_index(4).unwrap()].limits;
-        let q = SweepQuery { model: m, ranges: &m.physical_limits(), joint: 4, samples, eval: &EvalOptions::default() };
+        let r = m.joints[m.moving_index(crate::JointNumber(4)).unwrap()].limits;
+        let q = SweepQuery { model: m, ranges: &m.physical_limits(), joint: crate::JointNumber(4), samples, eval: &EvalOptions::default() };
         cache.sweep(&q, r, 45f64.to_radians(), &CancelToken::new()).unwrap()
     }
 
@@ -371,7 +371,7 @@ mod tests {
         let m = preset("ssrms-5m").unwrap();
         let samples = JointSamples::new(m.chain_len, 3000, 5);
         let opts = EvalOptions::default();
-        let (a, b) = (m.locked_at(7, 0.0).unwrap(), m.locked_at(7, 2.1).unwrap());
+        let (a, b) = (m.locked_at(crate::JointNumber(7), 0.0).unwrap(), m.locked_at(crate::JointNumber(7), 2.1).unwrap());
         assert!(b.locked[0].tool_roll && b.tool_roll_lock() == 2.1);
         let (cache, sa) = served_as_one(&a, &b, &samples);
         // The 6-joint arms themselves, orientation volumes included.
@@ -395,9 +395,9 @@ mod tests {
         assert!(differ(&ba, &bb) <= 2, "{} bins differ", differ(&ba, &bb));
         assert!(differ(&ba, &bu) > samples.len() / 2);
         // J1 locked leaves other joints moving than a locked tool roll, with the same ranges.
-        assert!(!Arc::ptr_eq(&sa, &j4_sweep(&cache, &m.locked_at(1, 0.0).unwrap(), &samples)));
+        assert!(!Arc::ptr_eq(&sa, &j4_sweep(&cache, &m.locked_at(crate::JointNumber(1), 0.0).unwrap(), &samples)));
         // Another joint locked last is not a tool roll.
-        assert!(!m.locked_at(6, 0.5).unwrap().locked[0].tool_roll);
+        assert!(!m.locked_at(crate::JointNumber(6), 0.5).unwrap().locked[0].tool_roll);
     }
 
     #[test]
