@@ -1,5 +1,5 @@
 //! Sub-indices and the comprehensive kinematics performance index (CKPI) by the entropy
-//! method (paper eqs. 16–20, as corrected in SPEC §3).
+//! method (paper eqs. 16–20, as corrected in docs/DEFINITIONS.md §8).
 //!
 //! For m lock angles and the six sub-indices h (W_P, W_OF, s̄_G, ŝ_G, k̄_G, k̂_G), cost-type
 //! sub-indices are first turned into benefits, then

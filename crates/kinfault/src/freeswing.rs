@@ -1,5 +1,5 @@
 //! The treatment strategy: the optimal lock angle of a free-swinging joint (paper §III.B,
-//! eqs. 29–32, SPEC §5).
+//! eqs. 29–32, docs/DEFINITIONS.md §12).
 //!
 //! The joint is swept over its physical range; the optimal lock angle maximises the chosen
 //! measure (minimises a cost-type sub-index). Angles whose value lies within

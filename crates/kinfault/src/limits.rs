@@ -1,4 +1,4 @@
-//! The prevention strategy: artificial joint limits (paper §III.A, eqs. 21–28, SPEC §4).
+//! The prevention strategy: artificial joint limits (paper §III.A, eqs. 21–28, docs/DEFINITIONS.md §11).
 //!
 //! One *pass* (the paper's Steps 1–4, its "analytical method"): for every healthy joint c,
 //! sweep q_c over its physical range with the other joints at their physical limits (release

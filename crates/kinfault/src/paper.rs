@@ -93,7 +93,7 @@ pub const LIMIT_CASES: [(u32, &str, Mode); 5] = [
 /// The task of the coping scenario and of the map (§IV.B).
 const SCENARIO_CRITERION: &str = "ckpi:0.006";
 
-/// What the paper reports for its arm (SPEC, `shared/models/README.md`), in degrees per joint.
+/// What the paper reports for its arm (docs/MODELS.md §4.2, docs/REPRODUCTION.md), in degrees per joint.
 pub fn paper_limits(figure: u32) -> Option<[[f64; 2]; 7]> {
     let f = [-180.0, 180.0];
     let s = |x: f64| [-x, x];

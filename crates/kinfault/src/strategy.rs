@@ -1,5 +1,5 @@
 //! The coping strategy for multi-joint multi-type asynchronous failure (paper §III.C, Fig. 2,
-//! eqs. 33–34, SPEC §5): a state machine over an ordered list of failure events.
+//! eqs. 33–34, docs/DEFINITIONS.md §13): a state machine over an ordered list of failure events.
 //!
 //! A [`CopingState`] is the arm as it is (failed joints locked) with the limits in force:
 //! with D_f > 6 the prevention strategy's artificial limits (eq. 33), otherwise the physical

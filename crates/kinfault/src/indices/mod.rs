@@ -1,4 +1,4 @@
-//! Local kinematic indices of one configuration (paper eqs. 1–5, SPEC §1).
+//! Local kinematic indices of one configuration (paper eqs. 1–5, docs/DEFINITIONS.md §4).
 //!
 //! `s` is the smallest of the min(6, D_f) singular values of the Jacobian, `k = σ₁ / s`
 //! (infinite at a singularity), `D = 1 / k` and `w` the product of the singular values
@@ -85,7 +85,7 @@ impl LocalIndices {
     }
 }
 
-/// Scales the linear rows of a Jacobian by `1/L` (characteristic length, SPEC §1).
+/// Scales the linear rows of a Jacobian by `1/L` (characteristic length, docs/DEFINITIONS.md §3).
 pub fn scale_linear_rows(jac: &mut DMatrix<f64>, length: f64) {
     for c in 0..jac.ncols() {
         for r in 0..3 {

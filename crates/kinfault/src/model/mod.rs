@@ -150,7 +150,7 @@ pub struct Model {
     /// Number of joints of the chain as imported (moving + locked).
     pub(crate) chain_len: usize,
     /// The imported chain's last joint axis in the tool frame: the tool's roll axis, used to
-    /// lay out the orientation partition (SPEC §2). Unchanged by locking.
+    /// lay out the orientation partition (docs/DEFINITIONS.md §6). Unchanged by locking.
     pub(crate) roll_axis: Unit<Vector3<f64>>,
 }
 
@@ -298,7 +298,7 @@ impl Model {
     }
 
     /// True when the first moving joint is a full turn of rotation with nothing moving before
-    /// it, so every workspace is a solid of revolution about its axis (SPEC §2).
+    /// it, so every workspace is a solid of revolution about its axis (docs/DEFINITIONS.md §6).
     pub fn is_axisymmetric(&self, ranges: &[JointRange]) -> bool {
         ranges.first().is_some_and(|r| r.is_full_turn())
     }

@@ -1,4 +1,4 @@
-//! Built-in arms (`../shared/models/README.md`): URDF-style chains of pure offsets and axes.
+//! Built-in arms (docs/MODELS.md §4): URDF-style chains of pure offsets and axes.
 
 use super::{Joint, JointRange, Model};
 use crate::error::{Error, Result};

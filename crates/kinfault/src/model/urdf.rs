@@ -4,7 +4,7 @@
 //! are ignored. Continuous joints are supported as revolute joints with one turn of travel
 //! (−180°…180°), so sweeps and samples see a finite range. Prismatic, planar, floating and
 //! spherical joints and mimic joints on the path are refused: the toolkit's indices and
-//! sweeps are defined for revolute chains (SPEC §1).
+//! sweeps are defined for revolute chains (docs/DEFINITIONS.md §2).
 
 use super::{finite, isometry_xyz_rpy, unit_axis, Joint, JointRange, Model};
 use crate::error::{Error, Result};

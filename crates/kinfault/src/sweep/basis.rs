@@ -1,4 +1,4 @@
-//! The per-sample structure of a sweep (SPEC §6): with joint c locked at θ and every other
+//! The per-sample structure of a sweep (docs/DEFINITIONS.md §10): with joint c locked at θ and every other
 //! joint at its sampled angle, the transforms before c (the *prefix*) and after it (the
 //! *suffix*) do not depend on θ. They are computed once per sample; each lock angle then costs
 //! a few multiply-adds per sample instead of a forward-kinematics pass.

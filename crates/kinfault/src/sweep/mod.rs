@@ -1,4 +1,4 @@
-//! Locked-joint sweeps (paper eqs. 25 and 29, SPEC §3): lock joint c at
+//! Locked-joint sweeps (paper eqs. 25 and 29, docs/DEFINITIONS.md §10): lock joint c at
 //! `q_c,j = q_min + j·Δq` across its range and evaluate the degraded arm at every angle on the
 //! same joint samples (common random numbers).
 //!

@@ -1,4 +1,4 @@
-//! The Monte Carlo workspace engine (paper eqs. 6–15, SPEC §2).
+//! The Monte Carlo workspace engine (paper eqs. 6–15, docs/DEFINITIONS.md §6–7).
 //!
 //! An evaluation maps the shared joint samples through the arm to *points* (tool position,
 //! an orientation bin, σ_min and k for each sample) and then estimates, from the points:
@@ -12,8 +12,8 @@
 //!   estimate converges; a surface or curve keeps shrinking its cells and comes out near zero.
 //! * **W_OP, W_OF** (partial and full orientation workspaces): on a coarser grid of about
 //!   `√N / 2` occupied cells, the orientation coverage ρ of a cell is the fraction of an
-//!   equal-volume partition of SO(3) hit by the cell's samples. The partition has `4b³` bins:
-//!   `b` equal-area bands × `2b` longitudes of the tool's roll axis direction on S², times `2b`
+//!   equal-volume partition of SO(3) hit by the cell's samples. The partition has `2b³` bins:
+//!   `b` equal-area bands × `2b` longitudes of the tool's roll axis direction on S², times `b`
 //!   roll angles about it, with the largest `b` that leaves about 6 samples per bin. Coverage
 //!   is judged against what a cell that reaches every orientation would show with the same
 //!   number of samples, `ρ_ref(n) = 1 − (1 − 1/M)^n`: full when `ρ ≥ τ_F·ρ_ref` (τ_F = 0.95),
@@ -30,7 +30,7 @@
 //!   reported. Plain joint-space means are reported beside the volume-weighted ones.
 //!
 //! Positions and orientations are expressed in the first moving joint's frame, so locking
-//! the base joint at any angle changes no figure (SPEC §2).
+//! the base joint at any angle changes no figure (docs/DEFINITIONS.md §6).
 //!
 //! Layout: `points` maps the samples to points ([`fill_points`]), `orientation` has the
 //! partition of SO(3) the orientation bins come from, `grid` the grids of the estimators, and

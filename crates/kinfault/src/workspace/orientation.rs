@@ -8,7 +8,7 @@ use std::f64::consts::PI;
 /// The equal-volume orientation partition of SO(3) (see the [module docs](super)).
 #[derive(Clone, Copy, Debug)]
 pub struct OrientationPartition {
-    /// Bands b: the partition has 4b³ bins.
+    /// Bands b: the partition has 2b³ bins.
     pub b: usize,
     lon: Sectors,
     spin: Sectors,
@@ -26,7 +26,7 @@ impl OrientationPartition {
         OrientationPartition { b, roll: roll_axis, perp, lon: Sectors::new(2 * b), spin: Sectors::new(b) }
     }
 
-    /// Number of bins, 4b³.
+    /// Number of bins, 2b³.
     pub fn bins(&self) -> usize {
         2 * self.b * self.b * self.b
     }
