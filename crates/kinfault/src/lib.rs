@@ -13,14 +13,14 @@
 //! [`units`]).
 //!
 //! ```
-//! use kinfault::{model, settings::Settings, criterion::Criterion};
+//! use kinfault::{criterion::Criterion, model, settings::Settings, JointNumber};
 //!
 //! let arm = model::preset("ssrms-5m")?;
 //! let settings = Settings { samples: 2_000, step: 30f64.to_radians(), ..Default::default() };
 //! // The healthy arm's reachable volume, then J4 locked at every 30° of its range.
 //! let volume = Criterion::parse("volume")?;
 //! let healthy = settings.evaluate(&arm, &arm.physical_limits(), &volume);
-//! let sweep = settings.sweep(&arm, &arm.physical_limits(), 4, &volume)?;
+//! let sweep = settings.sweep(&arm, &arm.physical_limits(), JointNumber(4), &volume)?;
 //! assert_eq!(sweep.angles.len(), 12);
 //! assert!(sweep.results.iter().all(|r| r.reachable_volume_m3 <= 1.2 * healthy.reachable_volume_m3));
 //! # Ok::<(), kinfault::Error>(())
