@@ -197,9 +197,13 @@ pub struct PaperArgs {
     /// failures, 2: every ordered pair).
     #[arg(long, default_value_t = 2)]
     pub tolerance_depth: usize,
-    /// Output folder for results.json, the CSV files and report.html.
+    /// Output folder for results.json, the CSV files and report.html (replaced whole; a folder
+    /// with other content is refused).
     #[arg(long, default_value = "out/paper")]
     pub out: String,
+    /// Memory the run may use, GB (default: 80 % of the machine's).
+    #[arg(long, value_name = "GB")]
+    pub max_memory: Option<f64>,
     /// Print the summary as JSON instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -336,6 +340,9 @@ pub struct SampleArgs {
     /// Partial-orientation coverage threshold τ_P (< τ_F).
     #[arg(long, default_value_t = 0.5)]
     pub tau_partial: f64,
+    /// Memory the run may use, GB (default: 80 % of the machine's); a run that needs more is refused before it starts.
+    #[arg(long, value_name = "GB")]
+    pub max_memory: Option<f64>,
 }
 
 #[derive(Args)]

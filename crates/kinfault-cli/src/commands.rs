@@ -99,10 +99,19 @@ fn settings(s: &SampleArgs, step_deg: f64, transform: &str, progress: control::P
         transform: CostTransform::parse(transform)?,
         step: step_deg.to_radians(),
         progress,
+        max_memory: max_memory(s.max_memory)?,
         ..Default::default()
     };
     settings.validate()?;
     Ok(settings)
+}
+
+/// `--max-memory` in bytes.
+fn max_memory(gb: Option<f64>) -> Result<Option<u64>> {
+    match gb {
+        Some(g) if !(g.is_finite() && g > 0.0) => Err(Error::invalid("--max-memory", "GB", g, "must be a positive number of gigabytes")),
+        g => Ok(g.map(|g| (g * 1e9) as u64)),
+    }
 }
 
 /// A progress sink that moves `bar` one step per report.
@@ -424,6 +433,9 @@ fn workspace(args: &WorkspaceArgs) -> Result<()> {
         println!("  {:<38} {:>14} {}", name, num(v), unit);
     }
     println!("  k clamped at {} for {:.3} % of samples", num(opts.condition_cap), 100.0 * r.condition_clamped_fraction);
+    if let Some(why) = &r.degenerate {
+        println!("  degenerate: {why}; W_P = W_OP = W_OF = 0");
+    }
     println!(
         "  volume grid: cell {} m, {} occupied cells ({:.1} % boundary); orientation grid: cell {} m, {} bins",
         num(r.cell_size_m),
@@ -597,6 +609,7 @@ fn paper_cmd(a: &PaperArgs) -> Result<()> {
     o.ckpi_step = a.ckpi_step.to_radians();
     o.settings.transform = CostTransform::parse(&a.cost_transform)?;
     o.tolerance_depth = a.tolerance_depth;
+    o.settings.max_memory = max_memory(a.max_memory)?;
     o.validate()?;
     // Checked (and locked) before the computation, not after it.
     let out = OutputDir::prepare(std::path::Path::new(&a.out))?;

@@ -181,3 +181,79 @@ fn tolerance_writes_its_files() {
     assert!(dir.join("tolerance.json").exists());
     std::fs::remove_dir_all(&dir).ok();
 }
+
+fn urdf_chain(joints: &str, links: &[&str]) -> String {
+    let links: String = links.iter().map(|l| format!("<link name=\"{l}\"/>")).collect();
+    format!("<robot name=\"r\">{links}{joints}</robot>")
+}
+
+fn revolute(name: &str, parent: &str, child: &str, limit: &str) -> String {
+    format!("<joint name=\"{name}\" type=\"revolute\"><parent link=\"{parent}\"/><child link=\"{child}\"/><axis xyz=\"0 0 1\"/><origin xyz=\"1 0 0\"/>{limit}</joint>")
+}
+
+/// Every class of hostile input the issue lists: exit 2, one line, naming what is wrong;
+/// never a panic, an abort, a hang or a number for a question that has none.
+#[test]
+fn hostile_inputs_get_a_clear_error() {
+    let limit = "<limit lower=\"-1\" upper=\"1\" effort=\"1\" velocity=\"1\"/>";
+    let one_joint = tmp("one.toml", ARM);
+    let many: String = (0..121).map(|_| "[[joints]]\na = 1.0\nalpha = 0.0\nd = 0.0\nlimits = [-90.0, 90.0]\n").collect();
+    let many = tmp("many.toml", &format!("name = \"m\"\nconvention = \"standard\"\n{many}"));
+    let huge_range = tmp("range.toml", &ARM.replace("[-90.0, 90.0]", "[-1e20, 1e20]"));
+    let long = tmp("long.toml", &ARM.replace("a = 1.0", "a = 1e308"));
+    let three = tmp("three.toml", &ARM.replace("[-90.0, 90.0]", "[-90.0, 0.0, 90.0]"));
+    let no_limit = tmp("nolimit.urdf", &urdf_chain(&revolute("j", "a", "b", ""), &["a", "b"]));
+    let cycle = tmp(
+        "cycle.urdf",
+        &urdf_chain(
+            &format!("{}{}{}", revolute("j0", "a", "d", limit), revolute("j1", "b", "c", limit), revolute("j2", "c", "b", limit)),
+            &["a", "b", "c", "d"],
+        ),
+    );
+    let full = urdf_chain(&revolute("j", "a", "b", limit), &["a", "b"]);
+    let truncated = tmp("cut.urdf", &full[..full.len() / 2]);
+    let head = "criterion = \"volume:1500\"\nmode = \"release\"\n";
+    let scenario = |name: &str, body: &str| tmp(name, &format!("{head}{body}"));
+    let (s720, tie, nan) = (
+        scenario("s720.toml", "step = 720.0\n"),
+        scenario("tie.toml", "step = 3.0\ntie_tolerance = -1.0\n"),
+        scenario("nan.toml", "step = nan\n"),
+    );
+    let cases: Vec<(Vec<&str>, Vec<&str>)> = vec![
+        (vec!["sweep", "--model", &one_joint, "--joint", "1", "--samples", "1000"], vec!["last moving joint"]),
+        (vec!["workspace", "--samples", "1000000000"], vec!["--samples", "GB of memory"]),
+        (vec!["workspace", "--samples", "2305843009213693952"], vec!["--samples", "use fewer samples"]),
+        (vec!["workspace", "--samples", "300000", "--max-memory", "0.1"], vec!["the memory allowed"]),
+        (vec!["sweep", "--joint", "4", "--step", "1e-9", "--samples", "1000"], vec!["--step", "0.01"]),
+        (vec!["limits", "--criterion", "volume:1500", "--mode", "release", "--step", "1e-9", "--samples", "1000"], vec!["--step"]),
+        (vec!["paper", "--quick", "--ckpi-step", "1e-9"], vec!["--ckpi-step"]),
+        (vec!["model", "show", "--model", &many], vec!["at most 64 joints"]),
+        (vec!["model", "show", "--model", &huge_range], vec!["range.toml", "limits", "720"]),
+        (vec!["model", "show", "--model", &long], vec!["long.toml", "at most 10000 m"]),
+        (vec!["model", "show", "--model", &three], vec!["three.toml", "limits", "[min, max]"]),
+        (vec!["model", "show", "--model", &no_limit], vec!["nolimit.urdf", "<limit"]),
+        (vec!["model", "show", "--model", &cycle, "--tip", "c"], vec!["cycle"]),
+        (vec!["model", "show", "--model", &truncated], vec!["cut.urdf", "truncated"]),
+        (vec!["cope", "--scenario", &s720, "--samples", "1000"], vec!["s720.toml", "step"]),
+        (vec!["cope", "--scenario", &tie, "--samples", "1000"], vec!["tie.toml", "tie_tolerance"]),
+        (vec!["cope", "--scenario", &nan, "--samples", "1000"], vec!["nan.toml", "step"]),
+        (vec!["limits", "--criterion", "volume:-1", "--mode", "release", "--samples", "1000"], vec!["volume:-1", "non-negative"]),
+        (vec!["paper", "--quick", "--out", ""], vec!["--out", "folder name"]),
+        (vec!["paper", "--quick", "--out", "."], vec!["--out", "`.`"]),
+    ];
+    for (args, needles) in cases {
+        fails_with(&args, &needles);
+    }
+}
+
+/// A planar arm answers W_P = 0 and says why, instead of a positive noise volume.
+#[test]
+fn a_planar_arm_is_reported_degenerate() {
+    let rows: String = (0..7).map(|_| "[[joints]]\na = 1.0\nalpha = 0.0\nd = 0.0\nlimits = [-170.0, 170.0]\n").collect();
+    let planar = tmp("planar7.toml", &format!("name = \"p\"\nconvention = \"standard\"\n{rows}"));
+    let out = kinfault(&["workspace", "--model", &planar, "--samples", "5000", "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["result"]["reachable_volume_m3"], 0.0);
+    assert!(v["result"]["degenerate"].as_str().is_some_and(|d| d.contains("surface")));
+}

@@ -96,3 +96,75 @@ fn paper_quick_writes_a_consistent_report() {
     assert!((sum - 1.0).abs() < 1e-9, "Σ CI_j = 1, got {sum}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+fn tiny_paper(dir: &std::path::Path, seed: &str) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_kinfault"));
+    c.args([
+        "paper",
+        "--quick",
+        "--samples",
+        "2000",
+        "--step",
+        "30",
+        "--ckpi-step",
+        "30",
+        "--tolerance-depth",
+        "1",
+        "--seed",
+        seed,
+        "--out",
+    ])
+    .arg(dir)
+    .stdout(std::process::Stdio::null())
+    .stderr(std::process::Stdio::null());
+    c
+}
+
+fn seed_of(dir: &std::path::Path) -> u64 {
+    let r: Value = serde_json::from_str(&std::fs::read_to_string(dir.join("results.json")).unwrap()).unwrap();
+    r["settings"]["seed"].as_u64().unwrap()
+}
+
+/// A run killed at any moment leaves the previous folder whole (or, after the swap, the new
+/// one), never a mix; SIGINT stops it with exit 130 and removes its temporary folder; a
+/// later run clears what killed runs left and replaces the folder whole.
+#[test]
+fn killed_runs_leave_the_old_folder_or_the_new_one() {
+    let root = std::env::temp_dir().join(format!("kinfault-kill-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    std::fs::create_dir_all(&root).unwrap();
+    let dir = root.join("out");
+    assert!(tiny_paper(&dir, "1").status().unwrap().success());
+    let files = |d: &std::path::Path| {
+        let mut v: Vec<String> = std::fs::read_dir(d).unwrap().flatten().map(|e| e.file_name().to_string_lossy().into_owned()).collect();
+        v.sort();
+        v
+    };
+    let old = files(&dir);
+    for (k, ms) in [50u64, 300, 900, 1600, 2500].into_iter().enumerate() {
+        let mut child = tiny_paper(&dir, &(10 + k).to_string()).spawn().unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(ms));
+        let _ = child.kill();
+        let status = child.wait().unwrap();
+        let seed = seed_of(&dir);
+        assert!(seed == 1 || (status.success() && seed == 10 + k as u64), "after a kill at {ms} ms: seed {seed}");
+        assert_eq!(files(&dir), old, "the folder holds one run's files, whole");
+    }
+    // SIGINT: the run stops at its next chunk of work, cleans up, and exits 130.
+    let mut child = tiny_paper(&dir, "7").spawn().unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    send_sigint(child.id());
+    let status = child.wait().unwrap();
+    if !status.success() {
+        assert_eq!(status.code(), Some(130));
+    }
+    // A later run removes the leftovers of the killed ones and replaces the folder whole.
+    assert!(tiny_paper(&dir, "3").status().unwrap().success());
+    assert_eq!(seed_of(&dir), 3);
+    assert_eq!(files(&root), vec!["out".to_string()], "no temporary folder or lock is left beside it");
+    std::fs::remove_dir_all(&root).ok();
+}
+
+fn send_sigint(pid: u32) {
+    let _ = Command::new("kill").args(["-INT", &pid.to_string()]).status();
+}

@@ -53,6 +53,11 @@ impl Criterion {
                 if !x.is_finite() {
                     return Err(bad("the threshold must be finite".into()));
                 }
+                if x < 0.0 {
+                    return Err(bad(
+                        "every sub-index and the CKPI are non-negative: a negative threshold is met by every arm, or by none".into()
+                    ));
+                }
                 (n.trim(), Some(x))
             }
             None => (spec.trim(), None),

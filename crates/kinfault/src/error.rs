@@ -88,6 +88,17 @@ impl Error {
         }
     }
 
+    /// The same error with `file` before the context of an [`Error::Invalid`] (a check made on
+    /// what a file described); other errors are returned as they are.
+    pub fn in_file(self, file: &str) -> Self {
+        match self {
+            Error::Invalid { context, field, value, reason } => {
+                Error::Invalid { context: format!("{file}: {context}"), field, value, reason }
+            }
+            e => e,
+        }
+    }
+
     /// Shorthand for [`Error::Encoding`] of a JSON document.
     pub fn encoding(what: &str, e: serde_json::Error) -> Self {
         Error::Encoding { what: what.to_string(), message: e.to_string() }

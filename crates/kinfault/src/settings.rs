@@ -27,6 +27,14 @@ use std::sync::Arc;
 pub const DEFAULT_SAMPLES: usize = 200_000;
 /// Fewer samples than this leave the estimators' grids meaningless.
 pub const MIN_SAMPLES: usize = 100;
+/// The finest sweep step, degrees: 36,000 lock angles a turn, already hours of work at N = 200,000.
+pub const MIN_STEP_DEG: f64 = 0.01;
+/// Memory a run needs per joint sample, bytes: the samples, a block of a sweep's points, the
+/// sweep basis and the estimators' grids (measured: `paper` at N = 200,000 peaks at 290 MB).
+pub const BYTES_PER_SAMPLE: f64 = 1500.0;
+/// What a run needs besides its samples, bytes.
+const BASE_BYTES: f64 = 64e6;
+
 /// The paper's Δq of the volume criteria, degrees.
 pub const DEFAULT_STEP_DEG: f64 = 1.0;
 /// The paper's Δq of the CKPI (m = 120 lock angles over a full turn), degrees.
@@ -59,6 +67,8 @@ pub struct Settings {
     pub progress: Progress,
     /// Checked between chunks of work; a cancelled run returns [`Error::Cancelled`].
     pub cancel: CancelToken,
+    /// The memory a run may use, bytes; `None`: 80 % of the machine's memory.
+    pub max_memory: Option<u64>,
 }
 
 impl Default for Settings {
@@ -73,8 +83,21 @@ impl Default for Settings {
             cache: Arc::new(SweepCache::new()),
             progress: Progress::default(),
             cancel: CancelToken::new(),
+            max_memory: None,
         }
     }
+}
+
+/// The machine's memory in bytes (`/proc/meminfo`; 8 GiB where it cannot be read).
+fn machine_memory() -> f64 {
+    std::fs::read_to_string("/proc/meminfo")
+        .ok()
+        .and_then(|t| t.lines().find(|l| l.starts_with("MemTotal:"))?.split_whitespace().nth(1)?.parse::<f64>().ok())
+        .map_or(8.0 * 1024f64.powi(3), |kb| kb * 1024.0)
+}
+
+fn gigabytes(b: f64) -> String {
+    format!("{:.1} GB", b / 1e9)
 }
 
 fn invalid(field: &str, value: impl std::fmt::Display, reason: &str) -> Error {
@@ -87,9 +110,18 @@ impl Settings {
         if self.samples < MIN_SAMPLES {
             return Err(invalid("samples", self.samples, &format!("use at least {MIN_SAMPLES} samples")));
         }
+        let (need, budget) = (self.estimated_memory(), self.memory_budget());
+        if need > budget {
+            let whose = if self.max_memory.is_some() { "the memory allowed" } else { "80 % of this machine's memory" };
+            return Err(invalid(
+                "samples",
+                self.samples,
+                &format!("needs about {} of memory, more than {whose} ({}); use fewer samples", gigabytes(need), gigabytes(budget)),
+            ));
+        }
         let step = self.step.to_degrees();
-        if !(step.is_finite() && step > 0.0 && step <= 360.0) {
-            return Err(invalid("step", step, "must be a positive number of degrees up to 360"));
+        if !(step.is_finite() && (MIN_STEP_DEG..=360.0).contains(&step)) {
+            return Err(invalid("step", step, &format!("must be a number of degrees from {MIN_STEP_DEG} to 360")));
         }
         if !(self.tie_tolerance.is_finite() && self.tie_tolerance >= 0.0) {
             return Err(invalid("tie_tolerance", self.tie_tolerance, "must be a non-negative number"));
@@ -105,6 +137,16 @@ impl Settings {
             return Err(invalid("tau_partial/tau_full", format!("{}/{}", e.tau_partial, e.tau_full), "need 0 < τ_P < τ_F ≤ 1"));
         }
         Ok(())
+    }
+
+    /// About how much memory a run with these settings needs, bytes.
+    pub fn estimated_memory(&self) -> f64 {
+        BASE_BYTES + BYTES_PER_SAMPLE * self.samples as f64
+    }
+
+    /// The memory a run may use, bytes.
+    pub fn memory_budget(&self) -> f64 {
+        self.max_memory.map_or_else(|| 0.8 * machine_memory(), |m| m as f64)
     }
 
     /// The same settings with Δq = `step` radians (the cache and handles are shared).
@@ -315,6 +357,10 @@ mod tests {
         let bad = [
             (Settings { samples: 10, ..Default::default() }, "samples = 10"),
             (Settings { step: 0.0, ..Default::default() }, "step = 0"),
+            (Settings { step: 1e-9f64.to_radians(), ..Default::default() }, "from 0.01 to 360"),
+            (Settings { samples: 1_000_000_000, ..Default::default() }, "GB of memory"),
+            (Settings { samples: usize::MAX, ..Default::default() }, "use fewer samples"),
+            (Settings { samples: 2_000_000, max_memory: Some(1_000_000_000), ..Default::default() }, "the memory allowed"),
             (Settings { step: f64::NAN, ..Default::default() }, "step = NaN"),
             (Settings { tie_tolerance: -1.0, ..Default::default() }, "tie_tolerance = -1"),
             (Settings { eval: EvalOptions { condition_cap: 0.5, ..Default::default() }, ..Default::default() }, "condition_cap = 0.5"),

@@ -102,3 +102,34 @@ fn volume_converges_with_samples() {
         .collect();
     assert!(errs[1] < errs[0].max(0.004), "{errs:?}");
 }
+
+fn planar(n: usize, a: f64) -> kinfault::Model {
+    let rows: String = (0..n).map(|_| format!("[[joints]]\na = {a}\nalpha = 0.0\nd = 0.0\nlimits = [-170.0, 170.0]\n")).collect();
+    kinfault::model::load_dh_str(&format!("name = \"planar\"\nconvention = \"standard\"\n{rows}"), std::path::Path::new("planar.toml"))
+        .unwrap()
+}
+
+/// An arm whose tool point cannot leave a plane (every axis parallel), or a point (every
+/// length zero), has no reachable volume: 0 and the reason, never a positive noise volume,
+/// in an evaluation and at every angle of a sweep; a real arm is not flagged.
+#[test]
+fn structurally_degenerate_arms_have_no_volume() {
+    let s = JointSamples::new(7, 20_000, 1);
+    for (m, what) in [(planar(7, 1.0), "surface"), (planar(3, 0.0), "point")] {
+        let r = evaluate(&m, &s, &EvalOptions::default());
+        assert_eq!((r.reachable_volume_m3, r.full_orientation_volume_m3), (0.0, 0.0));
+        assert!(r.degenerate.as_deref().is_some_and(|d| d.contains(what)), "{:?}", r.degenerate);
+    }
+    let m = planar(7, 1.0);
+    let q = kinfault::sweep::SweepQuery {
+        model: &m,
+        ranges: &m.physical_limits(),
+        joint: JointNumber(4),
+        samples: &s,
+        eval: &EvalOptions::volume_only(),
+    };
+    let sw = kinfault::sweep::sweep(&q, m.joints()[3].limits, 60f64.to_radians()).unwrap();
+    assert!(sw.results.iter().all(|r| r.reachable_volume_m3 == 0.0 && r.degenerate.is_some()));
+    let real = evaluate(&kinfault::model::preset("ssrms-5m").unwrap(), &s, &EvalOptions::volume_only());
+    assert!(real.degenerate.is_none() && real.reachable_volume_m3 > 0.0);
+}

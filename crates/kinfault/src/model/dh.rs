@@ -39,7 +39,7 @@ struct DhRow {
     d: f64,
     #[serde(default)]
     theta: f64,
-    limits: [f64; 2],
+    limits: Vec<f64>,
 }
 
 #[derive(Deserialize)]
@@ -82,6 +82,9 @@ pub fn load_dh_str(text: &str, path: &Path) -> Result<Model> {
         let number = i + 1;
         let ctx = format!("{ctx_file}: joints[{number}]");
         finite(&[row.a, row.alpha, row.d, row.theta], &ctx, "a/alpha/d/theta")?;
+        if row.limits.len() != 2 {
+            return Err(Error::invalid(ctx, "limits", format!("{:?}", row.limits), "expected [min, max] in degrees"));
+        }
         finite(&row.limits, &ctx, "limits")?;
         if row.limits[0] > row.limits[1] {
             return Err(Error::invalid(ctx, "limits", format!("{:?}", row.limits), "min > max"));
@@ -112,5 +115,5 @@ pub fn load_dh_str(text: &str, path: &Path) -> Result<Model> {
         DhConvention::Standard => carry * tool,
         DhConvention::Modified => tool,
     };
-    Model::new(file.name, joints, tool)
+    Model::new(file.name, joints, tool).map_err(|e| e.in_file(&path.display().to_string()))
 }

@@ -55,6 +55,16 @@ impl std::fmt::Display for JointNumber {
     }
 }
 
+/// The most joints a model may have: far more than any arm, few enough that every per-joint
+/// table stays small.
+pub const MAX_JOINTS: usize = 64;
+/// The largest offset (m) a model may hold: a million times a space arm's links would make the
+/// grids' and kernels' arithmetic meaningless long before.
+pub const MAX_LENGTH_M: f64 = 1e4;
+/// The largest joint-limit magnitude (radians, two turns): the lane sine and cosine are exact
+/// only for moderate arguments.
+pub const MAX_ANGLE: f64 = 2.0 * std::f64::consts::TAU;
+
 /// A closed interval of joint travel in radians. Unwrapped: a range may exceed one turn.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct JointRange {
@@ -161,15 +171,36 @@ impl Model {
         if joints.is_empty() {
             return Err(Error::invalid(&name, "joints", "[]", "a model needs at least one joint"));
         }
+        if joints.len() > MAX_JOINTS {
+            return Err(Error::invalid(&name, "joints", joints.len(), format!("a model has at most {MAX_JOINTS} joints")));
+        }
+        let length = |ctx: &str, field: &str, v: &Vector3<f64>| {
+            if v.iter().all(|x| x.is_finite() && x.abs() <= MAX_LENGTH_M) {
+                Ok(())
+            } else {
+                Err(Error::invalid(
+                    ctx,
+                    field,
+                    format!("[{}, {}, {}]", v.x, v.y, v.z),
+                    format!("offsets must be finite and at most {MAX_LENGTH_M} m"),
+                ))
+            }
+        };
         for j in &joints {
             let ctx = format!("{}: joint {} ({})", name, j.number, j.name);
+            let deg = format!("{:?}", j.limits.degrees());
             if !(j.limits.min.is_finite() && j.limits.max.is_finite()) {
-                return Err(Error::invalid(ctx, "limits", format!("{:?}", j.limits.degrees()), "limits must be finite"));
+                return Err(Error::invalid(ctx, "limits", deg, "limits must be finite"));
             }
             if j.limits.min > j.limits.max {
-                return Err(Error::invalid(ctx, "limits", format!("{:?}", j.limits.degrees()), "min > max"));
+                return Err(Error::invalid(ctx, "limits", deg, "min > max"));
             }
+            if j.limits.min.abs().max(j.limits.max.abs()) > MAX_ANGLE {
+                return Err(Error::invalid(ctx, "limits", deg, format!("joint limits lie within ±{}°", MAX_ANGLE.to_degrees())));
+            }
+            length(&ctx, "origin", &j.origin.translation.vector)?;
         }
+        length(&format!("{name}: tool"), "xyz", &tool.translation.vector)?;
         let chain_len = joints.len();
         let last = joints.last().expect("checked non-empty");
         let roll_axis = Unit::new_normalize(tool.rotation.inverse() * last.axis.into_inner());

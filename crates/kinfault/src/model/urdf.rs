@@ -16,8 +16,8 @@ use urdf_rs::JointType;
 /// Parses a URDF document; `path` names the file in errors, `tip` picks the end link.
 pub fn load_urdf_str(text: &str, path: &Path, tip: Option<&str>) -> Result<Model> {
     let file = path.display().to_string();
-    let robot =
-        urdf_rs::read_from_string(text).map_err(|e| Error::Parse { path: path.to_path_buf(), message: format!("invalid URDF: {e}") })?;
+    let robot = urdf_rs::read_from_string(text)
+        .map_err(|e| Error::Parse { path: path.to_path_buf(), message: urdf_message(&e.to_string(), text) })?;
     let links: Vec<&str> = robot.links.iter().map(|l| l.name.as_str()).collect();
     let link_set: HashSet<&str> = links.iter().copied().collect();
     let mut parent_of: HashMap<&str, &urdf_rs::Joint> = HashMap::new();
@@ -58,6 +58,9 @@ pub fn load_urdf_str(text: &str, path: &Path, tip: Option<&str>) -> Result<Model
     let mut path_joints = Vec::new();
     let mut link = tip;
     while let Some(j) = parent_of.get(link) {
+        if path_joints.len() >= robot.joints.len() {
+            return Err(Error::invalid(file, "tip", tip, "the joints above this link form a cycle: a URDF must be a tree"));
+        }
         path_joints.push(*j);
         link = j.parent.link.as_str();
     }
@@ -79,6 +82,15 @@ pub fn load_urdf_str(text: &str, path: &Path, tip: Option<&str>) -> Result<Model
                 finite(&[j.limit.lower, j.limit.upper], &ctx, "limit")?;
                 if j.limit.lower > j.limit.upper {
                     return Err(Error::invalid(ctx, "limit", format!("[{}, {}]", j.limit.lower, j.limit.upper), "lower > upper"));
+                }
+                // urdf-rs reads a missing <limit> as [0, 0]: a joint that cannot move is no revolute joint.
+                if j.limit.lower == 0.0 && j.limit.upper == 0.0 {
+                    return Err(Error::invalid(
+                        ctx,
+                        "limit",
+                        "[0, 0]",
+                        "a revolute joint needs <limit lower=… upper=…> with some travel (missing, or zero: make it a fixed joint)",
+                    ));
                 }
                 JointRange::new(j.limit.lower, j.limit.upper)
             }
@@ -108,5 +120,19 @@ pub fn load_urdf_str(text: &str, path: &Path, tip: Option<&str>) -> Result<Model
         return Err(Error::invalid(file, "tip", tip, "no revolute joint between the root and this link"));
     }
     let name = if robot.name.is_empty() { file.clone() } else { robot.name.clone() };
-    Model::new(name, joints, carry)
+    Model::new(name, joints, carry).map_err(|e| e.in_file(&file))
+}
+
+/// The parser's message, with a hint where it gives none: a document that ends early
+/// (truncated) reports no position of its own.
+fn urdf_message(e: &str, text: &str) -> String {
+    let e = e.trim().replace('\n', " ");
+    if e.contains("No elements found") || e.contains("Unexpected end") || e.contains("unexpected end") {
+        format!(
+            "invalid URDF: the document ends before its elements do (line {}: is the file truncated?): {e}",
+            text.lines().count().max(1)
+        )
+    } else {
+        format!("invalid URDF: {e}")
+    }
 }

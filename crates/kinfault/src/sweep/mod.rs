@@ -177,9 +177,11 @@ pub fn sweep_at(q: &SweepQuery, angles: Vec<f64>, cancel: &CancelToken) -> Resul
             cancel.check()?;
             let points = &mut points[..block.len()];
             basis.fill_many(block, points);
-            results.par_extend(points.par_iter().map(|p| {
+            results.par_extend(points.par_iter().zip(block).map(|(p, &a)| {
                 let mut scratch = scratch[rayon::current_thread_index().unwrap_or(0)].lock().expect("estimator scratch");
-                estimate(p, opts, &mut scratch)
+                let mut r = estimate(p, opts, &mut scratch);
+                r.mark_degenerate(model.locked_at(joint, a).ok().and_then(|m| crate::workspace::structural_degeneracy(&m, &others)));
+                r
             }));
         }
         results

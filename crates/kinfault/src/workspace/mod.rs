@@ -131,6 +131,9 @@ pub struct WorkspaceResult {
     pub orientation_cell_size_m: f64,
     /// Bins of the SO(3) partition.
     pub orientation_bins: usize,
+    /// Why the arm's reachable set has no volume, when it has none (see
+    /// [`structural_degeneracy`]); its volumes are then 0, not an estimate of noise.
+    pub degenerate: Option<String>,
 }
 
 /// Plain means and spreads over the joint samples, beside the workspace-integrated ones.
@@ -164,8 +167,55 @@ impl Evaluator {
     /// Evaluates `model` with its moving joints over `ranges` on `samples`.
     pub fn evaluate(&mut self, model: &Model, ranges: &[JointRange], samples: &JointSamples, opts: &EvalOptions) -> WorkspaceResult {
         fill_points(model, ranges, samples, opts, &mut self.points);
-        estimate(&self.points, opts, &mut self.scratch)
+        let mut r = estimate(&self.points, opts, &mut self.scratch);
+        r.mark_degenerate(structural_degeneracy(model, ranges));
+        r
     }
+}
+
+impl WorkspaceResult {
+    /// Records that the reachable set has no volume, and why: every volume becomes exactly 0.
+    pub fn mark_degenerate(&mut self, why: Option<String>) {
+        if let Some(why) = why {
+            self.reachable_volume_m3 = 0.0;
+            self.partial_orientation_volume_m3 = 0.0;
+            self.full_orientation_volume_m3 = 0.0;
+            self.degenerate = Some(why);
+        }
+    }
+}
+
+/// Configurations the structural rank test looks at.
+const RANK_PROBES: usize = 8;
+
+/// Why the tool point of `model` (its moving joints over `ranges`) sweeps no volume, if it
+/// does not: the position rows of the Jacobian have rank ≤ 2 at every configuration, so the
+/// reachable set is a surface, a curve or a point (a planar arm, every link length zero). The
+/// rank of an analytic Jacobian below its generic value holds everywhere or on a set of
+/// measure zero, so a few seeded random configurations decide it; a rank counts singular
+/// values above 10⁻⁹ of the arm's length scale.
+pub fn structural_degeneracy(model: &Model, ranges: &[JointRange]) -> Option<String> {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x5eed);
+    let scale = 1e-9 * (1.0 + model.link_length_sum());
+    let mut rank = 0;
+    for _ in 0..RANK_PROBES {
+        let q: Vec<f64> = ranges.iter().map(|r| r.min + rng.gen::<f64>() * r.width()).collect();
+        let j = crate::kinematics::jacobian(model, &q);
+        let sv = j.rows(0, 3).into_owned().singular_values();
+        rank = rank.max(sv.iter().filter(|&&s| s > scale).count());
+        if rank == 3 {
+            return None;
+        }
+    }
+    Some(if rank == 0 {
+        "the tool point does not move (every offset along the chain is zero): the reachable set is a point".into()
+    } else {
+        format!(
+            "the tool point moves on a {} (position Jacobian of rank {rank} < 3 at every configuration): the reachable set has no volume",
+            if rank == 1 { "curve" } else { "surface" }
+        )
+    })
 }
 
 /// One-shot evaluation over the model's physical limits.
