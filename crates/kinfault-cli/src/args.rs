@@ -10,7 +10,7 @@ use kinfault::JointNumber;
 #[derive(Parser)]
 #[command(
     name = "kinfault",
-    version,
+    version = concat!(env!("CARGO_PKG_VERSION"), " (", env!("KINFAULT_GIT_REVISION"), ")"),
     about = "Joint-failure analysis of redundant serial arms (space manipulators first)",
     long_about = "Joint-failure analysis of redundant serial arms. Implements the prevention \
 (artificial joint limits), treatment (free-swinging lock angle) and coping strategies of \
@@ -49,6 +49,13 @@ pub enum Command {
     Threshold(ThresholdArgs),
     /// Failure-tolerance map: every single (and double) failure under the coping strategy.
     Tolerance(ToleranceArgs),
+    /// Print a shell completion script, e.g. `kinfault completions bash > /etc/bash_completion.d/kinfault`.
+    Completions {
+        /// bash, zsh, fish, elvish or powershell.
+        shell: clap_complete::Shell,
+    },
+    /// Print the man page (roff), e.g. `kinfault man > kinfault.1`.
+    Man,
 }
 
 /// Options of the failure-analysis commands.

@@ -39,6 +39,17 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Cope(a) => cope_cmd(&a),
         Command::Threshold(a) => threshold_cmd(&a),
         Command::Tolerance(a) => tolerance_cmd(&a),
+        Command::Completions { shell } => {
+            clap_complete::generate(shell, &mut <Cli as clap::CommandFactory>::command(), "kinfault", &mut std::io::stdout());
+            Ok(())
+        }
+        Command::Man => {
+            let mut page = Vec::new();
+            clap_mangen::Man::new(<Cli as clap::CommandFactory>::command())
+                .render(&mut page)
+                .map_err(|e| Error::Write { path: "stdout".into(), source: e })?;
+            std::io::Write::write_all(&mut std::io::stdout(), &page).map_err(|e| Error::Write { path: "stdout".into(), source: e })
+        }
     }
 }
 
@@ -144,7 +155,7 @@ fn sweep_cmd(a: &SweepArgs) -> Result<()> {
     let sw = s.sweep_at(&m, &ranges, a.joint, kinfault::sweep::sweep_angles(ranges[i], s.step), &Criterion::CKPI)?;
     let c = sw.ckpi(s.transform);
     if sw.invariance != Invariance::None {
-        eprintln!("note: J{} is invariant ({:?}): evaluated once for all {} angles", a.joint, sw.invariance, sw.angles.len());
+        eprintln!("note: J{} is invariant ({}): evaluated once for all {} angles", a.joint, sw.invariance.describe(), sw.angles.len());
     }
     if a.json {
         return print_document("sweep", &m, Some(&s), started, &SweepDocument { sweep: &sw, ckpi: &c });
@@ -231,8 +242,7 @@ fn limits_cmd(a: &LimitsArgs) -> Result<()> {
         );
     }
     for j in r.joints.iter().filter(|j| j.invariance != Invariance::None) {
-        let why = if j.invariance == Invariance::FirstJoint { "first moving joint" } else { "tool roll" };
-        eprintln!("note: J{} is structurally invariant ({why}): its sweep was evaluated at one angle", j.joint);
+        eprintln!("note: J{} is structurally invariant ({}): its sweep was evaluated at one angle", j.joint, j.invariance.describe());
     }
     println!("took {:.1} s", started.elapsed().as_secs_f64());
     Ok(())
@@ -499,15 +509,17 @@ fn model_show(args: &ModelArgs, as_json: bool) -> Result<()> {
         return print_document("model show", &m, None, Instant::now(), &doc);
     }
     println!("model {}  ({} moving joints)", m.name(), m.dof());
-    println!("{:>3}  {:<16} {:>22}  {:>24}  {:>18}", "J", "name", "axis", "origin xyz (m)", "limits (deg)");
+    println!("{:>3}  {:<16} {:>22}  {:>24}  {:>24}  {:>18}", "J", "name", "axis", "origin xyz (m)", "origin rpy (deg)", "limits (deg)");
     for j in m.joints() {
         let t = j.origin.translation.vector;
+        let rpy = rpy_degrees(&j.origin);
         println!(
-            "{:>3}  {:<16} {:>22}  {:>24}  {:>18}",
+            "{:>3}  {:<16} {:>22}  {:>24}  {:>24}  {:>18}",
             j.number,
             j.name,
             format!("[{}, {}, {}]", num(j.axis.x), num(j.axis.y), num(j.axis.z)),
             format!("[{}, {}, {}]", num(t.x), num(t.y), num(t.z)),
+            format!("[{}, {}, {}]", num(rpy[0]), num(rpy[1]), num(rpy[2])),
             format!("[{}, {}]", num(j.limits.degrees()[0]), num(j.limits.degrees()[1]))
         );
     }

@@ -257,3 +257,15 @@ fn a_planar_arm_is_reported_degenerate() {
     assert_eq!(v["result"]["reachable_volume_m3"], 0.0);
     assert!(v["result"]["degenerate"].as_str().is_some_and(|d| d.contains("surface")));
 }
+
+/// `--version` names the git revision; completions and the man page are generated.
+#[test]
+fn version_completions_and_man_page() {
+    let out = kinfault(&["--version"]);
+    let v = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success() && v.starts_with("kinfault 0.") && v.contains('('), "{v}");
+    let out = kinfault(&["completions", "bash"]);
+    assert!(out.status.success() && String::from_utf8_lossy(&out.stdout).contains("_kinfault"));
+    let out = kinfault(&["man"]);
+    assert!(out.status.success() && String::from_utf8_lossy(&out.stdout).contains(".TH kinfault"));
+}

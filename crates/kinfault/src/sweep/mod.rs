@@ -106,6 +106,17 @@ impl Sweep {
     }
 }
 
+impl Invariance {
+    /// Why, in words.
+    pub fn describe(self) -> &'static str {
+        match self {
+            Invariance::None => "swept at every angle",
+            Invariance::FirstJoint => "the first moving joint only turns the workspace",
+            Invariance::ToolRoll => "a tool roll turns no position and no orientation measure",
+        }
+    }
+}
+
 /// Detects the structural invariance of joint `i` (moving index) of `model`.
 pub fn invariance(model: &Model, i: usize) -> Invariance {
     if i == 0 {
