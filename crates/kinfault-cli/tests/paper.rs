@@ -168,3 +168,42 @@ fn killed_runs_leave_the_old_folder_or_the_new_one() {
 fn send_sigint(pid: u32) {
     let _ = Command::new("kill").args(["-INT", &pid.to_string()]).status();
 }
+
+/// The whole study runs on the real redundant arms of `examples/models` (published
+/// parameters); cases whose absolute thresholds mean nothing for a 1 m arm are recorded as
+/// errors and the study goes on.
+#[test]
+fn paper_runs_on_the_example_arms() {
+    for arm in ["kuka-iiwa14.toml", "franka-panda.toml"] {
+        let model = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/models").join(arm);
+        let dir = std::env::temp_dir().join(format!("kinfault-arm-{}-{arm}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let out = Command::new(env!("CARGO_BIN_EXE_kinfault"))
+            .args([
+                "paper",
+                "--quick",
+                "--samples",
+                "3000",
+                "--step",
+                "30",
+                "--ckpi-step",
+                "30",
+                "--tolerance-depth",
+                "1",
+                "--json",
+                "--model",
+            ])
+            .arg(&model)
+            .arg("--out")
+            .arg(&dir)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{arm}: {}", String::from_utf8_lossy(&out.stderr));
+        let r: Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(r["model"]["dof"], 7, "{arm}");
+        assert!(num(&r["normal"]["reachable_volume_m3"]) > 0.5, "{arm}: a 1 m arm reaches more than 0.5 m³");
+        assert!(r["normal"]["degenerate"].is_null());
+        assert!(dir.join("report.html").exists());
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}

@@ -17,7 +17,9 @@ use crate::criterion::{Criterion, Measure};
 use crate::error::{Error, Result};
 use crate::model::{JointNumber, JointRange, Model};
 use crate::sampling::JointSamples;
-use crate::workspace::{estimate, EvalOptions, Evaluator, GridScratch, Points, WorkspaceResult};
+use crate::workspace::{
+    estimate, estimate_degenerate, structural_degeneracy, EvalOptions, Evaluator, GridScratch, Points, WorkspaceResult,
+};
 #[doc(hidden)]
 pub use basis::{SweepBasis, ANGLE_BLOCK};
 
@@ -190,9 +192,10 @@ pub fn sweep_at(q: &SweepQuery, angles: Vec<f64>, cancel: &CancelToken) -> Resul
             basis.fill_many(block, points);
             results.par_extend(points.par_iter().zip(block).map(|(p, &a)| {
                 let mut scratch = scratch[rayon::current_thread_index().unwrap_or(0)].lock().expect("estimator scratch");
-                let mut r = estimate(p, opts, &mut scratch);
-                r.mark_degenerate(model.locked_at(joint, a).ok().and_then(|m| crate::workspace::structural_degeneracy(&m, &others)));
-                r
+                match model.locked_at(joint, a).ok().and_then(|m| structural_degeneracy(&m, &others)) {
+                    Some(why) => estimate_degenerate(p, opts, why),
+                    None => estimate(p, opts, &mut scratch),
+                }
             }));
         }
         results

@@ -32,6 +32,19 @@ pub fn estimate(points: &Points, opts: &EvalOptions, scratch: &mut GridScratch) 
     out
 }
 
+/// The figures of an arm whose reachable set has no volume (see
+/// [`super::structural_degeneracy`], which gives `why`): no grid is fitted (a surface's cells
+/// would shrink without end), the volumes are 0, and the global indices are the plain
+/// joint-space means, there being no volume to integrate over.
+pub fn estimate_degenerate(points: &Points, opts: &EvalOptions, why: String) -> WorkspaceResult {
+    let n = points.len();
+    let mut out = WorkspaceResult { samples: n, axisymmetric: points.axisymmetric, degenerate: Some(why), ..Default::default() };
+    if n > 0 && opts.indices {
+        global_indices(points, opts, &vec![0; n], &[1.0], &mut out);
+    }
+    out
+}
+
 /// W_P on a grid of about [`volume_cells`] occupied cells, with the grid's figures. Leaves in
 /// `scratch` the grid's counts, each sample's cell and each occupied cell's weight for
 /// [`global_indices`].

@@ -48,7 +48,7 @@ mod points;
 
 // The engine's stages, public for the benchmarks and the sweeps.
 #[doc(hidden)]
-pub use estimators::estimate;
+pub use estimators::{estimate, estimate_degenerate};
 #[doc(hidden)]
 pub use grid::{volume_cells, GridScratch};
 #[doc(hidden)]
@@ -167,20 +167,9 @@ impl Evaluator {
     /// Evaluates `model` with its moving joints over `ranges` on `samples`.
     pub fn evaluate(&mut self, model: &Model, ranges: &[JointRange], samples: &JointSamples, opts: &EvalOptions) -> WorkspaceResult {
         fill_points(model, ranges, samples, opts, &mut self.points);
-        let mut r = estimate(&self.points, opts, &mut self.scratch);
-        r.mark_degenerate(structural_degeneracy(model, ranges));
-        r
-    }
-}
-
-impl WorkspaceResult {
-    /// Records that the reachable set has no volume, and why: every volume becomes exactly 0.
-    pub fn mark_degenerate(&mut self, why: Option<String>) {
-        if let Some(why) = why {
-            self.reachable_volume_m3 = 0.0;
-            self.partial_orientation_volume_m3 = 0.0;
-            self.full_orientation_volume_m3 = 0.0;
-            self.degenerate = Some(why);
+        match structural_degeneracy(model, ranges) {
+            Some(why) => estimate_degenerate(&self.points, opts, why),
+            None => estimate(&self.points, opts, &mut self.scratch),
         }
     }
 }
