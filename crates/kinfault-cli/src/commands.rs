@@ -62,6 +62,7 @@ pub fn for_the_command_line(e: Error) -> Error {
         ("task" | "criterion", _) => "--criterion".into(),
         ("tolerance map", "depth") => "--depth".into(),
         ("model", "tip") => "--tip".into(),
+        ("output folder", _) => "--out".into(),
         ("threshold", _) => "--require".into(),
         ("mode", _) => "--mode".into(),
         ("method", _) => "--method".into(),
@@ -535,6 +536,7 @@ fn model_show(args: &ModelArgs, as_json: bool) -> Result<()> {
 /// One configuration's pose (and local indices), as `fk --json` and `indices --json` print it.
 #[derive(Serialize)]
 struct PoseRecord<'a> {
+    schema_version: u32,
     position_m: [f64; 3],
     rotation: Vec<[f64; 3]>,
     rpy_deg: [f64; 3],
@@ -550,7 +552,13 @@ fn fk(args: &FkArgs) -> Result<()> {
     let r = pose.rotation.to_rotation_matrix();
     let rows: Vec<[f64; 3]> = (0..3).map(|i| [r[(i, 0)], r[(i, 1)], r[(i, 2)]]).collect();
     if args.json {
-        return print_json(&PoseRecord { position_m: [p.x, p.y, p.z], rotation: rows, rpy_deg: rpy_degrees(&pose), indices: None });
+        return print_json(&PoseRecord {
+            schema_version: SCHEMA_VERSION,
+            position_m: [p.x, p.y, p.z],
+            rotation: rows,
+            rpy_deg: rpy_degrees(&pose),
+            indices: None,
+        });
     }
     println!("position (m): [{}, {}, {}]", num(p.x), num(p.y), num(p.z));
     println!("rotation:");
@@ -576,7 +584,13 @@ fn indices(args: &IndicesArgs) -> Result<()> {
         let r = pose.rotation.to_rotation_matrix();
         if args.json {
             let rotation = (0..3).map(|i| [r[(i, 0)], r[(i, 1)], r[(i, 2)]]).collect();
-            print_json(&PoseRecord { position_m: [p.x, p.y, p.z], rotation, rpy_deg: rpy_degrees(&pose), indices: Some(&ix) })
+            print_json(&PoseRecord {
+                schema_version: SCHEMA_VERSION,
+                position_m: [p.x, p.y, p.z],
+                rotation,
+                rpy_deg: rpy_degrees(&pose),
+                indices: Some(&ix),
+            })
         } else {
             let sv: Vec<String> = ix.singular_values.iter().map(|v| num(*v)).collect();
             println!(

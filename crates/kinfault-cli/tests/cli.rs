@@ -98,6 +98,7 @@ fn indices_json_has_exactly_the_contract_fields() {
                 "position_m",
                 "rotation",
                 "rpy_deg",
+                "schema_version",
                 "singular_values"
             ]
         );

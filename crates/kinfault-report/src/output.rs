@@ -33,7 +33,7 @@ fn write_err(path: &Path, source: std::io::Error) -> Error {
 }
 
 fn refuse(dir: &Path, reason: &str) -> Error {
-    Error::invalid("--out", "DIR", format!("`{}`", dir.display()), reason)
+    Error::invalid("output folder", "path", format!("`{}`", dir.display()), reason)
 }
 
 /// Whether process `pid` is alive (a lock or a temporary folder of a dead one is stale).
