@@ -238,7 +238,11 @@ fn limits_cmd(a: &LimitsArgs) -> Result<()> {
             j.name,
             num(deg(j.limits.min)),
             num(deg(j.limits.max)),
-            if j.full_range { " (full range)" } else { "" },
+            match show_range([deg(j.limits.min), deg(j.limits.max)], j.full_range) {
+                r if r == "full" => " (full range)".to_string(),
+                r if r.starts_with("all but") => format!(" ({r})"),
+                _ => String::new(),
+            },
             if runs.is_empty() { "-".into() } else { runs.join(" ") }
         );
     }
@@ -671,20 +675,34 @@ fn paper_cmd(a: &PaperArgs) -> Result<()> {
         o.settings.seed,
         r.settings.threads
     );
+    // Columns as wide as the widest cell, so that they never run into each other.
+    let width = 2 + r
+        .limit_cases
+        .iter()
+        .flat_map(|c| {
+            let ours = c.outcome.ok().into_iter().flat_map(|res| res.joints.iter().map(|j| show_range(j.limits.degrees(), j.full_range)));
+            let paper = c.paper_limits_deg.iter().flatten().map(|&l| show_range(l, l == [-180.0, 180.0]));
+            ours.chain(paper).collect::<Vec<_>>()
+        })
+        .map(|c| c.chars().count())
+        .max()
+        .unwrap_or(10)
+        .max(10);
     println!(
         "{:<34} {:<10} {}",
         "case",
         "time (s)",
-        m.joints().iter().map(|j| format!("{:>12}", format!("J{}", j.number))).collect::<String>()
+        m.joints().iter().map(|j| format!("{:>w$}", format!("J{}", j.number), w = width)).collect::<String>()
     );
     for c in &r.limit_cases {
         let label = format!("Fig. {} {} {}", c.figure, c.criterion, c.mode);
         match c.outcome.ok() {
             Some(res) => {
-                let cells: String = res.joints.iter().map(|j| format!("{:>12}", show_range(j.limits.degrees(), j.full_range))).collect();
+                let cells: String =
+                    res.joints.iter().map(|j| format!("{:>w$}", show_range(j.limits.degrees(), j.full_range), w = width)).collect();
                 println!("{label:<34} {:<10.1} {cells}", c.outcome.seconds);
                 if let Some(p) = &c.paper_limits_deg {
-                    let cells: String = p.iter().map(|&l| format!("{:>12}", show_range(l, l == [-180.0, 180.0]))).collect();
+                    let cells: String = p.iter().map(|&l| format!("{:>w$}", show_range(l, l == [-180.0, 180.0]), w = width)).collect();
                     println!("{:<34} {:<10} {cells}", "  paper", "");
                 }
             }
@@ -734,13 +752,19 @@ fn paper_cmd(a: &PaperArgs) -> Result<()> {
     Ok(())
 }
 
+/// A range a person can read: `full`, `±79`, `[-36, 42]`, or, for limits that reach past ±180°
+/// (a run of angles that wraps around), the angles they leave out: `all but (87, 93)`.
 fn show_range(l: [f64; 2], full: bool) -> String {
+    let wraps = l[1] - l[0] < 360.0 - 1e-9 && (l[1] > 180.0 + 1e-9 || l[0] < -180.0 - 1e-9);
     if full {
         "full".into()
     } else if (l[0] + l[1]).abs() < 1e-9 {
         format!("±{}", num(l[1]))
+    } else if wraps {
+        let (a, b) = if l[1] > 180.0 { (l[1] - 360.0, l[0]) } else { (l[1], l[0] + 360.0) };
+        format!("all but ({}, {})", num(a), num(b))
     } else {
-        format!("[{},{}]", num(l[0]), num(l[1]))
+        format!("[{}, {}]", num(l[0]), num(l[1]))
     }
 }
 
@@ -831,4 +855,21 @@ fn print_tolerance(r: &ToleranceMap, model: &str, seconds: f64) {
         );
     }
     println!("{} sweeps evaluated, {} reused; {seconds:.1} s", r.sweeps_evaluated, r.sweeps_reused);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{num, show_range};
+
+    /// Limits past ±180° read as the angles they leave out; −0 reads as 0.
+    #[test]
+    fn ranges_read_as_a_person_would_write_them() {
+        assert_eq!(show_range([93.0, 447.0], false), "all but (87, 93)");
+        assert_eq!(show_range([-200.0, 100.0], false), "all but (100, 160)");
+        assert_eq!(show_range([-36.0, 42.0], false), "[-36, 42]");
+        assert_eq!(show_range([-79.0, 79.0], false), "±79");
+        assert_eq!(show_range([-180.0, 180.0], true), "full");
+        assert_eq!(num(-0.0), "0");
+        assert_eq!(num(3.0000000000000004), "3");
+    }
 }

@@ -11,11 +11,14 @@ pub fn print_json<T: serde::Serialize>(value: &T) -> Result<()> {
     Ok(())
 }
 
-/// Formats a number with 6 significant digits, `inf` for infinity.
+/// Formats a number with 6 decimals (trailing zeros dropped), `inf` for infinity, `0` for ±0.
 pub fn num(v: f64) -> String {
-    if v.is_infinite() {
+    if v == 0.0 {
+        // −0 (a rounded −1e-17°, say) reads as 0.
+        "0".into()
+    } else if v.is_infinite() {
         "inf".into()
-    } else if v == 0.0 || (v.abs() >= 1e-3 && v.abs() < 1e6) {
+    } else if v.abs() >= 1e-3 && v.abs() < 1e6 {
         format!("{:.6}", v).trim_end_matches('0').trim_end_matches('.').to_string()
     } else {
         format!("{v:.5e}")
