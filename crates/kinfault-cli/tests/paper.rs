@@ -97,26 +97,16 @@ fn paper_quick_writes_a_consistent_report() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
-fn tiny_paper(dir: &std::path::Path, seed: &str) -> Command {
+/// `paper` at tiny settings: N samples, Δq = 30°, the depth-1 map.
+fn tiny_study(samples: &str) -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_kinfault"));
-    c.args([
-        "paper",
-        "--quick",
-        "--samples",
-        "2000",
-        "--step",
-        "30",
-        "--ckpi-step",
-        "30",
-        "--tolerance-depth",
-        "1",
-        "--seed",
-        seed,
-        "--out",
-    ])
-    .arg(dir)
-    .stdout(std::process::Stdio::null())
-    .stderr(std::process::Stdio::null());
+    c.args(["paper", "--quick", "--samples", samples, "--step", "30", "--ckpi-step", "30", "--tolerance-depth", "1"]);
+    c
+}
+
+fn tiny_paper(dir: &std::path::Path, seed: &str) -> Command {
+    let mut c = tiny_study("2000");
+    c.args(["--seed", seed, "--out"]).arg(dir).stdout(std::process::Stdio::null()).stderr(std::process::Stdio::null());
     c
 }
 
@@ -178,26 +168,7 @@ fn paper_runs_on_the_example_arms() {
         let model = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/models").join(arm);
         let dir = std::env::temp_dir().join(format!("kinfault-arm-{}-{arm}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
-        let out = Command::new(env!("CARGO_BIN_EXE_kinfault"))
-            .args([
-                "paper",
-                "--quick",
-                "--samples",
-                "3000",
-                "--step",
-                "30",
-                "--ckpi-step",
-                "30",
-                "--tolerance-depth",
-                "1",
-                "--json",
-                "--model",
-            ])
-            .arg(&model)
-            .arg("--out")
-            .arg(&dir)
-            .output()
-            .unwrap();
+        let out = tiny_study("3000").args(["--json", "--model"]).arg(&model).arg("--out").arg(&dir).output().unwrap();
         assert!(out.status.success(), "{arm}: {}", String::from_utf8_lossy(&out.stderr));
         let r: Value = serde_json::from_slice(&out.stdout).unwrap();
         assert_eq!(r["model"]["dof"], 7, "{arm}");

@@ -174,7 +174,7 @@ impl Settings {
     /// `ranges`, computing what `criterion` needs; served from the cache when already made.
     pub fn sweep(&self, model: &Model, ranges: &[JointRange], joint: JointNumber, criterion: &Criterion) -> Result<Arc<Sweep>> {
         let i = model.check_moving(joint, "sweep")?;
-        self.sweep_at(model, ranges, joint, crate::sweep::sweep_angles(model.joints[i].limits, self.step), criterion)
+        self.sweep_at(model, ranges, joint, crate::sweep::checked_angles(model.joints[i].limits, self.step)?, criterion)
     }
 
     /// Like [`Settings::sweep`], at explicit lock angles (radians).
@@ -205,10 +205,9 @@ impl Settings {
     /// `criterion`'s threshold in the units of its values for `model` over `ranges` (a ratio
     /// resolved against that arm); an error when the criterion has none.
     pub fn threshold(&self, model: &Model, ranges: &[JointRange], criterion: &Criterion) -> Result<f64> {
-        let needs_reference = criterion.is_ratio() && criterion.measure != Measure::Ckpi;
-        let reference = if needs_reference { self.reference_value(model, ranges, criterion) } else { f64::NAN };
+        // `threshold_value` asks for the reference only where it needs one (an index ratio).
         criterion
-            .threshold_value(|| reference)
+            .threshold_value(|| self.reference_value(model, ranges, criterion))
             .ok_or_else(|| Error::invalid("criterion", "threshold", criterion, "this analysis needs a threshold, e.g. ckpi:0.006"))
     }
 }

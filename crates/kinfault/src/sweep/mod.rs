@@ -154,7 +154,7 @@ pub fn sweep(q: &SweepQuery, range: JointRange, step: f64) -> Result<Sweep> {
 }
 
 /// [`sweep_angles`] of a step given by the user.
-fn checked_angles(range: JointRange, step: f64) -> Result<Vec<f64>> {
+pub(crate) fn checked_angles(range: JointRange, step: f64) -> Result<Vec<f64>> {
     if !(step.is_finite() && step > 0.0) {
         return Err(Error::invalid("sweep", "step", step.to_degrees(), "the step must be a positive number of degrees"));
     }

@@ -187,11 +187,14 @@ pub fn structural_degeneracy(model: &Model, ranges: &[JointRange]) -> Option<Str
     use rand::{Rng, SeedableRng};
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x5eed);
     let scale = 1e-9 * (1.0 + model.link_length_sum());
+    let chain = Chain::new(model);
+    let mut data = crate::kinematics::Data::new(&chain);
     let mut rank = 0;
     for _ in 0..RANK_PROBES {
         let q: Vec<f64> = ranges.iter().map(|r| r.min + rng.gen::<f64>() * r.width()).collect();
-        let j = crate::kinematics::jacobian(model, &q);
-        let sv = j.rows(0, 3).into_owned().singular_values();
+        chain.jacobian_from(&Pose::IDENTITY, &q, &mut data);
+        // The linear rows (0–2) of the Jacobian columns.
+        let sv = nalgebra::DMatrix::from_fn(3, chain.dof(), |r, c| data.jac[c][r]).singular_values();
         rank = rank.max(sv.iter().filter(|&&s| s > scale).count());
         if rank == 3 {
             return None;
