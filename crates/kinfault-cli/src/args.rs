@@ -2,9 +2,7 @@
 
 use clap::{Args, Parser, Subcommand};
 use kinfault::error::{Error, Result};
-use kinfault::settings::{
-    DEFAULT_CKPI_STEP_DEG, DEFAULT_MAX_ITERATIONS, DEFAULT_SAMPLES, DEFAULT_STEP_DEG, DEFAULT_TIE_TOLERANCE, DEFAULT_TOLERANCE_DEG,
-};
+use kinfault::settings::{DEFAULT_MAX_ITERATIONS, DEFAULT_SAMPLES, DEFAULT_TIE_TOLERANCE, DEFAULT_TOLERANCE_DEG};
 use kinfault::JointNumber;
 
 #[derive(Parser)]
@@ -61,9 +59,11 @@ pub enum Command {
 /// Options of the failure-analysis commands.
 #[derive(Args, Clone)]
 pub struct AnalysisArgs {
-    /// Sweep step Δq in degrees.
-    #[arg(long, default_value_t = DEFAULT_STEP_DEG)]
-    pub step: f64,
+    /// Sweep step Δq in degrees [default: 3 when the CKPI is computed (sweep, threshold, a ckpi
+    /// criterion: the paper's m = 120 angles over a turn), 1 for volume and single sub-index
+    /// criteria]. Lock angles are the multiples of Δq inside a joint's range.
+    #[arg(long, value_name = "DEG")]
+    pub step: Option<f64>,
     /// How cost-type sub-indices (ŝ_G, k̄_G, k̂_G) become benefits in the CKPI: reciprocal or flip.
     #[arg(long, default_value = "reciprocal")]
     pub cost_transform: String,
@@ -176,9 +176,15 @@ pub struct CopeArgs {
 
 #[derive(Args)]
 pub struct PaperArgs {
-    /// A preset, DH table or URDF file (a redundant arm: 7 or more moving joints).
-    #[arg(long, default_value = "ssrms-5m")]
-    pub model: String,
+    /// A study file (TOML: cases, scenario, analysis joint, settings; examples/studies/) [default:
+    /// the paper's Section IV]. Without one, on an arm other than ssrms-5m, absolute volume
+    /// thresholds are read as the same fraction of the arm's healthy W_P as on ssrms-5m.
+    #[arg(long, value_name = "FILE")]
+    pub study: Option<String>,
+    /// A preset, DH table or URDF file (a redundant arm: 7 or more moving joints) [default: the
+    /// study file's model, else ssrms-5m].
+    #[arg(long)]
+    pub model: Option<String>,
     /// URDF only: the chain's end link.
     #[arg(long)]
     pub tip: Option<String>,
@@ -188,22 +194,24 @@ pub struct PaperArgs {
     /// Monte Carlo samples N [default: 200000, or 20000 with --quick].
     #[arg(long)]
     pub samples: Option<usize>,
-    /// Seed of the joint samples.
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
-    /// Δq of the volume cases (Figs. 4–7), degrees [default: 1, or 5 with --quick].
+    /// Seed of the joint samples [default: 1].
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Δq of the cases not judged by the CKPI (the paper's volume cases, Figs. 4–7), degrees
+    /// [default: 1, or 5 with --quick].
     #[arg(long)]
     pub step: Option<f64>,
-    /// Δq of the CKPI case, the coping scenario and the J4 analysis (Figs. 8–10), degrees.
-    #[arg(long, default_value_t = DEFAULT_CKPI_STEP_DEG)]
-    pub ckpi_step: f64,
+    /// Δq of the cases judged by the CKPI, the coping scenario, the lock-angle analysis and the
+    /// map (the paper's Figs. 8–10), degrees [default: 3].
+    #[arg(long)]
+    pub ckpi_step: Option<f64>,
     /// How cost-type sub-indices (ŝ_G, k̄_G, k̂_G) become benefits in the CKPI: reciprocal or flip.
     #[arg(long, default_value = "reciprocal")]
     pub cost_transform: String,
     /// Depth of the failure-tolerance map of the scenario's criterion (0: none, 1: single
-    /// failures, 2: every ordered pair).
-    #[arg(long, default_value_t = 2)]
-    pub tolerance_depth: usize,
+    /// failures, 2: every ordered pair) [default: 2].
+    #[arg(long)]
+    pub tolerance_depth: Option<usize>,
     /// Output folder for results.json, the CSV files and report.html (replaced whole; a folder
     /// with other content is refused).
     #[arg(long, default_value = "out/paper")]
@@ -216,17 +224,6 @@ pub struct PaperArgs {
     pub json: bool,
 }
 
-/// Sweep settings of the planning commands (CKPI-based, so Δq defaults to the paper's 3°).
-#[derive(Args, Clone)]
-pub struct PlanningArgs {
-    /// Sweep step Δq in degrees (the CKPI of a sweep sums to 1 over its 360/Δq angles).
-    #[arg(long, default_value_t = DEFAULT_CKPI_STEP_DEG)]
-    pub step: f64,
-    /// How cost-type sub-indices (ŝ_G, k̄_G, k̂_G) become benefits in the CKPI: reciprocal or flip.
-    #[arg(long, default_value = "reciprocal")]
-    pub cost_transform: String,
-}
-
 #[derive(Args)]
 pub struct ThresholdArgs {
     #[command(flatten)]
@@ -236,7 +233,7 @@ pub struct ThresholdArgs {
     #[arg(long = "require", value_name = "SPEC", required = true)]
     pub requirements: Vec<String>,
     #[command(flatten)]
-    pub planning: PlanningArgs,
+    pub analysis: AnalysisArgs,
     #[command(flatten)]
     pub sampling: SampleArgs,
     /// Print JSON.
@@ -260,7 +257,7 @@ pub struct ToleranceArgs {
     #[arg(long, default_value_t = DEFAULT_MAX_ITERATIONS)]
     pub max_iterations: usize,
     #[command(flatten)]
-    pub planning: PlanningArgs,
+    pub analysis: AnalysisArgs,
     #[command(flatten)]
     pub sampling: SampleArgs,
     /// Print JSON.
@@ -408,4 +405,11 @@ pub fn parse_degrees(text: &str, what: &str) -> Result<Vec<f64>> {
             }
         })
         .collect()
+}
+
+impl AnalysisArgs {
+    /// `--step`, or the default Δq of a sweep judged by `criterion`.
+    pub fn step_deg(&self, criterion: &kinfault::criterion::Criterion) -> f64 {
+        self.step.unwrap_or_else(|| kinfault::settings::default_step_deg(criterion))
+    }
 }

@@ -4,7 +4,7 @@ use crate::args::{
     parse_degrees, parse_limits, parse_lock, Cli, Command, CopeArgs, FkArgs, FreeswingArgs, IndicesArgs, LimitsArgs, ModelAction,
     ModelArgs, PaperArgs, SampleArgs, SweepArgs, ThresholdArgs, ToleranceArgs, WorkspaceArgs,
 };
-use crate::output::{num, print_json, Progress};
+use crate::output::{num, outln, print_json, Progress};
 use kinfault::ckpi::{Ckpi, CostTransform, ALL_SUB_INDICES, CKPI_SUB_INDICES};
 use kinfault::control;
 use kinfault::criterion::Criterion;
@@ -12,9 +12,9 @@ use kinfault::error::{Error, Result};
 use kinfault::freeswing::{optimal_lock_angle, FreeSwingResult};
 use kinfault::indices::{local_indices, scale_linear_rows, LocalIndices};
 use kinfault::kinematics::{forward_kinematics, jacobian};
-use kinfault::limits::{artificial_limits, LimitsResult};
+use kinfault::limits::{artificial_limits, JointLimits, LimitsResult};
 use kinfault::model::{self, rpy_degrees, JointRange, Model, ModelSummary};
-use kinfault::paper::{self, PaperOptions};
+use kinfault::paper::{self, PaperOptions, Study, StudySettings};
 use kinfault::planning::{derive_ckpi_threshold, tolerance_map, FailureKind, ThresholdResult, ToleranceMap};
 use kinfault::settings::{Method, Mode, PreventionSettings, Settings, Task};
 use kinfault::strategy::{cope, CopingReport, Scenario, StateSummary};
@@ -40,15 +40,15 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Threshold(a) => threshold_cmd(&a),
         Command::Tolerance(a) => tolerance_cmd(&a),
         Command::Completions { shell } => {
-            clap_complete::generate(shell, &mut <Cli as clap::CommandFactory>::command(), "kinfault", &mut std::io::stdout());
-            Ok(())
+            // Generated into memory: `generate` panics on a failed write, a full disk included.
+            let mut script = Vec::new();
+            clap_complete::generate(shell, &mut <Cli as clap::CommandFactory>::command(), "kinfault", &mut script);
+            write_stdout(&script)
         }
         Command::Man => {
             let mut page = Vec::new();
-            clap_mangen::Man::new(<Cli as clap::CommandFactory>::command())
-                .render(&mut page)
-                .map_err(|e| Error::Write { path: "stdout".into(), source: e })?;
-            std::io::Write::write_all(&mut std::io::stdout(), &page).map_err(|e| Error::Write { path: "stdout".into(), source: e })
+            clap_mangen::Man::new(<Cli as clap::CommandFactory>::command()).render(&mut page).map_err(crate::output::stdout_error)?;
+            write_stdout(&page)
         }
     }
 }
@@ -135,6 +135,19 @@ fn progress_of(bar: &std::sync::Arc<Progress>) -> control::Progress {
     })
 }
 
+/// Writes `bytes` to stdout, a failed write an error.
+fn write_stdout(bytes: &[u8]) -> Result<()> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    out.write_all(bytes).and_then(|_| out.flush()).map_err(crate::output::stdout_error)
+}
+
+/// `j`'s limits as [`show_range`] prints them.
+fn shown_limits(m: &Model, j: &JointLimits) -> String {
+    let physical = m.joint(j.joint).map_or([-180.0, 180.0], |p| p.limits.degrees());
+    show_range(j.limits.degrees(), physical, j.full_range)
+}
+
 /// Angles for text output: rounded to 1e-9°, so a grid angle prints as it was meant.
 fn deg(r: f64) -> f64 {
     (r.to_degrees() * 1e9).round() / 1e9
@@ -150,7 +163,8 @@ struct SweepDocument<'a> {
 fn sweep_cmd(a: &SweepArgs) -> Result<()> {
     let m = load_model(&a.model)?;
     let ranges = joint_ranges(&m, &a.limits)?;
-    let s = settings(&a.sampling, a.analysis.step, &a.analysis.cost_transform, control::Progress::default())?;
+    let step = a.analysis.step_deg(&Criterion::CKPI);
+    let s = settings(&a.sampling, step, &a.analysis.cost_transform, control::Progress::default())?;
     let i = m.check_moving(a.joint, "--joint")?;
     let started = Instant::now();
     let sw = s.sweep_at(&m, &ranges, a.joint, kinfault::sweep::sweep_angles(ranges[i], s.step), &Criterion::CKPI)?;
@@ -165,22 +179,31 @@ fn sweep_cmd(a: &SweepArgs) -> Result<()> {
         let mut head: Vec<&str> = vec!["angle_deg"];
         head.extend(ALL_SUB_INDICES.iter().map(|s| s.field()));
         head.extend(["ckpi", "ckpi_normalized"]);
-        println!("{}", head.join(","));
+        outln!("{}", head.join(","))?;
         for (j, r) in sw.results.iter().enumerate() {
             let mut row = vec![deg(sw.angles[j]).to_string()];
             row.extend(ALL_SUB_INDICES.iter().map(|s| s.value(r).to_string()));
             row.extend([c.ci[j].to_string(), c.normalized[j].to_string()]);
-            println!("{}", row.join(","));
+            outln!("{}", row.join(","))?;
         }
         return Ok(());
     }
-    println!("sweep of J{} on {} (step {}°, N = {}, seed {})", a.joint, m.name(), num(a.analysis.step), s.samples, s.seed);
-    println!(
+    outln!("sweep of J{} on {} (step {}°, N = {}, seed {})", a.joint, m.name(), num(step), s.samples, s.seed)?;
+    outln!(
         "{:>8} {:>11} {:>11} {:>11} {:>9} {:>9} {:>9} {:>9} {:>10} {:>8}",
-        "angle", "W_P", "W_OP", "W_OF", "s̄_G", "ŝ_G", "k̄_G", "k̂_G", "CI", "m·CI"
-    );
+        "angle",
+        "W_P",
+        "W_OP",
+        "W_OF",
+        "s̄_G",
+        "ŝ_G",
+        "k̄_G",
+        "k̂_G",
+        "CI",
+        "m·CI"
+    )?;
     for (j, r) in sw.results.iter().enumerate() {
-        println!(
+        outln!(
             "{:>8} {:>11} {:>11} {:>11} {:>9} {:>9} {:>9} {:>9} {:>10.6} {:>8.4}",
             num(deg(sw.angles[j])),
             num(r.reachable_volume_m3),
@@ -192,12 +215,12 @@ fn sweep_cmd(a: &SweepArgs) -> Result<()> {
             num(r.condition_number_std),
             c.ci[j],
             c.normalized[j]
-        );
+        )?;
     }
-    println!(
+    outln!(
         "weights: {}",
         CKPI_SUB_INDICES.iter().zip(c.weights).map(|(s, w)| format!("{} {:.4}", s.symbol(), w)).collect::<Vec<_>>().join(", ")
-    );
+    )?;
     Ok(())
 }
 
@@ -207,7 +230,7 @@ fn limits_cmd(a: &LimitsArgs) -> Result<()> {
     let prevention =
         PreventionSettings { method: Method::parse(&a.method)?, tolerance: a.tolerance.to_radians(), max_iterations: a.max_iterations };
     let bar = std::sync::Arc::new(Progress::new("limits", (m.dof() * a.max_iterations) as u64));
-    let s = settings(&a.sampling, a.analysis.step, &a.analysis.cost_transform, progress_of(&bar))?;
+    let s = settings(&a.sampling, a.analysis.step_deg(&task.criterion), &a.analysis.cost_transform, progress_of(&bar))?;
     let started = Instant::now();
     let r = artificial_limits(&m, &task, &prevention, &s);
     bar.finish();
@@ -215,7 +238,7 @@ fn limits_cmd(a: &LimitsArgs) -> Result<()> {
     if a.json {
         return print_document("limits", &m, Some(&s), started, &r);
     }
-    println!(
+    outln!(
         "artificial limits of {} for {} ({} mode, {} method, {} pass(es){}), N = {}, Δq = {}°",
         m.name(),
         task.criterion,
@@ -228,28 +251,28 @@ fn limits_cmd(a: &LimitsArgs) -> Result<()> {
             None => "",
         },
         s.samples,
-        num(a.analysis.step)
-    );
+        num(s.step.to_degrees())
+    )?;
     for j in &r.joints {
         let runs: Vec<String> = j.runs.iter().map(|x| format!("[{}, {}]", num(deg(x[0])), num(deg(x[1])))).collect();
-        println!(
+        outln!(
             "  J{} {:<16} [{:>8}, {:>8}]{}  admissible runs: {}",
             j.joint,
             j.name,
             num(deg(j.limits.min)),
             num(deg(j.limits.max)),
-            match show_range([deg(j.limits.min), deg(j.limits.max)], j.full_range) {
+            match shown_limits(&m, j) {
                 r if r == "full" => " (full range)".to_string(),
                 r if r.starts_with("all but") => format!(" ({r})"),
                 _ => String::new(),
             },
             if runs.is_empty() { "-".into() } else { runs.join(" ") }
-        );
+        )?;
     }
     for j in r.joints.iter().filter(|j| j.invariance != Invariance::None) {
         eprintln!("note: J{} is structurally invariant ({}): its sweep was evaluated at one angle", j.joint, j.invariance.describe());
     }
-    println!("took {:.1} s", started.elapsed().as_secs_f64());
+    outln!("took {:.1} s", started.elapsed().as_secs_f64())?;
     Ok(())
 }
 
@@ -277,7 +300,7 @@ fn freeswing_cmd(a: &FreeswingArgs) -> Result<()> {
     }
     let s = Settings {
         tie_tolerance: a.tie_tolerance,
-        ..settings(&a.sampling, a.analysis.step, &a.analysis.cost_transform, control::Progress::default())?
+        ..settings(&a.sampling, a.analysis.step_deg(&criterion), &a.analysis.cost_transform, control::Progress::default())?
     };
     s.validate()?;
     let started = Instant::now();
@@ -288,17 +311,17 @@ fn freeswing_cmd(a: &FreeswingArgs) -> Result<()> {
         let doc = FreeswingDocument { criterion: criterion.to_string(), treatment: &r, threshold, pass };
         return print_document("freeswing", &m, Some(&s), started, &doc);
     }
-    println!(
+    outln!(
         "J{} free-swinging, stopped at {}°: lock at {}° ({} = {})",
         a.joint,
         num(a.stop),
         num(deg(r.lock_angle)),
         criterion,
         num(r.value)
-    );
-    println!("  tied angles: {}", r.tied.iter().map(|x| format!("{}°", num(deg(*x)))).collect::<Vec<_>>().join(", "));
+    )?;
+    outln!("  tied angles: {}", r.tied.iter().map(|x| format!("{}°", num(deg(*x)))).collect::<Vec<_>>().join(", "))?;
     if let (Some(t), Some(p)) = (threshold, pass) {
-        println!("  threshold {}: {}", num(t), if p { "pass" } else { "FAIL" });
+        outln!("  threshold {}: {}", num(t), if p { "pass" } else { "FAIL" })?;
     }
     Ok(())
 }
@@ -325,10 +348,10 @@ fn cope_cmd(a: &CopeArgs) -> Result<()> {
             .join(" ")
     };
     let kind = |s: &StateSummary| if s.artificial_limits { "artificial" } else { "physical" };
-    println!("coping with {} events on {} for {} ({} mode)", r.events.len(), m.name(), sc.task.criterion, sc.task.mode);
-    println!("start: D_f = {}, {} limits: {}", r.initial.moving_joints, kind(&r.initial), show_limits(&r.initial));
+    outln!("coping with {} events on {} for {} ({} mode)", r.events.len(), m.name(), sc.task.criterion, sc.task.mode)?;
+    outln!("start: D_f = {}, {} limits: {}", r.initial.moving_joints, kind(&r.initial), show_limits(&r.initial))?;
     if let Some(n) = &r.initial.note {
-        println!("  warning: the artificial limits could not be solved; the arm runs on its physical limits: {n}");
+        outln!("  warning: the artificial limits could not be solved; the arm runs on its physical limits: {n}")?;
     }
     for step in &r.events {
         let o = &step.outcome;
@@ -341,14 +364,14 @@ fn cope_cmd(a: &CopeArgs) -> Result<()> {
                 num(deg(o.lock_angle))
             ),
         };
-        println!("{what}: value {} vs threshold {} -> {}", num(o.value), num(o.threshold), if o.pass { "pass" } else { "FAIL" });
+        outln!("{what}: value {} vs threshold {} -> {}", num(o.value), num(o.threshold), if o.pass { "pass" } else { "FAIL" })?;
         if let (Some(wi), Some(wa)) = (o.worst_within_limits, o.worst_without_limits) {
-            println!("  worst case inside the limits in force {}; without artificial limits {}", num(wi), num(wa));
+            outln!("  worst case inside the limits in force {}; without artificial limits {}", num(wi), num(wa))?;
         }
         for w in &o.warnings {
-            println!("  warning: {w}");
+            outln!("  warning: {w}")?;
         }
-        println!("  now D_f = {}, {} limits: {}", step.after.moving_joints, kind(&step.after), show_limits(&step.after));
+        outln!("  now D_f = {}, {} limits: {}", step.after.moving_joints, kind(&step.after), show_limits(&step.after))?;
     }
     Ok(())
 }
@@ -423,14 +446,14 @@ fn workspace(args: &WorkspaceArgs) -> Result<()> {
         };
         return print_document("workspace", &m, Some(&s), started, &doc);
     }
-    println!(
+    outln!(
         "model {} ({} moving joints), N = {}, seed {}, {} grid",
         m.name(),
         m.dof(),
         r.samples,
         args.sampling.seed,
         if r.axisymmetric { "axisymmetric (r, h)" } else { "3-D" }
-    );
+    )?;
     let rows: [(&str, f64, &str); 11] = [
         ("reachable volume W_P", r.reachable_volume_m3, "m³"),
         ("partial orientation volume W_OP", r.partial_orientation_volume_m3, "m³"),
@@ -445,32 +468,32 @@ fn workspace(args: &WorkspaceArgs) -> Result<()> {
         ("joint-space mean k", r.joint_space.condition_number_mean, ""),
     ];
     for (name, v, unit) in rows {
-        println!("  {:<38} {:>14} {}", name, num(v), unit);
+        outln!("  {:<38} {:>14} {}", name, num(v), unit)?;
     }
-    println!("  k clamped at {} for {:.3} % of samples", num(opts.condition_cap), 100.0 * r.condition_clamped_fraction);
+    outln!("  k clamped at {} for {:.3} % of samples", num(opts.condition_cap), 100.0 * r.condition_clamped_fraction)?;
     if let Some(why) = &r.degenerate {
-        println!("  degenerate: {why}; W_P = W_OP = W_OF = 0");
+        outln!("  degenerate: {why}; W_P = W_OP = W_OF = 0")?;
     }
-    println!(
+    outln!(
         "  volume grid: cell {} m, {} occupied cells ({:.1} % boundary); orientation grid: cell {} m, {} bins",
         num(r.cell_size_m),
         r.occupied_cells,
         100.0 * r.boundary_cell_fraction,
         num(r.orientation_cell_size_m),
         r.orientation_bins
-    );
-    println!("  convergence (N: W_P, W_OF, s̄_G, k̄_G):");
+    )?;
+    outln!("  convergence (N: W_P, W_OF, s̄_G, k̄_G):")?;
     for c in &conv {
-        println!(
+        outln!(
             "    {:>9}: {:>12} {:>12} {:>10} {:>10}",
             c.samples,
             num(c.reachable_volume_m3),
             num(c.full_orientation_volume_m3),
             num(c.min_singular_value_mean),
             num(c.condition_number_mean)
-        );
+        )?;
     }
-    println!("  W_P changed {:.2} % and W_OF {:.2} % from N/2 to N; evaluation took {:.3} s", 100.0 * v_change, 100.0 * of_change, elapsed);
+    outln!("  W_P changed {:.2} % and W_OF {:.2} % from N/2 to N; evaluation took {:.3} s", 100.0 * v_change, 100.0 * of_change, elapsed)?;
     Ok(())
 }
 
@@ -513,12 +536,12 @@ fn model_show(args: &ModelArgs, as_json: bool) -> Result<()> {
         let doc = ModelDocument { model: ModelSummary::of(&m), reach_m: reach, link_length_sum_m: m.link_length_sum() };
         return print_document("model show", &m, None, Instant::now(), &doc);
     }
-    println!("model {}  ({} moving joints)", m.name(), m.dof());
-    println!("{:>3}  {:<16} {:>22}  {:>24}  {:>24}  {:>18}", "J", "name", "axis", "origin xyz (m)", "origin rpy (deg)", "limits (deg)");
+    outln!("model {}  ({} moving joints)", m.name(), m.dof())?;
+    outln!("{:>3}  {:<16} {:>22}  {:>24}  {:>24}  {:>18}", "J", "name", "axis", "origin xyz (m)", "origin rpy (deg)", "limits (deg)")?;
     for j in m.joints() {
         let t = j.origin.translation.vector;
         let rpy = rpy_degrees(&j.origin);
-        println!(
+        outln!(
             "{:>3}  {:<16} {:>22}  {:>24}  {:>24}  {:>18}",
             j.number,
             j.name,
@@ -526,15 +549,15 @@ fn model_show(args: &ModelArgs, as_json: bool) -> Result<()> {
             format!("[{}, {}, {}]", num(t.x), num(t.y), num(t.z)),
             format!("[{}, {}, {}]", num(rpy[0]), num(rpy[1]), num(rpy[2])),
             format!("[{}, {}]", num(j.limits.degrees()[0]), num(j.limits.degrees()[1]))
-        );
+        )?;
     }
     for l in m.locked() {
-        println!("  J{} ({}) locked at {}°", l.number, l.name, num(l.angle.to_degrees()));
+        outln!("  J{} ({}) locked at {}°", l.number, l.name, num(l.angle.to_degrees()))?;
     }
     let t = m.tool().translation.vector;
     let rpy = rpy_degrees(m.tool());
-    println!("tool: xyz [{}, {}, {}] m, rpy [{}, {}, {}] deg", num(t.x), num(t.y), num(t.z), num(rpy[0]), num(rpy[1]), num(rpy[2]));
-    println!("reach: {} m (largest of 20,000 random configurations; link-length sum {} m)", num(reach), num(m.link_length_sum()));
+    outln!("tool: xyz [{}, {}, {}] m, rpy [{}, {}, {}] deg", num(t.x), num(t.y), num(t.z), num(rpy[0]), num(rpy[1]), num(rpy[2]))?;
+    outln!("reach: {} m (largest of 20,000 random configurations; link-length sum {} m)", num(reach), num(m.link_length_sum()))?;
     Ok(())
 }
 /// One configuration's pose (and local indices), as `fk --json` and `indices --json` print it.
@@ -564,13 +587,13 @@ fn fk(args: &FkArgs) -> Result<()> {
             indices: None,
         });
     }
-    println!("position (m): [{}, {}, {}]", num(p.x), num(p.y), num(p.z));
-    println!("rotation:");
+    outln!("position (m): [{}, {}, {}]", num(p.x), num(p.y), num(p.z))?;
+    outln!("rotation:")?;
     for row in &rows {
-        println!("  [{:>10.6}, {:>10.6}, {:>10.6}]", row[0], row[1], row[2]);
+        outln!("  [{:>10.6}, {:>10.6}, {:>10.6}]", row[0], row[1], row[2])?;
     }
     let rpy = rpy_degrees(&pose);
-    println!("rpy (deg, fixed axes x-y-z): [{}, {}, {}]", num(rpy[0]), num(rpy[1]), num(rpy[2]));
+    outln!("rpy (deg, fixed axes x-y-z): [{}, {}, {}]", num(rpy[0]), num(rpy[1]), num(rpy[2]))?;
     Ok(())
 }
 
@@ -597,7 +620,7 @@ fn indices(args: &IndicesArgs) -> Result<()> {
             })
         } else {
             let sv: Vec<String> = ix.singular_values.iter().map(|v| num(*v)).collect();
-            println!(
+            outln!(
                 "p=[{}, {}, {}] s={} k={} D={} w={} sv=[{}]",
                 num(p.x),
                 num(p.y),
@@ -607,7 +630,7 @@ fn indices(args: &IndicesArgs) -> Result<()> {
                 num(ix.dexterity),
                 num(ix.manipulability),
                 sv.join(", ")
-            );
+            )?;
             Ok(())
         }
     };
@@ -627,18 +650,43 @@ fn indices(args: &IndicesArgs) -> Result<()> {
 }
 
 fn paper_cmd(a: &PaperArgs) -> Result<()> {
-    let m = model::load(&a.model, a.tip.as_deref())?;
-    let mut o = if a.quick { PaperOptions::quick() } else { PaperOptions::default() };
+    let (study, from_file) = match &a.study {
+        Some(path) => Study::load(std::path::Path::new(path))?,
+        None => (Study::paper(), StudySettings::default()),
+    };
+    let spec = a.model.clone().or_else(|| study.model.clone()).unwrap_or_else(|| "ssrms-5m".into());
+    let m = model::load(&spec, a.tip.as_deref())?;
+    // The paper's settings, then the study file's, then --quick's, then the flags.
+    let mut o = PaperOptions::default();
+    o.settings.samples = from_file.samples.unwrap_or(o.settings.samples);
+    o.settings.seed = from_file.seed.unwrap_or(o.settings.seed);
+    o.settings.step = from_file.step.unwrap_or(o.settings.step);
+    o.ckpi_step = from_file.ckpi_step.unwrap_or(o.ckpi_step);
+    o.prevention.tolerance = from_file.tolerance.unwrap_or(o.prevention.tolerance);
+    o.prevention.max_iterations = from_file.max_iterations.unwrap_or(o.prevention.max_iterations);
+    o.tolerance_depth = from_file.tolerance_depth.unwrap_or(o.tolerance_depth);
+    if a.quick {
+        o = o.quickened();
+    }
     if let Some(n) = a.samples {
         o.settings.samples = n;
     }
-    o.settings.seed = a.seed;
+    if let Some(seed) = a.seed {
+        o.settings.seed = seed;
+    }
     if let Some(step) = a.step {
         o.settings.step = step.to_radians();
     }
-    o.ckpi_step = a.ckpi_step.to_radians();
+    if let Some(step) = a.ckpi_step {
+        o.ckpi_step = step.to_radians();
+    }
+    if let Some(depth) = a.tolerance_depth {
+        o.tolerance_depth = depth;
+    }
+    o.scale_volumes = a.study.is_none();
+    o.study_file = a.study.clone();
+    o.study = study;
     o.settings.transform = CostTransform::parse(&a.cost_transform)?;
-    o.tolerance_depth = a.tolerance_depth;
     o.settings.max_memory = max_memory(a.max_memory)?;
     o.validate()?;
     // Checked (and locked) before the computation, not after it.
@@ -665,7 +713,7 @@ fn paper_cmd(a: &PaperArgs) -> Result<()> {
     if a.json {
         return print_json(&r);
     }
-    println!(
+    outln!(
         "{} on {}: N = {}, Δq = {}° (CKPI {}°), seed {}, {} threads",
         if o.quick { "paper --quick" } else { "paper" },
         m.name(),
@@ -674,39 +722,51 @@ fn paper_cmd(a: &PaperArgs) -> Result<()> {
         num(o.ckpi_step.to_degrees()),
         o.settings.seed,
         r.settings.threads
-    );
+    )?;
+    if let Some(f) = &o.study_file {
+        outln!("study: {f}")?;
+    }
+    if let Some(v) = &r.settings.volume_scaling {
+        outln!(
+            "note: absolute volume thresholds are read as the same fraction of the healthy W_P as on {}: multiplied by {} = {} m³ / {} m³ (give a study file to set them)",
+            v.reference_model,
+            num(v.factor),
+            num(v.volume_m3),
+            num(v.reference_volume_m3)
+        )?;
+    }
     // Columns as wide as the widest cell, so that they never run into each other.
     let width = 2 + r
         .limit_cases
         .iter()
         .flat_map(|c| {
-            let ours = c.outcome.ok().into_iter().flat_map(|res| res.joints.iter().map(|j| show_range(j.limits.degrees(), j.full_range)));
-            let paper = c.paper_limits_deg.iter().flatten().map(|&l| show_range(l, l == [-180.0, 180.0]));
+            let ours = c.outcome.ok().into_iter().flat_map(|res| res.joints.iter().map(|j| shown_limits(&m, j)));
+            let paper = c.paper_limits_deg.iter().flatten().map(|&l| show_range(l, [-180.0, 180.0], l == [-180.0, 180.0]));
             ours.chain(paper).collect::<Vec<_>>()
         })
         .map(|c| c.chars().count())
         .max()
         .unwrap_or(10)
         .max(10);
-    println!(
+    outln!(
         "{:<34} {:<10} {}",
         "case",
         "time (s)",
         m.joints().iter().map(|j| format!("{:>w$}", format!("J{}", j.number), w = width)).collect::<String>()
-    );
+    )?;
     for c in &r.limit_cases {
         let label = format!("Fig. {} {} {}", c.figure, c.criterion, c.mode);
         match c.outcome.ok() {
             Some(res) => {
-                let cells: String =
-                    res.joints.iter().map(|j| format!("{:>w$}", show_range(j.limits.degrees(), j.full_range), w = width)).collect();
-                println!("{label:<34} {:<10.1} {cells}", c.outcome.seconds);
+                let cells: String = res.joints.iter().map(|j| format!("{:>w$}", shown_limits(&m, j), w = width)).collect();
+                outln!("{label:<34} {:<10.1} {cells}", c.outcome.seconds)?;
                 if let Some(p) = &c.paper_limits_deg {
-                    let cells: String = p.iter().map(|&l| format!("{:>w$}", show_range(l, l == [-180.0, 180.0]), w = width)).collect();
-                    println!("{:<34} {:<10} {cells}", "  paper", "");
+                    let cells: String =
+                        p.iter().map(|&l| format!("{:>w$}", show_range(l, [-180.0, 180.0], l == [-180.0, 180.0]), w = width)).collect();
+                    outln!("{:<34} {:<10} {cells}", "  paper", "")?;
                 }
             }
-            None => println!("{label:<34} {:<10.1} error: {}", c.outcome.seconds, c.outcome.error.as_deref().unwrap_or("")),
+            None => outln!("{label:<34} {:<10.1} error: {}", c.outcome.seconds, c.outcome.error.as_deref().unwrap_or(""))?,
         }
     }
     match (r.coping.ok(), &r.coping.error) {
@@ -722,40 +782,37 @@ fn paper_cmd(a: &PaperArgs) -> Result<()> {
                 } else {
                     format!("J{joint} swings free (stopped at {at}°), locked at {lock}°")
                 };
-                println!(
-                    "coping: {what}: CKPI {} vs {} -> {}{extra}",
-                    num(e.value),
-                    num(e.threshold),
-                    if e.pass { "pass" } else { "FAIL" }
-                );
+                outln!("coping: {what}: CKPI {} vs {} -> {}{extra}", num(e.value), num(e.threshold), if e.pass { "pass" } else { "FAIL" })?;
             }
         }
-        (None, err) => println!("coping: error: {}", err.as_deref().unwrap_or("")),
+        (None, err) => outln!("coping: error: {}", err.as_deref().unwrap_or(""))?,
     }
     match (r.lock_analysis.ok(), &r.lock_analysis.error) {
-        (Some(l), _) => println!(
+        (Some(l), _) => outln!(
             "J{} analysis: CKPI peaks at {} with J{} at {}°",
             l.joint,
             num(l.peak_ckpi),
             l.joint,
             l.peak_angles.iter().map(|a| num(deg(*a))).collect::<Vec<_>>().join("°, ")
-        ),
-        (None, err) => println!("J4 analysis: error: {}", err.as_deref().unwrap_or("")),
+        )?,
+        (None, err) => outln!("J{} analysis: error: {}", o.study.analysis_joint, err.as_deref().unwrap_or(""))?,
     }
-    println!(
+    outln!(
         "total {:.1} s; wrote {} files to {} (open {})",
         r.total_seconds,
         written.len(),
         dir.display(),
         dir.join("report.html").display()
-    );
+    )?;
     Ok(())
 }
 
-/// A range a person can read: `full`, `±79`, `[-36, 42]`, or, for limits that reach past ±180°
-/// (a run of angles that wraps around), the angles they leave out: `all but (87, 93)`.
-fn show_range(l: [f64; 2], full: bool) -> String {
-    let wraps = l[1] - l[0] < 360.0 - 1e-9 && (l[1] > 180.0 + 1e-9 || l[0] < -180.0 - 1e-9);
+/// A range a person can read: `full`, `±79`, `[-36, 42]`, or, for limits that reach past the
+/// joint's physical range `physical` (a run of angles of a one-turn joint that wraps around),
+/// the angles they leave out: `all but (87, 93)`. Degrees, rounded to the grid's 1e-9°.
+fn show_range(l: [f64; 2], physical: [f64; 2], full: bool) -> String {
+    let l = l.map(|a| (a * 1e9).round() / 1e9);
+    let wraps = l[1] - l[0] < 360.0 - 1e-9 && (l[1] > physical[1] + 1e-9 || l[0] < physical[0] - 1e-9);
     if full {
         "full".into()
     } else if (l[0] + l[1]).abs() < 1e-9 {
@@ -772,7 +829,7 @@ fn threshold_cmd(a: &ThresholdArgs) -> Result<()> {
     let m = load_model(&a.model)?;
     let reqs: Vec<Criterion> = a.requirements.iter().map(|r| Criterion::parse(r)).collect::<Result<_>>()?;
     let bar = std::sync::Arc::new(Progress::new("threshold", m.dof() as u64));
-    let s = settings(&a.sampling, a.planning.step, &a.planning.cost_transform, progress_of(&bar))?;
+    let s = settings(&a.sampling, a.analysis.step_deg(&Criterion::CKPI), &a.analysis.cost_transform, progress_of(&bar))?;
     let started = Instant::now();
     let r = derive_ckpi_threshold(&m, &reqs, &s);
     bar.finish();
@@ -780,23 +837,27 @@ fn threshold_cmd(a: &ThresholdArgs) -> Result<()> {
     if a.json {
         return print_document("threshold", &m, Some(&s), started, &r);
     }
-    println!(
+    outln!(
         "CKPI threshold implied by {} on {} (Δq = {}°, N = {})",
         r.requirements.join(" and "),
         m.name(),
-        num(a.planning.step),
+        num(s.step.to_degrees()),
         s.samples
-    );
-    println!("  raw CI_j ≥ {}   normalised m·CI_j ≥ {}", num(r.ckpi_threshold), num(r.normalized_threshold));
-    println!(
+    )?;
+    outln!(
+        "  --criterion ckpi:{}   (normalised m·CI_j ≥ {}; ckpi:X reads as m·CI_j ≥ 120·X, the paper's CI_j ≥ X at its m = 120)",
+        num(r.ckpi_threshold),
+        num(r.normalized_threshold)
+    )?;
+    outln!(
         "  attained with J{} locked at {}° ({} of {} locked-failure conditions meet every requirement)",
         r.attained_at.joint,
         num(deg(r.attained_at.angle)),
         r.qualified,
         r.conditions
-    );
+    )?;
     for (req, (t, v)) in r.requirements.iter().zip(r.thresholds.iter().zip(&r.attained_at.values)) {
-        println!("  {req}: threshold {}, value there {}", num(*t), num(*v));
+        outln!("  {req}: threshold {}, value there {}", num(*t), num(*v))?;
     }
     Ok(())
 }
@@ -808,7 +869,7 @@ fn tolerance_cmd(a: &ToleranceArgs) -> Result<()> {
     let bar = std::sync::Arc::new(Progress::new("tolerance", 2 * m.dof() as u64));
     let s = Settings {
         cancel: crate::signals::cancel_token(),
-        ..settings(&a.sampling, a.planning.step, &a.planning.cost_transform, progress_of(&bar))?
+        ..settings(&a.sampling, a.analysis.step_deg(&task.criterion), &a.analysis.cost_transform, progress_of(&bar))?
     };
     let out = a.out.as_deref().map(|d| OutputDir::prepare(std::path::Path::new(d))).transpose()?;
     let started = Instant::now();
@@ -823,38 +884,37 @@ fn tolerance_cmd(a: &ToleranceArgs) -> Result<()> {
     if a.json {
         return print_document("tolerance", &m, Some(&s), started, &r);
     }
-    print_tolerance(&r, m.name(), started.elapsed().as_secs_f64());
-    Ok(())
+    print_tolerance(&r, m.name(), started.elapsed().as_secs_f64())
 }
 
-fn print_tolerance(r: &ToleranceMap, model: &str, seconds: f64) {
+fn print_tolerance(r: &ToleranceMap, model: &str, seconds: f64) -> Result<()> {
     let kind = |k: FailureKind| if k == FailureKind::Locked { "locked" } else { "free" };
-    println!("failure-tolerance map of {model} for {} ({} mode, depth {}, Δq = {}°)", r.criterion, r.mode, r.depth, num(deg(r.step)));
+    outln!("failure-tolerance map of {model} for {} ({} mode, depth {}, Δq = {}°)", r.criterion, r.mode, r.depth, num(deg(r.step)))?;
     for (label, run) in [("with artificial limits", &r.with_limits), ("without artificial limits", &r.without_limits)] {
         let double = run.double_survival.map(|d| format!(", double failures {:.1} %", 100.0 * d)).unwrap_or_default();
-        println!("{label}: single failures survived {:.1} %{double}", 100.0 * run.single_survival);
+        outln!("{label}: single failures survived {:.1} %{double}", 100.0 * run.single_survival)?;
         if let Some(e) = &run.prevention_error {
-            println!("  prevention could not be solved (physical limits used): {e}");
+            outln!("  prevention could not be solved (physical limits used): {e}")?;
         }
         let weakest: Vec<String> =
             run.weakest_joints.iter().map(|w| format!("J{} ({} failing sequences)", w.joint, w.failing_sequences)).collect();
         if !weakest.is_empty() {
-            println!("  weakest joints: {}", weakest.join(", "));
+            outln!("  weakest joints: {}", weakest.join(", "))?;
         }
     }
-    println!("{:<22} {:>10} {:>12} {:>6}", "single failure", "lock (°)", "value", "");
+    outln!("{:<22} {:>10} {:>12} {:>6}", "single failure", "lock (°)", "value", "")?;
     for sq in r.with_limits.sequences.iter().filter(|s| s.failures.len() == 1) {
         let f = &sq.failures[0];
-        println!(
+        outln!(
             "J{} {:<19} {:>10} {:>12} {:>6}",
             f.joint,
             kind(f.kind),
             num(deg(f.lock_angle)),
             num(f.value),
             if f.pass { "pass" } else { "FAIL" }
-        );
+        )?;
     }
-    println!("{} sweeps evaluated, {} reused; {seconds:.1} s", r.sweeps_evaluated, r.sweeps_reused);
+    outln!("{} sweeps evaluated, {} reused; {seconds:.1} s", r.sweeps_evaluated, r.sweeps_reused)
 }
 
 #[cfg(test)]
@@ -864,11 +924,16 @@ mod tests {
     /// Limits past ±180° read as the angles they leave out; −0 reads as 0.
     #[test]
     fn ranges_read_as_a_person_would_write_them() {
-        assert_eq!(show_range([93.0, 447.0], false), "all but (87, 93)");
-        assert_eq!(show_range([-200.0, 100.0], false), "all but (100, 160)");
-        assert_eq!(show_range([-36.0, 42.0], false), "[-36, 42]");
-        assert_eq!(show_range([-79.0, 79.0], false), "±79");
-        assert_eq!(show_range([-180.0, 180.0], true), "full");
+        let turn = [-180.0, 180.0];
+        assert_eq!(show_range([93.0, 447.0], turn, false), "all but (87, 93)");
+        assert_eq!(show_range([-200.0, 100.0], turn, false), "all but (100, 160)");
+        assert_eq!(show_range([-36.0, 42.0], turn, false), "[-36, 42]");
+        assert_eq!(show_range([-79.0, 79.0], turn, false), "±79");
+        assert_eq!(show_range([-180.0, 180.0], turn, true), "full");
+        // A joint whose physical range reaches past 180° (the Panda's J6, [-1°, 215°]) is not
+        // wrapped: [10, 215] lies inside it.
+        assert_eq!(show_range([10.0, 215.0], [-1.0, 215.0], false), "[10, 215]");
+        assert_eq!(show_range([-89.99999999999999, 3.0000000000000004], turn, false), "[-90, 3]");
         assert_eq!(num(-0.0), "0");
         assert_eq!(num(3.0000000000000004), "3");
     }

@@ -3,12 +3,26 @@
 use kinfault::error::{Error, Result};
 use std::io::Write;
 
+/// `println!` that returns a failed write (a full disk behind `>`) as an error naming stdout,
+/// where `println!` would panic.
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        writeln!(std::io::stdout(), $($arg)*).map_err($crate::output::stdout_error)
+    }};
+}
+pub(crate) use outln;
+
+/// A failed write to stdout.
+pub fn stdout_error(e: std::io::Error) -> Error {
+    Error::Write { path: "stdout".into(), source: e }
+}
+
 /// Prints a JSON value on one line to stdout.
 pub fn print_json<T: serde::Serialize>(value: &T) -> Result<()> {
     let text = serde_json::to_string(value).map_err(|e| Error::encoding("the JSON output", e))?;
     let mut out = std::io::stdout().lock();
-    writeln!(out, "{text}").ok();
-    Ok(())
+    writeln!(out, "{text}").and_then(|_| out.flush()).map_err(stdout_error)
 }
 
 /// Formats a number with 6 decimals (trailing zeros dropped), `inf` for infinity, `0` for ±0.

@@ -220,7 +220,12 @@ fn hostile_inputs_get_a_clear_error() {
         scenario("tie.toml", "step = 3.0\ntie_tolerance = -1.0\n"),
         scenario("nan.toml", "step = nan\n"),
     );
+    let study_j9 = tmp("j9.toml", "[analysis]\njoint = 9\n");
+    let study_typo = tmp("typo.toml", "sample = 1000\n");
     let cases: Vec<(Vec<&str>, Vec<&str>)> = vec![
+        (vec!["paper", "--quick", "--study", &study_j9], vec!["j9.toml", "analysis", "9"]),
+        (vec!["paper", "--quick", "--study", &study_typo], vec!["typo.toml", "sample"]),
+        (vec!["paper", "--quick", "--study", "/nonexistent/study.toml"], vec!["/nonexistent/study.toml"]),
         (vec!["sweep", "--model", &one_joint, "--joint", "1", "--samples", "1000"], vec!["last moving joint"]),
         (vec!["workspace", "--samples", "1000000000"], vec!["--samples", "GB of memory"]),
         (vec!["workspace", "--samples", "2305843009213693952"], vec!["--samples", "use fewer samples"]),
@@ -269,4 +274,16 @@ fn version_completions_and_man_page() {
     assert!(out.status.success() && String::from_utf8_lossy(&out.stdout).contains("_kinfault"));
     let out = kinfault(&["man"]);
     assert!(out.status.success() && String::from_utf8_lossy(&out.stdout).contains(".TH kinfault"));
+}
+
+/// A full disk behind stdout (`> /dev/full`) is an error that says so, never a panic.
+#[test]
+fn a_full_disk_behind_stdout_is_a_clear_error() {
+    let Ok(full) = std::fs::OpenOptions::new().write(true).open("/dev/full") else { return };
+    for args in [&["model", "show"][..], &["fk", "--q", "0,0,0,0,0,0,0", "--json"], &["completions", "bash"]] {
+        let out = Command::new(env!("CARGO_BIN_EXE_kinfault")).args(args).stdout(full.try_clone().unwrap()).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains("stdout: cannot write: the disk is full"), "{args:?}: {err}");
+    }
 }

@@ -160,21 +160,77 @@ fn send_sigint(pid: u32) {
 }
 
 /// The whole study runs on the real redundant arms of `examples/models` (published
-/// parameters); cases whose absolute thresholds mean nothing for a 1 m arm are recorded as
-/// errors and the study goes on.
+/// parameters). Without a study file the paper's 1500 m³ is read as the same fraction of the
+/// arm's healthy W_P; with the arm's study file its own thresholds apply as written.
 #[test]
 fn paper_runs_on_the_example_arms() {
-    for arm in ["kuka-iiwa14.toml", "franka-panda.toml"] {
-        let model = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/models").join(arm);
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    for (arm, volume) in [("kuka-iiwa14", 1.0), ("franka-panda", 0.75)] {
+        let model = root.join("examples/models").join(format!("{arm}.toml"));
         let dir = std::env::temp_dir().join(format!("kinfault-arm-{}-{arm}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         let out = tiny_study("3000").args(["--json", "--model"]).arg(&model).arg("--out").arg(&dir).output().unwrap();
         assert!(out.status.success(), "{arm}: {}", String::from_utf8_lossy(&out.stderr));
         let r: Value = serde_json::from_slice(&out.stdout).unwrap();
         assert_eq!(r["model"]["dof"], 7, "{arm}");
-        assert!(num(&r["normal"]["reachable_volume_m3"]) > 0.5, "{arm}: a 1 m arm reaches more than 0.5 m³");
+        let wp = num(&r["normal"]["reachable_volume_m3"]);
+        assert!(wp > 0.5, "{arm}: a 1 m arm reaches more than 0.5 m³");
         assert!(r["normal"]["degenerate"].is_null());
         assert!(dir.join("report.html").exists());
+        let scaling = &r["settings"]["volume_scaling"];
+        assert_eq!(scaling["reference_model"], "ssrms-5m");
+        let factor = num(&scaling["factor"]);
+        assert!((factor - wp / num(&scaling["reference_volume_m3"])).abs() < 1e-12 * factor);
+        let scaled: f64 = r["limit_cases"][1]["criterion"].as_str().unwrap().strip_prefix("volume:").unwrap().parse().unwrap();
+        assert!((scaled / (1500.0 * factor) - 1.0).abs() < 1e-3, "{arm}: volume:{scaled} for a factor {factor}");
+        assert!(r["paper"].is_null(), "the paper's figures belong to its arm");
+
+        // The arm's own study file names the model and its thresholds.
+        let study = root.join("examples/studies").join(format!("{arm}.toml"));
+        let out = tiny_study("3000").args(["--json", "--study"]).arg(&study).arg("--out").arg(&dir).output().unwrap();
+        assert!(out.status.success(), "{arm}: {}", String::from_utf8_lossy(&out.stderr));
+        let s: Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(s["model"]["name"], r["model"]["name"]);
+        assert!(s["settings"]["volume_scaling"].is_null());
+        assert!(s["settings"]["study_file"].as_str().unwrap().ends_with(&format!("{arm}.toml")));
+        assert_eq!(s["limit_cases"][1]["criterion"], format!("volume:{volume}"));
+        assert_eq!(s["normal"], r["normal"], "the same arm, N and seed: the same healthy figures");
         std::fs::remove_dir_all(&dir).ok();
+    }
+}
+
+/// The built-in study and `examples/studies/paper.toml` are the same study: the same
+/// results bit for bit but for the timings and the recorded file name.
+#[test]
+fn the_paper_study_file_is_the_default() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let run = |study: Option<&std::path::Path>| {
+        let dir = std::env::temp_dir().join(format!("kinfault-study-{}-{}", std::process::id(), study.is_some()));
+        let mut c = tiny_study("2000");
+        if let Some(s) = study {
+            c.arg("--study").arg(s);
+        }
+        let out = c.args(["--json", "--out"]).arg(&dir).output().unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        std::fs::remove_dir_all(&dir).ok();
+        let mut v: Value = serde_json::from_slice(&out.stdout).unwrap();
+        strip_times(&mut v);
+        v["settings"]["study_file"] = Value::Null;
+        v
+    };
+    let builtin = run(None);
+    assert!(builtin["paper"].is_object());
+    assert_eq!(builtin, run(Some(&root.join("examples/studies/paper.toml"))));
+}
+
+/// Removes every `seconds`/`total_seconds` field (wall times differ between runs).
+fn strip_times(v: &mut Value) {
+    match v {
+        Value::Object(m) => {
+            m.retain(|k, _| !k.ends_with("seconds"));
+            m.values_mut().for_each(strip_times);
+        }
+        Value::Array(a) => a.iter_mut().for_each(strip_times),
+        _ => {}
     }
 }

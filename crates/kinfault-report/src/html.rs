@@ -739,7 +739,7 @@ fn coping_figure(r: &PaperResults) -> String {
         facts.push(("events", c.events.len().to_string()));
     }
     facts.push(("Δq", deg(r.settings.ckpi_step.to_degrees())));
-    facts.push(("free-swinging stop", deg(r.settings.free_swing_stop.to_degrees())));
+    facts.push(("free-swinging stop", opt(r.settings.free_swing_stop.map(f64::to_degrees), deg)));
     facts.push(("time", seconds(o.seconds)));
     let body = outcome_body(o, |c| coping_body(r, c));
     figure_section(9, "Coping with a J2 lock, then a J6 free-swinging failure", &facts, &body)
@@ -991,7 +991,7 @@ fn settings_section(r: &PaperResults) -> String {
         ("condition-number cap", num(s.condition_cap)),
         ("τ_F (full orientation)", num(s.tau_full)),
         ("τ_P (partial orientation)", num(s.tau_partial)),
-        ("free-swinging stop", deg(s.free_swing_stop.to_degrees())),
+        ("free-swinging stop", opt(s.free_swing_stop.map(f64::to_degrees), deg)),
         ("quick settings", yes_no(s.quick).to_string()),
         ("threads", s.threads.to_string()),
         ("kinfault version", s.kinfault_version.to_string()),

@@ -175,7 +175,15 @@ pub struct Ckpi {
     pub ci: Vec<f64>,
     /// m·CI_j.
     pub normalized: Vec<f64>,
+    /// m·CI_j / 120: CI_j on the scale of the paper's m = 120 angles (Δq = 3° over a turn),
+    /// which a constant threshold `ckpi:X` is compared with. Equal to CI_j when m = 120.
+    pub paper_scale: Vec<f64>,
 }
+
+/// The paper's number of lock angles per sweep (Δq = 3° over one turn). Σ_j CI_j = 1, so a
+/// raw CKPI threshold only means something at the m it was set for: `ckpi:X` is read as
+/// m·CI_j ≥ 120·X, which is the paper's CI_j ≥ X at its own m and the same demand at any other.
+pub const PAPER_ANGLES: f64 = 120.0;
 
 /// Relative spread below which a sub-index counts as constant over a sweep.
 pub const CONSTANT_TOLERANCE: f64 = 1e-12;
@@ -225,5 +233,7 @@ pub fn ckpi(x: &[[f64; 6]], transform: CostTransform) -> Ckpi {
     let ci: Vec<f64> =
         if total > 0.0 { proportions.iter().map(|p| (0..6).map(|h| weights[h] * p[h]).sum()).collect() } else { vec![1.0 / m as f64; m] };
     let normalized = ci.iter().map(|c| c * m as f64).collect();
-    Ckpi { entropy, difference, weights, proportions, ci, normalized }
+    // m/120 is exactly 1 at the paper's m: its CI_j pass through bit for bit.
+    let paper_scale = ci.iter().map(|c| c * (m as f64 / PAPER_ANGLES)).collect();
+    Ckpi { entropy, difference, weights, proportions, ci, normalized, paper_scale }
 }

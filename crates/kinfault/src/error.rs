@@ -19,7 +19,7 @@ pub enum Error {
         source: std::io::Error,
     },
     /// A file could not be written.
-    #[error("{}: cannot write: {source}", path.display())]
+    #[error("{}: cannot write: {}", path.display(), write_failure(source))]
     Write {
         /// The file or folder.
         path: PathBuf,
@@ -73,6 +73,16 @@ pub enum Error {
     Cancelled,
 }
 
+/// What the operating system said of a failed write, with a full disk said in words.
+fn write_failure(e: &std::io::Error) -> String {
+    // ENOSPC and EDQUOT: the same advice.
+    if e.kind() == std::io::ErrorKind::StorageFull || matches!(e.raw_os_error(), Some(28 | 122)) {
+        format!("the disk is full ({e}); free some space or choose another folder")
+    } else {
+        e.to_string()
+    }
+}
+
 impl Error {
     /// Shorthand for [`Error::Invalid`].
     pub fn invalid(context: impl Into<String>, field: impl Into<String>, value: impl std::fmt::Display, reason: impl Into<String>) -> Self {
@@ -102,5 +112,19 @@ impl Error {
     /// Shorthand for [`Error::Encoding`] of a JSON document.
     pub fn encoding(what: &str, e: serde_json::Error) -> Self {
         Error::Encoding { what: what.to_string(), message: e.to_string() }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_full_disk_is_named_as_such() {
+        let full = Error::Write { path: "out/report.html".into(), source: std::io::Error::from_raw_os_error(28) };
+        let m = full.to_string();
+        assert!(m.starts_with("out/report.html: cannot write: the disk is full"), "{m}");
+        let denied = Error::Write { path: "out".into(), source: std::io::Error::from_raw_os_error(13) };
+        assert!(!denied.to_string().contains("disk is full"));
     }
 }

@@ -96,12 +96,13 @@ pub fn admissible_runs(ok: &[bool], wrap: bool) -> Vec<(usize, usize)> {
     runs
 }
 
-/// The angle interval of a run (unwrapped past the end for a circular run).
-fn run_interval(angles: &[f64], run: (usize, usize), step: f64) -> [f64; 2] {
+/// The angle interval of a run (unwrapped past the end for a circular run: one turn on, since
+/// a grid of multiples of Δq need not close the turn in whole steps).
+fn run_interval(angles: &[f64], run: (usize, usize)) -> [f64; 2] {
     let m = angles.len();
     let (s, len) = run;
     let end = s + len - 1;
-    let last = if end < m { angles[end] } else { angles[end - m] + (m as f64) * step };
+    let last = if end < m { angles[end] } else { angles[end - m] + TAU };
     [angles[s], last]
 }
 
@@ -156,7 +157,7 @@ pub fn artificial_limits(model: &Model, task: &Task, prevention: &PreventionSett
             let values = sw.values(criterion, settings.transform);
             let ok: Vec<bool> = values.iter().map(|&v| criterion.satisfied(v, threshold)).collect();
             let runs: Vec<[f64; 2]> =
-                admissible_runs(&ok, joint.limits.is_one_turn()).into_iter().map(|r| run_interval(&sw.angles, r, settings.step)).collect();
+                admissible_runs(&ok, joint.limits.is_one_turn()).into_iter().map(|r| run_interval(&sw.angles, r)).collect();
             let full_range = ok.iter().all(|&b| b);
             let chosen = if full_range {
                 joint.limits
@@ -227,4 +228,22 @@ pub fn artificial_limits(model: &Model, task: &Task, prevention: &PreventionSett
         max_passes,
         text.join("; ")
     )))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_circular_run_ends_one_turn_on_even_when_the_grid_does_not_close_it() {
+        // Δq = 7° over one turn: −175°…175°, 51 angles, a 10° step across ±180°.
+        let angles: Vec<f64> = (-25..=25).map(|k| (7.0 * k as f64).to_radians()).collect();
+        let ok: Vec<bool> = (0..51).map(|j| !(3..49).contains(&j)).collect();
+        let runs = admissible_runs(&ok, true);
+        assert_eq!(runs, vec![(49, 5)]);
+        let [lo, hi] = run_interval(&angles, runs[0]);
+        assert!((lo.to_degrees() - 168.0).abs() < 1e-9);
+        // −161° one turn on, not 49·7° + 5·7° past the start.
+        assert!((hi.to_degrees() - 199.0).abs() < 1e-9, "{}", hi.to_degrees());
+    }
 }

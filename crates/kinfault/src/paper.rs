@@ -15,10 +15,13 @@ use crate::model::{JointNumber, Model, ModelSummary};
 use crate::planning::{tolerance_map, ToleranceMap};
 use crate::settings::{Mode, PreventionSettings, Settings, Task, DEFAULT_CKPI_STEP_DEG, DEFAULT_STEP_DEG};
 use crate::strategy::{cope, CopingReport, FailureEvent, Scenario};
-use crate::units::{deg, deg_vec, SCHEMA_VERSION};
+use crate::units::{deg, deg_opt, deg_vec, SCHEMA_VERSION};
 use crate::workspace::WorkspaceResult;
 use serde::Serialize;
 use std::time::Instant;
+pub use study::{LockAt, Study, StudyEvent, StudySettings};
+
+pub mod study;
 
 /// Settings of the study. Angles in radians.
 #[derive(Clone, Debug)]
@@ -30,10 +33,17 @@ pub struct PaperOptions {
     pub ckpi_step: f64,
     /// ν and K_max of the artificial limits.
     pub prevention: PreventionSettings,
-    /// Where the free-swinging joint of the scenario stopped (the paper does not say).
-    pub free_swing_stop: f64,
     /// Depth of the failure-tolerance map of the scenario's criterion (0: no map).
     pub tolerance_depth: usize,
+    /// The cases, the scenario and the analysis joint (the paper's by default).
+    pub study: Study,
+    /// On an arm other than the paper's, read every absolute volume threshold of the study
+    /// as the same fraction of this arm's healthy W_P as it is of the paper arm's (the
+    /// default: the paper's 1500 m³ means nothing for a 1 m arm). Off for a study file, whose
+    /// thresholds are meant for its arm.
+    pub scale_volumes: bool,
+    /// Recorded only: the study file, if one was read.
+    pub study_file: Option<String>,
     /// Recorded only: whether these are the `--quick` settings.
     pub quick: bool,
 }
@@ -45,8 +55,10 @@ impl Default for PaperOptions {
             settings: Settings { step: DEFAULT_STEP_DEG.to_radians(), ..Default::default() },
             ckpi_step: DEFAULT_CKPI_STEP_DEG.to_radians(),
             prevention: PreventionSettings::default(),
-            free_swing_stop: 30f64.to_radians(),
             tolerance_depth: 2,
+            study: Study::paper(),
+            scale_volumes: true,
+            study_file: None,
             quick: false,
         }
     }
@@ -56,13 +68,17 @@ impl PaperOptions {
     /// The same pipeline at small settings (N = 20,000, Δq = 5°, CKPI Δq = 3°). Limits move in
     /// steps of Δq, so ν = Δq: a smaller ν could only be met by a limit that does not move.
     pub fn quick() -> Self {
+        PaperOptions::default().quickened()
+    }
+
+    /// These options at the `--quick` settings (N, Δq and ν as [`PaperOptions::quick`]).
+    pub fn quickened(self) -> Self {
         let step = 5f64.to_radians();
-        let d = PaperOptions::default();
         PaperOptions {
-            settings: Settings { samples: 20_000, step, ..d.settings },
-            prevention: PreventionSettings { tolerance: step, ..d.prevention },
+            settings: Settings { samples: 20_000, step, ..self.settings },
+            prevention: PreventionSettings { tolerance: step, ..self.prevention },
             quick: true,
-            ..d
+            ..self
         }
     }
 
@@ -81,17 +97,9 @@ impl PaperOptions {
     }
 }
 
-/// The four volume cases and the CKPI case of §IV, in figure order.
-pub const LIMIT_CASES: [(u32, &str, Mode); 5] = [
-    (4, "volume-ratio:0.4", Mode::Release),
-    (5, "volume:1500", Mode::Release),
-    (6, "volume-ratio:0.4", Mode::Maintain),
-    (7, "volume:1500", Mode::Maintain),
-    (8, "ckpi:0.006", Mode::Release),
-];
-
-/// The task of the coping scenario and of the map (§IV.B).
-const SCENARIO_CRITERION: &str = "ckpi:0.006";
+/// The figure number of a study's first limits case (the paper's Fig. 4); the coping
+/// scenario is Fig. 9 and the lock-angle analysis Fig. 10 whatever the number of cases.
+pub const FIRST_LIMITS_FIGURE: u32 = 4;
 
 /// What the paper reports for its arm (docs/MODELS.md §4.2, docs/REPRODUCTION.md), in degrees per joint.
 pub fn paper_limits(figure: u32) -> Option<[[f64; 2]; 7]> {
@@ -196,15 +204,34 @@ pub struct RunRecord {
     pub tau_full: f64,
     /// τ_P.
     pub tau_partial: f64,
-    /// The scenario's free-swing stop angle.
-    #[serde(rename = "free_swing_stop_deg", serialize_with = "deg")]
-    pub free_swing_stop: f64,
+    /// The scenario's free-swing stop angle (its first free-swinging event).
+    #[serde(rename = "free_swing_stop_deg", serialize_with = "deg_opt")]
+    pub free_swing_stop: Option<f64>,
+    /// The study file, if one was read (otherwise the paper's study ran).
+    pub study_file: Option<String>,
+    /// How absolute volume thresholds were scaled to this arm, if they were.
+    pub volume_scaling: Option<VolumeScaling>,
     /// Whether these are the `--quick` settings.
     pub quick: bool,
     /// Worker threads.
     pub threads: usize,
     /// The library's version.
     pub kinfault_version: &'static str,
+}
+
+/// The paper's absolute volume thresholds read on another arm: as the same fraction of its
+/// healthy W_P as they are of the paper arm's.
+#[derive(Clone, Debug, Serialize)]
+pub struct VolumeScaling {
+    /// The arm the thresholds were written for.
+    pub reference_model: String,
+    /// Its healthy W_P at the run's N and seed, m³.
+    pub reference_volume_m3: f64,
+    /// This arm's healthy W_P, m³.
+    pub volume_m3: f64,
+    /// volume_m3 / reference_volume_m3: every absolute volume threshold was multiplied by it
+    /// (and rounded to 4 significant digits).
+    pub factor: f64,
 }
 
 /// One artificial-limits case of §IV.
@@ -277,9 +304,38 @@ pub struct PaperResults {
     pub total_seconds: f64,
 }
 
+/// The arm the paper's study was written for.
+const PAPER_ARM: &str = "ssrms-5m";
+
 /// Is this the paper's arm? Its reference figures are shown only then.
 fn is_paper_arm(model: &Model) -> bool {
-    model.name == "ssrms-5m" && model.dof() == 7
+    model.name == PAPER_ARM && model.dof() == 7
+}
+
+/// `study` with its absolute volumes read on `model` when `o` asks for it: the factor is the
+/// ratio of the healthy W_P of `model` (`normal`) to the paper arm's at the same settings.
+fn scale_for(model: &Model, normal: &WorkspaceResult, o: &PaperOptions) -> Result<(Study, Option<VolumeScaling>)> {
+    if !o.scale_volumes || is_paper_arm(model) || !o.study.has_absolute_volumes() {
+        return Ok((o.study.clone(), None));
+    }
+    let paper_arm = crate::model::preset(PAPER_ARM)?;
+    let volume = Criterion::parse("volume")?;
+    let reference = o.settings.in_phase("normal arm").evaluate(&paper_arm, &paper_arm.physical_limits(), &volume);
+    if normal.reachable_volume_m3.is_nan() || normal.reachable_volume_m3 <= 0.0 {
+        return Err(Error::Unreachable(format!(
+            "the study's absolute volume thresholds are read as fractions of the healthy W_P, and {} has none{}",
+            model.name,
+            normal.degenerate.as_deref().map(|d| format!(" ({d})")).unwrap_or_default()
+        )));
+    }
+    let factor = normal.reachable_volume_m3 / reference.reachable_volume_m3;
+    let scaling = VolumeScaling {
+        reference_model: PAPER_ARM.into(),
+        reference_volume_m3: reference.reachable_volume_m3,
+        volume_m3: normal.reachable_volume_m3,
+        factor,
+    };
+    Ok((o.study.scaled_volumes(factor), Some(scaling)))
 }
 
 /// Runs the whole study on `model`; progress goes to `o.settings.progress`, one phase per
@@ -295,68 +351,67 @@ pub fn run(model: &Model, o: &PaperOptions) -> Result<PaperResults> {
             format!("the study needs a redundant arm (at least 7 moving joints); this one has {}", model.dof()),
         ));
     }
-    // Phases share the settings' cache: Fig. 8's sweeps serve the coping scenario, Fig. 10 and
-    // the map's first level.
+    o.study.check_against(model, o.study_file.as_deref().unwrap_or("study"))?;
+    // The paper's figures are shown beside ours only for its study on its arm.
+    let paper_study = is_paper_arm(model) && Study { model: None, ..o.study.clone() } == Study::paper();
+    // Phases share the settings' cache: the CKPI case's sweeps serve the coping scenario,
+    // the lock-angle analysis and the map's first level.
     let volume = &o.settings;
     let ckpi = volume.with_step(o.ckpi_step);
     volume.in_phase("normal arm").progress.step("all indices");
     let normal = volume.evaluate(model, &model.physical_limits(), &Criterion::CKPI);
+    let (study, volume_scaling) = scale_for(model, &normal, o)?;
+    // A case judged by the CKPI sweeps at the CKPI's Δq, any other at the volume cases'.
+    let settings_for = |task: &Task| if task.criterion.measure == Measure::Ckpi { &ckpi } else { volume };
 
     let mut limit_cases = Vec::new();
-    for (figure, spec, mode) in LIMIT_CASES {
-        let task = Task::new(Criterion::parse(spec)?, mode);
-        let base = if task.criterion.measure == Measure::Ckpi { &ckpi } else { volume };
-        let settings = base.in_phase(&format!("Fig. {figure}: {spec}, {mode}"));
+    for (k, task) in study.limit_cases.iter().enumerate() {
+        let figure = FIRST_LIMITS_FIGURE + k as u32;
+        let settings = settings_for(task).in_phase(&format!("Fig. {figure}: {}, {}", task.criterion, task.mode));
         let start = Instant::now();
-        let r = artificial_limits(model, &task, &o.prevention, &settings);
+        let r = artificial_limits(model, task, &o.prevention, &settings);
         volume.cancel.check()?;
-        let paper_limits_deg = paper_limits(figure).filter(|_| is_paper_arm(model)).map(|p| p.to_vec());
+        let paper_limits_deg = paper_limits(figure).filter(|_| paper_study).map(|p| p.to_vec());
         limit_cases.push(LimitsCase {
             figure,
-            criterion: spec.to_string(),
-            mode,
+            criterion: task.criterion.to_string(),
+            mode: task.mode,
             step: settings.step,
             paper_limits_deg,
             outcome: Outcome::from(r, start),
         });
     }
 
-    // The coping scenario (§IV.B): J2 locks at its worst angle inside the CKPI limits, then J6
-    // fails free-swinging.
+    // The coping scenario (§IV.B; the paper's: J2 locks at its worst angle inside the CKPI
+    // limits, then J6 fails free-swinging).
     let start = Instant::now();
+    let scenario_settings = settings_for(&study.scenario);
     let coping = (|| {
-        let case = limit_cases.iter().find(|c| c.figure == 8).and_then(|c| c.outcome.ok()).ok_or_else(|| {
-            Error::Unreachable("the coping scenario needs the artificial limits of the CKPI case, which could not be solved".into())
-        })?;
-        let task = Task::new(Criterion::parse(SCENARIO_CRITERION)?, Mode::Release);
-        let j2 = case.joints.iter().find(|j| j.joint == JointNumber(2)).expect("the CKPI case sweeps J2");
-        let worst = task.criterion.worst_inside(&j2.angles, &j2.values, j2.limits).expect("J2's limits hold a lock angle");
+        let events = study.events.iter().map(|e| scenario_event(&study, &limit_cases, e)).collect::<Result<Vec<_>>>()?;
         let scenario = Scenario {
-            task,
+            task: study.scenario,
             prevention: o.prevention,
-            step: o.ckpi_step,
-            tie_tolerance: ckpi.tie_tolerance,
-            events: vec![
-                FailureEvent::Locked { joint: JointNumber(2), angle: j2.angles[worst] },
-                FailureEvent::FreeSwinging { joint: JointNumber(6), stop: o.free_swing_stop },
-            ],
+            step: scenario_settings.step,
+            tie_tolerance: scenario_settings.tie_tolerance,
+            events,
         };
-        cope(model, &scenario, &ckpi.in_phase("Fig. 9: coping scenario"))
+        cope(model, &scenario, &scenario_settings.in_phase("Fig. 9: coping scenario"))
     })();
     volume.cancel.check()?;
     let coping = Outcome::from(coping, start);
 
-    // Fig. 10: every sub-index and the CKPI against J4's lock angle, the others at their
-    // physical limits (the cache serves Fig. 8's sweep of J4).
+    // Fig. 10: every sub-index and the CKPI against one joint's lock angle (the paper's J4),
+    // the others at their physical limits (the cache serves the CKPI case's sweep).
     let start = Instant::now();
-    ckpi.in_phase("Fig. 10: J4 lock analysis").progress.step("sweep");
+    let joint = study.analysis_joint;
+    ckpi.in_phase(&format!("Fig. 10: J{joint} lock analysis")).progress.step("sweep");
     let analysis = (|| {
-        let sw = ckpi.sweep(model, &model.physical_limits(), JointNumber(4), &Criterion::CKPI)?;
+        let sw = ckpi.sweep(model, &model.physical_limits(), joint, &Criterion::CKPI)?;
         let c = sw.ckpi(ckpi.transform);
         let peak = c.ci.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         let peak_angles = sw.angles.iter().zip(&c.ci).filter(|(_, v)| **v >= peak * (1.0 - 1e-9)).map(|(a, _)| *a).collect();
         Ok(LockAnalysis {
-            joint: JointNumber(4),
+            joint,
             angles: sw.angles.clone(),
             names: CKPI_SUB_INDICES.iter().map(|s| s.field()).collect(),
             symbols: CKPI_SUB_INDICES.iter().map(|s| s.symbol()).collect(),
@@ -374,9 +429,8 @@ pub fn run(model: &Model, o: &PaperOptions) -> Result<PaperResults> {
     // Beyond the paper: every single and double failure under the scenario's criterion.
     let tolerance = if o.tolerance_depth > 0 {
         let start = Instant::now();
-        let map = Criterion::parse(SCENARIO_CRITERION).and_then(|c| {
-            tolerance_map(model, &Task::new(c, Mode::Release), &o.prevention, o.tolerance_depth, &ckpi.in_phase("failure-tolerance map"))
-        });
+        let map =
+            tolerance_map(model, &study.scenario, &o.prevention, o.tolerance_depth, &scenario_settings.in_phase("failure-tolerance map"));
         volume.cancel.check()?;
         Some(Outcome::from(map, start))
     } else {
@@ -397,7 +451,12 @@ pub fn run(model: &Model, o: &PaperOptions) -> Result<PaperResults> {
             condition_cap: volume.eval.condition_cap,
             tau_full: volume.eval.tau_full,
             tau_partial: volume.eval.tau_partial,
-            free_swing_stop: o.free_swing_stop,
+            free_swing_stop: study.events.iter().find_map(|e| match e {
+                StudyEvent::FreeSwinging { stop, .. } => Some(*stop),
+                StudyEvent::Locked { .. } => None,
+            }),
+            study_file: o.study_file.clone(),
+            volume_scaling,
             quick: o.quick,
             threads: rayon::current_num_threads(),
             kinfault_version: env!("CARGO_PKG_VERSION"),
@@ -408,7 +467,40 @@ pub fn run(model: &Model, o: &PaperOptions) -> Result<PaperResults> {
         coping,
         lock_analysis,
         tolerance,
-        paper: is_paper_arm(model).then_some(PAPER_COPING),
+        paper: paper_study.then_some(PAPER_COPING),
         total_seconds: t0.elapsed().as_secs_f64(),
+    })
+}
+
+/// A study event as the coping strategy takes it: a `worst` lock angle is the worst angle, for
+/// the scenario's criterion, inside the artificial limits of the study's case with the
+/// scenario's task (the paper's J2 at −15°).
+fn scenario_event(study: &Study, cases: &[LimitsCase], e: &StudyEvent) -> Result<FailureEvent> {
+    Ok(match *e {
+        StudyEvent::Locked { joint, at: LockAt::Angle(angle) } => FailureEvent::Locked { joint, angle },
+        StudyEvent::FreeSwinging { joint, stop } => FailureEvent::FreeSwinging { joint, stop },
+        StudyEvent::Locked { joint, at: LockAt::Worst } => {
+            let task = &study.scenario;
+            let case = study.scenario_case().map(|k| &cases[k]).ok_or_else(|| {
+                Error::Unreachable(format!(
+                    "J{joint} locks at its `worst` angle inside the artificial limits of the study's case {}, {}, and the study has no such [[limits]] case",
+                    task.criterion, task.mode
+                ))
+            })?;
+            let limits = case.outcome.ok().ok_or_else(|| {
+                Error::Unreachable(format!(
+                    "J{joint} locks at its `worst` angle inside the artificial limits of Fig. {} ({}, {}), which could not be solved",
+                    case.figure, task.criterion, task.mode
+                ))
+            })?;
+            let j = limits.joints.iter().find(|j| j.joint == joint).ok_or_else(|| {
+                Error::Unreachable(format!("J{joint} has no sweep in Fig. {} (it is locked or not a joint of the arm)", case.figure))
+            })?;
+            let worst = task
+                .criterion
+                .worst_inside(&j.angles, &j.values, j.limits)
+                .ok_or_else(|| Error::Unreachable(format!("J{joint}'s artificial limits in Fig. {} hold no lock angle", case.figure)))?;
+            FailureEvent::Locked { joint, angle: j.angles[worst] }
+        }
     })
 }

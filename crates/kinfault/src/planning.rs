@@ -29,7 +29,8 @@ pub struct Condition {
     /// Lock angle, radians.
     #[serde(rename = "angle_deg", serialize_with = "deg")]
     pub angle: f64,
-    /// CI_j within the joint's sweep.
+    /// CI_j within the joint's sweep, on the paper's scale m·CI_j/120 (what `ckpi:X`
+    /// compares with; CI_j itself when m = 120).
     pub ckpi: f64,
     /// m·CI_j.
     pub normalized_ckpi: f64,
@@ -56,7 +57,8 @@ pub struct ThresholdResult {
     /// The requirements' thresholds in the units of their values (ratios resolved against the
     /// healthy arm).
     pub thresholds: Vec<f64>,
-    /// The derived threshold: the minimum CKPI over the qualifying conditions…
+    /// The derived threshold: the minimum CKPI over the qualifying conditions, on the paper's
+    /// scale (the X of `ckpi:X`)…
     pub ckpi_threshold: f64,
     /// …and its m·CI_j.
     pub normalized_threshold: f64,
@@ -105,7 +107,7 @@ pub fn derive_ckpi_threshold(model: &Model, requirements: &[Criterion], settings
     for joint in &model.joints {
         settings.progress.step(&format!("J{}", joint.number));
         let sw = settings.sweep(model, &physical, joint.number, &ckpi)?;
-        let c = sw.values(&ckpi, settings.transform);
+        let c = sw.ckpi(settings.transform);
         let req: Vec<Vec<f64>> = requirements.iter().map(|r| sw.values(r, settings.transform)).collect();
         let m = sw.angles.len();
         per_sweep.push(SweepSize { joint: joint.number, angles: m });
@@ -113,8 +115,8 @@ pub fn derive_ckpi_threshold(model: &Model, requirements: &[Criterion], settings
             table.push(Condition {
                 joint: joint.number,
                 angle: sw.angles[j],
-                ckpi: c[j],
-                normalized_ckpi: c[j] * m as f64,
+                ckpi: c.paper_scale[j],
+                normalized_ckpi: c.normalized[j],
                 values: req.iter().map(|r| r[j]).collect(),
             });
         }

@@ -39,6 +39,16 @@ const BASE_BYTES: f64 = 64e6;
 pub const DEFAULT_STEP_DEG: f64 = 1.0;
 /// The paper's Δq of the CKPI (m = 120 lock angles over a full turn), degrees.
 pub const DEFAULT_CKPI_STEP_DEG: f64 = 3.0;
+/// The default Δq of a sweep judged by `criterion`, degrees: the paper's 3° when it computes
+/// the CKPI (m = 120 angles a turn), its 1° for volume and single sub-index criteria.
+pub fn default_step_deg(criterion: &Criterion) -> f64 {
+    if criterion.measure == Measure::Ckpi {
+        DEFAULT_CKPI_STEP_DEG
+    } else {
+        DEFAULT_STEP_DEG
+    }
+}
+
 /// The paper's ν, degrees.
 pub const DEFAULT_TOLERANCE_DEG: f64 = 1.0;
 /// K_max.

@@ -31,6 +31,51 @@ fn sweep_angles_cover_one_turn_once() {
     }
 }
 
+/// Degrees of a sweep's angles, rounded to 1e-9°.
+fn grid_deg(range: JointRange, step_deg: f64) -> Vec<f64> {
+    sweep_angles(range, step_deg.to_radians()).iter().map(|a| (a.to_degrees() * 1e9).round() / 1e9).collect()
+}
+
+#[test]
+fn sweep_grids_are_the_multiples_of_the_step_inside_the_range() {
+    // A URDF limit of ±2.9667 rad (±169.98°): round angles, 0 among them, no endpoint.
+    let urdf = JointRange { min: -2.9667, max: 2.9667 };
+    let g = grid_deg(urdf, 3.0);
+    assert_eq!(g.len(), 113);
+    assert_eq!((g[0], g[112]), (-168.0, 168.0));
+    assert!(g.contains(&0.0) && g.iter().all(|a| (a / 3.0 - (a / 3.0).round()).abs() < 1e-9), "{g:?}");
+    assert!(g.windows(2).all(|w| (w[1] - w[0] - 3.0).abs() < 1e-9));
+    // A range that starts on the grid keeps q_min + j·Δq, and stops at the last multiple.
+    assert_eq!(grid_deg(JointRange::from_degrees(0.0, 100.0), 3.0).last(), Some(&99.0));
+    assert_eq!(grid_deg(JointRange::from_degrees(-101.0, 101.0), 3.0)[..2], [-99.0, -96.0]);
+    // A range holding no multiple is swept at its ends; a single angle once.
+    assert_eq!(grid_deg(JointRange::from_degrees(0.2, 0.8), 1.0), vec![0.2, 0.8]);
+    assert_eq!(grid_deg(JointRange::from_degrees(0.5, 0.5), 1.0), vec![0.5]);
+    // One turn: the end that repeats the start is dropped only when both are on the grid.
+    let turn = JointRange::from_degrees(-180.0, 180.0);
+    assert_eq!(grid_deg(turn, 7.5).len(), 48);
+    let g7 = grid_deg(turn, 7.0);
+    assert_eq!((g7.len(), g7[0], g7[50]), (51, -175.0, 175.0));
+}
+
+#[test]
+fn a_constant_ckpi_threshold_reads_on_the_papers_scale_at_any_step() {
+    use kinfault::ckpi::{ckpi, CostTransform, PAPER_ANGLES};
+    let table = |m: usize| (0..m).map(|j| [1.0 + j as f64, 2.0, 0.5 + (j % 7) as f64, 1.0, 3.0, 1.0 + (j % 3) as f64]).collect::<Vec<_>>();
+    // At the paper's m = 120 the value a `ckpi:X` is compared with is CI_j itself, bit for bit…
+    let c = ckpi(&table(120), CostTransform::Reciprocal);
+    assert_eq!(c.paper_scale, c.ci);
+    // …and at any other m it is m·CI_j/120, whose mean is 1/120 whatever m is.
+    for m in [40, 360] {
+        let c = ckpi(&table(m), CostTransform::Reciprocal);
+        for j in 0..m {
+            assert!((c.paper_scale[j] - c.normalized[j] / PAPER_ANGLES).abs() < 1e-15);
+        }
+        let mean = c.paper_scale.iter().sum::<f64>() / m as f64;
+        assert!((mean - 1.0 / PAPER_ANGLES).abs() < 1e-12, "m = {m}: mean {mean}");
+    }
+}
+
 #[test]
 fn sweep_follows_the_locked_elbow_thin_shell() {
     let m = example("spherical-6r.toml");

@@ -1,5 +1,5 @@
 //! Locked-joint sweeps (paper eqs. 25 and 29, docs/DEFINITIONS.md §10): lock joint c at
-//! `q_c,j = q_min + j·Δq` across its range and evaluate the degraded arm at every angle on the
+//! the multiples of Δq across its range and evaluate the degraded arm at every angle on the
 //! same joint samples (common random numbers).
 //!
 //! A range of exactly one turn yields `360°/Δq` distinct angles (the end that repeats the
@@ -31,23 +31,34 @@ use std::collections::HashMap;
 use std::f64::consts::TAU;
 use std::sync::{Arc, Mutex};
 
-/// The lock angles of a sweep over `range` at `step` (radians).
+/// The lock angles of a sweep over `range` at `step` (radians): the multiples of Δq inside the
+/// range, so that 0 is on the grid whenever the range holds it and a URDF limit of ±2.9667 rad
+/// gives round angles. A range that starts on a multiple is swept as `q_min + j·Δq` (the
+/// paper's eqs. 25 and 29, bit for bit). A range holding no multiple is swept at its two ends;
+/// a range of exactly one turn drops its last angle when it repeats the first.
 pub fn sweep_angles(range: JointRange, step: f64) -> Vec<f64> {
-    let width = range.width();
-    let m = (width / step - 1e-9).ceil().max(0.0) as usize;
+    // Tolerances in units of Δq: a limit given in degrees is a multiple but for rounding.
+    const EPS: f64 = 1e-9;
+    let k = range.min / step;
+    let first = if (k - k.round()).abs() < EPS { range.min } else { k.ceil() * step };
+    if first > range.max + EPS * step {
+        let mut ends = vec![range.min, range.max];
+        ends.dedup_by(|a, b| (*a - *b).abs() < 1e-12);
+        return ends;
+    }
+    let n = ((range.max - first) / step + EPS).floor() as usize + 1;
     // An angle that is zero but for rounding (−π + 60·(π/60) = 4e-16) is the joint's zero
     // position: written as 0, not 2.5e-14°.
     let at = |j: usize| {
-        let a = (range.min + j as f64 * step).min(range.max);
+        let a = (first + j as f64 * step).min(range.max);
         if a.abs() < 1e-12 {
             0.0
         } else {
             a
         }
     };
-    let mut angles: Vec<f64> = (0..=m).map(at).collect();
-    angles.dedup_by(|a, b| (*a - *b).abs() < 1e-12);
-    if range.is_one_turn() && angles.len() > 1 {
+    let mut angles: Vec<f64> = (0..n).map(at).collect();
+    if range.is_one_turn() && angles.len() > 1 && (angles[angles.len() - 1] - angles[0] - TAU).abs() < EPS * step {
         angles.pop();
     }
     angles
@@ -91,8 +102,8 @@ impl Sweep {
         ckpi(&self.sub_index_table(), transform)
     }
 
-    /// `criterion`'s value at every angle (raw CI_j for a constant CKPI threshold, m·CI_j for
-    /// a ratio).
+    /// `criterion`'s value at every angle (for the CKPI: m·CI_j for a ratio, otherwise CI_j on
+    /// the paper's scale, m·CI_j/120, see [`crate::ckpi::PAPER_ANGLES`]).
     pub fn values(&self, criterion: &Criterion, transform: CostTransform) -> Vec<f64> {
         match criterion.measure {
             Measure::Index(s) => self.results.iter().map(|r| s.value(r)).collect(),
@@ -101,7 +112,7 @@ impl Sweep {
                 if criterion.is_ratio() {
                     c.normalized
                 } else {
-                    c.ci
+                    c.paper_scale
                 }
             }
         }
