@@ -18,6 +18,10 @@ use kinfault::JointNumber;
 Joints are numbered from 1; angles are in degrees; lengths in metres."
 )]
 pub struct Cli {
+    /// No progress and no notes on stderr (warnings and errors are still printed). Progress
+    /// is drawn only on a terminal anyway, and never with --json.
+    #[arg(long, short, global = true)]
+    pub quiet: bool,
     #[command(subcommand)]
     pub command: Command,
 }

@@ -4,11 +4,12 @@ use crate::args::{
     parse_degrees, parse_limits, parse_lock, Cli, Command, CopeArgs, FkArgs, FreeswingArgs, IndicesArgs, LimitsArgs, ModelAction,
     ModelArgs, PaperArgs, SampleArgs, SweepArgs, ThresholdArgs, ToleranceArgs, WorkspaceArgs,
 };
-use crate::output::{num, print_json, Progress};
+use crate::output::{announce, note, num, print_json, Progress};
 use kinfault::ckpi::{Ckpi, CostTransform, ALL_SUB_INDICES, CKPI_SUB_INDICES};
 use kinfault::control;
 use kinfault::criterion::Criterion;
 use kinfault::error::{Error, Result};
+use kinfault::estimate;
 use kinfault::freeswing::{optimal_lock_angle, FreeSwingResult};
 use kinfault::indices::{local_indices, scale_linear_rows, LocalIndices};
 use kinfault::kinematics::{forward_kinematics, jacobian};
@@ -27,6 +28,7 @@ use std::io::BufRead;
 use std::time::Instant;
 
 pub fn run(cli: Cli) -> Result<()> {
+    crate::output::set_quiet(cli.quiet);
     match cli.command {
         Command::Paper(a) => paper_cmd(&a),
         Command::Model { action: ModelAction::Show { model, json } } => model_show(&model, json),
@@ -126,15 +128,6 @@ fn max_memory(gb: Option<f64>) -> Result<Option<u64>> {
     }
 }
 
-/// A progress sink that moves `bar` one step per report.
-fn progress_of(bar: &std::sync::Arc<Progress>) -> control::Progress {
-    let bar = bar.clone();
-    control::Progress::new(move |_, step| {
-        bar.set_message(step);
-        bar.inc();
-    })
-}
-
 /// Angles for text output: rounded to 1e-9°, so a grid angle prints as it was meant.
 fn deg(r: f64) -> f64 {
     (r.to_degrees() * 1e9).round() / 1e9
@@ -150,13 +143,18 @@ struct SweepDocument<'a> {
 fn sweep_cmd(a: &SweepArgs) -> Result<()> {
     let m = load_model(&a.model)?;
     let ranges = joint_ranges(&m, &a.limits)?;
-    let s = settings(&a.sampling, a.analysis.step, &a.analysis.cost_transform, control::Progress::default())?;
+    let bar = Progress::new(&format!("sweep of J{}", a.joint), !a.json);
+    let s = settings(&a.sampling, a.analysis.step, &a.analysis.cost_transform, bar.sink())?;
     let i = m.check_moving(a.joint, "--joint")?;
+    let angles = kinfault::sweep::sweep_angles(ranges[i], s.step);
+    announce(estimate::sweep(&m, i, &s, &Criterion::CKPI), a.json);
     let started = Instant::now();
-    let sw = s.sweep_at(&m, &ranges, a.joint, kinfault::sweep::sweep_angles(ranges[i], s.step), &Criterion::CKPI)?;
+    let sw = s.sweep_at(&m, &ranges, a.joint, angles, &Criterion::CKPI);
+    bar.finish();
+    let sw = sw?;
     let c = sw.ckpi(s.transform);
     if sw.invariance != Invariance::None {
-        eprintln!("note: J{} is invariant ({}): evaluated once for all {} angles", a.joint, sw.invariance.describe(), sw.angles.len());
+        note(format!("J{} is invariant ({}): evaluated once for all {} angles", a.joint, sw.invariance.describe(), sw.angles.len()));
     }
     if a.json {
         return print_document("sweep", &m, Some(&s), started, &SweepDocument { sweep: &sw, ckpi: &c });
@@ -206,8 +204,9 @@ fn limits_cmd(a: &LimitsArgs) -> Result<()> {
     let task = Task::new(Criterion::parse(&a.task.criterion)?, Mode::parse(&a.task.mode)?);
     let prevention =
         PreventionSettings { method: Method::parse(&a.method)?, tolerance: a.tolerance.to_radians(), max_iterations: a.max_iterations };
-    let bar = std::sync::Arc::new(Progress::new("limits", (m.dof() * a.max_iterations) as u64));
-    let s = settings(&a.sampling, a.analysis.step, &a.analysis.cost_transform, progress_of(&bar))?;
+    let bar = Progress::new("limits", !a.json);
+    let s = settings(&a.sampling, a.analysis.step, &a.analysis.cost_transform, bar.sink())?;
+    announce(estimate::limits(&m, &task, &prevention, &s), a.json);
     let started = Instant::now();
     let r = artificial_limits(&m, &task, &prevention, &s);
     bar.finish();
@@ -247,7 +246,7 @@ fn limits_cmd(a: &LimitsArgs) -> Result<()> {
         );
     }
     for j in r.joints.iter().filter(|j| j.invariance != Invariance::None) {
-        eprintln!("note: J{} is structurally invariant ({}): its sweep was evaluated at one angle", j.joint, j.invariance.describe());
+        note(format!("J{} is structurally invariant ({}): its sweep was evaluated at one angle", j.joint, j.invariance.describe()));
     }
     println!("took {:.1} s", started.elapsed().as_secs_f64());
     Ok(())
@@ -275,13 +274,14 @@ fn freeswing_cmd(a: &FreeswingArgs) -> Result<()> {
             format!("outside joint {}'s physical range {:?}", a.joint, m.joints()[i].limits.degrees()),
         ));
     }
-    let s = Settings {
-        tie_tolerance: a.tie_tolerance,
-        ..settings(&a.sampling, a.analysis.step, &a.analysis.cost_transform, control::Progress::default())?
-    };
+    let bar = Progress::new(&format!("free-swinging J{}", a.joint), !a.json);
+    let s = Settings { tie_tolerance: a.tie_tolerance, ..settings(&a.sampling, a.analysis.step, &a.analysis.cost_transform, bar.sink())? };
     s.validate()?;
+    announce(estimate::sweep(&m, i, &s, &criterion), a.json);
     let started = Instant::now();
-    let r = optimal_lock_angle(&m, &m.physical_limits(), a.joint, a.stop.to_radians(), &criterion, &s)?;
+    let r = optimal_lock_angle(&m, &m.physical_limits(), a.joint, a.stop.to_radians(), &criterion, &s);
+    bar.finish();
+    let r = r?;
     let threshold = criterion.threshold.is_some().then(|| s.threshold(&m, &m.physical_limits(), &criterion)).transpose()?;
     let pass = threshold.map(|t| criterion.satisfied(r.value, t));
     if a.json {
@@ -308,8 +308,9 @@ fn cope_cmd(a: &CopeArgs) -> Result<()> {
     let path = std::path::Path::new(&a.scenario);
     let text = std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
     let sc = Scenario::from_toml(&text, path, &m)?;
-    let bar = std::sync::Arc::new(Progress::new("cope", 100));
-    let s = settings(&a.sampling, sc.step.to_degrees(), &a.cost_transform, progress_of(&bar))?;
+    let bar = Progress::new("cope", !a.json);
+    let s = settings(&a.sampling, sc.step.to_degrees(), &a.cost_transform, bar.sink())?;
+    announce(estimate::cope(&m, &sc, &s), a.json);
     let started = Instant::now();
     let r = cope(&m, &sc, &s);
     bar.finish();
@@ -393,13 +394,13 @@ fn workspace(args: &WorkspaceArgs) -> Result<()> {
     let ranges = joint_ranges(&m, &args.limits)?;
     let s = settings(&args.sampling, kinfault::settings::DEFAULT_STEP_DEG, "reciprocal", control::Progress::default())?;
     let opts = Criterion::CKPI.eval_options(&s.eval);
-    let progress = Progress::new("workspace", 3);
+    let progress = Progress::new("workspace: every index", !args.json);
     let samples = s.joint_samples(&m);
     let started = Instant::now();
     let mut ev = Evaluator::new();
     let r = ev.evaluate(&m, &ranges, &samples, &opts);
     let elapsed = started.elapsed().as_secs_f64();
-    progress.inc();
+    progress.set_message("workspace: convergence at N/4, N/2, N");
     let conv = convergence(&m, &ranges, &samples, &opts);
     progress.finish();
     let settled = |f: fn(&ConvergencePoint) -> f64| {
@@ -645,102 +646,30 @@ fn paper_cmd(a: &PaperArgs) -> Result<()> {
     let out = OutputDir::prepare(std::path::Path::new(&a.out))?;
     let dir = out.path().to_path_buf();
     o.settings.cancel = crate::signals::cancel_token();
-    let bar = std::sync::Arc::new(Progress::new("paper", 8));
-    let phase = std::sync::Mutex::new(String::new());
-    let b = bar.clone();
-    o.settings.progress = control::Progress::new(move |p: &str, step: &str| {
-        let mut last = phase.lock().expect("progress lock");
-        if *last != p {
-            if !last.is_empty() {
-                b.inc();
-            }
-            *last = p.to_string();
-        }
-        b.set_message(&format!("{p} ({step})"));
-    });
+    // The summary's lines as each result is known; with --json, only the document at the end.
+    let show = !a.json;
+    let summary = show.then(|| PaperSummary::new(&m));
+    if show {
+        println!(
+            "{} on {}: N = {}, Δq = {}° (CKPI {}°), seed {}, {} threads",
+            if o.quick { "paper --quick" } else { "paper" },
+            m.name(),
+            o.settings.samples,
+            num(o.settings.step.to_degrees()),
+            num(o.ckpi_step.to_degrees()),
+            o.settings.seed,
+            crate::output::threads()
+        );
+    }
+    let bar = Progress::with_results("paper", show, o.phases(), summary.map(|s| move |p: &Progress, r: &dyn std::any::Any| s.line(p, r)));
+    o.settings.progress = bar.sink();
+    announce(estimate::paper(&m, &o), a.json);
     let r = paper::run(&m, &o);
     bar.finish();
     let r = r?;
     let written = kinfault_report::write_paper(&r, out)?;
     if a.json {
         return print_json(&r);
-    }
-    println!(
-        "{} on {}: N = {}, Δq = {}° (CKPI {}°), seed {}, {} threads",
-        if o.quick { "paper --quick" } else { "paper" },
-        m.name(),
-        o.settings.samples,
-        num(o.settings.step.to_degrees()),
-        num(o.ckpi_step.to_degrees()),
-        o.settings.seed,
-        r.settings.threads
-    );
-    // Columns as wide as the widest cell, so that they never run into each other.
-    let width = 2 + r
-        .limit_cases
-        .iter()
-        .flat_map(|c| {
-            let ours = c.outcome.ok().into_iter().flat_map(|res| res.joints.iter().map(|j| show_range(j.limits.degrees(), j.full_range)));
-            let paper = c.paper_limits_deg.iter().flatten().map(|&l| show_range(l, l == [-180.0, 180.0]));
-            ours.chain(paper).collect::<Vec<_>>()
-        })
-        .map(|c| c.chars().count())
-        .max()
-        .unwrap_or(10)
-        .max(10);
-    println!(
-        "{:<34} {:<10} {}",
-        "case",
-        "time (s)",
-        m.joints().iter().map(|j| format!("{:>w$}", format!("J{}", j.number), w = width)).collect::<String>()
-    );
-    for c in &r.limit_cases {
-        let label = format!("Fig. {} {} {}", c.figure, c.criterion, c.mode);
-        match c.outcome.ok() {
-            Some(res) => {
-                let cells: String =
-                    res.joints.iter().map(|j| format!("{:>w$}", show_range(j.limits.degrees(), j.full_range), w = width)).collect();
-                println!("{label:<34} {:<10.1} {cells}", c.outcome.seconds);
-                if let Some(p) = &c.paper_limits_deg {
-                    let cells: String = p.iter().map(|&l| format!("{:>w$}", show_range(l, l == [-180.0, 180.0]), w = width)).collect();
-                    println!("{:<34} {:<10} {cells}", "  paper", "");
-                }
-            }
-            None => println!("{label:<34} {:<10.1} error: {}", c.outcome.seconds, c.outcome.error.as_deref().unwrap_or("")),
-        }
-    }
-    match (r.coping.ok(), &r.coping.error) {
-        (Some(c), _) => {
-            for e in c.events.iter().map(|e| &e.outcome) {
-                let extra = match e.worst_without_limits {
-                    Some(w) => format!(" (without artificial limits: {})", num(w)),
-                    None => String::new(),
-                };
-                let (joint, at, lock) = (e.event.joint(), num(deg(e.event.angle())), num(deg(e.lock_angle)));
-                let what = if e.event.kind() == "locked" {
-                    format!("J{joint} locks at {lock}° (its worst angle inside the limits in force)")
-                } else {
-                    format!("J{joint} swings free (stopped at {at}°), locked at {lock}°")
-                };
-                println!(
-                    "coping: {what}: CKPI {} vs {} -> {}{extra}",
-                    num(e.value),
-                    num(e.threshold),
-                    if e.pass { "pass" } else { "FAIL" }
-                );
-            }
-        }
-        (None, err) => println!("coping: error: {}", err.as_deref().unwrap_or("")),
-    }
-    match (r.lock_analysis.ok(), &r.lock_analysis.error) {
-        (Some(l), _) => println!(
-            "J{} analysis: CKPI peaks at {} with J{} at {}°",
-            l.joint,
-            num(l.peak_ckpi),
-            l.joint,
-            l.peak_angles.iter().map(|a| num(deg(*a))).collect::<Vec<_>>().join("°, ")
-        ),
-        (None, err) => println!("J4 analysis: error: {}", err.as_deref().unwrap_or("")),
     }
     println!(
         "total {:.1} s; wrote {} files to {} (open {})",
@@ -750,6 +679,101 @@ fn paper_cmd(a: &PaperArgs) -> Result<()> {
         dir.join("report.html").display()
     );
     Ok(())
+}
+
+/// The lines of `paper`'s summary, printed as the library reports each result.
+struct PaperSummary {
+    /// Width of a joint's column.
+    width: usize,
+    joints: Vec<String>,
+    /// Whether the header of the limits table is out.
+    header: std::sync::atomic::AtomicBool,
+}
+
+impl PaperSummary {
+    fn new(m: &Model) -> PaperSummary {
+        // The columns are set before any result is known: as wide as the paper's widest cell
+        // (when the arm is the paper's) and at least 15 characters (`[-164.5, -14.5]`); a
+        // wider cell of ours overflows its column but keeps a space before it.
+        let paper = paper::LIMIT_CASES.iter().filter_map(|c| paper::paper_limits(c.0)).flatten();
+        let widest = paper.map(|l| show_range(l, l == [-180.0, 180.0]).chars().count()).max().unwrap_or(0);
+        PaperSummary {
+            width: 2 + widest.max(15),
+            joints: m.joints().iter().map(|j| format!("J{}", j.number)).collect(),
+            header: Default::default(),
+        }
+    }
+
+    fn cells(&self, cells: impl Iterator<Item = String>) -> String {
+        cells.map(|c| format!(" {c:>w$}", w = self.width - 1)).collect()
+    }
+
+    /// The line (or lines) of one result of `paper::run`.
+    fn line(&self, p: &Progress, r: &dyn std::any::Any) {
+        if let Some(c) = r.downcast_ref::<paper::LimitsCase>() {
+            if !self.header.swap(true, std::sync::atomic::Ordering::Relaxed) {
+                p.println(&format!("{:<34} {:<10}{}", "case", "time (s)", self.cells(self.joints.iter().cloned())));
+            }
+            let label = format!("Fig. {} {} {}", c.figure, c.criterion, c.mode);
+            match c.outcome.ok() {
+                Some(res) => {
+                    let cells = self.cells(res.joints.iter().map(|j| show_range(j.limits.degrees(), j.full_range)));
+                    p.println(&format!("{label:<34} {:<10.1}{cells}", c.outcome.seconds));
+                    if let Some(l) = &c.paper_limits_deg {
+                        let cells = self.cells(l.iter().map(|&l| show_range(l, l == [-180.0, 180.0])));
+                        p.println(&format!("{:<34} {:<10}{cells}", "  paper", ""));
+                    }
+                }
+                None => p.println(&format!("{label:<34} {:<10.1} error: {}", c.outcome.seconds, c.outcome.error.as_deref().unwrap_or(""))),
+            }
+        } else if let Some(o) = r.downcast_ref::<paper::Outcome<CopingReport>>() {
+            match (o.ok(), &o.error) {
+                (Some(c), _) => {
+                    for e in c.events.iter().map(|e| &e.outcome) {
+                        let extra = match e.worst_without_limits {
+                            Some(w) => format!(" (without artificial limits: {})", num(w)),
+                            None => String::new(),
+                        };
+                        let (joint, at, lock) = (e.event.joint(), num(deg(e.event.angle())), num(deg(e.lock_angle)));
+                        let what = if e.event.kind() == "locked" {
+                            format!("J{joint} locks at {lock}° (its worst angle inside the limits in force)")
+                        } else {
+                            format!("J{joint} swings free (stopped at {at}°), locked at {lock}°")
+                        };
+                        let verdict = if e.pass { "pass" } else { "FAIL" };
+                        p.println(&format!("coping: {what}: CKPI {} vs {} -> {verdict}{extra}", num(e.value), num(e.threshold)));
+                    }
+                }
+                (None, err) => p.println(&format!("coping: error: {}", err.as_deref().unwrap_or(""))),
+            }
+        } else if let Some(o) = r.downcast_ref::<paper::Outcome<paper::LockAnalysis>>() {
+            match (o.ok(), &o.error) {
+                (Some(l), _) => p.println(&format!(
+                    "J{} analysis: CKPI peaks at {} with J{} at {}°",
+                    l.joint,
+                    num(l.peak_ckpi),
+                    l.joint,
+                    l.peak_angles.iter().map(|a| num(deg(*a))).collect::<Vec<_>>().join("°, ")
+                )),
+                (None, err) => p.println(&format!("J4 analysis: error: {}", err.as_deref().unwrap_or(""))),
+            }
+        } else if let Some(o) = r.downcast_ref::<paper::Outcome<ToleranceMap>>() {
+            let run = |r: &kinfault::planning::MapRun| {
+                let double = r.double_survival.map(|d| format!(", double {:.1} %", 100.0 * d)).unwrap_or_default();
+                format!("single {:.1} %{double}", 100.0 * r.single_survival)
+            };
+            match (o.ok(), &o.error) {
+                (Some(t), _) => p.println(&format!(
+                    "failure-tolerance map (depth {}, {:.1} s): survived with artificial limits {}; without {}",
+                    t.depth,
+                    o.seconds,
+                    run(&t.with_limits),
+                    run(&t.without_limits)
+                )),
+                (None, err) => p.println(&format!("failure-tolerance map: error: {}", err.as_deref().unwrap_or(""))),
+            }
+        }
+    }
 }
 
 /// A range a person can read: `full`, `±79`, `[-36, 42]`, or, for limits that reach past ±180°
@@ -771,8 +795,9 @@ fn show_range(l: [f64; 2], full: bool) -> String {
 fn threshold_cmd(a: &ThresholdArgs) -> Result<()> {
     let m = load_model(&a.model)?;
     let reqs: Vec<Criterion> = a.requirements.iter().map(|r| Criterion::parse(r)).collect::<Result<_>>()?;
-    let bar = std::sync::Arc::new(Progress::new("threshold", m.dof() as u64));
-    let s = settings(&a.sampling, a.planning.step, &a.planning.cost_transform, progress_of(&bar))?;
+    let bar = Progress::new("threshold", !a.json);
+    let s = settings(&a.sampling, a.planning.step, &a.planning.cost_transform, bar.sink())?;
+    announce(estimate::threshold(&m, &s), a.json);
     let started = Instant::now();
     let r = derive_ckpi_threshold(&m, &reqs, &s);
     bar.finish();
@@ -805,12 +830,13 @@ fn tolerance_cmd(a: &ToleranceArgs) -> Result<()> {
     let m = load_model(&a.model)?;
     let task = Task::new(Criterion::parse(&a.task.criterion)?, Mode::parse(&a.task.mode)?);
     let prevention = PreventionSettings { tolerance: a.tolerance.to_radians(), max_iterations: a.max_iterations, ..Default::default() };
-    let bar = std::sync::Arc::new(Progress::new("tolerance", 2 * m.dof() as u64));
+    let bar = Progress::new("tolerance map", !a.json);
     let s = Settings {
         cancel: crate::signals::cancel_token(),
-        ..settings(&a.sampling, a.planning.step, &a.planning.cost_transform, progress_of(&bar))?
+        ..settings(&a.sampling, a.planning.step, &a.planning.cost_transform, bar.sink())?
     };
     let out = a.out.as_deref().map(|d| OutputDir::prepare(std::path::Path::new(d))).transpose()?;
+    announce(estimate::tolerance(&m, &task, &prevention, a.depth, &s), a.json);
     let started = Instant::now();
     let r = tolerance_map(&m, &task, &prevention, a.depth, &s);
     bar.finish();
@@ -818,7 +844,7 @@ fn tolerance_cmd(a: &ToleranceArgs) -> Result<()> {
     if let Some(out) = out {
         let dir = out.path().display().to_string();
         let written = kinfault_report::write_tolerance(&r, m.name(), out)?;
-        eprintln!("wrote {} files to {dir}", written.len());
+        note(format!("wrote {} files to {dir}", written.len()));
     }
     if a.json {
         return print_document("tolerance", &m, Some(&s), started, &r);

@@ -270,3 +270,44 @@ fn version_completions_and_man_page() {
     let out = kinfault(&["man"]);
     assert!(out.status.success() && String::from_utf8_lossy(&out.stdout).contains(".TH kinfault"));
 }
+
+/// Notes go to stderr unless `--quiet` (a global flag, before or after the subcommand); a run
+/// estimated at more than 3 minutes says so before it starts; a stderr that is not a terminal
+/// never gets progress.
+#[test]
+fn quiet_silences_notes_and_a_long_run_is_announced() {
+    let invariant = ["sweep", "--joint", "1", "--step", "60", "--samples", "3000"];
+    let out = kinfault(&invariant);
+    assert!(out.status.success());
+    assert_eq!(
+        String::from_utf8_lossy(&out.stderr).trim(),
+        "note: J1 is invariant (the first moving joint only turns the workspace): evaluated once for all 6 angles"
+    );
+    for quiet in [&["--quiet"][..], &["-q"][..]] {
+        let out = kinfault(&[quiet, &invariant[..]].concat());
+        assert!(out.status.success() && out.stderr.is_empty(), "{}", String::from_utf8_lossy(&out.stderr));
+        let out = kinfault(&[&invariant[..], quiet].concat());
+        assert!(out.status.success() && out.stderr.is_empty(), "{}", String::from_utf8_lossy(&out.stderr));
+    }
+    // 7,200 lock angles × 10⁶ samples: the note, then (on a pipe) nothing while it runs.
+    let long = ["sweep", "--joint", "4", "--step", "0.05", "--samples", "1000000"];
+    for (extra, expect_note) in [(&[][..], true), (&["--json"][..], false), (&["--quiet"][..], false)] {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_kinfault"))
+            .args(long)
+            .args(extra)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(2500));
+        child.kill().unwrap();
+        let out = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        if expect_note {
+            assert!(err.starts_with("note: this run will take about ") && err.contains(" min ("), "{err}");
+            assert_eq!(err.lines().count(), 1, "only the note: {err}");
+        } else {
+            assert_eq!(err, "", "{extra:?}");
+        }
+    }
+}

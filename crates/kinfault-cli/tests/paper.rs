@@ -178,3 +178,34 @@ fn paper_runs_on_the_example_arms() {
         std::fs::remove_dir_all(&dir).ok();
     }
 }
+
+/// The text summary: its lines in the order the study finds its results (each printed as it
+/// is known), and on a stderr that is not a terminal no progress at all.
+#[test]
+fn the_summary_comes_in_study_order_and_a_pipe_gets_no_progress() {
+    let dir = std::env::temp_dir().join(format!("kinfault-summary-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = tiny_study("2000").arg("--out").arg(&dir).output().unwrap();
+    let (stdout, stderr) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success(), "{stderr}");
+    assert_eq!(stderr, "", "nothing on a stderr that is not a terminal");
+    let starts = [
+        "paper --quick on ssrms-5m",
+        "case",
+        "Fig. 4",
+        "Fig. 5",
+        "Fig. 6",
+        "Fig. 7",
+        "Fig. 8",
+        "coping:",
+        "J4 analysis",
+        "failure-tolerance map (depth 1",
+        "total",
+    ];
+    let mut at = 0;
+    for s in starts {
+        let found = stdout.lines().skip(at).position(|l| l.starts_with(s)).unwrap_or_else(|| panic!("no `{s}` after line {at}:\n{stdout}"));
+        at += found + 1;
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -32,6 +32,7 @@ pub mod ckpi;
 pub mod control;
 pub mod criterion;
 pub mod error;
+pub mod estimate;
 pub mod freeswing;
 pub mod indices;
 pub mod kinematics;

@@ -66,6 +66,12 @@ impl PaperOptions {
         }
     }
 
+    /// The phases [`run`] reports under: the normal arm, the five limit cases, the coping
+    /// scenario, the J4 analysis and, with a depth, the map.
+    pub fn phases(&self) -> usize {
+        1 + LIMIT_CASES.len() + 2 + usize::from(self.tolerance_depth > 0)
+    }
+
     /// Checks every setting and the map's depth.
     pub fn validate(&self) -> Result<()> {
         self.settings.validate()?;
@@ -283,7 +289,11 @@ fn is_paper_arm(model: &Model) -> bool {
 }
 
 /// Runs the whole study on `model`; progress goes to `o.settings.progress`, one phase per
-/// figure.
+/// figure ([`PaperOptions::phases`] of them, in order: the normal arm, Figs. 4–8, Fig. 9,
+/// Fig. 10, the map). Each result is reported as it is known, as an
+/// [`Event::Finished`](crate::control::Event::Finished) of its phase: a [`LimitsCase`] per
+/// figure 4–8, then an [`Outcome`] of [`CopingReport`], of [`LockAnalysis`] and of
+/// [`ToleranceMap`].
 pub fn run(model: &Model, o: &PaperOptions) -> Result<PaperResults> {
     let t0 = Instant::now();
     o.validate()?;
@@ -319,11 +329,13 @@ pub fn run(model: &Model, o: &PaperOptions) -> Result<PaperResults> {
             paper_limits_deg,
             outcome: Outcome::from(r, start),
         });
+        settings.progress.finished(limit_cases.last().expect("just pushed"));
     }
 
     // The coping scenario (§IV.B): J2 locks at its worst angle inside the CKPI limits, then J6
     // fails free-swinging.
     let start = Instant::now();
+    let coping_phase = ckpi.in_phase("Fig. 9: coping scenario");
     let coping = (|| {
         let case = limit_cases.iter().find(|c| c.figure == 8).and_then(|c| c.outcome.ok()).ok_or_else(|| {
             Error::Unreachable("the coping scenario needs the artificial limits of the CKPI case, which could not be solved".into())
@@ -341,17 +353,19 @@ pub fn run(model: &Model, o: &PaperOptions) -> Result<PaperResults> {
                 FailureEvent::FreeSwinging { joint: JointNumber(6), stop: o.free_swing_stop },
             ],
         };
-        cope(model, &scenario, &ckpi.in_phase("Fig. 9: coping scenario"))
+        cope(model, &scenario, &coping_phase)
     })();
     volume.cancel.check()?;
     let coping = Outcome::from(coping, start);
+    coping_phase.progress.finished(&coping);
 
     // Fig. 10: every sub-index and the CKPI against J4's lock angle, the others at their
     // physical limits (the cache serves Fig. 8's sweep of J4).
     let start = Instant::now();
-    ckpi.in_phase("Fig. 10: J4 lock analysis").progress.step("sweep");
+    let analysis_phase = ckpi.in_phase("Fig. 10: J4 lock analysis");
+    analysis_phase.progress.step("sweep");
     let analysis = (|| {
-        let sw = ckpi.sweep(model, &model.physical_limits(), JointNumber(4), &Criterion::CKPI)?;
+        let sw = analysis_phase.sweep(model, &model.physical_limits(), JointNumber(4), &Criterion::CKPI)?;
         let c = sw.ckpi(ckpi.transform);
         let peak = c.ci.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         let peak_angles = sw.angles.iter().zip(&c.ci).filter(|(_, v)| **v >= peak * (1.0 - 1e-9)).map(|(a, _)| *a).collect();
@@ -370,15 +384,18 @@ pub fn run(model: &Model, o: &PaperOptions) -> Result<PaperResults> {
     })();
     volume.cancel.check()?;
     let lock_analysis = Outcome::from(analysis, start);
+    analysis_phase.progress.finished(&lock_analysis);
 
     // Beyond the paper: every single and double failure under the scenario's criterion.
     let tolerance = if o.tolerance_depth > 0 {
         let start = Instant::now();
-        let map = Criterion::parse(SCENARIO_CRITERION).and_then(|c| {
-            tolerance_map(model, &Task::new(c, Mode::Release), &o.prevention, o.tolerance_depth, &ckpi.in_phase("failure-tolerance map"))
-        });
+        let phase = ckpi.in_phase("failure-tolerance map");
+        let map = Criterion::parse(SCENARIO_CRITERION)
+            .and_then(|c| tolerance_map(model, &Task::new(c, Mode::Release), &o.prevention, o.tolerance_depth, &phase));
         volume.cancel.check()?;
-        Some(Outcome::from(map, start))
+        let map = Outcome::from(map, start);
+        phase.progress.finished(&map);
+        Some(map)
     } else {
         None
     };

@@ -7,7 +7,7 @@
 //! kept in the settings' [`crate::sweep::SweepCache`] and shared by every sequence that reaches
 //! the same state (and with the rest of a study that shares the settings).
 
-use crate::control::Progress;
+use crate::control::{Counter, Progress};
 use crate::criterion::{Criterion, Measure};
 use crate::error::{Error, Result};
 use crate::model::{JointNumber, Model};
@@ -276,7 +276,7 @@ fn failures_of(state: &CopingState, joint: JointNumber, task: &Task, settings: &
 }
 
 /// One run of the map; its own steps go to `progress`, the prevention passes inside it to
-/// `settings`.
+/// `settings`, each coping step it makes to `states`.
 fn map_run(
     model: &Model,
     task: &Task,
@@ -284,6 +284,7 @@ fn map_run(
     depth: usize,
     settings: &Settings,
     progress: &Progress,
+    states: &Counter,
 ) -> Result<MapRun> {
     let start = CopingState::new(model.clone(), task, strategy, settings)?;
     let label = if strategy.is_some() { "with limits" } else { "without limits" };
@@ -294,6 +295,7 @@ fn map_run(
         progress.step(&format!("{label} J{a}"));
         for event in failures_of(&start, a, task, settings)? {
             let (o, state) = coping_step(&start, &event, task, settings)?;
+            states.add(1);
             let first = FailureOutcome::new(&o, &state);
             singles = (singles.0 + first.pass as usize, singles.1 + 1);
             sequences.push(Sequence { failures: vec![first.clone()], survives: first.pass });
@@ -303,6 +305,7 @@ fn map_run(
             for b in state.model.joints.iter().map(|j| j.number) {
                 for event_b in failures_of(&state, b, task, settings)? {
                     let (o_b, after) = coping_step(&state, &event_b, task, settings)?;
+                    states.add(1);
                     let second = FailureOutcome::new(&o_b, &after);
                     let survives = first.pass && second.pass;
                     doubles = (doubles.0 + survives as usize, doubles.1 + 1);
@@ -331,6 +334,13 @@ fn map_run(
     })
 }
 
+/// The coping steps of one run of the map of an arm of `dof` moving joints: two failures
+/// (locked, free-swinging) of each joint, then, at depth 2, two of each joint left.
+pub(crate) fn map_states(dof: usize, depth: usize) -> u64 {
+    let (d, singles) = (dof as u64, 2 * dof as u64);
+    singles + if depth >= 2 { singles * 2 * d.saturating_sub(1) } else { 0 }
+}
+
 /// The failure-tolerance map of `model` for `task`: every single failure (depth 1) or every
 /// ordered pair of failures of distinct joints and every combination of kinds (depth 2),
 /// each handled by the coping step, with and without artificial limits (solved by
@@ -351,11 +361,13 @@ pub fn tolerance_map(
     if depth == 2 && model.dof() < 2 {
         return Err(Error::invalid("tolerance map", "depth", depth, "depth 2 needs at least two moving joints"));
     }
-    // The map reports per failure; the prevention passes inside it stay quiet.
-    let quiet = Settings { progress: Progress::default(), ..settings.clone() };
+    // The map reports per failure and counts its coping steps (`"states"`); the prevention
+    // passes inside it report their sweeps' angles but not their steps.
+    let quiet = Settings { progress: settings.progress.without_steps(), ..settings.clone() };
+    let states = settings.progress.counter("states", 2 * map_states(model.dof(), depth));
     let before = settings.cache.counts();
-    let with_limits = map_run(model, task, Some(*prevention), depth, &quiet, &settings.progress)?;
-    let without_limits = map_run(model, task, None, depth, &quiet, &settings.progress)?;
+    let with_limits = map_run(model, task, Some(*prevention), depth, &quiet, &settings.progress, &states)?;
+    let without_limits = map_run(model, task, None, depth, &quiet, &settings.progress, &states)?;
     let after = settings.cache.counts();
     Ok(ToleranceMap {
         schema_version: SCHEMA_VERSION,

@@ -189,7 +189,12 @@ impl Settings {
         self.cancel.check()?;
         let samples = self.joint_samples(model);
         let eval = criterion.eval_options(&self.eval);
-        self.cache.sweep_at(&SweepQuery { model, ranges, joint, samples: &samples, eval: &eval }, angles, &self.cancel)
+        self.cache.sweep_at_reporting(
+            &SweepQuery { model, ranges, joint, samples: &samples, eval: &eval },
+            angles,
+            &self.cancel,
+            &self.progress,
+        )
     }
 
     /// The reference value of `criterion` for the normal arm (`model` as it is) over

@@ -142,3 +142,32 @@ fn a_cancelled_run_stops() {
     assert!(matches!(tolerance_map(&m, &task, &prevention(), 1, &s), Err(kinfault::Error::Cancelled)));
     assert!(matches!(kinfault::limits::artificial_limits(&m, &task, &prevention(), &s), Err(kinfault::Error::Cancelled)));
 }
+
+/// The map counts its coping steps (`states`) to the number of sequences it reports, its
+/// prevention passes report their sweeps' angles but not their steps, and listening changes
+/// nothing in the map.
+#[test]
+fn the_map_reports_every_state_and_is_the_same_with_a_sink() {
+    use kinfault::control::{Event, Progress};
+    use std::sync::{Arc, Mutex};
+    let m = load("ssrms-5m", None).unwrap();
+    let task = Task::new(Criterion::parse("volume:1500").unwrap(), Mode::Release);
+    let seen = Arc::new(Mutex::new(Vec::new()));
+    let s = seen.clone();
+    let progress = Progress::with_events(move |_, e| match e {
+        Event::Step(step) => s.lock().unwrap().push(format!("step {step}")),
+        Event::Work { unit, done, total } => s.lock().unwrap().push(format!("{unit} {done}/{total}")),
+        _ => {}
+    });
+    let heard = tolerance_map(&m, &task, &prevention(), 1, &Settings { progress, ..settings(3000, 30.0) }).unwrap();
+    let silent = map("volume:1500", 1, 3000);
+    assert_eq!(serde_json::to_string(&heard).unwrap(), serde_json::to_string(&silent).unwrap());
+    let seen = seen.lock().unwrap();
+    let states: Vec<&String> = seen.iter().filter(|e| e.starts_with("states")).collect();
+    let n = heard.with_limits.sequences.len() + heard.without_limits.sequences.len();
+    assert_eq!(n, 28);
+    assert_eq!(states.len(), n + 1);
+    assert_eq!(states.last().unwrap().as_str(), format!("states {n}/{n}"));
+    assert!(seen.iter().any(|e| e.starts_with("angles ")), "the map's sweeps report their angles");
+    assert!(seen.iter().filter(|e| e.starts_with("step")).all(|e| e.contains("limits J")), "only the map's own steps: {seen:?}");
+}

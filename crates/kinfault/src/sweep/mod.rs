@@ -12,7 +12,7 @@
 //! would differ only by how the fixed partition of SO(3) happens to cut the turned set).
 
 use crate::ckpi::{ckpi, Ckpi, CostTransform, CKPI_SUB_INDICES};
-use crate::control::CancelToken;
+use crate::control::{CancelToken, Progress};
 use crate::criterion::{Criterion, Measure};
 use crate::error::{Error, Result};
 use crate::model::{JointNumber, JointRange, Model};
@@ -164,6 +164,13 @@ pub(crate) fn checked_angles(range: JointRange, step: f64) -> Result<Vec<f64>> {
 /// Like [`sweep`], at explicit lock angles (radians); `cancel` is checked between blocks of
 /// angles.
 pub fn sweep_at(q: &SweepQuery, angles: Vec<f64>, cancel: &CancelToken) -> Result<Sweep> {
+    sweep_at_reporting(q, angles, cancel, &Progress::default())
+}
+
+/// Like [`sweep_at`], reporting to `progress` the lock angles evaluated (`"angles"`: one
+/// piece per sweep, as many units as distinct physical angles, one for an invariant sweep),
+/// after each block of angles. The result is the same with any sink.
+pub fn sweep_at_reporting(q: &SweepQuery, angles: Vec<f64>, cancel: &CancelToken, progress: &Progress) -> Result<Sweep> {
     let SweepQuery { model, ranges, joint, samples, eval: opts } = *q;
     let i = model.check_moving(joint, "sweep")?;
     let others: Vec<JointRange> = ranges.iter().enumerate().filter(|(k, _)| *k != i).map(|(_, r)| *r).collect();
@@ -179,6 +186,7 @@ pub fn sweep_at(q: &SweepQuery, angles: Vec<f64>, cancel: &CancelToken) -> Resul
             distinct.len() - 1
         }));
     }
+    let done = progress.counter("angles", distinct.len() as u64);
     let evaluated: Vec<WorkspaceResult> = if inv == Invariance::None {
         let basis = SweepBasis::new(model, ranges, i, samples, opts)?;
         let mut points: Vec<Points> = (0..ANGLE_BLOCK.min(distinct.len())).map(|_| Points::default()).collect();
@@ -197,11 +205,14 @@ pub fn sweep_at(q: &SweepQuery, angles: Vec<f64>, cancel: &CancelToken) -> Resul
                     None => estimate(p, opts, &mut scratch),
                 }
             }));
+            done.add(block.len() as u64);
         }
         results
     } else {
         let locked = model.locked_at(joint, distinct[0])?;
-        vec![Evaluator::new().evaluate(&locked, &others, samples, opts)]
+        let r = vec![Evaluator::new().evaluate(&locked, &others, samples, opts)];
+        done.add(1);
+        r
     };
     let results = slot_of.iter().map(|&s| evaluated[s].clone()).collect();
     Ok(Sweep { joint, angles, results, invariance: inv })
@@ -255,6 +266,12 @@ impl SweepCache {
 
     /// [`sweep_at`], evaluated once per distinct sweep.
     pub fn sweep_at(&self, q: &SweepQuery, angles: Vec<f64>, cancel: &CancelToken) -> Result<Arc<Sweep>> {
+        self.sweep_at_reporting(q, angles, cancel, &Progress::default())
+    }
+
+    /// [`sweep_at_reporting`], evaluated once per distinct sweep (a sweep served from the
+    /// cache reports nothing).
+    pub fn sweep_at_reporting(&self, q: &SweepQuery, angles: Vec<f64>, cancel: &CancelToken, progress: &Progress) -> Result<Arc<Sweep>> {
         let model = q.model;
         let i = model.check_moving(q.joint, "sweep")?;
         let first = model.joints[0].number;
@@ -279,7 +296,7 @@ impl SweepCache {
             }
         }
         // Evaluated without the lock held, so other threads can use the cache meanwhile.
-        let sw = Arc::new(sweep_at(q, angles, cancel)?);
+        let sw = Arc::new(sweep_at_reporting(q, angles, cancel, progress)?);
         let mut inner = self.inner.lock().expect("sweep cache");
         inner.counts.0 += 1;
         inner.sweeps.insert(key, sw.clone());
@@ -347,6 +364,46 @@ mod tests {
         cancelled.cancel();
         assert!(matches!(cache.sweep(&q(&samples, &opts), r, 3.0 * step, &cancelled), Err(Error::Cancelled)));
         assert!(cache.sweep(&q(&samples, &opts), r, step, &cancelled).is_ok());
+    }
+
+    /// A sweep reports its distinct lock angles, block by block, to the last one; an invariant
+    /// sweep one unit; a cached one nothing. Whatever listens and however many threads work,
+    /// the sweep is the same to the bit.
+    #[test]
+    fn a_sweep_reports_its_angles_and_is_the_same_with_any_sink_and_thread_count() {
+        let m = preset("ssrms-5m").unwrap();
+        let samples = JointSamples::new(m.chain_len, 3000, 5);
+        let (opts, physical) = (EvalOptions::default(), m.physical_limits());
+        let q = |joint| SweepQuery { model: &m, ranges: &physical, joint: crate::JointNumber(joint), samples: &samples, eval: &opts };
+        let step = 10f64.to_radians();
+        let angles = sweep_angles(m.joints[3].limits, step);
+        assert!(angles.len() > 2 * ANGLE_BLOCK);
+        let silent = serde_json::to_string(&sweep(&q(4), m.joints[3].limits, step).unwrap()).unwrap();
+        for threads in [1, 2, 3] {
+            let seen = Arc::new(Mutex::new(Vec::new()));
+            let s = seen.clone();
+            let progress = Progress::with_events(move |_, e| {
+                if let crate::control::Event::Work { unit: "angles", done, total } = e {
+                    s.lock().unwrap().push((*done, *total));
+                }
+            });
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let sw = pool.install(|| sweep_at_reporting(&q(4), angles.clone(), &CancelToken::new(), &progress)).unwrap();
+            assert_eq!(serde_json::to_string(&sw).unwrap(), silent, "{threads} threads, with a sink");
+            let taken = || std::mem::take(&mut *seen.lock().unwrap());
+            let reports = taken();
+            let n = angles.len() as u64;
+            assert_eq!(reports.first(), Some(&(0, n)));
+            assert_eq!(reports.last(), Some(&(n, n)), "the whole sweep, exactly");
+            assert_eq!(reports.len(), 1 + angles.len().div_ceil(ANGLE_BLOCK), "one report per block");
+            assert!(reports.windows(2).all(|w| w[1].0 > w[0].0));
+            // J1 is invariant: evaluated once, one unit; served from the cache, nothing.
+            let cache = SweepCache::new();
+            for _ in 0..2 {
+                cache.sweep_at_reporting(&q(1), angles.clone(), &CancelToken::new(), &progress).unwrap();
+            }
+            assert_eq!(taken(), [(0, 1), (1, 1)]);
+        }
     }
 
     /// Locks before the first moving joint only move the frame everything is expressed in:

@@ -1,0 +1,198 @@
+//! How long a run will take, said before it starts: the configuration evaluations it will make
+//! (one joint sample of an arm locked at one lock angle), each at a cost measured once on the
+//! project's 2-core machine (docs/PERFORMANCE.md, "Estimated run times"). A rough figure —
+//! the machine's load alone moves it by ±30 %, and how many passes an iteration takes or how
+//! many sweeps a cache serves is guessed — meant for a note such as "this run will take about
+//! 12 min", never for refusing a run (compare [`Settings::validate`]'s memory check).
+//!
+//! Counted: the sweeps of joints that are not invariant (an invariant sweep is one
+//! evaluation of N samples) at the criterion's cost; what the caches serve is left out where
+//! it is known (release-mode passes after the first, the study's shared sweeps).
+
+use crate::criterion::{Criterion, Measure};
+use crate::model::Model;
+use crate::paper::{PaperOptions, LIMIT_CASES};
+use crate::settings::{Method, Mode, PreventionSettings, Settings, Task};
+use crate::strategy::Scenario;
+use crate::sweep::{invariance, sweep_angles, Invariance};
+use crate::workspace::EvalOptions;
+
+/// Core time of one evaluation inside a sweep with every index, nanoseconds, for an arm of 6
+/// moving joints once the swept joint is locked (6 × 6 Jacobians); it scales with the square
+/// of that number (the singular values dominate). Measured: `kinfault limits --criterion
+/// ckpi:0.006 --mode release --step 3` at N = 200,000 (5 sweeps of 120 angles) takes 7.7 s on
+/// 2 cores, 128 ns of core time per evaluation; the depth-2 map's 6 × 5 Jacobians ≈ 85 ns.
+pub const NS_PER_INDEXED_EVALUATION: f64 = 130.0;
+/// Core time of one evaluation for a volume (positions and their estimate), nanoseconds:
+/// `kinfault limits --criterion volume:1500 --mode release` at N = 200,000 (5 sweeps of 360
+/// angles) takes 2.7 s on 2 cores, 15 ns per evaluation.
+pub const NS_PER_POSITION_EVALUATION: f64 = 15.0;
+/// What the orientation bins add to an evaluation without indices, nanoseconds.
+pub const NS_PER_ORIENTATION_EVALUATION: f64 = 15.0;
+/// Passes' worth of sweeps a maintain-mode iteration is assumed to take (the paper's Fig. 7
+/// takes 3 passes, Fig. 6 stops in its second; both take about two passes' time, their later
+/// sweeps over narrower ranges).
+const MAINTAIN_PASSES: usize = 2;
+
+/// Work a run will do.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Work {
+    /// Configuration evaluations.
+    pub evaluations: f64,
+    /// Their core time, nanoseconds.
+    pub core_ns: f64,
+}
+
+impl std::ops::Add for Work {
+    type Output = Work;
+    fn add(self, o: Work) -> Work {
+        Work { evaluations: self.evaluations + o.evaluations, core_ns: self.core_ns + o.core_ns }
+    }
+}
+
+impl std::ops::Sub for Work {
+    type Output = Work;
+    fn sub(self, o: Work) -> Work {
+        Work { evaluations: self.evaluations - o.evaluations, core_ns: self.core_ns - o.core_ns }
+    }
+}
+
+impl std::ops::Mul<f64> for Work {
+    type Output = Work;
+    fn mul(self, k: f64) -> Work {
+        Work { evaluations: self.evaluations * k, core_ns: self.core_ns * k }
+    }
+}
+
+impl Work {
+    /// `evaluations` evaluations of an arm of `dof` moving joints computing what `eval` asks.
+    pub fn evaluations(evaluations: f64, dof: usize, eval: &EvalOptions) -> Work {
+        let ns = if eval.indices {
+            NS_PER_INDEXED_EVALUATION * (dof as f64 / 6.0).powi(2)
+        } else {
+            NS_PER_POSITION_EVALUATION + if eval.orientation { NS_PER_ORIENTATION_EVALUATION } else { 0.0 }
+        };
+        Work { evaluations, core_ns: evaluations * ns }
+    }
+
+    /// Wall time on `threads` worker threads, seconds (perfect scaling).
+    pub fn seconds(&self, threads: usize) -> f64 {
+        self.core_ns * 1e-9 / threads.max(1) as f64
+    }
+}
+
+/// The sweep of moving joint `i` of `model` over its physical range at the settings' Δq,
+/// computing what `criterion` needs.
+pub fn sweep(model: &Model, i: usize, settings: &Settings, criterion: &Criterion) -> Work {
+    let angles = sweep_angles(model.joints[i].limits, settings.step).len();
+    let angles = if invariance(model, i) == Invariance::None { angles } else { 1 };
+    let eval = criterion.eval_options(&settings.eval);
+    Work::evaluations((angles * settings.samples) as f64, model.dof().saturating_sub(1), &eval)
+}
+
+/// One sweep of every moving joint of `model` that is not invariant; with `locked` > 0, of an
+/// arm made from `model` by locking `locked` more of those joints (as many sweeps fewer, of
+/// `model`'s mean length, each with a Jacobian of as many columns fewer).
+fn all_sweeps(model: &Model, settings: &Settings, criterion: &Criterion, locked: usize) -> Work {
+    let swept: Vec<usize> = (0..model.dof()).filter(|&i| invariance(model, i) == Invariance::None).collect();
+    if locked == 0 || swept.is_empty() {
+        return swept.iter().fold(Work::default(), |w, &i| w + sweep(model, i, settings, criterion));
+    }
+    let angles = swept.iter().map(|&i| sweep_angles(model.joints[i].limits, settings.step).len()).sum::<usize>() / swept.len();
+    let dof = model.dof().saturating_sub(1 + locked);
+    let one = Work::evaluations((angles * settings.samples) as f64, dof, &criterion.eval_options(&settings.eval));
+    one * swept.len().saturating_sub(locked) as f64
+}
+
+/// How many passes of sweeps a prevention solve evaluates (the caches serve release mode's
+/// later passes).
+fn passes(task: &Task, prevention: &PreventionSettings) -> f64 {
+    match (prevention.method.resolve(task.mode, &task.criterion), task.mode) {
+        (Method::SinglePass, _) | (_, Mode::Release) => 1.0,
+        _ => MAINTAIN_PASSES.min(prevention.max_iterations) as f64,
+    }
+}
+
+/// `kinfault limits`: the artificial limits of `model` for `task`.
+pub fn limits(model: &Model, task: &Task, prevention: &PreventionSettings, settings: &Settings) -> Work {
+    all_sweeps(model, settings, &task.criterion, 0) * passes(task, prevention)
+}
+
+/// `kinfault threshold`: one sweep of every moving joint with every index.
+pub fn threshold(model: &Model, settings: &Settings) -> Work {
+    all_sweeps(model, settings, &Criterion::CKPI, 0)
+}
+
+/// `kinfault cope`: the limits, then per event the new arm's limits (the failed joint's
+/// sweep is the last solve's).
+pub fn cope(model: &Model, scenario: &Scenario, settings: &Settings) -> Work {
+    let s = scenario.settings(settings);
+    let solve = |locked| all_sweeps(model, &s, &scenario.task.criterion, locked) * passes(&scenario.task, &scenario.prevention);
+    (0..=scenario.events.len()).fold(Work::default(), |w, k| w + solve(k))
+}
+
+/// `kinfault tolerance`: the healthy arm's sweeps, and at depth 2 those of every state one
+/// failure leaves (two per joint), each run of the map; the cache shares release mode's.
+pub fn tolerance(model: &Model, task: &Task, prevention: &PreventionSettings, depth: usize, settings: &Settings) -> Work {
+    let crit = &task.criterion;
+    let first = all_sweeps(model, settings, crit, 0);
+    let second = if depth >= 2 { all_sweeps(model, settings, crit, 1) * (2 * model.dof()) as f64 } else { Work::default() };
+    let runs = if task.mode == Mode::Release { 1.0 } else { 2.0 };
+    (first + second) * (runs * passes(task, prevention))
+}
+
+/// `kinfault paper`: the five limit cases (Fig. 5's sweeps are Fig. 4's), the coping
+/// scenario and the map (Fig. 10's sweep is Fig. 8's).
+pub fn paper(model: &Model, o: &PaperOptions) -> Work {
+    let ckpi = o.settings.with_step(o.ckpi_step);
+    let mut w = Work::evaluations(o.settings.samples as f64, model.dof(), &o.settings.eval);
+    let mut release = Vec::new();
+    for (_, spec, mode) in LIMIT_CASES {
+        let Ok(criterion) = Criterion::parse(spec) else { continue };
+        let settings = if criterion.measure == Measure::Ckpi { &ckpi } else { &o.settings };
+        // In release mode a constant and a ratio of one measure share their sweeps.
+        if mode == Mode::Release {
+            if release.contains(&criterion.measure) {
+                continue;
+            }
+            release.push(criterion.measure);
+        }
+        w = w + limits(model, &Task::new(criterion, mode), &o.prevention, settings);
+    }
+    let task = Task::new(Criterion::CKPI, Mode::Release);
+    // The scenario: the limits after each of its two events (its first limits are Fig. 8's).
+    w = w + all_sweeps(model, &ckpi, &Criterion::CKPI, 1) + all_sweeps(model, &ckpi, &Criterion::CKPI, 2);
+    if o.tolerance_depth > 0 {
+        // Its first level is Fig. 8's.
+        w = w + tolerance(model, &task, &o.prevention, o.tolerance_depth, &ckpi) - all_sweeps(model, &ckpi, &Criterion::CKPI, 0);
+    }
+    w
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::preset;
+
+    /// The estimates of the measured runs of docs/PERFORMANCE.md land near their times.
+    #[test]
+    fn estimates_of_measured_runs_are_near_their_times() {
+        let m = preset("ssrms-5m").unwrap();
+        let ckpi = Settings { step: 3f64.to_radians(), ..Default::default() };
+        let t = |w: Work| w.seconds(2);
+        let release = |spec: &str| Task::new(Criterion::parse(spec).unwrap(), Mode::Release);
+        let p = PreventionSettings::default();
+        assert!((6.0..10.0).contains(&t(limits(&m, &release("ckpi:0.006"), &p, &ckpi))));
+        assert!((2.0..3.5).contains(&t(limits(&m, &release("volume:1500"), &p, &Settings::default()))));
+        // The depth-2 map: measured 70–82 s; the whole job 84–105 s.
+        let map = t(tolerance(&m, &release("ckpi:0.006"), &p, 2, &ckpi));
+        assert!((50.0..110.0).contains(&map), "{map}");
+        let all = t(paper(&m, &PaperOptions::default()));
+        assert!((70.0..150.0).contains(&all), "{all}");
+        let study = t(paper(&m, &PaperOptions { tolerance_depth: 0, ..Default::default() }));
+        assert!((10.0..35.0).contains(&study), "{study}");
+        // Linear in N.
+        let big = PaperOptions { settings: Settings { samples: 2_000_000, ..Default::default() }, ..Default::default() };
+        assert!((t(paper(&m, &big)) / all - 10.0).abs() < 0.1);
+    }
+}
