@@ -82,6 +82,12 @@ impl PaperOptions {
         }
     }
 
+    /// The phases [`run`] reports under: the normal arm, the study's limit cases, the coping
+    /// scenario, the lock-angle analysis and, with a depth, the map.
+    pub fn phases(&self) -> usize {
+        1 + self.study.limit_cases.len() + 2 + usize::from(self.tolerance_depth > 0)
+    }
+
     /// Checks every setting and the map's depth.
     pub fn validate(&self) -> Result<()> {
         self.settings.validate()?;
@@ -339,7 +345,11 @@ fn scale_for(model: &Model, normal: &WorkspaceResult, o: &PaperOptions) -> Resul
 }
 
 /// Runs the whole study on `model`; progress goes to `o.settings.progress`, one phase per
-/// figure.
+/// figure ([`PaperOptions::phases`] of them, in order: the normal arm, Figs. 4–8, Fig. 9,
+/// Fig. 10, the map). Each result is reported as it is known, as an
+/// [`Event::Finished`](crate::control::Event::Finished) of its phase: a [`LimitsCase`] per
+/// figure 4–8, then an [`Outcome`] of [`CopingReport`], of [`LockAnalysis`] and of
+/// [`ToleranceMap`].
 pub fn run(model: &Model, o: &PaperOptions) -> Result<PaperResults> {
     let t0 = Instant::now();
     o.validate()?;
@@ -361,6 +371,9 @@ pub fn run(model: &Model, o: &PaperOptions) -> Result<PaperResults> {
     volume.in_phase("normal arm").progress.step("all indices");
     let normal = volume.evaluate(model, &model.physical_limits(), &Criterion::CKPI);
     let (study, volume_scaling) = scale_for(model, &normal, o)?;
+    if let Some(v) = &volume_scaling {
+        volume.progress.finished(v);
+    }
     // A case judged by the CKPI sweeps at the CKPI's Δq, any other at the volume cases'.
     let settings_for = |task: &Task| if task.criterion.measure == Measure::Ckpi { &ckpi } else { volume };
 
@@ -380,12 +393,14 @@ pub fn run(model: &Model, o: &PaperOptions) -> Result<PaperResults> {
             paper_limits_deg,
             outcome: Outcome::from(r, start),
         });
+        settings.progress.finished(limit_cases.last().expect("just pushed"));
     }
 
     // The coping scenario (§IV.B; the paper's: J2 locks at its worst angle inside the CKPI
     // limits, then J6 fails free-swinging).
     let start = Instant::now();
     let scenario_settings = settings_for(&study.scenario);
+    let coping_phase = scenario_settings.in_phase("Fig. 9: coping scenario");
     let coping = (|| {
         let events = study.events.iter().map(|e| scenario_event(&study, &limit_cases, e)).collect::<Result<Vec<_>>>()?;
         let scenario = Scenario {
@@ -395,18 +410,20 @@ pub fn run(model: &Model, o: &PaperOptions) -> Result<PaperResults> {
             tie_tolerance: scenario_settings.tie_tolerance,
             events,
         };
-        cope(model, &scenario, &scenario_settings.in_phase("Fig. 9: coping scenario"))
+        cope(model, &scenario, &coping_phase)
     })();
     volume.cancel.check()?;
     let coping = Outcome::from(coping, start);
+    coping_phase.progress.finished(&coping);
 
     // Fig. 10: every sub-index and the CKPI against one joint's lock angle (the paper's J4),
     // the others at their physical limits (the cache serves the CKPI case's sweep).
     let start = Instant::now();
     let joint = study.analysis_joint;
-    ckpi.in_phase(&format!("Fig. 10: J{joint} lock analysis")).progress.step("sweep");
+    let analysis_phase = ckpi.in_phase(&format!("Fig. 10: J{joint} lock analysis"));
+    analysis_phase.progress.step("sweep");
     let analysis = (|| {
-        let sw = ckpi.sweep(model, &model.physical_limits(), joint, &Criterion::CKPI)?;
+        let sw = analysis_phase.sweep(model, &model.physical_limits(), joint, &Criterion::CKPI)?;
         let c = sw.ckpi(ckpi.transform);
         let peak = c.ci.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         let peak_angles = sw.angles.iter().zip(&c.ci).filter(|(_, v)| **v >= peak * (1.0 - 1e-9)).map(|(a, _)| *a).collect();
@@ -425,14 +442,17 @@ pub fn run(model: &Model, o: &PaperOptions) -> Result<PaperResults> {
     })();
     volume.cancel.check()?;
     let lock_analysis = Outcome::from(analysis, start);
+    analysis_phase.progress.finished(&lock_analysis);
 
     // Beyond the paper: every single and double failure under the scenario's criterion.
     let tolerance = if o.tolerance_depth > 0 {
         let start = Instant::now();
-        let map =
-            tolerance_map(model, &study.scenario, &o.prevention, o.tolerance_depth, &scenario_settings.in_phase("failure-tolerance map"));
+        let phase = scenario_settings.in_phase("failure-tolerance map");
+        let map = tolerance_map(model, &study.scenario, &o.prevention, o.tolerance_depth, &phase);
         volume.cancel.check()?;
-        Some(Outcome::from(map, start))
+        let map = Outcome::from(map, start);
+        phase.progress.finished(&map);
+        Some(map)
     } else {
         None
     };
