@@ -627,6 +627,7 @@ fn indices(args: &IndicesArgs) -> Result<()> {
 }
 
 fn paper_cmd(a: &PaperArgs) -> Result<()> {
+    let started = std::time::SystemTime::now();
     let m = model::load(&a.model, a.tip.as_deref())?;
     let mut o = if a.quick { PaperOptions::quick() } else { PaperOptions::default() };
     if let Some(n) = a.samples {
@@ -660,7 +661,8 @@ fn paper_cmd(a: &PaperArgs) -> Result<()> {
     });
     let r = paper::run(&m, &o);
     bar.finish();
-    let r = r?;
+    let mut r = r?;
+    r.settings.invocation = Some(crate::provenance::invocation(started));
     let written = kinfault_report::write_paper(&r, out)?;
     if a.json {
         return print_json(&r);

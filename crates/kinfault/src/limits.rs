@@ -14,7 +14,7 @@ use crate::error::{Error, Result};
 use crate::model::{JointNumber, JointRange, Model};
 use crate::settings::{Method, Mode, PreventionSettings, Settings, Task};
 use crate::sweep::Invariance;
-use crate::units::{deg_vec, history_deg, intervals_deg, range_deg, ranges_deg};
+use crate::units::{deg, deg_vec, history_deg, intervals_deg, range_deg, ranges_deg};
 use serde::Serialize;
 use std::f64::consts::TAU;
 
@@ -64,6 +64,38 @@ pub struct LimitsResult {
     /// Reference value of the normal arm per pass (ratio criteria only; NaN, written null,
     /// otherwise).
     pub reference: Vec<f64>,
+}
+
+/// What a case that could not be solved had computed when it stopped: the pass it stopped in,
+/// with every joint's curve, so that a report can still draw the case.
+#[derive(Clone, Debug, Serialize)]
+pub struct UnsolvedLimits {
+    /// The method that ran (`auto` resolved).
+    pub method: Method,
+    /// The pass that stopped (1 = the first).
+    pub pass: usize,
+    /// Every joint's sweep in that pass. A joint no lock angle of which meets the criterion
+    /// keeps the limits it had before the pass and has no runs; it is listed in `unreachable`.
+    pub joints: Vec<JointLimits>,
+    /// The joints no lock angle of which meets the criterion, with their best lock.
+    pub unreachable: Vec<BestLock>,
+    /// Limits after every pass that finished.
+    #[serde(rename = "history_deg", serialize_with = "history_deg")]
+    pub history: Vec<Vec<JointRange>>,
+}
+
+/// The best lock of a joint no lock angle of which meets the criterion.
+#[derive(Clone, Debug, Serialize)]
+pub struct BestLock {
+    /// Chain number.
+    pub joint: JointNumber,
+    /// The best lock angle, radians.
+    #[serde(rename = "angle_deg", serialize_with = "deg")]
+    pub angle: f64,
+    /// The criterion's value there.
+    pub value: f64,
+    /// The threshold it misses.
+    pub threshold: f64,
 }
 
 /// Admissible runs of a sweep: `(first index, length)`; circular when `wrap`.
@@ -129,8 +161,33 @@ fn widest_run(runs: &[[f64; 2]], physical: JointRange) -> Option<[f64; 2]> {
 /// Solves the artificial limits of every moving joint of `model` for `task` (paper Steps 1–5).
 /// Sweeps come from the settings' cache; every joint sweep is reported to its progress sink.
 pub fn artificial_limits(model: &Model, task: &Task, prevention: &PreventionSettings, settings: &Settings) -> Result<LimitsResult> {
-    task.validate()?;
-    prevention.validate()?;
+    solve(model, task, prevention, settings, false).map_err(|(e, _)| e)
+}
+
+/// [`artificial_limits`], and when the limits cannot be solved (no lock angle of a joint meets
+/// the criterion, or the passes do not settle) also what the pass that stopped computed. A
+/// pass in which a joint has no admissible lock angle still sweeps the joints after it (their
+/// sweeps do not depend on it), so that every joint's curve is known; the error names the
+/// first such joint.
+pub fn artificial_limits_traced(
+    model: &Model,
+    task: &Task,
+    prevention: &PreventionSettings,
+    settings: &Settings,
+) -> std::result::Result<LimitsResult, (Error, Option<Box<UnsolvedLimits>>)> {
+    solve(model, task, prevention, settings, true)
+}
+
+/// The passes; `keep_going`: a joint without an admissible lock angle does not end the pass.
+fn solve(
+    model: &Model,
+    task: &Task,
+    prevention: &PreventionSettings,
+    settings: &Settings,
+    keep_going: bool,
+) -> std::result::Result<LimitsResult, (Error, Option<Box<UnsolvedLimits>>)> {
+    task.validate().map_err(|e| (e, None))?;
+    prevention.validate().map_err(|e| (e, None))?;
     let criterion = &task.criterion;
     let method = prevention.method.resolve(task.mode, criterion);
     let physical = model.physical_limits();
@@ -145,6 +202,8 @@ pub fn artificial_limits(model: &Model, task: &Task, prevention: &PreventionSett
         reference.push(ref_value);
         let threshold = criterion.threshold_value(|| ref_value).expect("validated: the task has a threshold");
         joints_out.clear();
+        let mut unreachable = Vec::new();
+        let mut first_error = None;
         for (i, joint) in model.joints.iter().enumerate() {
             settings.progress.step(&format!("pass {pass}: J{}", joint.number));
             let others = match task.mode {
@@ -152,7 +211,7 @@ pub fn artificial_limits(model: &Model, task: &Task, prevention: &PreventionSett
                 Mode::Maintain => &previous,
             };
             // Release-mode sweeps do not depend on the limits: the cache serves passes 2, 3, ….
-            let sw = settings.sweep(model, others, joint.number, criterion)?;
+            let sw = settings.sweep(model, others, joint.number, criterion).map_err(|e| (e, None))?;
             let values = sw.values(criterion, settings.transform);
             let ok: Vec<bool> = values.iter().map(|&v| criterion.satisfied(v, threshold)).collect();
             let runs: Vec<[f64; 2]> =
@@ -169,7 +228,8 @@ pub fn artificial_limits(model: &Model, task: &Task, prevention: &PreventionSett
                                 .iter()
                                 .enumerate()
                                 .fold((0, values[0]), |(bj, bv), (j, &v)| if criterion.better(v, bv) { (j, v) } else { (bj, bv) });
-                        return Err(Error::Unreachable(format!(
+                        unreachable.push(BestLock { joint: joint.number, angle: sw.angles[bj], value: bv, threshold });
+                        let e = Error::Unreachable(format!(
                             "joint {} ({}): no lock angle meets {} (threshold {:.6}); the best value is {:.6} at {:.1}°; suggested threshold: {} {:.6}",
                             joint.number,
                             joint.name,
@@ -179,7 +239,12 @@ pub fn artificial_limits(model: &Model, task: &Task, prevention: &PreventionSett
                             sw.angles[bj].to_degrees(),
                             if criterion.is_cost() { "at least" } else { "at most" },
                             bv
-                        )));
+                        ));
+                        if !keep_going {
+                            return Err((e, None));
+                        }
+                        first_error.get_or_insert(e);
+                        limits[i]
                     }
                 }
             };
@@ -195,6 +260,10 @@ pub fn artificial_limits(model: &Model, task: &Task, prevention: &PreventionSett
                 values,
                 invariance: sw.invariance,
             });
+        }
+        if let Some(e) = first_error {
+            let unsolved = UnsolvedLimits { method, pass, joints: joints_out, unreachable, history };
+            return Err((e, Some(Box::new(unsolved))));
         }
         history.push(limits.clone());
         if method == Method::SinglePass {
@@ -220,11 +289,12 @@ pub fn artificial_limits(model: &Model, task: &Task, prevention: &PreventionSett
             )
         })
         .collect();
-    Err(Error::NotConverged(format!(
+    let e = Error::NotConverged(format!(
         "the artificial limits for {} did not settle within ν = {:.3}° after {} passes; revise the threshold. History: {}",
         criterion,
         prevention.tolerance.to_degrees(),
         max_passes,
         text.join("; ")
-    )))
+    ));
+    Err((e, Some(Box::new(UnsolvedLimits { method, pass: max_passes, joints: joints_out, unreachable: Vec::new(), history }))))
 }

@@ -10,7 +10,7 @@
 use crate::ckpi::{CostTransform, CKPI_SUB_INDICES};
 use crate::criterion::{Criterion, Measure};
 use crate::error::{Error, Result};
-use crate::limits::{artificial_limits, LimitsResult};
+use crate::limits::{artificial_limits_traced, LimitsResult, UnsolvedLimits};
 use crate::model::{JointNumber, Model, ModelSummary};
 use crate::planning::{tolerance_map, ToleranceMap};
 use crate::settings::{Mode, PreventionSettings, Settings, Task, DEFAULT_CKPI_STEP_DEG, DEFAULT_STEP_DEG};
@@ -205,6 +205,38 @@ pub struct RunRecord {
     pub threads: usize,
     /// The library's version.
     pub kinfault_version: &'static str,
+    /// How and where the study was run, as the program that ran it recorded it (the `kinfault`
+    /// binary does; `None`, written null, when [`run`] is called on its own).
+    pub invocation: Option<Invocation>,
+}
+
+/// How and where a study was run: what the library cannot know, recorded by the program that
+/// calls it (the CLI) into [`RunRecord::invocation`].
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Invocation {
+    /// The command line, words quoted where a shell would need it.
+    pub command_line: String,
+    /// The binary's version and git revision (`0.1.0 (a1b2c3d4e5f6)`).
+    pub version: String,
+    /// When the run started, UTC, ISO 8601 (`2025-01-31T12:34:56Z`).
+    pub started_utc: String,
+    /// The machine it ran on.
+    pub machine: Machine,
+}
+
+/// The machine a study ran on (no host name).
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Machine {
+    /// CPU model, when the system says (`/proc/cpuinfo` on Linux).
+    pub cpu: Option<String>,
+    /// Physical cores, when known.
+    pub cores: Option<usize>,
+    /// Hardware threads available to the process.
+    pub hardware_threads: Option<usize>,
+    /// Operating system and kernel (`Ubuntu 24.04 LTS, Linux 6.8.0`).
+    pub os: String,
+    /// CPU architecture (`x86_64`).
+    pub arch: String,
 }
 
 /// One artificial-limits case of §IV.
@@ -223,6 +255,9 @@ pub struct LimitsCase {
     pub paper_limits_deg: Option<Vec<[f64; 2]>>,
     /// The solved limits.
     pub outcome: Outcome<LimitsResult>,
+    /// When the limits could not be solved: what the pass that stopped computed (every
+    /// joint's curve, the best lock of each joint that has no admissible angle); else `None`.
+    pub unsolved: Option<UnsolvedLimits>,
 }
 
 /// Every sub-index and the CKPI against one joint's lock angle (Fig. 10).
@@ -308,7 +343,10 @@ pub fn run(model: &Model, o: &PaperOptions) -> Result<PaperResults> {
         let base = if task.criterion.measure == Measure::Ckpi { &ckpi } else { volume };
         let settings = base.in_phase(&format!("Fig. {figure}: {spec}, {mode}"));
         let start = Instant::now();
-        let r = artificial_limits(model, &task, &o.prevention, &settings);
+        let (r, unsolved) = match artificial_limits_traced(model, &task, &o.prevention, &settings) {
+            Ok(r) => (Ok(r), None),
+            Err((e, unsolved)) => (Err(e), unsolved.map(|u| *u)),
+        };
         volume.cancel.check()?;
         let paper_limits_deg = paper_limits(figure).filter(|_| is_paper_arm(model)).map(|p| p.to_vec());
         limit_cases.push(LimitsCase {
@@ -318,6 +356,7 @@ pub fn run(model: &Model, o: &PaperOptions) -> Result<PaperResults> {
             step: settings.step,
             paper_limits_deg,
             outcome: Outcome::from(r, start),
+            unsolved,
         });
     }
 
@@ -401,6 +440,7 @@ pub fn run(model: &Model, o: &PaperOptions) -> Result<PaperResults> {
             quick: o.quick,
             threads: rayon::current_num_threads(),
             kinfault_version: env!("CARGO_PKG_VERSION"),
+            invocation: None,
         },
         model: ModelSummary::of(model),
         normal,

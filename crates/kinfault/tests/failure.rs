@@ -5,7 +5,7 @@ use common::{example, shell};
 use kinfault::ckpi::{ckpi, CostTransform};
 use kinfault::criterion::Criterion;
 use kinfault::freeswing::{choose_lock_angle, optimal_lock_angle};
-use kinfault::limits::{admissible_runs, artificial_limits};
+use kinfault::limits::{admissible_runs, artificial_limits, artificial_limits_traced};
 use kinfault::model::{preset, Model};
 use kinfault::sampling::JointSamples;
 use kinfault::settings::{Method, Mode, PreventionSettings, Settings, Task};
@@ -191,6 +191,29 @@ fn unreachable_threshold_is_a_clear_error() {
     let m = preset("ssrms-5m").unwrap();
     let e = limits(&m, "volume:1e9", Mode::Release, Method::Auto, 10.0, 5_000, 3).unwrap_err().to_string();
     assert!(e.contains("best value") && e.contains("suggested threshold"), "{e}");
+}
+
+/// An unsolvable case still gives every joint's curve of the pass that stopped, with the best
+/// lock of each joint no angle of which meets the criterion; the error is the untraced one.
+#[test]
+fn unsolved_limits_keep_every_joint_curve() {
+    let m = preset("ssrms-5m").unwrap();
+    let task = Task::new(Criterion::parse("volume:1e9").unwrap(), Mode::Release);
+    let prevention = PreventionSettings { method: Method::Auto, tolerance: 10f64.to_radians(), max_iterations: 10 };
+    let s = Settings { samples: 5_000, seed: 3, step: 10f64.to_radians(), ..Default::default() };
+    let (e, unsolved) = artificial_limits_traced(&m, &task, &prevention, &s).unwrap_err();
+    assert_eq!(e.to_string(), artificial_limits(&m, &task, &prevention, &s).unwrap_err().to_string());
+    let u = unsolved.expect("an unreachable threshold leaves a trace");
+    assert_eq!(u.pass, 1);
+    assert_eq!(u.joints.len(), m.dof(), "every joint is swept");
+    assert_eq!(u.unreachable.len(), m.dof(), "no joint reaches 1e9 m³");
+    for (j, b) in u.joints.iter().zip(&u.unreachable) {
+        assert_eq!(j.joint, b.joint);
+        assert!(j.runs.is_empty() && !j.full_range);
+        let best = j.values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        assert_eq!(b.value, best, "J{}: the best value of its curve", j.joint);
+        assert!(b.value < b.threshold && b.threshold == 1e9);
+    }
 }
 
 #[test]
