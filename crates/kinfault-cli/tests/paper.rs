@@ -33,6 +33,14 @@ fn paper_quick_writes_a_consistent_report() {
     for key in ["model", "samples", "seed", "step_deg", "ckpi_step_deg", "tolerance_deg", "cost_transform", "threads", "kinfault_version"] {
         assert!(r["settings"].get(key).is_some(), "settings lack `{key}`");
     }
+    // The binary records how and where it ran; the report's header shows it.
+    let inv = &r["settings"]["invocation"];
+    let command = inv["command_line"].as_str().expect("the command line is recorded");
+    assert!(command.starts_with("kinfault paper --quick --json --out "), "{command}");
+    let started = inv["started_utc"].as_str().unwrap();
+    assert!(started.len() == 20 && started.ends_with('Z') && started.as_bytes()[10] == b'T', "ISO 8601 UTC: {started}");
+    assert!(inv["version"].as_str().unwrap().starts_with(env!("CARGO_PKG_VERSION")));
+    assert!(!inv["machine"]["os"].as_str().unwrap().is_empty());
     assert_eq!(r["model"]["dof"], 7);
     assert!(num(&r["normal"]["reachable_volume_m3"]) > 4000.0);
     let cases = r["limit_cases"].as_array().unwrap();
@@ -40,6 +48,8 @@ fn paper_quick_writes_a_consistent_report() {
     assert_eq!(figures, [4, 5, 6, 7, 8]);
 
     let html = std::fs::read_to_string(dir.join("report.html")).unwrap();
+    assert!(html.contains(&format!("<code>{command}</code>")) && html.contains(started), "the header shows the run");
+    assert!(html.contains("id=\"recommendations\""));
     for f in 4..=10 {
         assert_eq!(html.matches(&format!("<section class=\"figure\" id=\"fig{f}\"")).count(), 1, "one section for Fig. {f}");
     }
@@ -50,8 +60,17 @@ fn paper_quick_writes_a_consistent_report() {
         if outcome["status"] == "error" {
             // A case may be unsolvable at quick settings; it must say why.
             assert!(outcome["error"].as_str().is_some_and(|e| !e.is_empty()), "Fig. {fig}: an error needs its message");
+            // A joint without an admissible angle still leaves every joint's curve.
+            let u = &c["unsolved"];
+            if let Some(unreachable) = u["unreachable"].as_array() {
+                assert_eq!(u["joints"].as_array().unwrap().len(), 7, "Fig. {fig}: every joint's curve");
+                for b in unreachable {
+                    assert!(num(&b["value"]) < num(&b["threshold"]), "Fig. {fig}: the best lock misses the threshold");
+                }
+            }
             continue;
         }
+        assert!(c["unsolved"].is_null());
         assert_eq!(outcome["status"], "ok");
         let joints = outcome["result"]["joints"].as_array().unwrap();
         assert_eq!(joints.len(), 7);

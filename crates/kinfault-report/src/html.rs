@@ -10,6 +10,7 @@ use super::escape;
 use super::tolerance::{tolerance_section, MAP_STYLE};
 use kinfault::limits::{JointLimits, LimitsResult};
 use kinfault::paper::{LimitsCase, LockAnalysis, Outcome, PaperResults};
+use kinfault::planning::{FailureKind, FailureOutcome, MapRun};
 use kinfault::strategy::{CopingReport, CopingStep, JointState};
 use kinfault::sweep::Invariance;
 use kinfault::JointNumber;
@@ -38,6 +39,11 @@ th{background:#eef1f5}
 .key{font-size:.85em;color:#3d434a;margin:2px 0}.key span{display:inline-block;margin-right:16px}
 .sw{display:inline-block;width:26px;height:0;vertical-align:middle;margin-right:5px;border-top:2px solid}
 .sw.dash{border-top-style:dashed}.sw.band{height:10px;border:0}.sw.dot{width:10px;height:10px;border:0;border-radius:5px}
+.lead{margin:.3em 0 .7em;max-width:62em}
+.def{border-left:4px solid #4a7ab5;background:#f1f5fb;padding:4px 14px;margin:8px 0 12px;font-size:.92em}.def p{margin:.4em 0}
+.run dl{display:grid;grid-template-columns:max-content 1fr;gap:3px 16px;margin:6px 0;font-size:.92em}.run dt{font-weight:600;color:#3d434a}.run dd{margin:0;overflow-wrap:anywhere}
+.contents{font-size:.9em;margin:6px 0 0}.contents a{color:#1f5fa8;text-decoration:none}
+section.recommend{border:2px solid #1b7d2f;background:#f3fbf4}table.recommend td{max-width:34em}
 ";
 
 const CURVE: RGBColor = RGBColor(31, 119, 180);
@@ -186,8 +192,20 @@ fn meta(items: &[(&str, String)]) -> String {
     format!("<p class=\"meta\">{spans}</p>\n")
 }
 
-fn figure_section(n: u32, title: &str, facts: &[(&str, String)], body: &str) -> String {
-    format!("<section class=\"figure\" id=\"fig{n}\">\n<h2>Fig. {n}: {}</h2>\n{}{body}</section>\n", esc(title), meta(facts))
+/// A figure's section: title, facts, the lead (what the figure shows and how to read it,
+/// HTML) and the body.
+fn figure_section(n: u32, title: &str, facts: &[(&str, String)], lead_html: &str, body: &str) -> String {
+    format!(
+        "<section class=\"figure\" id=\"fig{n}\">\n<h2>Fig. {n}: {}</h2>\n{}{}{body}</section>\n",
+        esc(title),
+        meta(facts),
+        lead(lead_html)
+    )
+}
+
+/// The prose that opens a section (HTML).
+fn lead(html: &str) -> String {
+    format!("<p class=\"lead\">{html}</p>\n")
 }
 
 fn error_box(message: &str) -> String {
@@ -328,10 +346,17 @@ impl<'a> Chart<'a> {
         padded(lo, hi, 0.0)
     }
 
+    /// A linear axis always spans zero, and starts there when no value is negative (a volume
+    /// or a CI is read from zero; a log axis says so in its label).
     fn y_bounds(&self, log: bool) -> (f64, f64) {
         let (lo, hi) = min_max(self.y_values().filter(|&v| !log || v > 0.0));
         if !log {
-            return padded(lo, hi, 0.06);
+            if !(lo.is_finite() && hi.is_finite()) {
+                return (0.0, 1.0);
+            }
+            let (lo, hi) = (lo.min(0.0), hi.max(0.0));
+            let (a, b) = padded(lo, hi, 0.06);
+            return (if lo >= 0.0 { 0.0 } else { a }, if hi <= 0.0 && lo < 0.0 { 0.0 } else { b });
         }
         if !(lo > 0.0 && hi.is_finite()) {
             return (0.1, 10.0);
@@ -549,12 +574,91 @@ fn head(r: &PaperResults) -> String {
          <meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\
          <title>kinfault report: {}</title>\n<style>\n{CSS}{MAP_STYLE}</style></head>\n<body><main>\n\
          <h1>kinfault: joint-failure study of {}</h1>\n\
-         <p class=\"note\">A reproduction of Section IV of “Coping Strategy for Multi-Joint Multi-Type Asynchronous Failure \
-         of a Space Manipulator”: artificial joint limits (Figs. 4–8), the coping scenario (Fig. 9) and the J4 lock-angle \
-         analysis (Fig. 10). Angles in degrees.</p>\n",
+         <p class=\"lead\">A reproduction of Section IV of “Coping Strategy for Multi-Joint Multi-Type Asynchronous Failure \
+         of a Space Manipulator”: how the arm degrades when a joint locks or swings free, the artificial joint limits that keep a task \
+         feasible after one failure (Figs. 4–8), the coping strategy over two failures (Fig. 9), how the CKPI of a lock angle is made (Fig. 10) \
+         and, beyond the paper, the failure-tolerance map of every single and double failure. It closes with recommendations. \
+         Angles are in degrees, volumes in m³.</p>\n{}{}",
         esc(&r.model.name),
-        esc(&r.model.name)
+        esc(&r.model.name),
+        run_box(r),
+        contents(r)
     )
+}
+
+/// The header's record of the run: command line, version, date, seed, N and machine.
+fn run_box(r: &PaperResults) -> String {
+    let s = &r.settings;
+    let mut rows: Vec<(&str, String)> = Vec::new();
+    match &s.invocation {
+        Some(i) => {
+            rows.push(("command line", format!("<code>{}</code>", esc(&i.command_line))));
+            rows.push(("kinfault", esc(&i.version)));
+            rows.push(("started (UTC)", esc(&i.started_utc)));
+        }
+        None => {
+            rows.push(("kinfault", esc(s.kinfault_version)));
+            rows.push((
+                "command line, date, machine",
+                "not recorded: the study was run through the library, not the <code>kinfault</code> binary".into(),
+            ));
+        }
+    }
+    rows.push(("model", esc(&s.model)));
+    rows.push(("seed", s.seed.to_string()));
+    rows.push(("samples N", s.samples.to_string()));
+    rows.push((
+        "Δq",
+        esc(format!(
+            "{} (volume cases), {} (CKPI cases, Figs. 9–10, map){}",
+            deg(s.step.to_degrees()),
+            deg(s.ckpi_step.to_degrees()),
+            if s.quick { "; --quick settings" } else { "" }
+        )),
+    ));
+    if let Some(i) = &s.invocation {
+        let m = &i.machine;
+        let mut parts = Vec::new();
+        if let Some(cpu) = &m.cpu {
+            parts.push(cpu.clone());
+        }
+        match (m.cores, m.hardware_threads) {
+            (Some(c), Some(t)) => parts.push(format!("{c} cores, {t} hardware threads")),
+            (Some(c), None) => parts.push(format!("{c} cores")),
+            (None, Some(t)) => parts.push(format!("{t} hardware threads")),
+            (None, None) => {}
+        }
+        parts.push(format!("{} ({})", m.os, m.arch));
+        rows.push(("machine", esc(parts.join("; "))));
+    }
+    rows.push(("worker threads", s.threads.to_string()));
+    rows.push(("study time", esc(seconds(r.total_seconds))));
+    let items: String = rows.iter().map(|(k, v)| format!("<dt>{}</dt><dd>{v}</dd>", esc(k))).collect();
+    format!("<section id=\"run\" class=\"run\"><h2>This run</h2>\n<dl>{items}</dl></section>\n")
+}
+
+/// Links to every section.
+fn contents(r: &PaperResults) -> String {
+    let mut links = vec![("model", "Model".to_string()), ("normal", "Healthy arm".to_string())];
+    for c in &r.limit_cases {
+        links.push(("", format!("Fig. {}", c.figure)));
+    }
+    links.push(("fig9", "Fig. 9".into()));
+    links.push(("fig10", "Fig. 10".into()));
+    if r.tolerance.is_some() {
+        links.push(("tolerance", "Failure-tolerance map".into()));
+    }
+    links.push(("recommendations", "Recommendations".into()));
+    links.push(("settings", "Settings and timing".into()));
+    let mut figures = r.limit_cases.iter().map(|c| c.figure);
+    let items: Vec<String> = links
+        .iter()
+        .map(|(id, label)| {
+            let id = if id.is_empty() { format!("fig{}", figures.next().unwrap_or(0)) } else { id.to_string() };
+            format!("<a href=\"#{id}\">{}</a>", esc(label))
+        })
+        .collect();
+    format!("<nav class=\"contents\">{}</nav>\n", items.join(" · "))
 }
 
 fn xyz(v: [f64; 3]) -> String {
@@ -571,7 +675,13 @@ fn model_section(r: &PaperResults) -> String {
         })
         .collect();
     format!(
-        "<section id=\"model\"><h2>Model</h2>\n{}{}</section>\n",
+        "<section id=\"model\"><h2>Model</h2>\n{}{}{}</section>\n",
+        lead(&format!(
+            "The arm every case is computed on: {} moving joints, numbered from the base. \
+             Each row gives a joint's axis, its origin offset and its physical limits: the range it moves over when healthy, \
+             which is also the range of lock angles every sweep covers.",
+            m.dof
+        )),
         meta(&[("name", m.name.clone()), ("D_f (moving joints)", m.dof.to_string()), ("tool offset (m)", xyz(m.tool_xyz_m))]),
         table("joints", &["joint", "name", "axis", "origin offset (m)", "physical limits"], &rows)
     )
@@ -592,9 +702,14 @@ fn normal_section(r: &PaperResults) -> String {
         ("samples whose k was capped", format!("{} %", num(100.0 * n.condition_clamped_fraction))),
     ];
     format!(
-        "<section id=\"normal\"><h2>The healthy arm</h2>\n<p class=\"note\">Every joint free over its physical limits, \
-         N = {} samples.</p>\n{}</section>\n",
-        n.samples,
+        "<section id=\"normal\"><h2>The healthy arm</h2>\n{}{}</section>\n",
+        lead(&format!(
+            "The arm before any failure, every joint free over its physical limits, estimated from N = {} random joint configurations. \
+             V_P is the volume the tool point reaches, W_OF the part of it reached in (almost) every orientation; s̄_G, k̄_G and their \
+             fluctuations are the global means of the smallest singular value and the condition number of the Jacobian. \
+             These six are the sub-indices of the CKPI; each failure case below compares the degraded arm with them.",
+            n.samples
+        )),
         kv_table(&rows)
     )
 }
@@ -610,8 +725,173 @@ fn limits_figure(r: &PaperResults, case: &LimitsCase) -> String {
         facts.push(("converged", res.converged.map(yes_no).unwrap_or("— (single pass)").to_string()));
     }
     facts.push(("time", seconds(case.outcome.seconds)));
-    let body = outcome_body(&case.outcome, |res| limits_body(r, case, res));
-    figure_section(case.figure, &title, &facts, &body)
+    let body = match (&case.outcome.result, &case.unsolved) {
+        (None, Some(u)) => {
+            error_box(case.outcome.error.as_deref().unwrap_or("the study recorded no error message")) + &unsolved_body(r, case, u)
+        }
+        _ => outcome_body(&case.outcome, |res| limits_body(r, case, res)),
+    };
+    figure_section(case.figure, &title, &facts, &limits_lead(case), &definitions_if_first(r, case, body))
+}
+
+/// The number m of lock angles of a sweep at Δq = `step` (radians) over one turn.
+fn angles_per_turn(step: f64) -> f64 {
+    (std::f64::consts::TAU / step).round()
+}
+
+/// The definitions of CI and m·CI (HTML), given m and a CI threshold.
+fn ckpi_definitions(m: f64, threshold: Option<f64>) -> String {
+    let at = match threshold {
+        Some(t) if t.is_finite() && m.is_finite() => {
+            format!(
+                " Here m = {}, so the average CI is {} and the threshold CI ≥ {} is m·CI ≥ {}.",
+                num(m),
+                num(1.0 / m),
+                num(t),
+                num(m * t)
+            )
+        }
+        _ => String::new(),
+    };
+    format!(
+        "<div class=\"def\"><p><b>CI, the CKPI</b> (comprehensive kinematic performance index, eqs. 16–20 of the paper). \
+         Lock one joint at each of the m angles of its sweep; X<sub>jh</sub> is sub-index h of the arm locked at the j-th angle \
+         (h = 1…6: W_P, W_OF, s̄_G, ŝ_G, k̄_G, k̂_G; the costs ŝ_G, k̄_G, k̂_G turned into benefits first). \
+         P<sub>jh</sub> = X<sub>jh</sub> / Σ<sub>j</sub> X<sub>jh</sub> (eq. 17); \
+         e<sub>h</sub> = −(1/ln m) Σ<sub>j</sub> P<sub>jh</sub> ln P<sub>jh</sub> (eq. 18); \
+         ω<sub>h</sub> = (1 − e<sub>h</sub>) / Σ<sub>h</sub> (1 − e<sub>h</sub>) (eqs. 19–20); \
+         CI<sub>j</sub> = Σ<sub>h</sub> ω<sub>h</sub> P<sub>jh</sub> (eq. 16). \
+         A sub-index that varies more over the sweep weighs more. The CI of one sweep sums to 1: it ranks the lock angles of one joint \
+         against each other, and a raw threshold such as the paper's 0.006 means something only at the paper's m = 120 (Δq = 3°).</p>\
+         <p><b>m·CI, the normalised CKPI</b>: CI<sub>j</sub> times the number m of lock angles in the sweep. 1 is the sweep's average, \
+         whatever Δq.{at}</p></div>\n"
+    )
+}
+
+/// The definitions of CI and m·CI open the first CKPI case's body (where CI first appears).
+fn definitions_if_first(r: &PaperResults, case: &LimitsCase, body: String) -> String {
+    let first = r.limit_cases.iter().find(|c| c.criterion.starts_with("ckpi")).map(|c| c.figure);
+    if first != Some(case.figure) {
+        return body;
+    }
+    let joints = case.outcome.ok().map(|res| res.joints.as_slice()).or(case.unsolved.as_ref().map(|u| u.joints.as_slice())).unwrap_or(&[]);
+    let threshold = joints.first().map(|j| j.threshold);
+    let m = joints.iter().map(|j| j.angles.len()).max().map(|m| m as f64).unwrap_or_else(|| angles_per_turn(case.step));
+    ckpi_definitions(m, threshold) + &body
+}
+
+/// Whether a criterion string is a volume (`volume:1500`, `volume-ratio:0.4`, `*-volume:…`).
+fn is_volume(criterion: &str) -> bool {
+    criterion.split(':').next().unwrap_or("").trim_end_matches("-ratio").ends_with("volume")
+}
+
+/// What a limits figure shows and how to read it.
+fn limits_lead(case: &LimitsCase) -> String {
+    let spec = case.criterion.as_str();
+    let (name, value) = spec.split_once(':').unwrap_or((spec, ""));
+    let measure = if name.starts_with("volume") {
+        "V_P, the reachable volume of the arm with the joint locked at that angle (y, from zero)".to_string()
+    } else if name.starts_with("ckpi") {
+        "CI, the CKPI of that lock angle among the joint's sweep (y; defined below)".to_string()
+    } else {
+        format!("{}, with the joint locked at that angle (y)", esc(criterion_axis(spec)))
+    };
+    let threshold = if name.ends_with("-ratio") {
+        format!(
+            "{} × V̂, the same measure of the unfailed arm under the limits of the previous pass (it moves from pass to pass)",
+            esc(value)
+        )
+    } else {
+        format!("{} {}", esc(value), if name.starts_with("volume") { "m³" } else { "" })
+    };
+    let others = if name_of(&case.mode) == "maintain" {
+        "the other joints keep the artificial limits of the previous pass, and passes repeat until no limit moves by more than ν"
+    } else {
+        "the other joints move over their physical limits"
+    };
+    let step = deg(case.step.to_degrees());
+    format!(
+        "Each chart locks one joint at every angle of its sweep (x, Δq = {step}) and plots {measure}; {others}. \
+         The dashed red line is the threshold, {}. The green band is the joint's artificial limit: the widest run of lock angles \
+         that meet the threshold, so that the joint locking anywhere inside it leaves the task feasible (light: it keeps its full range).",
+        threshold.trim_end()
+    )
+}
+
+/// The charts of a case that could not be solved: every joint's curve of the pass that
+/// stopped, the threshold, and the best lock of each joint that has no admissible angle.
+fn unsolved_body(r: &PaperResults, case: &LimitsCase, u: &kinfault::limits::UnsolvedLimits) -> String {
+    let y_desc = criterion_axis(&case.criterion);
+    let linear = is_volume(&case.criterion);
+    let threshold = u.joints.first().map(|j| num(j.threshold)).unwrap_or_default();
+    let mut out = format!(
+        "<p class=\"note\">What pass {} computed before it stopped: every joint's curve, with the best lock of each joint that has no admissible angle.</p>\n\
+         <p class=\"key\"><span><i class=\"sw\" style=\"border-color:{}\"></i>{} of the arm with the joint locked at the angle</span>\
+         <span><i class=\"sw dash\" style=\"border-color:{}\"></i>threshold {}</span>\
+         <span><i class=\"sw band\" style=\"background:{}\"></i>limits this pass would set</span>\
+         <span><i class=\"sw dot\" style=\"background:{}\"></i>best lock of a joint no angle of which meets the threshold</span></p>\n<div class=\"grid\">\n",
+        u.pass,
+        css_color(CURVE),
+        esc(&y_desc),
+        css_color(THRESHOLD),
+        esc(&threshold),
+        band_css(0.22),
+        css_color(THRESHOLD)
+    );
+    for j in &u.joints {
+        let best = u.unreachable.iter().find(|b| b.joint == j.joint);
+        let (title, band) = match best {
+            Some(_) => (format!("J{} {}: no admissible lock angle", j.joint, j.name), None),
+            None if j.full_range => (format!("J{} {}: full range", j.joint, j.name), Some((j.limits.degrees(), 0.08))),
+            None => (format!("J{} {}: {}", j.joint, j.name, limit_text(j.limits.degrees())), Some((j.limits.degrees(), 0.22))),
+        };
+        let mut chart = Chart::angles((380, 250), y_desc.as_str(), physical_limits(r, j.joint))
+            .curve("", degrees(&j.angles), j.values.as_slice(), CURVE)
+            .threshold(j.threshold);
+        if linear {
+            chart.scale = Scale::Linear;
+        }
+        if let Some((l, o)) = band {
+            chart = chart.band(l, o, "");
+        }
+        let mut notes = Vec::new();
+        if let Some(b) = best {
+            chart = chart.marker(b.angle.to_degrees(), b.value, "", THRESHOLD);
+            let short = if b.threshold != 0.0 {
+                format!(", {:.1} % short", 100.0 * (b.threshold - b.value).abs() / b.threshold.abs())
+            } else {
+                String::new()
+            };
+            notes.push(esc(format!(
+                "best: {} at {} against the threshold {}{short}",
+                num(b.value),
+                deg(b.angle.to_degrees()),
+                num(b.threshold)
+            )));
+        }
+        if let Some(n) = invariance_note(j.invariance) {
+            notes.push(format!("<span class=\"invariant\">{}</span>", esc(n)));
+        }
+        out.push_str(&chart_cell(&title, &notes, chart_html(&chart)));
+    }
+    out.push_str("</div>\n");
+    if !u.history.is_empty() {
+        let joints: Vec<String> = u.joints.iter().map(|j| format!("J{}", j.joint)).collect();
+        let mut header = vec!["pass"];
+        header.extend(joints.iter().map(String::as_str));
+        let rows: Vec<Vec<String>> = u
+            .history
+            .iter()
+            .enumerate()
+            .map(|(k, pass)| std::iter::once((k + 1).to_string()).chain(pass.iter().map(|l| esc(interval(l.degrees())))).collect())
+            .collect();
+        out.push_str(&format!(
+            "<details><summary>Limits after each finished pass ({})</summary>\n{}</details>\n",
+            u.history.len(),
+            table("history", &header, &rows)
+        ));
+    }
+    out
 }
 
 fn limits_body(r: &PaperResults, case: &LimitsCase, res: &LimitsResult) -> String {
@@ -628,7 +908,7 @@ fn limits_body(r: &PaperResults, case: &LimitsCase, res: &LimitsResult) -> Strin
         band_css(0.22)
     );
     for j in &res.joints {
-        out.push_str(&joint_chart(r, j, &y_desc));
+        out.push_str(&joint_chart(r, j, &y_desc, is_volume(&case.criterion)));
     }
     out.push_str("</div>\n<h3>Limits: ours and the paper's</h3>\n");
     out.push_str(&limits_table(case, res));
@@ -636,13 +916,18 @@ fn limits_body(r: &PaperResults, case: &LimitsCase, res: &LimitsResult) -> Strin
     out
 }
 
-fn joint_chart(r: &PaperResults, j: &JointLimits, y_desc: &str) -> String {
-    let limits = if j.full_range { "full range".to_string() } else { interval(j.limits.degrees()) };
+/// One joint's chart of a limits case; a volume (`linear`) is always drawn on a linear axis
+/// from zero.
+fn joint_chart(r: &PaperResults, j: &JointLimits, y_desc: &str, linear: bool) -> String {
+    let limits = if j.full_range { "full range".to_string() } else { limit_text(j.limits.degrees()) };
     let title = format!("J{} {}: {limits}", j.joint, j.name);
-    let chart = Chart::angles((380, 250), y_desc, physical_limits(r, j.joint))
+    let mut chart = Chart::angles((380, 250), y_desc, physical_limits(r, j.joint))
         .curve("", degrees(&j.angles), j.values.as_slice(), CURVE)
         .threshold(j.threshold)
         .band(j.limits.degrees(), if j.full_range { 0.08 } else { 0.22 }, "");
+    if linear {
+        chart.scale = Scale::Linear;
+    }
     let mut notes = Vec::new();
     if let Some(n) = invariance_note(j.invariance) {
         notes.push(format!("<span class=\"invariant\">{}</span>", esc(n)));
@@ -742,7 +1027,12 @@ fn coping_figure(r: &PaperResults) -> String {
     facts.push(("free-swinging stop", deg(r.settings.free_swing_stop.to_degrees())));
     facts.push(("time", seconds(o.seconds)));
     let body = outcome_body(o, |c| coping_body(r, c));
-    figure_section(9, "Coping with a J2 lock, then a J6 free-swinging failure", &facts, &body)
+    let lead_html = "The coping strategy over the paper's scenario: the arm starts under the artificial limits of Fig. 8; J2 locks at its worst angle \
+         inside its limits, then J6 fails free-swinging. The timeline gives, per event, the lock angle, the CI it leaves against the threshold and \
+         the limits in force afterwards (release mode: the healthy joints go back to their physical limits once the arm has only six). \
+         Each chart is the failed joint's CI against its lock angle, with the other joints over the limits in force before the event: \
+         a locked joint is judged where it locked; a free-swinging joint is driven to the angle of highest CI (among ties, the nearest to where it stopped).";
+    figure_section(9, "Coping with a J2 lock, then a J6 free-swinging failure", &facts, lead_html, &body)
 }
 
 fn coping_body(r: &PaperResults, c: &CopingReport) -> String {
@@ -907,12 +1197,19 @@ fn lock_figure(r: &PaperResults) -> String {
         facts.push(("angles", a.angles.len().to_string()));
         let at: Vec<String> = a.peak_angles.iter().map(|&x| deg(x.to_degrees())).collect();
         facts.push(("peak CI", format!("{} at {}", num(a.peak_ckpi), at.join(", "))));
+        facts.push(("peak m·CI", num(a.peak_ckpi * a.angles.len() as f64)));
     }
     facts.push(("Δq", deg(r.settings.ckpi_step.to_degrees())));
     facts.push(("time", seconds(o.seconds)));
     let joint = o.ok().map(|a| a.joint).unwrap_or(JointNumber(4));
     let title = format!("CKPI and its sub-indices against J{joint}'s lock angle");
-    figure_section(10, &title, &facts, &outcome_body(o, |a| lock_body(r, a)))
+    let lead_html = format!(
+        "How the CI of one joint's lock angle is made. Left: the six sub-indices of eq. 16 of the arm with J{joint} locked at the angle \
+         (the other joints over their physical limits), each divided by its largest value over the sweep so that they share one axis. \
+         Right: the CI they combine into, with the entropy weights in the table below; a sub-index that varies more over the sweep weighs more. \
+         The peak is where the treatment strategy locks J{joint} should it swing free as the arm's first failure (release mode)."
+    );
+    figure_section(10, &title, &facts, &lead_html, &outcome_body(o, |a| lock_body(r, a)))
 }
 
 /// Column `k` of the sub-index table divided by its largest finite value (as is when that is
@@ -1004,9 +1301,16 @@ fn settings_section(r: &PaperResults) -> String {
         .collect();
     timing.push(vec!["Fig. 9".into(), "coping scenario".into(), status(r.coping.status), esc(seconds(r.coping.seconds))]);
     timing.push(vec!["Fig. 10".into(), "J4 lock analysis".into(), status(r.lock_analysis.status), esc(seconds(r.lock_analysis.seconds))]);
+    if let Some(t) = &r.tolerance {
+        timing.push(vec!["map".into(), "failure-tolerance map".into(), status(t.status), esc(seconds(t.seconds))]);
+    }
     timing.push(vec!["total".into(), "whole study".into(), String::new(), esc(seconds(r.total_seconds))]);
     format!(
-        "<section id=\"settings\"><h2>Settings and timing</h2>\n{}<h3>Timing</h3>\n{}</section>\n",
+        "<section id=\"settings\"><h2>Settings and timing</h2>\n{}{}<h3>Timing</h3>\n{}</section>\n",
+        lead(
+            "Every setting the study ran with (all of them are in <code>results.json</code> too), and the wall time of each case. \
+              A case marked error could not be solved; its figure says why."
+        ),
         kv_table(&rows),
         table("timing", &["figure", "case", "status", "time"], &timing)
     )
@@ -1017,9 +1321,193 @@ fn tolerance_part(r: &PaperResults) -> String {
     let Some(t) = &r.tolerance else { return String::new() };
     let body = match (t.ok(), &t.error) {
         (Some(m), _) => tolerance_section(m),
-        (None, e) => format!("<p class=\"error\">{}</p>", escape(e.as_deref().unwrap_or("failed"))),
+        (None, e) => {
+            lead("Every single and double failure under the coping strategy, with and without artificial limits.")
+                + &error_box(e.as_deref().unwrap_or("the study recorded no error message"))
+        }
     };
-    format!("<section id=\"tolerance\"><h2>Beyond the paper: failure-tolerance map</h2>{body}<p>Time: {:.1} s.</p></section>\n", t.seconds)
+    format!(
+        "<section id=\"tolerance\"><h2>Beyond the paper: failure-tolerance map</h2>{body}<p class=\"note\">Time: {}.</p></section>\n",
+        seconds(t.seconds)
+    )
+}
+
+// ---------------------------------------------------------------------------------------------
+// Recommendations
+
+/// The limits case of the task the coping scenario and the map run (its criterion and mode).
+fn recommended_case(r: &PaperResults) -> Option<&LimitsCase> {
+    let task = r
+        .coping
+        .ok()
+        .map(|c| (c.criterion.clone(), name_of(&c.mode)))
+        .or_else(|| r.tolerance.as_ref().and_then(|t| t.ok()).map(|t| (t.criterion.clone(), name_of(&t.mode))))?;
+    r.limit_cases.iter().find(|c| c.criterion == task.0 && name_of(&c.mode) == task.1)
+}
+
+/// `0.0123 > 0.006 ✓` (HTML), in the criterion's direction.
+fn meets(value: f64, threshold: f64, pass: bool) -> String {
+    let op = if value < threshold {
+        "&lt;"
+    } else if value > threshold {
+        "&gt;"
+    } else {
+        "="
+    };
+    let verdict = if pass { "<span class=\"pass\">✓ meets it</span>" } else { "<span class=\"fail\">✗ misses it</span>" };
+    format!("CI {} {op} {} {verdict}", esc(num(value)), esc(num(threshold)))
+}
+
+/// Limits as a reader sets them: `[-69°, 66°]`, or `all but (87°, 96°)` for limits that reach
+/// past ±180°.
+fn limit_text([lo, hi]: [f64; 2]) -> String {
+    if !wraps([lo, hi]) {
+        return interval([lo, hi]);
+    }
+    let (a, b) = if hi > 180.0 { (hi - 360.0, lo) } else { (hi, lo + 360.0) };
+    format!("all but ({}, {})", deg(a), deg(b))
+}
+
+/// Of the map's double failures that start with `first`, how many survive: (survived, all).
+fn seconds_survived(run: &MapRun, first: &FailureOutcome) -> (usize, usize) {
+    let pairs =
+        run.sequences.iter().filter(|s| s.failures.len() == 2 && s.failures[0].joint == first.joint && s.failures[0].kind == first.kind);
+    pairs.fold((0, 0), |(ok, all), s| (ok + s.survives as usize, all + 1))
+}
+
+/// What to do if `joint` fails in one way, from what the results hold (HTML); `None` when
+/// they do not cover it.
+fn if_it_fails(r: &PaperResults, joint: JointNumber, kind: FailureKind) -> Option<String> {
+    let mut parts = Vec::new();
+    if let Some(map) = r.tolerance.as_ref().and_then(|t| t.ok()) {
+        let run = &map.with_limits;
+        let single = run.sequences.iter().find(|s| s.failures.len() == 1 && s.failures[0].joint == joint && s.failures[0].kind == kind);
+        if let Some(f) = single.map(|s| &s.failures[0]) {
+            let angle = esc(deg(f.lock_angle.to_degrees()));
+            let mut text = match kind {
+                FailureKind::Locked => format!("Worst lock inside its limits: {angle}, {}.", meets(f.value, f.threshold, f.pass)),
+                FailureKind::FreeSwinging => format!("Lock it at {angle}: {}.", meets(f.value, f.threshold, f.pass)),
+            };
+            let left = r.model.dof.saturating_sub(1);
+            let limits = if f.artificial_after { "artificial limits solved again" } else { "the others on their physical limits" };
+            text.push_str(&format!(" Left: {left} joints, {limits}."));
+            let (ok, all) = seconds_survived(run, f);
+            if all > 0 {
+                text.push_str(&format!(" Then a second failure: {ok} of {all} survive."));
+            }
+            if !f.pass {
+                text.push_str(" The coping strategy cannot keep the task.");
+            }
+            parts.push(text);
+        }
+    }
+    if let Some(c) = r.coping.ok() {
+        for (k, step) in c.events.iter().enumerate() {
+            let e = &step.outcome;
+            if e.event.joint() != joint || (e.event.kind() == "locked") != (kind == FailureKind::Locked) {
+                continue;
+            }
+            let context = if k == 0 {
+                "as the first failure".to_string()
+            } else {
+                let before: Vec<String> =
+                    c.events[..k].iter().map(|s| format!("J{} {}", s.outcome.event.joint(), s.outcome.event.kind())).collect();
+                format!("after {}", before.join(", "))
+            };
+            let what = if kind == FailureKind::Locked { "locked at" } else { "lock it at" };
+            let tied = if e.tied.len() > 1 {
+                let t: Vec<String> = e.tied.iter().map(|a| deg(a.to_degrees())).collect();
+                format!(" (tied: {})", t.join(", "))
+            } else {
+                String::new()
+            };
+            parts.push(format!(
+                "Fig. 9, {}: {what} {}{}, {}. Left: {} joints.",
+                esc(context),
+                esc(deg(e.lock_angle.to_degrees())),
+                esc(tied),
+                meets(e.value, e.threshold, e.pass),
+                step.after.moving_joints
+            ));
+        }
+    }
+    if kind == FailureKind::FreeSwinging {
+        if let Some(a) = r.lock_analysis.ok().filter(|a| a.joint == joint) {
+            let at: Vec<String> = a.peak_angles.iter().map(|x| deg(x.to_degrees())).collect();
+            parts.push(format!("Fig. 10: its CI peaks at {} (CI {}).", esc(at.join(", ")), esc(num(a.peak_ckpi))));
+        }
+    }
+    (!parts.is_empty()).then(|| parts.join("<br>"))
+}
+
+/// The closing box: the artificial limits to set and, per joint, what to do if it fails.
+fn recommendations(r: &PaperResults) -> String {
+    let mut out = String::from("<section id=\"recommendations\" class=\"recommend\"><h2>Recommendations</h2>\n");
+    let case = recommended_case(r);
+    let task = case.map(|c| format!("<code>{}</code>, {} mode (Fig. {})", esc(&c.criterion), esc(name_of(&c.mode)), c.figure));
+    out.push_str(&lead(&format!(
+        "What the results above support, for the task of the coping scenario and the map{}: set the artificial limits before any failure, \
+         and if a joint then fails, lock it as the table says. A locked joint is judged at its worst angle inside its limits (the map) \
+         or where it locked (Fig. 9); a free-swinging joint is driven to the angle of highest CI, among ties the nearest to where it \
+         stopped (the map assumes 0°). Where this run's results do not cover a failure, the cell says so.",
+        task.as_deref().map(|t| format!(", {t}")).unwrap_or_default()
+    )));
+    let limits: Option<&LimitsResult> = case.and_then(|c| c.outcome.ok());
+    match (case, limits) {
+        (Some(_), Some(res)) => {
+            let set: Vec<String> = res.joints.iter().filter(|j| !j.full_range).map(|j| format!("J{} {}", j.joint, limit_text(j.limits.degrees()))).collect();
+            let full: Vec<String> = res.joints.iter().filter(|j| j.full_range).map(|j| format!("J{}", j.joint)).collect();
+            let mut text = if set.is_empty() { "No joint needs an artificial limit".to_string() } else { format!("Set the artificial limits {}", set.join(", ")) };
+            if !full.is_empty() {
+                text.push_str(&format!("; {} keep their full range", full.join(", ")));
+            }
+            out.push_str(&format!("<h3>Before a failure</h3>\n<p>{}.</p>\n", esc(text)));
+        }
+        (Some(c), None) => out.push_str(&format!(
+            "<h3>Before a failure</h3>\n<p>The artificial limits of Fig. {} could not be solved, so this run has none to recommend: {}</p>\n",
+            c.figure,
+            esc(c.outcome.error.as_deref().unwrap_or("no message"))
+        )),
+        (None, _) => out.push_str("<h3>Before a failure</h3>\n<p>No limits case of this run has the scenario's task, so it has no artificial limits to recommend.</p>\n"),
+    }
+    let not_covered = if r.tolerance.is_none() {
+        "not covered by this run (the failure-tolerance map was not computed: <code>--tolerance-depth 0</code>)"
+    } else {
+        "not covered by this run's results"
+    };
+    let rows: Vec<Vec<String>> = r
+        .model
+        .joints
+        .iter()
+        .map(|j| {
+            let limit = limits.and_then(|res| res.joints.iter().find(|l| l.joint == j.number)).map(|l| {
+                if l.full_range {
+                    "full range".to_string()
+                } else {
+                    limit_text(l.limits.degrees())
+                }
+            });
+            vec![
+                format!("J{}", j.number),
+                esc(limit.unwrap_or_else(|| "—".into())),
+                if_it_fails(r, j.number, FailureKind::Locked).unwrap_or_else(|| not_covered.into()),
+                if_it_fails(r, j.number, FailureKind::FreeSwinging).unwrap_or_else(|| not_covered.into()),
+            ]
+        })
+        .collect();
+    out.push_str("<h3>If a joint fails</h3>\n");
+    out.push_str(&table("recommend", &["joint", "artificial limit", "if it locks", "if it swings free"], &rows));
+    if let Some(map) = r.tolerance.as_ref().and_then(|t| t.ok()) {
+        let weak: Vec<String> = map.with_limits.weakest_joints.iter().map(|w| format!("J{} ({})", w.joint, w.failing_sequences)).collect();
+        if !weak.is_empty() {
+            out.push_str(&format!(
+                "<p>Watch most closely the joints whose failure breaks the most sequences of the map (with artificial limits): {}.</p>\n",
+                esc(weak.join(", "))
+            ));
+        }
+    }
+    out.push_str("</section>\n");
+    out
 }
 
 /// The whole page: one self-contained HTML document with every figure of the study.
@@ -1033,6 +1521,7 @@ pub fn paper_report(r: &PaperResults) -> String {
     out.push_str(&coping_figure(r));
     out.push_str(&lock_figure(r));
     out.push_str(&tolerance_part(r));
+    out.push_str(&recommendations(r));
     out.push_str(&settings_section(r));
     out.push_str("</main></body></html>\n");
     out
@@ -1041,7 +1530,7 @@ pub fn paper_report(r: &PaperResults) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use kinfault::paper::{run, PaperOptions};
+    use kinfault::paper::{run, Invocation, Machine, PaperOptions};
     use kinfault::settings::{PreventionSettings, Settings};
     use std::sync::OnceLock;
 
@@ -1088,6 +1577,9 @@ mod tests {
         assert_eq!(signed_deg(4.0), "+4°");
         assert_eq!(criterion_axis("volume-ratio:0.4"), "V_P (m³)");
         assert_eq!(criterion_axis("ckpi:0.006"), "CI");
+        assert_eq!(limit_text([96.0, 447.0]), "all but (87°, 96°)");
+        assert_eq!(limit_text([-267.0, 90.0]), "all but (90°, 93°)");
+        assert_eq!(limit_text([-69.0, 66.0]), "[-69°, 66°]");
     }
 
     #[test]
@@ -1200,6 +1692,216 @@ mod tests {
         assert!(svg(&c).starts_with("<svg"));
         let c = Chart::angles((300, 200), "y", Some([f64::NAN, f64::NAN])).threshold(f64::NAN).marker(f64::NAN, 1.0, "x", OURS);
         assert!(svg(&c).starts_with("<svg"));
+    }
+
+    /// The text of `<section … id="ID" …>` up to its end.
+    fn section<'a>(page: &'a str, id: &str) -> &'a str {
+        let i = page.find(&format!("id=\"{id}\"")).unwrap_or_else(|| panic!("section {id} exists"));
+        let i = page[..i].rfind("<section").expect("an id inside a section tag");
+        &page[i..i + page[i..].find("</section>").expect("sections close")]
+    }
+
+    #[test]
+    fn the_header_records_the_run() {
+        let mut r = tiny().clone();
+        r.settings.seed = 4242;
+        let page = paper_report(&r);
+        let run = section(&page, "run");
+        assert!(run.contains("<dd>4242</dd>") && run.contains(&format!("<dd>{}</dd>", r.settings.samples)), "seed and N");
+        assert!(run.contains("not recorded"), "the library alone records no command line");
+        r.settings.invocation = Some(Invocation {
+            command_line: "kinfault paper --seed 4242 --out '/tmp/a b'".into(),
+            version: "0.1.0 (abc123def456)".into(),
+            started_utc: "2025-01-31T12:34:56Z".into(),
+            machine: Machine {
+                cpu: Some("Test CPU @ 3 GHz".into()),
+                cores: Some(2),
+                hardware_threads: Some(4),
+                os: "Linux 6.8".into(),
+                arch: "x86_64".into(),
+            },
+        });
+        let page = paper_report(&r);
+        let run = section(&page, "run");
+        for want in [
+            "kinfault paper --seed 4242 --out '/tmp/a b'",
+            "0.1.0 (abc123def456)",
+            "2025-01-31T12:34:56Z",
+            "Test CPU @ 3 GHz",
+            "2 cores, 4 hardware threads",
+            "Linux 6.8 (x86_64)",
+        ] {
+            assert!(run.contains(&esc(want)), "the header shows {want}");
+        }
+        assert!(run.contains("<dd>4242</dd>") && !run.contains("not recorded"));
+        assert!(page.find("id=\"run\"") < page.find("id=\"model\""), "the record opens the page");
+    }
+
+    #[test]
+    fn every_section_says_what_it_shows() {
+        let page = paper_report(tiny());
+        let sections: Vec<&str> =
+            page.match_indices("<section").map(|(i, _)| &page[i..i + page[i..].find("</section>").expect("sections close")]).collect();
+        assert!(sections.len() >= 12, "run, model, normal arm, Figs. 4–10, map, recommendations, settings");
+        for s in sections.iter().filter(|s| !s.contains("id=\"run\"")) {
+            let lead = s.find("<p class=\"lead\">").unwrap_or_else(|| panic!("no prose in {}", &s[..s.len().min(80)]));
+            let text = &s[lead..lead + s[lead..].find("</p>").expect("the lead closes")];
+            let sentences = text.matches(". ").count() + 1;
+            assert!((2..=6).contains(&sentences), "two or three sentences, got {sentences}: {text}");
+        }
+    }
+
+    #[test]
+    fn ci_and_mci_are_defined_where_ci_first_appears() {
+        let r = tiny();
+        let page = paper_report(r);
+        assert_eq!(page.matches("class=\"def\"").count(), 1);
+        let fig8 = sections(&page, 8)[0];
+        assert!(fig8.contains("<b>CI, the CKPI</b>") && fig8.contains("eqs. 16–20") && fig8.contains("<b>m·CI, the normalised CKPI</b>"));
+        let m = 360.0 / r.settings.ckpi_step.to_degrees();
+        assert!(fig8.contains(&format!("Here m = {}", num(m))), "m of this run's sweeps");
+        let first_ci = page.find("CI").expect("CI appears");
+        assert!(first_ci > page.find("id=\"normal\"").unwrap(), "CI is not used before the figures");
+    }
+
+    #[test]
+    fn linear_axes_start_at_zero() {
+        let xs = [-90.0, 0.0, 90.0];
+        let c = Chart::angles((300, 200), "V_P (m³)", None).curve("", &xs[..], &[1000.0, 1500.0, 1200.0][..], CURVE).threshold(1400.0);
+        assert!(!c.wants_log());
+        let (lo, hi) = c.y_bounds(false);
+        assert_eq!(lo, 0.0);
+        assert!(hi > 1500.0);
+        let c = Chart::angles((300, 200), "y", None).curve("", &xs[..], &[-1.0, 2.0, 3.0][..], CURVE);
+        assert!(c.y_bounds(false).0 < -1.0, "negative values are not cut");
+        let c = Chart::angles((300, 200), "y", None).curve("", &xs[..], &[-3.0, -2.0, -1.0][..], CURVE);
+        assert_eq!(c.y_bounds(false).1, 0.0);
+        // Every volume chart of the page is linear, so it starts at zero.
+        let page = paper_report(tiny());
+        for n in 4..=7 {
+            assert!(!sections(&page, n)[0].contains("(log scale)"), "Fig. {n}");
+        }
+        assert!(
+            is_volume("volume:1500")
+                && is_volume("volume-ratio:0.4")
+                && is_volume("full-orientation-volume:300")
+                && !is_volume("ckpi:0.006")
+        );
+    }
+
+    /// Fig. 5 made unsolvable: its section keeps the error and still draws every joint, with
+    /// the best lock of the joint that has no admissible angle and the threshold.
+    #[test]
+    fn an_unsolved_case_still_draws_its_curves() {
+        let mut r = tiny().clone();
+        let case = &mut r.limit_cases[1];
+        let res = case.outcome.result.take().expect("Fig. 5 is solved on the paper's arm");
+        let j3 = &res.joints[2];
+        let (k, best) = j3.values.iter().copied().enumerate().fold((0, f64::NEG_INFINITY), |b, (k, v)| if v > b.1 { (k, v) } else { b });
+        let threshold = best * 1.25;
+        case.outcome.status = "error";
+        case.outcome.error = Some("joint 3 (shoulder pitch): no lock angle meets volume:1500".into());
+        case.unsolved = Some(kinfault::limits::UnsolvedLimits {
+            method: res.method,
+            pass: 1,
+            joints: res.joints.clone(),
+            unreachable: vec![kinfault::limits::BestLock { joint: j3.joint, angle: j3.angles[k], value: best, threshold }],
+            history: Vec::new(),
+        });
+        let page = paper_report(&r);
+        let s = sections(&page, 5)[0];
+        assert!(s.contains("error-box") && s.contains("no lock angle meets volume:1500"));
+        assert_eq!(s.matches("<svg").count(), res.joints.len(), "every joint is drawn");
+        assert!(s.contains("J3 ") && s.contains("no admissible lock angle"));
+        assert!(s.contains(&esc(format!(
+            "best: {} at {} against the threshold {}",
+            num(best),
+            deg(j3.angles[k].to_degrees()),
+            num(threshold)
+        ))));
+        assert!(s.contains("20.0 % short"), "1 − 1/1.25");
+        assert!(s.contains(&format!("threshold {}", num(res.joints[0].threshold))), "the threshold is in the key");
+        // A case the tiny study could not solve itself is drawn the same way.
+        for case in tiny().limit_cases.iter().filter(|c| c.unsolved.is_some()) {
+            let u = case.unsolved.as_ref().unwrap();
+            assert_eq!(sections(&paper_report(tiny()), case.figure)[0].matches("<svg").count(), u.joints.len());
+        }
+    }
+
+    #[test]
+    fn map_cells_have_three_digits_and_red_cells_name_the_failure_that_broke_them() {
+        use crate::tolerance::fmt;
+        assert_eq!(fmt(0.0123456), "0.0123");
+        assert_eq!(fmt(0.00412345), "0.00412");
+        assert_eq!(fmt(0.0099996), "0.01");
+        assert_eq!(fmt(1523.4), "1520");
+        assert_eq!(fmt(0.006), "0.006");
+        assert_eq!(fmt(1.23456e-5), "1.23e-5");
+        assert_eq!(fmt(-0.00004), "-4e-5");
+        assert_eq!(fmt(f64::NAN), "—");
+        assert!(MAP_STYLE.contains("white-space:nowrap"));
+
+        let mut map = tiny().tolerance.as_ref().and_then(|t| t.ok()).expect("the tiny study has a map").clone();
+        assert_eq!(map.depth, 2);
+        // A sequence whose first failure broke it and whose second passed with a high value.
+        let sq = map.with_limits.sequences.iter_mut().find(|s| s.failures.len() == 2).expect("pairs");
+        let joint = sq.failures[0].joint;
+        sq.failures[0].value = 0.000123;
+        sq.failures[0].pass = false;
+        sq.failures[1].value = 0.0987;
+        sq.failures[1].pass = true;
+        sq.survives = false;
+        let html = crate::tolerance::tolerance_section(&map);
+        let cells: Vec<&str> =
+            html.match_indices("<td class=\"fail\"").map(|(i, _)| &html[i..i + html[i..].find("</td>").unwrap()]).collect();
+        assert!(!cells.is_empty());
+        let ours = cells.iter().find(|c| c.contains("1.23e-4")).expect("the broken sequence's cell shows the breaking value");
+        let text = &ours[ours.find('>').unwrap() + 1..];
+        assert!(text.starts_with(&format!("<b>J{joint}</b> ")) && text.contains("&lt; 0.006") && !text.contains("0.0987"), "{text}");
+        // In the real map every red cell shows a value below the threshold, never above it.
+        let page = paper_report(tiny());
+        let map_html = section(&page, "tolerance");
+        for c in map_html.match_indices("<td class=\"fail\"").map(|(i, _)| &map_html[i..i + map_html[i..].find("</td>").unwrap()]) {
+            assert!(c.contains("&lt;"), "a red cell shows a value below the threshold: {c}");
+        }
+        // The weakest joints: every joint, failing or not.
+        let weakest = &map_html[map_html.find("class=\"map weakest\"").unwrap()..];
+        let weakest = &weakest[..weakest.find("</table>").unwrap()];
+        assert_eq!(weakest.matches("<tr><th>J").count(), tiny().model.dof);
+    }
+
+    #[test]
+    fn the_recommendations_cover_every_joint() {
+        let r = tiny();
+        let page = paper_report(r);
+        let rec = section(&page, "recommendations");
+        assert!(page.find("id=\"recommendations\"") > page.find("id=\"tolerance\""), "it closes the study");
+        for j in &r.model.joints {
+            let row = format!("<tr><td>J{}</td>", j.number);
+            assert_eq!(rec.matches(&row).count(), 1, "J{} has one row", j.number);
+        }
+        let fig8 = r.limit_cases.iter().find(|c| c.figure == 8).and_then(|c| c.outcome.ok()).expect("Fig. 8 is solved");
+        for j in fig8.joints.iter().filter(|j| !j.full_range) {
+            assert!(rec.contains(&esc(format!("J{} {}", j.joint, limit_text(j.limits.degrees())))), "J{}'s limit is recommended", j.joint);
+        }
+        assert!(!rec.contains("not covered"), "the map covers every single failure");
+        // The J6 free-swinging lock of Fig. 9 is the answer for J6 after J2.
+        let c = r.coping.ok().expect("the scenario runs");
+        let j6 = &c.events[1].outcome;
+        assert!(rec.contains(&format!("after J2 locked: lock it at {}", esc(deg(j6.lock_angle.to_degrees())))));
+        // Without the map, only what the scenario and Fig. 10 cover is said; the rest says so.
+        let mut r = r.clone();
+        r.tolerance = None;
+        let page = paper_report(&r);
+        let rec = section(&page, "recommendations");
+        let row = |n: usize| {
+            let i = rec.find(&format!("<tr><td>J{n}</td>")).unwrap();
+            &rec[i..i + rec[i..].find("</tr>").unwrap()]
+        };
+        assert_eq!(row(1).matches("not covered").count(), 2);
+        assert_eq!(row(2).matches("not covered").count(), 1, "J2's lock is the scenario's first event");
+        assert_eq!(row(4).matches("not covered").count(), 1, "J4 swinging free is Fig. 10's peak");
+        assert!(row(4).contains("Fig. 10"));
     }
 
     /// Writes the page of a `--quick` study for a person to look at:
