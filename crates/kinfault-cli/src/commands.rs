@@ -253,18 +253,18 @@ fn limits_cmd(a: &LimitsArgs) -> Result<()> {
         num(s.step.to_degrees())
     )?;
     for j in &r.joints {
-        let runs: Vec<String> = j.runs.iter().map(|x| format!("[{}, {}]", num(deg(x[0])), num(deg(x[1])))).collect();
+        // A run across ±180° reads as the angles it leaves out, never past the physical range.
+        let physical = m.joint(j.joint).map_or(TURN, |p| p.limits.degrees());
+        let runs: Vec<String> = j.runs.iter().map(|x| show_range([x[0].to_degrees(), x[1].to_degrees()], physical, false)).collect();
+        let limits = match shown_limits(&m, j) {
+            r if r == "full" => "full range".to_string(),
+            r => r,
+        };
         outln!(
-            "  J{} {:<16} [{:>8}, {:>8}]{}  admissible runs: {}",
+            "  J{} {:<16} {:<22}  admissible runs: {}",
             j.joint,
             j.name,
-            num(deg(j.limits.min)),
-            num(deg(j.limits.max)),
-            match shown_limits(&m, j) {
-                r if r == "full" => " (full range)".to_string(),
-                r if r.starts_with("all but") => format!(" ({r})"),
-                _ => String::new(),
-            },
+            limits,
             if runs.is_empty() { "-".into() } else { runs.join(" ") }
         )?;
     }
@@ -654,6 +654,7 @@ fn indices(args: &IndicesArgs) -> Result<()> {
 }
 
 fn paper_cmd(a: &PaperArgs) -> Result<()> {
+    let started = std::time::SystemTime::now();
     let (study, from_file) = match &a.study {
         Some(path) => Study::load(std::path::Path::new(path))?,
         None => (Study::paper(), StudySettings::default()),
@@ -720,7 +721,8 @@ fn paper_cmd(a: &PaperArgs) -> Result<()> {
     announce(estimate::paper(&m, &o), a.json);
     let r = paper::run(&m, &o);
     bar.finish()?;
-    let r = r?;
+    let mut r = r?;
+    r.settings.invocation = Some(crate::provenance::invocation(started));
     let written = kinfault_report::write_paper(&r, out)?;
     if a.json {
         return print_json(&r);
