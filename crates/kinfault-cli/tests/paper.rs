@@ -234,7 +234,9 @@ fn the_paper_study_file_is_the_default() {
         std::fs::remove_dir_all(&dir).ok();
         let mut v: Value = serde_json::from_slice(&out.stdout).unwrap();
         strip_times(&mut v);
+        // The file's name and the command line that named it are the only differences.
         v["settings"]["study_file"] = Value::Null;
+        v["settings"]["invocation"] = Value::Null;
         v
     };
     let builtin = run(None);
