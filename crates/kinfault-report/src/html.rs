@@ -549,10 +549,15 @@ fn is_physical(r: &PaperResults, joint: JointNumber, l: [f64; 2]) -> bool {
     physical_limits(r, joint).is_some_and(|p| (p[0] - l[0]).abs() < 1e-6 && (p[1] - l[1]).abs() < 1e-6)
 }
 
-/// `J2 [-90°, -90°], J3 [96°, 447°]; J1, J5, J7 physical`.
+/// `J2 [-90°, -90°], J3 all but (87°, 96°); J1, J5, J7 physical`.
 fn limits_list(r: &PaperResults, limits: &[JointState]) -> String {
     let limits: Vec<(JointNumber, [f64; 2])> = limits.iter().map(|s| (s.joint, s.limits.degrees())).collect();
-    let set: Vec<String> = limits.iter().filter(|(j, l)| !is_physical(r, *j, *l)).map(|(j, l)| format!("J{j} {}", interval(*l))).collect();
+    // A limit past the joint's physical range wraps across ±180° (a one-turn joint's run).
+    let text = |j: JointNumber, l: [f64; 2]| {
+        let wrapped = physical_limits(r, j).is_some_and(|p| l[0] < p[0] - 1e-9 || l[1] > p[1] + 1e-9);
+        interval_text(l, wrapped)
+    };
+    let set: Vec<String> = limits.iter().filter(|(j, l)| !is_physical(r, *j, *l)).map(|(j, l)| format!("J{j} {}", text(*j, *l))).collect();
     let physical: Vec<String> = limits.iter().filter(|(j, l)| is_physical(r, *j, *l)).map(|(j, _)| format!("J{j}")).collect();
     let mut parts = Vec::new();
     if !set.is_empty() {

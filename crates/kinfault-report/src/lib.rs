@@ -9,6 +9,7 @@
 use kinfault::error::{Error, Result};
 use kinfault::paper::PaperResults;
 use kinfault::planning::ToleranceMap;
+use kinfault::units::degrees;
 use std::path::PathBuf;
 
 pub mod html;
@@ -37,7 +38,7 @@ pub fn paper_csv_files(r: &PaperResults) -> Vec<(String, String)> {
         for j in &res.joints {
             let [lo, hi] = j.limits.degrees();
             let rows = j.angles.iter().zip(&j.values).map(|(&a, &v)| {
-                let a = a.to_degrees();
+                let a = degrees(a);
                 let inside = (a >= lo - 1e-9 && a <= hi + 1e-9) as u8 as f64;
                 vec![a, v, j.threshold, inside]
             });
@@ -46,7 +47,7 @@ pub fn paper_csv_files(r: &PaperResults) -> Vec<(String, String)> {
     }
     if let Some(c) = r.coping.ok() {
         for (k, e) in c.events.iter().map(|e| &e.outcome).enumerate() {
-            let rows = e.angles.iter().zip(&e.values).map(|(&a, &v)| vec![a.to_degrees(), v, e.threshold]);
+            let rows = e.angles.iter().zip(&e.values).map(|(&a, &v)| vec![degrees(a), v, e.threshold]);
             files.push((format!("fig9_event{}_J{}.csv", k + 1, e.event.joint()), csv(&["angle_deg", "value", "threshold"], rows)));
         }
     }
@@ -55,7 +56,7 @@ pub fn paper_csv_files(r: &PaperResults) -> Vec<(String, String)> {
         header.extend(a.names.iter());
         header.extend(["ckpi", "normalized_ckpi"]);
         let rows = (0..a.angles.len()).map(|j| {
-            let mut row = vec![a.angles[j].to_degrees()];
+            let mut row = vec![degrees(a.angles[j])];
             row.extend(a.sub_indices[j]);
             row.extend([a.ckpi[j], a.normalized[j]]);
             row

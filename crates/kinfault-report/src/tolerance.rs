@@ -2,6 +2,7 @@
 
 use super::escape;
 use kinfault::planning::{FailureKind, FailureOutcome, MapRun, Sequence, ToleranceMap};
+use kinfault::units::degrees;
 use kinfault::JointNumber;
 
 const KINDS: [FailureKind; 2] = [FailureKind::Locked, FailureKind::FreeSwinging];
@@ -25,14 +26,14 @@ pub fn tolerance_csv(r: &ToleranceMap) -> String {
             let second = sq
                 .failures
                 .get(1)
-                .map(|s| format!("{},{},{},{},{}", s.joint, kind_name(s.kind), s.lock_angle.to_degrees(), s.value, s.pass))
+                .map(|s| format!("{},{},{},{},{}", s.joint, kind_name(s.kind), degrees(s.lock_angle), s.value, s.pass))
                 .unwrap_or_else(|| ",,,,".into());
             let threshold = sq.failures.last().map(|f| f.threshold).unwrap_or(f64::NAN);
             out.push_str(&format!(
                 "{name},{},{},{},{},{},{second},{threshold},{}\n",
                 f.joint,
                 kind_name(f.kind),
-                f.lock_angle.to_degrees(),
+                degrees(f.lock_angle),
                 f.value,
                 f.pass,
                 sq.survives

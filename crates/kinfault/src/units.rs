@@ -9,15 +9,30 @@ use serde::ser::{SerializeSeq, Serializer};
 /// (docs/RESULTS.md). Raised when a field changes meaning or disappears.
 pub const SCHEMA_VERSION: u32 = 2;
 
+/// Radians in degrees as JSON writes them: rounded to 1e-9° (an angle of a 3° grid is 60, not
+/// 59.999999999999986; 1e-9° is 2·10⁻¹¹ rad, far below any figure's precision), −0 as 0.
+pub fn degrees(radians: f64) -> f64 {
+    let d = radians.to_degrees();
+    if !d.is_finite() || d.abs() >= 1e6 {
+        return d;
+    }
+    let r = (d * 1e9).round() / 1e9;
+    if r == 0.0 {
+        0.0
+    } else {
+        r
+    }
+}
+
 /// An angle in radians, written in degrees.
 pub fn deg<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
-    s.serialize_f64(v.to_degrees())
+    s.serialize_f64(degrees(*v))
 }
 
 /// An optional angle in radians, written in degrees (or null).
 pub fn deg_opt<S: Serializer>(v: &Option<f64>, s: S) -> Result<S::Ok, S::Error> {
     match v {
-        Some(x) => s.serialize_some(&x.to_degrees()),
+        Some(x) => s.serialize_some(&degrees(*x)),
         None => s.serialize_none(),
     }
 }
@@ -26,7 +41,7 @@ pub fn deg_opt<S: Serializer>(v: &Option<f64>, s: S) -> Result<S::Ok, S::Error> 
 pub fn deg_vec<S: Serializer>(v: &[f64], s: S) -> Result<S::Ok, S::Error> {
     let mut seq = s.serialize_seq(Some(v.len()))?;
     for x in v {
-        seq.serialize_element(&x.to_degrees())?;
+        seq.serialize_element(&degrees(*x))?;
     }
     seq.end()
 }
@@ -35,21 +50,21 @@ pub fn deg_vec<S: Serializer>(v: &[f64], s: S) -> Result<S::Ok, S::Error> {
 pub fn intervals_deg<S: Serializer>(v: &[[f64; 2]], s: S) -> Result<S::Ok, S::Error> {
     let mut seq = s.serialize_seq(Some(v.len()))?;
     for r in v {
-        seq.serialize_element(&[r[0].to_degrees(), r[1].to_degrees()])?;
+        seq.serialize_element(&[degrees(r[0]), degrees(r[1])])?;
     }
     seq.end()
 }
 
 /// A joint range, written as `[min, max]` in degrees.
 pub fn range_deg<S: Serializer>(r: &JointRange, s: S) -> Result<S::Ok, S::Error> {
-    serde::Serialize::serialize(&r.degrees(), s)
+    serde::Serialize::serialize(&[degrees(r.min), degrees(r.max)], s)
 }
 
 /// Joint ranges, each written as `[min, max]` in degrees.
 pub fn ranges_deg<S: Serializer>(v: &[JointRange], s: S) -> Result<S::Ok, S::Error> {
     let mut seq = s.serialize_seq(Some(v.len()))?;
     for r in v {
-        seq.serialize_element(&r.degrees())?;
+        seq.serialize_element(&[degrees(r.min), degrees(r.max)])?;
     }
     seq.end()
 }
@@ -58,7 +73,7 @@ pub fn ranges_deg<S: Serializer>(v: &[JointRange], s: S) -> Result<S::Ok, S::Err
 pub fn history_deg<S: Serializer>(v: &[Vec<JointRange>], s: S) -> Result<S::Ok, S::Error> {
     let mut seq = s.serialize_seq(Some(v.len()))?;
     for pass in v {
-        seq.serialize_element(&pass.iter().map(JointRange::degrees).collect::<Vec<_>>())?;
+        seq.serialize_element(&pass.iter().map(|r| [degrees(r.min), degrees(r.max)]).collect::<Vec<_>>())?;
     }
     seq.end()
 }
@@ -80,15 +95,20 @@ mod tests {
         r: JointRange,
     }
 
-    /// The adapters write exactly `to_degrees` of the value kept (no rounding of their own).
+    /// The adapters write degrees rounded to 1e-9°: a grid angle as the grid's number, any
+    /// other angle within 5·10⁻¹⁰° of `to_degrees`, −0 as 0.
     #[test]
-    fn angles_are_written_in_degrees_bit_for_bit() {
+    fn angles_are_written_in_degrees_on_their_grid() {
         let x = 0.123_456_789_f64;
-        let v = Angles { a: x, b: None, c: vec![std::f64::consts::PI, -x], r: JointRange::new(-x, x) };
+        let sixty = -std::f64::consts::PI + 4.0 * (60f64.to_radians());
+        let v = Angles { a: x, b: Some(sixty), c: vec![std::f64::consts::PI, -1e-17], r: JointRange::new(-x, x) };
         let j = serde_json::to_value(&v).unwrap();
-        assert_eq!(j["a_deg"].as_f64().unwrap().to_bits(), x.to_degrees().to_bits());
-        assert!(j["b_deg"].is_null());
+        assert!((j["a_deg"].as_f64().unwrap() - x.to_degrees()).abs() <= 5e-10);
+        assert_ne!(sixty.to_degrees(), 60.0, "the unrounded value is off the grid");
+        assert_eq!(j["b_deg"].as_f64().unwrap(), 60.0);
         assert_eq!(j["c_deg"][0].as_f64().unwrap(), 180.0);
-        assert_eq!(j["r_deg"][1].as_f64().unwrap().to_bits(), x.to_degrees().to_bits());
+        assert_eq!(serde_json::to_string(&j["c_deg"][1]).unwrap(), "0.0");
+        assert_eq!(j["r_deg"][1].as_f64().unwrap(), -j["r_deg"][0].as_f64().unwrap());
+        assert_eq!(degrees(f64::INFINITY), f64::INFINITY);
     }
 }
