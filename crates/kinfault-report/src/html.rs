@@ -955,11 +955,16 @@ fn limits_table(case: &LimitsCase, res: &LimitsResult) -> String {
         .joints
         .iter()
         .map(|j| {
-            let mut row = vec![format!("J{}", j.joint), esc(&j.name), esc(interval(j.limits.degrees()))];
+            let mut row = vec![format!("J{}", j.joint), esc(&j.name), esc(limit_text(j))];
             if paper {
                 row.extend(paper_cells(step, case.paper_limits_deg.as_ref().and_then(|p| p.get(j.joint.get() - 1)).copied(), j));
             }
-            let runs: Vec<String> = j.runs.iter().map(|r| interval([r[0].to_degrees(), r[1].to_degrees()])).collect();
+            let (first, last) = min_max(j.angles.iter().map(|a| a.to_degrees()));
+            let run = |r: &[f64; 2]| {
+                let r = [r[0].to_degrees(), r[1].to_degrees()];
+                interval_text(r, r[0] < first - 1e-9 || r[1] > last + 1e-9)
+            };
+            let runs: Vec<String> = j.runs.iter().map(run).collect();
             row.push(esc(if runs.is_empty() { "none".into() } else { runs.join(" ∪ ") }));
             row.push(esc(if j.invariance == Invariance::None {
                 "swept".into()
@@ -974,9 +979,9 @@ fn limits_table(case: &LimitsCase, res: &LimitsResult) -> String {
         let [lo, hi] = j.limits.degrees();
         let (a, b) = if hi > 180.0 { (lo, hi - 360.0) } else { (lo + 360.0, hi) };
         out.push_str(&format!(
-            "<p class=\"note\">Limits past ±180° wrap around: J{}'s {} runs from {} up to 180° and on from −180° to {}.</p>\n",
+            "<p class=\"note\">Limits that wrap around ±180°: J{}'s {} run from {} up to 180° and on from −180° to {}.</p>\n",
             j.joint,
-            esc(interval(j.limits.degrees())),
+            esc(limit_text(j)),
             esc(deg(a)),
             esc(deg(b))
         ));
@@ -989,13 +994,11 @@ fn limits_table(case: &LimitsCase, res: &LimitsResult) -> String {
     out
 }
 
-/// Limits that wrap around: a run of a one-turn joint's lock angles across ±180°, which ends
-/// past the joint's last lock angle (and is not the whole circle). A joint whose physical
-/// range itself reaches past 180° (the Panda's J6, [−1°, 215°]) does not wrap.
+/// Limits that wrap around: a run of a one-turn joint's lock angles across ±180°, which the
+/// library splits into two intervals inside the physical range (`admissible`). A joint whose
+/// physical range itself reaches past 180° (the Panda's J6, [−1°, 215°]) does not wrap.
 fn wraps(j: &JointLimits) -> bool {
-    let [lo, hi] = j.limits.degrees();
-    let (first, last) = min_max(j.angles.iter().map(|a| a.to_degrees()));
-    (lo < first - 1e-9 || hi > last + 1e-9) && hi - lo < 360.0 - 1e-9
+    j.admissible.len() > 1
 }
 
 fn paper_cells(step: f64, paper: Option<[f64; 2]>, j: &JointLimits) -> Vec<String> {
@@ -1603,13 +1606,17 @@ mod tests {
             limits: kinfault::JointRange::from_degrees(limits[0], limits[1]),
             full_range: false,
             runs: vec![],
-            admissible: vec![],
+            admissible: kinfault::limits::inside(
+                kinfault::JointRange::from_degrees(limits[0], limits[1]),
+                kinfault::JointRange::from_degrees(range[0], range[1]),
+            ),
             threshold: 0.0,
             angles: kinfault::sweep::sweep_angles(kinfault::JointRange::from_degrees(range[0], range[1]), 3f64.to_radians()),
             values: vec![],
             invariance: Invariance::None,
         };
         assert_eq!(limit_text(&joint([-1.0, 215.0], [12.0, 215.0])), "[12°, 215°]");
+        assert_eq!(limit_text(&joint([-1.0, 215.0], [-1.0, 215.0])), "[-1°, 215°]");
         assert_eq!(limit_text(&joint([-180.0, 180.0], [96.0, 447.0])), "all but (87°, 96°)");
         assert_eq!(limit_text(&joint([-180.0, 180.0], [-69.0, 66.0])), "[-69°, 66°]");
     }

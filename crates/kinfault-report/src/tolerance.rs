@@ -253,7 +253,7 @@ pub fn tolerance_section(r: &ToleranceMap) -> String {
 }
 
 /// Styles of the map tables (shared with the paper report).
-pub const MAP_STYLE: &str = "table.map{border-collapse:collapse;margin:.5em 0;font-size:12px}table.map td,table.map th{border:1px solid #ccc;padding:2px 6px;text-align:right;white-space:nowrap}table.map td.pass{background:#d6f5d6;color:inherit;font-weight:normal}table.map td.fail{background:#f8d0d0;color:#5c0b0b;font-weight:normal}table.map td.none{background:#eee}table.map small{color:#555}.maps{display:grid;grid-template-columns:1fr;gap:.2em;overflow-x:auto}.maps-row{display:flex;flex-wrap:wrap;gap:0 2em}.error{color:#a00}";
+pub const MAP_STYLE: &str = "table.map{border-collapse:collapse;margin:.5em 0;font-size:12px}table.map td,table.map th{border:1px solid #ccc;padding:2px 6px;text-align:right;white-space:nowrap}table.map td.pass{background:#d6f5d6;color:inherit;font-weight:normal}table.map td.fail{background:#f8d0d0;color:#5c0b0b;font-weight:normal}table.map td.none{background:#eee}table.map small{color:#555}.maps{display:grid;grid-template-columns:minmax(0,1fr);gap:.2em;overflow-x:auto}.maps>*{min-width:0;overflow-x:auto}.maps-row{display:flex;flex-wrap:wrap;gap:0 2em}.error{color:#a00}";
 
 /// The standalone page of `kinfault tolerance --out`.
 pub fn tolerance_page(r: &ToleranceMap, model: &str) -> String {
