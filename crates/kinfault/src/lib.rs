@@ -34,6 +34,7 @@ pub mod criterion;
 pub mod error;
 pub mod estimate;
 pub mod freeswing;
+pub mod ik;
 pub mod indices;
 pub mod kinematics;
 pub mod limits;
