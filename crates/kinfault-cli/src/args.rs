@@ -35,6 +35,8 @@ pub enum Command {
     },
     /// Tool pose at one configuration.
     Fk(FkArgs),
+    /// Inverse kinematics: joint angles that reach a tool pose (as `fk` prints it).
+    Ik(IkArgs),
     /// Local indices (singular values, s, k, D, w) of configurations.
     Indices(IndicesArgs),
     /// Monte Carlo workspace volumes (W_P, W_OP, W_OF) and global indices.
@@ -305,6 +307,33 @@ pub struct FkArgs {
     /// Joint values of the moving joints in chain order, degrees (comma-separated).
     #[arg(long, allow_hyphen_values = true)]
     pub q: String,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args)]
+pub struct IkArgs {
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// Target tool pose x,y,z,roll,pitch,yaw: metres and degrees, roll-pitch-yaw as `fk` prints it.
+    #[arg(long, allow_hyphen_values = true)]
+    pub pose: String,
+    /// First start (degrees, one per moving joint, inside the limits); the other starts are random.
+    #[arg(long, allow_hyphen_values = true)]
+    pub q0: Option<String>,
+    /// Number of starts (up to this many distinct solutions).
+    #[arg(long, default_value_t = 8)]
+    pub starts: usize,
+    /// Seed of the random starts (same seed, same solutions).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Two solutions are distinct when their joint-space distance exceeds this (degrees).
+    #[arg(long, default_value_t = 1.0)]
+    pub distinct: f64,
+    /// Solve for the position only (needed by arms with fewer than 6 moving joints).
+    #[arg(long)]
+    pub position_only: bool,
     /// Print JSON instead of text.
     #[arg(long)]
     pub json: bool,

@@ -328,3 +328,68 @@ fn quiet_silences_notes_and_a_long_run_is_announced() {
         }
     }
 }
+
+/// `fk` output pasted into `ik --pose` reaches the same pose; bad `ik` input exits 2.
+#[test]
+fn ik_round_trips_fk_and_refuses_bad_input() {
+    let spherical = format!("{}/../../examples/models/spherical-6r.toml", env!("CARGO_MANIFEST_DIR"));
+    for (model, q, extra) in [
+        ("ssrms-5m", "10,-20,30,40,-50,60,15", vec![]),
+        ("ssrms-5m", "10,-20,30,40,-50,60", vec!["--lock", "3=25"]),
+        (spherical.as_str(), "20,30,-40,50,60,-70", vec![]),
+    ] {
+        let mut fk_args = vec!["fk", "--model", model, "--q", q, "--json"];
+        fk_args.extend(extra.iter().copied());
+        let fk = kinfault(&fk_args);
+        assert_eq!(fk.status.code(), Some(0), "{}", String::from_utf8_lossy(&fk.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&fk.stdout).unwrap();
+        let nums = |key: &str| v[key].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect::<Vec<_>>();
+        let pose: Vec<String> = nums("position_m").into_iter().chain(nums("rpy_deg")).map(|x| x.to_string()).collect();
+        let pose = pose.join(",");
+        let mut ik_args = vec!["ik", "--model", model, "--pose", &pose, "--json"];
+        ik_args.extend(extra.iter().copied());
+        let ik = kinfault(&ik_args);
+        assert_eq!(ik.status.code(), Some(0), "{}", String::from_utf8_lossy(&ik.stderr));
+        let doc: serde_json::Value = serde_json::from_slice(&ik.stdout).unwrap();
+        let r = &doc["result"];
+        assert_eq!(doc["command"], "ik");
+        assert_eq!(r["success"], true, "{model}: {r}");
+        assert!(r["position_error_m"].as_f64().unwrap() <= 1e-6);
+        assert!(r["orientation_error_deg"].as_f64().unwrap() <= 1e-6f64.to_degrees());
+        let sols = r["solutions"].as_array().unwrap();
+        assert!(!sols.is_empty());
+        // Every solution's FK is the target.
+        for s in sols {
+            let q: Vec<String> = s["q_deg"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap().to_string()).collect();
+            let q = q.join(",");
+            let mut back = vec!["fk", "--model", model, "--q", &q, "--json"];
+            back.extend(extra.iter().copied());
+            let w: serde_json::Value = serde_json::from_slice(&kinfault(&back).stdout).unwrap();
+            for key in ["position_m", "rpy_deg"] {
+                let (a, b) = (&v[key], &w[key]);
+                for i in 0..3 {
+                    let d = (a[i].as_f64().unwrap() - b[i].as_f64().unwrap()).abs();
+                    assert!(d < 1e-4, "{model}: {key}[{i}]: {a} vs {b}");
+                }
+            }
+        }
+    }
+    // Text output: success, residuals, solutions in degrees.
+    let text = kinfault(&["ik", "--pose", "6,1,0.5,0,0,0"]);
+    let out = String::from_utf8_lossy(&text.stdout);
+    assert!(out.contains("residual: position") && (out.contains("solution 1 (deg)") || out.contains("closest (deg)")), "{out}");
+    // Unreachable: not an error, success false with the closest attempt.
+    let far = kinfault(&["ik", "--pose", "100,0,0,0,0,0", "--starts", "2", "--json"]);
+    assert_eq!(far.status.code(), Some(0));
+    let doc: serde_json::Value = serde_json::from_slice(&far.stdout).unwrap();
+    assert_eq!(doc["result"]["success"], false);
+    assert!(doc["result"]["position_error_m"].as_f64().unwrap() > 80.0);
+    fails_with(&["ik", "--pose", "1,2,3"], &["--pose", "3", "expected 6"]);
+    fails_with(&["ik", "--pose", "1,2,3,0,0,nan"], &["--pose", "nan", "finite"]);
+    fails_with(&["ik", "--pose", "1,2,x,0,0,0"], &["--pose", "x", "not a number"]);
+    fails_with(&["ik", "--pose", "1e9,0,0,0,0,0"], &["--pose", "x", "1000000000"]);
+    fails_with(&["ik", "--pose", "1,0,0,0,0,0", "--q0", "1,2"], &["--q0", "2", "7 moving joints"]);
+    fails_with(&["ik", "--pose", "1,0,0,0,0,0", "--q0", "0,0,0,300,0,0,0"], &["--q0", "J4", "300", "limits"]);
+    fails_with(&["ik", "--pose", "1,0,0,0,0,0", "--starts", "0"], &["--starts", "0"]);
+    fails_with(&["ik", "--pose", "1,0,0,0,0,0", "--distinct=-1"], &["--distinct", "-1"]);
+}
