@@ -287,6 +287,7 @@ pub struct IkSolutions {
 /// drawn uniformly inside `ranges` by a ChaCha8 generator seeded with `seed` (the same seed
 /// gives the same starts and, the solver being deterministic, the same solutions). Returns
 /// the distinct successful solutions and the best attempt.
+#[allow(clippy::too_many_arguments)]
 pub fn solve_many(
     chain: &Chain,
     target: &Pose,
