@@ -637,7 +637,7 @@ struct IkTarget {
 }
 
 fn ik_cmd(args: &IkArgs) -> Result<()> {
-    use kinfault::ik::{solve_many, IkOptions, IkScratch};
+    use kinfault::ik::{solve_many, IkOptions, IkScratch, Restarts};
     use kinfault::kinematics::{Chain, Pose};
     let started = Instant::now();
     let m = load_model(&args.model)?;
@@ -672,7 +672,15 @@ fn ik_cmd(args: &IkArgs) -> Result<()> {
     let chain = Chain::new(&m);
     let opts = IkOptions { position_only: args.position_only, distinct_threshold: args.distinct.to_radians(), ..Default::default() };
     let mut scratch = IkScratch::new(&chain);
-    let r = solve_many(&chain, &Pose::from_isometry(&target), q0.as_deref(), &ranges, &opts, args.starts, args.seed, &mut scratch);
+    let r = solve_many(
+        &chain,
+        &Pose::from_isometry(&target),
+        q0.as_deref(),
+        &ranges,
+        &opts,
+        Restarts { starts: args.starts, seed: args.seed },
+        &mut scratch,
+    );
     let to_deg = |q: &[f64]| q.iter().map(|x| kinfault::units::degrees(*x)).collect::<Vec<f64>>();
     if args.json {
         let doc = IkDocument {

@@ -269,6 +269,15 @@ pub fn solve(chain: &Chain, target: &Pose, q0: &[f64], ranges: &[JointRange], op
     IkResult { q: q.clone(), success: stop == Stop::Converged, position_error: pe, orientation_error: oe, iterations, stop }
 }
 
+/// How many starts [`solve_many`] tries, and the seed of the random ones.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Restarts {
+    /// Starts (at least one).
+    pub starts: usize,
+    /// Seed of the ChaCha8 generator of the random starts.
+    pub seed: u64,
+}
+
 /// Several solves of one target.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct IkSolutions {
@@ -287,19 +296,17 @@ pub struct IkSolutions {
 /// drawn uniformly inside `ranges` by a ChaCha8 generator seeded with `seed` (the same seed
 /// gives the same starts and, the solver being deterministic, the same solutions). Returns
 /// the distinct successful solutions and the best attempt.
-#[allow(clippy::too_many_arguments)]
 pub fn solve_many(
     chain: &Chain,
     target: &Pose,
     q0: Option<&[f64]>,
     ranges: &[JointRange],
     opts: &IkOptions,
-    starts: usize,
-    seed: u64,
+    restarts: Restarts,
     scratch: &mut IkScratch,
 ) -> IkSolutions {
-    let starts = starts.max(1);
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let starts = restarts.starts.max(1);
+    let mut rng = ChaCha8Rng::seed_from_u64(restarts.seed);
     let inv_l = 1.0 / opts.length_scale.unwrap_or_else(|| chain_length(chain));
     let scaled = |r: &IkResult| {
         let o = if opts.position_only { 0.0 } else { r.orientation_error };
@@ -363,7 +370,7 @@ mod tests {
             let q = random_inside(&mut rng, &ranges);
             let target = chain.forward(&q);
             let q0 = random_inside(&mut rng, &ranges);
-            let s = solve_many(&chain, &target, Some(&q0), &ranges, opts, starts, case as u64, &mut scratch);
+            let s = solve_many(&chain, &target, Some(&q0), &ranges, opts, Restarts { starts, seed: case as u64 }, &mut scratch);
             if s.best.success {
                 ok += 1;
                 for sol in &s.solutions {
@@ -416,11 +423,11 @@ mod tests {
         let ranges = m.physical_limits();
         let target = Pose { r: crate::kinematics::I3, p: [5.0, 0.0, 0.0] };
         let mut scratch = IkScratch::new(&chain);
-        let s = solve_many(&chain, &target, None, &ranges, &IkOptions::default(), 4, 1, &mut scratch);
+        let s = solve_many(&chain, &target, None, &ranges, &IkOptions::default(), Restarts { starts: 4, seed: 1 }, &mut scratch);
         assert!(!s.best.success && s.solutions.is_empty() && s.best.position_error.is_finite());
         // Position only. Reach 2.1 m: the closest point is 2.9 m away.
         let o = IkOptions { position_only: true, ..Default::default() };
-        let s = solve_many(&chain, &target, None, &ranges, &o, 4, 1, &mut scratch);
+        let s = solve_many(&chain, &target, None, &ranges, &o, Restarts { starts: 4, seed: 1 }, &mut scratch);
         assert!(!s.best.success && s.solutions.is_empty());
         assert!((s.best.position_error - 2.9).abs() < 1e-3, "{}", s.best.position_error);
     }
@@ -436,7 +443,7 @@ mod tests {
         for _ in 0..30 {
             let q = random_inside(&mut rng, &ranges);
             let target = chain.forward(&q);
-            let s = solve_many(&chain, &target, None, &ranges, &IkOptions::default(), 6, 2, &mut scratch);
+            let s = solve_many(&chain, &target, None, &ranges, &IkOptions::default(), Restarts { starts: 6, seed: 2 }, &mut scratch);
             assert!(s.best.success);
             assert!(s.best.q.iter().zip(&ranges).all(|(x, r)| r.contains(*x)));
         }
@@ -448,7 +455,9 @@ mod tests {
         let chain = Chain::new(&m);
         let ranges = m.physical_limits();
         let target = chain.forward(&[0.3, -0.5, 0.4, 1.0, -0.7, 0.2, 0.1]);
-        let run = |seed| solve_many(&chain, &target, None, &ranges, &IkOptions::default(), 8, seed, &mut IkScratch::new(&chain));
+        let run = |seed| {
+            solve_many(&chain, &target, None, &ranges, &IkOptions::default(), Restarts { starts: 8, seed }, &mut IkScratch::new(&chain))
+        };
         let a = run(5);
         assert_eq!(a, run(5));
         assert!(a.solutions.len() >= 2, "a 7-joint arm: a family of solutions");
@@ -529,7 +538,7 @@ mod tests {
             }
             assert!(closed.iter().any(|c| joint_distance(c, &q, &ranges) < 1e-6), "case {case}: q not among the closed form");
             // Every numerical solution is one of the closed-form set.
-            let s = solve_many(&chain, &target, None, &ranges, &opts, 48, case, &mut scratch);
+            let s = solve_many(&chain, &target, None, &ranges, &opts, Restarts { starts: 48, seed: case }, &mut scratch);
             assert!(!s.solutions.is_empty(), "case {case}");
             for sol in &s.solutions {
                 let d = closed.iter().map(|c| joint_distance(c, &sol.q, &ranges)).fold(f64::INFINITY, f64::min);
