@@ -133,3 +133,60 @@ fn structurally_degenerate_arms_have_no_volume() {
     let real = evaluate(&kinfault::model::preset("ssrms-5m").unwrap(), &s, &EvalOptions::volume_only());
     assert!(real.degenerate.is_none() && real.reachable_volume_m3 > 0.0);
 }
+
+/// W_OF ⊆ W_OP ⊆ W_P by construction (the orientation cells are blocks of W_P cells and count
+/// the volume of their occupied W_P cells): W_OF ≤ W_OP ≤ W_P exactly, for every arm, lock,
+/// seed and N, down to tiny N, and at every angle of a sweep.
+#[test]
+fn orientation_volumes_nest_in_the_reachable_volume() {
+    let nested = |r: &kinfault::workspace::WorkspaceResult, what: &str| {
+        let (p, op, of) = (r.reachable_volume_m3, r.partial_orientation_volume_m3, r.full_orientation_volume_m3);
+        assert!(of <= op && op <= p, "{what}: W_OF {of} ≤ W_OP {op} ≤ W_P {p} fails");
+    };
+    let arms = [
+        ("ssrms-5m", preset("ssrms-5m").unwrap()),
+        ("ssrms", preset("ssrms").unwrap()),
+        ("spherical-6r", example("spherical-6r.toml")),
+        ("elbow-3r", example("elbow-3r.toml")),
+        ("kuka-iiwa14", example("kuka-iiwa14.toml")),
+        ("franka-panda", example("franka-panda.toml")),
+    ];
+    let opts = EvalOptions::default();
+    let mut ev = Evaluator::new();
+    let mut some_positive = 0;
+    for (name, m) in &arms {
+        let dof = m.dof();
+        let mut variants = vec![(name.to_string(), m.clone())];
+        // Locks of a middle and a wrist joint at a few angles inside their ranges.
+        for j in [dof / 2 + 1, dof] {
+            let lim = m.joints()[j - 1].limits;
+            for t in [0.15, 0.5, 0.85] {
+                let a = lim.min + t * lim.width();
+                variants.push((format!("{name} J{j} at {:.1}°", a.to_degrees()), m.locked_at(JointNumber(j), a).unwrap()));
+            }
+        }
+        for (what, arm) in &variants {
+            for n in [100usize, 300, 2000] {
+                for seed in [1u64, 2, 3] {
+                    let s = JointSamples::new(m.chain_len(), n, seed);
+                    let r = ev.evaluate(arm, &arm.physical_limits(), &s, &opts);
+                    nested(&r, &format!("{what}, N {n}, seed {seed}"));
+                    some_positive += usize::from(r.full_orientation_volume_m3 > 0.0);
+                }
+            }
+        }
+    }
+    assert!(some_positive > 50, "only {some_positive} evaluations with W_OF > 0");
+    // Every angle of sweeps (the shared-basis path), where the old estimator broke most often.
+    for (name, m, joint) in [("franka-panda", &arms[5].1, 4), ("ssrms-5m", &arms[0].1, 4), ("kuka-iiwa14", &arms[4].1, 2)] {
+        for n in [300usize, 2000, 20_000] {
+            let s = JointSamples::new(m.chain_len(), n, 7);
+            let q =
+                kinfault::sweep::SweepQuery { model: m, ranges: &m.physical_limits(), joint: JointNumber(joint), samples: &s, eval: &opts };
+            let sw = kinfault::sweep::sweep(&q, m.joints()[joint - 1].limits, 9f64.to_radians()).unwrap();
+            for (a, r) in sw.angles.iter().zip(&sw.results) {
+                nested(r, &format!("{name} sweep J{joint} at {:.0}°, N {n}", a.to_degrees()));
+            }
+        }
+    }
+}

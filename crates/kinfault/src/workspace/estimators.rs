@@ -1,7 +1,8 @@
 //! The estimators (see the module docs of `workspace`): W_P on a grid fitted to the points,
-//! the global indices weighted by its cells, and W_OP and W_OF on a coarser grid.
+//! the global indices weighted by its cells, and W_OP and W_OF on a coarser grid whose cells
+//! are blocks of its cells.
 
-use super::grid::{bounding_box, clear_cells, fit_grid, volume_cells, GridScratch};
+use super::grid::{bounding_box, clear_cells, fit_grid, volume_cells, Grid, GridScratch};
 use super::{EvalOptions, JointSpaceMeans, Points, WorkspaceResult};
 
 /// Estimates every figure from `points`: W_P, the global indices weighted by its grid's cells,
@@ -16,19 +17,20 @@ pub fn estimate(points: &Points, opts: &EvalOptions, scratch: &mut GridScratch) 
     }
     scratch.cell_of.resize(n, 0);
     let bbox = bounding_box(points, dim, axisym);
-    reachable_volume(points, bbox, dim, scratch, &mut out);
-    let GridScratch { counts, cell_of, occupied, weight, .. } = scratch;
+    let grid = reachable_volume(points, bbox, dim, scratch, &mut out);
     if opts.indices {
+        let GridScratch { cell_of, weight, .. } = &*scratch;
         global_indices(points, opts, cell_of, weight, &mut out);
     }
+    if opts.orientation && points.dof >= 6 {
+        orientation_volumes(points, opts, &grid, scratch, &mut out);
+    }
+    // An empty volume grid for the next estimate (`scratch` is reused).
+    let GridScratch { counts, occupied, weight, .. } = scratch;
     for &c in occupied.iter() {
         weight[c as usize] = 0.0;
     }
-    // An empty volume grid for the next estimate (`scratch` is reused).
     clear_cells(counts, occupied);
-    if opts.orientation && points.dof >= 6 {
-        orientation_volumes(points, opts, bbox, dim, scratch, &mut out);
-    }
     out
 }
 
@@ -46,10 +48,10 @@ pub fn estimate_degenerate(points: &Points, opts: &EvalOptions, why: String) -> 
 }
 
 /// W_P on a grid of about [`volume_cells`] occupied cells, with the grid's figures. Leaves in
-/// `scratch` the grid's counts, each sample's cell and each occupied cell's weight for
-/// [`global_indices`].
-fn reachable_volume(points: &Points, bbox: ([f64; 3], [f64; 3]), dim: usize, scratch: &mut GridScratch, out: &mut WorkspaceResult) {
-    let GridScratch { counts, cell_of, occupied, weight, .. } = scratch;
+/// `scratch` the grid's counts, each sample's cell, each occupied cell's volume and its
+/// weight for [`global_indices`], and returns the grid.
+fn reachable_volume(points: &Points, bbox: ([f64; 3], [f64; 3]), dim: usize, scratch: &mut GridScratch, out: &mut WorkspaceResult) -> Grid {
+    let GridScratch { counts, cell_of, occupied, volume: volumes, weight, .. } = scratch;
     let axisym = points.axisymmetric;
     let grid = fit_grid(points, bbox, dim, volume_cells(points.len(), dim), counts, cell_of, occupied);
     // Cell weights: volume, halved on the boundary.
@@ -58,6 +60,7 @@ fn reachable_volume(points: &Points, bbox: ([f64; 3], [f64; 3]), dim: usize, scr
     }
     let mut volume = 0.0;
     let mut boundary = 0usize;
+    volumes.clear();
     for &c in occupied.iter() {
         let ijk = grid.coords_of(c);
         let mut v = grid.volume(ijk, axisym);
@@ -66,12 +69,14 @@ fn reachable_volume(points: &Points, bbox: ([f64; 3], [f64; 3]), dim: usize, scr
             boundary += 1;
         }
         weight[c as usize] = v / counts[c as usize] as f64;
+        volumes.push(v);
         volume += v;
     }
     out.reachable_volume_m3 = volume;
     out.cell_size_m = grid.delta;
     out.occupied_cells = occupied.len();
     out.boundary_cell_fraction = boundary as f64 / occupied.len() as f64;
+    grid
 }
 
 /// The global indices (eqs. 9–15) and their joint-space means, from each sample's weight
@@ -127,31 +132,45 @@ fn global_indices(points: &Points, opts: &EvalOptions, cell_of: &[u32], weight: 
     out.condition_clamped_fraction = clamped as f64 / nf;
 }
 
-/// W_OP and W_OF on a grid of about √N / 2 occupied cells, with the grid's figures. Its
-/// counts and orientation bits in `scratch` are left cleared.
-fn orientation_volumes(
-    points: &Points,
-    opts: &EvalOptions,
-    bbox: ([f64; 3], [f64; 3]),
-    dim: usize,
-    scratch: &mut GridScratch,
-    out: &mut WorkspaceResult,
-) {
-    let GridScratch { cell_of, bits, ocounts, ooccupied, .. } = scratch;
-    let (n, axisym) = (points.len(), points.axisymmetric);
+/// W_OP and W_OF on a coarser grid whose cells are blocks of `k`×`k`(×`k`) cells of the
+/// volume grid `grid` (same lattice origin; `k` chosen by [`orientation_factor`] for about
+/// √N / 2 occupied cells). A coarse cell's coverage pools the orientation bins of all its
+/// samples; its volume is the volume its *occupied* volume cells count in W_P (halved on
+/// W_P's boundary). So every figure is a sum over W_P's cells, in W_P's order, of each cell's
+/// volume times a factor 0, ½ or 1 that is never larger for W_OF than for W_OP: W_OF ≤ W_OP
+/// ≤ W_P exactly, in floating point too (rounded addition is monotone). Reads the volume
+/// grid's cells from `scratch` (its counts are overwritten with each cell's coarse cell) and
+/// leaves the coarse counts and orientation bits cleared.
+fn orientation_volumes(points: &Points, opts: &EvalOptions, grid: &Grid, scratch: &mut GridScratch, out: &mut WorkspaceResult) {
+    let GridScratch { counts, cell_of, occupied, volume: volumes, bits, ocounts, ooccupied, .. } = scratch;
+    let n = points.len();
     let m = points.orientation_bins;
     let words = m.div_ceil(64);
-    let target = 0.5 * (n as f64).sqrt();
-    let og = fit_grid(points, bbox, dim, target, ocounts, cell_of, ooccupied);
+    let k = orientation_factor(grid, occupied, 0.5 * (n as f64).sqrt(), ocounts, ooccupied);
+    let og = grid.coarsened(k);
+    if ocounts.len() < og.cells() {
+        ocounts.resize(og.cells(), 0);
+    }
     if bits.len() < og.cells() * words {
         bits.resize(og.cells() * words, 0);
     }
+    // Samples per coarse cell; from here on `counts` maps a volume cell to its coarse cell.
+    ooccupied.clear();
+    for &c in occupied.iter() {
+        let oc = grid.coarse_cell(&og, k, c);
+        if ocounts[oc as usize] == 0 {
+            ooccupied.push(oc);
+        }
+        ocounts[oc as usize] += counts[c as usize];
+        counts[c as usize] = oc;
+    }
     for i in 0..n {
-        let c = cell_of[i] as usize;
+        let c = counts[cell_of[i] as usize] as usize;
         let b = points.bins[i] as usize;
         bits[c * words + b / 64] |= 1u64 << (b % 64);
     }
-    // Classify cells: 2 = full, 1 = partial, 0 = neither (kept in the low bits of counts).
+    // Classify cells: 2 = full, 1 = partial, 0 = neither; `ocounts` holds class + 1 (0 = no
+    // sample) for the neighbour look-ups.
     let min_samples = 2 * m as u32;
     let q = 1.0 - 1.0 / m as f64;
     for &c in ooccupied.iter() {
@@ -168,23 +187,33 @@ fn orientation_volumes(
         } else {
             0
         };
-        // From here on `ocounts` holds class + 1 for neighbour look-ups (0 = empty cell).
         ocounts[c as usize] = class + 1;
     }
-    let (mut full, mut partial) = (0.0, 0.0);
+    // The share of a cell's volume each set counts, in halves (0, 1, 2), kept in bits 4–5
+    // (W_OP) and 6–7 (W_OF) of `ocounts`. A cell of a set with a face neighbour that has
+    // samples but is not in the set lies on the set's boundary inside W_P and counts half; a
+    // neighbour without samples is outside W_P, whose boundary the volume cells already
+    // resolve. A W_OP boundary cell (a neighbour in neither set) is a W_OF boundary cell too.
+    const CLASS: u32 = 0xf;
     for &c in ooccupied.iter() {
         let cls = ocounts[c as usize] - 1;
         if cls == 0 {
             continue;
         }
         let ijk = og.coords_of(c);
-        let v = og.volume(ijk, axisym);
-        let full_edge = og.is_boundary(ijk, axisym, |i| ocounts[i] == 3);
-        let partial_edge = og.is_boundary(ijk, axisym, |i| ocounts[i] >= 2);
-        if cls == 2 {
-            full += if full_edge { 0.5 * v } else { v };
-        }
-        partial += if partial_edge { 0.5 * v } else { v };
+        let partial = if og.any_neighbour(ijk, |i| ocounts[i] & CLASS == 1) { 1 } else { 2 };
+        let full = match cls {
+            2 if og.any_neighbour(ijk, |i| matches!(ocounts[i] & CLASS, 1 | 2)) => 1,
+            2 => 2,
+            _ => 0,
+        };
+        ocounts[c as usize] |= (partial << 4) | (full << 6);
+    }
+    let (mut full, mut partial) = (0.0, 0.0);
+    for (&c, &v) in occupied.iter().zip(volumes.iter()) {
+        let code = ocounts[counts[c as usize] as usize];
+        partial += v * 0.5 * ((code >> 4) & 3) as f64;
+        full += v * 0.5 * ((code >> 6) & 3) as f64;
     }
     out.full_orientation_volume_m3 = full;
     out.partial_orientation_volume_m3 = partial;
@@ -194,6 +223,46 @@ fn orientation_volumes(
         bits[c as usize * words..(c as usize + 1) * words].fill(0);
     }
     clear_cells(ocounts, ooccupied);
+}
+
+/// The block edge `k` (in volume cells) of the orientation grid: the one whose number of
+/// occupied blocks is nearest `target` (in ratio), searched from the estimate
+/// `(occupied / target)^(1/dim)` in steps of one. Works on the occupied volume cells only,
+/// with `marks` and `list` as scratch (left cleared).
+fn orientation_factor(grid: &Grid, occupied: &[u32], target: f64, marks: &mut Vec<u32>, list: &mut Vec<u32>) -> usize {
+    let dim = grid.dim as f64;
+    let mut count = |k: usize| {
+        let og = grid.coarsened(k);
+        if marks.len() < og.cells() {
+            marks.resize(og.cells(), 0);
+        }
+        list.clear();
+        for &c in occupied {
+            let oc = grid.coarse_cell(&og, k, c);
+            if marks[oc as usize] == 0 {
+                marks[oc as usize] = 1;
+                list.push(oc);
+            }
+        }
+        clear_cells(marks, list);
+        (list.len() as f64 / target).ln().abs()
+    };
+    let mut k = ((occupied.len() as f64 / target).powf(1.0 / dim).round() as usize).max(1);
+    let mut err = count(k);
+    for step in [1isize, -1] {
+        loop {
+            let next = k as isize + step;
+            if next < 1 || next as usize > grid.max_dim() {
+                break;
+            }
+            let e = count(next as usize);
+            if e >= err {
+                break;
+            }
+            (k, err) = (next as usize, e);
+        }
+    }
+    k
 }
 
 #[cfg(test)]

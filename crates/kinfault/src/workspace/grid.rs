@@ -11,6 +11,9 @@ pub struct GridScratch {
     pub(super) counts: Vec<u32>,
     pub(super) cell_of: Vec<u32>,
     pub(super) occupied: Vec<u32>,
+    /// Volume of each occupied cell of the volume grid (halved on the boundary), in the order
+    /// of `occupied`.
+    pub(super) volume: Vec<f64>,
     pub(super) weight: Vec<f64>,
     pub(super) bits: Vec<u64>,
     pub(super) ocounts: Vec<u32>,
@@ -20,7 +23,7 @@ pub struct GridScratch {
 /// A regular grid over the points' bounding box.
 #[derive(Clone, Copy, Debug)]
 pub(super) struct Grid {
-    dim: usize,
+    pub(super) dim: usize,
     pub(super) delta: f64,
     lo: [f64; 3],
     dims: [usize; 3],
@@ -33,6 +36,11 @@ impl Grid {
             dims[a] = ((hi[a] - lo[a]) / delta).floor() as usize + 1;
         }
         Grid { dim, delta, lo, dims }
+    }
+
+    /// The most cells along an axis.
+    pub(super) fn max_dim(&self) -> usize {
+        self.dims[0].max(self.dims[1]).max(self.dims[2])
     }
 
     pub(super) fn cells(&self) -> usize {
@@ -93,6 +101,46 @@ impl Grid {
         } else {
             d * d * d
         }
+    }
+
+    /// The grid whose cells are blocks of `k`×`k`(×`k`) cells of this one, on the same
+    /// lattice origin: its cell edge is `k·Δ`, and cell `(i, j, l)` of this grid lies in cell
+    /// `(i / k, j / k, l / k)` of it ([`Grid::coarse_cell`]). The last block along an axis may
+    /// stick out past this grid's last cell.
+    pub(super) fn coarsened(&self, k: usize) -> Grid {
+        let mut dims = [1usize; 3];
+        for a in 0..self.dim {
+            dims[a] = self.dims[a].div_ceil(k);
+        }
+        Grid { dim: self.dim, delta: k as f64 * self.delta, lo: self.lo, dims }
+    }
+
+    /// The cell of `coarse` (this grid [`Grid::coarsened`] by `k`) that holds this grid's
+    /// `cell`: integer division of the cell's coordinates, so that every point of a cell of
+    /// this grid lies in one cell of the coarser grid, with no rounding of positions.
+    #[inline]
+    pub(super) fn coarse_cell(&self, coarse: &Grid, k: usize, cell: u32) -> u32 {
+        let ijk = self.coords_of(cell);
+        coarse.index([ijk[0] / k, ijk[1] / k, ijk[2] / k]) as u32
+    }
+
+    /// Whether a face neighbour of `ijk` inside the grid satisfies `pred` (cells outside the
+    /// grid do not count).
+    pub(super) fn any_neighbour(&self, ijk: [usize; 3], pred: impl Fn(usize) -> bool) -> bool {
+        for a in 0..self.dim {
+            for step in [-1i64, 1] {
+                let v = ijk[a] as i64 + step;
+                if v < 0 || v as usize >= self.dims[a] {
+                    continue;
+                }
+                let mut n = ijk;
+                n[a] = v as usize;
+                if pred(self.index(n)) {
+                    return true;
+                }
+            }
+        }
+        false
     }
 
     /// Is any face neighbour of `ijk` unoccupied? The (r = 0) side of a 2-D grid is the axis,
