@@ -38,11 +38,11 @@ fn spherical_wrist_6r_volumes() {
     let wof = shell(0.5, 1.5);
     assert!((r.reachable_volume_m3 / wp - 1.0).abs() < 0.02, "W_P {} vs {wp}", r.reachable_volume_m3);
     // Stated accuracy of the orientation estimator at N = 200,000 (docs/ESTIMATORS.md):
-    // W_OF is overestimated by about 15-20 %, never underestimated by more than 5 %.
+    // W_OF is overestimated by about 15-18 %, never underestimated by more than 5 %.
     let rel = r.full_orientation_volume_m3 / wof - 1.0;
     assert!(rel > -0.05 && rel < 0.25, "W_OF {} vs {wof} ({:+.1} %)", r.full_orientation_volume_m3, 100.0 * rel);
     assert!(r.full_orientation_volume_m3 <= r.partial_orientation_volume_m3);
-    assert!(r.partial_orientation_volume_m3 <= r.reachable_volume_m3 * 1.01);
+    assert!(r.partial_orientation_volume_m3 <= r.reachable_volume_m3);
 }
 
 /// Elbow locked at θ: the wrist centre lies on the sphere of radius ρ(θ) = |a2 + a3·e^{iθ}|

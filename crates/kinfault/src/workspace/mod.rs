@@ -10,15 +10,18 @@
 //!   3-D: `N^(3/4)`), by a fixed-point iteration on the cell size. Occupancy per cell then
 //!   grows with N (holes vanish) while the cells shrink (the boundary band vanishes), so the
 //!   estimate converges; a surface or curve keeps shrinking its cells and comes out near zero.
-//! * **W_OP, W_OF** (partial and full orientation workspaces): on a coarser grid of about
-//!   `√N / 2` occupied cells, the orientation coverage ρ of a cell is the fraction of an
+//! * **W_OP, W_OF** (partial and full orientation workspaces): on a coarser grid whose cells
+//!   are `k`×`k`(×`k`) blocks of the W_P grid's cells (same lattice, about `√N / 2` occupied
+//!   blocks), the orientation coverage ρ of a block is the fraction of an
 //!   equal-volume partition of SO(3) hit by the cell's samples. The partition has `2b³` bins:
 //!   `b` equal-area bands × `2b` longitudes of the tool's roll axis direction on S², times `b`
 //!   roll angles about it, with the largest `b` that leaves about 6 samples per bin. Coverage
 //!   is judged against what a cell that reaches every orientation would show with the same
 //!   number of samples, `ρ_ref(n) = 1 − (1 − 1/M)^n`: full when `ρ ≥ τ_F·ρ_ref` (τ_F = 0.95),
 //!   partial when `ρ ≥ τ_P·ρ_ref` (τ_P = 0.5); cells with fewer than `2M` samples cannot be
-//!   judged and count as neither. Boundary cells again count half. An arm with fewer than six
+//!   judged and count as neither. A block counts the volume of its occupied W_P cells (halved
+//!   where it has a neighbour with samples that is not in the set), so W_OF ≤ W_OP ≤ W_P
+//!   exactly, by construction. An arm with fewer than six
 //!   moving joints reaches, at any position, only a (D_f − 3)-dimensional set of
 //!   orientations, of zero measure: its W_OP and W_OF are zero by definition, not by estimate.
 //! * **Global indices** (eqs. 7–15): integrals over the workspace volume. Each sample weighs
