@@ -789,14 +789,7 @@ fn paper_cmd(a: &PaperArgs) -> Result<()> {
     let spec = a.model.clone().or_else(|| study.model.clone()).unwrap_or_else(|| "ssrms-5m".into());
     let m = model::load(&spec, a.tip.as_deref())?;
     // The paper's settings, then the study file's, then --quick's, then the flags.
-    let mut o = PaperOptions::default();
-    o.settings.samples = from_file.samples.unwrap_or(o.settings.samples);
-    o.settings.seed = from_file.seed.unwrap_or(o.settings.seed);
-    o.settings.step = from_file.step.unwrap_or(o.settings.step);
-    o.ckpi_step = from_file.ckpi_step.unwrap_or(o.ckpi_step);
-    o.prevention.tolerance = from_file.tolerance.unwrap_or(o.prevention.tolerance);
-    o.prevention.max_iterations = from_file.max_iterations.unwrap_or(o.prevention.max_iterations);
-    o.tolerance_depth = from_file.tolerance_depth.unwrap_or(o.tolerance_depth);
+    let mut o = PaperOptions::default().with_study_settings(&from_file);
     if a.quick {
         o = o.quickened();
     }

@@ -71,6 +71,18 @@ impl PaperOptions {
         PaperOptions::default().quickened()
     }
 
+    /// These options with the settings a study file sets, the others kept.
+    pub fn with_study_settings(mut self, s: &StudySettings) -> Self {
+        self.settings.samples = s.samples.unwrap_or(self.settings.samples);
+        self.settings.seed = s.seed.unwrap_or(self.settings.seed);
+        self.settings.step = s.step.unwrap_or(self.settings.step);
+        self.ckpi_step = s.ckpi_step.unwrap_or(self.ckpi_step);
+        self.prevention.tolerance = s.tolerance.unwrap_or(self.prevention.tolerance);
+        self.prevention.max_iterations = s.max_iterations.unwrap_or(self.prevention.max_iterations);
+        self.tolerance_depth = s.tolerance_depth.unwrap_or(self.tolerance_depth);
+        self
+    }
+
     /// These options at the `--quick` settings (N, Δq and ν as [`PaperOptions::quick`]).
     pub fn quickened(self) -> Self {
         let step = 5f64.to_radians();

@@ -261,18 +261,24 @@ impl Study {
 
     /// Whether any threshold is an absolute volume.
     pub fn has_absolute_volumes(&self) -> bool {
-        self.limit_cases.iter().chain([&self.scenario]).any(|t| scaled(&t.criterion, 2.0) != t.criterion)
+        self.limit_cases.iter().chain([&self.scenario]).any(|t| absolute_volume(&t.criterion).is_some())
+    }
+}
+
+/// The threshold of `c` when it is an absolute volume (W_P, W_OP, W_OF, m³).
+fn absolute_volume(c: &Criterion) -> Option<f64> {
+    use crate::ckpi::SubIndex::*;
+    match (c.measure, c.threshold) {
+        (Measure::Index(ReachableVolume | PartialOrientationVolume | FullOrientationVolume), Some(Threshold::Constant(x))) => Some(x),
+        _ => None,
     }
 }
 
 /// `c` with an absolute volume threshold times `factor` (4 significant digits); others as is.
 fn scaled(c: &Criterion, factor: f64) -> Criterion {
-    use crate::ckpi::SubIndex::*;
-    match (c.measure, c.threshold) {
-        (Measure::Index(ReachableVolume | PartialOrientationVolume | FullOrientationVolume), Some(Threshold::Constant(x))) => {
-            Criterion { threshold: Some(Threshold::Constant(significant(x * factor, 4))), ..*c }
-        }
-        _ => *c,
+    match absolute_volume(c) {
+        Some(x) => Criterion { threshold: Some(Threshold::Constant(significant(x * factor, 4))), ..*c },
+        None => *c,
     }
 }
 
