@@ -218,7 +218,7 @@ fn hostile_inputs_get_a_clear_error() {
     let (s720, tie, nan) = (
         scenario("s720.toml", "step = 720.0\n"),
         scenario("tie.toml", "step = 3.0\ntie_tolerance = -1.0\n"),
-        scenario("nan.toml", "step = nan\n"),
+        scenario("scenario-nan.toml", "step = nan\n"),
     );
     let study_j9 = tmp("j9.toml", "[analysis]\njoint = 9\n");
     let study_typo = tmp("typo.toml", "sample = 1000\n");
