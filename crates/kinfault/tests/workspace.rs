@@ -38,9 +38,14 @@ fn spherical_wrist_6r_volumes() {
     let wof = shell(0.5, 1.5);
     assert!((r.reachable_volume_m3 / wp - 1.0).abs() < 0.02, "W_P {} vs {wp}", r.reachable_volume_m3);
     // Stated accuracy of the orientation estimator at N = 200,000 (docs/ESTIMATORS.md):
-    // W_OF is overestimated by about 15-18 %, never underestimated by more than 5 %.
+    // W_OF is overestimated by about 8-9 % (the coverage test's τ_F = 0.95 passes positions
+    // just outside the shell that miss a small cap of orientations), and it moves by < 3 %
+    // from N/2 to N.
     let rel = r.full_orientation_volume_m3 / wof - 1.0;
-    assert!(rel > -0.05 && rel < 0.25, "W_OF {} vs {wof} ({:+.1} %)", r.full_orientation_volume_m3, 100.0 * rel);
+    assert!(rel > -0.03 && rel < 0.13, "W_OF {} vs {wof} ({:+.1} %)", r.full_orientation_volume_m3, 100.0 * rel);
+    let half = evaluate(&m, &s.prefix(100_000), &EvalOptions::default()).full_orientation_volume_m3;
+    let change = r.full_orientation_volume_m3 / half - 1.0;
+    assert!(change.abs() < 0.03, "W_OF {half} at N/2, {} at N ({:+.1} %)", r.full_orientation_volume_m3, 100.0 * change);
     assert!(r.full_orientation_volume_m3 <= r.partial_orientation_volume_m3);
     assert!(r.partial_orientation_volume_m3 <= r.reachable_volume_m3);
 }

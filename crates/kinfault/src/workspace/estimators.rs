@@ -132,35 +132,45 @@ fn global_indices(points: &Points, opts: &EvalOptions, cell_of: &[u32], weight: 
     out.condition_clamped_fraction = clamped as f64 / nf;
 }
 
-/// W_OP and W_OF on a coarser grid whose cells are blocks of `k`×`k`(×`k`) cells of the
-/// volume grid `grid` (same lattice origin; `k` chosen by [`orientation_factor`] for about
-/// √N / 2 occupied cells). A coarse cell's coverage pools the orientation bins of all its
-/// samples; its volume is the volume its *occupied* volume cells count in W_P (halved on
-/// W_P's boundary). So every figure is a sum over W_P's cells, in W_P's order, of each cell's
-/// volume times a factor 0, ½ or 1 that is never larger for W_OF than for W_OP: W_OF ≤ W_OP
-/// ≤ W_P exactly, in floating point too (rounded addition is monotone). Reads the volume
-/// grid's cells from `scratch` (its counts are overwritten with each cell's coarse cell) and
-/// leaves the coarse counts and orientation bits cleared.
+/// W_OP and W_OF by a morphological closing of window coverages (docs/ESTIMATORS.md,
+/// "Orientation workspaces").
+///
+/// The orientation lattice is the volume grid `grid` itself, or blocks of `k_c`×`k_c`(×`k_c`)
+/// of its cells when its dense orientation bitsets would exceed [`LATTICE_WORDS_PER_SAMPLE`]
+/// words per sample ([`lattice_factor`]; k_c = 1 on every solid workspace we know). Each
+/// lattice cell is judged from the samples of the window of (2h+1)^dim cells centred on it
+/// (about [`WINDOW_SAMPLES_PER_BIN`] samples per orientation bin), by the coverage test: full (`D_F`) or partial (`D_P`). A window
+/// covers every orientation as soon as it overlaps W_OF, so `D_F` is W_OF dilated by the
+/// window; eroding by the same window (a cell stays when its whole window is in `D_F`) gives
+/// the closing of W_OF, which is W_OF itself up to features smaller than the window: the
+/// window sets the statistics, the cell sets the resolution. A cell's volume is the volume
+/// its occupied volume cells count in W_P, halved when a face neighbour with samples is not
+/// in the set, so every figure is a sum over W_P's cells of each cell's volume times 0, ½
+/// or 1, never more for W_OF than for W_OP: W_OF ≤ W_OP ≤ W_P exactly, in floating point too
+/// (rounded addition is monotone). Reads the volume grid's cells from `scratch` (its counts
+/// are overwritten with each volume cell's lattice cell).
 fn orientation_volumes(points: &Points, opts: &EvalOptions, grid: &Grid, scratch: &mut GridScratch, out: &mut WorkspaceResult) {
-    let GridScratch { counts, cell_of, occupied, volume: volumes, bits, ocounts, ooccupied, .. } = scratch;
+    let GridScratch { counts, cell_of, occupied, volume: volumes, bits, bits_tmp, ocounts, wcounts, wcounts_tmp, class, class_tmp, .. } =
+        scratch;
     let n = points.len();
     let m = points.orientation_bins;
     let words = m.div_ceil(64);
-    let k = orientation_factor(grid, occupied, 0.5 * (n as f64).sqrt(), ocounts, ooccupied);
-    let og = grid.coarsened(k);
-    if ocounts.len() < og.cells() {
-        ocounts.resize(og.cells(), 0);
+    let kc = lattice_factor(grid, words, n);
+    let og = grid.coarsened(kc);
+    let cells = og.cells();
+    for v in [&mut *ocounts, &mut *wcounts_tmp] {
+        v.clear();
+        v.resize(cells, 0);
     }
-    if bits.len() < og.cells() * words {
-        bits.resize(og.cells() * words, 0);
+    for v in [&mut *bits, &mut *bits_tmp] {
+        v.clear();
+        v.resize(cells * words, 0);
     }
-    // Samples per coarse cell; from here on `counts` maps a volume cell to its coarse cell.
-    ooccupied.clear();
+    // Samples per lattice cell; from here on `counts` maps a volume cell to its lattice cell.
+    let mut lattice_occupied = 0usize;
     for &c in occupied.iter() {
-        let oc = grid.coarse_cell(&og, k, c);
-        if ocounts[oc as usize] == 0 {
-            ooccupied.push(oc);
-        }
+        let oc = grid.coarse_cell(&og, kc, c);
+        lattice_occupied += usize::from(ocounts[oc as usize] == 0);
         ocounts[oc as usize] += counts[c as usize];
         counts[c as usize] = oc;
     }
@@ -169,100 +179,98 @@ fn orientation_volumes(points: &Points, opts: &EvalOptions, grid: &Grid, scratch
         let b = points.bins[i] as usize;
         bits[c * words + b / 64] |= 1u64 << (b % 64);
     }
-    // Classify cells: 2 = full, 1 = partial, 0 = neither; `ocounts` holds class + 1 (0 = no
-    // sample) for the neighbour look-ups.
+    // The window's half-width h: (2h+1)^dim cells of the mean occupancy hold about
+    // WINDOW_SAMPLES_PER_BIN samples per orientation bin.
+    let per_cell = n as f64 / lattice_occupied as f64;
+    let edge = (WINDOW_SAMPLES_PER_BIN * m as f64 / per_cell).powf(1.0 / og.dim as f64);
+    let h = (((edge - 1.0) / 2.0).round().max(0.0) as usize).min(og.max_dim());
+    // Dilation: each cell's window count and the union of its window's orientation bins.
+    wcounts.clear();
+    wcounts.extend_from_slice(ocounts);
+    og.box_filter(h, 1, wcounts, wcounts_tmp, |a, b| a + b);
+    og.box_filter(h, words, bits, bits_tmp, |a, b| a | b);
+    // Classes 2 = full, 1 = partial, 0 = neither; windows with fewer than 2M samples cannot be
+    // judged and count as neither.
+    for v in [&mut *class, &mut *class_tmp] {
+        v.clear();
+        v.resize(cells, 0);
+    }
     let min_samples = 2 * m as u32;
     let q = 1.0 - 1.0 / m as f64;
-    for &c in ooccupied.iter() {
-        let nc = ocounts[c as usize];
-        let hit: u32 = bits[c as usize * words..(c as usize + 1) * words].iter().map(|w| w.count_ones()).sum();
-        let rho = hit as f64 / m as f64;
-        let rho_ref = 1.0 - q.powi(nc as i32);
-        let class = if nc < min_samples {
-            0
-        } else if rho >= opts.tau_full * rho_ref {
+    for c in 0..cells {
+        let nc = wcounts[c];
+        if nc < min_samples {
+            continue;
+        }
+        let hit: u32 = bits[c * words..(c + 1) * words].iter().map(|w| w.count_ones()).sum();
+        let (rho, rho_ref) = (hit as f64 / m as f64, 1.0 - q.powi(nc as i32));
+        class[c] = if rho >= opts.tau_full * rho_ref {
             2
         } else if rho >= opts.tau_partial * rho_ref {
             1
         } else {
             0
         };
-        ocounts[c as usize] = class + 1;
     }
-    // The share of a cell's volume each set counts, in halves (0, 1, 2), kept in bits 4–5
-    // (W_OP) and 6–7 (W_OF) of `ocounts`. A cell of a set with a face neighbour that has
-    // samples but is not in the set lies on the set's boundary inside W_P and counts half; a
-    // neighbour without samples is outside W_P, whose boundary the volume cells already
-    // resolve. A W_OP boundary cell (a neighbour in neither set) is a W_OF boundary cell too.
-    const CLASS: u32 = 0xf;
-    for &c in ooccupied.iter() {
-        let cls = ocounts[c as usize] - 1;
-        if cls == 0 {
-            continue;
-        }
-        let ijk = og.coords_of(c);
-        let partial = if og.any_neighbour(ijk, |i| ocounts[i] & CLASS == 1) { 1 } else { 2 };
-        let full = match cls {
-            2 if og.any_neighbour(ijk, |i| matches!(ocounts[i] & CLASS, 1 | 2)) => 1,
-            2 => 2,
-            _ => 0,
+    // Erosion by the same window: a cell's class becomes the lowest in its window (cells
+    // outside the grid hold no samples and do not erode).
+    og.box_filter(h, 1, class, class_tmp, |a, b| a.min(b));
+    // The share of a cell's volume each set counts, in halves (0, 1, 2): W_OP in bits 0–1 and
+    // W_OF in bits 2–3 of `wcounts`. A cell of a set with a face neighbour that has samples but
+    // is not in the set lies on the set's boundary inside W_P and counts half; a neighbour
+    // without samples is outside W_P, whose boundary the volume cells already resolve. A W_OP
+    // boundary cell (a neighbour not in W_OP) is a W_OF boundary cell too.
+    for &c in occupied.iter() {
+        let oc = counts[c as usize] as usize;
+        let cls = class[oc];
+        let ijk = og.coords_of(oc as u32);
+        let below = |level: u8| og.any_neighbour(ijk, |i| ocounts[i] > 0 && class[i] < level);
+        let partial = if cls == 0 {
+            0
+        } else if below(1) {
+            1
+        } else {
+            2
         };
-        ocounts[c as usize] |= (partial << 4) | (full << 6);
+        let full = if cls < 2 {
+            0
+        } else if below(2) {
+            1
+        } else {
+            2
+        };
+        wcounts[oc] = partial | (full << 2);
     }
     let (mut full, mut partial) = (0.0, 0.0);
     for (&c, &v) in occupied.iter().zip(volumes.iter()) {
-        let code = ocounts[counts[c as usize] as usize];
-        partial += v * 0.5 * ((code >> 4) & 3) as f64;
-        full += v * 0.5 * ((code >> 6) & 3) as f64;
+        let code = wcounts[counts[c as usize] as usize];
+        partial += v * 0.5 * (code & 3) as f64;
+        full += v * 0.5 * ((code >> 2) & 3) as f64;
     }
     out.full_orientation_volume_m3 = full;
     out.partial_orientation_volume_m3 = partial;
     out.orientation_cell_size_m = og.delta;
+    out.orientation_window_m = (2 * h + 1) as f64 * og.delta;
     out.orientation_bins = m;
-    for &c in ooccupied.iter() {
-        bits[c as usize * words..(c as usize + 1) * words].fill(0);
-    }
-    clear_cells(ocounts, ooccupied);
 }
 
-/// The block edge `k` (in volume cells) of the orientation grid: the one whose number of
-/// occupied blocks is nearest `target` (in ratio), searched from the estimate
-/// `(occupied / target)^(1/dim)` in steps of one. Works on the occupied volume cells only,
-/// with `marks` and `list` as scratch (left cleared).
-fn orientation_factor(grid: &Grid, occupied: &[u32], target: f64, marks: &mut Vec<u32>, list: &mut Vec<u32>) -> usize {
-    let dim = grid.dim as f64;
-    let mut count = |k: usize| {
-        let og = grid.coarsened(k);
-        if marks.len() < og.cells() {
-            marks.resize(og.cells(), 0);
-        }
-        list.clear();
-        for &c in occupied {
-            let oc = grid.coarse_cell(&og, k, c);
-            if marks[oc as usize] == 0 {
-                marks[oc as usize] = 1;
-                list.push(oc);
-            }
-        }
-        clear_cells(marks, list);
-        (list.len() as f64 / target).ln().abs()
-    };
-    let mut k = ((occupied.len() as f64 / target).powf(1.0 / dim).round() as usize).max(1);
-    let mut err = count(k);
-    for step in [1isize, -1] {
-        loop {
-            let next = k as isize + step;
-            if next < 1 || next as usize > grid.max_dim() {
-                break;
-            }
-            let e = count(next as usize);
-            if e >= err {
-                break;
-            }
-            (k, err) = (next as usize, e);
-        }
-    }
-    k
+/// Samples per orientation bin in a window of the mean occupancy (about 4√N samples with the
+/// partition's √N / 3 bins): enough that a fully dexterous window misses few bins by chance
+/// (e^−12 each at uniform density; densities vary by bin), few enough to keep the window,
+/// and with it the features the closing fills, small. Measured: 8 samples per bin gave
+/// estimates that moved 3–12 % more between N/2 and N (docs/ESTIMATORS.md).
+const WINDOW_SAMPLES_PER_BIN: f64 = 12.0;
+
+/// Most words of orientation bitsets per sample the dense lattice may hold (32 bytes per
+/// buffer): beyond it the lattice's cells become blocks of volume cells.
+const LATTICE_WORDS_PER_SAMPLE: usize = 4;
+
+/// The block edge `k_c` (in volume cells) of the orientation lattice: 1, unless the grid is so
+/// much larger than its occupied part (a thin set on a fine grid) that the dense bitsets of
+/// `words` words per cell would exceed [`LATTICE_WORDS_PER_SAMPLE`] words per sample.
+fn lattice_factor(grid: &Grid, words: usize, n: usize) -> usize {
+    let budget = LATTICE_WORDS_PER_SAMPLE * n.max(1024);
+    (1..=grid.max_dim()).find(|&k| grid.coarsened(k).cells() * words <= budget).unwrap_or(grid.max_dim())
 }
 
 #[cfg(test)]

@@ -15,9 +15,16 @@ pub struct GridScratch {
     /// of `occupied`.
     pub(super) volume: Vec<f64>,
     pub(super) weight: Vec<f64>,
+    /// The orientation lattice's bitsets of orientation bins, per cell, and a second buffer.
     pub(super) bits: Vec<u64>,
+    pub(super) bits_tmp: Vec<u64>,
+    /// Samples per lattice cell, then per window (and a second buffer).
     pub(super) ocounts: Vec<u32>,
-    pub(super) ooccupied: Vec<u32>,
+    pub(super) wcounts: Vec<u32>,
+    pub(super) wcounts_tmp: Vec<u32>,
+    /// Each lattice cell's orientation class (and a second buffer).
+    pub(super) class: Vec<u8>,
+    pub(super) class_tmp: Vec<u8>,
 }
 
 /// A regular grid over the points' bounding box.
@@ -122,6 +129,36 @@ impl Grid {
     pub(super) fn coarse_cell(&self, coarse: &Grid, k: usize, cell: u32) -> u32 {
         let ijk = self.coords_of(cell);
         coarse.index([ijk[0] / k, ijk[1] / k, ijk[2] / k]) as u32
+    }
+
+    /// Replaces each cell's value (`words` values per cell in `data`) by the fold with `op` of
+    /// the values of the (2h+1)^dim cells around it, cells outside the grid left out: one pass
+    /// per axis (the box is separable), through `tmp` (of the same length).
+    pub(super) fn box_filter<T: Copy>(&self, h: usize, words: usize, data: &mut [T], tmp: &mut [T], op: impl Fn(T, T) -> T) {
+        let cells = self.cells();
+        let (mut src, mut dst) = (&mut *data, &mut *tmp);
+        let mut stride = 1;
+        for a in 0..self.dim {
+            let dim = self.dims[a];
+            for c in 0..cells {
+                let i = (c / stride) % dim;
+                let base = c - i * stride;
+                let (lo, hi) = (i.saturating_sub(h), (i + h).min(dim - 1));
+                for w in 0..words {
+                    let mut acc = src[(base + lo * stride) * words + w];
+                    for j in lo + 1..=hi {
+                        acc = op(acc, src[(base + j * stride) * words + w]);
+                    }
+                    dst[c * words + w] = acc;
+                }
+            }
+            std::mem::swap(&mut src, &mut dst);
+            stride *= dim;
+        }
+        // After an odd number of passes the result is in `tmp`.
+        if self.dim % 2 == 1 {
+            data[..cells * words].copy_from_slice(&tmp[..cells * words]);
+        }
     }
 
     /// Whether a face neighbour of `ijk` inside the grid satisfies `pred` (cells outside the
@@ -338,6 +375,49 @@ mod tests {
                         assert_eq!(cells[l], one, "dim {dim}, Δ {delta}, {p:?}");
                         assert!((one as usize) < grid.cells());
                     }
+                }
+            }
+        }
+    }
+
+    /// The separable box filter against the fold over every cell of the box, on 2-D and 3-D
+    /// grids, with sums, unions of bits and minima, boxes from one cell to wider than the grid.
+    #[test]
+    fn box_filter_agrees_with_the_direct_fold() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        for (dim, hi) in [(2, [3.3, 1.7, 0.0]), (3, [1.2, 0.9, 0.7])] {
+            let grid = Grid::new(dim, 0.25, [0.0; 3], hi);
+            let cells = grid.cells();
+            for h in [0usize, 1, 2, 7] {
+                let direct = |c: usize, f: &dyn Fn(usize)| {
+                    let ijk = grid.coords_of(c as u32);
+                    for other in 0..cells {
+                        let o = grid.coords_of(other as u32);
+                        if (0..dim).all(|a| o[a].abs_diff(ijk[a]) <= h) {
+                            f(other);
+                        }
+                    }
+                };
+                let counts: Vec<u32> = (0..cells).map(|_| rng.gen_range(0..5)).collect();
+                let mut sum = counts.clone();
+                grid.box_filter(h, 1, &mut sum, &mut vec![0; cells], |a, b| a + b);
+                let words = 2;
+                let bits: Vec<u64> = (0..cells * words).map(|_| rng.gen::<u64>() & rng.gen::<u64>() & rng.gen::<u64>()).collect();
+                let mut union = bits.clone();
+                grid.box_filter(h, words, &mut union, &mut vec![0; cells * words], |a, b| a | b);
+                let class: Vec<u8> = (0..cells).map(|_| rng.gen_range(0..3)).collect();
+                let mut lowest = class.clone();
+                grid.box_filter(h, 1, &mut lowest, &mut vec![0; cells], |a, b| a.min(b));
+                for c in 0..cells {
+                    let (s, u, l) = (std::cell::Cell::new(0), std::cell::Cell::new([0u64; 2]), std::cell::Cell::new(u8::MAX));
+                    direct(c, &|o| {
+                        s.set(s.get() + counts[o]);
+                        u.set([u.get()[0] | bits[o * words], u.get()[1] | bits[o * words + 1]]);
+                        l.set(l.get().min(class[o]));
+                    });
+                    assert_eq!(sum[c], s.get(), "dim {dim}, h {h}, cell {c}");
+                    assert_eq!(union[c * words..(c + 1) * words], u.get(), "dim {dim}, h {h}, cell {c}");
+                    assert_eq!(lowest[c], l.get(), "dim {dim}, h {h}, cell {c}");
                 }
             }
         }

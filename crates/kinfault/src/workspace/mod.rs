@@ -10,20 +10,22 @@
 //!   3-D: `N^(3/4)`), by a fixed-point iteration on the cell size. Occupancy per cell then
 //!   grows with N (holes vanish) while the cells shrink (the boundary band vanishes), so the
 //!   estimate converges; a surface or curve keeps shrinking its cells and comes out near zero.
-//! * **W_OP, W_OF** (partial and full orientation workspaces): on a coarser grid whose cells
-//!   are `k`×`k`(×`k`) blocks of the W_P grid's cells (same lattice, about `√N / 2` occupied
-//!   blocks), the orientation coverage ρ of a block is the fraction of an
-//!   equal-volume partition of SO(3) hit by the cell's samples. The partition has `2b³` bins:
-//!   `b` equal-area bands × `2b` longitudes of the tool's roll axis direction on S², times `b`
-//!   roll angles about it, with the largest `b` that leaves about 6 samples per bin. Coverage
-//!   is judged against what a cell that reaches every orientation would show with the same
-//!   number of samples, `ρ_ref(n) = 1 − (1 − 1/M)^n`: full when `ρ ≥ τ_F·ρ_ref` (τ_F = 0.95),
-//!   partial when `ρ ≥ τ_P·ρ_ref` (τ_P = 0.5); cells with fewer than `2M` samples cannot be
-//!   judged and count as neither. A block counts the volume of its occupied W_P cells (halved
-//!   where it has a neighbour with samples that is not in the set), so W_OF ≤ W_OP ≤ W_P
-//!   exactly, by construction. An arm with fewer than six
-//!   moving joints reaches, at any position, only a (D_f − 3)-dimensional set of
-//!   orientations, of zero measure: its W_OP and W_OF are zero by definition, not by estimate.
+//! * **W_OP, W_OF** (partial and full orientation workspaces): each W_P cell is judged by the
+//!   samples of the window of (2h+1)^dim cells centred on it, sized to hold about 12 samples
+//!   per bin of an equal-volume partition of SO(3) into M ≈ √N / 3 bins (`b` equal-area bands
+//!   of the tool's roll axis direction on S² × longitudes × roll angles about it). The window's
+//!   orientation coverage ρ (bins hit / M) is judged against what a window that reaches every
+//!   orientation would show with the same number n of samples, `ρ_ref(n) = 1 − (1 − 1/M)^n`:
+//!   full when `ρ ≥ τ_F·ρ_ref` (τ_F = 0.95), partial when `ρ ≥ τ_P·ρ_ref` (τ_P = 0.5);
+//!   windows with fewer than `2M` samples count as neither. A window is full as soon as it
+//!   overlaps W_OF, so these classes are W_OF (W_OP) dilated by the window; eroding them by the
+//!   same window (a cell keeps the lowest class in its window) gives the closing, which is the
+//!   set itself up to features smaller than the window. The window sets the statistics, the
+//!   cell the resolution. A cell counts its W_P volume, halved where a face neighbour with
+//!   samples is not in the set, so W_OF ≤ W_OP ≤ W_P exactly, by construction. An arm with
+//!   fewer than six moving joints reaches, at any position, only a (D_f − 3)-dimensional set
+//!   of orientations, of zero measure: its W_OP and W_OF are zero by definition, not by
+//!   estimate.
 //! * **Global indices** (eqs. 7–15): integrals over the workspace volume. Each sample weighs
 //!   (its cell's volume) / (samples in the cell), so the means are volume averages rather than
 //!   joint-space averages. The condition number is clamped at `condition_cap` (default 1000)
@@ -130,8 +132,10 @@ pub struct WorkspaceResult {
     pub occupied_cells: usize,
     /// Fraction of them on the boundary (counted half).
     pub boundary_cell_fraction: f64,
-    /// Edge of the orientation grid's cells.
+    /// Edge of the orientation lattice's cells (the volume grid's cells, or blocks of them).
     pub orientation_cell_size_m: f64,
+    /// Edge of the window of lattice cells whose samples judge a cell's orientations.
+    pub orientation_window_m: f64,
     /// Bins of the SO(3) partition.
     pub orientation_bins: usize,
     /// Why the arm's reachable set has no volume, when it has none (see

@@ -8,8 +8,8 @@ use std::f64::consts::PI;
 /// The equal-volume orientation partition of SO(3) (see the [module docs](super)).
 #[derive(Clone, Copy, Debug)]
 pub struct OrientationPartition {
-    /// Bands b: the partition has 2b³ bins.
-    pub b: usize,
+    /// Equal-area bands of the roll axis direction's height.
+    pub bands: usize,
     lon: Sectors,
     spin: Sectors,
     /// Roll axis and a perpendicular, in the tool frame.
@@ -18,24 +18,36 @@ pub struct OrientationPartition {
 }
 
 impl OrientationPartition {
-    /// The partition used for `n` samples: about 6 samples per bin in cells of `2√N` samples.
+    /// The partition used for `n` samples: about `√N / 3` bins, as `b` bands × `n_lon` longitudes × `n_roll` roll angles with `b` the largest
+    /// integer with `2b³` bins at most that, and the other two as near `2b` and `b` as makes the
+    /// product nearest the target. The bin count then grows with N in steps of a few per cent
+    /// rather than by the factors of 2b³ (54, 128, 250, …), which W_OF follows (its coverage
+    /// test resolves caps of orientations about a bin wide).
     pub fn for_samples(n: usize, roll_axis: V3) -> Self {
-        let per_cell = 2.0 * (n as f64).sqrt();
-        let b = ((per_cell / 6.0 / 2.0).cbrt().floor() as usize).clamp(1, MAX_BANDS);
-        let perp = perpendicular(&roll_axis);
-        OrientationPartition { b, roll: roll_axis, perp, lon: Sectors::new(2 * b), spin: Sectors::new(b) }
+        let target = (2.0 * (n as f64).sqrt() / 6.0).max(2.0);
+        let b = ((target / 2.0).cbrt().floor() as usize).clamp(1, MAX_BANDS);
+        let rest = target / b as f64;
+        let n_roll = ((rest / 2.0).sqrt().round() as usize).clamp(1, 2 * MAX_BANDS);
+        let n_lon = ((rest / n_roll as f64).round() as usize).clamp(1, 2 * MAX_BANDS);
+        Self::new(b, n_lon, n_roll, roll_axis)
     }
 
-    /// Number of bins, 2b³.
+    /// The partition into `bands` × `n_lon` × `n_roll` bins (each at most 2·[`MAX_BANDS`]).
+    pub fn new(bands: usize, n_lon: usize, n_roll: usize, roll_axis: V3) -> Self {
+        let perp = perpendicular(&roll_axis);
+        OrientationPartition { bands, roll: roll_axis, perp, lon: Sectors::new(n_lon), spin: Sectors::new(n_roll) }
+    }
+
+    /// Number of bins.
     pub fn bins(&self) -> usize {
-        2 * self.b * self.b * self.b
+        self.bands * self.lon.n * self.spin.n
     }
 
     /// Bins of the [`LANES`] orientations whose roll axes point along `d` with the
     /// perpendiculars at `w` (both already in the reference frame).
     #[inline(always)]
     pub(super) fn bins_lanes(&self, d: &[Lanes; 3], w: &[Lanes; 3]) -> [u32; LANES] {
-        let b = self.b as u32;
+        let (b, n_lon, n_roll) = (self.bands as u32, self.lon.n as u32, self.spin.n as u32);
         let lon = self.lon.of_lanes(&d[1], &d[0]);
         let (mut y, mut x, mut band) = ([0.0; LANES], [0.0; LANES], [0u32; LANES]);
         for l in 0..LANES {
@@ -49,11 +61,12 @@ impl OrientationPartition {
             (y[l], x[l]) = (dot(&w, &f2), dot(&w, &f1));
         }
         let roll = self.spin.of_lanes(&y, &x);
-        std::array::from_fn(|l| ((band[l] * 2 * b) + lon[l]) * b + roll[l])
+        std::array::from_fn(|l| ((band[l] * n_lon) + lon[l]) * n_roll + roll[l])
     }
 }
 
-/// Largest number of bands `b` of the orientation partition (N ≈ 10¹¹ samples).
+/// Largest number of bands `b` of the orientation partition (N ≈ 10¹¹ samples); longitudes
+/// and roll angles have at most twice as many sectors.
 const MAX_BANDS: usize = 32;
 
 /// `n` equal sectors of the circle starting at −π: `of(y, x)` is
@@ -116,9 +129,9 @@ mod tests {
     #[test]
     fn orientation_bins_agree_with_the_angles() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
-        for n in [100usize, 50_000, 10_000_000] {
-            let part = OrientationPartition::for_samples(n, [0.0, 0.0, 1.0]);
-            let b = part.b;
+        let parts = [100usize, 50_000, 10_000_000].map(|n| OrientationPartition::for_samples(n, [0.0, 0.0, 1.0]));
+        for part in parts.into_iter().chain([OrientationPartition::new(3, 7, 5, [0.0, 0.0, 1.0])]) {
+            let (b, n_lon, n_roll) = (part.bands, part.lon.n, part.spin.n);
             let sector = |y: f64, x: f64, m: usize| {
                 let t = (y.atan2(x) + PI) / (2.0 * PI) * m as f64;
                 ((t as usize).min(m - 1), (t - t.round()).abs())
@@ -129,17 +142,17 @@ mod tests {
                 let w = normalize(cross(&d, &unit()));
                 let t = (d[2] + 1.0) * 0.5 * b as f64;
                 let band = (t as usize).min(b - 1);
-                let (lon, lon_edge) = sector(d[1], d[0], 2 * b);
+                let (lon, lon_edge) = sector(d[1], d[0], n_lon);
                 let k = if d[2].abs() >= 0.9 { [1.0, 0.0, 0.0] } else { [0.0, 0.0, 1.0] };
                 let f1 = normalize(cross(&k, &d));
-                let (roll, roll_edge) = sector(dot(&w, &cross(&d, &f1)), dot(&w, &f1), b);
+                let (roll, roll_edge) = sector(dot(&w, &cross(&d, &f1)), dot(&w, &f1), n_roll);
                 // Rounding may differ right on a boundary.
                 if (t - t.round()).abs() < 1e-9 || lon_edge < 1e-9 || roll_edge < 1e-9 {
                     continue;
                 }
                 let lanes = |v: V3| v.map(|x| [x; LANES]);
                 let got = part.bins_lanes(&lanes(d), &lanes(w));
-                assert_eq!(got[LANES - 1] as usize, (band * 2 * b + lon) * b + roll, "N {n}, d {d:?}, w {w:?}");
+                assert_eq!(got[LANES - 1] as usize, (band * n_lon + lon) * n_roll + roll, "{part:?}, d {d:?}, w {w:?}");
                 assert!((got[0] as usize) < part.bins());
             }
         }
