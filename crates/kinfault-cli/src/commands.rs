@@ -480,11 +480,12 @@ fn workspace(args: &WorkspaceArgs) -> Result<()> {
         outln!("  degenerate: {why}; W_P = W_OP = W_OF = 0")?;
     }
     outln!(
-        "  volume grid: cell {} m, {} occupied cells ({:.1} % boundary); orientation grid: cell {} m, {} bins",
+        "  volume grid: cell {} m, {} occupied cells ({:.1} % boundary); orientation: cell {} m judged by a window of {} m, {} bins",
         num(r.cell_size_m),
         r.occupied_cells,
         100.0 * r.boundary_cell_fraction,
         num(r.orientation_cell_size_m),
+        num(r.orientation_window_m),
         r.orientation_bins
     )?;
     outln!("  convergence (N: W_P, W_OF, s̄_G, k̄_G):")?;

@@ -333,10 +333,36 @@ fn quiet_silences_notes_and_a_long_run_is_announced() {
 #[test]
 fn ik_round_trips_fk_and_refuses_bad_input() {
     let spherical = format!("{}/../../examples/models/spherical-6r.toml", env!("CARGO_MANIFEST_DIR"));
+    // A URDF of the Franka Panda's kinematics (origins, axes and limits of its description).
+    let joints = [
+        ("0 0 0.333", "0 0 0", "-2.8973 2.8973"),
+        ("0 0 0", "-1.5708 0 0", "-1.7628 1.7628"),
+        ("0 -0.316 0", "1.5708 0 0", "-2.8973 2.8973"),
+        ("0.0825 0 0", "1.5708 0 0", "-3.0718 -0.0698"),
+        ("-0.0825 0.384 0", "-1.5708 0 0", "-2.8973 2.8973"),
+        ("0 0 0", "1.5708 0 0", "-0.0175 3.7525"),
+        ("0.088 0 0", "1.5708 0 0", "-2.8973 2.8973"),
+    ];
+    let mut body: String = joints
+        .iter()
+        .enumerate()
+        .map(|(i, (xyz, rpy, lim))| {
+            let (lo, hi) = lim.split_once(' ').unwrap();
+            format!(
+                "<joint name=\"j{}\" type=\"revolute\"><parent link=\"l{i}\"/><child link=\"l{}\"/><origin xyz=\"{xyz}\" rpy=\"{rpy}\"/><axis xyz=\"0 0 1\"/><limit lower=\"{lo}\" upper=\"{hi}\" effort=\"1\" velocity=\"1\"/></joint>",
+                i + 1,
+                i + 1
+            )
+        })
+        .collect();
+    body.push_str("<joint name=\"flange\" type=\"fixed\"><parent link=\"l7\"/><child link=\"l8\"/><origin xyz=\"0 0 0.107\"/></joint>");
+    let links: Vec<String> = (0..=8).map(|i| format!("l{i}")).collect();
+    let panda = tmp("panda-ik.urdf", &urdf_chain(&body, &links.iter().map(String::as_str).collect::<Vec<_>>()));
     for (model, q, extra) in [
         ("ssrms-5m", "10,-20,30,40,-50,60,15", vec![]),
         ("ssrms-5m", "10,-20,30,40,-50,60", vec!["--lock", "3=25"]),
         (spherical.as_str(), "20,30,-40,50,60,-70", vec![]),
+        (panda.as_str(), "10,-20,30,-90,-50,60,15", vec![]),
     ] {
         let mut fk_args = vec!["fk", "--model", model, "--q", q, "--json"];
         fk_args.extend(extra.iter().copied());
