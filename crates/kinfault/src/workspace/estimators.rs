@@ -183,7 +183,7 @@ fn orientation_volumes(points: &Points, opts: &EvalOptions, grid: &Grid, scratch
     // WINDOW_SAMPLES_PER_BIN samples per orientation bin.
     let per_cell = n as f64 / lattice_occupied as f64;
     let edge = (WINDOW_SAMPLES_PER_BIN * m as f64 / per_cell).powf(1.0 / og.dim as f64);
-    let h = (((edge - 1.0) / 2.0).round().max(0.0) as usize).min(og.max_dim());
+    let h = (((edge - 1.0) / 2.0).ceil().max(0.0) as usize).min(og.max_dim());
     // Dilation: each cell's window count and the union of its window's orientation bins.
     wcounts.clear();
     wcounts.extend_from_slice(ocounts);
@@ -199,6 +199,13 @@ fn orientation_volumes(points: &Points, opts: &EvalOptions, grid: &Grid, scratch
     let q = 1.0 - 1.0 / m as f64;
     for c in 0..cells {
         let nc = wcounts[c];
+        if ocounts[c] == 0 {
+            // Outside W_P (or a hole in its sampling): no evidence against the cells around
+            // it, so it does not erode them (below). Else a set that reaches W_P's boundary
+            // would lose a window's width there.
+            class[c] = 2;
+            continue;
+        }
         if nc < min_samples {
             continue;
         }
@@ -213,7 +220,7 @@ fn orientation_volumes(points: &Points, opts: &EvalOptions, grid: &Grid, scratch
         };
     }
     // Erosion by the same window: a cell's class becomes the lowest in its window (cells
-    // outside the grid hold no samples and do not erode).
+    // outside the grid or without samples do not erode).
     og.box_filter(h, 1, class, class_tmp, |a, b| a.min(b));
     // The share of a cell's volume each set counts, in halves (0, 1, 2): W_OP in bits 0–1 and
     // W_OF in bits 2–3 of `wcounts`. A cell of a set with a face neighbour that has samples but
@@ -277,6 +284,7 @@ fn lattice_factor(grid: &Grid, words: usize, n: usize) -> usize {
 mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
+    use std::f64::consts::PI;
 
     /// Equal values have exactly zero spread, however the volume weights round.
     #[test]
@@ -299,5 +307,44 @@ mod tests {
         assert_eq!(r.min_singular_value_std, 0.0);
         assert_eq!(r.joint_space.condition_number_std, 0.0);
         assert_eq!(r.condition_clamped_fraction, 1.0);
+    }
+
+    /// A ball of uniform positions (radius 1.5 m) whose part x < 0.2 reaches every orientation
+    /// bin and whose other part reaches 60 % of them: W_OF is the first part and W_OP the
+    /// whole ball. Positions and orientations are synthetic, so the answer is known exactly;
+    /// W_OF reaches W_P's boundary, where cells without samples must not erode it.
+    #[test]
+    fn closing_recovers_a_known_dexterous_half() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        for (n, bound) in [(50_000usize, -0.20), (200_000, -0.09), (800_000, -0.06)] {
+            let m = super::super::OrientationPartition::for_samples(n, [0.0, 0.0, 1.0]).bins();
+            let mut p = Points { dof: 7, orientation_bins: m, ..Default::default() };
+            p.resize(n);
+            for i in 0..n {
+                let q = loop {
+                    let q: [f64; 3] = std::array::from_fn(|_| rng.gen_range(-1.5..1.5));
+                    if q.iter().map(|x| x * x).sum::<f64>() < 2.25 {
+                        break q;
+                    }
+                };
+                p.set_point(i, q);
+                let reach = if q[0] < 0.2 { m } else { m * 6 / 10 };
+                p.bins[i] = rng.gen_range(0..reach) as u32;
+                (p.s[i], p.k[i], p.w[i]) = (0.5, 2.0, 1.0);
+            }
+            let r = estimate(&p, &EvalOptions::default(), &mut GridScratch::default());
+            let ball = 4.0 / 3.0 * PI * 1.5f64.powi(3);
+            // The part of the ball with x < 0.2: a ball minus a cap of height 1.3.
+            let part = ball - PI * 1.3f64.powi(2) * (3.0 * 1.5 - 1.3) / 3.0;
+            assert!((r.reachable_volume_m3 / ball - 1.0).abs() < 0.03, "N {n}: W_P {} vs {ball}", r.reachable_volume_m3);
+            let (of, op) = (r.full_orientation_volume_m3, r.partial_orientation_volume_m3);
+            // The stated accuracy (docs/ESTIMATORS.md): a window that straddles the set's
+            // boundary inside W_P needs a sliver of the set holding enough samples to show the
+            // missing 40 % of the bins, so the closing falls short by a fraction of the window,
+            // which shrinks with N.
+            let rel = of / part - 1.0;
+            assert!(rel < 0.0 && rel > bound, "N {n}: W_OF {of} vs {part} ({:+.1} %, window {} m)", 100.0 * rel, r.orientation_window_m);
+            assert!((op / r.reachable_volume_m3 - 1.0).abs() < 1e-12, "N {n}: W_OP {op} vs W_P {}", r.reachable_volume_m3);
+        }
     }
 }
