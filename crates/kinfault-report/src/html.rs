@@ -1614,6 +1614,9 @@ mod tests {
             angles: kinfault::sweep::sweep_angles(kinfault::JointRange::from_degrees(range[0], range[1]), 3f64.to_radians()),
             values: vec![],
             invariance: Invariance::None,
+            singular: vec![],
+            singular_bands: vec![],
+            singular_note: None,
         };
         assert_eq!(limit_text(&joint([-1.0, 215.0], [12.0, 215.0])), "[12°, 215°]");
         assert_eq!(limit_text(&joint([-1.0, 215.0], [-1.0, 215.0])), "[-1°, 215°]");

@@ -8,6 +8,11 @@
 //! and energy to drive the joint there. Exact ties are common thanks to common random
 //! numbers (an invariant joint ties everywhere); the tolerance also catches the near-ties of
 //! symmetric arms that differ only by sampling noise.
+//!
+//! A lock angle in the band of a structural singularity (docs/DEFINITIONS.md §18) is never
+//! chosen: the cost-type spreads are smallest where the arm is uniformly bad, so the CKPI's
+//! reciprocals spike beside such angles. The choice comes from the other angles, and the
+//! result says when the unconstrained optimum was excluded.
 
 use crate::criterion::Criterion;
 use crate::error::{Error, Result};
@@ -38,18 +43,56 @@ pub struct FreeSwingResult {
     pub angles: Vec<f64>,
     /// The measure at each of `angles`.
     pub values: Vec<f64>,
+    /// Per angle of `angles`: in the band of a structural singularity, never chosen.
+    pub singular: Vec<bool>,
+    /// The optimum over every angle, when it lies in a band and was therefore not chosen.
+    pub excluded_optimum: Option<ExcludedOptimum>,
+    /// Every lock angle is marked (the arm is singular at every configuration whatever the
+    /// angle): the choice is then made over every angle outside the bands, or over all.
+    pub singular_everywhere: bool,
     /// The sweep the choice was made from.
     #[serde(skip)]
     pub sweep: Sweep,
 }
 
-/// Picks the optimal lock angle from a sweep's values (eqs. 31–32): `(chosen, tied)`
-/// indices, `None` for an empty sweep.
-pub fn choose_lock_angle(angles: &[f64], values: &[f64], stop: f64, cost: bool, tie_tolerance: f64) -> Option<(usize, Vec<usize>)> {
+/// The unconstrained optimum of a free-swing sweep, left out because it lies in the band of a
+/// structural singularity.
+#[derive(Clone, Debug, Serialize)]
+pub struct ExcludedOptimum {
+    /// Where it lies, radians.
+    #[serde(rename = "lock_angle_deg", serialize_with = "deg")]
+    pub lock_angle: f64,
+    /// The measure there.
+    pub value: f64,
+    /// Why it was left out.
+    pub reason: String,
+}
+
+/// Picks the optimal lock angle from a sweep's values (eqs. 31–32) among the angles not
+/// `excluded` (indexed like `angles`; an empty mask excludes none): `(chosen, tied)` indices,
+/// `None` when no angle is left.
+pub fn choose_lock_angle(
+    angles: &[f64],
+    values: &[f64],
+    stop: f64,
+    cost: bool,
+    tie_tolerance: f64,
+    excluded: &[bool],
+) -> Option<(usize, Vec<usize>)> {
+    let open: Vec<usize> = (0..values.len()).filter(|&j| !excluded.get(j).copied().unwrap_or(false)).collect();
     let best =
-        values.iter().copied().fold(if cost { f64::INFINITY } else { f64::NEG_INFINITY }, |b, v| if cost { b.min(v) } else { b.max(v) });
+        open.iter().map(|&j| values[j]).fold(
+            if cost { f64::INFINITY } else { f64::NEG_INFINITY },
+            |b, v| {
+                if cost {
+                    b.min(v)
+                } else {
+                    b.max(v)
+                }
+            },
+        );
     let tol = tie_tolerance * best.abs();
-    let tied: Vec<usize> = (0..values.len()).filter(|&j| (values[j] - best).abs() <= tol).collect();
+    let tied: Vec<usize> = open.into_iter().filter(|&j| (values[j] - best).abs() <= tol).collect();
     let chosen = *tied.iter().min_by(|&&a, &&b| (angles[a] - stop).abs().total_cmp(&(angles[b] - stop).abs()).then(a.cmp(&b)))?;
     Some((chosen, tied))
 }
@@ -67,8 +110,23 @@ pub fn optimal_lock_angle(
 ) -> Result<FreeSwingResult> {
     let sw = settings.sweep(model, ranges, joint, criterion)?;
     let values = sw.values(criterion, settings.transform);
-    let (chosen, tied) = choose_lock_angle(&sw.angles, &values, stop, criterion.is_cost(), settings.tie_tolerance)
-        .ok_or_else(|| Error::invalid("free-swinging", "joint", joint, "the joint's sweep has no lock angle"))?;
+    let sing = &sw.singularities;
+    let singular = sing.marked.clone();
+    // Every angle marked: choose among those outside the bands (or all), and say so.
+    let everywhere = sing.everywhere();
+    let mask: Vec<bool> = if everywhere { sw.angles.iter().map(|&a| sing.band_of(a).is_some()).collect() } else { singular.clone() };
+    let mask = if mask.iter().all(|&m| m) { Vec::new() } else { mask };
+    let choose = |mask: &[bool]| choose_lock_angle(&sw.angles, &values, stop, criterion.is_cost(), settings.tie_tolerance, mask);
+    let (chosen, tied) =
+        choose(&mask).ok_or_else(|| Error::invalid("free-swinging", "joint", joint, "the joint's sweep has no lock angle"))?;
+    let excluded_optimum = choose(&[]).filter(|&(free, _)| free != chosen && mask.get(free).copied().unwrap_or(false)).map(|(free, _)| {
+        let band = sing.band_of(sw.angles[free]).map_or_else(|| "a structural singularity".to_string(), |b| b.describe());
+        ExcludedOptimum {
+            lock_angle: sw.angles[free],
+            value: values[free],
+            reason: format!("the arm locked there is singular at every configuration or next to it: J{joint} {band}"),
+        }
+    });
     Ok(FreeSwingResult {
         joint,
         stop,
@@ -77,6 +135,9 @@ pub fn optimal_lock_angle(
         tied: tied.iter().map(|&j| sw.angles[j]).collect(),
         angles: sw.angles.clone(),
         values,
+        singular,
+        excluded_optimum,
+        singular_everywhere: everywhere,
         sweep: (*sw).clone(),
     })
 }

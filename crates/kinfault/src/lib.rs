@@ -44,6 +44,7 @@ pub mod planning;
 pub mod sampling;
 pub mod settings;
 mod simd;
+pub mod singular;
 pub mod strategy;
 pub mod sweep;
 pub mod units;

@@ -13,6 +13,7 @@
 use crate::error::{Error, Result};
 use crate::model::{JointNumber, JointRange, Model};
 use crate::settings::{Method, Mode, PreventionSettings, Settings, Task};
+use crate::singular::{SingularBand, Singularities};
 use crate::sweep::Invariance;
 use crate::units::{deg, deg_vec, history_deg, intervals_deg, range_deg, ranges_deg};
 use serde::Serialize;
@@ -47,6 +48,12 @@ pub struct JointLimits {
     pub values: Vec<f64>,
     /// Why the sweep was evaluated at one angle, if it was.
     pub invariance: Invariance,
+    /// Per angle of `angles`: in the band of a structural singularity (docs/DEFINITIONS.md §18).
+    pub singular: Vec<bool>,
+    /// The structural-singularity bands of the sweep.
+    pub singular_bands: Vec<SingularBand>,
+    /// When the chosen limit reaches into a band, or every lock angle is singular: what and where.
+    pub singular_note: Option<String>,
 }
 
 /// Outcome of the prevention strategy.
@@ -175,6 +182,23 @@ fn widest_run(runs: &[[f64; 2]], physical: JointRange) -> Option<[f64; 2]> {
     })
 }
 
+/// What a limit `chosen` of joint `joint` has to do with the sweep's structural singularities:
+/// the band it reaches into (a lock there leaves an arm singular at every configuration, or
+/// next to it), or that every lock angle does.
+fn singular_note(s: &Singularities, chosen: JointRange, joint: JointNumber) -> Option<String> {
+    if s.everywhere() {
+        return s.describe().map(|d| format!("J{joint}: {d}"));
+    }
+    let wrap = |k: f64| s.touches(chosen.min + k, chosen.max + k);
+    let band = wrap(0.0).or_else(|| wrap(-TAU)).or_else(|| wrap(TAU))?;
+    Some(format!(
+        "J{joint}'s limit [{:.1}°, {:.1}°] reaches into a structural-singularity band: {}",
+        chosen.degrees()[0],
+        chosen.degrees()[1],
+        band.describe()
+    ))
+}
+
 /// Solves the artificial limits of every moving joint of `model` for `task` (paper Steps 1–5).
 /// Sweeps come from the settings' cache; every joint sweep is reported to its progress sink.
 pub fn artificial_limits(model: &Model, task: &Task, prevention: &PreventionSettings, settings: &Settings) -> Result<LimitsResult> {
@@ -277,6 +301,9 @@ fn solve(
                 angles: sw.angles.clone(),
                 values,
                 invariance: sw.invariance,
+                singular: sw.singularities.marked.clone(),
+                singular_bands: sw.singularities.bands.clone(),
+                singular_note: singular_note(&sw.singularities, chosen, joint.number),
             });
         }
         if let Some(e) = first_error {

@@ -36,6 +36,9 @@ pub struct Condition {
     pub normalized_ckpi: f64,
     /// Each requirement's value, in the order given.
     pub values: Vec<f64>,
+    /// In the band of a structural singularity (docs/DEFINITIONS.md §18): never the condition
+    /// that attains the threshold.
+    pub singular: bool,
 }
 
 /// Lock angles of one joint's sweep.
@@ -62,8 +65,10 @@ pub struct ThresholdResult {
     pub ckpi_threshold: f64,
     /// …and its m·CI_j.
     pub normalized_threshold: f64,
-    /// The condition that attains the minimum.
+    /// The condition that attains the minimum (outside every structural-singularity band).
     pub attained_at: Condition,
+    /// The minimum over every qualifying condition, when it lies in a band and was left out.
+    pub excluded_minimum: Option<Condition>,
     /// Conditions that meet every requirement.
     pub qualified: usize,
     /// Conditions in all.
@@ -75,9 +80,17 @@ pub struct ThresholdResult {
     pub table: Vec<Condition>,
 }
 
-/// The minimum CKPI over the conditions that meet every requirement: `(index, count)`.
-pub fn qualifying_minimum(table: &[Condition], requirements: &[Criterion], thresholds: &[f64]) -> Option<(usize, usize)> {
-    let ok = |c: &Condition| requirements.iter().zip(thresholds).zip(&c.values).all(|((r, t), v)| r.satisfied(*v, *t));
+/// The minimum CKPI over the conditions that meet every requirement: `(index, count)`;
+/// conditions in a structural-singularity band are left out unless `with_singular`.
+pub fn qualifying_minimum(
+    table: &[Condition],
+    requirements: &[Criterion],
+    thresholds: &[f64],
+    with_singular: bool,
+) -> Option<(usize, usize)> {
+    let ok = |c: &Condition| {
+        (with_singular || !c.singular) && requirements.iter().zip(thresholds).zip(&c.values).all(|((r, t), v)| r.satisfied(*v, *t))
+    };
     let qualified: Vec<usize> = (0..table.len()).filter(|&j| ok(&table[j])).collect();
     let best = qualified.iter().copied().min_by(|&a, &b| table[a].ckpi.total_cmp(&table[b].ckpi))?;
     Some((best, qualified.len()))
@@ -118,10 +131,13 @@ pub fn derive_ckpi_threshold(model: &Model, requirements: &[Criterion], settings
                 ckpi: c.paper_scale[j],
                 normalized_ckpi: c.normalized[j],
                 values: req.iter().map(|r| r[j]).collect(),
+                singular: sw.singularities.is_marked(j),
             });
         }
     }
-    let (best, qualified) = qualifying_minimum(&table, requirements, &thresholds).ok_or_else(|| {
+    let excluded_minimum =
+        qualifying_minimum(&table, requirements, &thresholds, true).map(|(j, _)| table[j].clone()).filter(|c| c.singular);
+    let (best, qualified) = qualifying_minimum(&table, requirements, &thresholds, false).ok_or_else(|| {
         let worst: Vec<String> = requirements
             .iter()
             .enumerate()
@@ -136,7 +152,12 @@ pub fn derive_ckpi_threshold(model: &Model, requirements: &[Criterion], settings
                 format!("{r} (threshold {:.6}, best condition {:.6})", thresholds[h], best)
             })
             .collect();
-        Error::Unreachable(format!("no locked-failure condition meets every requirement: {}", worst.join("; ")))
+        let singular = if excluded_minimum.is_some() {
+            " (conditions in a structural-singularity band, where the arm is singular at every configuration or next to it, are left out)"
+        } else {
+            ""
+        };
+        Error::Unreachable(format!("no locked-failure condition meets every requirement{singular}: {}", worst.join("; ")))
     })?;
     Ok(ThresholdResult {
         schema_version: SCHEMA_VERSION,
@@ -145,6 +166,7 @@ pub fn derive_ckpi_threshold(model: &Model, requirements: &[Criterion], settings
         ckpi_threshold: table[best].ckpi,
         normalized_threshold: table[best].normalized_ckpi,
         attained_at: table[best].clone(),
+        excluded_minimum,
         qualified,
         conditions: table.len(),
         angles_per_sweep: per_sweep,

@@ -300,8 +300,10 @@ pub struct StepOutcome {
     /// The failed joint's sweep that judged the event: lock angles (radians)…
     #[serde(rename = "angles_deg", serialize_with = "deg_vec")]
     pub angles: Vec<f64>,
-    /// …and the criterion's value at each.
+    /// …and the criterion's value at each…
     pub values: Vec<f64>,
+    /// …and whether it lies in the band of a structural singularity (docs/DEFINITIONS.md §18).
+    pub singular: Vec<bool>,
 }
 
 /// One failure event of a coping run: its outcome and the state it leaves.
@@ -352,6 +354,7 @@ pub fn coping_step(state: &CopingState, event: &FailureEvent, task: &Task, setti
         warnings: vec![],
         angles: vec![],
         values: vec![],
+        singular: vec![],
     };
     match *event {
         FailureEvent::Locked { angle, .. } => {
@@ -379,16 +382,37 @@ pub fn coping_step(state: &CopingState, event: &FailureEvent, task: &Task, setti
             outcome.worst_without_limits = worst_all.map(|j| values[j]);
             outcome.worst_without_limits_angle = worst_all.map(|j| sw.angles[j]);
             outcome.value = values[near];
+            if let Some(b) = sw.singularities.is_marked(near).then(|| sw.singularities.band_of(angle)).flatten() {
+                outcome.warnings.push(format!(
+                    "J{} locked at {:.2}°, in a structural-singularity band: {}",
+                    joint.number,
+                    angle.to_degrees(),
+                    b.describe()
+                ));
+            }
             outcome.angles = sw.angles.clone();
             outcome.values = values;
+            outcome.singular = sw.singularities.marked.clone();
         }
         FailureEvent::FreeSwinging { stop, .. } => {
             let r = optimal_lock_angle(current, &judged, joint.number, stop, crit, settings)?;
             outcome.lock_angle = r.lock_angle;
             outcome.value = r.value;
             outcome.tied = r.tied;
+            if let Some(x) = &r.excluded_optimum {
+                outcome.warnings.push(format!(
+                    "the best value, {:.6} at {:.1}°, was not chosen: {}",
+                    x.value,
+                    x.lock_angle.to_degrees(),
+                    x.reason
+                ));
+            }
+            if r.singular_everywhere {
+                outcome.warnings.extend(r.sweep.singularities.describe().map(|d| format!("J{}: {d}", joint.number)));
+            }
             outcome.angles = r.angles;
             outcome.values = r.values;
+            outcome.singular = r.singular;
         }
     }
     outcome.pass = crit.satisfied(outcome.value, threshold);

@@ -271,10 +271,14 @@ fn invariant_joint_ties_everywhere_and_keeps_its_stop_angle() {
     assert_eq!(r.tied.len(), 360);
     assert!((r.lock_angle - stop).abs() < 1e-9);
     // Nearest in travel among ties.
-    let (k, _) = choose_lock_angle(&[-1.0, 0.5, 2.0], &[3.0, 3.0, 3.0], 1.9, false, 0.0).unwrap();
+    let (k, _) = choose_lock_angle(&[-1.0, 0.5, 2.0], &[3.0, 3.0, 3.0], 1.9, false, 0.0, &[]).unwrap();
     assert_eq!(k, 2);
-    // An empty sweep has no choice, rather than a panic.
-    assert!(choose_lock_angle(&[], &[], 0.0, false, 0.0).is_none());
+    // An excluded angle (a structural-singularity band) is never chosen, even as the best.
+    let (k, tied) = choose_lock_angle(&[-1.0, 0.5, 2.0], &[3.0, 9.0, 3.0], 0.5, false, 0.0, &[false, true, false]).unwrap();
+    assert_eq!((k, tied), (0, vec![0, 2]));
+    // An empty sweep, or one with every angle excluded, has no choice, rather than a panic.
+    assert!(choose_lock_angle(&[], &[], 0.0, false, 0.0, &[]).is_none());
+    assert!(choose_lock_angle(&[0.0], &[1.0], 0.0, false, 0.0, &[true]).is_none());
 }
 
 #[test]

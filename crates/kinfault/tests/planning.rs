@@ -9,7 +9,14 @@ use kinfault::strategy::{cope, FailureEvent, Scenario};
 use kinfault::JointNumber;
 
 fn cond(joint: usize, angle: f64, ckpi: f64, values: &[f64]) -> Condition {
-    Condition { joint: JointNumber(joint), angle: angle.to_radians(), ckpi, normalized_ckpi: ckpi * 4.0, values: values.to_vec() }
+    Condition {
+        joint: JointNumber(joint),
+        angle: angle.to_radians(),
+        ckpi,
+        normalized_ckpi: ckpi * 4.0,
+        values: values.to_vec(),
+        singular: false,
+    }
 }
 
 #[test]
@@ -24,9 +31,15 @@ fn derived_threshold_is_the_minimum_over_qualifying_conditions() {
         cond(4, -90.0, 0.002, &[2000.0, 60.0]), // k̄ fails, though its CKPI is lowest
         cond(4, 0.0, 0.020, &[1000.0, 50.0]),   // qualifies (both on the boundary)
     ];
-    let (best, count) = qualifying_minimum(&table, &reqs, &t).unwrap();
+    let (best, count) = qualifying_minimum(&table, &reqs, &t, false).unwrap();
     assert_eq!((best, count), (2, 3));
-    assert!(qualifying_minimum(&table, &[Criterion::parse("volume:5000").unwrap()], &[5000.0]).is_none());
+    assert!(qualifying_minimum(&table, &[Criterion::parse("volume:5000").unwrap()], &[5000.0], false).is_none());
+    // A condition in a structural-singularity band never attains the threshold, however low
+    // its CKPI; the next lowest qualifying one does.
+    let mut marked = table.to_vec();
+    marked[2].singular = true;
+    assert_eq!(qualifying_minimum(&marked, &reqs, &t, false).unwrap(), (4, 2));
+    assert_eq!(qualifying_minimum(&marked, &reqs, &t, true).unwrap(), (2, 3));
 }
 
 fn settings(samples: usize, step_deg: f64) -> Settings {

@@ -17,6 +17,7 @@ use crate::criterion::{Criterion, Measure};
 use crate::error::{Error, Result};
 use crate::model::{JointNumber, JointRange, Model};
 use crate::sampling::JointSamples;
+use crate::singular::{self, Singularities};
 use crate::workspace::{
     estimate, estimate_degenerate, structural_degeneracy, EvalOptions, Evaluator, GridScratch, Points, WorkspaceResult,
 };
@@ -89,6 +90,9 @@ pub struct Sweep {
     pub results: Vec<WorkspaceResult>,
     /// Why the sweep was evaluated once, if it was.
     pub invariance: Invariance,
+    /// The lock angles at which the remaining arm is singular at every configuration, and the
+    /// bands they dominate (docs/DEFINITIONS.md §18); nothing for an invariant sweep.
+    pub singularities: Singularities,
 }
 
 impl Sweep {
@@ -226,7 +230,13 @@ pub fn sweep_at_reporting(q: &SweepQuery, angles: Vec<f64>, cancel: &CancelToken
         r
     };
     let results = slot_of.iter().map(|&s| evaluated[s].clone()).collect();
-    Ok(Sweep { joint, angles, results, invariance: inv })
+    // An invariant sweep leaves the same arm, turned, at every angle: no angle is special.
+    let singularities = if inv == Invariance::None {
+        singular::scan(model, ranges, joint, &angles, model.joints[i].limits)?
+    } else {
+        Singularities::none(angles.len())
+    };
+    Ok(Sweep { joint, angles, results, invariance: inv, singularities })
 }
 
 /// What a sweep depends on (for one healthy arm, named): the arm's locks (left out: those of
