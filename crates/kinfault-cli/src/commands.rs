@@ -177,12 +177,12 @@ fn sweep_cmd(a: &SweepArgs) -> Result<()> {
     if a.csv {
         let mut head: Vec<&str> = vec!["angle_deg"];
         head.extend(ALL_SUB_INDICES.iter().map(|s| s.field()));
-        head.extend(["ckpi", "ckpi_normalized"]);
+        head.extend(["ckpi", "ckpi_normalized", "singular"]);
         outln!("{}", head.join(","))?;
         for (j, r) in sw.results.iter().enumerate() {
             let mut row = vec![deg(sw.angles[j]).to_string()];
             row.extend(ALL_SUB_INDICES.iter().map(|s| s.value(r).to_string()));
-            row.extend([c.ci[j].to_string(), c.normalized[j].to_string()]);
+            row.extend([c.ci[j].to_string(), c.normalized[j].to_string(), u8::from(sw.singularities.is_marked(j)).to_string()]);
             outln!("{}", row.join(","))?;
         }
         return Ok(());
@@ -203,7 +203,7 @@ fn sweep_cmd(a: &SweepArgs) -> Result<()> {
     )?;
     for (j, r) in sw.results.iter().enumerate() {
         outln!(
-            "{:>8} {:>11} {:>11} {:>11} {:>9} {:>9} {:>9} {:>9} {:>10.6} {:>8.4}",
+            "{:>8} {:>11} {:>11} {:>11} {:>9} {:>9} {:>9} {:>9} {:>10.6} {:>8.4}{}",
             num(deg(sw.angles[j])),
             num(r.reachable_volume_m3),
             num(r.partial_orientation_volume_m3),
@@ -213,8 +213,12 @@ fn sweep_cmd(a: &SweepArgs) -> Result<()> {
             num(r.condition_number_mean),
             num(r.condition_number_std),
             c.ci[j],
-            c.normalized[j]
+            c.normalized[j],
+            if sw.singularities.is_marked(j) { "  singular" } else { "" }
         )?;
+    }
+    if let Some(d) = sw.singularities.describe() {
+        outln!("J{}: {d} (rows marked `singular`; docs/DEFINITIONS.md §18)", a.joint)?;
     }
     outln!(
         "weights: {}",
@@ -268,6 +272,9 @@ fn limits_cmd(a: &LimitsArgs) -> Result<()> {
             limits,
             if runs.is_empty() { "-".into() } else { runs.join(" ") }
         )?;
+        if let Some(n) = &j.singular_note {
+            outln!("    singular: {n}")?;
+        }
     }
     for j in r.joints.iter().filter(|j| j.invariance != Invariance::None) {
         note(format!("J{} is structurally invariant ({}): its sweep was evaluated at one angle", j.joint, j.invariance.describe()));
@@ -324,6 +331,12 @@ fn freeswing_cmd(a: &FreeswingArgs) -> Result<()> {
         num(r.value)
     )?;
     outln!("  tied angles: {}", r.tied.iter().map(|x| format!("{}°", num(deg(*x)))).collect::<Vec<_>>().join(", "))?;
+    if let Some(x) = &r.excluded_optimum {
+        outln!("  not {}° ({} = {}): {}", num(deg(x.lock_angle)), criterion, num(x.value), x.reason)?;
+    }
+    if r.singular_everywhere {
+        outln!("  J{}: {}", a.joint, r.sweep.singularities.describe().unwrap_or_default())?;
+    }
     if let (Some(t), Some(p)) = (threshold, pass) {
         outln!("  threshold {}: {}", num(t), if p { "pass" } else { "FAIL" })?;
     }
@@ -1018,6 +1031,14 @@ fn threshold_cmd(a: &ThresholdArgs) -> Result<()> {
     )?;
     for (req, (t, v)) in r.requirements.iter().zip(r.thresholds.iter().zip(&r.attained_at.values)) {
         outln!("  {req}: threshold {}, value there {}", num(*t), num(*v))?;
+    }
+    if let Some(x) = &r.excluded_minimum {
+        outln!(
+            "  not J{} locked at {}° (CKPI {}): in a structural-singularity band, where the arm is singular at every configuration or next to it",
+            x.joint,
+            num(deg(x.angle)),
+            num(x.ckpi)
+        )?;
     }
     Ok(())
 }

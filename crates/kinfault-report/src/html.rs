@@ -11,6 +11,7 @@ use super::tolerance::{tolerance_section, MAP_STYLE};
 use kinfault::limits::{JointLimits, LimitsResult};
 use kinfault::paper::{LimitsCase, LockAnalysis, Outcome, PaperResults};
 use kinfault::planning::{FailureKind, FailureOutcome, MapRun};
+use kinfault::singular::SingularBand;
 use kinfault::strategy::{CopingReport, CopingStep, JointState};
 use kinfault::sweep::Invariance;
 use kinfault::JointNumber;
@@ -33,7 +34,7 @@ th{background:#eef1f5}
 .grid{display:grid;grid-template-columns:repeat(auto-fill,minmax(370px,1fr));gap:10px 14px}
 .grid.wide{grid-template-columns:repeat(auto-fill,minmax(540px,1fr))}
 .chart h4{margin:6px 0 2px;font-size:.92em;font-weight:600}.chart svg{display:block;max-width:100%;height:auto}
-.note{color:#5f6670;font-size:.85em;margin:2px 0}.invariant{color:#8a5a00}
+.note{color:#5f6670;font-size:.85em;margin:2px 0}.invariant{color:#8a5a00}.singular{color:#6a3d9a}
 .error-box{border:2px solid #c62828;background:#fdecea;color:#6d1313;padding:8px 14px;border-radius:4px;white-space:pre-wrap;overflow-wrap:anywhere}
 .pass{color:#1b7d2f;font-weight:700}.fail{color:#c62828;font-weight:700}.big{background:#fff3cd}
 .key{font-size:.85em;color:#3d434a;margin:2px 0}.key span{display:inline-block;margin-right:16px}
@@ -52,6 +53,7 @@ const BAND: RGBColor = RGBColor(44, 160, 44);
 const OURS: RGBColor = RGBColor(34, 34, 34);
 const PAPER: RGBColor = RGBColor(255, 127, 14);
 const GRAY: RGBColor = RGBColor(130, 130, 130);
+const SINGULAR: RGBColor = RGBColor(148, 103, 189);
 const PALETTE: [RGBColor; 6] = [
     RGBColor(31, 119, 180),
     RGBColor(255, 127, 14),
@@ -257,6 +259,7 @@ struct Band {
     x: [f64; 2],
     opacity: f64,
     label: String,
+    color: RGBColor,
 }
 
 /// A labelled point.
@@ -321,7 +324,17 @@ impl<'a> Chart<'a> {
     }
 
     fn band(mut self, x: [f64; 2], opacity: f64, label: impl Into<String>) -> Self {
-        self.bands.push(Band { x, opacity, label: label.into() });
+        self.bands.push(Band { x, opacity, label: label.into(), color: BAND });
+        self
+    }
+
+    /// Shades the structural-singularity bands of a sweep (docs/DEFINITIONS.md §18), the first
+    /// one labelled.
+    fn singular(mut self, bands: &[SingularBand]) -> Self {
+        for (k, b) in bands.iter().enumerate() {
+            let label = if k == 0 { "structural singularity: never chosen" } else { "" };
+            self.bands.push(Band { x: [b.from.to_degrees(), b.to.to_degrees()], opacity: 0.3, label: label.into(), color: SINGULAR });
+        }
         self
     }
 
@@ -472,12 +485,12 @@ where
         .map_err(e)?;
 
     for b in &c.bands {
-        let style = BAND.mix(b.opacity);
+        let style = b.color.mix(b.opacity);
         for [l, h] in wrap_band(b.x, x) {
             if h - l > 1e-9 {
                 chart.draw_series(std::iter::once(Rectangle::new([(l, y.0), (h, y.1)], style.filled()))).map_err(e)?;
             } else {
-                let line = PathElement::new(vec![(l, y.0), (l, y.1)], BAND.mix(0.8).stroke_width(3));
+                let line = PathElement::new(vec![(l, y.0), (l, y.1)], b.color.mix(0.8).stroke_width(3));
                 chart.draw_series(std::iter::once(line)).map_err(e)?;
             }
         }
@@ -519,14 +532,17 @@ fn key(c: &Chart) -> String {
         .collect();
     out.extend(c.hlines.iter().map(|h| entry("dash", format!("border-color:{}", css_color(h.color)), &h.label)));
     out.extend(
-        c.bands.iter().filter(|b| !b.label.is_empty()).map(|b| entry("band", format!("background:{}", band_css(b.opacity)), &b.label)),
+        c.bands
+            .iter()
+            .filter(|b| !b.label.is_empty())
+            .map(|b| entry("band", format!("background:{}", band_css(b.color, b.opacity)), &b.label)),
     );
     out.extend(c.markers.iter().map(|m| entry("dot", format!("background:{}", css_color(m.color)), &m.label)));
     format!("<p class=\"key\">{}</p>", out.concat())
 }
 
-fn band_css(opacity: f64) -> String {
-    format!("rgba({},{},{},{})", BAND.0, BAND.1, BAND.2, opacity)
+fn band_css(c: RGBColor, opacity: f64) -> String {
+    format!("rgba({},{},{},{})", c.0, c.1, c.2, opacity)
 }
 
 /// The chart and, when it has one, its key.
@@ -840,7 +856,7 @@ fn unsolved_body(r: &PaperResults, case: &LimitsCase, u: &kinfault::limits::Unso
         esc(&y_desc),
         css_color(THRESHOLD),
         esc(&threshold),
-        band_css(0.22),
+        band_css(BAND, 0.22),
         css_color(THRESHOLD)
     );
     for j in &u.joints {
@@ -910,7 +926,7 @@ fn limits_body(r: &PaperResults, case: &LimitsCase, res: &LimitsResult) -> Strin
         esc(&y_desc),
         css_color(THRESHOLD),
         esc(&threshold),
-        band_css(0.22)
+        band_css(BAND, 0.22)
     );
     for j in &res.joints {
         out.push_str(&joint_chart(r, j, &y_desc, is_volume(&case.criterion)));
@@ -929,7 +945,8 @@ fn joint_chart(r: &PaperResults, j: &JointLimits, y_desc: &str, linear: bool) ->
     let mut chart = Chart::angles((380, 250), y_desc, physical_limits(r, j.joint))
         .curve("", degrees(&j.angles), j.values.as_slice(), CURVE)
         .threshold(j.threshold)
-        .band(j.limits.degrees(), if j.full_range { 0.08 } else { 0.22 }, "");
+        .band(j.limits.degrees(), if j.full_range { 0.08 } else { 0.22 }, "")
+        .singular(&j.singular_bands);
     if linear {
         chart.scale = Scale::Linear;
     }
@@ -939,6 +956,9 @@ fn joint_chart(r: &PaperResults, j: &JointLimits, y_desc: &str, linear: bool) ->
     }
     if j.values.iter().all(|v| !v.is_finite()) {
         notes.push("no finite values to draw".into());
+    }
+    if let Some(n) = &j.singular_note {
+        notes.push(format!("<span class=\"singular\">{}</span>", esc(n)));
     }
     chart_cell(&title, &notes, chart_html(&chart))
 }
@@ -1210,6 +1230,7 @@ fn event_chart(r: &PaperResults, k: usize, step: &CopingStep, before: &[JointSta
         let full = l[1] - l[0] >= 360.0 - 1e-9 || is_physical(r, joint, l);
         chart = chart.band(l, if full { 0.08 } else { 0.22 }, format!("J{joint}'s limits before the event: {}", interval(l)));
     }
+    chart = chart.singular(&e.singular_bands);
     let mut notes = Vec::new();
     if e.angles.is_empty() {
         notes.push("no curve recorded for this event".into());
@@ -1271,6 +1292,8 @@ fn lock_body(r: &PaperResults, a: &LockAnalysis) -> String {
         CURVE,
     );
     ckpi.legend = true;
+    subs = subs.singular(&a.singular_bands);
+    ckpi = ckpi.singular(&a.singular_bands);
     for x in degrees(&a.peak_angles) {
         ckpi = ckpi.marker(x, a.peak_ckpi, format!("our peak: {}, CI {}", deg(x), num(a.peak_ckpi)), OURS);
     }
@@ -1280,6 +1303,13 @@ fn lock_body(r: &PaperResults, a: &LockAnalysis) -> String {
         }
     }
     let mut out = String::from("<div class=\"grid wide\">\n");
+    if let Some(x) = a.excluded_peak_ckpi {
+        out = format!(
+            "<p class=\"singular\">The largest CI over every angle, {}, lies in a structural-singularity band (the arm locked there is \
+             singular at every configuration, or next to it): the peak is taken over the other angles.</p>\n{out}",
+            esc(num(x))
+        );
+    }
     out.push_str(&chart_cell("The six sub-indices, each divided by its maximum", &[], chart_html(&subs)));
     out.push_str(&chart_cell(&format!("CI against J{}'s lock angle", a.joint), &[], chart_html(&ckpi)));
     out.push_str("</div>\n<h3>Entropy weights</h3>\n");

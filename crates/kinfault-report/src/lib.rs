@@ -30,6 +30,11 @@ fn csv(header: &[&str], rows: impl Iterator<Item = Vec<f64>>) -> String {
     out
 }
 
+/// 1 when angle `j` lies in a structural-singularity band, else 0 (a CSV column of numbers).
+fn flag(marks: &[bool], j: usize) -> f64 {
+    f64::from(u8::from(marks.get(j).copied().unwrap_or(false)))
+}
+
 /// The CSV files of a study: (file name, contents).
 pub fn paper_csv_files(r: &PaperResults) -> Vec<(String, String)> {
     let mut files = Vec::new();
@@ -37,28 +42,31 @@ pub fn paper_csv_files(r: &PaperResults) -> Vec<(String, String)> {
         let Some(res) = case.outcome.ok() else { continue };
         for j in &res.joints {
             let [lo, hi] = j.limits.degrees();
-            let rows = j.angles.iter().zip(&j.values).map(|(&a, &v)| {
+            let rows = j.angles.iter().zip(&j.values).enumerate().map(|(k, (&a, &v))| {
                 let a = degrees(a);
                 let inside = (a >= lo - 1e-9 && a <= hi + 1e-9) as u8 as f64;
-                vec![a, v, j.threshold, inside]
+                vec![a, v, j.threshold, inside, flag(&j.singular, k)]
             });
-            files.push((format!("fig{}_J{}.csv", case.figure, j.joint), csv(&["angle_deg", "value", "threshold", "inside_limits"], rows)));
+            let header = ["angle_deg", "value", "threshold", "inside_limits", "singular"];
+            files.push((format!("fig{}_J{}.csv", case.figure, j.joint), csv(&header, rows)));
         }
     }
     if let Some(c) = r.coping.ok() {
         for (k, e) in c.events.iter().map(|e| &e.outcome).enumerate() {
-            let rows = e.angles.iter().zip(&e.values).map(|(&a, &v)| vec![degrees(a), v, e.threshold]);
-            files.push((format!("fig9_event{}_J{}.csv", k + 1, e.event.joint()), csv(&["angle_deg", "value", "threshold"], rows)));
+            let rows =
+                e.angles.iter().zip(&e.values).enumerate().map(|(j, (&a, &v))| vec![degrees(a), v, e.threshold, flag(&e.singular, j)]);
+            let header = ["angle_deg", "value", "threshold", "singular"];
+            files.push((format!("fig9_event{}_J{}.csv", k + 1, e.event.joint()), csv(&header, rows)));
         }
     }
     if let Some(a) = r.lock_analysis.ok() {
         let mut header = vec!["angle_deg"];
         header.extend(a.names.iter());
-        header.extend(["ckpi", "normalized_ckpi"]);
+        header.extend(["ckpi", "normalized_ckpi", "singular"]);
         let rows = (0..a.angles.len()).map(|j| {
             let mut row = vec![degrees(a.angles[j])];
             row.extend(a.sub_indices[j]);
-            row.extend([a.ckpi[j], a.normalized[j]]);
+            row.extend([a.ckpi[j], a.normalized[j], flag(&a.singular, j)]);
             row
         });
         files.push((format!("fig10_J{}.csv", a.joint), csv(&header, rows)));

@@ -14,6 +14,7 @@ use crate::limits::{artificial_limits_traced, LimitsResult, UnsolvedLimits};
 use crate::model::{JointNumber, Model, ModelSummary};
 use crate::planning::{tolerance_map, ToleranceMap};
 use crate::settings::{Mode, PreventionSettings, Settings, Task, DEFAULT_CKPI_STEP_DEG, DEFAULT_STEP_DEG};
+use crate::singular::SingularBand;
 use crate::strategy::{cope, CopingReport, FailureEvent, Scenario};
 use crate::units::{deg, deg_opt, deg_vec, SCHEMA_VERSION};
 use crate::workspace::WorkspaceResult;
@@ -327,9 +328,16 @@ pub struct LockAnalysis {
     pub normalized: Vec<f64>,
     /// The largest CI_j…
     pub peak_ckpi: f64,
-    /// …and every angle that attains it, radians.
+    /// …and every angle that attains it, radians. Angles in a structural-singularity band
+    /// (docs/DEFINITIONS.md §18) are left out, as the treatment strategy leaves them out.
     #[serde(rename = "peak_angles_deg", serialize_with = "deg_vec")]
     pub peak_angles: Vec<f64>,
+    /// Per angle: in a structural-singularity band.
+    pub singular: Vec<bool>,
+    /// The sweep's structural-singularity bands.
+    pub singular_bands: Vec<SingularBand>,
+    /// The largest CI_j over every angle, when it lies in a band and so is not the peak.
+    pub excluded_peak_ckpi: Option<f64>,
 }
 
 /// Everything the study found: `results.json`.
@@ -476,8 +484,11 @@ pub fn run(model: &Model, o: &PaperOptions) -> Result<PaperResults> {
     let analysis = (|| {
         let sw = analysis_phase.sweep(model, &model.physical_limits(), joint, &Criterion::CKPI)?;
         let c = sw.ckpi(ckpi.transform);
-        let peak = c.ci.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        let peak_angles = sw.angles.iter().zip(&c.ci).filter(|(_, v)| **v >= peak * (1.0 - 1e-9)).map(|(a, _)| *a).collect();
+        let marks = &sw.singularities.marked;
+        let open = |j: usize| !marks[j] || marks.iter().all(|&m| m);
+        let peak = (0..c.ci.len()).filter(|&j| open(j)).map(|j| c.ci[j]).fold(f64::NEG_INFINITY, f64::max);
+        let peak_angles = (0..c.ci.len()).filter(|&j| open(j) && c.ci[j] >= peak * (1.0 - 1e-9)).map(|j| sw.angles[j]).collect();
+        let overall = c.ci.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         Ok(LockAnalysis {
             joint,
             angles: sw.angles.clone(),
@@ -489,6 +500,9 @@ pub fn run(model: &Model, o: &PaperOptions) -> Result<PaperResults> {
             normalized: c.normalized,
             peak_ckpi: peak,
             peak_angles,
+            singular: marks.clone(),
+            singular_bands: sw.singularities.bands.clone(),
+            excluded_peak_ckpi: (overall > peak).then_some(overall),
         })
     })();
     volume.cancel.check()?;

@@ -22,6 +22,7 @@ use crate::freeswing::optimal_lock_angle;
 use crate::limits::{artificial_limits, LimitsResult};
 use crate::model::{JointNumber, JointRange, Model};
 use crate::settings::{Mode, PreventionSettings, Settings, Task, DEFAULT_MAX_ITERATIONS, DEFAULT_TOLERANCE_DEG};
+use crate::singular::SingularBand;
 use crate::sweep::sweep_angles;
 use crate::units::{deg, deg_opt, deg_vec, range_deg};
 use serde::{Deserialize, Serialize};
@@ -304,6 +305,8 @@ pub struct StepOutcome {
     pub values: Vec<f64>,
     /// …and whether it lies in the band of a structural singularity (docs/DEFINITIONS.md §18).
     pub singular: Vec<bool>,
+    /// The sweep's structural-singularity bands.
+    pub singular_bands: Vec<SingularBand>,
 }
 
 /// One failure event of a coping run: its outcome and the state it leaves.
@@ -355,6 +358,7 @@ pub fn coping_step(state: &CopingState, event: &FailureEvent, task: &Task, setti
         angles: vec![],
         values: vec![],
         singular: vec![],
+        singular_bands: vec![],
     };
     match *event {
         FailureEvent::Locked { angle, .. } => {
@@ -393,6 +397,7 @@ pub fn coping_step(state: &CopingState, event: &FailureEvent, task: &Task, setti
             outcome.angles = sw.angles.clone();
             outcome.values = values;
             outcome.singular = sw.singularities.marked.clone();
+            outcome.singular_bands = sw.singularities.bands.clone();
         }
         FailureEvent::FreeSwinging { stop, .. } => {
             let r = optimal_lock_angle(current, &judged, joint.number, stop, crit, settings)?;
@@ -413,6 +418,7 @@ pub fn coping_step(state: &CopingState, event: &FailureEvent, task: &Task, setti
             outcome.angles = r.angles;
             outcome.values = r.values;
             outcome.singular = r.singular;
+            outcome.singular_bands = r.sweep.singularities.bands.clone();
         }
     }
     outcome.pass = crit.satisfied(outcome.value, threshold);
