@@ -62,6 +62,13 @@ pub enum Command {
     Man,
 }
 
+impl AnalysisArgs {
+    /// `--cost-transform` and `--fluctuation`, the CKPI definition.
+    pub fn ckpi(&self) -> (&str, &str) {
+        (&self.cost_transform, &self.fluctuation)
+    }
+}
+
 /// Options of the failure-analysis commands.
 #[derive(Args, Clone)]
 pub struct AnalysisArgs {
@@ -73,6 +80,10 @@ pub struct AnalysisArgs {
     /// How cost-type sub-indices (ŝ_G, k̄_G, k̂_G) become benefits in the CKPI: reciprocal or flip.
     #[arg(long, default_value = "reciprocal")]
     pub cost_transform: String,
+    /// The CKPI's fluctuation sub-indices: spread (the paper's ŝ_G, k̂_G) or cv (the
+    /// coefficients of variation ŝ_G/s̄_G, k̂_G/k̄_G; docs/DEFINITIONS.md §8).
+    #[arg(long, default_value = "spread", value_name = "spread|cv")]
+    pub fluctuation: String,
 }
 
 #[derive(Args)]
@@ -173,6 +184,10 @@ pub struct CopeArgs {
     /// How cost-type sub-indices become benefits in the CKPI: reciprocal or flip.
     #[arg(long, default_value = "reciprocal")]
     pub cost_transform: String,
+    /// The CKPI's fluctuation sub-indices: spread (the paper's ŝ_G, k̂_G) or cv (the
+    /// coefficients of variation ŝ_G/s̄_G, k̂_G/k̄_G; docs/DEFINITIONS.md §8).
+    #[arg(long, default_value = "spread", value_name = "spread|cv")]
+    pub fluctuation: String,
     #[command(flatten)]
     pub sampling: SampleArgs,
     /// Print JSON.
@@ -214,6 +229,10 @@ pub struct PaperArgs {
     /// How cost-type sub-indices (ŝ_G, k̄_G, k̂_G) become benefits in the CKPI: reciprocal or flip.
     #[arg(long, default_value = "reciprocal")]
     pub cost_transform: String,
+    /// The CKPI's fluctuation sub-indices: spread (the paper's ŝ_G, k̂_G) or cv (the
+    /// coefficients of variation ŝ_G/s̄_G, k̂_G/k̄_G; docs/DEFINITIONS.md §8).
+    #[arg(long, default_value = "spread", value_name = "spread|cv")]
+    pub fluctuation: String,
     /// Depth of the failure-tolerance map of the scenario's criterion (0: none, 1: single
     /// failures, 2: every ordered pair) [default: 2].
     #[arg(long)]

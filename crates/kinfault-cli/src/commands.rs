@@ -5,9 +5,9 @@ use crate::args::{
     ModelArgs, PaperArgs, SampleArgs, SweepArgs, ThresholdArgs, ToleranceArgs, WorkspaceArgs,
 };
 use crate::output::{announce, note, num, outln, print_json, Progress};
-use kinfault::ckpi::{Ckpi, CostTransform, ALL_SUB_INDICES, CKPI_SUB_INDICES};
+use kinfault::ckpi::{Ckpi, CkpiDefinition, CostTransform, Fluctuation, ALL_SUB_INDICES, CKPI_SUB_INDICES};
 use kinfault::control;
-use kinfault::criterion::Criterion;
+use kinfault::criterion::{Criterion, Measure};
 use kinfault::error::{Error, Result};
 use kinfault::estimate;
 use kinfault::freeswing::{optimal_lock_angle, FreeSwingResult};
@@ -83,6 +83,8 @@ struct Document<'a, T: Serialize> {
     model: &'a str,
     samples: Option<usize>,
     seed: Option<u64>,
+    /// The CKPI definition in force (cost transform, fluctuation sub-indices).
+    ckpi_definition: Option<CkpiDefinition>,
     seconds: f64,
     result: &'a T,
 }
@@ -94,13 +96,16 @@ fn print_document<T: Serialize>(command: &'static str, m: &Model, s: Option<&Set
         model: m.name(),
         samples: s.map(|s| s.samples),
         seed: s.map(|s| s.seed),
+        ckpi_definition: s.map(|s| s.ckpi_definition()),
         seconds: started.elapsed().as_secs_f64(),
         result,
     })
 }
 
-/// Maps the sampling flags, Δq and the cost transform onto the library's settings.
-fn settings(s: &SampleArgs, step_deg: f64, transform: &str, progress: control::Progress) -> Result<Settings> {
+/// Maps the sampling flags, Δq and the CKPI definition (`--cost-transform`, `--fluctuation`)
+/// onto the library's settings.
+fn settings(s: &SampleArgs, step_deg: f64, ckpi: (&str, &str), progress: control::Progress) -> Result<Settings> {
+    let (transform, fluctuation) = ckpi;
     let settings = Settings {
         samples: s.samples,
         seed: s.seed,
@@ -112,6 +117,7 @@ fn settings(s: &SampleArgs, step_deg: f64, transform: &str, progress: control::P
             ..Default::default()
         },
         transform: CostTransform::parse(transform)?,
+        fluctuation: Fluctuation::parse(fluctuation).map_err(|_| flag_error("--fluctuation", fluctuation, "expected spread or cv"))?,
         step: step_deg.to_radians(),
         progress,
         max_memory: max_memory(s.max_memory)?,
@@ -119,6 +125,16 @@ fn settings(s: &SampleArgs, step_deg: f64, transform: &str, progress: control::P
     };
     settings.validate()?;
     Ok(settings)
+}
+
+/// The CKPI definition in force, as every output that shows a CKPI names it.
+fn ckpi_label(s: &Settings) -> String {
+    format!("CKPI fluctuation {}, cost transform {}", s.fluctuation.name(), s.transform.name())
+}
+
+/// A bad value of a flag: exit 2, naming the flag and the value.
+fn flag_error(flag: &str, value: &str, why: &str) -> Error {
+    Error::invalid(flag, "value", format!("`{value}`"), why)
 }
 
 /// `--max-memory` in bytes.
@@ -159,7 +175,7 @@ fn sweep_cmd(a: &SweepArgs) -> Result<()> {
     let ranges = joint_ranges(&m, &a.limits)?;
     let bar = Progress::new(&format!("sweep of J{}", a.joint), !a.json);
     let step = a.analysis.step_deg(&Criterion::CKPI);
-    let s = settings(&a.sampling, step, &a.analysis.cost_transform, bar.sink())?;
+    let s = settings(&a.sampling, step, a.analysis.ckpi(), bar.sink())?;
     let i = m.check_moving(a.joint, "--joint")?;
     let angles = kinfault::sweep::sweep_angles(ranges[i], s.step);
     announce(estimate::sweep(&m, i, &s, &Criterion::CKPI), a.json);
@@ -167,7 +183,7 @@ fn sweep_cmd(a: &SweepArgs) -> Result<()> {
     let sw = s.sweep_at(&m, &ranges, a.joint, angles, &Criterion::CKPI);
     bar.finish()?;
     let sw = sw?;
-    let c = sw.ckpi(s.transform);
+    let c = sw.ckpi(s.ckpi_definition());
     if sw.invariance != Invariance::None {
         note(format!("J{} is invariant ({}): evaluated once for all {} angles", a.joint, sw.invariance.describe(), sw.angles.len()));
     }
@@ -187,7 +203,7 @@ fn sweep_cmd(a: &SweepArgs) -> Result<()> {
         }
         return Ok(());
     }
-    outln!("sweep of J{} on {} (step {}°, N = {}, seed {})", a.joint, m.name(), num(step), s.samples, s.seed)?;
+    outln!("sweep of J{} on {} (step {}°, N = {}, seed {}, {})", a.joint, m.name(), num(step), s.samples, s.seed, ckpi_label(&s))?;
     outln!(
         "{:>8} {:>11} {:>11} {:>11} {:>9} {:>9} {:>9} {:>9} {:>10} {:>8}",
         "angle",
@@ -233,7 +249,7 @@ fn limits_cmd(a: &LimitsArgs) -> Result<()> {
     let prevention =
         PreventionSettings { method: Method::parse(&a.method)?, tolerance: a.tolerance.to_radians(), max_iterations: a.max_iterations };
     let bar = Progress::new("limits", !a.json);
-    let s = settings(&a.sampling, a.analysis.step_deg(&task.criterion), &a.analysis.cost_transform, bar.sink())?;
+    let s = settings(&a.sampling, a.analysis.step_deg(&task.criterion), a.analysis.ckpi(), bar.sink())?;
     announce(estimate::limits(&m, &task, &prevention, &s), a.json);
     let started = Instant::now();
     let r = artificial_limits(&m, &task, &prevention, &s);
@@ -257,6 +273,9 @@ fn limits_cmd(a: &LimitsArgs) -> Result<()> {
         s.samples,
         num(s.step.to_degrees())
     )?;
+    if task.criterion.measure == Measure::Ckpi {
+        outln!("  {}", ckpi_label(&s))?;
+    }
     for j in &r.joints {
         // A run across ±180° reads as the angles it leaves out, never past the physical range.
         let physical = m.joint(j.joint).map_or(TURN, |p| p.limits.degrees());
@@ -308,7 +327,7 @@ fn freeswing_cmd(a: &FreeswingArgs) -> Result<()> {
     let bar = Progress::new(&format!("free-swinging J{}", a.joint), !a.json);
     let s = Settings {
         tie_tolerance: a.tie_tolerance,
-        ..settings(&a.sampling, a.analysis.step_deg(&criterion), &a.analysis.cost_transform, bar.sink())?
+        ..settings(&a.sampling, a.analysis.step_deg(&criterion), a.analysis.ckpi(), bar.sink())?
     };
     s.validate()?;
     announce(estimate::sweep(&m, i, &s, &criterion), a.json);
@@ -323,12 +342,13 @@ fn freeswing_cmd(a: &FreeswingArgs) -> Result<()> {
         return print_document("freeswing", &m, Some(&s), started, &doc);
     }
     outln!(
-        "J{} free-swinging, stopped at {}°: lock at {}° ({} = {})",
+        "J{} free-swinging, stopped at {}°: lock at {}° ({} = {}{})",
         a.joint,
         num(a.stop),
         num(deg(r.lock_angle)),
         criterion,
-        num(r.value)
+        num(r.value),
+        if criterion.measure == Measure::Ckpi { format!("; {}", ckpi_label(&s)) } else { String::new() }
     )?;
     outln!("  tied angles: {}", r.tied.iter().map(|x| format!("{}°", num(deg(*x)))).collect::<Vec<_>>().join(", "))?;
     if let Some(x) = &r.excluded_optimum {
@@ -349,7 +369,7 @@ fn cope_cmd(a: &CopeArgs) -> Result<()> {
     let text = std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
     let sc = Scenario::from_toml(&text, path, &m)?;
     let bar = Progress::new("cope", !a.json);
-    let s = settings(&a.sampling, sc.step.to_degrees(), &a.cost_transform, bar.sink())?;
+    let s = settings(&a.sampling, sc.step.to_degrees(), (&a.cost_transform, &a.fluctuation), bar.sink())?;
     announce(estimate::cope(&m, &sc, &s), a.json);
     let started = Instant::now();
     let r = cope(&m, &sc, &s);
@@ -366,7 +386,7 @@ fn cope_cmd(a: &CopeArgs) -> Result<()> {
             .join(" ")
     };
     let kind = |s: &StateSummary| if s.artificial_limits { "artificial" } else { "physical" };
-    outln!("coping with {} events on {} for {} ({} mode)", r.events.len(), m.name(), sc.task.criterion, sc.task.mode)?;
+    outln!("coping with {} events on {} for {} ({} mode; {})", r.events.len(), m.name(), sc.task.criterion, sc.task.mode, ckpi_label(&s))?;
     outln!("start: D_f = {}, {} limits: {}", r.initial.moving_joints, kind(&r.initial), show_limits(&r.initial))?;
     if let Some(n) = &r.initial.note {
         outln!("  warning: the artificial limits could not be solved; the arm runs on its physical limits: {n}")?;
@@ -432,7 +452,7 @@ struct WorkspaceDocument<'a> {
 fn workspace(args: &WorkspaceArgs) -> Result<()> {
     let m = load_model(&args.model)?;
     let ranges = joint_ranges(&m, &args.limits)?;
-    let s = settings(&args.sampling, kinfault::settings::DEFAULT_STEP_DEG, "reciprocal", control::Progress::default())?;
+    let s = settings(&args.sampling, kinfault::settings::DEFAULT_STEP_DEG, ("reciprocal", "spread"), control::Progress::default())?;
     let opts = Criterion::CKPI.eval_options(&s.eval);
     let progress = Progress::new("workspace: every index", !args.json);
     let samples = s.joint_samples(&m);
@@ -825,6 +845,8 @@ fn paper_cmd(a: &PaperArgs) -> Result<()> {
     o.study_file = a.study.clone();
     o.study = study;
     o.settings.transform = CostTransform::parse(&a.cost_transform)?;
+    o.settings.fluctuation =
+        Fluctuation::parse(&a.fluctuation).map_err(|_| flag_error("--fluctuation", &a.fluctuation, "expected spread or cv"))?;
     o.settings.max_memory = max_memory(a.max_memory)?;
     o.validate()?;
     // Checked (and locked) before the computation, not after it.
@@ -848,6 +870,7 @@ fn paper_cmd(a: &PaperArgs) -> Result<()> {
         if let Some(f) = &o.study_file {
             outln!("study: {f}")?;
         }
+        outln!("{}", ckpi_label(&o.settings))?;
     }
     let bar = Progress::with_results("paper", show, o.phases(), summary.map(|s| move |p: &Progress, r: &dyn std::any::Any| s.line(p, r)));
     o.settings.progress = bar.sink();
@@ -1001,7 +1024,7 @@ fn threshold_cmd(a: &ThresholdArgs) -> Result<()> {
     let m = load_model(&a.model)?;
     let reqs: Vec<Criterion> = a.requirements.iter().map(|r| Criterion::parse(r)).collect::<Result<_>>()?;
     let bar = Progress::new("threshold", !a.json);
-    let s = settings(&a.sampling, a.analysis.step_deg(&Criterion::CKPI), &a.analysis.cost_transform, bar.sink())?;
+    let s = settings(&a.sampling, a.analysis.step_deg(&Criterion::CKPI), a.analysis.ckpi(), bar.sink())?;
     announce(estimate::threshold(&m, &s), a.json);
     let started = Instant::now();
     let r = derive_ckpi_threshold(&m, &reqs, &s);
@@ -1011,11 +1034,12 @@ fn threshold_cmd(a: &ThresholdArgs) -> Result<()> {
         return print_document("threshold", &m, Some(&s), started, &r);
     }
     outln!(
-        "CKPI threshold implied by {} on {} (Δq = {}°, N = {})",
+        "CKPI threshold implied by {} on {} (Δq = {}°, N = {}, {})",
         r.requirements.join(" and "),
         m.name(),
         num(s.step.to_degrees()),
-        s.samples
+        s.samples,
+        ckpi_label(&s)
     )?;
     outln!(
         "  --criterion ckpi:{}   (normalised m·CI_j ≥ {}; ckpi:X reads as m·CI_j ≥ 120·X, the paper's CI_j ≥ X at its m = 120)",
@@ -1050,7 +1074,7 @@ fn tolerance_cmd(a: &ToleranceArgs) -> Result<()> {
     let bar = Progress::new("tolerance map", !a.json);
     let s = Settings {
         cancel: crate::signals::cancel_token(),
-        ..settings(&a.sampling, a.analysis.step_deg(&task.criterion), &a.analysis.cost_transform, bar.sink())?
+        ..settings(&a.sampling, a.analysis.step_deg(&task.criterion), a.analysis.ckpi(), bar.sink())?
     };
     let out = a.out.as_deref().map(|d| OutputDir::prepare(std::path::Path::new(d))).transpose()?;
     announce(estimate::tolerance(&m, &task, &prevention, a.depth, &s), a.json);

@@ -64,6 +64,10 @@ fn bad_inputs_exit_2_with_a_named_error() {
     fails_with(&["workspace", "--samples", "10"], &["--samples", "10", "at least 100"]);
     fails_with(&["sweep", "--joint", "4", "--step", "0", "--samples", "1000"], &["--step", "0"]);
     fails_with(
+        &["sweep", "--joint", "4", "--fluctuation", "variance", "--samples", "1000"],
+        &["--fluctuation", "variance", "spread or cv"],
+    );
+    fails_with(
         &["limits", "--criterion", "volume:1500", "--mode", "release", "--max-iterations", "0", "--samples", "1000"],
         &["--max-iterations"],
     );
@@ -392,4 +396,43 @@ fn ik_round_trips_fk_and_refuses_bad_input() {
     fails_with(&["ik", "--pose", "1,0,0,0,0,0", "--q0", "0,0,0,300,0,0,0"], &["--q0", "J4", "300", "limits"]);
     fails_with(&["ik", "--pose", "1,0,0,0,0,0", "--starts", "0"], &["--starts", "0"]);
     fails_with(&["ik", "--pose", "1,0,0,0,0,0", "--distinct=-1"], &["--distinct", "-1"]);
+}
+
+/// The structural-singularity marks and the CKPI definition reach every output format.
+#[test]
+fn singular_marks_and_the_ckpi_definition_are_in_json_csv_and_text() {
+    let base = ["sweep", "--joint", "6", "--step", "30", "--samples", "2000", "--fluctuation", "cv"];
+    let out = kinfault(&[&base[..], &["--json"]].concat());
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["ckpi_definition"]["fluctuation"], "cv");
+    let s = &v["result"]["sweep"]["singularities"];
+    let angles: Vec<f64> = v["result"]["sweep"]["angles_deg"].as_array().unwrap().iter().map(|a| a.as_f64().unwrap()).collect();
+    let marked: Vec<bool> = s["marked"].as_array().unwrap().iter().map(|m| m.as_bool().unwrap()).collect();
+    for (a, m) in angles.iter().zip(&marked) {
+        assert_eq!(*m, a.abs() == 90.0, "{a}");
+    }
+    assert_eq!(s["bands"].as_array().unwrap().len(), 2);
+    let csv = String::from_utf8(kinfault(&[&base[..], &["--csv"]].concat()).stdout).unwrap();
+    let mut lines = csv.lines();
+    assert!(lines.next().unwrap().ends_with(",singular"));
+    let flags: Vec<&str> = lines.map(|l| l.rsplit(',').next().unwrap()).collect();
+    assert_eq!(flags.iter().filter(|f| **f == "1").count(), 2);
+    let text = String::from_utf8(kinfault(&base).stdout).unwrap();
+    assert!(text.contains("CKPI fluctuation cv") && text.contains("structurally singular lock at"), "{text}");
+    let fs = kinfault(&[
+        "freeswing",
+        "--joint",
+        "6",
+        "--stop",
+        "30",
+        "--samples",
+        "2000",
+        "--criterion",
+        "min-singular-value-std",
+        "--step",
+        "3",
+    ]);
+    let text = String::from_utf8_lossy(&fs.stdout);
+    assert!(text.contains("not ") && text.contains("singular at every configuration"), "{text}");
 }

@@ -8,6 +8,7 @@
 
 use super::escape;
 use super::tolerance::{tolerance_section, MAP_STYLE};
+use kinfault::ckpi::Fluctuation;
 use kinfault::limits::{JointLimits, LimitsResult};
 use kinfault::paper::{LimitsCase, LockAnalysis, Outcome, PaperResults};
 use kinfault::planning::{FailureKind, FailureOutcome, MapRun};
@@ -129,6 +130,14 @@ fn seconds(s: f64) -> String {
 /// The name serde gives a value (`single-pass`, `release`, ...), so the page matches the JSON.
 fn name_of<T: Serialize>(v: &T) -> String {
     serde_json::to_value(v).ok().and_then(|j| j.as_str().map(str::to_string)).unwrap_or_else(|| "?".into())
+}
+
+/// The CKPI's fluctuation sub-indices in words.
+fn fluctuation_name(f: Fluctuation) -> &'static str {
+    match f {
+        Fluctuation::Spread => "spread: ŝ_G and k̂_G (the paper)",
+        Fluctuation::Cv => "cv: ŝ_G/s̄_G and k̂_G/k̄_G (coefficients of variation)",
+    }
 }
 
 fn yes_no(b: bool) -> &'static str {
@@ -1343,6 +1352,7 @@ fn settings_section(r: &PaperResults) -> String {
         ("tolerance ν", deg(s.tolerance.to_degrees())),
         ("most passes", s.max_iterations.to_string()),
         ("cost transform", name_of(&s.cost_transform)),
+        ("fluctuation sub-indices", fluctuation_name(s.fluctuation).into()),
         ("condition-number cap", num(s.condition_cap)),
         ("τ_F (full orientation)", num(s.tau_full)),
         ("τ_P (partial orientation)", num(s.tau_partial)),

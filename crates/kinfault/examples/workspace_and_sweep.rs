@@ -14,7 +14,7 @@ fn main() -> kinfault::Result<()> {
     let healthy = settings.evaluate(&arm, &arm.physical_limits(), &Criterion::CKPI);
     println!("W_P = {:.0} m³, W_OF = {:.0} m³", healthy.reachable_volume_m3, healthy.full_orientation_volume_m3);
     let sweep = settings.sweep(&arm, &arm.physical_limits(), JointNumber(4), &Criterion::CKPI)?;
-    let ckpi = sweep.ckpi(settings.transform);
+    let ckpi = sweep.ckpi(settings.ckpi_definition());
     for (angle, ci) in sweep.angles.iter().zip(&ckpi.normalized) {
         println!("J4 locked at {:>6.1}°: m·CI = {ci:.3}", angle.to_degrees());
     }

@@ -158,6 +158,72 @@ impl CostTransform {
             _ => Err(Error::invalid("settings", "cost_transform", s, "expected `reciprocal` or `flip`")),
         }
     }
+
+    /// The name as written on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            CostTransform::Reciprocal => "reciprocal",
+            CostTransform::Flip => "flip",
+        }
+    }
+}
+
+/// What the CKPI's two fluctuation sub-indices are (docs/DEFINITIONS.md §8).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Fluctuation {
+    /// The paper's absolute spreads ŝ_G and k̂_G (eq. 16's fourth and sixth sub-indices).
+    Spread,
+    /// The coefficients of variation ŝ_G/s̄_G and k̂_G/k̄_G: scale-free, so an arm that is
+    /// uniformly bad (small s̄_G, small ŝ_G) no longer scores a small, "good" spread.
+    Cv,
+}
+
+impl Fluctuation {
+    /// Parses `spread` or `cv`.
+    pub fn parse(s: &str) -> Result<Self> {
+        match s {
+            "spread" => Ok(Fluctuation::Spread),
+            "cv" => Ok(Fluctuation::Cv),
+            _ => Err(Error::invalid("settings", "fluctuation", s, "expected `spread` or `cv`")),
+        }
+    }
+
+    /// The name as written on the command line and in files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Fluctuation::Spread => "spread",
+            Fluctuation::Cv => "cv",
+        }
+    }
+
+    /// A row of [`CKPI_SUB_INDICES`] with its fluctuation sub-indices under this definition: for
+    /// `Cv`, ŝ_G/s̄_G and k̂_G/k̄_G, 0 where the mean is 0 (every configuration singular: no
+    /// fluctuation to speak of, and the reciprocal then gives no benefit, as for ŝ_G = 0).
+    pub fn apply(self, mut row: [f64; 6]) -> [f64; 6] {
+        if self == Fluctuation::Cv {
+            for (spread, mean) in [(3, 2), (5, 4)] {
+                row[spread] = if row[mean] > 0.0 { row[spread] / row[mean] } else { 0.0 };
+            }
+        }
+        row
+    }
+}
+
+/// How the CKPI is defined: the cost transform and the fluctuation sub-indices.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub struct CkpiDefinition {
+    /// How cost-type sub-indices become benefits.
+    pub transform: CostTransform,
+    /// Absolute spreads (the paper) or coefficients of variation.
+    pub fluctuation: Fluctuation,
+}
+
+/// The paper's definition with `transform`.
+impl From<CostTransform> for CkpiDefinition {
+    fn from(transform: CostTransform) -> Self {
+        CkpiDefinition { transform, fluctuation: Fluctuation::Spread }
+    }
 }
 
 /// The entropy-method table of one sweep.
@@ -236,4 +302,71 @@ pub fn ckpi(x: &[[f64; 6]], transform: CostTransform) -> Ckpi {
     // m/120 is exactly 1 at the paper's m: its CI_j pass through bit for bit.
     let paper_scale = ci.iter().map(|c| c * (m as f64 / PAPER_ANGLES)).collect();
     Ckpi { entropy, difference, weights, proportions, ci, normalized, paper_scale }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Rows of a 4-angle sweep: W_P, W_OF, s̄_G, ŝ_G, k̄_G, k̂_G.
+    const ROWS: [[f64; 6]; 4] = [
+        [10.0, 4.0, 0.30, 0.24, 120.0, 210.0],
+        [9.0, 3.0, 0.20, 0.11, 150.0, 230.0],
+        [8.0, 1.0, 0.05, 0.03, 500.0, 280.0],
+        [9.5, 3.5, 0.25, 0.19, 130.0, 220.0],
+    ];
+
+    #[test]
+    fn the_coefficient_of_variation_is_spread_over_mean_and_zero_without_a_mean() {
+        let cv = Fluctuation::Cv.apply(ROWS[1]);
+        assert_eq!(cv[..3], ROWS[1][..3]);
+        assert!((cv[3] - 0.55).abs() < 1e-15 && (cv[5] - 230.0 / 150.0).abs() < 1e-15, "{cv:?}");
+        assert_eq!(Fluctuation::Spread.apply(ROWS[1]), ROWS[1]);
+        // Every configuration singular: s̄_G = ŝ_G = 0 gives no fluctuation, not NaN.
+        assert_eq!(Fluctuation::Cv.apply([1.0, 1.0, 0.0, 0.0, 1000.0, 0.0])[3], 0.0);
+        assert!(Fluctuation::parse("cv").is_ok() && Fluctuation::parse("CV").unwrap_err().to_string().contains("fluctuation"));
+    }
+
+    /// Scaling s̄_G and ŝ_G of one angle by the same factor (an arm uniformly better or worse
+    /// there) leaves the CV CKPI unchanged and changes the paper's: the CV is scale-free.
+    #[test]
+    fn the_cv_ckpi_is_invariant_under_a_common_scale_of_mean_and_spread() {
+        let cv = |rows: &[[f64; 6]]| ckpi(&rows.iter().map(|r| Fluctuation::Cv.apply(*r)).collect::<Vec<_>>(), CostTransform::Reciprocal);
+        let spread = |rows: &[[f64; 6]]| ckpi(rows, CostTransform::Reciprocal);
+        let mut scaled = ROWS;
+        for (j, c) in [(0, 1.0), (1, 0.3), (2, 4.0), (3, 1.7)] {
+            scaled[j][2] *= c;
+            scaled[j][3] *= c;
+            // k̄_G and k̂_G too, by another factor.
+            scaled[j][4] *= 1.0 + c;
+            scaled[j][5] *= 1.0 + c;
+        }
+        let (a, b) = (cv(&ROWS), cv(&scaled));
+        // s̄_G and k̄_G changed (they are sub-indices of their own), so compare the CV columns'
+        // proportions, which only the fluctuations feed.
+        for j in 0..4 {
+            for h in [3, 5] {
+                assert!((a.proportions[j][h] - b.proportions[j][h]).abs() < 1e-14, "{j} {h}");
+            }
+        }
+        let (p, q) = (spread(&ROWS), spread(&scaled));
+        assert!((0..4).any(|j| (p.proportions[j][3] - q.proportions[j][3]).abs() > 1e-3));
+    }
+
+    /// The uniformly bad angle (row 2: smallest s̄_G, largest k̄_G) has the smallest spreads, so
+    /// the paper's reciprocal turns them into its largest benefits; its CVs are not the smallest.
+    #[test]
+    fn the_uniformly_bad_angle_scores_the_best_spread_but_not_the_best_cv() {
+        let spread = ckpi(&ROWS, CostTransform::Reciprocal);
+        let cv = ckpi(&ROWS.map(|r| Fluctuation::Cv.apply(r)), CostTransform::Reciprocal);
+        let argmax = |c: &Ckpi, h: usize| (0..4).max_by(|&a, &b| c.proportions[a][h].total_cmp(&c.proportions[b][h])).unwrap();
+        assert_eq!(argmax(&spread, 3), 2);
+        assert_ne!(argmax(&cv, 3), 2);
+        // The ŝ column's proportions by hand: ŝ/s̄ = 0.8, 0.55, 0.6, 0.76, through 1/x and Σ.
+        let inv = [1.0 / 0.8, 1.0 / 0.55, 1.0 / 0.6, 1.0 / 0.76];
+        let sum: f64 = inv.iter().sum();
+        for j in 0..4 {
+            assert!((cv.proportions[j][3] - inv[j] / sum).abs() < 1e-12);
+        }
+    }
 }

@@ -109,7 +109,7 @@ pub fn optimal_lock_angle(
     settings: &Settings,
 ) -> Result<FreeSwingResult> {
     let sw = settings.sweep(model, ranges, joint, criterion)?;
-    let values = sw.values(criterion, settings.transform);
+    let values = sw.values(criterion, settings.ckpi_definition());
     let sing = &sw.singularities;
     let singular = sing.marked.clone();
     // Every angle marked: choose among those outside the bands (or all), and say so.

@@ -253,7 +253,7 @@ fn solve(
             };
             // Release-mode sweeps do not depend on the limits: the cache serves passes 2, 3, ….
             let sw = settings.sweep(model, others, joint.number, criterion).map_err(|e| (e, None))?;
-            let values = sw.values(criterion, settings.transform);
+            let values = sw.values(criterion, settings.ckpi_definition());
             let ok: Vec<bool> = values.iter().map(|&v| criterion.satisfied(v, threshold)).collect();
             let runs: Vec<[f64; 2]> =
                 admissible_runs(&ok, joint.limits.is_one_turn()).into_iter().map(|r| run_interval(&sw.angles, r)).collect();

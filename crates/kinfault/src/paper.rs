@@ -7,7 +7,7 @@
 //! A case that cannot be solved (a threshold no lock angle meets on another arm, say) is
 //! recorded with its error and the study goes on: one failed case must not hide the others.
 
-use crate::ckpi::{CostTransform, CKPI_SUB_INDICES};
+use crate::ckpi::{CostTransform, Fluctuation, CKPI_SUB_INDICES};
 use crate::criterion::{Criterion, Measure};
 use crate::error::{Error, Result};
 use crate::limits::{artificial_limits_traced, LimitsResult, UnsolvedLimits};
@@ -217,6 +217,8 @@ pub struct RunRecord {
     pub max_iterations: usize,
     /// The CKPI's cost transform.
     pub cost_transform: CostTransform,
+    /// The CKPI's fluctuation sub-indices (the paper's spreads, or the coefficients of variation).
+    pub fluctuation: Fluctuation,
     /// k cap.
     pub condition_cap: f64,
     /// τ_F.
@@ -483,7 +485,7 @@ pub fn run(model: &Model, o: &PaperOptions) -> Result<PaperResults> {
     analysis_phase.progress.step("sweep");
     let analysis = (|| {
         let sw = analysis_phase.sweep(model, &model.physical_limits(), joint, &Criterion::CKPI)?;
-        let c = sw.ckpi(ckpi.transform);
+        let c = sw.ckpi(ckpi.ckpi_definition());
         let marks = &sw.singularities.marked;
         let open = |j: usize| !marks[j] || marks.iter().all(|&m| m);
         let peak = (0..c.ci.len()).filter(|&j| open(j)).map(|j| c.ci[j]).fold(f64::NEG_INFINITY, f64::max);
@@ -494,7 +496,7 @@ pub fn run(model: &Model, o: &PaperOptions) -> Result<PaperResults> {
             angles: sw.angles.clone(),
             names: CKPI_SUB_INDICES.iter().map(|s| s.field()).collect(),
             symbols: CKPI_SUB_INDICES.iter().map(|s| s.symbol()).collect(),
-            sub_indices: sw.sub_index_table(),
+            sub_indices: sw.sub_index_table(ckpi.fluctuation),
             weights: c.weights,
             ckpi: c.ci,
             normalized: c.normalized,
@@ -533,6 +535,7 @@ pub fn run(model: &Model, o: &PaperOptions) -> Result<PaperResults> {
             tolerance: o.prevention.tolerance,
             max_iterations: o.prevention.max_iterations,
             cost_transform: volume.transform,
+            fluctuation: volume.fluctuation,
             condition_cap: volume.eval.condition_cap,
             tau_full: volume.eval.tau_full,
             tau_partial: volume.eval.tau_partial,

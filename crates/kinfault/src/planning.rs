@@ -120,8 +120,8 @@ pub fn derive_ckpi_threshold(model: &Model, requirements: &[Criterion], settings
     for joint in &model.joints {
         settings.progress.step(&format!("J{}", joint.number));
         let sw = settings.sweep(model, &physical, joint.number, &ckpi)?;
-        let c = sw.ckpi(settings.transform);
-        let req: Vec<Vec<f64>> = requirements.iter().map(|r| sw.values(r, settings.transform)).collect();
+        let c = sw.ckpi(settings.ckpi_definition());
+        let req: Vec<Vec<f64>> = requirements.iter().map(|r| sw.values(r, settings.ckpi_definition())).collect();
         let m = sw.angles.len();
         per_sweep.push(SweepSize { joint: joint.number, angles: m });
         for j in 0..m {
@@ -294,7 +294,7 @@ fn failures_of(state: &CopingState, joint: JointNumber, task: &Task, settings: &
     let crit = &task.criterion;
     let i = state.model.check_moving(joint, "failure")?;
     let sw = settings.sweep(&state.model, &state.judged_ranges(task.mode), joint, crit)?;
-    let values = sw.values(crit, settings.transform);
+    let values = sw.values(crit, settings.ckpi_definition());
     let worst = crit.worst_inside(&sw.angles, &values, state.limits[i]).unwrap_or(0);
     Ok([FailureEvent::Locked { joint, angle: sw.angles[worst] }, FailureEvent::FreeSwinging { joint, stop: 0.0 }])
 }

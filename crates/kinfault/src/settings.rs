@@ -12,7 +12,7 @@
 //! Angles are radians. Each type has one `Default` (the paper's settings) and one
 //! `validate()`, which names the field and the value at fault.
 
-use crate::ckpi::CostTransform;
+use crate::ckpi::{CkpiDefinition, CostTransform, Fluctuation};
 use crate::control::{CancelToken, Progress};
 use crate::criterion::{Criterion, Measure};
 use crate::error::{Error, Result};
@@ -67,6 +67,9 @@ pub struct Settings {
     pub eval: EvalOptions,
     /// How cost-type sub-indices become benefits in the CKPI.
     pub transform: CostTransform,
+    /// The CKPI's fluctuation sub-indices: the paper's absolute spreads or the coefficients
+    /// of variation.
+    pub fluctuation: Fluctuation,
     /// Sweep step Δq, radians.
     pub step: f64,
     /// Relative tolerance within which lock angles tie with the best (treatment strategy).
@@ -88,6 +91,7 @@ impl Default for Settings {
             seed: 1,
             eval: EvalOptions::default(),
             transform: CostTransform::Reciprocal,
+            fluctuation: Fluctuation::Spread,
             step: DEFAULT_STEP_DEG.to_radians(),
             tie_tolerance: DEFAULT_TIE_TOLERANCE,
             cache: Arc::new(SweepCache::new()),
@@ -147,6 +151,11 @@ impl Settings {
             return Err(invalid("tau_partial/tau_full", format!("{}/{}", e.tau_partial, e.tau_full), "need 0 < τ_P < τ_F ≤ 1"));
         }
         Ok(())
+    }
+
+    /// The CKPI definition in force: the cost transform and the fluctuation sub-indices.
+    pub fn ckpi_definition(&self) -> CkpiDefinition {
+        CkpiDefinition { transform: self.transform, fluctuation: self.fluctuation }
     }
 
     /// About how much memory a run with these settings needs, bytes.

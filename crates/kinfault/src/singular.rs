@@ -26,8 +26,8 @@ pub const RANK_CONFIGURATIONS: usize = 24;
 /// every configuration (rounding leaves ~10⁻¹⁶ there; a generic lock angle stays near 1).
 pub const SINGULAR_RANK: f64 = 1e-6;
 /// β: a lock angle whose f is at most this fraction of the sweep's median f lies in the band
-/// of a structural singularity (docs/DEFINITIONS.md §18 says why 0.1).
-pub const BAND_FRACTION: f64 = 0.1;
+/// of a structural singularity (docs/DEFINITIONS.md §18 says why 0.25).
+pub const BAND_FRACTION: f64 = 0.25;
 
 /// Where the rank measure is evaluated: a lock of `joint` of `model` with the other moving
 /// joints over `ranges` (indexed like `model.joints`; the joint's own entry is ignored).
@@ -235,7 +235,7 @@ const RANK_TOLERANCE: f64 = 1e-9;
 /// the median of f over the sweep angles, every local minimum of f on the grid at most β·f_ref
 /// is refined between its neighbours, and a refined minimum with f ≤ 10⁻⁶·f_ref is a
 /// structural singular angle θ*. Its band is the interval around θ* on which f ≤ β·f_ref
-/// (β = 0.1), clipped to the range. A minimum at a range end whose zero lies past the end, no
+/// (β = 0.25), clipped to the range. A minimum at a range end whose zero lies past the end, no
 /// farther than the band reaches inside, bounds a band too (the Panda's elbow: straight at 0,
 /// its range ends at −4°).
 pub fn scan(model: &Model, ranges: &[JointRange], joint: JointNumber, angles: &[f64], range: JointRange) -> Result<Singularities> {
@@ -357,10 +357,10 @@ mod tests {
             assert_eq!(found.len(), 2, "{offset}: {found:?}");
             assert!((found[0] + 90.0).abs() < 1e-4 && (found[1] - 90.0).abs() < 1e-4, "{found:?}");
             assert!(!s.everywhere());
-            // The band holds the needles of Fig. 8 (±87°, ±93°) and not the generic angles.
+            // The band holds the needles of Fig. 8 (±87°, ±93°) and their neighbours, not the generic angles.
             for (a, &m) in angles.iter().zip(&s.marked) {
                 let d = a.to_degrees();
-                assert_eq!(m, (d.abs() - 90.0).abs() < 3.1, "{d}° marked {m}");
+                assert_eq!(m, (d.abs() - 90.0).abs() < 6.1, "{d}° marked {m}");
             }
         }
     }

@@ -378,7 +378,7 @@ pub fn coping_step(state: &CopingState, event: &FailureEvent, task: &Task, setti
                 .ok_or_else(|| Error::invalid("event", "joint", joint.number, "the joint's sweep has no lock angle"))?;
             angles[near] = angle;
             let sw = settings.sweep_at(current, &judged, joint.number, angles, crit)?;
-            let values = sw.values(crit, settings.transform);
+            let values = sw.values(crit, settings.ckpi_definition());
             // Without limits: every angle, the lock angle too (it may lie outside the physical range).
             let everywhere = JointRange { min: f64::NEG_INFINITY, max: f64::INFINITY };
             let worst_all = crit.worst_inside(&sw.angles, &values, everywhere);

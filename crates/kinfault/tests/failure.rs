@@ -281,6 +281,26 @@ fn invariant_joint_ties_everywhere_and_keeps_its_stop_angle() {
     assert!(choose_lock_angle(&[0.0], &[1.0], 0.0, false, 0.0, &[true]).is_none());
 }
 
+/// ŝ_G is smallest where the arm is uniformly bad: minimised as a cost over ssrms-5m's J6, its
+/// unconstrained optimum is the structurally singular lock at ±90° (four parallel pitch axes).
+/// The treatment leaves the band out and says so.
+#[test]
+fn a_free_swinging_joint_is_never_locked_in_a_structural_singularity_band() {
+    let m = preset("ssrms-5m").unwrap();
+    let s = Settings { samples: 3000, seed: 3, step: 3f64.to_radians(), ..Default::default() };
+    for spec in ["min-singular-value-std", "ckpi"] {
+        let c = Criterion::parse(spec).unwrap();
+        let r = optimal_lock_angle(&m, &m.physical_limits(), JointNumber(6), 30f64.to_radians(), &c, &s).unwrap();
+        let x = r.excluded_optimum.as_ref().expect("the unconstrained optimum lies in the band");
+        assert!((x.lock_angle.to_degrees().abs() - 90.0).abs() < 6.6, "{spec}: {x:?}");
+        let index = |a: f64| r.angles.iter().position(|&b| b == a).unwrap();
+        assert!(!r.singular[index(r.lock_angle)] && r.tied.iter().all(|&t| !r.singular[index(t)]), "{spec}");
+        assert!(r.singular.iter().any(|&b| b) && !r.singular_everywhere);
+        let v = serde_json::to_value(&r).unwrap();
+        assert!(v["singular"].is_array() && v["excluded_optimum"]["lock_angle_deg"].is_number(), "{spec}");
+    }
+}
+
 #[test]
 fn paper_scenario_runs_end_to_end() {
     let m = preset("ssrms-5m").unwrap();

@@ -42,6 +42,22 @@ fn derived_threshold_is_the_minimum_over_qualifying_conditions() {
     assert_eq!(qualifying_minimum(&marked, &reqs, &t, true).unwrap(), (2, 3));
 }
 
+/// On ssrms-5m the lowest CKPI of every condition that keeps W_P ≥ 1500 m³ is J6 locked at
+/// ±90°, a structurally singular lock (four parallel pitch axes): it is reported as excluded,
+/// and the threshold comes from the other conditions.
+#[test]
+fn a_structurally_singular_lock_never_attains_the_threshold() {
+    let m = load("ssrms-5m", None).unwrap();
+    let r = derive_ckpi_threshold(&m, &[Criterion::parse("volume:1500").unwrap()], &settings(3000, 3.0)).unwrap();
+    let x = r.excluded_minimum.as_ref().expect("the unconstrained minimum is J6 at ±90°");
+    assert!(x.singular && x.joint == JointNumber(6) && (x.angle.to_degrees().abs() - 90.0).abs() < 1e-9, "{x:?}");
+    assert!(!r.attained_at.singular && r.attained_at.ckpi > x.ckpi);
+    assert!(r.table.iter().any(|c| c.singular) && r.table.iter().filter(|c| c.singular).all(|c| c.joint == JointNumber(6)));
+    let v = serde_json::to_value(&r).unwrap();
+    assert_eq!(v["attained_at"]["singular"], false);
+    assert!(v["excluded_minimum"]["angle_deg"].is_number());
+}
+
 fn settings(samples: usize, step_deg: f64) -> Settings {
     Settings { samples, seed: 5, step: step_deg.to_radians(), ..Default::default() }
 }
@@ -53,7 +69,8 @@ fn threshold_command_matches_its_sweeps_and_refuses_impossible_requirements() {
     let reqs = [Criterion::parse("volume:1500").unwrap()];
     let r = derive_ckpi_threshold(&m, &reqs, &s).unwrap();
     assert_eq!(r.conditions, 7 * 12);
-    let qualifying: Vec<&Condition> = r.table.iter().filter(|c| c.values[0] >= 1500.0).collect();
+    // Conditions in a structural-singularity band never attain it (docs/DEFINITIONS.md §18).
+    let qualifying: Vec<&Condition> = r.table.iter().filter(|c| c.values[0] >= 1500.0 && !c.singular).collect();
     assert_eq!(r.qualified, qualifying.len());
     let min = qualifying.iter().map(|c| c.ckpi).fold(f64::INFINITY, f64::min);
     assert_eq!(r.ckpi_threshold, min);

@@ -11,7 +11,7 @@
 //! evaluated once and the result is repeated (the orientation estimate of the other angles
 //! would differ only by how the fixed partition of SO(3) happens to cut the turned set).
 
-use crate::ckpi::{ckpi, Ckpi, CostTransform, CKPI_SUB_INDICES};
+use crate::ckpi::{ckpi, Ckpi, CkpiDefinition, Fluctuation, CKPI_SUB_INDICES};
 use crate::control::{CancelToken, Progress};
 use crate::criterion::{Criterion, Measure};
 use crate::error::{Error, Result};
@@ -96,23 +96,25 @@ pub struct Sweep {
 }
 
 impl Sweep {
-    /// The six CKPI sub-indices per angle.
-    pub fn sub_index_table(&self) -> Vec<[f64; 6]> {
-        self.results.iter().map(|r| CKPI_SUB_INDICES.map(|s| s.value(r))).collect()
+    /// The six CKPI sub-indices per angle, the fluctuation ones as `fluctuation` defines them.
+    pub fn sub_index_table(&self, fluctuation: Fluctuation) -> Vec<[f64; 6]> {
+        self.results.iter().map(|r| fluctuation.apply(CKPI_SUB_INDICES.map(|s| s.value(r)))).collect()
     }
 
-    /// The entropy-method table of the sweep (eqs. 16–20).
-    pub fn ckpi(&self, transform: CostTransform) -> Ckpi {
-        ckpi(&self.sub_index_table(), transform)
+    /// The entropy-method table of the sweep (eqs. 16–20) under `definition` (a cost transform
+    /// alone is the paper's absolute spreads).
+    pub fn ckpi(&self, definition: impl Into<CkpiDefinition>) -> Ckpi {
+        let d = definition.into();
+        ckpi(&self.sub_index_table(d.fluctuation), d.transform)
     }
 
     /// `criterion`'s value at every angle (for the CKPI: m·CI_j for a ratio, otherwise CI_j on
     /// the paper's scale, m·CI_j/120, see [`crate::ckpi::PAPER_ANGLES`]).
-    pub fn values(&self, criterion: &Criterion, transform: CostTransform) -> Vec<f64> {
+    pub fn values(&self, criterion: &Criterion, definition: impl Into<CkpiDefinition>) -> Vec<f64> {
         match criterion.measure {
             Measure::Index(s) => self.results.iter().map(|r| s.value(r)).collect(),
             Measure::Ckpi => {
-                let c = self.ckpi(transform);
+                let c = self.ckpi(definition);
                 if criterion.is_ratio() {
                     c.normalized
                 } else {
@@ -351,7 +353,7 @@ mod tests {
 
     fn same(a: &Sweep, b: &Sweep, tol: f64) {
         assert_eq!(a.angles, b.angles);
-        for (x, y) in a.sub_index_table().iter().zip(b.sub_index_table()) {
+        for (x, y) in a.sub_index_table(Fluctuation::Spread).iter().zip(b.sub_index_table(Fluctuation::Spread)) {
             for h in 0..6 {
                 assert!((x[h] - y[h]).abs() <= tol * x[h].abs().max(1e-300), "{} vs {}", x[h], y[h]);
             }
