@@ -80,9 +80,10 @@ pub struct AnalysisArgs {
     /// How cost-type sub-indices (ŝ_G, k̄_G, k̂_G) become benefits in the CKPI: reciprocal or flip.
     #[arg(long, default_value = "reciprocal")]
     pub cost_transform: String,
-    /// The CKPI's fluctuation sub-indices: spread (the paper's ŝ_G, k̂_G) or cv (the
-    /// coefficients of variation ŝ_G/s̄_G, k̂_G/k̄_G; docs/DEFINITIONS.md §8).
-    #[arg(long, default_value = "spread", value_name = "spread|cv")]
+    /// The CKPI's fluctuation sub-indices: cv (the coefficients of variation ŝ_G/s̄_G,
+    /// k̂_G/k̄_G, which keep the CKPI from favouring angles beside a singularity;
+    /// docs/REPRODUCTION.md) or spread (the paper's ŝ_G, k̂_G; docs/DEFINITIONS.md §8).
+    #[arg(long, default_value = "cv", value_name = "spread|cv")]
     pub fluctuation: String,
 }
 
@@ -184,9 +185,10 @@ pub struct CopeArgs {
     /// How cost-type sub-indices become benefits in the CKPI: reciprocal or flip.
     #[arg(long, default_value = "reciprocal")]
     pub cost_transform: String,
-    /// The CKPI's fluctuation sub-indices: spread (the paper's ŝ_G, k̂_G) or cv (the
-    /// coefficients of variation ŝ_G/s̄_G, k̂_G/k̄_G; docs/DEFINITIONS.md §8).
-    #[arg(long, default_value = "spread", value_name = "spread|cv")]
+    /// The CKPI's fluctuation sub-indices: cv (the coefficients of variation ŝ_G/s̄_G,
+    /// k̂_G/k̄_G, which keep the CKPI from favouring angles beside a singularity;
+    /// docs/REPRODUCTION.md) or spread (the paper's ŝ_G, k̂_G; docs/DEFINITIONS.md §8).
+    #[arg(long, default_value = "cv", value_name = "spread|cv")]
     pub fluctuation: String,
     #[command(flatten)]
     pub sampling: SampleArgs,
@@ -229,8 +231,9 @@ pub struct PaperArgs {
     /// How cost-type sub-indices (ŝ_G, k̄_G, k̂_G) become benefits in the CKPI: reciprocal or flip.
     #[arg(long, default_value = "reciprocal")]
     pub cost_transform: String,
-    /// The CKPI's fluctuation sub-indices: spread (the paper's ŝ_G, k̂_G) or cv (the
-    /// coefficients of variation ŝ_G/s̄_G, k̂_G/k̄_G; docs/DEFINITIONS.md §8).
+    /// The CKPI's fluctuation sub-indices: spread (the paper's ŝ_G, k̂_G, so that the study
+    /// reproduces the paper) or cv (the coefficients of variation ŝ_G/s̄_G, k̂_G/k̄_G, the
+    /// other commands' default; docs/DEFINITIONS.md §8).
     #[arg(long, default_value = "spread", value_name = "spread|cv")]
     pub fluctuation: String,
     /// Depth of the failure-tolerance map of the scenario's criterion (0: none, 1: single
