@@ -30,7 +30,18 @@ fn paper_quick_writes_a_consistent_report() {
     for key in ["settings", "model", "normal", "limit_cases", "coping", "lock_analysis", "paper", "total_seconds"] {
         assert!(r.get(key).is_some(), "results.json lacks `{key}`");
     }
-    for key in ["model", "samples", "seed", "step_deg", "ckpi_step_deg", "tolerance_deg", "cost_transform", "threads", "kinfault_version"] {
+    for key in [
+        "model",
+        "samples",
+        "seed",
+        "step_deg",
+        "ckpi_step_deg",
+        "tolerance_deg",
+        "cost_transform",
+        "fluctuation",
+        "threads",
+        "kinfault_version",
+    ] {
         assert!(r["settings"].get(key).is_some(), "settings lack `{key}`");
     }
     // The binary records how and where it ran; the report's header shows it.

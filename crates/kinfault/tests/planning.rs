@@ -52,7 +52,15 @@ fn a_structurally_singular_lock_never_attains_the_threshold() {
     let x = r.excluded_minimum.as_ref().expect("the unconstrained minimum is J6 at ±90°");
     assert!(x.singular && x.joint == JointNumber(6) && (x.angle.to_degrees().abs() - 90.0).abs() < 1e-9, "{x:?}");
     assert!(!r.attained_at.singular && r.attained_at.ckpi > x.ckpi);
-    assert!(r.table.iter().any(|c| c.singular) && r.table.iter().filter(|c| c.singular).all(|c| c.joint == JointNumber(6)));
+    // Pitch joints at ±90° leave four parallel pitch axes, the elbow J4 at ±180° folds the
+    // forearm back: every mark lies beside one of those.
+    assert!(r.table.iter().any(|c| c.singular));
+    let beside = |c: &Condition| [90.0, 180.0].iter().any(|s| (c.angle.to_degrees().abs() - s).abs() < 7.0);
+    assert!(
+        r.table.iter().filter(|c| c.singular).all(beside),
+        "{:?}",
+        r.table.iter().filter(|c| c.singular && !beside(c)).map(|c| (c.joint, c.angle.to_degrees())).collect::<Vec<_>>()
+    );
     let v = serde_json::to_value(&r).unwrap();
     assert_eq!(v["attained_at"]["singular"], false);
     assert!(v["excluded_minimum"]["angle_deg"].is_number());
