@@ -365,8 +365,8 @@ mod tests {
         // The ŝ column's proportions by hand: ŝ/s̄ = 0.8, 0.55, 0.6, 0.76, through 1/x and Σ.
         let inv = [1.0 / 0.8, 1.0 / 0.55, 1.0 / 0.6, 1.0 / 0.76];
         let sum: f64 = inv.iter().sum();
-        for j in 0..4 {
-            assert!((cv.proportions[j][3] - inv[j] / sum).abs() < 1e-12);
+        for (p, x) in cv.proportions.iter().zip(inv) {
+            assert!((p[3] - x / sum).abs() < 1e-12);
         }
     }
 }
