@@ -81,7 +81,7 @@ pub struct AnalysisArgs {
     #[arg(long, default_value = "reciprocal")]
     pub cost_transform: String,
     /// The CKPI's fluctuation sub-indices: cv (the coefficients of variation ŝ_G/s̄_G,
-    /// k̂_G/k̄_G, which keep the CKPI from favouring angles beside a singularity;
+    /// k̂_G/k̄_G, which favour angles beside a singularity less than the spreads do;
     /// docs/REPRODUCTION.md) or spread (the paper's ŝ_G, k̂_G; docs/DEFINITIONS.md §8).
     #[arg(long, default_value = "cv", value_name = "spread|cv")]
     pub fluctuation: String,
@@ -186,7 +186,7 @@ pub struct CopeArgs {
     #[arg(long, default_value = "reciprocal")]
     pub cost_transform: String,
     /// The CKPI's fluctuation sub-indices: cv (the coefficients of variation ŝ_G/s̄_G,
-    /// k̂_G/k̄_G, which keep the CKPI from favouring angles beside a singularity;
+    /// k̂_G/k̄_G, which favour angles beside a singularity less than the spreads do;
     /// docs/REPRODUCTION.md) or spread (the paper's ŝ_G, k̂_G; docs/DEFINITIONS.md §8).
     #[arg(long, default_value = "cv", value_name = "spread|cv")]
     pub fluctuation: String,
