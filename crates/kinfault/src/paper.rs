@@ -7,13 +7,14 @@
 //! A case that cannot be solved (a threshold no lock angle meets on another arm, say) is
 //! recorded with its error and the study goes on: one failed case must not hide the others.
 
-use crate::ckpi::{CostTransform, CKPI_SUB_INDICES};
+use crate::ckpi::{CostTransform, Fluctuation, CKPI_SUB_INDICES};
 use crate::criterion::{Criterion, Measure};
 use crate::error::{Error, Result};
 use crate::limits::{artificial_limits_traced, LimitsResult, UnsolvedLimits};
 use crate::model::{JointNumber, Model, ModelSummary};
 use crate::planning::{tolerance_map, ToleranceMap};
 use crate::settings::{Mode, PreventionSettings, Settings, Task, DEFAULT_CKPI_STEP_DEG, DEFAULT_STEP_DEG};
+use crate::singular::SingularBand;
 use crate::strategy::{cope, CopingReport, FailureEvent, Scenario};
 use crate::units::{deg, deg_opt, deg_vec, SCHEMA_VERSION};
 use crate::workspace::WorkspaceResult;
@@ -216,6 +217,8 @@ pub struct RunRecord {
     pub max_iterations: usize,
     /// The CKPI's cost transform.
     pub cost_transform: CostTransform,
+    /// The CKPI's fluctuation sub-indices (the paper's spreads, or the coefficients of variation).
+    pub fluctuation: Fluctuation,
     /// k cap.
     pub condition_cap: f64,
     /// τ_F.
@@ -327,9 +330,16 @@ pub struct LockAnalysis {
     pub normalized: Vec<f64>,
     /// The largest CI_j…
     pub peak_ckpi: f64,
-    /// …and every angle that attains it, radians.
+    /// …and every angle that attains it, radians. Angles in a structural-singularity band
+    /// (docs/DEFINITIONS.md §18) are left out, as the treatment strategy leaves them out.
     #[serde(rename = "peak_angles_deg", serialize_with = "deg_vec")]
     pub peak_angles: Vec<f64>,
+    /// Per angle: in a structural-singularity band.
+    pub singular: Vec<bool>,
+    /// The sweep's structural-singularity bands.
+    pub singular_bands: Vec<SingularBand>,
+    /// The largest CI_j over every angle, when it lies in a band and so is not the peak.
+    pub excluded_peak_ckpi: Option<f64>,
 }
 
 /// Everything the study found: `results.json`.
@@ -475,20 +485,26 @@ pub fn run(model: &Model, o: &PaperOptions) -> Result<PaperResults> {
     analysis_phase.progress.step("sweep");
     let analysis = (|| {
         let sw = analysis_phase.sweep(model, &model.physical_limits(), joint, &Criterion::CKPI)?;
-        let c = sw.ckpi(ckpi.transform);
-        let peak = c.ci.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        let peak_angles = sw.angles.iter().zip(&c.ci).filter(|(_, v)| **v >= peak * (1.0 - 1e-9)).map(|(a, _)| *a).collect();
+        let c = sw.ckpi(ckpi.ckpi_definition());
+        let marks = &sw.singularities.marked;
+        let open = |j: usize| !marks[j] || marks.iter().all(|&m| m);
+        let peak = (0..c.ci.len()).filter(|&j| open(j)).map(|j| c.ci[j]).fold(f64::NEG_INFINITY, f64::max);
+        let peak_angles = (0..c.ci.len()).filter(|&j| open(j) && c.ci[j] >= peak * (1.0 - 1e-9)).map(|j| sw.angles[j]).collect();
+        let overall = c.ci.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         Ok(LockAnalysis {
             joint,
             angles: sw.angles.clone(),
             names: CKPI_SUB_INDICES.iter().map(|s| s.field()).collect(),
             symbols: CKPI_SUB_INDICES.iter().map(|s| s.symbol()).collect(),
-            sub_indices: sw.sub_index_table(),
+            sub_indices: sw.sub_index_table(ckpi.fluctuation),
             weights: c.weights,
             ckpi: c.ci,
             normalized: c.normalized,
             peak_ckpi: peak,
             peak_angles,
+            singular: marks.clone(),
+            singular_bands: sw.singularities.bands.clone(),
+            excluded_peak_ckpi: (overall > peak).then_some(overall),
         })
     })();
     volume.cancel.check()?;
@@ -519,6 +535,7 @@ pub fn run(model: &Model, o: &PaperOptions) -> Result<PaperResults> {
             tolerance: o.prevention.tolerance,
             max_iterations: o.prevention.max_iterations,
             cost_transform: volume.transform,
+            fluctuation: volume.fluctuation,
             condition_cap: volume.eval.condition_cap,
             tau_full: volume.eval.tau_full,
             tau_partial: volume.eval.tau_partial,

@@ -22,6 +22,7 @@ use crate::freeswing::optimal_lock_angle;
 use crate::limits::{artificial_limits, LimitsResult};
 use crate::model::{JointNumber, JointRange, Model};
 use crate::settings::{Mode, PreventionSettings, Settings, Task, DEFAULT_MAX_ITERATIONS, DEFAULT_TOLERANCE_DEG};
+use crate::singular::SingularBand;
 use crate::sweep::sweep_angles;
 use crate::units::{deg, deg_opt, deg_vec, range_deg};
 use serde::{Deserialize, Serialize};
@@ -300,8 +301,12 @@ pub struct StepOutcome {
     /// The failed joint's sweep that judged the event: lock angles (radians)…
     #[serde(rename = "angles_deg", serialize_with = "deg_vec")]
     pub angles: Vec<f64>,
-    /// …and the criterion's value at each.
+    /// …and the criterion's value at each…
     pub values: Vec<f64>,
+    /// …and whether it lies in the band of a structural singularity (docs/DEFINITIONS.md §18).
+    pub singular: Vec<bool>,
+    /// The sweep's structural-singularity bands.
+    pub singular_bands: Vec<SingularBand>,
 }
 
 /// One failure event of a coping run: its outcome and the state it leaves.
@@ -352,6 +357,8 @@ pub fn coping_step(state: &CopingState, event: &FailureEvent, task: &Task, setti
         warnings: vec![],
         angles: vec![],
         values: vec![],
+        singular: vec![],
+        singular_bands: vec![],
     };
     match *event {
         FailureEvent::Locked { angle, .. } => {
@@ -371,7 +378,7 @@ pub fn coping_step(state: &CopingState, event: &FailureEvent, task: &Task, setti
                 .ok_or_else(|| Error::invalid("event", "joint", joint.number, "the joint's sweep has no lock angle"))?;
             angles[near] = angle;
             let sw = settings.sweep_at(current, &judged, joint.number, angles, crit)?;
-            let values = sw.values(crit, settings.transform);
+            let values = sw.values(crit, settings.ckpi_definition());
             // Without limits: every angle, the lock angle too (it may lie outside the physical range).
             let everywhere = JointRange { min: f64::NEG_INFINITY, max: f64::INFINITY };
             let worst_all = crit.worst_inside(&sw.angles, &values, everywhere);
@@ -379,16 +386,39 @@ pub fn coping_step(state: &CopingState, event: &FailureEvent, task: &Task, setti
             outcome.worst_without_limits = worst_all.map(|j| values[j]);
             outcome.worst_without_limits_angle = worst_all.map(|j| sw.angles[j]);
             outcome.value = values[near];
+            if let Some(b) = sw.singularities.is_marked(near).then(|| sw.singularities.band_of(angle)).flatten() {
+                outcome.warnings.push(format!(
+                    "J{} locked at {:.2}°, in a structural-singularity band: {}",
+                    joint.number,
+                    angle.to_degrees(),
+                    b.describe()
+                ));
+            }
             outcome.angles = sw.angles.clone();
             outcome.values = values;
+            outcome.singular = sw.singularities.marked.clone();
+            outcome.singular_bands = sw.singularities.bands.clone();
         }
         FailureEvent::FreeSwinging { stop, .. } => {
             let r = optimal_lock_angle(current, &judged, joint.number, stop, crit, settings)?;
             outcome.lock_angle = r.lock_angle;
             outcome.value = r.value;
             outcome.tied = r.tied;
+            if let Some(x) = &r.excluded_optimum {
+                outcome.warnings.push(format!(
+                    "the best value, {:.6} at {:.1}°, was not chosen: {}",
+                    x.value,
+                    x.lock_angle.to_degrees(),
+                    x.reason
+                ));
+            }
+            if r.singular_everywhere {
+                outcome.warnings.extend(r.sweep.singularities.describe().map(|d| format!("J{}: {d}", joint.number)));
+            }
             outcome.angles = r.angles;
             outcome.values = r.values;
+            outcome.singular = r.singular;
+            outcome.singular_bands = r.sweep.singularities.bands.clone();
         }
     }
     outcome.pass = crit.satisfied(outcome.value, threshold);

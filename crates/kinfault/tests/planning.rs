@@ -9,7 +9,14 @@ use kinfault::strategy::{cope, FailureEvent, Scenario};
 use kinfault::JointNumber;
 
 fn cond(joint: usize, angle: f64, ckpi: f64, values: &[f64]) -> Condition {
-    Condition { joint: JointNumber(joint), angle: angle.to_radians(), ckpi, normalized_ckpi: ckpi * 4.0, values: values.to_vec() }
+    Condition {
+        joint: JointNumber(joint),
+        angle: angle.to_radians(),
+        ckpi,
+        normalized_ckpi: ckpi * 4.0,
+        values: values.to_vec(),
+        singular: false,
+    }
 }
 
 #[test]
@@ -24,9 +31,39 @@ fn derived_threshold_is_the_minimum_over_qualifying_conditions() {
         cond(4, -90.0, 0.002, &[2000.0, 60.0]), // k̄ fails, though its CKPI is lowest
         cond(4, 0.0, 0.020, &[1000.0, 50.0]),   // qualifies (both on the boundary)
     ];
-    let (best, count) = qualifying_minimum(&table, &reqs, &t).unwrap();
+    let (best, count) = qualifying_minimum(&table, &reqs, &t, false).unwrap();
     assert_eq!((best, count), (2, 3));
-    assert!(qualifying_minimum(&table, &[Criterion::parse("volume:5000").unwrap()], &[5000.0]).is_none());
+    assert!(qualifying_minimum(&table, &[Criterion::parse("volume:5000").unwrap()], &[5000.0], false).is_none());
+    // A condition in a structural-singularity band never attains the threshold, however low
+    // its CKPI; the next lowest qualifying one does.
+    let mut marked = table.to_vec();
+    marked[2].singular = true;
+    assert_eq!(qualifying_minimum(&marked, &reqs, &t, false).unwrap(), (4, 2));
+    assert_eq!(qualifying_minimum(&marked, &reqs, &t, true).unwrap(), (2, 3));
+}
+
+/// On ssrms-5m the lowest CKPI of every condition that keeps W_P ≥ 1500 m³ is J6 locked at
+/// ±90°, a structurally singular lock (four parallel pitch axes): it is reported as excluded,
+/// and the threshold comes from the other conditions.
+#[test]
+fn a_structurally_singular_lock_never_attains_the_threshold() {
+    let m = load("ssrms-5m", None).unwrap();
+    let r = derive_ckpi_threshold(&m, &[Criterion::parse("volume:1500").unwrap()], &settings(3000, 3.0)).unwrap();
+    let x = r.excluded_minimum.as_ref().expect("the unconstrained minimum is J6 at ±90°");
+    assert!(x.singular && x.joint == JointNumber(6) && (x.angle.to_degrees().abs() - 90.0).abs() < 1e-9, "{x:?}");
+    assert!(!r.attained_at.singular && r.attained_at.ckpi > x.ckpi);
+    // Pitch joints at ±90° leave four parallel pitch axes, the elbow J4 at ±180° folds the
+    // forearm back: every mark lies beside one of those.
+    assert!(r.table.iter().any(|c| c.singular));
+    let beside = |c: &Condition| [90.0, 180.0].iter().any(|s| (c.angle.to_degrees().abs() - s).abs() < 7.0);
+    assert!(
+        r.table.iter().filter(|c| c.singular).all(beside),
+        "{:?}",
+        r.table.iter().filter(|c| c.singular && !beside(c)).map(|c| (c.joint, c.angle.to_degrees())).collect::<Vec<_>>()
+    );
+    let v = serde_json::to_value(&r).unwrap();
+    assert_eq!(v["attained_at"]["singular"], false);
+    assert!(v["excluded_minimum"]["angle_deg"].is_number());
 }
 
 fn settings(samples: usize, step_deg: f64) -> Settings {
@@ -40,7 +77,8 @@ fn threshold_command_matches_its_sweeps_and_refuses_impossible_requirements() {
     let reqs = [Criterion::parse("volume:1500").unwrap()];
     let r = derive_ckpi_threshold(&m, &reqs, &s).unwrap();
     assert_eq!(r.conditions, 7 * 12);
-    let qualifying: Vec<&Condition> = r.table.iter().filter(|c| c.values[0] >= 1500.0).collect();
+    // Conditions in a structural-singularity band never attain it (docs/DEFINITIONS.md §18).
+    let qualifying: Vec<&Condition> = r.table.iter().filter(|c| c.values[0] >= 1500.0 && !c.singular).collect();
     assert_eq!(r.qualified, qualifying.len());
     let min = qualifying.iter().map(|c| c.ckpi).fold(f64::INFINITY, f64::min);
     assert_eq!(r.ckpi_threshold, min);
