@@ -5,23 +5,22 @@ use crate::args::{
     ModelArgs, PaperArgs, SampleArgs, SweepArgs, ThresholdArgs, ToleranceArgs, WorkspaceArgs,
 };
 use crate::output::{announce, note, num, outln, print_json, Progress};
-use kinfault::ckpi::{Ckpi, CostTransform, ALL_SUB_INDICES, CKPI_SUB_INDICES};
+use kinfault::ckpi::{CostTransform, ALL_SUB_INDICES, CKPI_SUB_INDICES};
 use kinfault::control;
 use kinfault::criterion::Criterion;
+use kinfault::document::{Document, FreeswingReport, SweepReport, WorkspaceReport};
 use kinfault::error::{Error, Result};
 use kinfault::estimate;
-use kinfault::freeswing::{optimal_lock_angle, FreeSwingResult};
 use kinfault::indices::{local_indices, scale_linear_rows, LocalIndices};
 use kinfault::kinematics::{forward_kinematics, jacobian};
 use kinfault::limits::{artificial_limits, JointLimits, LimitsResult};
 use kinfault::model::{self, rpy_degrees, JointRange, Model, ModelSummary};
 use kinfault::paper::{self, PaperOptions, Study, StudySettings};
 use kinfault::planning::{derive_ckpi_threshold, tolerance_map, FailureKind, ThresholdResult, ToleranceMap};
-use kinfault::settings::{Method, Mode, PreventionSettings, Settings, Task};
+use kinfault::settings::{max_memory_bytes, Method, Mode, PreventionSettings, SamplingOptions, Settings, Task};
 use kinfault::strategy::{cope, CopingReport, Scenario, StateSummary};
-use kinfault::sweep::{Invariance, Sweep};
+use kinfault::sweep::Invariance;
 use kinfault::units::SCHEMA_VERSION;
-use kinfault::workspace::{convergence, ConvergencePoint, EvalOptions, Evaluator, WorkspaceResult};
 use kinfault_report::OutputDir;
 use serde::Serialize;
 use std::io::BufRead;
@@ -65,6 +64,7 @@ pub fn for_the_command_line(e: Error) -> Error {
         ("task" | "criterion", _) => "--criterion".into(),
         ("tolerance map", "depth") => "--depth".into(),
         ("model", "tip") => "--tip".into(),
+        ("free-swinging", "stop") => "--stop".into(),
         ("output folder", _) => "--out".into(),
         ("threshold", _) => "--require".into(),
         ("mode", _) => "--mode".into(),
@@ -74,59 +74,23 @@ pub fn for_the_command_line(e: Error) -> Error {
     Error::Invalid { context: flag, field: "value".into(), value, reason }
 }
 
-/// Every `--json` document: what was asked and the library's result as it serialises itself
-/// (the same structures `results.json` holds).
-#[derive(Serialize)]
-struct Document<'a, T: Serialize> {
-    schema_version: u32,
-    command: &'static str,
-    model: &'a str,
-    samples: Option<usize>,
-    seed: Option<u64>,
-    seconds: f64,
-    result: &'a T,
-}
-
-fn print_document<T: Serialize>(command: &'static str, m: &Model, s: Option<&Settings>, started: Instant, result: &T) -> Result<()> {
-    print_json(&Document {
-        schema_version: SCHEMA_VERSION,
-        command,
-        model: m.name(),
-        samples: s.map(|s| s.samples),
-        seed: s.map(|s| s.seed),
-        seconds: started.elapsed().as_secs_f64(),
-        result,
-    })
+/// Prints the `--json` document of `result` (the library builds it, as for the Python package).
+fn print_document<T: Serialize>(command: &'static str, m: &Model, s: Option<&Settings>, started: Instant, result: T) -> Result<()> {
+    print_json(&Document::new(command, m, s, started.elapsed().as_secs_f64(), result))
 }
 
 /// Maps the sampling flags, Δq and the cost transform onto the library's settings.
 fn settings(s: &SampleArgs, step_deg: f64, transform: &str, progress: control::Progress) -> Result<Settings> {
-    let settings = Settings {
+    let options = SamplingOptions {
         samples: s.samples,
         seed: s.seed,
-        eval: EvalOptions {
-            inv_length: s.length.map_or(1.0, |l| 1.0 / l),
-            condition_cap: s.condition_cap,
-            tau_full: s.tau_full,
-            tau_partial: s.tau_partial,
-            ..Default::default()
-        },
-        transform: CostTransform::parse(transform)?,
-        step: step_deg.to_radians(),
-        progress,
-        max_memory: max_memory(s.max_memory)?,
-        ..Default::default()
+        length: s.length,
+        condition_cap: s.condition_cap,
+        tau_full: s.tau_full,
+        tau_partial: s.tau_partial,
+        max_memory_gb: s.max_memory,
     };
-    settings.validate()?;
-    Ok(settings)
-}
-
-/// `--max-memory` in bytes.
-fn max_memory(gb: Option<f64>) -> Result<Option<u64>> {
-    match gb {
-        Some(g) if !(g.is_finite() && g > 0.0) => Err(Error::invalid("--max-memory", "GB", g, "must be a positive number of gigabytes")),
-        g => Ok(g.map(|g| (g * 1e9) as u64)),
-    }
+    options.settings(step_deg.to_radians(), transform, progress)
 }
 
 /// Writes `bytes` to stdout, a failed write an error.
@@ -147,13 +111,6 @@ fn deg(r: f64) -> f64 {
     (r.to_degrees() * 1e9).round() / 1e9
 }
 
-/// A sweep and its CKPI, as `sweep --json` prints them.
-#[derive(Serialize)]
-struct SweepDocument<'a> {
-    sweep: &'a Sweep,
-    ckpi: &'a Ckpi,
-}
-
 fn sweep_cmd(a: &SweepArgs) -> Result<()> {
     let m = load_model(&a.model)?;
     let ranges = joint_ranges(&m, &a.limits)?;
@@ -166,13 +123,13 @@ fn sweep_cmd(a: &SweepArgs) -> Result<()> {
     let started = Instant::now();
     let sw = s.sweep_at(&m, &ranges, a.joint, angles, &Criterion::CKPI);
     bar.finish()?;
-    let sw = sw?;
-    let c = sw.ckpi(s.transform);
+    let report = SweepReport::new(sw?, &s);
+    let (sw, c) = (&report.sweep, &report.ckpi);
     if sw.invariance != Invariance::None {
         note(format!("J{} is invariant ({}): evaluated once for all {} angles", a.joint, sw.invariance.describe(), sw.angles.len()));
     }
     if a.json {
-        return print_document("sweep", &m, Some(&s), started, &SweepDocument { sweep: &sw, ckpi: &c });
+        return print_document("sweep", &m, Some(&s), started, &report);
     }
     if a.csv {
         let mut head: Vec<&str> = vec!["angle_deg"];
@@ -276,28 +233,10 @@ fn limits_cmd(a: &LimitsArgs) -> Result<()> {
     Ok(())
 }
 
-/// The treatment and how its value is judged, as `freeswing --json` prints them.
-#[derive(Serialize)]
-struct FreeswingDocument<'a> {
-    criterion: String,
-    #[serde(flatten)]
-    treatment: &'a FreeSwingResult,
-    threshold: Option<f64>,
-    pass: Option<bool>,
-}
-
 fn freeswing_cmd(a: &FreeswingArgs) -> Result<()> {
     let m = load_model(&a.model)?;
     let criterion = Criterion::parse(&a.criterion)?;
     let i = m.check_moving(a.joint, "--joint")?;
-    if !m.joints()[i].limits.contains(a.stop.to_radians()) {
-        return Err(Error::invalid(
-            "--stop",
-            "DEG",
-            a.stop,
-            format!("outside joint {}'s physical range {:?}", a.joint, m.joints()[i].limits.degrees()),
-        ));
-    }
     let bar = Progress::new(&format!("free-swinging J{}", a.joint), !a.json);
     let s = Settings {
         tie_tolerance: a.tie_tolerance,
@@ -306,15 +245,13 @@ fn freeswing_cmd(a: &FreeswingArgs) -> Result<()> {
     s.validate()?;
     announce(estimate::sweep(&m, i, &s, &criterion), a.json);
     let started = Instant::now();
-    let r = optimal_lock_angle(&m, &m.physical_limits(), a.joint, a.stop.to_radians(), &criterion, &s);
+    let report = FreeswingReport::treat(&m, a.joint, a.stop.to_radians(), &criterion, &s);
     bar.finish()?;
-    let r = r?;
-    let threshold = criterion.threshold.is_some().then(|| s.threshold(&m, &m.physical_limits(), &criterion)).transpose()?;
-    let pass = threshold.map(|t| criterion.satisfied(r.value, t));
+    let report = report?;
     if a.json {
-        let doc = FreeswingDocument { criterion: criterion.to_string(), treatment: &r, threshold, pass };
-        return print_document("freeswing", &m, Some(&s), started, &doc);
+        return print_document("freeswing", &m, Some(&s), started, &report);
     }
+    let (r, threshold, pass) = (&report.treatment, report.threshold, report.pass);
     outln!(
         "J{} free-swinging, stopped at {}°: lock at {}° ({} = {})",
         a.joint,
@@ -405,52 +342,19 @@ pub fn joint_ranges(m: &Model, specs: &[String]) -> Result<Vec<JointRange>> {
     Ok(ranges)
 }
 
-/// A workspace evaluation with its convergence record, as `workspace --json` prints it.
-#[derive(Serialize)]
-struct WorkspaceDocument<'a> {
-    #[serde(flatten)]
-    workspace: &'a WorkspaceResult,
-    limits: Vec<kinfault::strategy::JointState>,
-    convergence: &'a [ConvergencePoint],
-    reachable_volume_relative_change: f64,
-    full_orientation_volume_relative_change: f64,
-}
-
 fn workspace(args: &WorkspaceArgs) -> Result<()> {
     let m = load_model(&args.model)?;
     let ranges = joint_ranges(&m, &args.limits)?;
-    let s = settings(&args.sampling, kinfault::settings::DEFAULT_STEP_DEG, "reciprocal", control::Progress::default())?;
-    let opts = Criterion::CKPI.eval_options(&s.eval);
     let progress = Progress::new("workspace: every index", !args.json);
-    let samples = s.joint_samples(&m);
+    let s = settings(&args.sampling, kinfault::settings::DEFAULT_STEP_DEG, "reciprocal", progress.sink().phase("workspace"))?;
     let started = Instant::now();
-    let mut ev = Evaluator::new();
-    let r = ev.evaluate(&m, &ranges, &samples, &opts);
-    let elapsed = started.elapsed().as_secs_f64();
-    progress.set_message("workspace: convergence at N/4, N/2, N");
-    let conv = convergence(&m, &ranges, &samples, &opts);
+    let report = WorkspaceReport::evaluate(&m, &ranges, &s);
     progress.finish()?;
-    let settled = |f: fn(&ConvergencePoint) -> f64| {
-        let (a, b) = (f(&conv[conv.len() - 2]), f(&conv[conv.len() - 1]));
-        if b == 0.0 {
-            (a - b).abs()
-        } else {
-            ((b - a) / b).abs()
-        }
-    };
-    let v_change = settled(|c| c.reachable_volume_m3);
-    let of_change = settled(|c| c.full_orientation_volume_m3);
     if args.json {
-        let limits = ranges.iter().zip(m.joints()).map(|(r, j)| kinfault::strategy::JointState { joint: j.number, limits: *r }).collect();
-        let doc = WorkspaceDocument {
-            workspace: &r,
-            limits,
-            convergence: &conv,
-            reachable_volume_relative_change: v_change,
-            full_orientation_volume_relative_change: of_change,
-        };
-        return print_document("workspace", &m, Some(&s), started, &doc);
+        return print_document("workspace", &m, Some(&s), started, &report);
     }
+    let (r, conv, elapsed) = (&report.workspace, &report.convergence, report.evaluation_seconds);
+    let (v_change, of_change) = (report.reachable_volume_relative_change, report.full_orientation_volume_relative_change);
     outln!(
         "model {} ({} moving joints), N = {}, seed {}, {} grid",
         m.name(),
@@ -475,7 +379,7 @@ fn workspace(args: &WorkspaceArgs) -> Result<()> {
     for (name, v, unit) in rows {
         outln!("  {:<38} {:>14} {}", name, num(v), unit)?;
     }
-    outln!("  k clamped at {} for {:.3} % of samples", num(opts.condition_cap), 100.0 * r.condition_clamped_fraction)?;
+    outln!("  k clamped at {} for {:.3} % of samples", num(s.eval.condition_cap), 100.0 * r.condition_clamped_fraction)?;
     if let Some(why) = &r.degenerate {
         outln!("  degenerate: {why}; W_P = W_OP = W_OF = 0")?;
     }
@@ -488,7 +392,7 @@ fn workspace(args: &WorkspaceArgs) -> Result<()> {
         r.orientation_bins
     )?;
     outln!("  convergence (N: W_P, W_OF, s̄_G, k̄_G):")?;
-    for c in &conv {
+    for c in conv {
         outln!(
             "    {:>9}: {:>12} {:>12} {:>10} {:>10}",
             c.samples,
@@ -812,7 +716,7 @@ fn paper_cmd(a: &PaperArgs) -> Result<()> {
     o.study_file = a.study.clone();
     o.study = study;
     o.settings.transform = CostTransform::parse(&a.cost_transform)?;
-    o.settings.max_memory = max_memory(a.max_memory)?;
+    o.settings.max_memory = max_memory_bytes(a.max_memory)?;
     o.validate()?;
     // Checked (and locked) before the computation, not after it.
     let out = OutputDir::prepare(std::path::Path::new(&a.out))?;

@@ -213,12 +213,6 @@ impl Progress {
         bar.set_position(done);
     }
 
-    /// What the command does now, when the library does not say (`workspace`).
-    pub fn set_message(&self, what: &str) {
-        self.wake();
-        self.line.set_message(what.to_string());
-    }
-
     /// Starts drawing once the run has taken a second (on a terminal, not `--quiet`).
     fn wake(&self) {
         if self.draws && self.multi.is_hidden() && self.started.elapsed().as_secs_f64() > 1.0 {

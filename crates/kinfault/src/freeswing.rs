@@ -65,6 +65,17 @@ pub fn optimal_lock_angle(
     criterion: &Criterion,
     settings: &Settings,
 ) -> Result<FreeSwingResult> {
+    let i = model.check_moving(joint, "free-swinging")?;
+    let physical = model.joints[i].limits;
+    if !(stop.is_finite() && physical.contains(stop)) {
+        let value = format!("{stop} rad ({}°)", crate::units::degrees(stop));
+        return Err(Error::invalid(
+            "free-swinging",
+            "stop",
+            value,
+            format!("outside joint {joint}'s physical range {:?}°", physical.degrees()),
+        ));
+    }
     let sw = settings.sweep(model, ranges, joint, criterion)?;
     let values = sw.values(criterion, settings.transform);
     let (chosen, tied) = choose_lock_angle(&sw.angles, &values, stop, criterion.is_cost(), settings.tie_tolerance)

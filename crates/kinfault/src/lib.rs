@@ -7,7 +7,8 @@
 //! [`model`] → [`kinematics`] → [`indices`] → [`sampling`] / [`workspace`] → [`ckpi`] /
 //! [`criterion`] → [`sweep`] → [`settings`] → [`limits`] (prevention) → [`freeswing`]
 //! (treatment) → [`strategy`] (coping) → [`planning`] (thresholds, the failure-tolerance map)
-//! → [`paper`] (the Section IV study).
+//! → [`paper`] (the Section IV study); [`document`] holds the `--json` documents of the single
+//! analyses and [`configurations`] the kinematics and indices of many configurations at once.
 //!
 //! Angles are radians inside the library and degrees at the edges (files, CLI, JSON: see
 //! [`units`]).
@@ -29,8 +30,10 @@
 #![warn(missing_docs)]
 
 pub mod ckpi;
+pub mod configurations;
 pub mod control;
 pub mod criterion;
+pub mod document;
 pub mod error;
 pub mod estimate;
 pub mod freeswing;

@@ -227,6 +227,75 @@ impl Settings {
     }
 }
 
+/// The sampling and estimator options as a front end takes them from its user (the CLI's
+/// flags, the Python package's keyword arguments), in the user's units: mapped onto
+/// [`Settings`] and validated here, so that both front ends share the defaults and the checks.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SamplingOptions {
+    /// Monte Carlo samples N.
+    pub samples: usize,
+    /// Seed of the joint samples.
+    pub seed: u64,
+    /// Characteristic length L of the indices, metres; `None`: none (L = 1).
+    pub length: Option<f64>,
+    /// Cap on the condition number k.
+    pub condition_cap: f64,
+    /// Orientation coverage τ_F of a fully orientable cell.
+    pub tau_full: f64,
+    /// Orientation coverage τ_P of a partially orientable cell.
+    pub tau_partial: f64,
+    /// The memory a run may use, gigabytes; `None`: 80 % of the machine's memory.
+    pub max_memory_gb: Option<f64>,
+}
+
+impl Default for SamplingOptions {
+    fn default() -> Self {
+        let e = EvalOptions::default();
+        SamplingOptions {
+            samples: DEFAULT_SAMPLES,
+            seed: 1,
+            length: None,
+            condition_cap: e.condition_cap,
+            tau_full: e.tau_full,
+            tau_partial: e.tau_partial,
+            max_memory_gb: None,
+        }
+    }
+}
+
+impl SamplingOptions {
+    /// Validated settings with these options, Δq = `step` (radians), the cost transform
+    /// named `transform` and the progress sink `progress`.
+    pub fn settings(&self, step: f64, transform: &str, progress: Progress) -> Result<Settings> {
+        let settings = Settings {
+            samples: self.samples,
+            seed: self.seed,
+            eval: EvalOptions {
+                inv_length: self.length.map_or(1.0, |l| 1.0 / l),
+                condition_cap: self.condition_cap,
+                tau_full: self.tau_full,
+                tau_partial: self.tau_partial,
+                ..Default::default()
+            },
+            transform: CostTransform::parse(transform)?,
+            step,
+            progress,
+            max_memory: max_memory_bytes(self.max_memory_gb)?,
+            ..Default::default()
+        };
+        settings.validate()?;
+        Ok(settings)
+    }
+}
+
+/// A memory budget in gigabytes as bytes; it must be a positive number.
+pub fn max_memory_bytes(gb: Option<f64>) -> Result<Option<u64>> {
+    match gb {
+        Some(g) if !(g.is_finite() && g > 0.0) => Err(invalid("max_memory", g, "must be a positive number of gigabytes")),
+        g => Ok(g.map(|g| (g * 1e9) as u64)),
+    }
+}
+
 /// After a lock, what happens to the healthy joints' artificial limits (paper §III.A).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -384,6 +453,25 @@ mod tests {
             let e = s.validate().unwrap_err().to_string();
             assert!(e.contains(needle), "{e}");
         }
+        let sampling = [
+            (SamplingOptions { length: Some(0.0), ..Default::default() }, "length = inf"),
+            (SamplingOptions { length: Some(-2.0), ..Default::default() }, "length = -2"),
+            (SamplingOptions { max_memory_gb: Some(0.0), ..Default::default() }, "max_memory = 0"),
+            (SamplingOptions { max_memory_gb: Some(f64::NAN), ..Default::default() }, "max_memory = NaN"),
+            (SamplingOptions { tau_full: 0.4, ..Default::default() }, "0.5/0.4"),
+        ];
+        for (o, needle) in sampling {
+            let e = o.settings(0.1, "reciprocal", Progress::default()).unwrap_err().to_string();
+            assert!(e.contains(needle), "{e}");
+        }
+        let e = SamplingOptions::default().settings(0.1, "cube", Progress::default()).unwrap_err().to_string();
+        assert!(e.contains("cube"), "{e}");
+        // The defaults are the paper's settings, as `Settings::default` has them.
+        let s = SamplingOptions::default().settings(DEFAULT_STEP_DEG.to_radians(), "reciprocal", Progress::default()).unwrap();
+        let d = Settings::default();
+        assert_eq!((s.samples, s.seed, s.step, s.transform, s.max_memory), (d.samples, d.seed, d.step, d.transform, d.max_memory));
+        assert_eq!(format!("{:?}", s.eval), format!("{:?}", d.eval));
+        assert_eq!(max_memory_bytes(Some(1.5)).unwrap(), Some(1_500_000_000));
         let e = PreventionSettings { max_iterations: 0, ..Default::default() }.validate().unwrap_err().to_string();
         assert!(e.contains("max_iterations = 0"), "{e}");
         let e = Task::new(Criterion::parse("ckpi").unwrap(), Mode::Release).validate().unwrap_err().to_string();
