@@ -5,7 +5,7 @@ use crate::args::{
     ModelArgs, PaperArgs, SampleArgs, SweepArgs, ThresholdArgs, ToleranceArgs, WorkspaceArgs,
 };
 use crate::output::{announce, note, num, outln, print_json, Progress};
-use kinfault::ckpi::{CostTransform, ALL_SUB_INDICES, CKPI_SUB_INDICES};
+use kinfault::ckpi::{ALL_SUB_INDICES, CKPI_SUB_INDICES};
 use kinfault::control;
 use kinfault::criterion::Criterion;
 use kinfault::document::{Document, FreeswingReport, SweepReport, WorkspaceReport};
@@ -15,9 +15,9 @@ use kinfault::indices::{local_indices, scale_linear_rows, LocalIndices};
 use kinfault::kinematics::{forward_kinematics, jacobian};
 use kinfault::limits::{artificial_limits, JointLimits, LimitsResult};
 use kinfault::model::{self, rpy_degrees, JointRange, Model, ModelSummary};
-use kinfault::paper::{self, PaperOptions, Study, StudySettings};
+use kinfault::paper::{self, PaperRequest};
 use kinfault::planning::{derive_ckpi_threshold, tolerance_map, FailureKind, ThresholdResult, ToleranceMap};
-use kinfault::settings::{max_memory_bytes, Method, Mode, PreventionSettings, SamplingOptions, Settings, Task};
+use kinfault::settings::{Method, Mode, PreventionSettings, SamplingOptions, Settings, Task};
 use kinfault::strategy::{cope, CopingReport, Scenario, StateSummary};
 use kinfault::sweep::Invariance;
 use kinfault::units::SCHEMA_VERSION;
@@ -686,38 +686,20 @@ fn indices(args: &IndicesArgs) -> Result<()> {
 
 fn paper_cmd(a: &PaperArgs) -> Result<()> {
     let started = std::time::SystemTime::now();
-    let (study, from_file) = match &a.study {
-        Some(path) => Study::load(std::path::Path::new(path))?,
-        None => (Study::paper(), StudySettings::default()),
+    let request = PaperRequest {
+        study: a.study.clone(),
+        model: a.model.clone(),
+        tip: a.tip.clone(),
+        quick: a.quick,
+        samples: a.samples,
+        seed: a.seed,
+        step: a.step.map(f64::to_radians),
+        ckpi_step: a.ckpi_step.map(f64::to_radians),
+        tolerance_depth: a.tolerance_depth,
+        cost_transform: Some(a.cost_transform.clone()),
+        max_memory_gb: a.max_memory,
     };
-    let spec = a.model.clone().or_else(|| study.model.clone()).unwrap_or_else(|| "ssrms-5m".into());
-    let m = model::load(&spec, a.tip.as_deref())?;
-    // The paper's settings, then the study file's, then --quick's, then the flags.
-    let mut o = PaperOptions::default().with_study_settings(&from_file);
-    if a.quick {
-        o = o.quickened();
-    }
-    if let Some(n) = a.samples {
-        o.settings.samples = n;
-    }
-    if let Some(seed) = a.seed {
-        o.settings.seed = seed;
-    }
-    if let Some(step) = a.step {
-        o.settings.step = step.to_radians();
-    }
-    if let Some(step) = a.ckpi_step {
-        o.ckpi_step = step.to_radians();
-    }
-    if let Some(depth) = a.tolerance_depth {
-        o.tolerance_depth = depth;
-    }
-    o.scale_volumes = a.study.is_none();
-    o.study_file = a.study.clone();
-    o.study = study;
-    o.settings.transform = CostTransform::parse(&a.cost_transform)?;
-    o.settings.max_memory = max_memory_bytes(a.max_memory)?;
-    o.validate()?;
+    let (m, mut o) = request.resolve()?;
     // Checked (and locked) before the computation, not after it.
     let out = OutputDir::prepare(std::path::Path::new(&a.out))?;
     let dir = out.path().to_path_buf();

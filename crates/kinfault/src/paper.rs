@@ -115,6 +115,63 @@ impl PaperOptions {
     }
 }
 
+/// What a front end asks of the study (the CLI's `paper` flags, the Python package's
+/// `paper()` keyword arguments). Each setting left `None` keeps the paper's value, or the
+/// study file's, or `--quick`'s, in that order of precedence. Angles in radians.
+#[derive(Clone, Debug, Default)]
+pub struct PaperRequest {
+    /// A study file (cases, scenario, analysis joint, settings); `None`: the paper's study.
+    pub study: Option<String>,
+    /// The arm (a preset or a model file); `None`: the study file's, else `ssrms-5m`.
+    pub model: Option<String>,
+    /// The tip link of a URDF model.
+    pub tip: Option<String>,
+    /// The small settings of [`PaperOptions::quick`].
+    pub quick: bool,
+    /// N.
+    pub samples: Option<usize>,
+    /// The seed of the samples.
+    pub seed: Option<u64>,
+    /// Δq of the volume cases, radians.
+    pub step: Option<f64>,
+    /// Δq of the CKPI cases, radians.
+    pub ckpi_step: Option<f64>,
+    /// Depth of the failure-tolerance map.
+    pub tolerance_depth: Option<usize>,
+    /// The CKPI's cost transform by name; `None`: reciprocal.
+    pub cost_transform: Option<String>,
+    /// The memory the run may use, gigabytes.
+    pub max_memory_gb: Option<f64>,
+}
+
+impl PaperRequest {
+    /// The arm and the validated options of the study asked for.
+    pub fn resolve(&self) -> Result<(Model, PaperOptions)> {
+        let (study, from_file) = match &self.study {
+            Some(path) => Study::load(std::path::Path::new(path))?,
+            None => (Study::paper(), StudySettings::default()),
+        };
+        let spec = self.model.clone().or_else(|| study.model.clone()).unwrap_or_else(|| "ssrms-5m".into());
+        let model = crate::model::load(&spec, self.tip.as_deref())?;
+        let mut o = PaperOptions::default().with_study_settings(&from_file);
+        if self.quick {
+            o = o.quickened();
+        }
+        o.settings.samples = self.samples.unwrap_or(o.settings.samples);
+        o.settings.seed = self.seed.unwrap_or(o.settings.seed);
+        o.settings.step = self.step.unwrap_or(o.settings.step);
+        o.ckpi_step = self.ckpi_step.unwrap_or(o.ckpi_step);
+        o.tolerance_depth = self.tolerance_depth.unwrap_or(o.tolerance_depth);
+        o.scale_volumes = self.study.is_none();
+        o.study_file = self.study.clone();
+        o.study = study;
+        o.settings.transform = crate::ckpi::CostTransform::parse(self.cost_transform.as_deref().unwrap_or("reciprocal"))?;
+        o.settings.max_memory = crate::settings::max_memory_bytes(self.max_memory_gb)?;
+        o.validate()?;
+        Ok((model, o))
+    }
+}
+
 /// The figure number of a study's first limits case (the paper's Fig. 4); the coping
 /// scenario is Fig. 9 and the lock-angle analysis Fig. 10 whatever the number of cases.
 pub const FIRST_LIMITS_FIGURE: u32 = 4;

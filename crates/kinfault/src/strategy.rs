@@ -23,7 +23,7 @@ use crate::limits::{artificial_limits, LimitsResult};
 use crate::model::{JointNumber, JointRange, Model};
 use crate::settings::{Mode, PreventionSettings, Settings, Task, DEFAULT_MAX_ITERATIONS, DEFAULT_TOLERANCE_DEG};
 use crate::sweep::sweep_angles;
-use crate::units::{deg, deg_opt, deg_vec, range_deg};
+use crate::units::{deg, deg_opt, deg_vec, range_deg, AngleUnit};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use std::sync::OnceLock;
@@ -115,22 +115,35 @@ struct RawEvent {
 impl Scenario {
     /// Parses and validates a scenario file against `model` (degrees in the file).
     pub fn from_toml(text: &str, path: &Path, model: &Model) -> Result<Scenario> {
-        let file = path.display().to_string();
         let raw: RawScenario = toml::from_str(text)
             .map_err(|e| Error::Parse { path: path.to_path_buf(), message: e.to_string().trim_end().replace('\n', " ") })?;
+        Scenario::from_raw(&raw, &path.display().to_string(), model, AngleUnit::Degrees)
+    }
+
+    /// Parses and validates a scenario given as JSON with the fields of the TOML file, its
+    /// angles (`step`, `tolerance`, the events' `angle` and `stop`) in `unit`: how the Python
+    /// package hands over a scenario dict. `context` names the scenario in errors.
+    pub fn from_json(text: &str, context: &str, model: &Model, unit: AngleUnit) -> Result<Scenario> {
+        let raw: RawScenario = serde_json::from_str(text).map_err(|e| Error::Parse { path: context.into(), message: e.to_string() })?;
+        Scenario::from_raw(&raw, context, model, unit)
+    }
+
+    fn from_raw(raw: &RawScenario, file: &str, model: &Model, unit: AngleUnit) -> Result<Scenario> {
+        let file = file.to_string();
         let criterion = Criterion::parse(&raw.criterion).map_err(|e| Error::invalid(&file, "criterion", &raw.criterion, e.to_string()))?;
         let mode = Mode::parse(&raw.mode).map_err(|_| Error::invalid(&file, "mode", &raw.mode, "expected \"release\" or \"maintain\""))?;
         let task = Task::new(criterion, mode);
         task.validate().map_err(|e| e.in_context(&file))?;
         let prevention = PreventionSettings {
-            tolerance: raw.tolerance.unwrap_or(DEFAULT_TOLERANCE_DEG).to_radians(),
+            tolerance: raw.tolerance.map_or(DEFAULT_TOLERANCE_DEG.to_radians(), |t| unit.to_radians(t)),
             max_iterations: raw.max_iterations.unwrap_or(DEFAULT_MAX_ITERATIONS),
             ..Default::default()
         };
         prevention.validate().map_err(|e| e.in_context(&file))?;
         let tie_tolerance = raw.tie_tolerance.unwrap_or(crate::settings::DEFAULT_TIE_TOLERANCE);
         // The scenario's own settings are checked as every setting is.
-        Settings { step: raw.step.to_radians(), tie_tolerance, ..Default::default() }.validate().map_err(|e| e.in_context(&file))?;
+        let step = unit.to_radians(raw.step);
+        Settings { step, tie_tolerance, ..Default::default() }.validate().map_err(|e| e.in_context(&file))?;
         let mut seen = Vec::new();
         let mut events = Vec::new();
         for (k, e) in raw.events.iter().enumerate() {
@@ -153,12 +166,14 @@ impl Scenario {
                 if let Some(other) = other {
                     return Err(Error::invalid(&ctx, other_name, other, format!("a {} event takes `{name}`, not `{other_name}`", e.kind)));
                 }
-                let v =
-                    v.ok_or_else(|| Error::invalid(&ctx, name, "(missing)", format!("a {} event needs `{name}` in degrees", e.kind)))?;
-                if !v.is_finite() || !limits.contains(v.to_radians()) {
-                    return Err(Error::invalid(&ctx, name, v, format!("outside the joint's physical range {:?}", limits.degrees())));
+                let v = v.ok_or_else(|| {
+                    Error::invalid(&ctx, name, "(missing)", format!("a {} event needs `{name}` in {}", e.kind, unit.name()))
+                })?;
+                if !v.is_finite() || !limits.contains(unit.to_radians(v)) {
+                    let range = [limits.min, limits.max].map(|a| unit.from_radians(a));
+                    return Err(Error::invalid(&ctx, name, v, format!("outside the joint's physical range {range:?} ({})", unit.name())));
                 }
-                Ok(v.to_radians())
+                Ok(unit.to_radians(v))
             };
             events.push(match e.kind.as_str() {
                 "locked" => FailureEvent::Locked { joint: JointNumber(e.joint), angle: angle_field("angle", e.angle, e.stop, "stop")? },
@@ -168,7 +183,7 @@ impl Scenario {
                 other => return Err(Error::invalid(ctx, "kind", format!("\"{other}\""), "expected \"locked\" or \"free-swinging\"")),
             });
         }
-        Ok(Scenario { task, prevention, step: raw.step.to_radians(), tie_tolerance, events })
+        Ok(Scenario { task, prevention, step, tie_tolerance, events })
     }
 
     /// `base` with the scenario's Δq and tie tolerance.

@@ -9,6 +9,42 @@ use serde::ser::{SerializeSeq, Serializer};
 /// (docs/RESULTS.md). Raised when a field changes meaning or disappears.
 pub const SCHEMA_VERSION: u32 = 2;
 
+/// The unit of the angles of an input: degrees in files and on the command line, radians in
+/// the Python package (as in Robotics Toolbox and Pinocchio).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum AngleUnit {
+    /// Degrees.
+    Degrees,
+    /// Radians.
+    Radians,
+}
+
+impl AngleUnit {
+    /// `v` of this unit in radians.
+    pub fn to_radians(self, v: f64) -> f64 {
+        match self {
+            AngleUnit::Degrees => v.to_radians(),
+            AngleUnit::Radians => v,
+        }
+    }
+
+    /// `radians` in this unit.
+    pub fn from_radians(self, radians: f64) -> f64 {
+        match self {
+            AngleUnit::Degrees => radians.to_degrees(),
+            AngleUnit::Radians => radians,
+        }
+    }
+
+    /// `degrees` or `radians`, as messages name the unit.
+    pub fn name(self) -> &'static str {
+        match self {
+            AngleUnit::Degrees => "degrees",
+            AngleUnit::Radians => "radians",
+        }
+    }
+}
+
 /// Radians in degrees as JSON writes them: rounded to 1e-9° (an angle of a 3° grid is 60, not
 /// 59.999999999999986; 1e-9° is 2·10⁻¹¹ rad, far below any figure's precision), −0 as 0.
 pub fn degrees(radians: f64) -> f64 {

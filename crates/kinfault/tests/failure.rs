@@ -358,3 +358,27 @@ fn structurally_singular_lock_ranks_last_in_the_ckpi() {
     let lowest = c.ci.iter().copied().fold(f64::INFINITY, f64::min);
     assert_eq!(c.ci[0], lowest, "the folded arm must rank last: {:?}", c.ci);
 }
+
+/// A scenario handed over as JSON in radians (the Python package's scenario dicts) is the
+/// TOML file's scenario in degrees; its errors give the range in radians.
+#[test]
+fn a_scenario_in_radians_is_the_toml_scenario_in_degrees() {
+    use kinfault::units::AngleUnit;
+    let m = preset("ssrms-5m").unwrap();
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/scenarios/paper.toml");
+    let toml = Scenario::from_toml(&std::fs::read_to_string(&path).unwrap(), &path, &m).unwrap();
+    let r = |d: f64| d.to_radians();
+    let json = format!(
+        r#"{{"criterion": "ckpi:0.006", "mode": "release", "step": {}, "tolerance": {},
+            "events": [{{"kind": "locked", "joint": 2, "angle": {}}}, {{"kind": "free-swinging", "joint": 6, "stop": {}}}]}}"#,
+        r(3.0),
+        r(1.0),
+        r(-15.0),
+        r(30.0)
+    );
+    let from_json = Scenario::from_json(&json, "scenario", &m, AngleUnit::Radians).unwrap();
+    assert_eq!(format!("{from_json:?}"), format!("{toml:?}"));
+    let e = Scenario::from_json(&json.replace(&r(30.0).to_string(), "4.0"), "scenario", &m, AngleUnit::Radians).unwrap_err().to_string();
+    assert!(e.contains("scenario: events[2] (free-swinging joint 6): stop = 4: outside the joint's physical range"), "{e}");
+    assert!(e.contains("(radians)"), "{e}");
+}

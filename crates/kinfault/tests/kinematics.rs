@@ -171,3 +171,34 @@ fn gram_route_matches_svd() {
         }
     }
 }
+
+/// A DH table handed over as JSON in radians (the Python package's `Model.from_dh`) is the
+/// same model as the TOML file in degrees; its errors name radians.
+#[test]
+fn a_dh_table_in_radians_is_the_toml_table_in_degrees() {
+    use kinfault::model::load_dh_json;
+    use kinfault::units::AngleUnit;
+    let toml = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../examples/models/elbow-3r.toml")).unwrap();
+    let from_toml = load_dh_str(&toml, Path::new("elbow-3r.toml")).unwrap();
+    let r = |d: f64| d.to_radians();
+    let json = format!(
+        r#"{{"name": "elbow-3r", "convention": "standard", "tool": {{"xyz": [0, 0, 0], "rpy": [0, 0, 0]}}, "joints": [
+            {{"name": "base", "a": 0.0, "alpha": {}, "d": 0.0, "limits": [{}, {}]}},
+            {{"name": "shoulder", "a": 1.0, "alpha": 0.0, "d": 0.0, "limits": [{}, {}]}},
+            {{"name": "elbow", "a": 0.6, "alpha": 0.0, "d": 0.0, "limits": [{}, {}]}}]}}"#,
+        r(90.0),
+        r(-180.0),
+        r(180.0),
+        r(-180.0),
+        r(180.0),
+        r(-180.0),
+        r(180.0)
+    );
+    let from_json = load_dh_json(&json, "rows", AngleUnit::Radians).unwrap();
+    assert_eq!(format!("{from_json:?}"), format!("{from_toml:?}"));
+    let bad = json.replacen(&format!("[{}, {}]", r(-180.0), r(180.0)), "[1.0]", 1);
+    let e = load_dh_json(&bad, "rows", AngleUnit::Radians).unwrap_err().to_string();
+    assert!(e.contains("rows: joints[1]: limits = [1.0]: expected [min, max] in radians"), "{e}");
+    let e = load_dh_json("{\"name\": 1}", "rows", AngleUnit::Radians).unwrap_err().to_string();
+    assert!(e.starts_with("rows: invalid type"), "{e}");
+}

@@ -7,6 +7,7 @@
 
 use super::{finite, isometry_xyz_rpy, unit_axis, Joint, JointRange, Model};
 use crate::error::{Error, Result};
+use crate::units::AngleUnit;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use serde::Deserialize;
 use std::path::Path;
@@ -65,7 +66,19 @@ fn trans(x: f64, y: f64, z: f64) -> Isometry3<f64> {
 pub fn load_dh_str(text: &str, path: &Path) -> Result<Model> {
     let file: DhFile = toml::from_str(text)
         .map_err(|e| Error::Parse { path: path.to_path_buf(), message: e.to_string().trim_end().replace('\n', " ") })?;
-    let ctx_file = path.display().to_string();
+    dh_model(&file, &path.display().to_string(), AngleUnit::Degrees)
+}
+
+/// Parses a DH table given as JSON with the fields of the TOML file (`name`, `convention`,
+/// `joints`, `tool`) and its angles (α, θ, limits, the tool's rpy) in `unit`: how the Python
+/// package hands over `Model.from_dh`. `context` names the table in errors.
+pub fn load_dh_json(text: &str, context: &str, unit: AngleUnit) -> Result<Model> {
+    let file: DhFile = serde_json::from_str(text).map_err(|e| Error::Parse { path: context.into(), message: e.to_string() })?;
+    dh_model(&file, context, unit)
+}
+
+fn dh_model(file: &DhFile, ctx_file: &str, unit: AngleUnit) -> Result<Model> {
+    let ctx_file = ctx_file.to_string();
     let convention = match file.convention.as_str() {
         "standard" => DhConvention::Standard,
         "modified" => DhConvention::Modified,
@@ -83,13 +96,13 @@ pub fn load_dh_str(text: &str, path: &Path) -> Result<Model> {
         let ctx = format!("{ctx_file}: joints[{number}]");
         finite(&[row.a, row.alpha, row.d, row.theta], &ctx, "a/alpha/d/theta")?;
         if row.limits.len() != 2 {
-            return Err(Error::invalid(ctx, "limits", format!("{:?}", row.limits), "expected [min, max] in degrees"));
+            return Err(Error::invalid(ctx, "limits", format!("{:?}", row.limits), format!("expected [min, max] in {}", unit.name())));
         }
         finite(&row.limits, &ctx, "limits")?;
         if row.limits[0] > row.limits[1] {
             return Err(Error::invalid(ctx, "limits", format!("{:?}", row.limits), "min > max"));
         }
-        let (alpha, theta) = (row.alpha.to_radians(), row.theta.to_radians());
+        let (alpha, theta) = (unit.to_radians(row.alpha), unit.to_radians(row.theta));
         let fixed_link = rot_z(theta) * trans(0.0, 0.0, row.d) * trans(row.a, 0.0, 0.0) * rot_x(alpha);
         let origin = match convention {
             DhConvention::Standard => std::mem::replace(&mut carry, fixed_link),
@@ -100,14 +113,14 @@ pub fn load_dh_str(text: &str, path: &Path) -> Result<Model> {
             number: super::JointNumber(number),
             origin,
             axis: z,
-            limits: JointRange::from_degrees(row.limits[0], row.limits[1]),
+            limits: JointRange::new(unit.to_radians(row.limits[0]), unit.to_radians(row.limits[1])),
         });
     }
     let tool = match &file.tool {
         Some(t) => {
             finite(&t.xyz, &format!("{ctx_file}: tool"), "xyz")?;
             finite(&t.rpy, &format!("{ctx_file}: tool"), "rpy")?;
-            isometry_xyz_rpy(t.xyz, [t.rpy[0].to_radians(), t.rpy[1].to_radians(), t.rpy[2].to_radians()])
+            isometry_xyz_rpy(t.xyz, t.rpy.map(|a| unit.to_radians(a)))
         }
         None => Isometry3::identity(),
     };
@@ -115,5 +128,5 @@ pub fn load_dh_str(text: &str, path: &Path) -> Result<Model> {
         DhConvention::Standard => carry * tool,
         DhConvention::Modified => tool,
     };
-    Model::new(file.name, joints, tool).map_err(|e| e.in_file(&path.display().to_string()))
+    Model::new(file.name.clone(), joints, tool).map_err(|e| e.in_file(&ctx_file))
 }

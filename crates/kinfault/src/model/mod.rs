@@ -11,7 +11,7 @@ mod dh;
 mod presets;
 mod urdf;
 
-pub use dh::{load_dh_str, DhConvention};
+pub use dh::{load_dh_json, load_dh_str, DhConvention};
 pub use presets::{preset, PRESETS};
 pub use urdf::load_urdf_str;
 
