@@ -118,12 +118,11 @@ fn sweep_cmd(a: &SweepArgs) -> Result<()> {
     let step = a.analysis.step_deg(&Criterion::CKPI);
     let s = settings(&a.sampling, step, &a.analysis.cost_transform, bar.sink())?;
     let i = m.check_moving(a.joint, "--joint")?;
-    let angles = kinfault::sweep::sweep_angles(ranges[i], s.step);
     announce(estimate::sweep(&m, i, &s, &Criterion::CKPI), a.json);
     let started = Instant::now();
-    let sw = s.sweep_at(&m, &ranges, a.joint, angles, &Criterion::CKPI);
+    let report = SweepReport::evaluate(&m, &ranges, a.joint, &s);
     bar.finish()?;
-    let report = SweepReport::new(sw?, &s);
+    let report = report?;
     let (sw, c) = (&report.sweep, &report.ckpi);
     if sw.invariance != Invariance::None {
         note(format!("J{} is invariant ({}): evaluated once for all {} angles", a.joint, sw.invariance.describe(), sw.angles.len()));
@@ -331,13 +330,10 @@ pub fn joint_ranges(m: &Model, specs: &[String]) -> Result<Vec<JointRange>> {
     let mut ranges = m.physical_limits();
     for spec in specs {
         let (j, min, max) = parse_limits(spec)?;
-        let i = m.check_moving(j, &format!("--limits {spec}"))?;
-        let phys = m.joints()[i].limits;
-        let r = JointRange::from_degrees(min, max);
-        if r.min < phys.min - 1e-9 || r.max > phys.max + 1e-9 {
-            eprintln!("warning: --limits {spec}: outside joint {j}'s physical limits {:?}", phys.degrees());
+        if !m.set_range(&mut ranges, j, min.to_radians(), max.to_radians(), &format!("--limits {spec}"))? {
+            let phys = m.joint(j).map_or([-180.0, 180.0], |p| p.limits.degrees());
+            eprintln!("warning: --limits {spec}: outside joint {j}'s physical limits {phys:?}");
         }
-        ranges[i] = r;
     }
     Ok(ranges)
 }

@@ -18,7 +18,7 @@ use rayon::prelude::*;
 /// Checks that `q` holds whole rows of `model`'s D_f finite joint values; returns the rows.
 pub fn rows(model: &Model, q: &[f64]) -> Result<usize> {
     let dof = model.dof();
-    if q.len() % dof != 0 {
+    if !q.len().is_multiple_of(dof) {
         return Err(Error::invalid("q", "values", q.len(), format!("not a whole number of rows of the model's {dof} moving joints")));
     }
     if let Some(i) = q.iter().position(|x| !x.is_finite()) {

@@ -110,10 +110,15 @@ pub struct SweepReport {
 }
 
 impl SweepReport {
-    /// The CKPI of `sweep` under the settings' cost transform.
-    pub fn new(sweep: Arc<Sweep>, settings: &Settings) -> SweepReport {
+    /// Locks joint `joint` of `model` at the multiples of the settings' Δq inside its entry
+    /// of `ranges` (the other moving joints over theirs), computing every index, and weighs
+    /// the sub-indices into the CKPI under the settings' cost transform.
+    pub fn evaluate(model: &Model, ranges: &[JointRange], joint: crate::JointNumber, settings: &Settings) -> Result<SweepReport> {
+        let i = model.check_moving(joint, "sweep")?;
+        let angles = crate::sweep::sweep_angles(ranges[i], settings.step);
+        let sweep = settings.sweep_at(model, ranges, joint, angles, &Criterion::CKPI)?;
         let ckpi = sweep.ckpi(settings.transform);
-        SweepReport { sweep, ckpi }
+        Ok(SweepReport { sweep, ckpi })
     }
 }
 

@@ -454,7 +454,7 @@ mod tests {
             assert!(e.contains(needle), "{e}");
         }
         let sampling = [
-            (SamplingOptions { length: Some(0.0), ..Default::default() }, "length = inf"),
+            (SamplingOptions { length: Some(0.0), ..Default::default() }, "length = 0"),
             (SamplingOptions { length: Some(-2.0), ..Default::default() }, "length = -2"),
             (SamplingOptions { max_memory_gb: Some(0.0), ..Default::default() }, "max_memory = 0"),
             (SamplingOptions { max_memory_gb: Some(f64::NAN), ..Default::default() }, "max_memory = NaN"),

@@ -313,6 +313,20 @@ impl Model {
         self.locked.iter().find(|l| l.tool_roll).map_or(0.0, |l| l.angle)
     }
 
+    /// Puts `[min, max]` (radians) in place of moving joint `number`'s entry of `ranges` (the
+    /// ranges of the moving joints, e.g. [`Model::physical_limits`]); `context` names the
+    /// override in errors. Returns whether the range lies inside the joint's physical limits
+    /// (a front end warns when it does not).
+    pub fn set_range(&self, ranges: &mut [JointRange], number: JointNumber, min: f64, max: f64, context: &str) -> Result<bool> {
+        let i = self.check_moving(number, context)?;
+        if !(min.is_finite() && max.is_finite() && min <= max) {
+            return Err(Error::invalid(context, "limits", format!("[{min}, {max}]"), "need finite min ≤ max"));
+        }
+        let phys = self.joints[i].limits;
+        ranges[i] = JointRange::new(min, max);
+        Ok(min >= phys.min - 1e-9 && max <= phys.max + 1e-9)
+    }
+
     /// Locks several joints, given as (number, radians).
     pub fn locked_all(&self, locks: &[(JointNumber, f64)]) -> Result<Model> {
         let mut m = self.clone();

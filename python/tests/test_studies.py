@@ -1,0 +1,200 @@
+"""Every study against the CLI's --json for the same inputs (small N), the results' attributes
+in radians, the errors, progress and Ctrl-C."""
+
+import _thread
+import math
+import threading
+import time
+
+import numpy as np
+import pytest
+from conftest import ROOT, without_timings
+
+import kinfault
+
+N = 400
+SAMPLING = dict(samples=N, seed=3, progress=False)
+CLI_SAMPLING = ("--samples", N, "--seed", 3)
+STEP = 30.0  # degrees: 12 lock angles a turn
+
+
+def same_document(result, cli_doc):
+    """Bit for bit the CLI's document, apart from the wall times."""
+    assert without_timings(result.to_dict()) == without_timings(cli_doc)
+
+
+def test_workspace(cli, arm):
+    r = kinfault.workspace(arm, limits={2: (math.radians(-60), math.radians(60))}, **SAMPLING)
+    same_document(r, cli("workspace", "--limits", "2=-60:60", *CLI_SAMPLING))
+    assert isinstance(r, kinfault.WorkspaceResult) and r.samples == N and r.command == "workspace"
+    assert r.reachable_volume_m3 == r.to_dict()["result"]["reachable_volume_m3"] > 0
+    assert r.limits[1].limits == pytest.approx([-math.pi / 3, math.pi / 3], abs=1e-11)
+    assert [c.samples for c in r.convergence] == [N // 4, N // 2, N]
+
+
+def test_sweep(cli, arm):
+    r = kinfault.sweep(arm, 4, step=math.radians(STEP), **SAMPLING)
+    same_document(r, cli("sweep", "--joint", 4, "--step", STEP, *CLI_SAMPLING))
+    assert len(r.sweep.angles) == 12
+    np.testing.assert_allclose(r.sweep.angles, np.radians(r.to_dict()["result"]["sweep"]["angles_deg"]))
+    assert r.sweep.angles[0] == pytest.approx(-math.pi, abs=1e-11)
+    assert r.ckpi.weights.shape == (6,) and r.ckpi.weights.sum() == pytest.approx(1)
+
+
+def test_artificial_limits(cli, arm):
+    kw = dict(mode="release", step=math.radians(STEP), tolerance=math.radians(STEP))
+    r = kinfault.artificial_limits(arm, "volume-ratio:0.4", **kw, **SAMPLING)
+    doc = cli("limits", "--criterion", "volume-ratio:0.4", "--mode", "release", "--step", STEP, "--tolerance", STEP, *CLI_SAMPLING)
+    same_document(r, doc)
+    assert [j.joint for j in r.joints] == list(range(1, 8))
+    assert r.joints[0].limits.shape == (2,)
+
+
+def test_freeswing(cli, arm):
+    r = kinfault.freeswing(arm, 6, stop=math.radians(30), step=math.radians(STEP), **SAMPLING)
+    same_document(r, cli("freeswing", "--joint", 6, "--stop", 30, "--step", STEP, *CLI_SAMPLING))
+    assert r.stop == pytest.approx(math.radians(30))
+    assert r.lock_angle in list(r.angles) or np.isclose(r.angles, r.lock_angle, atol=1e-11).any()
+    assert r.value == max(r.values)
+
+
+SCENARIO_TOML = ROOT / "examples" / "scenarios" / "paper.toml"
+SCENARIO = {
+    "criterion": "ckpi:0.006",
+    "mode": "release",
+    "step": math.radians(3.0),
+    "tolerance": math.radians(1.0),
+    "events": [
+        {"kind": "locked", "joint": 2, "angle": math.radians(-15.0)},
+        {"kind": "free-swinging", "joint": 6, "stop": math.radians(30.0)},
+    ],
+}
+
+
+def test_cope_from_a_file_and_from_a_dict_in_radians(cli, arm):
+    doc = cli("cope", "--scenario", SCENARIO_TOML, *CLI_SAMPLING)
+    from_file = kinfault.cope(arm, SCENARIO_TOML, **SAMPLING)
+    same_document(from_file, doc)
+    same_document(kinfault.cope(arm, SCENARIO, **SAMPLING), doc)
+    assert from_file.events[0].event.angle == pytest.approx(math.radians(-15.0))
+
+
+def test_threshold(cli, arm):
+    r = kinfault.threshold(arm, ["volume-ratio:0.4"], step=math.radians(STEP), **SAMPLING)
+    same_document(r, cli("threshold", "--require", "volume-ratio:0.4", "--step", STEP, *CLI_SAMPLING))
+    assert r.ckpi_threshold > 0 and r.attained_at.joint in range(1, 8)
+
+
+def test_tolerance_map_writes_its_files(cli, arm, tmp_path):
+    kw = dict(mode="release", step=math.radians(STEP), tolerance=math.radians(STEP))
+    r = kinfault.tolerance_map(arm, "volume-ratio:0.4", **kw, out=tmp_path / "map", **SAMPLING)
+    args = ("--criterion", "volume-ratio:0.4", "--mode", "release", "--step", STEP, "--tolerance", STEP)
+    same_document(r, cli("tolerance", *args, *CLI_SAMPLING))
+    assert sorted(p.name for p in (tmp_path / "map").iterdir() if not p.name.startswith(".")) == ["tolerance.csv", "tolerance.html", "tolerance.json"]
+    assert 0 <= r.with_limits.single_survival <= 1 and r.depth == 1
+
+
+def test_paper_writes_the_report(cli, tmp_path):
+    args = dict(quick=True, samples=N, step=math.radians(STEP), ckpi_step=math.radians(STEP), tolerance_depth=0)
+    r = kinfault.paper(out=tmp_path / "py", progress=False, **args)
+    doc = cli("paper", "--quick", "--samples", N, "--step", STEP, "--ckpi-step", STEP, "--tolerance-depth", 0, "--out", tmp_path / "cli")
+    mine, theirs = without_timings(r.to_dict()), without_timings(doc)
+    # The CLI records its command line; the Python call has none.
+    assert theirs["settings"].pop("invocation") is not None and mine["settings"].pop("invocation") is None
+    assert mine == theirs
+    assert (tmp_path / "py" / "report.html").exists() and (tmp_path / "py" / "results.json").exists()
+    assert isinstance(r, kinfault.PaperResult) and r.settings.samples == N
+
+
+@pytest.mark.parametrize(
+    "call, message",
+    [
+        (lambda m: kinfault.workspace(m, samples=10), "settings: samples = 10: use at least 100 samples"),
+        (lambda m: kinfault.workspace(m, samples=-1), "samples = -1"),
+        (lambda m: kinfault.workspace(m, length=0.0), "length = 0: must be a positive length"),
+        (lambda m: kinfault.workspace(m, max_memory=-1.0), "max_memory = -1"),
+        (lambda m: kinfault.workspace(m, limits={2: (1.0, -1.0)}), r"limits\[2\]: limits = \[1, -1\]: need finite min ≤ max"),
+        (lambda m: kinfault.workspace(m, limits={8: (0.0, 1.0)}), r"limits\[8\]: joint = 8"),
+        (lambda m: kinfault.sweep(m, 9), "sweep: joint = 9: the model `ssrms-5m` has joints 1 to 7"),
+        (lambda m: kinfault.sweep(m, 4, step=0.0), "settings: step = 0: must be a number of degrees from 0.01 to 360"),
+        (lambda m: kinfault.sweep(m, 4, step=math.nan), "step = NaN"),
+        (lambda m: kinfault.sweep(m, 4, cost_transform="cube"), "cube"),
+        (lambda m: kinfault.artificial_limits(m, "volume:x", mode="release"), "volume:x"),
+        (lambda m: kinfault.artificial_limits(m, "ckpi", mode="release"), "needs a threshold"),
+        (lambda m: kinfault.artificial_limits(m, "ckpi:0.006", mode="keep"), "expected `release` or `maintain`"),
+        (lambda m: kinfault.artificial_limits(m, "ckpi:0.006", mode="release", method="newton"), "single-pass"),
+        (lambda m: kinfault.artificial_limits(m, "ckpi:0.006", mode="release", max_iterations=0), "max_iterations = 0"),
+        (lambda m: kinfault.freeswing(m, 6, stop=4.0), r"free-swinging: stop = 4 rad \(229.183118052°\): outside joint 6's physical range \[-180.0, 180.0\]°"),
+        (lambda m: kinfault.freeswing(m, 6, stop=0.0, tie_tolerance=-1.0), "tie_tolerance = -1"),
+        (lambda m: kinfault.cope(m, {**SCENARIO, "mode": "x"}), "scenario: mode"),
+        (lambda m: kinfault.cope(m, {**SCENARIO, "events": [{"kind": "locked", "joint": 2}]}), "needs `angle` in radians"),
+        (lambda m: kinfault.cope(m, {**SCENARIO, "step": math.inf}), r"scenario.step = inf: must be finite"),
+        (lambda m: kinfault.cope(m, {**SCENARIO, "extra": 1}), "unknown field `extra`"),
+        (lambda m: kinfault.cope(m, ROOT / "missing.toml"), "missing.toml: cannot read"),
+        (lambda m: kinfault.threshold(m, ["nonsense:1"]), "nonsense"),
+        (lambda m: kinfault.tolerance_map(m, "ckpi:0.006", mode="release", depth=3), "depth"),
+        (lambda m: kinfault.paper(model="nope", out="/nonexistent/x"), "unknown preset `nope`"),
+        (lambda m: kinfault.paper(quick=True, tolerance_depth=5, out="/nonexistent/x"), "tolerance_depth = 5"),
+        (lambda m: kinfault.workspace("ssrms-5m"), "expected a kinfault.Model"),
+    ],
+)
+def test_bad_settings_raise_the_librarys_message(arm, call, message):
+    with pytest.raises(kinfault.KinfaultError, match=message) as e:
+        call(arm)
+    assert isinstance(e.value, ValueError)
+
+
+def test_progress_reaches_a_callback_in_order(arm):
+    reports = []
+    kinfault.sweep(arm, 4, step=math.radians(1.0), samples=20_000, progress=reports.append)
+    angles = [r for r in reports if r.unit == "angles"]
+    assert angles, reports
+    assert all(isinstance(r, kinfault.Progress) and 0 <= r.done <= r.total == 360 for r in angles)
+    assert [r.done for r in angles] == sorted(r.done for r in angles)
+
+
+def test_a_failing_callback_stops_the_run_with_its_exception(arm):
+    def fail(report):
+        raise RuntimeError("stop here")
+
+    started = time.monotonic()
+    with pytest.raises(RuntimeError, match="stop here"):
+        kinfault.sweep(arm, 4, step=math.radians(0.5), samples=50_000, progress=fail)
+    assert time.monotonic() - started < 5
+
+
+def test_ctrl_c_stops_a_long_run_within_a_second(arm):
+    timer = threading.Timer(0.5, _thread.interrupt_main)
+    timer.start()
+    started = time.monotonic()
+    with pytest.raises(KeyboardInterrupt):
+        # Minutes of work: 720 lock angles at N = 200,000.
+        kinfault.sweep(arm, 4, step=math.radians(0.5), progress=False)
+    assert time.monotonic() - started < 1.5
+    timer.join()
+
+
+def test_studies_from_several_threads_at_once(arm):
+    from concurrent.futures import ThreadPoolExecutor
+
+    def one(seed):
+        return kinfault.sweep(arm, 4, step=math.radians(STEP), samples=N, seed=seed, progress=False).to_dict()["result"]
+
+    serial = [one(s) for s in range(4)]
+    with ThreadPoolExecutor(4) as pool:
+        assert list(pool.map(one, range(4))) == serial
+
+
+def test_results_read_as_records_and_tables(arm):
+    r = kinfault.freeswing(arm, 6, stop=0.5, step=math.radians(STEP), **SAMPLING)
+    assert "lock_angle" in dir(r) and "lock_angle_deg" not in dir(r)
+    with pytest.raises(AttributeError, match="no field 'nope'"):
+        r.nope
+    d = r.to_dict()
+    d["result"]["value"] = None
+    assert r.to_dict()["result"]["value"] is not None, "to_dict() is a copy"
+    pd = pytest.importorskip("pandas")
+    frame = r.to_pandas()
+    assert isinstance(frame, pd.DataFrame) and list(frame.columns) == ["angle", "value"] and len(frame) == 12
+    table = kinfault.sweep(arm, 4, step=math.radians(STEP), **SAMPLING).to_pandas()
+    assert {"angle", "reachable_volume_m3", "ci", "normalized"} <= set(table.columns)
