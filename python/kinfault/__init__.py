@@ -18,11 +18,14 @@ from __future__ import annotations
 import json
 import math
 import os
-from typing import Any, Callable, Dict, Iterable, List, Mapping, NamedTuple, Optional, Sequence, Union
+from typing import TYPE_CHECKING, Any, Callable, Dict, Iterable, List, Mapping, NamedTuple, Optional, Sequence, TypedDict, Union
 
 import numpy as np
 
 from . import _kinfault
+
+if TYPE_CHECKING:
+    from typing_extensions import Unpack
 from ._kinfault import KinfaultError
 from ._results import (
     CopingResult,
@@ -44,6 +47,7 @@ __all__ = [
     "Model",
     "Joint",
     "Progress",
+    "Sampling",
     "Record",
     "Result",
     "WorkspaceResult",
@@ -274,32 +278,41 @@ def _limits(limits: Optional[Mapping[int, Sequence[float]]]) -> Optional[List[An
     return None if limits is None else [(int(j), (float(r[0]), float(r[1]))) for j, r in dict(limits).items()]
 
 
-def _sampling(
-    samples: int, seed: int, length: Optional[float], condition_cap: float, tau_full: float, tau_partial: float, max_memory: Optional[float]
-) -> Dict[str, Any]:
-    return dict(
-        samples=samples, seed=seed, length=length, condition_cap=condition_cap, tau_full=tau_full, tau_partial=tau_partial, max_memory=max_memory
-    )
+class Sampling(TypedDict, total=False):
+    """The sampling and estimator options every study takes as keyword arguments, with the
+    CLI's defaults (``kinfault workspace --help``): ``samples`` N (200,000), ``seed`` (1),
+    ``length`` the characteristic length L of the indices in metres (none), ``condition_cap``
+    (1000), ``tau_full`` (0.95) and ``tau_partial`` (0.5) the orientation coverage of a fully
+    and a partially orientable cell, ``max_memory`` the memory budget in GB (80 % of the
+    machine's). The library validates them, as for the CLI."""
+
+    samples: int
+    seed: int
+    length: Optional[float]
+    condition_cap: float
+    tau_full: float
+    tau_partial: float
+    max_memory: Optional[float]
+
+
+def _sampling(options: Mapping[str, Any]) -> Dict[str, Any]:
+    unknown = sorted(set(options) - set(Sampling.__annotations__))
+    if unknown:
+        raise TypeError(f"unexpected keyword argument {unknown[0]!r}")
+    return dict(options)
 
 
 def workspace(
     model: Model,
     *,
     limits: Optional[Mapping[int, Sequence[float]]] = None,
-    samples: int = _DEFAULTS["samples"],
-    seed: int = _DEFAULTS["seed"],
-    length: Optional[float] = None,
-    condition_cap: float = _DEFAULTS["condition_cap"],
-    tau_full: float = _DEFAULTS["tau_full"],
-    tau_partial: float = _DEFAULTS["tau_partial"],
-    max_memory: Optional[float] = None,
     progress: ProgressArg = None,
+    **sampling: Unpack[Sampling],
 ) -> WorkspaceResult:
     """W_P, W_OP, W_OF, s̄_G, ŝ_G, k̄_G, k̂_G and the estimator's convergence at N/4, N/2, N
     (``kinfault workspace``). ``limits``: ``{joint: (min, max)}`` in radians in place of the
-    physical limits; ``samples``: N; ``length``: the characteristic length L (metres) of the
-    indices; ``max_memory``: the memory budget in GB (default 80 % of the machine's)."""
-    kw = _sampling(samples, seed, length, condition_cap, tau_full, tau_partial, max_memory)
+    physical limits; the sampling options are :class:`Sampling`'s."""
+    kw = _sampling(sampling)
     return WorkspaceResult(_run("workspace", model, dict(kw, limits=_limits(limits)), progress))
 
 
@@ -310,18 +323,12 @@ def sweep(
     step: Optional[float] = None,
     limits: Optional[Mapping[int, Sequence[float]]] = None,
     cost_transform: str = "reciprocal",
-    samples: int = _DEFAULTS["samples"],
-    seed: int = _DEFAULTS["seed"],
-    length: Optional[float] = None,
-    condition_cap: float = _DEFAULTS["condition_cap"],
-    tau_full: float = _DEFAULTS["tau_full"],
-    tau_partial: float = _DEFAULTS["tau_partial"],
-    max_memory: Optional[float] = None,
     progress: ProgressArg = None,
+    **sampling: Unpack[Sampling],
 ) -> SweepResult:
     """Locks ``joint`` at every multiple of ``step`` (radians; default 3°, the CKPI's) inside
     its range: every sub-index, CI and m·CI per angle and the entropy weights (``kinfault sweep``)."""
-    kw = _sampling(samples, seed, length, condition_cap, tau_full, tau_partial, max_memory)
+    kw = _sampling(sampling)
     kw.update(joint=joint, step=step, limits=_limits(limits), cost_transform=cost_transform)
     return SweepResult(_run("sweep", model, kw, progress))
 
@@ -336,21 +343,15 @@ def artificial_limits(
     max_iterations: int = _DEFAULTS["max_iterations"],
     step: Optional[float] = None,
     cost_transform: str = "reciprocal",
-    samples: int = _DEFAULTS["samples"],
-    seed: int = _DEFAULTS["seed"],
-    length: Optional[float] = None,
-    condition_cap: float = _DEFAULTS["condition_cap"],
-    tau_full: float = _DEFAULTS["tau_full"],
-    tau_partial: float = _DEFAULTS["tau_partial"],
-    max_memory: Optional[float] = None,
     progress: ProgressArg = None,
+    **sampling: Unpack[Sampling],
 ) -> LimitsResult:
     """The prevention strategy (``kinfault limits``): artificial limits under which any single
     lock keeps ``criterion`` (e.g. ``"ckpi:0.006"``, ``"volume-ratio:0.4"``) in ``mode``
     ``"release"`` or ``"maintain"``; ``method`` ``"auto"``, ``"single-pass"`` or
     ``"iterative"``; ``tolerance`` ν in radians (default 1°); ``step`` Δq in radians
     (default 3° for a CKPI criterion, else 1°)."""
-    kw = _sampling(samples, seed, length, condition_cap, tau_full, tau_partial, max_memory)
+    kw = _sampling(sampling)
     kw.update(
         criterion=criterion, mode=mode, method=method, tolerance=tolerance, max_iterations=max_iterations, step=step, cost_transform=cost_transform
     )
@@ -366,19 +367,13 @@ def freeswing(
     tie_tolerance: float = _DEFAULTS["tie_tolerance"],
     step: Optional[float] = None,
     cost_transform: str = "reciprocal",
-    samples: int = _DEFAULTS["samples"],
-    seed: int = _DEFAULTS["seed"],
-    length: Optional[float] = None,
-    condition_cap: float = _DEFAULTS["condition_cap"],
-    tau_full: float = _DEFAULTS["tau_full"],
-    tau_partial: float = _DEFAULTS["tau_partial"],
-    max_memory: Optional[float] = None,
     progress: ProgressArg = None,
+    **sampling: Unpack[Sampling],
 ) -> FreeswingResult:
     """The treatment strategy (``kinfault freeswing``): the optimal lock angle of ``joint``,
     free-swinging and come to rest at ``stop`` (radians), by ``criterion``; angles whose value
     lies within ``tie_tolerance`` (relative) of the best tie, the nearest to ``stop`` wins."""
-    kw = _sampling(samples, seed, length, condition_cap, tau_full, tau_partial, max_memory)
+    kw = _sampling(sampling)
     kw.update(joint=joint, stop=stop, criterion=criterion, tie_tolerance=tie_tolerance, step=step, cost_transform=cost_transform)
     return FreeswingResult(_run("freeswing", model, kw, progress))
 
@@ -388,21 +383,15 @@ def cope(
     scenario: Union[PathLike, Mapping[str, Any]],
     *,
     cost_transform: str = "reciprocal",
-    samples: int = _DEFAULTS["samples"],
-    seed: int = _DEFAULTS["seed"],
-    length: Optional[float] = None,
-    condition_cap: float = _DEFAULTS["condition_cap"],
-    tau_full: float = _DEFAULTS["tau_full"],
-    tau_partial: float = _DEFAULTS["tau_partial"],
-    max_memory: Optional[float] = None,
     progress: ProgressArg = None,
+    **sampling: Unpack[Sampling],
 ) -> CopingResult:
     """The coping strategy (``kinfault cope``) over a list of failure events: ``scenario`` is a
     TOML file (degrees, ``examples/scenarios/paper.toml``) or a dict with the same fields in
     radians: ``criterion``, ``mode``, ``step``, optional ``tolerance``, ``max_iterations``,
     ``tie_tolerance``, and ``events``, each ``{"kind": "locked", "joint": J, "angle": a}`` or
     ``{"kind": "free-swinging", "joint": J, "stop": a}``."""
-    kw = _sampling(samples, seed, length, condition_cap, tau_full, tau_partial, max_memory)
+    kw = _sampling(sampling)
     kw["cost_transform"] = cost_transform
     if isinstance(scenario, Mapping):
         kw["scenario_json"] = json.dumps(_json_ready(scenario, "scenario"))
@@ -417,19 +406,13 @@ def threshold(
     *,
     step: Optional[float] = None,
     cost_transform: str = "reciprocal",
-    samples: int = _DEFAULTS["samples"],
-    seed: int = _DEFAULTS["seed"],
-    length: Optional[float] = None,
-    condition_cap: float = _DEFAULTS["condition_cap"],
-    tau_full: float = _DEFAULTS["tau_full"],
-    tau_partial: float = _DEFAULTS["tau_partial"],
-    max_memory: Optional[float] = None,
     progress: ProgressArg = None,
+    **sampling: Unpack[Sampling],
 ) -> ThresholdResult:
     """The CKPI threshold a task's single-aspect ``requirements`` (e.g. ``["volume-ratio:0.4"]``)
     imply, and the locked-failure condition that attains it (``kinfault threshold``)."""
     reqs = [requirements] if isinstance(requirements, str) else list(requirements)
-    kw = _sampling(samples, seed, length, condition_cap, tau_full, tau_partial, max_memory)
+    kw = _sampling(sampling)
     kw.update(requirements=reqs, step=step, cost_transform=cost_transform)
     return ThresholdResult(_run("threshold", model, kw, progress))
 
@@ -445,19 +428,13 @@ def tolerance_map(
     step: Optional[float] = None,
     out: Optional[PathLike] = None,
     cost_transform: str = "reciprocal",
-    samples: int = _DEFAULTS["samples"],
-    seed: int = _DEFAULTS["seed"],
-    length: Optional[float] = None,
-    condition_cap: float = _DEFAULTS["condition_cap"],
-    tau_full: float = _DEFAULTS["tau_full"],
-    tau_partial: float = _DEFAULTS["tau_partial"],
-    max_memory: Optional[float] = None,
     progress: ProgressArg = None,
+    **sampling: Unpack[Sampling],
 ) -> ToleranceMapResult:
     """The failure-tolerance map (``kinfault tolerance``): every single (``depth=1``) and double
     (``depth=2``) failure under the coping strategy, with and without artificial limits;
     ``out`` writes tolerance.json, tolerance.csv and tolerance.html into that folder."""
-    kw = _sampling(samples, seed, length, condition_cap, tau_full, tau_partial, max_memory)
+    kw = _sampling(sampling)
     kw.update(
         criterion=criterion,
         mode=mode,
