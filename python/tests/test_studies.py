@@ -197,4 +197,17 @@ def test_results_read_as_records_and_tables(arm):
     frame = r.to_pandas()
     assert isinstance(frame, pd.DataFrame) and list(frame.columns) == ["angle", "value"] and len(frame) == 12
     table = kinfault.sweep(arm, 4, step=math.radians(STEP), **SAMPLING).to_pandas()
-    assert {"angle", "reachable_volume_m3", "ci", "normalized"} <= set(table.columns)
+    assert {"angle", "reachable_volume_m3", "ci", "normalized"} <= set(table.columns) and len(table) == 12
+    kw = dict(mode="release", step=math.radians(STEP), tolerance=math.radians(STEP))
+    limits = kinfault.artificial_limits(arm, "volume-ratio:0.4", **kw, **SAMPLING)
+    joints = limits.to_pandas()
+    assert list(joints.columns) == ["joint", "name", "min", "max"] and list(joints["joint"]) == list(range(1, 8))
+    np.testing.assert_allclose(joints["min"], [j.limits[0] for j in limits.joints])
+    convergence = kinfault.workspace(arm, **SAMPLING).to_pandas()
+    assert list(convergence["samples"]) == [N // 4, N // 2, N]
+
+
+def test_tqdm_draws_the_bars_when_installed(arm, capsys):
+    pytest.importorskip("tqdm")
+    r = kinfault.sweep(arm, 4, step=math.radians(10), samples=N, progress=True)
+    assert len(r.sweep.angles) == 36
