@@ -11,7 +11,7 @@ mod dh;
 mod presets;
 mod urdf;
 
-pub use dh::{load_dh_str, DhConvention};
+pub use dh::{load_dh_json, load_dh_str, DhConvention};
 pub use presets::{preset, PRESETS};
 pub use urdf::load_urdf_str;
 
@@ -311,6 +311,20 @@ impl Model {
     /// at 0 to rounding, not only in the limit of many samples.
     pub fn tool_roll_lock(&self) -> f64 {
         self.locked.iter().find(|l| l.tool_roll).map_or(0.0, |l| l.angle)
+    }
+
+    /// Puts `[min, max]` (radians) in place of moving joint `number`'s entry of `ranges` (the
+    /// ranges of the moving joints, e.g. [`Model::physical_limits`]); `context` names the
+    /// override in errors. Returns whether the range lies inside the joint's physical limits
+    /// (a front end warns when it does not).
+    pub fn set_range(&self, ranges: &mut [JointRange], number: JointNumber, min: f64, max: f64, context: &str) -> Result<bool> {
+        let i = self.check_moving(number, context)?;
+        if !(min.is_finite() && max.is_finite() && min <= max) {
+            return Err(Error::invalid(context, "limits", format!("[{min}, {max}]"), "need finite min ≤ max"));
+        }
+        let phys = self.joints[i].limits;
+        ranges[i] = JointRange::new(min, max);
+        Ok(min >= phys.min - 1e-9 && max <= phys.max + 1e-9)
     }
 
     /// Locks several joints, given as (number, radians).
