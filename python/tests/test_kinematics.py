@@ -251,3 +251,53 @@ def test_calls_from_several_threads_at_once_give_the_serial_results(arm):
     for (s, poses), want, q in zip(results, serial, qs):
         np.testing.assert_array_equal(s, want)
         np.testing.assert_array_equal(poses, arm.fk(q))
+
+
+# The Franka Panda's kinematics (origins, axes and limits of its description), plus a second
+# branch from link 4 so that the chain's tip must be named.
+PANDA = [
+    ((0, 0, 0.333), (0, 0, 0), (-2.8973, 2.8973)),
+    ((0, 0, 0), (-1.5708, 0, 0), (-1.7628, 1.7628)),
+    ((0, -0.316, 0), (1.5708, 0, 0), (-2.8973, 2.8973)),
+    ((0.0825, 0, 0), (1.5708, 0, 0), (-3.0718, -0.0698)),
+    ((-0.0825, 0.384, 0), (-1.5708, 0, 0), (-2.8973, 2.8973)),
+    ((0, 0, 0), (1.5708, 0, 0), (-0.0175, 3.7525)),
+    ((0.088, 0, 0), (1.5708, 0, 0), (-2.8973, 2.8973)),
+]
+FLANGE = (0, 0, 0.107)
+
+
+def panda_urdf():
+    links = "".join(f'<link name="l{i}"/>' for i in range(9)) + '<link name="camera"/>'
+    joints = "".join(
+        f'<joint name="j{i + 1}" type="revolute"><parent link="l{i}"/><child link="l{i + 1}"/>'
+        f'<origin xyz="{" ".join(map(str, xyz))}" rpy="{" ".join(map(str, rpy))}"/><axis xyz="0 0 1"/>'
+        f'<limit lower="{lo}" upper="{hi}" effort="1" velocity="1"/></joint>'
+        for i, (xyz, rpy, (lo, hi)) in enumerate(PANDA)
+    )
+    joints += f'<joint name="flange" type="fixed"><parent link="l7"/><child link="l8"/><origin xyz="{" ".join(map(str, FLANGE))}"/></joint>'
+    joints += '<joint name="cam" type="fixed"><parent link="l4"/><child link="camera"/><origin xyz="0 0.1 0"/></joint>'
+    return f'<robot name="panda">{links}{joints}</robot>'
+
+
+def test_urdf_with_a_tip_matches_the_urdf_numbers(tmp_path):
+    path = tmp_path / "panda.urdf"
+    path.write_text(panda_urdf())
+    # Two leaves (l8 and camera): the tip must be named.
+    with pytest.raises(kinfault.KinfaultError, match="camera|l8|tip"):
+        kinfault.Model.from_file(path)
+    model = kinfault.Model.from_file(path, tip="l8")
+    assert model.dof == 7
+    np.testing.assert_allclose(model.limits, [lim for _, _, lim in PANDA], rtol=0, atol=1e-12)
+    # Forward kinematics and the Jacobian written from the URDF's own numbers (the base frame
+    # is the file's root link).
+    joints = [(transform(xyz, np.degrees(rpy)), np.array([0.0, 0.0, 1.0])) for xyz, rpy, _ in PANDA]
+    tool = transform(FLANGE, (0, 0, 0))
+    q = random_q(model, 40)
+    poses, jacs = model.fk(q), model.jacobian(q)
+    for i in range(len(q)):
+        t, j = numpy_fk_jacobian(joints, tool, q[i])
+        np.testing.assert_allclose(poses[i], t, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(jacs[i], j, rtol=0, atol=1e-12)
+    # The shorter chain to the camera: four joints.
+    assert kinfault.Model.from_file(path, tip="camera").dof == 4
