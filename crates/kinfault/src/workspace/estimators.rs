@@ -1,6 +1,6 @@
 //! The estimators (see the module docs of `workspace`): W_P on a grid fitted to the points,
-//! the global indices weighted by its cells, and W_OP and W_OF on a coarser grid whose cells
-//! are blocks of its cells.
+//! the global indices weighted by its cells, and W_OP and W_OF on its cells, each judged by a
+//! window of cells around it.
 
 use super::grid::{bounding_box, clear_cells, fit_grid, volume_cells, Grid, GridScratch};
 use super::{EvalOptions, JointSpaceMeans, Points, WorkspaceResult};
@@ -158,14 +158,14 @@ fn orientation_volumes(points: &Points, opts: &EvalOptions, grid: &Grid, scratch
     let kc = lattice_factor(grid, words, n);
     let og = grid.coarsened(kc);
     let cells = og.cells();
-    for v in [&mut *ocounts, &mut *wcounts_tmp] {
-        v.clear();
-        v.resize(cells, 0);
-    }
-    for v in [&mut *bits, &mut *bits_tmp] {
-        v.clear();
-        v.resize(cells * words, 0);
-    }
+    // `ocounts` and `bits` are accumulated into, so they start at zero; the filters' second
+    // buffers are overwritten whole, so they only need the length.
+    ocounts.clear();
+    ocounts.resize(cells, 0);
+    bits.clear();
+    bits.resize(cells * words, 0);
+    wcounts_tmp.resize(cells, 0);
+    bits_tmp.resize(cells * words, 0);
     // Samples per lattice cell; from here on `counts` maps a volume cell to its lattice cell.
     let mut lattice_occupied = 0usize;
     for &c in occupied.iter() {
@@ -191,10 +191,9 @@ fn orientation_volumes(points: &Points, opts: &EvalOptions, grid: &Grid, scratch
     og.box_filter(h, words, bits, bits_tmp, |a, b| a | b);
     // Classes 2 = full, 1 = partial, 0 = neither; windows with fewer than 2M samples cannot be
     // judged and count as neither.
-    for v in [&mut *class, &mut *class_tmp] {
-        v.clear();
-        v.resize(cells, 0);
-    }
+    class.clear();
+    class.resize(cells, 0);
+    class_tmp.resize(cells, 0);
     let min_samples = 2 * m as u32;
     let q = 1.0 - 1.0 / m as f64;
     for c in 0..cells {

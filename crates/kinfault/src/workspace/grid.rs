@@ -18,8 +18,9 @@ pub struct GridScratch {
     /// The orientation lattice's bitsets of orientation bins, per cell, and a second buffer.
     pub(super) bits: Vec<u64>,
     pub(super) bits_tmp: Vec<u64>,
-    /// Samples per lattice cell, then per window (and a second buffer).
+    /// Samples per lattice cell.
     pub(super) ocounts: Vec<u32>,
+    /// Samples per window, then each cell's shares of W_OP and W_OF (and a second buffer).
     pub(super) wcounts: Vec<u32>,
     pub(super) wcounts_tmp: Vec<u32>,
     /// Each lattice cell's orientation class (and a second buffer).
