@@ -284,7 +284,9 @@ class Sampling(TypedDict, total=False):
     ``length`` the characteristic length L of the indices in metres (none), ``condition_cap``
     (1000), ``tau_full`` (0.95) and ``tau_partial`` (0.5) the orientation coverage of a fully
     and a partially orientable cell, ``max_memory`` the memory budget in GB (80 % of the
-    machine's). The library validates them, as for the CLI."""
+    machine's), ``orientation_error_bars`` error bars on W_OP and W_OF at every lock angle of a
+    sweep too (False: their jackknife doubles to triples a sweep's time; single evaluations
+    always have them). The library validates them, as for the CLI."""
 
     samples: int
     seed: int
@@ -293,6 +295,7 @@ class Sampling(TypedDict, total=False):
     tau_full: float
     tau_partial: float
     max_memory: Optional[float]
+    orientation_error_bars: bool
 
 
 def _sampling(options: Mapping[str, Any]) -> Dict[str, Any]:

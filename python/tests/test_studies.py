@@ -41,6 +41,26 @@ def test_sweep(cli, arm):
     assert r.ckpi.weights.shape == (6,) and r.ckpi.weights.sum() == pytest.approx(1)
 
 
+def test_every_figure_carries_its_jackknife_error(cli, arm):
+    """Standard errors beside every figure; W_OP's and W_OF's in a sweep only when asked for,
+    at the CLI's flag too; the CKPI's errors say which sub-index's noise they leave out."""
+    ws = kinfault.workspace(arm, samples=4000, seed=3, progress=False).to_dict()["result"]
+    assert set(ws["standard_error"]) >= {"reachable_volume_m3", "full_orientation_volume_m3", "condition_number_mean"}
+    assert all(v is not None and v > 0 for v in ws["standard_error"].values())
+    plain = kinfault.sweep(arm, 4, step=math.radians(90), samples=4000, seed=3, progress=False).to_dict()["result"]
+    assert plain["sweep"]["results"][0]["standard_error"]["full_orientation_volume_m3"] is None
+    assert plain["ckpi"]["error_leaves_out"] == ["W_OF"]
+    full = kinfault.sweep(arm, 4, step=math.radians(90), samples=4000, seed=3, orientation_error_bars=True, progress=False)
+    same_document(full, cli("sweep", "--joint", 4, "--step", 90, "--samples", 4000, "--seed", 3, "--orientation-error-bars"))
+    d = full.to_dict()["result"]
+    assert d["sweep"]["results"][0]["standard_error"]["full_orientation_volume_m3"] > 0
+    assert d["ckpi"]["error_leaves_out"] == [] and len(d["ckpi"]["standard_error"]) == 4
+    # The same figures either way: error bars never change an estimate.
+    assert [r["full_orientation_volume_m3"] for r in d["sweep"]["results"]] == [
+        r["full_orientation_volume_m3"] for r in plain["sweep"]["results"]
+    ]
+
+
 def test_artificial_limits(cli, arm):
     kw = dict(mode="release", step=math.radians(STEP), tolerance=math.radians(STEP))
     r = kinfault.artificial_limits(arm, "volume-ratio:0.4", **kw, **SAMPLING)

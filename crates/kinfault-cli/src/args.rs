@@ -402,6 +402,9 @@ pub struct SampleArgs {
     /// Memory the run may use, GB (default: 80 % of the machine's); a run that needs more is refused before it starts.
     #[arg(long, value_name = "GB")]
     pub max_memory: Option<f64>,
+    /// Error bars on W_OP and W_OF at every lock angle of a sweep too (their jackknife doubles to triples a sweep's time); single evaluations always have them, and every other figure has them everywhere.
+    #[arg(long)]
+    pub orientation_error_bars: bool,
 }
 
 #[derive(Args)]

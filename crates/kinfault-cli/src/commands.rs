@@ -90,6 +90,7 @@ fn settings(s: &SampleArgs, step_deg: f64, ckpi: (&str, &str), progress: control
         tau_full: s.tau_full,
         tau_partial: s.tau_partial,
         max_memory_gb: s.max_memory,
+        orientation_error_bars: s.orientation_error_bars,
     };
     fluctuation_flag(ckpi.1)?;
     options.settings(step_deg.to_radians(), ckpi, progress)
@@ -145,21 +146,28 @@ fn sweep_cmd(a: &SweepArgs) -> Result<()> {
         return print_document("sweep", &m, Some(&s), started, &report);
     }
     if a.csv {
-        let mut head: Vec<&str> = vec!["angle_deg"];
-        head.extend(ALL_SUB_INDICES.iter().map(|s| s.field()));
-        head.extend(["ckpi", "ckpi_normalized", "singular"]);
+        // Each figure, then its jackknife standard error (empty where it has none).
+        let mut head: Vec<String> = vec!["angle_deg".into()];
+        head.extend(ALL_SUB_INDICES.iter().map(|s| s.field().to_string()));
+        head.extend(ALL_SUB_INDICES.iter().map(|s| format!("{}_se", s.field())));
+        head.extend(["ckpi", "ckpi_normalized", "ckpi_se", "ckpi_normalized_se", "singular"].map(String::from));
         outln!("{}", head.join(","))?;
+        let text = |v: f64| if v.is_finite() { v.to_string() } else { String::new() };
+        let m = sw.results.len() as f64;
         for (j, r) in sw.results.iter().enumerate() {
             let mut row = vec![deg(sw.angles[j]).to_string()];
             row.extend(ALL_SUB_INDICES.iter().map(|s| s.value(r).to_string()));
-            row.extend([c.ci[j].to_string(), c.normalized[j].to_string(), u8::from(sw.singularities.is_marked(j)).to_string()]);
+            row.extend(ALL_SUB_INDICES.iter().map(|s| text(s.standard_error(r))));
+            let se = c.standard_error.get(j).copied().unwrap_or(f64::NAN);
+            row.extend([c.ci[j].to_string(), c.normalized[j].to_string(), text(se), text(m * se)]);
+            row.push(u8::from(sw.singularities.is_marked(j)).to_string());
             outln!("{}", row.join(","))?;
         }
         return Ok(());
     }
     outln!("sweep of J{} on {} (step {}°, N = {}, seed {}, {})", a.joint, m.name(), num(step), s.samples, s.seed, ckpi_label(&s))?;
     outln!(
-        "{:>8} {:>11} {:>11} {:>11} {:>9} {:>9} {:>9} {:>9} {:>10} {:>8}",
+        "{:>8} {:>11} {:>11} {:>11} {:>9} {:>9} {:>9} {:>9} {:>10} {:>8} {:>8}",
         "angle",
         "W_P",
         "W_OP",
@@ -169,11 +177,13 @@ fn sweep_cmd(a: &SweepArgs) -> Result<()> {
         "k̄_G",
         "k̂_G",
         "CI",
-        "m·CI"
+        "m·CI",
+        "± s.e."
     )?;
+    let m_angles = sw.results.len() as f64;
     for (j, r) in sw.results.iter().enumerate() {
         outln!(
-            "{:>8} {:>11} {:>11} {:>11} {:>9} {:>9} {:>9} {:>9} {:>10.6} {:>8.4}{}",
+            "{:>8} {:>11} {:>11} {:>11} {:>9} {:>9} {:>9} {:>9} {:>10.6} {:>8.4} {:>8.4}{}",
             num(deg(sw.angles[j])),
             num(r.reachable_volume_m3),
             num(r.partial_orientation_volume_m3),
@@ -184,8 +194,17 @@ fn sweep_cmd(a: &SweepArgs) -> Result<()> {
             num(r.condition_number_std),
             c.ci[j],
             c.normalized[j],
+            m_angles * c.standard_error.get(j).copied().unwrap_or(f64::NAN),
             if sw.singularities.is_marked(j) { "  singular" } else { "" }
         )?;
+    }
+    if !c.standard_error.is_empty() {
+        let left_out = if c.error_leaves_out.is_empty() {
+            String::new()
+        } else {
+            format!("; the noise of {} left out (--orientation-error-bars adds it)", c.error_leaves_out.join(", "))
+        };
+        outln!("± s.e.: jackknife standard error of m·CI over {} sample blocks{left_out}", kinfault::workspace::jackknife::BLOCKS)?;
     }
     if let Some(d) = sw.singularities.describe() {
         outln!("J{}: {d} (rows marked `singular`; docs/DEFINITIONS.md §18)", a.joint)?;
@@ -245,6 +264,10 @@ fn limits_cmd(a: &LimitsArgs) -> Result<()> {
             limits,
             if runs.is_empty() { "-".into() } else { runs.join(" ") }
         )?;
+        if !j.ends_within_noise.is_empty() {
+            let bands: Vec<String> = j.ends_within_noise.iter().map(|b| format!("{}°–{}°", num(deg(b[0])), num(deg(b[1])))).collect();
+            outln!("    within noise (value within two standard errors of the threshold): {}", bands.join(", "))?;
+        }
         if let Some(n) = &j.singular_note {
             outln!("    singular: {n}")?;
         }
@@ -284,7 +307,11 @@ fn freeswing_cmd(a: &FreeswingArgs) -> Result<()> {
         num(r.value),
         if criterion.measure == Measure::Ckpi { format!("; {}", ckpi_label(&s)) } else { String::new() }
     )?;
-    outln!("  tied angles: {}", r.tied.iter().map(|x| format!("{}°", num(deg(*x)))).collect::<Vec<_>>().join(", "))?;
+    outln!(
+        "  tied angles{}: {}",
+        if r.ties_within_noise { " (within two standard errors of their difference from the best)" } else { "" },
+        r.tied.iter().map(|x| format!("{}°", num(deg(*x)))).collect::<Vec<_>>().join(", ")
+    )?;
     if let Some(x) = &r.excluded_optimum {
         outln!("  not {}° ({} = {}): {}", num(deg(x.lock_angle)), criterion, num(x.value), x.reason)?;
     }
@@ -390,22 +417,34 @@ fn workspace(args: &WorkspaceArgs) -> Result<()> {
         args.sampling.seed,
         if r.axisymmetric { "axisymmetric (r, h)" } else { "3-D" }
     )?;
-    let rows: [(&str, f64, &str); 11] = [
-        ("reachable volume W_P", r.reachable_volume_m3, "m³"),
-        ("partial orientation volume W_OP", r.partial_orientation_volume_m3, "m³"),
-        ("full orientation volume W_OF", r.full_orientation_volume_m3, "m³"),
-        ("global min singular value s̄_G", r.min_singular_value_mean, ""),
-        ("min singular value fluctuation ŝ_G", r.min_singular_value_std, ""),
-        ("global condition number k̄_G", r.condition_number_mean, ""),
-        ("condition number fluctuation k̂_G", r.condition_number_std, ""),
-        ("global dexterity", r.dexterity_mean, ""),
-        ("global manipulability", r.manipulability_mean, ""),
-        ("joint-space mean s", r.joint_space.min_singular_value_mean, ""),
-        ("joint-space mean k", r.joint_space.condition_number_mean, ""),
+    let names = [
+        "reachable volume W_P",
+        "partial orientation volume W_OP",
+        "full orientation volume W_OF",
+        "global min singular value s̄_G",
+        "min singular value fluctuation ŝ_G",
+        "global condition number k̄_G",
+        "condition number fluctuation k̂_G",
+        "global dexterity",
+        "global manipulability",
     ];
-    for (name, v, unit) in rows {
-        outln!("  {:<38} {:>14} {}", name, num(v), unit)?;
+    outln!("  {:<38} {:>14}   {:>10}", "", "estimate", "std. error")?;
+    for (name, sub) in names.iter().zip(ALL_SUB_INDICES) {
+        let unit = if sub.needs() == (true, false) { "" } else { "m³" };
+        let se = sub.standard_error(r);
+        let se = if se.is_finite() { num(se) } else { "—".into() };
+        outln!("  {:<38} {:>14} ± {:>10} {}", name, num(sub.value(r)), se, unit)?;
     }
+    for (name, v) in
+        [("joint-space mean s", r.joint_space.min_singular_value_mean), ("joint-space mean k", r.joint_space.condition_number_mean)]
+    {
+        outln!("  {:<38} {:>14}", name, num(v))?;
+    }
+    outln!(
+        "  (standard errors: jackknife over {} sample blocks; a 95 % interval is ±{} of them)",
+        kinfault::workspace::jackknife::BLOCKS,
+        kinfault::workspace::jackknife::T_95
+    )?;
     outln!("  k clamped at {} for {:.3} % of samples", num(s.eval.condition_cap), 100.0 * r.condition_clamped_fraction)?;
     if let Some(why) = &r.degenerate {
         outln!("  degenerate: {why}; W_P = W_OP = W_OF = 0")?;

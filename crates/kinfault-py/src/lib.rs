@@ -237,6 +237,7 @@ impl<'py> Kw<'_, 'py> {
             tau_full: self.get("tau_full")?.unwrap_or(d.tau_full),
             tau_partial: self.get("tau_partial")?.unwrap_or(d.tau_partial),
             max_memory_gb: self.get("max_memory")?,
+            orientation_error_bars: self.get("orientation_error_bars")?.unwrap_or(d.orientation_error_bars),
         })
     }
 

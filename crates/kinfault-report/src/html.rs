@@ -1256,6 +1256,10 @@ fn lock_figure(r: &PaperResults) -> String {
         let at: Vec<String> = a.peak_angles.iter().map(|&x| deg(x.to_degrees())).collect();
         facts.push(("peak CI", format!("{} at {}", num(a.peak_ckpi), at.join(", "))));
         facts.push(("peak m·CI", num(a.peak_ckpi * a.angles.len() as f64)));
+        if a.peak_within_noise.len() > 1 {
+            let tied: Vec<String> = a.peak_within_noise.iter().map(|&x| deg(x.to_degrees())).collect();
+            facts.push(("within noise of the peak", tied.join(", ")));
+        }
     }
     facts.push(("Δq", deg(r.settings.ckpi_step.to_degrees())));
     facts.push(("time", seconds(o.seconds)));
@@ -1300,6 +1304,20 @@ fn lock_body(r: &PaperResults, a: &LockAnalysis) -> String {
         a.ckpi.as_slice(),
         CURVE,
     );
+    if a.ckpi_standard_error.len() == a.ckpi.len() {
+        let off = |sign: f64| -> Vec<f64> { a.ckpi.iter().zip(&a.ckpi_standard_error).map(|(c, e)| c + sign * 2.0 * e).collect() };
+        let left_out = if a.ckpi_error_leaves_out.is_empty() {
+            String::new()
+        } else {
+            format!(" ({}'s noise left out)", a.ckpi_error_leaves_out.join(", "))
+        };
+        ckpi = ckpi.curve(format!("CI ± 2 jackknife standard errors{left_out}"), degrees(&a.angles), off(1.0), GRAY).curve(
+            "",
+            degrees(&a.angles),
+            off(-1.0),
+            GRAY,
+        );
+    }
     ckpi.legend = true;
     subs = subs.singular(&a.singular_bands);
     ckpi = ckpi.singular(&a.singular_bands);
@@ -1653,6 +1671,9 @@ mod tests {
             threshold: 0.0,
             angles: kinfault::sweep::sweep_angles(kinfault::JointRange::from_degrees(range[0], range[1]), 3f64.to_radians()),
             values: vec![],
+            standard_errors: vec![],
+            within_noise: vec![],
+            ends_within_noise: vec![],
             invariance: Invariance::None,
             singular: vec![],
             singular_bands: vec![],

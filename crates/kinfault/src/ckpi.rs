@@ -38,6 +38,17 @@ pub enum SubIndex {
     ManipulabilityMean,
 }
 
+/// Writes one value per sub-index (in the order of [`ALL_SUB_INDICES`]) as an object keyed by
+/// their field names.
+pub fn by_field<S: serde::Serializer>(values: &[f64; 9], s: S) -> std::result::Result<S::Ok, S::Error> {
+    use serde::ser::SerializeMap;
+    let mut map = s.serialize_map(Some(9))?;
+    for (sub, v) in ALL_SUB_INDICES.iter().zip(values) {
+        map.serialize_entry(sub.field(), v)?;
+    }
+    map.end()
+}
+
 /// The six sub-indices of eq. 16, in the paper's order.
 pub const CKPI_SUB_INDICES: [SubIndex; 6] = [
     SubIndex::ReachableVolume,
@@ -127,6 +138,17 @@ impl SubIndex {
             SubIndex::DexterityMean => r.dexterity_mean,
             SubIndex::ManipulabilityMean => r.manipulability_mean,
         }
+    }
+
+    /// Its place in [`ALL_SUB_INDICES`], the order of [`WorkspaceResult::standard_error`] and
+    /// [`WorkspaceResult::replicates`].
+    pub fn position(self) -> usize {
+        ALL_SUB_INDICES.iter().position(|&s| s == self).expect("every sub-index is listed")
+    }
+
+    /// Its jackknife standard error in one workspace evaluation (NaN without replicates).
+    pub fn standard_error(self, r: &WorkspaceResult) -> f64 {
+        r.standard_error[self.position()]
     }
 
     /// Whether evaluating it needs the Jacobian / the orientation bins.
@@ -244,6 +266,16 @@ pub struct Ckpi {
     /// m·CI_j / 120: CI_j on the scale of the paper's m = 120 angles (Δq = 3° over a turn),
     /// which a constant threshold `ckpi:X` is compared with. Equal to CI_j when m = 120.
     pub paper_scale: Vec<f64>,
+    /// The jackknife standard error of each CI_j: the whole table (weights, normalisation and
+    /// all) recomputed from each replicate's sub-indices (empty when the evaluations have no
+    /// replicates; scale by m, or m/120, for `normalized` and `paper_scale`).
+    pub standard_error: Vec<f64>,
+    /// The CKPI sub-indices whose noise the error bars leave out, the evaluations having no
+    /// replicates of them (W_OF without `--orientation-error-bars`): held at their estimates.
+    pub error_leaves_out: Vec<&'static str>,
+    /// CI_j of each jackknife replicate (for the errors of differences between angles).
+    #[serde(skip)]
+    pub replicates: Vec<Vec<f64>>,
 }
 
 /// The paper's number of lock angles per sweep (Δq = 3° over one turn). Σ_j CI_j = 1, so a
@@ -301,7 +333,52 @@ pub fn ckpi(x: &[[f64; 6]], transform: CostTransform) -> Ckpi {
     let normalized = ci.iter().map(|c| c * m as f64).collect();
     // m/120 is exactly 1 at the paper's m: its CI_j pass through bit for bit.
     let paper_scale = ci.iter().map(|c| c * (m as f64 / PAPER_ANGLES)).collect();
-    Ckpi { entropy, difference, weights, proportions, ci, normalized, paper_scale }
+    Ckpi {
+        entropy,
+        difference,
+        weights,
+        proportions,
+        ci,
+        normalized,
+        paper_scale,
+        standard_error: Vec::new(),
+        error_leaves_out: Vec::new(),
+        replicates: Vec::new(),
+    }
+}
+
+/// The CKPI of a sweep's evaluations `results` under `definition`, with the jackknife of
+/// CI_j: the table of each replicate's sub-indices weighed again (eqs. 16–20), since the
+/// entropy weights and the normalisation depend on every angle's values. The replicates of
+/// every angle share the blocks (common random numbers), so differences between angles have
+/// far smaller errors than the values. A sub-index without replicates (W_OF in a sweep without
+/// `orientation_replicates`) is held at its estimate, and named in `error_leaves_out`.
+pub fn ckpi_of(results: &[WorkspaceResult], definition: CkpiDefinition) -> Ckpi {
+    let table = |value: &dyn Fn(&WorkspaceResult, SubIndex) -> f64| -> Vec<[f64; 6]> {
+        results.iter().map(|r| definition.fluctuation.apply(CKPI_SUB_INDICES.map(|s| value(r, s)))).collect()
+    };
+    let mut c = ckpi(&table(&|r, s| s.value(r)), definition.transform);
+    let blocks = results.iter().map(|r| r.replicates.len()).min().unwrap_or(0);
+    if blocks < 2 {
+        return c;
+    }
+    c.replicates = (0..blocks)
+        .map(|g| {
+            let rows = table(&|r, s| {
+                let v = r.replicates[g][s.position()];
+                if v.is_nan() {
+                    s.value(r)
+                } else {
+                    v
+                }
+            });
+            ckpi(&rows, definition.transform).ci
+        })
+        .collect();
+    let missing = CKPI_SUB_INDICES.map(|s| results.iter().any(|r| r.replicates.iter().any(|x| x[s.position()].is_nan())));
+    c.standard_error = (0..results.len()).map(|j| crate::workspace::jackknife::standard_error(c.replicates.iter().map(|r| r[j]))).collect();
+    c.error_leaves_out = CKPI_SUB_INDICES.iter().zip(missing).filter(|(_, m)| *m).map(|(s, _)| s.symbol()).collect();
+    c
 }
 
 #[cfg(test)]

@@ -76,7 +76,7 @@ impl WorkspaceReport {
     /// Evaluates `model` with its moving joints over `ranges`, every index computed (as the
     /// CKPI needs them), then at N/4, N/2 and N.
     pub fn evaluate(model: &Model, ranges: &[JointRange], settings: &Settings) -> WorkspaceReport {
-        let opts = Criterion::CKPI.eval_options(&settings.eval);
+        let opts = Criterion::CKPI.eval_options(&settings.eval).single();
         let samples = settings.joint_samples(model);
         let started = std::time::Instant::now();
         let workspace = Evaluator::new().evaluate(model, ranges, &samples, &opts);

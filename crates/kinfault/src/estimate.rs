@@ -29,6 +29,10 @@ pub const NS_PER_INDEXED_EVALUATION: f64 = 130.0;
 pub const NS_PER_POSITION_EVALUATION: f64 = 15.0;
 /// What the orientation bins add to an evaluation without indices, nanoseconds.
 pub const NS_PER_ORIENTATION_EVALUATION: f64 = 15.0;
+/// How much longer an evaluation with W_OP's and W_OF's jackknife replicates
+/// (`EvalOptions::orientation_replicates`) takes: `sweep --joint 4 --step 6` took 4.2 s of
+/// user time without and 9.2 s with them (docs/PERFORMANCE.md).
+pub const ORIENTATION_REPLICATES_FACTOR: f64 = 2.2;
 /// Passes' worth of sweeps a maintain-mode iteration is assumed to take (the paper's Fig. 7
 /// takes 3 passes, Fig. 6 stops in its second; both take about two passes' time, their later
 /// sweeps over narrower ranges).
@@ -72,6 +76,7 @@ impl Work {
         } else {
             NS_PER_POSITION_EVALUATION + if eval.orientation { NS_PER_ORIENTATION_EVALUATION } else { 0.0 }
         };
+        let ns = if eval.orientation && eval.orientation_replicates { ns * ORIENTATION_REPLICATES_FACTOR } else { ns };
         Work { evaluations, core_ns: evaluations * ns }
     }
 

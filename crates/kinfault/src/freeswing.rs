@@ -3,11 +3,13 @@
 //!
 //! The joint is swept over its physical range; the optimal lock angle maximises the chosen
 //! measure (minimises a cost-type sub-index). Angles whose value lies within
-//! `tie_tolerance` (relative, default 1e-3) of the best count as tied, and among them the one
+//! `tie_tolerance` (relative, default 1e-3) of the best count as tied, and so do those whose
+//! difference from the best is within two jackknife standard errors of that difference
+//! (docs/ESTIMATORS.md, "Error bars": with common random numbers it is far smaller than
+//! either value's own error): the sweep cannot tell them apart. Among the tied angles the one
 //! nearest the stop angle in joint travel `|q − q_stop|` wins (eq. 32): it costs the least time
 //! and energy to drive the joint there. Exact ties are common thanks to common random
-//! numbers (an invariant joint ties everywhere); the tolerance also catches the near-ties of
-//! symmetric arms that differ only by sampling noise.
+//! numbers (an invariant joint ties everywhere).
 //!
 //! A lock angle in the band of a structural singularity (docs/DEFINITIONS.md §18) is never
 //! chosen: the cost-type spreads are smallest where the arm is uniformly bad, so the CKPI's
@@ -35,9 +37,13 @@ pub struct FreeSwingResult {
     pub lock_angle: f64,
     /// The measure at the lock angle.
     pub value: f64,
-    /// All angles tied with the best (radians).
+    /// All angles tied with the best (radians): within the tie tolerance, or within two
+    /// standard errors of their difference from it.
     #[serde(rename = "tied_deg", serialize_with = "deg_vec")]
     pub tied: Vec<f64>,
+    /// Whether the ties were judged against the noise too (the sweep had the criterion's
+    /// replicates).
+    pub ties_within_noise: bool,
     /// The sweep's lock angles (radians).
     #[serde(rename = "angles_deg", serialize_with = "deg_vec")]
     pub angles: Vec<f64>,
@@ -70,29 +76,24 @@ pub struct ExcludedOptimum {
 
 /// Picks the optimal lock angle from a sweep's values (eqs. 31–32) among the angles not
 /// `excluded` (indexed like `angles`; an empty mask excludes none): `(chosen, tied)` indices,
-/// `None` when no angle is left.
+/// `None` when no angle is left. With the values' jackknife `replicates` (`[g][j]`), an angle
+/// also ties when its difference from the best is within two standard errors of that
+/// difference.
 pub fn choose_lock_angle(
     angles: &[f64],
-    values: &[f64],
+    (values, replicates): (&[f64], Option<&[Vec<f64>]>),
     stop: f64,
     cost: bool,
     tie_tolerance: f64,
     excluded: &[bool],
 ) -> Option<(usize, Vec<usize>)> {
     let open: Vec<usize> = (0..values.len()).filter(|&j| !excluded.get(j).copied().unwrap_or(false)).collect();
-    let best =
-        open.iter().map(|&j| values[j]).fold(
-            if cost { f64::INFINITY } else { f64::NEG_INFINITY },
-            |b, v| {
-                if cost {
-                    b.min(v)
-                } else {
-                    b.max(v)
-                }
-            },
-        );
+    let better = |a: f64, b: f64| if cost { a < b } else { a > b };
+    let top = open.iter().copied().reduce(|b, j| if better(values[j], values[b]) { j } else { b })?;
+    let best = values[top];
     let tol = tie_tolerance * best.abs();
-    let tied: Vec<usize> = open.into_iter().filter(|&j| (values[j] - best).abs() <= tol).collect();
+    let noise = |j: usize| replicates.map_or(0.0, |r| 2.0 * crate::workspace::jackknife::standard_error(r.iter().map(|x| x[j] - x[top])));
+    let tied: Vec<usize> = open.into_iter().filter(|&j| (values[j] - best).abs() <= tol.max(noise(j))).collect();
     let chosen = *tied.iter().min_by(|&&a, &&b| (angles[a] - stop).abs().total_cmp(&(angles[b] - stop).abs()).then(a.cmp(&b)))?;
     Some((chosen, tied))
 }
@@ -121,13 +122,16 @@ pub fn optimal_lock_angle(
     }
     let sw = settings.sweep(model, ranges, joint, criterion)?;
     let values = sw.values(criterion, settings.ckpi_definition());
+    let replicates = sw.value_replicates(criterion, settings.ckpi_definition());
     let sing = &sw.singularities;
     let singular = sing.marked.clone();
     // Every angle marked: choose among those outside the bands (or all), and say so.
     let everywhere = sing.everywhere();
     let mask: Vec<bool> = if everywhere { sw.angles.iter().map(|&a| sing.band_of(a).is_some()).collect() } else { singular.clone() };
     let mask = if mask.iter().all(|&m| m) { Vec::new() } else { mask };
-    let choose = |mask: &[bool]| choose_lock_angle(&sw.angles, &values, stop, criterion.is_cost(), settings.tie_tolerance, mask);
+    let choose = |mask: &[bool]| {
+        choose_lock_angle(&sw.angles, (&values, replicates.as_deref()), stop, criterion.is_cost(), settings.tie_tolerance, mask)
+    };
     let (chosen, tied) =
         choose(&mask).ok_or_else(|| Error::invalid("free-swinging", "joint", joint, "the joint's sweep has no lock angle"))?;
     let excluded_optimum = choose(&[]).filter(|&(free, _)| free != chosen && mask.get(free).copied().unwrap_or(false)).map(|(free, _)| {
@@ -144,6 +148,7 @@ pub fn optimal_lock_angle(
         lock_angle: sw.angles[chosen],
         value: values[chosen],
         tied: tied.iter().map(|&j| sw.angles[j]).collect(),
+        ties_within_noise: replicates.is_some(),
         angles: sw.angles.clone(),
         values,
         singular,

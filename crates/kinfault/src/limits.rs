@@ -46,6 +46,17 @@ pub struct JointLimits {
     pub angles: Vec<f64>,
     /// The criterion's value at each angle.
     pub values: Vec<f64>,
+    /// The jackknife standard error of each value (NaN, written null, where the sweep has no
+    /// replicates of the criterion).
+    pub standard_errors: Vec<f64>,
+    /// Per angle: the value is within two standard errors of the threshold, so its verdict is
+    /// not settled by this N.
+    pub within_noise: Vec<bool>,
+    /// The angles about each end of the limit whose verdict is within noise (docs/DEFINITIONS.md
+    /// §11): the run of within-noise angles that holds the end or the first angle past it;
+    /// none for an end the sweep settles.
+    #[serde(rename = "ends_within_noise_deg", serialize_with = "intervals_deg")]
+    pub ends_within_noise: Vec<[f64; 2]>,
     /// Why the sweep was evaluated at one angle, if it was.
     pub invariance: Invariance,
     /// Per angle of `angles`: in the band of a structural singularity (docs/DEFINITIONS.md §18).
@@ -148,6 +159,53 @@ fn run_interval(angles: &[f64], run: (usize, usize)) -> [f64; 2] {
     let end = s + len - 1;
     let last = if end < m { angles[end] } else { angles[end - m] + TAU };
     [angles[s], last]
+}
+
+/// The noise bands about the two ends of `limit` (radians, in the sweep's angles): for each end,
+/// the contiguous run of `noisy` angles that holds the end's angle or the first angle past it
+/// (cyclic for a one-turn joint), as [first, last] (once when both ends share it); an end
+/// with neither noisy has none.
+fn ends_within_noise(angles: &[f64], noisy: &[bool], limit: JointRange, one_turn: bool) -> Vec<[f64; 2]> {
+    let m = angles.len();
+    if m == 0 {
+        return Vec::new();
+    }
+    let nearest = |a: f64| {
+        let d = |x: f64| if one_turn { (x - a).rem_euclid(TAU).min((a - x).rem_euclid(TAU)) } else { (x - a).abs() };
+        (0..m).min_by(|&i, &j| d(angles[i]).total_cmp(&d(angles[j]))).unwrap_or(0)
+    };
+    let step = |j: usize, up: bool| -> Option<usize> {
+        match (up, one_turn) {
+            (true, _) if j + 1 < m => Some(j + 1),
+            (false, _) if j > 0 => Some(j - 1),
+            (true, true) => Some(0),
+            (false, true) => Some(m - 1),
+            _ => None,
+        }
+    };
+    let mut bands = Vec::new();
+    for (end, outward) in [(limit.min, false), (limit.max, true)] {
+        let at = nearest(end);
+        let Some(seed) = [Some(at), step(at, outward)].into_iter().flatten().find(|&j| noisy[j]) else { continue };
+        let (mut lo, mut hi) = (seed, seed);
+        for _ in 0..m {
+            match step(lo, false) {
+                Some(j) if noisy[j] && j != hi => lo = j,
+                _ => break,
+            }
+        }
+        for _ in 0..m {
+            match step(hi, true) {
+                Some(j) if noisy[j] && j != lo => hi = j,
+                _ => break,
+            }
+        }
+        // Both ends in one band (a short limit, or a wrapped one) give it once.
+        if bands.last() != Some(&[angles[lo], angles[hi]]) {
+            bands.push([angles[lo], angles[hi]]);
+        }
+    }
+    bands
 }
 
 /// `limit` as intervals inside `physical`: itself, or its two pieces when it wraps past an end.
@@ -290,6 +348,13 @@ fn solve(
                 }
             };
             limits[i] = chosen;
+            let standard_errors: Vec<f64> = match sw.value_replicates(criterion, settings.ckpi_definition()) {
+                Some(r) => (0..values.len()).map(|j| crate::workspace::jackknife::standard_error(r.iter().map(|x| x[j]))).collect(),
+                None => vec![f64::NAN; values.len()],
+            };
+            let within_noise: Vec<bool> = values.iter().zip(&standard_errors).map(|(v, e)| (v - threshold).abs() <= 2.0 * e).collect();
+            let ends_within_noise =
+                if full_range { Vec::new() } else { ends_within_noise(&sw.angles, &within_noise, chosen, joint.limits.is_one_turn()) };
             joints_out.push(JointLimits {
                 joint: joint.number,
                 name: joint.name.clone(),
@@ -300,6 +365,9 @@ fn solve(
                 threshold,
                 angles: sw.angles.clone(),
                 values,
+                standard_errors,
+                within_noise,
+                ends_within_noise,
                 invariance: sw.invariance,
                 singular: sw.singularities.marked.clone(),
                 singular_bands: sw.singularities.bands.clone(),
@@ -370,5 +438,25 @@ mod tests {
         assert!((lo.to_degrees() - 168.0).abs() < 1e-9);
         // −161° one turn on, not 49·7° + 5·7° past the start.
         assert!((hi.to_degrees() - 199.0).abs() < 1e-9, "{}", hi.to_degrees());
+    }
+
+    /// The noise band of each end is the run of noisy angles holding the end or the first
+    /// angle past it; a settled end has none; a one-turn joint's run wraps.
+    #[test]
+    fn the_noise_bands_hold_the_ends_of_the_limit() {
+        let angles: Vec<f64> = (-6..=6).map(|k| (10.0 * k as f64).to_radians()).collect();
+        let deg = |v: Vec<[f64; 2]>| v.iter().map(|i| i.map(|a| (a.to_degrees() * 1e9).round() / 1e9)).collect::<Vec<_>>();
+        // Limit [−30°, 30°]; noisy at −40°, −30° (the lower end) and at 40°, 50° (past the upper end).
+        let noisy: Vec<bool> = (-6..=6).map(|k| [-4, -3, 4, 5].contains(&k)).collect();
+        let limit = JointRange::from_degrees(-30.0, 30.0);
+        assert_eq!(deg(ends_within_noise(&angles, &noisy, limit, false)), vec![[-40.0, -30.0], [40.0, 50.0]]);
+        // Noise only inside the limit, away from its ends: both ends are settled.
+        let inner: Vec<bool> = (-6..=6).map(|k| k == 0).collect();
+        assert!(ends_within_noise(&angles, &inner, limit, false).is_empty());
+        // A one-turn grid: the band past 180° continues at −180°.
+        let turn: Vec<f64> = (-18..18).map(|k| (10.0 * k as f64).to_radians()).collect();
+        let wrap: Vec<bool> = (-18..18).map(|k| k >= 16 || k <= -17).collect();
+        let b = ends_within_noise(&turn, &wrap, JointRange::from_degrees(-160.0, 150.0), true);
+        assert_eq!(deg(b), vec![[160.0, -170.0]]);
     }
 }

@@ -400,6 +400,14 @@ pub struct LockAnalysis {
     pub singular_bands: Vec<SingularBand>,
     /// The largest CI_j over every angle, when it lies in a band and so is not the peak.
     pub excluded_peak_ckpi: Option<f64>,
+    /// The jackknife standard error of each CI_j (docs/ESTIMATORS.md, "Error bars").
+    pub ckpi_standard_error: Vec<f64>,
+    /// The sub-indices whose noise those errors leave out.
+    pub ckpi_error_leaves_out: Vec<&'static str>,
+    /// Every angle outside the bands whose CI_j is within two standard errors of its difference
+    /// from the peak: the angles this N cannot tell from the peak (radians).
+    #[serde(rename = "peak_within_noise_deg", serialize_with = "deg_vec")]
+    pub peak_within_noise: Vec<f64>,
 }
 
 /// Everything the study found: `results.json`.
@@ -551,6 +559,10 @@ pub fn run(model: &Model, o: &PaperOptions) -> Result<PaperResults> {
         let peak = (0..c.ci.len()).filter(|&j| open(j)).map(|j| c.ci[j]).fold(f64::NEG_INFINITY, f64::max);
         let peak_angles = (0..c.ci.len()).filter(|&j| open(j) && c.ci[j] >= peak * (1.0 - 1e-9)).map(|j| sw.angles[j]).collect();
         let overall = c.ci.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let closed: Vec<bool> = (0..c.ci.len()).map(|j| !open(j)).collect();
+        let replicates = (!c.replicates.is_empty()).then_some(c.replicates.as_slice());
+        let peak_within_noise = crate::freeswing::choose_lock_angle(&sw.angles, (&c.ci, replicates), 0.0, false, 1e-9, &closed)
+            .map_or_else(Vec::new, |(_, tied)| tied.iter().map(|&j| sw.angles[j]).collect());
         Ok(LockAnalysis {
             joint,
             angles: sw.angles.clone(),
@@ -565,6 +577,9 @@ pub fn run(model: &Model, o: &PaperOptions) -> Result<PaperResults> {
             singular: marks.clone(),
             singular_bands: sw.singularities.bands.clone(),
             excluded_peak_ckpi: (overall > peak).then_some(overall),
+            ckpi_standard_error: c.standard_error.clone(),
+            ckpi_error_leaves_out: c.error_leaves_out.clone(),
+            peak_within_noise,
         })
     })();
     volume.cancel.check()?;

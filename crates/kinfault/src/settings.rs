@@ -186,7 +186,7 @@ impl Settings {
     /// One evaluation of `model` with its moving joints over `ranges`, computing what
     /// `criterion` needs.
     pub fn evaluate(&self, model: &Model, ranges: &[JointRange], criterion: &Criterion) -> WorkspaceResult {
-        Evaluator::new().evaluate(model, ranges, &self.joint_samples(model), &criterion.eval_options(&self.eval))
+        Evaluator::new().evaluate(model, ranges, &self.joint_samples(model), &criterion.eval_options(&self.eval).single())
     }
 
     /// The sweep of joint `joint` of `model` over its physical range at Δq, the others over
@@ -255,6 +255,8 @@ pub struct SamplingOptions {
     pub tau_partial: f64,
     /// The memory a run may use, gigabytes; `None`: 80 % of the machine's memory.
     pub max_memory_gb: Option<f64>,
+    /// Jackknife W_OP and W_OF inside sweeps too ([`EvalOptions::orientation_replicates`]).
+    pub orientation_error_bars: bool,
 }
 
 impl Default for SamplingOptions {
@@ -268,6 +270,7 @@ impl Default for SamplingOptions {
             tau_full: e.tau_full,
             tau_partial: e.tau_partial,
             max_memory_gb: None,
+            orientation_error_bars: e.orientation_replicates,
         }
     }
 }
@@ -284,6 +287,7 @@ impl SamplingOptions {
                 condition_cap: self.condition_cap,
                 tau_full: self.tau_full,
                 tau_partial: self.tau_partial,
+                orientation_replicates: self.orientation_error_bars,
                 ..Default::default()
             },
             transform: CostTransform::parse(transform)?,

@@ -271,14 +271,31 @@ fn invariant_joint_ties_everywhere_and_keeps_its_stop_angle() {
     assert_eq!(r.tied.len(), 360);
     assert!((r.lock_angle - stop).abs() < 1e-9);
     // Nearest in travel among ties.
-    let (k, _) = choose_lock_angle(&[-1.0, 0.5, 2.0], &[3.0, 3.0, 3.0], 1.9, false, 0.0, &[]).unwrap();
+    let (k, _) = choose_lock_angle(&[-1.0, 0.5, 2.0], (&[3.0, 3.0, 3.0], None), 1.9, false, 0.0, &[]).unwrap();
     assert_eq!(k, 2);
     // An excluded angle (a structural-singularity band) is never chosen, even as the best.
-    let (k, tied) = choose_lock_angle(&[-1.0, 0.5, 2.0], &[3.0, 9.0, 3.0], 0.5, false, 0.0, &[false, true, false]).unwrap();
+    let (k, tied) = choose_lock_angle(&[-1.0, 0.5, 2.0], (&[3.0, 9.0, 3.0], None), 0.5, false, 0.0, &[false, true, false]).unwrap();
     assert_eq!((k, tied), (0, vec![0, 2]));
     // An empty sweep, or one with every angle excluded, has no choice, rather than a panic.
-    assert!(choose_lock_angle(&[], &[], 0.0, false, 0.0, &[]).is_none());
-    assert!(choose_lock_angle(&[0.0], &[1.0], 0.0, false, 0.0, &[true]).is_none());
+    assert!(choose_lock_angle(&[], (&[], None), 0.0, false, 0.0, &[]).is_none());
+    assert!(choose_lock_angle(&[0.0], (&[1.0], None), 0.0, false, 0.0, &[true]).is_none());
+}
+
+/// Two angles tie when the difference of their values is within two jackknife standard errors
+/// of that difference, and then the one nearer the stop wins; replicates that move together
+/// (common random numbers) make even a small difference significant.
+#[test]
+fn angles_tie_within_the_noise_of_their_difference() {
+    let angles = [-1.0, 0.5, 2.0];
+    let values = [3.0, 3.1, 2.0];
+    // Replicates: angle 0 and 1 move independently by ±0.2 (their difference's error ≈ 0.2).
+    let loose: Vec<Vec<f64>> = (0..10).map(|g| vec![3.0 + if g % 2 == 0 { 0.2 } else { -0.2 }, 3.1, 2.0]).collect();
+    let (k, tied) = choose_lock_angle(&angles, (&values, Some(&loose)), -0.9, false, 0.0, &[]).unwrap();
+    assert_eq!((k, tied), (0, vec![0, 1]));
+    // The same spread, shared by both angles: the difference is exact, and 3.1 wins alone.
+    let paired: Vec<Vec<f64>> = (0..10).map(|g| [3.0, 3.1, 2.0].map(|v| v + if g % 2 == 0 { 0.2 } else { -0.2 }).to_vec()).collect();
+    let (k, tied) = choose_lock_angle(&angles, (&values, Some(&paired)), -0.9, false, 0.0, &[]).unwrap();
+    assert_eq!((k, tied), (1, vec![1]));
 }
 
 /// ŝ_G is smallest where the arm is uniformly bad: minimised as a cost over ssrms-5m's J6, its

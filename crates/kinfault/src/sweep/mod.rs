@@ -11,7 +11,7 @@
 //! evaluated once and the result is repeated (the orientation estimate of the other angles
 //! would differ only by how the fixed partition of SO(3) happens to cut the turned set).
 
-use crate::ckpi::{ckpi, Ckpi, CkpiDefinition, Fluctuation, CKPI_SUB_INDICES};
+use crate::ckpi::{Ckpi, CkpiDefinition, Fluctuation, CKPI_SUB_INDICES};
 use crate::control::{CancelToken, Progress};
 use crate::criterion::{Criterion, Measure};
 use crate::error::{Error, Result};
@@ -104,8 +104,7 @@ impl Sweep {
     /// The entropy-method table of the sweep (eqs. 16–20) under `definition` (a cost transform
     /// alone is the paper's absolute spreads).
     pub fn ckpi(&self, definition: impl Into<CkpiDefinition>) -> Ckpi {
-        let d = definition.into();
-        ckpi(&self.sub_index_table(d.fluctuation), d.transform)
+        crate::ckpi::ckpi_of(&self.results, definition.into())
     }
 
     /// `criterion`'s value at every angle (for the CKPI: m·CI_j for a ratio, otherwise CI_j on
@@ -120,6 +119,31 @@ impl Sweep {
                 } else {
                     c.paper_scale
                 }
+            }
+        }
+    }
+}
+
+impl Sweep {
+    /// `criterion`'s value at every angle in each jackknife replicate (`[g][j]`, on the scale
+    /// of [`Sweep::values`]), when every evaluation has the replicates it needs; `None`
+    /// otherwise (a volume's replicates without `orientation_replicates`). The CKPI's are
+    /// those of [`crate::ckpi::ckpi_of`], which hold a sub-index without replicates fixed.
+    pub fn value_replicates(&self, criterion: &Criterion, definition: impl Into<CkpiDefinition>) -> Option<Vec<Vec<f64>>> {
+        let blocks = self.results.iter().map(|r| r.replicates.len()).min()?;
+        if blocks < 2 {
+            return None;
+        }
+        match criterion.measure {
+            Measure::Index(s) => {
+                let reps: Vec<Vec<f64>> =
+                    (0..blocks).map(|g| self.results.iter().map(|r| r.replicates[g][s.position()]).collect()).collect();
+                (!reps.iter().flatten().any(|v| v.is_nan())).then_some(reps)
+            }
+            Measure::Ckpi => {
+                let m = self.results.len() as f64;
+                let scale = if criterion.is_ratio() { m } else { m / crate::ckpi::PAPER_ANGLES };
+                Some(self.ckpi(definition).replicates.iter().map(|r| r.iter().map(|x| x * scale).collect()).collect())
             }
         }
     }

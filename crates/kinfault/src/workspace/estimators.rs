@@ -3,10 +3,12 @@
 //! window of cells around it.
 
 use super::grid::{bounding_box, clear_cells, fit_grid, volume_cells, Grid, GridScratch};
-use super::{EvalOptions, JointSpaceMeans, Points, WorkspaceResult};
+use super::jackknife::{self, block_range, BLOCKS};
+use super::{EvalOptions, JointSpaceMeans, Points, WorkspaceResult, FIGURES};
 
 /// Estimates every figure from `points`: W_P, the global indices weighted by its grid's cells,
-/// then W_OP and W_OF.
+/// then W_OP and W_OF; with `opts.replicates`, each also with every jackknife block left out
+/// (`jackknife`), and from those their standard errors.
 pub fn estimate(points: &Points, opts: &EvalOptions, scratch: &mut GridScratch) -> WorkspaceResult {
     let n = points.len();
     let axisym = points.axisymmetric;
@@ -18,17 +20,56 @@ pub fn estimate(points: &Points, opts: &EvalOptions, scratch: &mut GridScratch) 
     scratch.cell_of.resize(n, 0);
     let bbox = bounding_box(points, dim, axisym);
     let grid = reachable_volume(points, bbox, dim, scratch, &mut out);
-    if opts.indices {
-        let GridScratch { cell_of, weight, .. } = &*scratch;
-        global_indices(points, opts, cell_of, weight, &mut out);
+    // The replicates' figures in the order of `FIGURES`; those not computed stay NaN (W_OP and
+    // W_OF without `orientation_replicates`).
+    let jack = opts.replicates && n >= BLOCKS;
+    let mut reps = [[f64::NAN; FIGURES]; BLOCKS];
+    if jack {
+        volume_replicates(&grid, axisym, scratch, out.reachable_volume_m3, &mut reps);
     }
-    if opts.orientation && points.dof >= 6 {
-        orientation_volumes(points, opts, &grid, scratch, &mut out);
+    if opts.indices {
+        let GridScratch { cell_of, weight, slot, volume, changes, sums, .. } = &mut *scratch;
+        global_indices(points, opts, cell_of, weight, &mut out);
+        if jack {
+            let mut ix = [[0.0; 6]; BLOCKS];
+            jackknife::index_replicates(points, opts.condition_cap, cell_of, slot, volume, changes, sums, &mut ix);
+            for (r, x) in reps.iter_mut().zip(ix) {
+                r[3..].copy_from_slice(&x);
+            }
+        }
+    }
+    if opts.orientation {
+        if points.dof >= 6 {
+            let lattice = orientation_lattice(points, &grid, scratch);
+            (out.partial_orientation_volume_m3, out.full_orientation_volume_m3) = closing(points, opts, &lattice, scratch, None);
+            out.orientation_cell_size_m = lattice.grid.delta;
+            out.orientation_window_m = (2 * lattice.h + 1) as f64 * lattice.grid.delta;
+            out.orientation_bins = points.orientation_bins;
+            if jack && opts.orientation_replicates {
+                for (g, r) in reps.iter_mut().enumerate() {
+                    (r[1], r[2]) = closing(points, opts, &lattice, scratch, Some(g));
+                }
+            }
+        } else {
+            // Zero by definition (module docs), in every replicate too.
+            for r in reps.iter_mut() {
+                (r[1], r[2]) = (0.0, 0.0);
+            }
+        }
+    }
+    if jack {
+        out.replicates = reps.to_vec();
+        out.standard_error = jackknife::standard_errors(&reps);
+    } else {
+        out.standard_error = [f64::NAN; FIGURES];
     }
     // An empty volume grid for the next estimate (`scratch` is reused).
-    let GridScratch { counts, occupied, weight, .. } = scratch;
+    let GridScratch { counts, occupied, weight, mask, .. } = scratch;
     for &c in occupied.iter() {
         weight[c as usize] = 0.0;
+        if jack {
+            mask[c as usize] = 0;
+        }
     }
     clear_cells(counts, occupied);
     out
@@ -37,14 +78,57 @@ pub fn estimate(points: &Points, opts: &EvalOptions, scratch: &mut GridScratch) 
 /// The figures of an arm whose reachable set has no volume (see
 /// [`super::structural_degeneracy`], which gives `why`): no grid is fitted (a surface's cells
 /// would shrink without end), the volumes are 0, and the global indices are the plain
-/// joint-space means, there being no volume to integrate over.
+/// joint-space means, there being no volume to integrate over (their replicates those of one
+/// cell).
 pub fn estimate_degenerate(points: &Points, opts: &EvalOptions, why: String) -> WorkspaceResult {
     let n = points.len();
     let mut out = WorkspaceResult { samples: n, axisymmetric: points.axisymmetric, degenerate: Some(why), ..Default::default() };
-    if n > 0 && opts.indices {
-        global_indices(points, opts, &vec![0; n], &[1.0], &mut out);
+    out.standard_error = [f64::NAN; FIGURES];
+    if n == 0 {
+        return out;
+    }
+    let cell_of = vec![0; n];
+    let mut reps = [[0.0; FIGURES]; BLOCKS];
+    if opts.indices {
+        global_indices(points, opts, &cell_of, &[1.0], &mut out);
+        let mut ix = [[0.0; 6]; BLOCKS];
+        let changes = vec![Vec::new(); BLOCKS];
+        jackknife::index_replicates(points, opts.condition_cap, &cell_of, &[0], &[1.0], &changes, &mut Vec::new(), &mut ix);
+        for (r, x) in reps.iter_mut().zip(ix) {
+            r[3..].copy_from_slice(&x);
+        }
+    } else {
+        for r in reps.iter_mut() {
+            r[3..].fill(f64::NAN);
+        }
+    }
+    if opts.replicates && n >= BLOCKS {
+        out.replicates = reps.to_vec();
+        out.standard_error = jackknife::standard_errors(&reps);
     }
     out
+}
+
+/// W_P with each jackknife block left out, into `reps[g][0]`: the full estimate `volume` less
+/// the changes of [`jackknife::volume_changes`]. Leaves in `scratch` each occupied cell's
+/// blocks and index, and the changes, for the other figures' replicates.
+fn volume_replicates(grid: &Grid, axisym: bool, scratch: &mut GridScratch, volume: f64, reps: &mut [[f64; FIGURES]; BLOCKS]) {
+    let GridScratch { cell_of, occupied, volume: volumes, mask, slot, stamp, epoch, changes, .. } = scratch;
+    let cells = grid.cells();
+    if mask.len() < cells {
+        mask.resize(cells, 0);
+        slot.resize(cells, 0);
+        stamp.resize(cells, 0);
+    }
+    changes.resize(BLOCKS, Vec::new());
+    for (o, &c) in occupied.iter().enumerate() {
+        slot[c as usize] = o as u32;
+    }
+    jackknife::block_masks(cell_of, mask);
+    jackknife::volume_changes(grid, axisym, occupied, volumes, mask, slot, (stamp, epoch), changes);
+    for (r, list) in reps.iter_mut().zip(changes.iter()) {
+        r[0] = volume - list.iter().map(|&(o, v)| volumes[o as usize] - v).sum::<f64>();
+    }
 }
 
 /// W_P on a grid of about [`volume_cells`] occupied cells, with the grid's figures. Leaves in
@@ -132,31 +216,76 @@ fn global_indices(points: &Points, opts: &EvalOptions, cell_of: &[u32], weight: 
     out.condition_clamped_fraction = clamped as f64 / nf;
 }
 
-/// W_OP and W_OF by a morphological closing of window coverages (docs/ESTIMATORS.md,
-/// "Orientation workspaces").
+/// The orientation lattice of an estimate and its window (see [`closing`]).
+struct Lattice {
+    /// The lattice: the volume grid, or blocks of `k_c` volume cells.
+    grid: Grid,
+    /// The window's half-width, in lattice cells.
+    h: usize,
+}
+
+/// The orientation lattice of `grid` and the window's half-width h, chosen from the full
+/// sample: the volume grid itself, or blocks of `k_c`×`k_c`(×`k_c`) of its cells when its dense
+/// orientation bitsets would exceed [`LATTICE_WORDS_PER_SAMPLE`] words per sample
+/// ([`lattice_factor`]; k_c = 1 on every solid workspace we know), and h such that (2h+1)^dim
+/// cells of the mean occupancy hold about [`WINDOW_SAMPLES_PER_BIN`] samples per orientation
+/// bin. Overwrites the volume grid's `counts` in `scratch` with each volume cell's lattice cell.
+fn orientation_lattice(points: &Points, grid: &Grid, scratch: &mut GridScratch) -> Lattice {
+    let GridScratch { counts, occupied, ocounts, .. } = scratch;
+    let m = points.orientation_bins;
+    let kc = lattice_factor(grid, m.div_ceil(64), points.len());
+    let og = grid.coarsened(kc);
+    ocounts.clear();
+    ocounts.resize(og.cells(), 0);
+    let mut lattice_occupied = 0usize;
+    for &c in occupied.iter() {
+        let oc = grid.coarse_cell(&og, kc, c);
+        lattice_occupied += usize::from(ocounts[oc as usize] == 0);
+        ocounts[oc as usize] = 1;
+        counts[c as usize] = oc;
+    }
+    let per_cell = points.len() as f64 / lattice_occupied as f64;
+    let edge = (WINDOW_SAMPLES_PER_BIN * m as f64 / per_cell).powf(1.0 / og.dim as f64);
+    let h = (((edge - 1.0) / 2.0).ceil().max(0.0) as usize).min(og.max_dim());
+    Lattice { grid: og, h }
+}
+
+/// (W_OP, W_OF) by a morphological closing of window coverages (docs/ESTIMATORS.md,
+/// "Orientation workspaces"), from every sample or, for jackknife replicate g
+/// (`replicate = Some(g)`), from all but block g's, on the same lattice and window.
 ///
-/// The orientation lattice is the volume grid `grid` itself, or blocks of `k_c`×`k_c`(×`k_c`)
-/// of its cells when its dense orientation bitsets would exceed [`LATTICE_WORDS_PER_SAMPLE`]
-/// words per sample ([`lattice_factor`]; k_c = 1 on every solid workspace we know). Each
-/// lattice cell is judged from the samples of the window of (2h+1)^dim cells centred on it
-/// (about [`WINDOW_SAMPLES_PER_BIN`] samples per orientation bin), by the coverage test: full (`D_F`) or partial (`D_P`). A window
-/// covers every orientation as soon as it overlaps W_OF, so `D_F` is W_OF dilated by the
-/// window; eroding by the same window (a cell stays when its whole window is in `D_F`) gives
-/// the closing of W_OF, which is W_OF itself up to features smaller than the window: the
-/// window sets the statistics, the cell sets the resolution. A cell's volume is the volume
-/// its occupied volume cells count in W_P, halved when a face neighbour with samples is not
-/// in the set, so every figure is a sum over W_P's cells of each cell's volume times 0, ½
-/// or 1, never more for W_OF than for W_OP: W_OF ≤ W_OP ≤ W_P exactly, in floating point too
-/// (rounded addition is monotone). Reads the volume grid's cells from `scratch` (its counts
-/// are overwritten with each volume cell's lattice cell).
-fn orientation_volumes(points: &Points, opts: &EvalOptions, grid: &Grid, scratch: &mut GridScratch, out: &mut WorkspaceResult) {
-    let GridScratch { counts, cell_of, occupied, volume: volumes, bits, bits_tmp, ocounts, wcounts, wcounts_tmp, class, class_tmp, .. } =
-        scratch;
+/// Each lattice cell is judged from the samples of the window of (2h+1)^dim cells centred on
+/// it, by the coverage test: full (`D_F`) or partial (`D_P`). A window covers every orientation
+/// as soon as it overlaps W_OF, so `D_F` is W_OF dilated by the window; eroding by the same
+/// window (a cell stays when its whole window is in `D_F`) gives the closing of W_OF, which is
+/// W_OF itself up to features smaller than the window: the window sets the statistics, the
+/// cell sets the resolution. A cell's volume is the volume its occupied volume cells count in
+/// W_P (in the replicate: W_P's of that replicate), halved when a face neighbour with samples
+/// is not in the set, so every figure is a sum over W_P's cells of each cell's volume times 0,
+/// ½ or 1, never more for W_OF than for W_OP: W_OF ≤ W_OP ≤ W_P exactly, in floating point
+/// too (rounded addition is monotone). Reads the lattice cell of each volume cell from
+/// `scratch.counts` ([`orientation_lattice`]).
+fn closing(points: &Points, opts: &EvalOptions, lattice: &Lattice, scratch: &mut GridScratch, replicate: Option<usize>) -> (f64, f64) {
+    let GridScratch {
+        counts,
+        cell_of,
+        occupied,
+        volume: volumes,
+        bits,
+        bits_tmp,
+        ocounts,
+        wcounts,
+        wcounts_tmp,
+        class,
+        class_tmp,
+        changes,
+        replicate_volume,
+        ..
+    } = scratch;
+    let (og, h) = (&lattice.grid, lattice.h);
     let n = points.len();
     let m = points.orientation_bins;
     let words = m.div_ceil(64);
-    let kc = lattice_factor(grid, words, n);
-    let og = grid.coarsened(kc);
     let cells = og.cells();
     // `ocounts` and `bits` are accumulated into, so they start at zero; the filters' second
     // buffers are overwritten whole, so they only need the length.
@@ -166,24 +295,25 @@ fn orientation_volumes(points: &Points, opts: &EvalOptions, grid: &Grid, scratch
     bits.resize(cells * words, 0);
     wcounts_tmp.resize(cells, 0);
     bits_tmp.resize(cells * words, 0);
-    // Samples per lattice cell; from here on `counts` maps a volume cell to its lattice cell.
-    let mut lattice_occupied = 0usize;
-    for &c in occupied.iter() {
-        let oc = grid.coarse_cell(&og, kc, c);
-        lattice_occupied += usize::from(ocounts[oc as usize] == 0);
-        ocounts[oc as usize] += counts[c as usize];
-        counts[c as usize] = oc;
-    }
-    for i in 0..n {
+    let left_out = replicate.map_or(0..0, |g| block_range(g, n));
+    for i in (0..left_out.start).chain(left_out.end..n) {
         let c = counts[cell_of[i] as usize] as usize;
         let b = points.bins[i] as usize;
+        ocounts[c] += 1;
         bits[c * words + b / 64] |= 1u64 << (b % 64);
     }
-    // The window's half-width h: (2h+1)^dim cells of the mean occupancy hold about
-    // WINDOW_SAMPLES_PER_BIN samples per orientation bin.
-    let per_cell = n as f64 / lattice_occupied as f64;
-    let edge = (WINDOW_SAMPLES_PER_BIN * m as f64 / per_cell).powf(1.0 / og.dim as f64);
-    let h = (((edge - 1.0) / 2.0).ceil().max(0.0) as usize).min(og.max_dim());
+    // The W_P volumes the sets are carved from: the estimate's, or the replicate's.
+    let volumes: &[f64] = match replicate {
+        None => volumes,
+        Some(g) => {
+            replicate_volume.clear();
+            replicate_volume.extend_from_slice(volumes);
+            for &(o, v) in &changes[g] {
+                replicate_volume[o as usize] = v;
+            }
+            replicate_volume
+        }
+    };
     // Dilation: each cell's window count and the union of its window's orientation bins.
     wcounts.clear();
     wcounts.extend_from_slice(ocounts);
@@ -253,11 +383,7 @@ fn orientation_volumes(points: &Points, opts: &EvalOptions, grid: &Grid, scratch
         partial += v * 0.5 * (code & 3) as f64;
         full += v * 0.5 * ((code >> 2) & 3) as f64;
     }
-    out.full_orientation_volume_m3 = full;
-    out.partial_orientation_volume_m3 = partial;
-    out.orientation_cell_size_m = og.delta;
-    out.orientation_window_m = (2 * h + 1) as f64 * og.delta;
-    out.orientation_bins = m;
+    (partial, full)
 }
 
 /// Samples per orientation bin in a window of the mean occupancy (about 4√N samples with the
@@ -306,6 +432,96 @@ mod tests {
         assert_eq!(r.min_singular_value_std, 0.0);
         assert_eq!(r.joint_space.condition_number_std, 0.0);
         assert_eq!(r.condition_clamped_fraction, 1.0);
+    }
+
+    /// Replicate g, computed directly: the figures of the samples outside block g on the full
+    /// estimate's grid, lattice and window, as the jackknife defines them.
+    fn replicate_directly(points: &Points, opts: &EvalOptions, g: usize) -> [f64; FIGURES] {
+        let n = points.len();
+        let axisym = points.axisymmetric;
+        let dim = if axisym { 2 } else { 3 };
+        let mut full = GridScratch::default();
+        full.cell_of.resize(n, 0);
+        let mut out = WorkspaceResult::default();
+        let grid = reachable_volume(points, bounding_box(points, dim, axisym), dim, &mut full, &mut out);
+        let lattice = orientation_lattice(points, &grid, &mut full);
+        let keep: Vec<usize> = (0..n).filter(|i| !block_range(g, n).contains(i)).collect();
+        let mut sub = Points { dof: points.dof, orientation_bins: points.orientation_bins, axisymmetric: axisym, ..Default::default() };
+        sub.resize(keep.len());
+        for (j, &i) in keep.iter().enumerate() {
+            sub.set_point(j, points.point(i));
+            (sub.s[j], sub.k[j], sub.w[j], sub.bins[j]) = (points.s[i], points.k[i], points.w[i], points.bins[i]);
+        }
+        let cell_of: Vec<u32> = keep.iter().map(|&i| full.cell_of[i]).collect();
+        let mut counts = vec![0u32; grid.cells()];
+        for &c in &cell_of {
+            counts[c as usize] += 1;
+        }
+        let occupied: Vec<u32> = (0..grid.cells() as u32).filter(|&c| counts[c as usize] > 0).collect();
+        let (mut volume, mut weight) = (Vec::new(), vec![0.0; grid.cells()]);
+        for &c in &occupied {
+            let ijk = grid.coords_of(c);
+            let mut v = grid.volume(ijk, axisym);
+            if grid.is_boundary(ijk, axisym, |i| counts[i] > 0) {
+                v *= 0.5;
+            }
+            weight[c as usize] = v / counts[c as usize] as f64;
+            volume.push(v);
+        }
+        global_indices(&sub, opts, &cell_of, &weight, &mut out);
+        let mut lattice_scratch =
+            GridScratch { counts: full.counts.clone(), cell_of, occupied, volume: volume.clone(), ..Default::default() };
+        let (op, of) = closing(&sub, opts, &lattice, &mut lattice_scratch, None);
+        [
+            volume.iter().sum(),
+            op,
+            of,
+            out.min_singular_value_mean,
+            out.min_singular_value_std,
+            out.condition_number_mean,
+            out.condition_number_std,
+            out.dexterity_mean,
+            out.manipulability_mean,
+        ]
+    }
+
+    /// The jackknife's replicates, computed from local changes and per-block sums, equal each
+    /// replicate computed from its samples directly: on a solid of revolution (the 2-D grid of
+    /// `ssrms-5m` with J4 locked) and on a 3-D point set.
+    #[test]
+    fn every_replicate_equals_its_direct_computation() {
+        let model = crate::model::load("ssrms-5m", None).unwrap().locked_at(crate::JointNumber(4), 1.2).unwrap();
+        let samples = crate::sampling::JointSamples::new(model.chain_len(), 30_000, 3);
+        let opts = EvalOptions::default().single();
+        let mut arm = Points::default();
+        super::super::fill_points(&model, &model.physical_limits(), &samples, &opts, &mut arm);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let n = 20_000;
+        let m = super::super::OrientationPartition::for_samples(n, [0.0, 0.0, 1.0]).bins();
+        let mut cloud = Points { dof: 7, orientation_bins: m, ..Default::default() };
+        cloud.resize(n);
+        for i in 0..n {
+            let q: [f64; 3] = std::array::from_fn(|_| rng.gen_range(-1.0..1.0));
+            cloud.set_point(i, [q[0], q[1] * (1.0 + q[0]), q[2]]);
+            let reach = if q[0] < 0.0 { m } else { m / 2 };
+            cloud.bins[i] = rng.gen_range(0..reach) as u32;
+            (cloud.s[i], cloud.k[i], cloud.w[i]) = (rng.gen_range(0.0..1.0), rng.gen_range(1.0..2000.0), rng.gen_range(0.0..3.0));
+        }
+        for (what, p) in [("ssrms-5m, J4 locked", &arm), ("3-D cloud", &cloud)] {
+            let r = estimate(p, &opts, &mut GridScratch::default());
+            assert_eq!(r.replicates.len(), BLOCKS);
+            assert!(r.full_orientation_volume_m3 > 0.0, "{what}: W_OF {}", r.full_orientation_volume_m3);
+            for (g, rep) in r.replicates.iter().enumerate() {
+                let direct = replicate_directly(p, &opts, g);
+                for (f, (a, b)) in rep.iter().zip(direct).enumerate() {
+                    assert!((a - b).abs() <= 1e-9 * b.abs().max(1e-12), "{what}, block {g}, figure {f}: {a} vs {b}");
+                }
+                assert!(rep[2] <= rep[1] && rep[1] <= rep[0], "{what}, block {g}: nesting {rep:?}");
+            }
+            for (f, se) in r.standard_error.iter().enumerate() {
+                assert!(se.is_finite() && *se > 0.0, "{what}: standard error of figure {f} is {se}");
+            }
+        }
     }
 
     /// A ball of uniform positions (radius 1.5 m) whose part x < 0.2 reaches every orientation

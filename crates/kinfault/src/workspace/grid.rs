@@ -26,6 +26,17 @@ pub struct GridScratch {
     /// Each lattice cell's orientation class (and a second buffer).
     pub(super) class: Vec<u8>,
     pub(super) class_tmp: Vec<u8>,
+    /// The jackknife's scratch: each volume cell's blocks (a bit each) and its index among
+    /// the occupied cells, the marks of [`super::jackknife::volume_changes`], each block's
+    /// changed W_P cells, the per cell and block sums of the global indices, and the W_P
+    /// volumes of one replicate.
+    pub(super) mask: Vec<u16>,
+    pub(super) slot: Vec<u32>,
+    pub(super) stamp: Vec<u32>,
+    pub(super) epoch: u32,
+    pub(super) changes: Vec<Vec<(u32, f64)>>,
+    pub(super) sums: Vec<f64>,
+    pub(super) replicate_volume: Vec<f64>,
 }
 
 /// A regular grid over the points' bounding box.
@@ -165,20 +176,21 @@ impl Grid {
     /// Whether a face neighbour of `ijk` inside the grid satisfies `pred` (cells outside the
     /// grid do not count).
     pub(super) fn any_neighbour(&self, ijk: [usize; 3], pred: impl Fn(usize) -> bool) -> bool {
-        for a in 0..self.dim {
-            for step in [-1i64, 1] {
+        self.face_neighbours(ijk).any(pred)
+    }
+
+    /// The face neighbours of `ijk` inside the grid.
+    pub(super) fn face_neighbours(&self, ijk: [usize; 3]) -> impl Iterator<Item = usize> + '_ {
+        (0..self.dim).flat_map(move |a| {
+            [-1i64, 1].into_iter().filter_map(move |step| {
                 let v = ijk[a] as i64 + step;
-                if v < 0 || v as usize >= self.dims[a] {
-                    continue;
-                }
-                let mut n = ijk;
-                n[a] = v as usize;
-                if pred(self.index(n)) {
-                    return true;
-                }
-            }
-        }
-        false
+                (v >= 0 && (v as usize) < self.dims[a]).then(|| {
+                    let mut n = ijk;
+                    n[a] = v as usize;
+                    self.index(n)
+                })
+            })
+        })
     }
 
     /// Is any face neighbour of `ijk` unoccupied? The (r = 0) side of a 2-D grid is the axis,

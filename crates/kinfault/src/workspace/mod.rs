@@ -48,6 +48,7 @@
 
 mod estimators;
 mod grid;
+pub mod jackknife;
 mod orientation;
 mod points;
 
@@ -82,15 +83,37 @@ pub struct EvalOptions {
     pub tau_full: f64,
     /// Partial-orientation threshold τ_P.
     pub tau_partial: f64,
+    /// Compute the jackknife replicates of the figures, and from them their standard errors
+    /// ([`jackknife`]): W_P's and the global indices' cost next to nothing.
+    pub replicates: bool,
+    /// Compute W_OP's and W_OF's replicates too: the orientation closing once more per
+    /// jackknife block, which doubles to triples a sweep's time (docs/PERFORMANCE.md). On for
+    /// single evaluations ([`EvalOptions::single`]); in sweeps only when asked for.
+    pub orientation_replicates: bool,
 }
 
 impl Default for EvalOptions {
     fn default() -> Self {
-        EvalOptions { indices: true, orientation: true, inv_length: 1.0, condition_cap: 1000.0, tau_full: 0.95, tau_partial: 0.5 }
+        EvalOptions {
+            indices: true,
+            orientation: true,
+            inv_length: 1.0,
+            condition_cap: 1000.0,
+            tau_full: 0.95,
+            tau_partial: 0.5,
+            replicates: true,
+            orientation_replicates: false,
+        }
     }
 }
 
 impl EvalOptions {
+    /// These options for an evaluation reported on its own (not one angle of a sweep): with
+    /// every figure's replicates.
+    pub fn single(&self) -> Self {
+        EvalOptions { orientation_replicates: self.replicates, ..self.clone() }
+    }
+
     /// Positions only: the reachable volume.
     pub fn volume_only() -> Self {
         EvalOptions { indices: false, orientation: false, ..Default::default() }
@@ -141,7 +164,19 @@ pub struct WorkspaceResult {
     /// Why the arm's reachable set has no volume, when it has none (see
     /// [`structural_degeneracy`]); its volumes are then 0, not an estimate of noise.
     pub degenerate: Option<String>,
+    /// The jackknife standard error of each figure, by the figures' field names (NaN, written
+    /// null, for a figure not computed or without replicates).
+    #[serde(serialize_with = "crate::ckpi::by_field")]
+    pub standard_error: [f64; FIGURES],
+    /// The figures with each jackknife block left out, in the order of
+    /// [`crate::ckpi::ALL_SUB_INDICES`] (empty without `EvalOptions::replicates`).
+    #[serde(skip)]
+    pub replicates: Vec<[f64; FIGURES]>,
 }
+
+/// The figures of an evaluation that carry replicates and error bars: every
+/// [`crate::ckpi::SubIndex`].
+pub const FIGURES: usize = 9;
 
 /// Plain means and spreads over the joint samples, beside the workspace-integrated ones.
 #[derive(Clone, Debug, Default, Serialize)]
@@ -241,6 +276,7 @@ pub struct ConvergencePoint {
 pub fn convergence(model: &Model, ranges: &[JointRange], samples: &JointSamples, opts: &EvalOptions) -> Vec<ConvergencePoint> {
     let n = samples.len();
     let mut ev = Evaluator::new();
+    let opts = &EvalOptions { replicates: false, ..opts.clone() };
     [n / 4, n / 2, n]
         .iter()
         .filter(|&&m| m > 0)

@@ -1,0 +1,94 @@
+//! The jackknife's error bars, validated (docs/ESTIMATORS.md, "Error bars"): over many seeds at
+//! small N, how often each figure's nominal 95 % interval (±t₉ jackknife standard errors)
+//! covers the mean of the seeds' estimates, and how the standard errors compare with the
+//! seeds' spread.
+
+use kinfault::ckpi::{CkpiDefinition, CostTransform, Fluctuation, ALL_SUB_INDICES};
+use kinfault::control::CancelToken;
+use kinfault::model::{load, Model};
+use kinfault::sampling::JointSamples;
+use kinfault::sweep::{sweep_at, SweepQuery};
+use kinfault::workspace::jackknife::T_95;
+use kinfault::workspace::{EvalOptions, Evaluator};
+use kinfault::JointNumber;
+
+const SEEDS: u64 = 200;
+
+/// Coverage (fraction) of the seeds' mean by `value ± T_95·error`, and the mean standard
+/// error over the seeds' standard deviation.
+fn coverage(values: &[f64], errors: &[f64]) -> (f64, f64) {
+    let n = values.len() as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    let sd = (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+    let covered = values.iter().zip(errors).filter(|(v, e)| (*v - mean).abs() <= T_95 * *e).count();
+    (covered as f64 / n, errors.iter().sum::<f64>() / n / sd)
+}
+
+fn arm() -> Model {
+    load("ssrms-5m", None).unwrap().locked_at(JointNumber(4), 90f64.to_radians()).unwrap()
+}
+
+/// Every figure of one evaluation. The global indices' intervals are calibrated (92–98 %).
+/// The volumes' are conservative: a cell is in W_P when at least one sample falls in it, and
+/// for such a statistic the jackknife overestimates the variance (Efron–Stein), here by a
+/// factor of 1.2–2.0 in standard error, so their intervals cover more often; the bounds
+/// below are that measurement's.
+#[test]
+fn the_intervals_of_every_figure_cover_the_mean_of_many_seeds() {
+    let model = arm();
+    let ranges = model.physical_limits();
+    let opts = EvalOptions::default().single();
+    let mut ev = Evaluator::new();
+    let runs: Vec<_> =
+        (0..SEEDS).map(|s| ev.evaluate(&model, &ranges, &JointSamples::new(model.chain_len(), 5000, 1000 + s), &opts)).collect();
+    for sub in ALL_SUB_INDICES {
+        let values: Vec<f64> = runs.iter().map(|r| sub.value(r)).collect();
+        let errors: Vec<f64> = runs.iter().map(|r| sub.standard_error(r)).collect();
+        let (cov, ratio) = coverage(&values, &errors);
+        let volume = !sub.needs().0;
+        let (lo, hi, ratio_hi) = if volume { (0.92, 1.0, 2.2) } else { (0.92, 0.98, 1.3) };
+        assert!(cov >= lo && cov <= hi, "{}: coverage {:.1} %", sub.symbol(), 100.0 * cov);
+        assert!(ratio > 0.9 && ratio < ratio_hi, "{}: mean standard error / spread {ratio:.2}", sub.symbol());
+    }
+}
+
+/// Each CI_j of a sweep, and the difference of two angles' CI: the jackknife of the whole
+/// entropy table, paired across the angles by the shared blocks. Conservative as the volumes
+/// are (W_OF weighs most in this sweep): measured coverage 98–100 %, standard errors 1.5–2.0
+/// times the seeds' spread.
+#[test]
+fn the_intervals_of_the_ckpi_cover_the_mean_of_many_seeds() {
+    let model = load("ssrms-5m", None).unwrap();
+    let ranges = model.physical_limits();
+    let opts = EvalOptions { orientation_replicates: true, ..Default::default() };
+    let angles: Vec<f64> = (0..8).map(|j| (-180.0 + 45.0 * j as f64).to_radians()).collect();
+    let definition = CkpiDefinition { transform: CostTransform::Reciprocal, fluctuation: Fluctuation::Cv };
+    let cancel = CancelToken::new();
+    let ckpis: Vec<_> = (0..SEEDS)
+        .map(|s| {
+            let samples = JointSamples::new(model.chain_len(), 3000, 2000 + s);
+            let q = SweepQuery { model: &model, ranges: &ranges, joint: JointNumber(4), samples: &samples, eval: &opts };
+            sweep_at(&q, angles.clone(), &cancel).unwrap().ckpi(definition)
+        })
+        .collect();
+    for j in 0..angles.len() {
+        let values: Vec<f64> = ckpis.iter().map(|c| c.ci[j]).collect();
+        let errors: Vec<f64> = ckpis.iter().map(|c| c.standard_error[j]).collect();
+        let (cov, ratio) = coverage(&values, &errors);
+        assert!(cov >= 0.92 && ratio > 0.9 && ratio < 2.2, "CI_{j}: coverage {:.1} %, standard error / spread {ratio:.2}", 100.0 * cov);
+    }
+    let (a, b) = (1, 2);
+    let values: Vec<f64> = ckpis.iter().map(|c| c.ci[a] - c.ci[b]).collect();
+    let errors: Vec<f64> =
+        ckpis.iter().map(|c| kinfault::workspace::jackknife::standard_error(c.replicates.iter().map(|r| r[a] - r[b]))).collect();
+    let (cov, ratio) = coverage(&values, &errors);
+    assert!(
+        cov >= 0.92 && ratio > 0.9 && ratio < 2.2,
+        "CI_{a} − CI_{b}: coverage {:.1} %, standard error / spread {ratio:.2}",
+        100.0 * cov
+    );
+    // Paired: the difference's error is well below the two values' errors added in quadrature.
+    let apart: f64 = ckpis.iter().map(|c| (c.standard_error[a].powi(2) + c.standard_error[b].powi(2)).sqrt()).sum();
+    assert!(errors.iter().sum::<f64>() < apart, "the difference's error is not below the unpaired one");
+    assert!(ckpis.iter().all(|c| c.error_leaves_out.is_empty()));
+}
