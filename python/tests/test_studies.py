@@ -75,7 +75,14 @@ def test_freeswing(cli, arm):
     same_document(r, cli("freeswing", "--joint", 6, "--stop", 30, "--step", STEP, *CLI_SAMPLING))
     assert r.stop == pytest.approx(math.radians(30))
     assert r.lock_angle in list(r.angles) or np.isclose(r.angles, r.lock_angle, atol=1e-11).any()
-    assert r.value == max(r.values)
+    # The best angle ties, and so does every angle the noise cannot tell from it; the tied
+    # angle nearest the stop is chosen.
+    assert r.ties_within_noise
+    best = r.angles[int(np.argmax(r.values))]
+    assert np.isclose(r.tied, best, atol=1e-11).any()
+    assert r.value >= max(r.values) - 1e-12 or len(r.tied) > 1
+    nearest = min(r.tied, key=lambda a: abs(a - r.stop))
+    assert r.lock_angle == pytest.approx(nearest, abs=1e-11)
 
 
 SCENARIO_TOML = ROOT / "examples" / "scenarios" / "paper.toml"
