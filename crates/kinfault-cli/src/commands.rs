@@ -265,7 +265,11 @@ fn limits_cmd(a: &LimitsArgs) -> Result<()> {
             if runs.is_empty() { "-".into() } else { runs.join(" ") }
         )?;
         if !j.ends_within_noise.is_empty() {
-            let bands: Vec<String> = j.ends_within_noise.iter().map(|b| format!("{}°–{}°", num(deg(b[0])), num(deg(b[1])))).collect();
+            let bands: Vec<String> = j
+                .ends_within_noise
+                .iter()
+                .map(|b| if b[0] == b[1] { format!("{}°", num(deg(b[0]))) } else { format!("{}°–{}°", num(deg(b[0])), num(deg(b[1]))) })
+                .collect();
             outln!("    within noise (value within two standard errors of the threshold): {}", bands.join(", "))?;
         }
         if let Some(n) = &j.singular_note {
