@@ -153,23 +153,27 @@ pub(super) fn index_replicates(
     }
     // acc[g]: the volume, then the volume-weighted cell means of stats 1..7.
     let mut acc = [[0.0f64; STATS]; BLOCKS];
-    // The cell's stats with block g left out, as (samples left, means).
-    let left = |o: usize, g: usize| -> (f64, [f64; STATS]) {
-        let cell = &sums[o * BLOCKS * STATS..(o + 1) * BLOCKS * STATS];
+    // Each cell's totals over its blocks (a cell's stats with block g left out are its totals
+    // less block g's).
+    let total = |o: usize| -> [f64; STATS] {
         let mut t = [0.0; STATS];
-        for (h, block) in cell.chunks_exact(STATS).enumerate() {
-            if h != g {
-                for s in 0..STATS {
-                    t[s] += block[s];
-                }
+        for block in sums[o * BLOCKS * STATS..(o + 1) * BLOCKS * STATS].chunks_exact(STATS) {
+            for s in 0..STATS {
+                t[s] += block[s];
             }
         }
-        (t[0], t.map(|x| x / t[0]))
+        t
+    };
+    // The cell's means with block g left out, and whether any sample is left.
+    let left = |o: usize, g: usize, t: &[f64; STATS]| -> Option<[f64; STATS]> {
+        let block = &sums[(o * BLOCKS + g) * STATS..(o * BLOCKS + g + 1) * STATS];
+        let count = t[0] - block[0];
+        (count > 0.0).then(|| std::array::from_fn(|s| (t[s] - block[s]) / count))
     };
     for o in 0..cells {
+        let t = total(o);
         for (g, a) in acc.iter_mut().enumerate() {
-            let (count, mean) = left(o, g);
-            if count > 0.0 {
+            if let Some(mean) = left(o, g, &t) {
                 let v = volumes[o];
                 a[0] += v;
                 for s in 1..STATS {
@@ -180,8 +184,7 @@ pub(super) fn index_replicates(
     }
     for (g, list) in changes.iter().enumerate() {
         for &(o, v) in list {
-            let (count, mean) = left(o as usize, g);
-            if count > 0.0 {
+            if let Some(mean) = left(o as usize, g, &total(o as usize)) {
                 let dv = v - volumes[o as usize];
                 acc[g][0] += dv;
                 for s in 1..STATS {
