@@ -188,6 +188,13 @@ class Model:
         """Every joint of the chain, locked ones marked, in chain order."""
         return [Joint(n, name, angle is not None, angle) for n, name, angle in self._native._locks()]
 
+    def summary(self) -> Dict[str, Any]:
+        """The chain as ``kinfault model show --json`` gives it, without the reach: ``name``,
+        ``dof``, per moving joint ``number``, ``name``, ``axis``, ``origin_xyz_m``,
+        ``origin_rpy_deg`` and ``limits_deg``; ``locked``; ``tool_xyz_m`` and
+        ``tool_rpy_deg`` (docs/RESULTS.md, ``Model``). Degrees, as in the document."""
+        return json.loads(self._native._summary_json())
+
     def locked(self, locks: Mapping[int, float]) -> "Model":
         """A new model with the joints of ``locks`` (``{chain number: angle in radians}``) locked."""
         return Model(self._native.locked([(int(j), float(a)) for j, a in dict(locks).items()]))

@@ -86,6 +86,12 @@ impl PyModel {
         guarded(|| model::load_dh_json(text, "from_dh", AngleUnit::Radians)).map(|model| PyModel { model })
     }
 
+    /// The chain as `model show --json` gives it (`ModelSummary`: per moving joint its axis,
+    /// origin xyz and roll-pitch-yaw, limits; the locked joints; the tool), degrees.
+    fn _summary_json(&self) -> PyResult<String> {
+        guarded(|| json(&model::ModelSummary::of(&self.model)))
+    }
+
     /// The arm's name.
     #[getter]
     fn name(&self) -> &str {
