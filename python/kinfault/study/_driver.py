@@ -66,19 +66,20 @@ def run(
     out: "os.PathLike[str] | str",
     address: Optional[str] = None,
     quick: bool = False,
-    stream: TextIO = sys.stderr,
+    stream: Optional[TextIO] = None,
 ) -> int:
     """Runs the designs of ``spec`` not yet in ``out`` as Ray tasks (each declaring the spec's
     ``resources``: ``num_cpus``, its rayon pool of that many threads, ``memory_gb``,
     ``max_retries``), writing each row as its task finishes; returns the number of designs
-    that failed. ``address``: see :func:`connect`."""
+    that failed. ``address``: see :func:`connect`; ``stream``: where the progress lines go
+    (stderr)."""
     import ray
 
     store = Store(out, spec, quick)
     store.rebuild_csv()
     total = len(spec.table())
     todo = [i for i in range(total) if i not in store.done()]
-    progress = Progress(total, total - len(todo), stream)
+    progress = Progress(total, total - len(todo), stream or sys.stderr)
     if not todo:
         progress(0, "nothing to do")
         return 0
@@ -97,7 +98,7 @@ def run(
         pending = {task.remote(shared, i, quick): i for i in todo}
         progress(len(pending), f"{len(todo)} designs submitted, {cpus} CPU each")
         while pending:
-            ready, _ = ray.wait(list(pending), num_returns=len(pending), timeout=1.0)
+            ready, _ = ray.wait(list(pending), num_returns=1)
             for ref in ready:
                 i = pending.pop(ref)
                 try:
