@@ -23,7 +23,7 @@ from ._metrics import METRICS
 METHODS = ("grid", "lhs", "sobol")
 SPEC_KEYS = {"name", "base", "tip", "method", "designs", "seed", "metrics", "pareto", "parameters", "resources", "study"}
 RESOURCE_KEYS = {"num_cpus", "memory_gb", "max_retries"}
-DEFAULT_RESOURCES = {"num_cpus": 1, "memory_gb": 2.0, "max_retries": 3}
+DEFAULT_RESOURCES = {"num_cpus": 1, "memory_gb": 1.0, "max_retries": 3}
 # A chain base (a preset or a URDF): per joint its origin and limits; a DH base: its row.
 CHAIN_FIELDS = {"xyz": 3, "rpy": 3, "limits": 2}
 DH_FIELDS = {"a": None, "alpha": None, "d": None, "theta": None, "limits": 2}
