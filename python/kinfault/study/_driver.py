@@ -39,7 +39,7 @@ class Progress:
         finished = self.done - self.first
         left = self.total - self.done - self.failed
         eta = _clock(elapsed / finished * left) if finished else "?"
-        line = f"study: {self.done}/{self.total} designs done, {self.failed} failed, {running} running, elapsed {_clock(elapsed)}, ETA {eta}"
+        line = f"study: {self.done}/{self.total} designs done, {self.failed} failed, {running} in flight, elapsed {_clock(elapsed)}, ETA {eta}"
         print(line + (f" ({note})" if note else ""), file=self.stream, flush=True)
 
 
