@@ -94,6 +94,20 @@ def test_spec_and_designs(spec_file, tmp_path):
         assert len({d["tool.xyz.0"] for d in table}) == 8
 
 
+def test_dh_base(tmp_path):
+    (tmp_path / "dh.toml").write_text(
+        f'base = "{ROOT}/examples/models/kuka-iiwa14.toml"\n[parameters]\n"joints.3.d" = {{ values = [0.3, 0.42] }}\n'
+        '"tool.rpy.2" = { values = [90.0] }\n'
+    )
+    spec = study.load(tmp_path / "dh.toml")
+    name, text = spec.model_file(1)
+    assert name == "model.toml"
+    (tmp_path / name).write_text(text)
+    arm = kinfault.Model.from_file(tmp_path / name)
+    assert arm.dof == 7 and arm.summary()["tool_rpy_deg"][2] == pytest.approx(90.0)
+    assert "d = 0.42" in text.split("[[joints]]")[3]
+
+
 @pytest.mark.parametrize(
     "old, new, message",
     [

@@ -36,6 +36,12 @@ def main(argv: Optional[List[str]] = None) -> int:
     except KinfaultError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    except ImportError as e:
+        print(f"error: design studies need ray, pyarrow and scipy (pip install \"kinfault[study]\"): {e}", file=sys.stderr)
+        return 2
+    except OSError as e:
+        print(f"error: {e.filename or args.out}: {e.strerror}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("study: interrupted; the finished designs are kept, run again to resume", file=sys.stderr)
         return 130
