@@ -144,8 +144,11 @@ def test_rows_equal_direct_evaluation_and_report(cluster, spec_file, tmp_path, c
     err = capsys.readouterr().err
     assert "study: 4/4 designs done, 0 failed" in err and "rayon pool" not in err  # each task's pool had 1 thread
     assert designs_in(out) == [0, 1, 2, 3]
-    # A second run finds nothing to do.
+    # A second run finds nothing to do; another spec is refused.
     assert study.run(spec, out, address=cluster) == 0 and "nothing to do" in capsys.readouterr().err
+    spec_file.write_text(SPEC.replace("[4.5, 5.5]", "[4.5, 6.5]"))
+    with pytest.raises(study.StudyError, match="this folder holds a study run with another spec"):
+        study.run(study.load(spec_file), out, address=cluster)
     page = open(study.report(out)).read()
     assert "<svg" in page and "Pareto front" in page and "http" not in page and "<script" not in page
     front = study.pareto_front(rows, spec.pareto)

@@ -89,8 +89,10 @@ class Spec:
         return int(self.study.get("seed", 1))
 
     def fingerprint(self) -> str:
-        """A hash of everything that decides the designs' rows (not the resources)."""
+        """A hash of everything that decides the designs' rows (not the resources), the design
+        table included (a Latin hypercube or a Sobol sequence could change with SciPy)."""
         keep = {k: v for k, v in self.to_json().items() if k not in ("resources", "source", "text")}
+        keep["table"] = self.table()
         return hashlib.sha256(json.dumps(keep, sort_keys=True).encode()).hexdigest()
 
     def to_json(self) -> Dict[str, Any]:
