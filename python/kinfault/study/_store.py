@@ -41,6 +41,9 @@ class Store:
         self.out = os.fspath(out)
         self.parts = os.path.join(self.out, PARTS)
         os.makedirs(self.parts, exist_ok=True)
+        for name in os.listdir(self.parts):  # a killed run's half-written part
+            if name.startswith(".") and name.endswith(".tmp"):
+                os.remove(os.path.join(self.parts, name))
         record = {"fingerprint": spec.fingerprint(), "quick": quick, "kinfault_version": __version__, "spec": spec.to_json()}
         path = os.path.join(self.out, RECORD)
         if os.path.exists(path):
