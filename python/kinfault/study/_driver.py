@@ -76,15 +76,16 @@ def run(
     import ray
 
     store = Store(out, spec, quick)
-    store.rebuild_csv()
-    total = len(spec.table())
-    todo = [i for i in range(total) if i not in store.done()]
-    progress = Progress(total, total - len(todo), stream or sys.stderr)
-    if not todo:
-        progress(0, "nothing to do")
-        return 0
-    started = connect(address)
+    started = False
     try:
+        store.rebuild_csv()
+        total = len(spec.table())
+        todo = [i for i in range(total) if i not in store.done()]
+        progress = Progress(total, total - len(todo), stream or sys.stderr)
+        if not todo:
+            progress(0, "nothing to do")
+            return 0
+        started = connect(address)
         res = spec.resources
         cpus = int(res["num_cpus"])
         task = ray.remote(_task).options(
@@ -112,6 +113,7 @@ def run(
                 progress(len(pending), f"design {i}" + ("" if threads == cpus else f"; warning: its rayon pool had {threads} threads, not {cpus}"))
     finally:
         store.rebuild_csv()
+        store.close()
         if started:
             ray.shutdown()
     return progress.failed

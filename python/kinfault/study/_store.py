@@ -5,6 +5,7 @@ was run with, so that a second run resumes only the same study)."""
 from __future__ import annotations
 
 import csv
+import fcntl
 import json
 import os
 from typing import Any, Dict, List, Set
@@ -41,6 +42,13 @@ class Store:
         self.out = os.fspath(out)
         self.parts = os.path.join(self.out, PARTS)
         os.makedirs(self.parts, exist_ok=True)
+        # Held while this run writes (the system drops it when the process dies, however).
+        self._lock = open(os.path.join(self.out, ".lock"), "w")
+        try:
+            fcntl.flock(self._lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            self._lock.close()
+            raise StudyError(f"{self.out}: another run is writing into this folder") from None
         for name in os.listdir(self.parts):  # a killed run's half-written part
             if name.startswith(".") and name.endswith(".tmp"):
                 os.remove(os.path.join(self.parts, name))
@@ -54,6 +62,10 @@ class Store:
                     raise StudyError(f"{self.out}: this folder holds a study run with {what} ({key} {old.get(key)!r}); use another --out")
         else:
             _atomic_write(path, lambda tmp: _write_text(tmp, json.dumps(record, indent=1)))
+
+    def close(self) -> None:
+        """Lets another run write into the folder."""
+        self._lock.close()
 
     def done(self) -> Set[int]:
         """The designs whose rows are written."""
