@@ -11,6 +11,7 @@ import os
 import re
 from dataclasses import dataclass, field
 from typing import Any, Dict, List, Mapping, Optional, Tuple
+from xml.sax.saxutils import quoteattr
 
 try:
     import tomllib
@@ -341,13 +342,13 @@ def _designs(spec: Spec) -> List[Dict[str, float]]:
 def _urdf(base: Mapping[str, Any]) -> str:
     """A chain base as a URDF: one revolute joint per moving joint, then the fixed tool."""
     fmt = " ".join
-    lines = [f'<robot name="{base["name"]}">', '  <link name="base"/>']
+    lines = [f'<robot name={quoteattr(base["name"])}>', '  <link name="base"/>']
     parent = "base"
     for k, j in enumerate(base["joints"], 1):
         lo, hi = (math.radians(x) for x in j["limits"])
         lines += [
             f'  <link name="l{k}"/>',
-            f'  <joint name="{j["name"]}" type="revolute">',
+            f'  <joint name={quoteattr(j["name"])} type="revolute">',
             f'    <parent link="{parent}"/><child link="l{k}"/>',
             f'    <origin xyz="{fmt(map(repr, map(float, j["xyz"])))}" rpy="{fmt(repr(math.radians(x)) for x in j["rpy"])}"/>',
             f'    <axis xyz="{fmt(map(repr, map(float, j["axis"])))}"/>',
