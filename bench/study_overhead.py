@@ -5,8 +5,10 @@ one core each (one design per core at once).
 
     PYTHONPATH=target/py-package target/py-venv/bin/python bench/study_overhead.py [--designs 4] [--depth 2]
 
-The designs: ssrms-5m with its upper and lower boom varied, at the quick settings (N =
-20,000, Δq = ν = 5°, the CKPI's Δq 6°), the failure-tolerance map to ``--depth``. Prints one
+The designs: ssrms-5m with its upper and lower boom varied, by default at the quick settings
+(N = 20,000, Δq = ν = 5°, the CKPI's Δq 6°), the failure-tolerance map to ``--depth``;
+``--samples 2000 --step 15 --depth 1`` gives designs of a second or two, whose difference
+is Ray's fixed cost. Prints one
 JSON line of timings; the load average before and after says how quiet the machine was."""
 
 import argparse
@@ -31,24 +33,27 @@ metrics = ["wp_m3", "wof_m3", "ckpi_peak", "single_survival_with_limits", "doubl
 [resources]
 num_cpus = {cpus}
 [study]
-samples = 20000
-step = 5.0
-ckpi_step = 6.0
-tolerance = 5.0
+samples = {samples}
+step = {step}
+ckpi_step = {ckpi_step}
+tolerance = {step}
 tolerance_depth = {depth}
 """
 
 
-def spec(folder: str, designs: int, depth: int, cpus: int) -> study.Spec:
+def spec(folder: str, args: argparse.Namespace, cpus: int) -> study.Spec:
     """``designs`` designs (a square grid when ``designs`` is a square, else a Latin hypercube)."""
-    side = round(designs**0.5)
-    grid = side * side == designs
+    side = round(args.designs**0.5)
+    grid = side * side == args.designs
     text = SPEC.format(
         method="grid" if grid else "lhs",
-        designs="" if grid else f"designs = {designs}",
+        designs="" if grid else f"designs = {args.designs}",
         steps=f", steps = {side}" if grid else "",
         cpus=cpus,
-        depth=depth,
+        depth=args.depth,
+        samples=args.samples,
+        step=args.step,
+        ckpi_step=max(args.step, 6.0),
     )
     path = os.path.join(folder, f"spec-{cpus}.toml")
     with open(path, "w") as f:
@@ -60,11 +65,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--designs", type=int, default=4)
     parser.add_argument("--depth", type=int, default=2)
+    parser.add_argument("--samples", type=int, default=20000)
+    parser.add_argument("--step", type=float, default=5.0, help="Δq and ν, degrees (the CKPI's Δq: this or 6°, the larger)")
     args = parser.parse_args()
     cores = os.cpu_count() or 1
-    out = {"cores": cores, "designs": args.designs, "depth": args.depth, "load_before": os.getloadavg()}
+    out = {**vars(args), "cores": cores, "load_before": os.getloadavg()}
     with tempfile.TemporaryDirectory() as tmp:
-        whole = spec(tmp, args.designs, args.depth, cores)
+        whole = spec(tmp, args, cores)
         t = time.perf_counter()
         for i in range(args.designs):
             study.evaluate_design(whole, i)
@@ -73,7 +80,7 @@ def main() -> None:
         ray.init(num_cpus=cores, include_dashboard=False, object_store_memory=100 * 2**20, log_to_driver=False)
         out["ray_init_s"] = time.perf_counter() - t
         for cpus in (cores, 1):
-            s = spec(tmp, args.designs, args.depth, cpus)
+            s = spec(tmp, args, cpus)
             t = time.perf_counter()
             with open(os.devnull, "w") as quiet:
                 study.run(s, os.path.join(tmp, f"out-{cpus}"), stream=quiet)
