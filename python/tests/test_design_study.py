@@ -200,3 +200,8 @@ def test_killed_worker_is_retried(cluster, spec_file, tmp_path):
     assert run.returncode == 0, err
     assert "0 failed" in err.splitlines()[-1]
     assert designs_in(out) == [0, 1, 2, 3]
+
+
+def test_report_of_a_folder_without_a_study(tmp_path):
+    done = subprocess.run([sys.executable, "-m", "kinfault.study", "report", str(tmp_path)], capture_output=True, text=True)
+    assert done.returncode == 2 and done.stderr == f"error: {tmp_path / 'study.json'}: no study was run into this folder (`python -m kinfault.study run SPEC --out DIR` first)\n"
