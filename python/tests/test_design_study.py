@@ -131,6 +131,7 @@ def test_urdf_base(tmp_path):
         ("num_cpus = 1", "num_cpu = 1", "resources.num_cpu: unknown key"),
         ('base = "ssrms-5m"', 'base = "ssrms-9m"', "base = 'ssrms-9m': unknown preset"),
         ('method = "grid"', 'method = "random"', "method = 'random': use one of grid, lhs, sobol"),
+        ("seed = 5", "sed = 5", "design 0 ({\"joints.4.xyz.0\": 4.5, \"tool.xyz.0\": 0.4}): its study: "),
     ],
 )
 def test_bad_spec(spec_file, old, new, message, tmp_path):

@@ -496,6 +496,27 @@ fn run(
     }
 }
 
+/// Reads and checks the study file `study` and the model it names, as `paper` would before
+/// running it (`quick`: its small settings), and runs nothing.
+#[pyfunction]
+fn _check_paper(study: String, quick: bool) -> PyResult<()> {
+    let request = PaperRequest {
+        study: Some(study),
+        model: None,
+        tip: None,
+        quick,
+        samples: None,
+        seed: None,
+        step: None,
+        ckpi_step: None,
+        tolerance_depth: None,
+        cost_transform: None,
+        fluctuation: None,
+        max_memory_gb: None,
+    };
+    guarded(|| request.resolve().map(|_| ()))
+}
+
 fn task(kw: &Kw<'_, '_>) -> PyResult<Task> {
     let criterion = Criterion::parse(&kw.need::<String>("criterion")?).map_err(py_err)?;
     let mode = Mode::parse(&kw.need::<String>("mode")?).map_err(py_err)?;
@@ -524,6 +545,7 @@ fn _kinfault(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyModel>()?;
     m.add_function(wrap_pyfunction!(run, m)?)?;
     m.add_function(wrap_pyfunction!(defaults, m)?)?;
+    m.add_function(wrap_pyfunction!(_check_paper, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

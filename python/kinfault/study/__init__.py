@@ -12,7 +12,7 @@ parameters changed, each evaluated by the same ``paper`` study, distributed with
 """
 
 from ._driver import run
-from ._evaluate import evaluate_design, write_design
+from ._evaluate import evaluate_design
 from ._metrics import METRICS, Metric
 from ._report import pareto_front, report
 from ._spec import Parameter, Spec, StudyError, load, parameter_paths
@@ -32,5 +32,4 @@ __all__ = [
     "read_spec",
     "report",
     "run",
-    "write_design",
 ]

@@ -10,7 +10,6 @@ import math
 import os
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
-from ._evaluate import write_design
 from ._metrics import METRICS
 from ._spec import Spec
 from ._store import read_rows, read_spec
@@ -148,7 +147,7 @@ def report(out: "os.PathLike[str] | str") -> str:
     parts.append(_table(best, ["design"] + params + spec.pareto))
     for r in best:
         folder = os.path.join(out, "best", f"design-{r['design']:06d}")
-        study = write_design(spec, r["design"], folder)
+        study = spec.write(r["design"], folder)
         model_name = spec.model_file(r["design"])[0]
         parts.append(f"<h3>Design {r['design']}</h3><pre>kinfault paper --study {html.escape(study)} --out out/design-{r['design']:06d}\n"
                      f"# or: python -c \"import kinfault; kinfault.paper('out/design-{r['design']:06d}', study='{html.escape(study)}')\"</pre>")

@@ -9,6 +9,7 @@ import json
 import math
 import os
 import re
+import tempfile
 from dataclasses import dataclass, field
 from typing import Any, Dict, List, Mapping, Optional, Tuple
 from xml.sax.saxutils import quoteattr
@@ -18,7 +19,7 @@ try:
 except ImportError:  # Python < 3.11
     import tomli as tomllib  # type: ignore[no-redef]
 
-from .. import KinfaultError, Model
+from .. import KinfaultError, Model, _kinfault
 from ._metrics import METRICS
 
 METHODS = ("grid", "lhs", "sobol")
@@ -150,6 +151,29 @@ class Spec:
         """Design ``i``'s ``paper`` study file, naming ``model_file`` beside it."""
         return f"# {self.name}, design {i}: {json.dumps(self.values(i))}\n" + dumps_toml({"model": model_file, **self.study})
 
+    def write(self, i: int, folder: "os.PathLike[str] | str") -> str:
+        """Writes design ``i``'s model file and ``paper`` study file (``study.toml``, naming the
+        model beside it) into ``folder``; returns the study file's path."""
+        os.makedirs(folder, exist_ok=True)
+        model_name, model_text = self.model_file(i)
+        with open(os.path.join(folder, model_name), "w") as f:
+            f.write(model_text)
+        study = os.path.join(folder, "study.toml")
+        with open(study, "w") as f:
+            f.write(self.study_file(i, model_name))
+        return study
+
+    def check(self) -> None:
+        """Reads design 0's study file and model as ``paper`` would before running them, so that
+        a bad ``[study]`` (or a parameter value the library refuses) stops the study before
+        anything runs; raises ``StudyError``."""
+        with tempfile.TemporaryDirectory(prefix="kinfault-check-") as tmp:
+            study = self.write(0, tmp)
+            try:
+                _kinfault._check_paper(study, False)
+            except KinfaultError as e:
+                raise StudyError(f"{self.source}: design 0 ({json.dumps(self.values(0))}): {str(e).replace(study, 'its study')}") from None
+
 
 def load(path: "os.PathLike[str] | str") -> Spec:
     """Reads and checks the design spec at ``path`` (docs/STUDIES.md); raises ``StudyError``
@@ -219,7 +243,7 @@ def load(path: "os.PathLike[str] | str") -> Spec:
         source=src,
         text=raw.decode(),
     )
-    spec.table()
+    spec.check()
     return spec
 
 
