@@ -86,6 +86,12 @@ impl PyModel {
         guarded(|| model::load_dh_json(text, "from_dh", AngleUnit::Radians)).map(|model| PyModel { model })
     }
 
+    /// The chain as `model show --json` gives it (`ModelSummary`: per moving joint its axis,
+    /// origin xyz and roll-pitch-yaw, limits; the locked joints; the tool), degrees.
+    fn _summary_json(&self) -> PyResult<String> {
+        guarded(|| json(&model::ModelSummary::of(&self.model)))
+    }
+
     /// The arm's name.
     #[getter]
     fn name(&self) -> &str {
@@ -491,6 +497,27 @@ fn run(
     }
 }
 
+/// Reads and checks the study file `study` and the model it names, as `paper` would before
+/// running it (`quick`: its small settings), and runs nothing.
+#[pyfunction]
+fn _check_paper(study: String, quick: bool) -> PyResult<()> {
+    let request = PaperRequest {
+        study: Some(study),
+        model: None,
+        tip: None,
+        quick,
+        samples: None,
+        seed: None,
+        step: None,
+        ckpi_step: None,
+        tolerance_depth: None,
+        cost_transform: None,
+        fluctuation: None,
+        max_memory_gb: None,
+    };
+    guarded(|| request.resolve().map(|_| ()))
+}
+
 fn task(kw: &Kw<'_, '_>) -> PyResult<Task> {
     let criterion = Criterion::parse(&kw.need::<String>("criterion")?).map_err(py_err)?;
     let mode = Mode::parse(&kw.need::<String>("mode")?).map_err(py_err)?;
@@ -519,6 +546,7 @@ fn _kinfault(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyModel>()?;
     m.add_function(wrap_pyfunction!(run, m)?)?;
     m.add_function(wrap_pyfunction!(defaults, m)?)?;
+    m.add_function(wrap_pyfunction!(_check_paper, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }
