@@ -147,8 +147,8 @@ pub fn tolerance(model: &Model, task: &Task, prevention: &PreventionSettings, de
 }
 
 /// `kinfault paper`: the study's limit cases (the paper's Fig. 5 sweeps are its Fig. 4's), the
-/// coping scenario and the map (the paper's Fig. 10 sweep is its Fig. 8's). Absolute volume
-/// thresholds scaled to the arm do not change the count.
+/// coping scenario, Fig. 10's sweep (with W_OP's and W_OF's replicates) and the map. Absolute
+/// volume thresholds scaled to the arm do not change the count.
 pub fn paper(model: &Model, o: &PaperOptions) -> Work {
     let ckpi = o.settings.with_step(o.ckpi_step);
     let mut w = Work::evaluations(o.settings.samples as f64, model.dof(), &o.settings.eval);
@@ -169,6 +169,11 @@ pub fn paper(model: &Model, o: &PaperOptions) -> Work {
     // The scenario: the limits after each of its events (its first limits are a case's).
     for k in 1..=o.study.events.len() {
         w = w + all_sweeps(model, scenario, &task.criterion, k);
+    }
+    if let Some(i) = model.moving_index(o.study.analysis_joint) {
+        let mut analysis = ckpi.clone();
+        analysis.eval.orientation_replicates = analysis.eval.replicates;
+        w = w + sweep(model, i, &analysis, &Criterion::CKPI);
     }
     if o.tolerance_depth > 0 {
         // Its first level is the case's with the scenario's task.

@@ -390,6 +390,8 @@ pub struct LockAnalysis {
     pub normalized: Vec<f64>,
     /// The largest CI_j…
     pub peak_ckpi: f64,
+    /// …its jackknife standard error (NaN, written null, without replicates)…
+    pub peak_ckpi_se: f64,
     /// …and every angle that attains it, radians. Angles in a structural-singularity band
     /// (docs/DEFINITIONS.md §18) are left out, as the treatment strategy leaves them out.
     #[serde(rename = "peak_angles_deg", serialize_with = "deg_vec")]
@@ -546,17 +548,22 @@ pub fn run(model: &Model, o: &PaperOptions) -> Result<PaperResults> {
     coping_phase.progress.finished(&coping);
 
     // Fig. 10: every sub-index and the CKPI against one joint's lock angle (the paper's J4),
-    // the others at their physical limits (the cache serves the CKPI case's sweep).
+    // the others at their physical limits. Its error bars include W_OF's noise (the largest
+    // part of the CKPI's: docs/REPRODUCTION.md), so this one sweep is evaluated again with
+    // W_OP's and W_OF's replicates rather than served from the CKPI case's.
     let start = Instant::now();
     let joint = study.analysis_joint;
-    let analysis_phase = ckpi.in_phase(&format!("Fig. 10: J{joint} lock analysis"));
+    let mut analysis_phase = ckpi.in_phase(&format!("Fig. 10: J{joint} lock analysis"));
+    analysis_phase.eval.orientation_replicates = analysis_phase.eval.replicates;
     analysis_phase.progress.step("sweep");
     let analysis = (|| {
         let sw = analysis_phase.sweep(model, &model.physical_limits(), joint, &Criterion::CKPI)?;
         let c = sw.ckpi(ckpi.ckpi_definition());
         let marks = &sw.singularities.marked;
         let open = |j: usize| !marks[j] || marks.iter().all(|&m| m);
-        let peak = (0..c.ci.len()).filter(|&j| open(j)).map(|j| c.ci[j]).fold(f64::NEG_INFINITY, f64::max);
+        let top = (0..c.ci.len()).filter(|&j| open(j)).max_by(|&a, &b| c.ci[a].total_cmp(&c.ci[b]));
+        let peak = top.map_or(f64::NEG_INFINITY, |j| c.ci[j]);
+        let peak_ckpi_se = top.and_then(|j| c.standard_error.get(j).copied()).unwrap_or(f64::NAN);
         let peak_angles = (0..c.ci.len()).filter(|&j| open(j) && c.ci[j] >= peak * (1.0 - 1e-9)).map(|j| sw.angles[j]).collect();
         let overall = c.ci.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         let closed: Vec<bool> = (0..c.ci.len()).map(|j| !open(j)).collect();
@@ -573,6 +580,7 @@ pub fn run(model: &Model, o: &PaperOptions) -> Result<PaperResults> {
             ckpi: c.ci,
             normalized: c.normalized,
             peak_ckpi: peak,
+            peak_ckpi_se,
             peak_angles,
             singular: marks.clone(),
             singular_bands: sw.singularities.bands.clone(),
