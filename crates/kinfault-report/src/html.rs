@@ -1540,8 +1540,9 @@ fn recommendations(r: &PaperResults) -> String {
     out.push_str(&lead(&format!(
         "What the results above support, for the task of the coping scenario and the map{}: set the artificial limits before any failure, \
          and if a joint then fails, lock it as the table says. A locked joint is judged at its worst angle inside its limits (the map) \
-         or where it locked (Fig. 9); a free-swinging joint is driven to the angle of highest CI, among ties the nearest to where it \
-         stopped (the map assumes 0°). Where this run's results do not cover a failure, the cell says so.",
+         or where it locked (Fig. 9); a free-swinging joint is driven to the angle of highest CI or, among the angles whose CI the \
+         samples cannot tell from it (within two standard errors of the difference), the one nearest to where it stopped (the map \
+         assumes 0°). Where this run's results do not cover a failure, the cell says so.",
         task.as_deref().map(|t| format!(", {t}")).unwrap_or_default()
     )));
     let limits: Option<&LimitsResult> = case.and_then(|c| c.outcome.ok());
@@ -1552,6 +1553,25 @@ fn recommendations(r: &PaperResults) -> String {
             let mut text = if set.is_empty() { "No joint needs an artificial limit".to_string() } else { format!("Set the artificial limits {}", set.join(", ")) };
             if !full.is_empty() {
                 text.push_str(&format!("; {} keep their full range", full.join(", ")));
+            }
+            let noisy: Vec<String> = res
+                .joints
+                .iter()
+                .filter(|j| !j.ends_within_noise.is_empty())
+                .map(|j| {
+                    let bands: Vec<String> = j
+                        .ends_within_noise
+                        .iter()
+                        .map(|b| if b[0] == b[1] { deg(b[0].to_degrees()) } else { interval([b[0].to_degrees(), b[1].to_degrees()]) })
+                        .collect();
+                    format!("J{} at {}", j.joint, bands.join(" and "))
+                })
+                .collect();
+            if !noisy.is_empty() {
+                text.push_str(&format!(
+                    ". Within noise (the value there is within two standard errors of the threshold, so another sample could move the end by a step): {}",
+                    noisy.join(", ")
+                ));
             }
             out.push_str(&format!("<h3>Before a failure</h3>\n<p>{}.</p>\n", esc(text)));
         }
@@ -2025,6 +2045,14 @@ mod tests {
         assert_eq!(row(2).matches("not covered").count(), 1, "J2's lock is the scenario's first event");
         assert_eq!(row(4).matches("not covered").count(), 1, "J4 swinging free is Fig. 10's peak");
         assert!(row(4).contains("Fig. 10"));
+        // An end of a recommended limit within noise is said beside the limits.
+        let mut r = r.clone();
+        let case = r.limit_cases.iter_mut().find(|c| c.figure == 8).and_then(|c| c.outcome.result.as_mut()).unwrap();
+        let j = case.joints.iter_mut().find(|j| !j.full_range).unwrap();
+        j.ends_within_noise = vec![[j.limits.min, j.limits.min]];
+        let (joint, at) = (j.joint, deg(j.limits.min.to_degrees()));
+        let rec = section(&paper_report(&r), "recommendations").to_string();
+        assert!(rec.contains("Within noise") && rec.contains(&esc(format!("J{joint} at {at}"))), "{rec}");
     }
 
     /// Writes the page of a `--quick` study for a person to look at:
