@@ -11,9 +11,9 @@
 //!
 //! * W_P: a cell leaves W_P in replicate g only when all its samples are in block g, and a
 //!   cell's boundary status changes only beside such a cell, so the replicates are W_P minus a
-//!   few local changes ([`volume_changes`]).
+//!   few local changes (`volume_changes`).
 //! * The global indices: per cell and block sums of the samples' values, so a replicate is a
-//!   pass over the occupied cells ([`index_replicates`]).
+//!   pass over the occupied cells (`index_replicates`).
 //! * W_OP and W_OF: the closing run again without the block's samples (the caller).
 
 use super::grid::Grid;
