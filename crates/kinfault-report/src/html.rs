@@ -930,11 +930,13 @@ fn limits_body(r: &PaperResults, case: &LimitsCase, res: &LimitsResult) -> Strin
     let mut out = format!(
         "<p class=\"key\"><span><i class=\"sw\" style=\"border-color:{}\"></i>{} of the arm with the joint locked at the angle</span>\
          <span><i class=\"sw dash\" style=\"border-color:{}\"></i>threshold {}</span>\
+         <span><i class=\"sw\" style=\"border-color:{}\"></i>± 2 jackknife standard errors</span>\
          <span><i class=\"sw band\" style=\"background:{}\"></i>chosen limits (lighter: full range)</span></p>\n<div class=\"grid\">\n",
         css_color(CURVE),
         esc(&y_desc),
         css_color(THRESHOLD),
         esc(&threshold),
+        css_color(GRAY),
         band_css(BAND, 0.22)
     );
     for j in &res.joints {
@@ -951,7 +953,16 @@ fn limits_body(r: &PaperResults, case: &LimitsCase, res: &LimitsResult) -> Strin
 fn joint_chart(r: &PaperResults, j: &JointLimits, y_desc: &str, linear: bool) -> String {
     let limits = if j.full_range { "full range".to_string() } else { limit_text(j) };
     let title = format!("J{} {}: {limits}", j.joint, j.name);
-    let mut chart = Chart::angles((380, 250), y_desc, physical_limits(r, j.joint))
+    let mut chart = Chart::angles((380, 250), y_desc, physical_limits(r, j.joint));
+    // The noise about each value, under the curve: an angle whose band holds the threshold is
+    // `within_noise`.
+    if j.standard_errors.len() == j.values.len() && j.standard_errors.iter().any(|e| e.is_finite()) {
+        for sign in [1.0, -1.0] {
+            let off: Vec<f64> = j.values.iter().zip(&j.standard_errors).map(|(v, e)| v + sign * 2.0 * e).collect();
+            chart = chart.curve("", degrees(&j.angles), off, GRAY);
+        }
+    }
+    let mut chart = chart
         .curve("", degrees(&j.angles), j.values.as_slice(), CURVE)
         .threshold(j.threshold)
         .band(j.limits.degrees(), if j.full_range { 0.08 } else { 0.22 }, "")
