@@ -376,7 +376,7 @@ pub fn ckpi_of(results: &[WorkspaceResult], definition: CkpiDefinition) -> Ckpi 
         })
         .collect();
     let missing = CKPI_SUB_INDICES.map(|s| results.iter().any(|r| r.replicates.iter().any(|x| x[s.position()].is_nan())));
-    c.standard_error = (0..results.len()).map(|j| crate::workspace::jackknife::standard_error(c.replicates.iter().map(|r| r[j]))).collect();
+    c.standard_error = crate::workspace::jackknife::column_errors(&c.replicates, results.len());
     c.error_leaves_out = CKPI_SUB_INDICES.iter().zip(missing).filter(|(_, m)| *m).map(|(s, _)| s.symbol()).collect();
     c
 }

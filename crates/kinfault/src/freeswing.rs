@@ -121,8 +121,7 @@ pub fn optimal_lock_angle(
         ));
     }
     let sw = settings.sweep(model, ranges, joint, criterion)?;
-    let values = sw.values(criterion, settings.ckpi_definition());
-    let replicates = sw.value_replicates(criterion, settings.ckpi_definition());
+    let (values, replicates) = sw.values_with_replicates(criterion, settings.ckpi_definition());
     let sing = &sw.singularities;
     let singular = sing.marked.clone();
     // Every angle marked: choose among those outside the bands (or all), and say so.

@@ -311,7 +311,7 @@ fn solve(
             };
             // Release-mode sweeps do not depend on the limits: the cache serves passes 2, 3, ….
             let sw = settings.sweep(model, others, joint.number, criterion).map_err(|e| (e, None))?;
-            let values = sw.values(criterion, settings.ckpi_definition());
+            let (values, replicates) = sw.values_with_replicates(criterion, settings.ckpi_definition());
             let ok: Vec<bool> = values.iter().map(|&v| criterion.satisfied(v, threshold)).collect();
             let runs: Vec<[f64; 2]> =
                 admissible_runs(&ok, joint.limits.is_one_turn()).into_iter().map(|r| run_interval(&sw.angles, r)).collect();
@@ -348,8 +348,8 @@ fn solve(
                 }
             };
             limits[i] = chosen;
-            let standard_errors: Vec<f64> = match sw.value_replicates(criterion, settings.ckpi_definition()) {
-                Some(r) => (0..values.len()).map(|j| crate::workspace::jackknife::standard_error(r.iter().map(|x| x[j]))).collect(),
+            let standard_errors = match replicates {
+                Some(r) => crate::workspace::jackknife::column_errors(&r, values.len()),
                 None => vec![f64::NAN; values.len()],
             };
             let within_noise: Vec<bool> = values.iter().zip(&standard_errors).map(|(v, e)| (v - threshold).abs() <= 2.0 * e).collect();

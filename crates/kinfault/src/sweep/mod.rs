@@ -110,40 +110,35 @@ impl Sweep {
     /// `criterion`'s value at every angle (for the CKPI: m·CI_j for a ratio, otherwise CI_j on
     /// the paper's scale, m·CI_j/120, see [`crate::ckpi::PAPER_ANGLES`]).
     pub fn values(&self, criterion: &Criterion, definition: impl Into<CkpiDefinition>) -> Vec<f64> {
-        match criterion.measure {
-            Measure::Index(s) => self.results.iter().map(|r| s.value(r)).collect(),
-            Measure::Ckpi => {
-                let c = self.ckpi(definition);
-                if criterion.is_ratio() {
-                    c.normalized
-                } else {
-                    c.paper_scale
-                }
-            }
-        }
+        self.values_with_replicates(criterion, definition).0
     }
-}
 
-impl Sweep {
-    /// `criterion`'s value at every angle in each jackknife replicate (`[g][j]`, on the scale
-    /// of [`Sweep::values`]), when every evaluation has the replicates it needs; `None`
-    /// otherwise (a volume's replicates without `orientation_replicates`). The CKPI's are
-    /// those of [`crate::ckpi::ckpi_of`], which hold a sub-index without replicates fixed.
-    pub fn value_replicates(&self, criterion: &Criterion, definition: impl Into<CkpiDefinition>) -> Option<Vec<Vec<f64>>> {
-        let blocks = self.results.iter().map(|r| r.replicates.len()).min()?;
-        if blocks < 2 {
-            return None;
-        }
+    /// [`Sweep::values`], and the same values in each jackknife replicate (`[g][j]`) when every
+    /// evaluation has the replicates they need; `None` otherwise (a volume's replicates
+    /// without `orientation_replicates`). The CKPI's are those of [`crate::ckpi::ckpi_of`],
+    /// which hold a sub-index without replicates fixed. One CKPI table serves both.
+    pub fn values_with_replicates(
+        &self,
+        criterion: &Criterion,
+        definition: impl Into<CkpiDefinition>,
+    ) -> (Vec<f64>, Option<Vec<Vec<f64>>>) {
+        let blocks = self.results.iter().map(|r| r.replicates.len()).min().filter(|&b| b >= 2);
         match criterion.measure {
             Measure::Index(s) => {
-                let reps: Vec<Vec<f64>> =
-                    (0..blocks).map(|g| self.results.iter().map(|r| r.replicates[g][s.position()]).collect()).collect();
-                (!reps.iter().flatten().any(|v| v.is_nan())).then_some(reps)
+                let values = self.results.iter().map(|r| s.value(r)).collect();
+                let reps = blocks.and_then(|blocks| {
+                    let reps: Vec<Vec<f64>> =
+                        (0..blocks).map(|g| self.results.iter().map(|r| r.replicates[g][s.position()]).collect()).collect();
+                    (!reps.iter().flatten().any(|v| v.is_nan())).then_some(reps)
+                });
+                (values, reps)
             }
             Measure::Ckpi => {
+                let c = self.ckpi(definition);
                 let m = self.results.len() as f64;
-                let scale = if criterion.is_ratio() { m } else { m / crate::ckpi::PAPER_ANGLES };
-                Some(self.ckpi(definition).replicates.iter().map(|r| r.iter().map(|x| x * scale).collect()).collect())
+                let (values, scale) = if criterion.is_ratio() { (c.normalized, m) } else { (c.paper_scale, m / crate::ckpi::PAPER_ANGLES) };
+                let reps = blocks.map(|_| c.replicates.iter().map(|r| r.iter().map(|x| x * scale).collect()).collect());
+                (values, reps)
             }
         }
     }

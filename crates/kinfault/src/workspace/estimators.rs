@@ -31,11 +31,7 @@ pub fn estimate(points: &Points, opts: &EvalOptions, scratch: &mut GridScratch) 
         let GridScratch { cell_of, weight, slot, volume, changes, sums, .. } = &mut *scratch;
         global_indices(points, opts, cell_of, weight, &mut out);
         if jack {
-            let mut ix = [[0.0; 6]; BLOCKS];
-            jackknife::index_replicates(points, opts.condition_cap, cell_of, slot, volume, changes, sums, &mut ix);
-            for (r, x) in reps.iter_mut().zip(ix) {
-                r[3..].copy_from_slice(&x);
-            }
+            jackknife::index_replicates(points, opts.condition_cap, cell_of, slot, volume, changes, sums, &mut reps);
         }
     }
     if opts.orientation {
@@ -91,12 +87,8 @@ pub fn estimate_degenerate(points: &Points, opts: &EvalOptions, why: String) -> 
     let mut reps = [[0.0; FIGURES]; BLOCKS];
     if opts.indices {
         global_indices(points, opts, &cell_of, &[1.0], &mut out);
-        let mut ix = [[0.0; 6]; BLOCKS];
         let changes = vec![Vec::new(); BLOCKS];
-        jackknife::index_replicates(points, opts.condition_cap, &cell_of, &[0], &[1.0], &changes, &mut Vec::new(), &mut ix);
-        for (r, x) in reps.iter_mut().zip(ix) {
-            r[3..].copy_from_slice(&x);
-        }
+        jackknife::index_replicates(points, opts.condition_cap, &cell_of, &[0], &[1.0], &changes, &mut Vec::new(), &mut reps);
     } else {
         for r in reps.iter_mut() {
             r[3..].fill(f64::NAN);

@@ -50,6 +50,11 @@ pub fn standard_error(replicates: impl Iterator<Item = f64> + Clone) -> f64 {
     ((g - 1) as f64 / g as f64 * ss).sqrt()
 }
 
+/// The standard error of each of `columns` values from replicates laid out `[g][j]`.
+pub fn column_errors(replicates: &[Vec<f64>], columns: usize) -> Vec<f64> {
+    (0..columns).map(|j| standard_error(replicates.iter().map(|r| r[j]))).collect()
+}
+
 /// Each sample's block in a bit of its volume cell's `mask` (zero before, for every cell).
 pub(super) fn block_masks(cell_of: &[u32], mask: &mut [u16]) {
     let n = cell_of.len();
@@ -119,8 +124,8 @@ pub(super) fn volume_changes(
 /// and its square (both about the first sample's value, as the estimate takes them), 1/k, w.
 const STATS: usize = 7;
 
-/// The global indices of each replicate: `out[g]` gets s̄_G, ŝ_G, k̄_G, k̂_G, the mean
-/// dexterity and manipulability (in that order) with block g left out, each replicate cell
+/// The global indices of each replicate: `out[g][3..]` gets s̄_G, ŝ_G, k̄_G, k̂_G, the mean
+/// dexterity and manipulability (the order of `FIGURES`) with block g left out, each replicate cell
 /// weighing its counted volume in that replicate (`volumes`, corrected by `changes[g]`) over
 /// its samples left. `slot[cell_of[i]]` is sample i's cell among the `cells` occupied ones;
 /// `sums` is scratch.
@@ -133,7 +138,7 @@ pub(super) fn index_replicates(
     volumes: &[f64],
     changes: &[Vec<(u32, f64)>],
     sums: &mut Vec<f64>,
-    out: &mut [[f64; 6]; BLOCKS],
+    out: &mut [[f64; super::FIGURES]; BLOCKS],
 ) {
     let n = points.len();
     let cells = volumes.len();
@@ -196,7 +201,7 @@ pub(super) fn index_replicates(
     for (a, r) in acc.iter().zip(out.iter_mut()) {
         let m = a.map(|x| x / a[0]);
         let spread = |mean: f64, square: f64| (square - mean * mean).max(0.0).sqrt();
-        *r = [s0 + m[1], spread(m[1], m[2]), k0 + m[3], spread(m[3], m[4]), m[5], m[6]];
+        r[3..].copy_from_slice(&[s0 + m[1], spread(m[1], m[2]), k0 + m[3], spread(m[3], m[4]), m[5], m[6]]);
     }
 }
 
