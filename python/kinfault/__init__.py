@@ -479,16 +479,17 @@ def paper(
     step: Optional[float] = None,
     ckpi_step: Optional[float] = None,
     tolerance_depth: Optional[int] = None,
-    cost_transform: str = "reciprocal",
-    fluctuation: str = "spread",
+    cost_transform: Optional[str] = None,
+    fluctuation: Optional[str] = None,
     max_memory: Optional[float] = None,
     progress: ProgressArg = None,
 ) -> PaperResult:
     """The paper's Section IV (``kinfault paper``): every case, written to ``out``
     (report.html, results.json, a CSV file per curve). ``study``: a study file; ``model``: a
     preset or model file (default the study's, else ``ssrms-5m``); ``quick``: the small
-    settings; ``samples``, ``seed``, ``step``, ``ckpi_step`` (radians) and
-    ``tolerance_depth`` override the paper's (or the study file's) settings."""
+    settings; ``samples``, ``seed``, ``step``, ``ckpi_step`` (radians), ``tolerance_depth``,
+    ``cost_transform`` and ``fluctuation`` override the paper's (or the study file's)
+    settings (the paper's: ``"reciprocal"`` and ``"spread"``)."""
     kw = dict(
         study=None if study is None else os.fspath(study),
         model=model,

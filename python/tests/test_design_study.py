@@ -94,6 +94,16 @@ def test_spec_and_designs(spec_file, tmp_path):
         assert len({d["tool.xyz.0"] for d in table}) == 8
 
 
+def test_study_sets_the_ckpi_definition(spec_file):
+    """The `[study]` table's `fluctuation` and `cost_transform` reach the run, which names them."""
+    spec_file.write_text(SPEC.replace("seed = 5", 'seed = 5\nfluctuation = "cv"\ncost_transform = "flip"').replace("tolerance_depth = 1", "tolerance_depth = 0"))
+    from kinfault.study._evaluate import evaluate
+
+    row, doc = evaluate(study.load(spec_file), 0)
+    assert (doc["settings"]["fluctuation"], doc["settings"]["cost_transform"]) == ("cv", "flip")
+    assert row["design"] == 0
+
+
 def test_dh_base(tmp_path):
     (tmp_path / "dh.toml").write_text(
         f'base = "{ROOT}/examples/models/kuka-iiwa14.toml"\n[parameters]\n"joints.3.d" = {{ values = [0.3, 0.42] }}\n'
@@ -132,6 +142,7 @@ def test_urdf_base(tmp_path):
         ('base = "ssrms-5m"', 'base = "ssrms-9m"', "base = 'ssrms-9m': unknown preset"),
         ('method = "grid"', 'method = "random"', "method = 'random': use one of grid, lhs, sobol"),
         ("seed = 5", "sed = 5", "design 0 ({\"joints.4.xyz.0\": 4.5, \"tool.xyz.0\": 0.4}): its study: "),
+        ("seed = 5", 'seed = 5\nfluctuation = "range"', "its study: fluctuation = range: expected `spread` or `cv`"),
     ],
 )
 def test_bad_spec(spec_file, old, new, message, tmp_path):

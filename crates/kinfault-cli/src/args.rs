@@ -228,14 +228,16 @@ pub struct PaperArgs {
     /// map (the paper's Figs. 8–10), degrees [default: 3].
     #[arg(long)]
     pub ckpi_step: Option<f64>,
-    /// How cost-type sub-indices (ŝ_G, k̄_G, k̂_G) become benefits in the CKPI: reciprocal or flip.
-    #[arg(long, default_value = "reciprocal")]
-    pub cost_transform: String,
+    /// How cost-type sub-indices (ŝ_G, k̄_G, k̂_G) become benefits in the CKPI: reciprocal or
+    /// flip [default: the study file's, else reciprocal].
+    #[arg(long)]
+    pub cost_transform: Option<String>,
     /// The CKPI's fluctuation sub-indices: spread (the paper's ŝ_G, k̂_G, so that the study
     /// reproduces the paper) or cv (the coefficients of variation ŝ_G/s̄_G, k̂_G/k̄_G, the
-    /// other commands' default; docs/DEFINITIONS.md §8).
-    #[arg(long, default_value = "spread", value_name = "spread|cv")]
-    pub fluctuation: String,
+    /// other commands' default; docs/DEFINITIONS.md §8) [default: the study file's, else
+    /// spread].
+    #[arg(long, value_name = "spread|cv")]
+    pub fluctuation: Option<String>,
     /// Depth of the failure-tolerance map of the scenario's criterion (0: none, 1: single
     /// failures, 2: every ordered pair) [default: 2].
     #[arg(long)]

@@ -767,11 +767,13 @@ fn paper_cmd(a: &PaperArgs) -> Result<()> {
         step: a.step.map(f64::to_radians),
         ckpi_step: a.ckpi_step.map(f64::to_radians),
         tolerance_depth: a.tolerance_depth,
-        cost_transform: Some(a.cost_transform.clone()),
-        fluctuation: Some(a.fluctuation.clone()),
+        cost_transform: a.cost_transform.clone(),
+        fluctuation: a.fluctuation.clone(),
         max_memory_gb: a.max_memory,
     };
-    fluctuation_flag(&a.fluctuation)?;
+    if let Some(f) = &a.fluctuation {
+        fluctuation_flag(f)?;
+    }
     let (m, mut o) = request.resolve()?;
     // Checked (and locked) before the computation, not after it.
     let out = OutputDir::prepare(std::path::Path::new(&a.out))?;

@@ -81,6 +81,8 @@ impl PaperOptions {
         self.prevention.tolerance = s.tolerance.unwrap_or(self.prevention.tolerance);
         self.prevention.max_iterations = s.max_iterations.unwrap_or(self.prevention.max_iterations);
         self.tolerance_depth = s.tolerance_depth.unwrap_or(self.tolerance_depth);
+        self.settings.transform = s.cost_transform.unwrap_or(self.settings.transform);
+        self.settings.fluctuation = s.fluctuation.unwrap_or(self.settings.fluctuation);
         self
     }
 
@@ -139,9 +141,10 @@ pub struct PaperRequest {
     pub ckpi_step: Option<f64>,
     /// Depth of the failure-tolerance map.
     pub tolerance_depth: Option<usize>,
-    /// The CKPI's cost transform by name; `None`: reciprocal.
+    /// The CKPI's cost transform by name; `None`: the study file's, else reciprocal.
     pub cost_transform: Option<String>,
-    /// The CKPI's fluctuation sub-indices by name; `None`: the paper's spreads.
+    /// The CKPI's fluctuation sub-indices by name; `None`: the study file's, else the paper's
+    /// spreads.
     pub fluctuation: Option<String>,
     /// The memory the run may use, gigabytes.
     pub max_memory_gb: Option<f64>,
@@ -168,8 +171,12 @@ impl PaperRequest {
         o.scale_volumes = self.study.is_none();
         o.study_file = self.study.clone();
         o.study = study;
-        o.settings.transform = crate::ckpi::CostTransform::parse(self.cost_transform.as_deref().unwrap_or("reciprocal"))?;
-        o.settings.fluctuation = Fluctuation::parse(self.fluctuation.as_deref().unwrap_or("spread"))?;
+        if let Some(t) = &self.cost_transform {
+            o.settings.transform = crate::ckpi::CostTransform::parse(t)?;
+        }
+        if let Some(f) = &self.fluctuation {
+            o.settings.fluctuation = Fluctuation::parse(f)?;
+        }
         o.settings.max_memory = crate::settings::max_memory_bytes(self.max_memory_gb)?;
         o.validate()?;
         Ok((model, o))

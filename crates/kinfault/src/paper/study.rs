@@ -3,6 +3,7 @@
 //! cases, scenario and analysis joint, so that the whole study runs on any redundant arm.
 //! Angles in the file are degrees, as in scenario files; in [`Study`] they are radians.
 
+use crate::ckpi::{CostTransform, Fluctuation};
 use crate::criterion::{Criterion, Measure, Threshold};
 use crate::error::{Error, Result};
 use crate::model::{JointNumber, Model};
@@ -74,6 +75,10 @@ pub struct StudySettings {
     pub max_iterations: Option<usize>,
     /// Depth of the failure-tolerance map.
     pub tolerance_depth: Option<usize>,
+    /// The CKPI's cost transform.
+    pub cost_transform: Option<CostTransform>,
+    /// The CKPI's fluctuation sub-indices.
+    pub fluctuation: Option<Fluctuation>,
 }
 
 #[derive(Deserialize)]
@@ -87,6 +92,8 @@ struct RawStudy {
     tolerance: Option<f64>,
     max_iterations: Option<usize>,
     tolerance_depth: Option<usize>,
+    cost_transform: Option<String>,
+    fluctuation: Option<String>,
     #[serde(default)]
     limits: Vec<RawTask>,
     scenario: Option<RawScenario>,
@@ -209,6 +216,8 @@ impl Study {
             tolerance: degrees("tolerance", raw.tolerance)?,
             max_iterations: raw.max_iterations,
             tolerance_depth: raw.tolerance_depth,
+            cost_transform: raw.cost_transform.as_deref().map(CostTransform::parse).transpose().map_err(|e| e.in_context(&file))?,
+            fluctuation: raw.fluctuation.as_deref().map(Fluctuation::parse).transpose().map_err(|e| e.in_context(&file))?,
         };
         let model = raw.model.map(|m| resolve(&m, path));
         Ok((Study { model, limit_cases, scenario, events, analysis_joint }, settings))
@@ -360,6 +369,8 @@ mod tests {
 model = "../models/arm.toml"
 samples = 5000
 step = 2
+fluctuation = "cv"
+cost_transform = "flip"
 [[limits]]
 criterion = "volume-ratio:0.5"
 mode = "maintain"
@@ -386,6 +397,7 @@ joint = 2
         assert_eq!(s.events[1], StudyEvent::FreeSwinging { joint: JointNumber(5), stop: 10.5f64.to_radians() });
         assert_eq!(s.analysis_joint, JointNumber(2));
         assert_eq!((set.samples, set.step), (Some(5000), Some(2f64.to_radians())));
+        assert_eq!((set.fluctuation, set.cost_transform), (Some(Fluctuation::Cv), Some(CostTransform::Flip)));
         assert_eq!(s.scenario_case(), None);
     }
 
@@ -396,6 +408,8 @@ joint = 2
             ("[[limits]]\ncriterion = \"volume:-1\"\nmode = \"release\"", "limits[1]"),
             ("[[limits]]\ncriterion = \"volume:1\"\nmode = \"hold\"", "hold"),
             ("step = nan", "step"),
+            ("fluctuation = \"range\"", "fluctuation = range"),
+            ("cost_transform = \"log\"", "cost_transform"),
             (
                 "[scenario]\ncriterion = \"ckpi:0.006\"\nmode = \"release\"\n[[scenario.events]]\nkind = \"locked\"\njoint = 2\nangle = \"best\"",
                 "\"best\"",
