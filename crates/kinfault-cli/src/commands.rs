@@ -16,7 +16,7 @@ use kinfault::kinematics::{forward_kinematics, jacobian};
 use kinfault::limits::{artificial_limits, JointLimits, LimitsResult};
 use kinfault::model::{self, rpy_degrees, JointRange, Model, ModelSummary};
 use kinfault::paper::{self, PaperRequest};
-use kinfault::planning::{derive_ckpi_threshold, tolerance_map, FailureKind, ThresholdResult, ToleranceMap};
+use kinfault::planning::{derive_ckpi_threshold, survival_text, tolerance_map, FailureKind, ThresholdResult, ToleranceMap};
 use kinfault::settings::{Method, Mode, PreventionSettings, SamplingOptions, Settings, Task};
 use kinfault::strategy::{cope, CopingReport, Scenario, StateSummary};
 use kinfault::sweep::Invariance;
@@ -432,12 +432,13 @@ fn workspace(args: &WorkspaceArgs) -> Result<()> {
         "global dexterity",
         "global manipulability",
     ];
-    outln!("  {:<38} {:>14}   {:>10}", "", "estimate", "std. error")?;
+    outln!("  {:<38} {:>14}   {:>10}   {:<28}", "", "estimate", "std. error", "95 % interval (with bias bound)")?;
     for (name, sub) in names.iter().zip(ALL_SUB_INDICES) {
         let unit = if sub.needs() == (true, false) { "" } else { "m³" };
         let se = sub.standard_error(r);
-        let se = if se.is_finite() { num(se) } else { "—".into() };
-        outln!("  {:<38} {:>14} ± {:>10} {}", name, num(sub.value(r)), se, unit)?;
+        let [lo, hi] = sub.interval_95(r);
+        let (se, interval) = if se.is_finite() { (num(se), format!("[{}, {}]", num(lo), num(hi))) } else { ("—".into(), "—".into()) };
+        outln!("  {:<38} {:>14} ± {:>10}   {:<28} {}", name, num(sub.value(r)), se, interval, unit)?;
     }
     for (name, v) in
         [("joint-space mean s", r.joint_space.min_singular_value_mean), ("joint-space mean k", r.joint_space.condition_number_mean)]
@@ -445,7 +446,7 @@ fn workspace(args: &WorkspaceArgs) -> Result<()> {
         outln!("  {:<38} {:>14}", name, num(v))?;
     }
     outln!(
-        "  (standard errors: jackknife over {} sample blocks; a 95 % interval is ±{} of them)",
+        "  (standard errors: jackknife over {} sample blocks; a 95 % interval is ±{} of them, widened for W_P, W_OP and W_OF by the bias bound measured against closed forms: docs/ESTIMATORS.md)",
         kinfault::workspace::jackknife::BLOCKS,
         kinfault::workspace::jackknife::T_95
     )?;
@@ -898,6 +899,19 @@ impl PaperSummary {
                 )),
                 (None, err) => p.println(&format!("lock-angle analysis: error: {}", err.as_deref().unwrap_or(""))),
             }
+        } else if let Some(o) = r.downcast_ref::<paper::OtherDefinition>() {
+            let name = o.fluctuation.name();
+            if o.differences.is_empty() {
+                p.println(&format!(
+                    "under the other CKPI definition ({name}): the same limits, lock angles, verdicts and Fig. 10 peak ({:.1} s)",
+                    o.seconds
+                ));
+            } else {
+                p.println(&format!("under the other CKPI definition ({name}), {:.1} s:", o.seconds));
+                for d in &o.differences {
+                    p.println(&format!("  {d}"));
+                }
+            }
         } else if let Some(v) = r.downcast_ref::<paper::VolumeScaling>() {
             p.println(&format!(
                 "note: absolute volume thresholds are read as the same fraction of the healthy W_P as on {}: multiplied by {} = {} m³ / {} m³ (a study file sets them)",
@@ -908,8 +922,9 @@ impl PaperSummary {
             ));
         } else if let Some(o) = r.downcast_ref::<paper::Outcome<ToleranceMap>>() {
             let run = |r: &kinfault::planning::MapRun| {
-                let double = r.double_survival.map(|d| format!(", double {:.1} %", 100.0 * d)).unwrap_or_default();
-                format!("single {:.1} %{double}", 100.0 * r.single_survival)
+                let double =
+                    r.double_survival.zip(r.double_survival_range).map(|(d, range)| format!(", double {}", survival_text(d, range)));
+                format!("single {}{}", survival_text(r.single_survival, r.single_survival_range), double.unwrap_or_default())
             };
             match (o.ok(), &o.error) {
                 (Some(t), _) => p.println(&format!(
@@ -1022,9 +1037,20 @@ fn tolerance_cmd(a: &ToleranceArgs) -> Result<()> {
 fn print_tolerance(r: &ToleranceMap, model: &str, seconds: f64) -> Result<()> {
     let kind = |k: FailureKind| if k == FailureKind::Locked { "locked" } else { "free" };
     outln!("failure-tolerance map of {model} for {} ({} mode, depth {}, Δq = {}°)", r.criterion, r.mode, r.depth, num(deg(r.step)))?;
+    if !r.error_leaves_out.is_empty() {
+        outln!(
+            "(the verdicts' standard errors leave out {}'s noise; --orientation-error-bars includes it)",
+            r.error_leaves_out.join(", ")
+        )?;
+    }
     for (label, run) in [("with artificial limits", &r.with_limits), ("without artificial limits", &r.without_limits)] {
-        let double = run.double_survival.map(|d| format!(", double failures {:.1} %", 100.0 * d)).unwrap_or_default();
-        outln!("{label}: single failures survived {:.1} %{double}", 100.0 * run.single_survival)?;
+        let double =
+            run.double_survival.zip(run.double_survival_range).map(|(d, range)| format!(", double failures {}", survival_text(d, range)));
+        outln!(
+            "{label}: single failures survived {}{}",
+            survival_text(run.single_survival, run.single_survival_range),
+            double.unwrap_or_default()
+        )?;
         if let Some(e) = &run.prevention_error {
             outln!("  prevention could not be solved (physical limits used): {e}")?;
         }
@@ -1034,16 +1060,18 @@ fn print_tolerance(r: &ToleranceMap, model: &str, seconds: f64) -> Result<()> {
             outln!("  weakest joints: {}", weakest.join(", "))?;
         }
     }
-    outln!("{:<22} {:>10} {:>12} {:>6}", "single failure", "lock (°)", "value", "")?;
+    outln!("{:<22} {:>10} {:>12} {:>12} {:>6}", "single failure", "lock (°)", "value", "± 2 s.e.", "")?;
     for sq in r.with_limits.sequences.iter().filter(|s| s.failures.len() == 1) {
         let f = &sq.failures[0];
+        let verdict = if f.pass { "pass" } else { "FAIL" };
         outln!(
-            "J{} {:<19} {:>10} {:>12} {:>6}",
+            "J{} {:<19} {:>10} {:>12} {:>12} {verdict}{}",
             f.joint,
             kind(f.kind),
             num(deg(f.lock_angle)),
             num(f.value),
-            if f.pass { "pass" } else { "FAIL" }
+            if f.standard_error.is_finite() { num(2.0 * f.standard_error) } else { "—".into() },
+            if f.within_noise { " (within noise of the threshold)" } else { "" }
         )?;
     }
     outln!("{} sweeps evaluated, {} reused; {seconds:.1} s", r.sweeps_evaluated, r.sweeps_reused)

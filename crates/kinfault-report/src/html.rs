@@ -675,6 +675,7 @@ fn contents(r: &PaperResults) -> String {
     }
     links.push(("fig9", "Fig. 9".into()));
     links.push(("fig10", "Fig. 10".into()));
+    links.push(("other-definition", "Other CKPI definition".into()));
     if r.tolerance.is_some() {
         links.push(("tolerance", "Failure-tolerance map".into()));
     }
@@ -1399,6 +1400,8 @@ fn settings_section(r: &PaperResults) -> String {
     timing.push(vec!["Fig. 9".into(), "coping scenario".into(), status(r.coping.status), esc(seconds(r.coping.seconds))]);
     let analysis = r.lock_analysis.ok().map_or_else(|| "lock-angle analysis".to_string(), |a| format!("J{} lock analysis", a.joint));
     timing.push(vec!["Fig. 10".into(), esc(analysis), status(r.lock_analysis.status), esc(seconds(r.lock_analysis.seconds))]);
+    let other = format!("the CKPI answers under {}", r.other_definition.fluctuation.name());
+    timing.push(vec!["beside".into(), esc(other), String::new(), esc(seconds(r.other_definition.seconds))]);
     if let Some(t) = &r.tolerance {
         timing.push(vec!["map".into(), "failure-tolerance map".into(), status(t.status), esc(seconds(t.seconds))]);
     }
@@ -1411,6 +1414,51 @@ fn settings_section(r: &PaperResults) -> String {
         ),
         kv_table(&rows),
         table("timing", &["figure", "case", "status", "time"], &timing)
+    )
+}
+
+/// The CKPI-judged answers under the other fluctuation definition: the sentences where they
+/// differ, and Fig. 10's CI under both definitions on one chart.
+fn other_definition_section(r: &PaperResults) -> String {
+    let o = &r.other_definition;
+    let (ours, other) = (r.settings.fluctuation, o.fluctuation);
+    let mut body = lead(&format!(
+        "The CKPI's fluctuation sub-indices can be the paper's absolute spreads or the coefficients of variation (docs/DEFINITIONS.md §8). \
+         This study ran under <b>{}</b>; below, what changes under <b>{}</b>: the artificial limits of the CKPI cases, the coping \
+         scenario's lock angles and verdicts, and Fig. 10's peak, computed again from the same samples.",
+        esc(fluctuation_name(ours)),
+        esc(fluctuation_name(other))
+    ));
+    if o.differences.is_empty() {
+        body.push_str("<p>Every one of these answers is the same under both definitions.</p>\n");
+    } else {
+        let items: String = o.differences.iter().map(|d| format!("<li>{}</li>", esc(d))).collect();
+        body.push_str(&format!("<ul class=\"differences\">{items}</ul>\n"));
+    }
+    if let (Some(a), Some(b)) = (r.lock_analysis.ok(), o.lock_analysis.ok()) {
+        let mut chart = Chart::angles((560, 340), "CI", physical_limits(r, a.joint))
+            .curve(format!("CI, {} (in force)", ours.name()), degrees(&a.angles), a.ckpi.as_slice(), CURVE)
+            .curve(format!("CI, {}", other.name()), degrees(&b.angles), b.ckpi.as_slice(), GRAY)
+            .singular(&a.singular_bands);
+        chart.legend = true;
+        for x in degrees(&b.peak_angles) {
+            chart = chart.marker(x, b.peak_ckpi, format!("peak under {}: {}, CI {}", other.name(), deg(x), num(b.peak_ckpi)), PAPER);
+        }
+        for x in degrees(&a.peak_angles) {
+            chart = chart.marker(x, a.peak_ckpi, format!("peak under {}: {}, CI {}", ours.name(), deg(x), num(a.peak_ckpi)), OURS);
+        }
+        body.push_str("<div class=\"grid wide\">\n");
+        body.push_str(&chart_cell(
+            &format!("Fig. 10's CI against J{}'s lock angle under both definitions", a.joint),
+            &[],
+            chart_html(&chart),
+        ));
+        body.push_str("</div>\n");
+    }
+    format!(
+        "<section id=\"other-definition\"><h2>The other CKPI definition ({})</h2>\n{body}<p class=\"note\">Time: {}.</p></section>\n",
+        esc(other.name()),
+        seconds(o.seconds)
     )
 }
 
@@ -1643,6 +1691,7 @@ pub fn paper_report(r: &PaperResults) -> String {
     }
     out.push_str(&coping_figure(r));
     out.push_str(&lock_figure(r));
+    out.push_str(&other_definition_section(r));
     out.push_str(&tolerance_part(r));
     out.push_str(&recommendations(r));
     out.push_str(&settings_section(r));
@@ -1837,6 +1886,22 @@ mod tests {
             assert!(!s.contains("NaN") && !s.contains("inf"), "no NaN or infinity in SVG");
         }
         assert!(!paper_report(tiny()).contains("NaN"));
+    }
+
+    /// The other definition's section names it, lists each difference the study found (or
+    /// says there are none) and charts Fig. 10 under both.
+    #[test]
+    fn the_other_definition_is_shown_beside() {
+        let page = paper_report(tiny());
+        let other = &tiny().other_definition;
+        let part = section(&page, "other-definition");
+        assert!(part.contains(&format!("The other CKPI definition ({})", other.fluctuation.name())));
+        for d in &other.differences {
+            assert!(part.contains(&format!("<li>{}</li>", esc(d))), "{d}");
+        }
+        assert_eq!(part.contains("the same under both definitions"), other.differences.is_empty());
+        assert_eq!(svgs(part).len(), 1);
+        assert!(page.contains("href=\"#other-definition\""));
     }
 
     #[test]

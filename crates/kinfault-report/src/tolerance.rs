@@ -1,7 +1,7 @@
 //! Files of the failure-tolerance map: a CSV row per sequence and an HTML page of heatmaps.
 
 use super::escape;
-use kinfault::planning::{FailureKind, FailureOutcome, MapRun, Sequence, ToleranceMap};
+use kinfault::planning::{survival_text, FailureKind, FailureOutcome, MapRun, Sequence, ToleranceMap};
 use kinfault::units::degrees;
 use kinfault::JointNumber;
 
@@ -14,39 +14,38 @@ fn kind_name(k: FailureKind) -> &'static str {
     }
 }
 
-/// One row per sequence and run: `run,first_joint,first_kind,first_angle_deg,first_value,
-/// first_pass,second_joint,…,survives`.
+/// One row per sequence and run: `run,first_joint,first_kind,first_lock_deg,first_value,
+/// first_standard_error,first_pass,first_within_noise,second_joint,…,threshold,survives,
+/// within_noise` (a standard error without replicates is empty).
 pub fn tolerance_csv(r: &ToleranceMap) -> String {
     let mut out = String::from(
-        "run,first_joint,first_kind,first_lock_deg,first_value,first_pass,second_joint,second_kind,second_lock_deg,second_value,second_pass,threshold,survives\n",
+        "run,first_joint,first_kind,first_lock_deg,first_value,first_standard_error,first_pass,first_within_noise,\
+         second_joint,second_kind,second_lock_deg,second_value,second_standard_error,second_pass,second_within_noise,threshold,survives,within_noise\n",
     );
+    let failure = |f: &FailureOutcome| {
+        let se = if f.standard_error.is_finite() { f.standard_error.to_string() } else { String::new() };
+        format!("{},{},{},{},{se},{},{}", f.joint, kind_name(f.kind), degrees(f.lock_angle), f.value, f.pass, f.within_noise)
+    };
     for (name, run) in [("with_limits", &r.with_limits), ("without_limits", &r.without_limits)] {
         for sq in &run.sequences {
-            let f = &sq.failures[0];
-            let second = sq
-                .failures
-                .get(1)
-                .map(|s| format!("{},{},{},{},{}", s.joint, kind_name(s.kind), degrees(s.lock_angle), s.value, s.pass))
-                .unwrap_or_else(|| ",,,,".into());
+            let second = sq.failures.get(1).map(failure).unwrap_or_else(|| ",,,,,,".into());
             let threshold = sq.failures.last().map(|f| f.threshold).unwrap_or(f64::NAN);
-            out.push_str(&format!(
-                "{name},{},{},{},{},{},{second},{threshold},{}\n",
-                f.joint,
-                kind_name(f.kind),
-                degrees(f.lock_angle),
-                f.value,
-                f.pass,
-                sq.survives
-            ));
+            out.push_str(&format!("{name},{},{second},{threshold},{},{}\n", failure(&sq.failures[0]), sq.survives, sq.within_noise));
         }
     }
     out
 }
 
-/// A table cell coloured by pass (green) or fail (red); `text` is HTML.
-fn cell(text: &str, pass: bool, title: &str) -> String {
+/// A table cell coloured by pass (green) or fail (red), outlined and marked ≈ when a verdict
+/// in it lies within two standard errors of its threshold; `text` is HTML.
+fn cell(text: &str, pass: bool, noisy: bool, title: &str) -> String {
     let class = if pass { "pass" } else { "fail" };
-    format!("<td class=\"{class}\" title=\"{}\">{text}</td>", escape(title))
+    if noisy {
+        let title = format!("{title} (within 2 standard errors of the threshold: another seed may give the other verdict)");
+        format!("<td class=\"{class} noisy\" title=\"{}\">≈ {text}</td>", escape(&title))
+    } else {
+        format!("<td class=\"{class}\" title=\"{}\">{text}</td>", escape(title))
+    }
 }
 
 /// A number to three significant digits (trailing zeros dropped; exponent form below 10⁻³
@@ -110,13 +109,18 @@ fn sequence_cell(s: &Sequence) -> String {
         s.failures.iter().map(|f| format!("{}: {}", describe(f), versus(f).replace("&lt;", "<").replace("&gt;", ">"))).collect();
     let title = title.join(", then ");
     match breaking(s) {
-        None => cell(&fmt(s.failures.last().map(|f| f.value).unwrap_or(f64::NAN)), true, &title),
+        None => cell(&fmt(s.failures.last().map(|f| f.value).unwrap_or(f64::NAN)), true, s.within_noise, &title),
         Some(f) => {
             let kind = match f.kind {
                 FailureKind::Locked => "locked",
                 FailureKind::FreeSwinging => "free",
             };
-            cell(&format!("<b>J{}</b> {kind} {}", f.joint, versus(f)), false, &format!("broken by {}; {title}", describe(f)))
+            cell(
+                &format!("<b>J{}</b> {kind} {}", f.joint, versus(f)),
+                false,
+                s.within_noise,
+                &format!("broken by {}; {title}", describe(f)),
+            )
         }
     }
 }
@@ -132,7 +136,12 @@ fn singles_table(run: &MapRun, joints: &[JointNumber]) -> String {
                 Some(s) => {
                     let f = &s.failures[0];
                     let text = if f.pass { fmt(f.value) } else { versus(f) };
-                    out.push_str(&cell(&format!("{text} <small>at {}°</small>", fmt(f.lock_angle.to_degrees())), f.pass, &describe(f)));
+                    out.push_str(&cell(
+                        &format!("{text} <small>at {}°</small>", fmt(f.lock_angle.to_degrees())),
+                        f.pass,
+                        f.within_noise,
+                        &describe(f),
+                    ));
                 }
                 None => out.push_str("<td class=\"none\"></td>"),
             }
@@ -215,20 +224,29 @@ pub fn tolerance_section(r: &ToleranceMap) -> String {
         "<p class=\"lead\">Every single failure{} of a joint, locked at its worst angle inside the limits in force or free-swinging and locked at its optimal angle, handled by the coping strategy, with criterion <code>{}</code> ({} mode, depth {}, Δq = {}°). \
          A green cell survives: every failure of the sequence meets {threshold}, and it shows the criterion's value after the last failure. \
          A red cell does not, and shows the failure that broke the sequence (the first that missed the threshold): its joint, its kind and its value against the threshold.{pairs} \
-         Hover over a cell for the lock angles.</p><p class=\"note\">{} sweeps evaluated, {} served from the cache.</p>",
+         A cell outlined and marked ≈ holds a verdict within two jackknife standard errors of its threshold: this N cannot tell pass from fail there, and another seed may give the other one; \
+         the survival fractions give the range those verdicts span{}. Hover over a cell for the lock angles.</p><p class=\"note\">{} sweeps evaluated, {} served from the cache.</p>",
         if r.depth >= 2 { " and every ordered pair of failures" } else { "" },
         escape(&r.criterion),
         format!("{:?}", r.mode).to_lowercase(),
         r.depth,
         fmt(r.step.to_degrees()),
+        if r.error_leaves_out.is_empty() {
+            String::new()
+        } else {
+            format!(" (the errors leave out {}'s noise: without <code>--orientation-error-bars</code> a verdict may be noisier than marked)", escape(&r.error_leaves_out.join(", ")))
+        },
         r.sweeps_evaluated,
         r.sweeps_reused
     );
     for (label, run) in [("With artificial limits (prevention strategy)", &r.with_limits), ("Without artificial limits", &r.without_limits)]
     {
-        out.push_str(&format!("<h3>{label}</h3><p>Single failures survived: {:.1} %", 100.0 * run.single_survival));
-        if let Some(d) = run.double_survival {
-            out.push_str(&format!("; double failures survived: {:.1} %", 100.0 * d));
+        out.push_str(&format!(
+            "<h3>{label}</h3><p>Single failures survived: {}",
+            survival_text(run.single_survival, run.single_survival_range)
+        ));
+        if let (Some(d), Some(range)) = (run.double_survival, run.double_survival_range) {
+            out.push_str(&format!("; double failures survived: {}", survival_text(d, range)));
         }
         out.push_str(".</p>");
         if let Some(e) = &run.prevention_error {
@@ -253,7 +271,7 @@ pub fn tolerance_section(r: &ToleranceMap) -> String {
 }
 
 /// Styles of the map tables (shared with the paper report).
-pub const MAP_STYLE: &str = "table.map{border-collapse:collapse;margin:.5em 0;font-size:12px}table.map td,table.map th{border:1px solid #ccc;padding:2px 6px;text-align:right;white-space:nowrap}table.map td.pass{background:#d6f5d6;color:inherit;font-weight:normal}table.map td.fail{background:#f8d0d0;color:#5c0b0b;font-weight:normal}table.map td.none{background:#eee}table.map small{color:#555}.maps{display:grid;grid-template-columns:minmax(0,1fr);gap:.2em;overflow-x:auto}.maps>*{min-width:0;overflow-x:auto}.maps-row{display:flex;flex-wrap:wrap;gap:0 2em}.error{color:#a00}";
+pub const MAP_STYLE: &str = "table.map{border-collapse:collapse;margin:.5em 0;font-size:12px}table.map td,table.map th{border:1px solid #ccc;padding:2px 6px;text-align:right;white-space:nowrap}table.map td.pass{background:#d6f5d6;color:inherit;font-weight:normal}table.map td.fail{background:#f8d0d0;color:#5c0b0b;font-weight:normal}table.map td.none{background:#eee}table.map td.noisy{outline:2px dashed #8a6d00;outline-offset:-3px}table.map small{color:#555}.maps{display:grid;grid-template-columns:minmax(0,1fr);gap:.2em;overflow-x:auto}.maps>*{min-width:0;overflow-x:auto}.maps-row{display:flex;flex-wrap:wrap;gap:0 2em}.error{color:#a00}";
 
 /// The standalone page of `kinfault tolerance --out`.
 pub fn tolerance_page(r: &ToleranceMap, model: &str) -> String {

@@ -151,6 +151,32 @@ impl SubIndex {
         r.standard_error[self.position()]
     }
 
+    /// A bound on its estimator's bias at the default N, as a fraction of the estimate, for
+    /// the figures whose bias was measured larger than their noise (docs/ESTIMATORS.md,
+    /// "Bias"): the largest |bias| measured against closed forms and 16× reference runs,
+    /// rounded up. W_P: +0.1 to +0.8 % on closed-form shells; W_OP: +18.5 % (`ssrms-5m`
+    /// with J4 at 90°, against 16× N; it converges from above); W_OF: +9.2 % (the 6R
+    /// shell), +11 % (`ssrms-5m` with J4 at 9°, against 16× N), −9 % (a synthetic ball).
+    /// `None` for the global indices, whose bias was not measured. A bound from those cases,
+    /// not a guarantee for every arm.
+    pub fn relative_bias_bound(self) -> Option<f64> {
+        match self {
+            SubIndex::ReachableVolume => Some(0.01),
+            SubIndex::PartialOrientationVolume => Some(0.20),
+            SubIndex::FullOrientationVolume => Some(0.12),
+            _ => None,
+        }
+    }
+
+    /// Its 95 % interval in one evaluation: the estimate ± (t₉,0.975 standard errors + the
+    /// bias bound, [`WorkspaceResult::bias_bound`]); NaN bounds without a standard error.
+    pub fn interval_95(self, r: &WorkspaceResult) -> [f64; 2] {
+        let k = self.position();
+        let bias = if r.bias_bound[k].is_nan() { 0.0 } else { r.bias_bound[k] };
+        let half = crate::workspace::jackknife::T_95 * r.standard_error[k] + bias;
+        [self.value(r) - half, self.value(r) + half]
+    }
+
     /// Whether evaluating it needs the Jacobian / the orientation bins.
     pub fn needs(self) -> (bool, bool) {
         match self {
@@ -208,6 +234,14 @@ impl Fluctuation {
             "spread" => Ok(Fluctuation::Spread),
             "cv" => Ok(Fluctuation::Cv),
             _ => Err(Error::invalid("settings", "fluctuation", s, "expected `spread` or `cv`")),
+        }
+    }
+
+    /// The definition that is not this one.
+    pub fn other(self) -> Self {
+        match self {
+            Fluctuation::Spread => Fluctuation::Cv,
+            Fluctuation::Cv => Fluctuation::Spread,
         }
     }
 

@@ -35,8 +35,10 @@ pub struct FreeSwingResult {
     /// Optimal lock angle, radians.
     #[serde(rename = "lock_angle_deg", serialize_with = "deg")]
     pub lock_angle: f64,
-    /// The measure at the lock angle.
+    /// The measure at the lock angle…
     pub value: f64,
+    /// …and its jackknife standard error (NaN, written null, without replicates).
+    pub standard_error: f64,
     /// All angles tied with the best (radians): within the tie tolerance, or within two
     /// standard errors of their difference from it.
     #[serde(rename = "tied_deg", serialize_with = "deg_vec")]
@@ -146,6 +148,7 @@ pub fn optimal_lock_angle(
         stop,
         lock_angle: sw.angles[chosen],
         value: values[chosen],
+        standard_error: replicates.as_ref().map_or(f64::NAN, |r| crate::workspace::jackknife::standard_error(r.iter().map(|x| x[chosen]))),
         tied: tied.iter().map(|&j| sw.angles[j]).collect(),
         ties_within_noise: replicates.is_some(),
         angles: sw.angles.clone(),

@@ -7,7 +7,7 @@
 //! A case that cannot be solved (a threshold no lock angle meets on another arm, say) is
 //! recorded with its error and the study goes on: one failed case must not hide the others.
 
-use crate::ckpi::{CostTransform, Fluctuation, CKPI_SUB_INDICES};
+use crate::ckpi::{CkpiDefinition, CostTransform, Fluctuation, CKPI_SUB_INDICES};
 use crate::criterion::{Criterion, Measure};
 use crate::error::{Error, Result};
 use crate::limits::{artificial_limits_traced, LimitsResult, UnsolvedLimits};
@@ -16,6 +16,7 @@ use crate::planning::{tolerance_map, ToleranceMap};
 use crate::settings::{Mode, PreventionSettings, Settings, Task, DEFAULT_CKPI_STEP_DEG, DEFAULT_STEP_DEG};
 use crate::singular::SingularBand;
 use crate::strategy::{cope, CopingReport, FailureEvent, Scenario};
+use crate::sweep::Sweep;
 use crate::units::{deg, deg_opt, deg_vec, SCHEMA_VERSION};
 use crate::workspace::WorkspaceResult;
 use serde::Serialize;
@@ -98,9 +99,9 @@ impl PaperOptions {
     }
 
     /// The phases [`run`] reports under: the normal arm, the study's limit cases, the coping
-    /// scenario, the lock-angle analysis and, with a depth, the map.
+    /// scenario, the lock-angle analysis, the other CKPI definition and, with a depth, the map.
     pub fn phases(&self) -> usize {
-        1 + self.study.limit_cases.len() + 2 + usize::from(self.tolerance_depth > 0)
+        1 + self.study.limit_cases.len() + 3 + usize::from(self.tolerance_depth > 0)
     }
 
     /// Checks every setting and the map's depth.
@@ -436,6 +437,8 @@ pub struct PaperResults {
     pub coping: Outcome<CopingReport>,
     /// Fig. 10.
     pub lock_analysis: Outcome<LockAnalysis>,
+    /// The CKPI-judged results under the other fluctuation definition, and where they differ.
+    pub other_definition: OtherDefinition,
     /// The failure-tolerance map of the scenario's criterion (absent when not asked for).
     pub tolerance: Option<Outcome<ToleranceMap>>,
     /// Present when the model is the paper's arm (`ssrms-5m`).
@@ -515,43 +518,18 @@ pub fn run(model: &Model, o: &PaperOptions) -> Result<PaperResults> {
     for (k, task) in study.limit_cases.iter().enumerate() {
         let figure = FIRST_LIMITS_FIGURE + k as u32;
         let settings = settings_for(task).in_phase(&format!("Fig. {figure}: {}, {}", task.criterion, task.mode));
-        let start = Instant::now();
-        let (r, unsolved) = match artificial_limits_traced(model, task, &o.prevention, &settings) {
-            Ok(r) => (Ok(r), None),
-            Err((e, unsolved)) => (Err(e), unsolved.map(|u| *u)),
-        };
+        let case = limits_case(model, figure, task, &o.prevention, &settings, paper_study);
         volume.cancel.check()?;
-        let paper_limits_deg = paper_limits(figure).filter(|_| paper_study).map(|p| p.to_vec());
-        limit_cases.push(LimitsCase {
-            figure,
-            criterion: task.criterion.to_string(),
-            mode: task.mode,
-            step: settings.step,
-            paper_limits_deg,
-            outcome: Outcome::from(r, start),
-            unsolved,
-        });
+        limit_cases.push(case);
         settings.progress.finished(limit_cases.last().expect("just pushed"));
     }
 
     // The coping scenario (§IV.B; the paper's: J2 locks at its worst angle inside the CKPI
     // limits, then J6 fails free-swinging).
-    let start = Instant::now();
     let scenario_settings = settings_for(&study.scenario);
     let coping_phase = scenario_settings.in_phase("Fig. 9: coping scenario");
-    let coping = (|| {
-        let events = study.events.iter().map(|e| scenario_event(&study, &limit_cases, e)).collect::<Result<Vec<_>>>()?;
-        let scenario = Scenario {
-            task: study.scenario,
-            prevention: o.prevention,
-            step: scenario_settings.step,
-            tie_tolerance: scenario_settings.tie_tolerance,
-            events,
-        };
-        cope(model, &scenario, &coping_phase)
-    })();
+    let coping = coping_of(model, &study, &limit_cases, &o.prevention, &coping_phase);
     volume.cancel.check()?;
-    let coping = Outcome::from(coping, start);
     coping_phase.progress.finished(&coping);
 
     // Fig. 10: every sub-index and the CKPI against one joint's lock angle (the paper's J4),
@@ -563,43 +541,55 @@ pub fn run(model: &Model, o: &PaperOptions) -> Result<PaperResults> {
     let mut analysis_phase = ckpi.in_phase(&format!("Fig. 10: J{joint} lock analysis"));
     analysis_phase.eval.orientation_replicates = analysis_phase.eval.replicates;
     analysis_phase.progress.step("sweep");
-    let analysis = (|| {
-        let sw = analysis_phase.sweep(model, &model.physical_limits(), joint, &Criterion::CKPI)?;
-        let c = sw.ckpi(ckpi.ckpi_definition());
-        let marks = &sw.singularities.marked;
-        let open = |j: usize| !marks[j] || marks.iter().all(|&m| m);
-        let top = (0..c.ci.len()).filter(|&j| open(j)).max_by(|&a, &b| c.ci[a].total_cmp(&c.ci[b]));
-        let peak = top.map_or(f64::NEG_INFINITY, |j| c.ci[j]);
-        let peak_ckpi_se = top.and_then(|j| c.standard_error.get(j).copied()).unwrap_or(f64::NAN);
-        let peak_angles = (0..c.ci.len()).filter(|&j| open(j) && c.ci[j] >= peak * (1.0 - 1e-9)).map(|j| sw.angles[j]).collect();
-        let overall = c.ci.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        let closed: Vec<bool> = (0..c.ci.len()).map(|j| !open(j)).collect();
-        let replicates = (!c.replicates.is_empty()).then_some(c.replicates.as_slice());
-        let peak_within_noise = crate::freeswing::choose_lock_angle(&sw.angles, (&c.ci, replicates), 0.0, false, 1e-9, &closed)
-            .map_or_else(Vec::new, |(_, tied)| tied.iter().map(|&j| sw.angles[j]).collect());
-        Ok(LockAnalysis {
-            joint,
-            angles: sw.angles.clone(),
-            names: CKPI_SUB_INDICES.iter().map(|s| s.field()).collect(),
-            symbols: CKPI_SUB_INDICES.iter().map(|s| s.symbol()).collect(),
-            sub_indices: sw.sub_index_table(ckpi.fluctuation),
-            weights: c.weights,
-            ckpi: c.ci,
-            normalized: c.normalized,
-            peak_ckpi: peak,
-            peak_ckpi_se,
-            peak_angles,
-            singular: marks.clone(),
-            singular_bands: sw.singularities.bands.clone(),
-            excluded_peak_ckpi: (overall > peak).then_some(overall),
-            ckpi_standard_error: c.standard_error.clone(),
-            ckpi_error_leaves_out: c.error_leaves_out.clone(),
-            peak_within_noise,
-        })
-    })();
+    let (analysis, analysis_sweep) = match analysis_phase.sweep(model, &model.physical_limits(), joint, &Criterion::CKPI) {
+        Ok(sw) => (Ok(lock_analysis_of(&sw, ckpi.ckpi_definition(), joint)), Some(sw)),
+        Err(e) => (Err(e), None),
+    };
     volume.cancel.check()?;
     let lock_analysis = Outcome::from(analysis, start);
     analysis_phase.progress.finished(&lock_analysis);
+
+    // Beside the paper's definition, the other one (docs/DEFINITIONS.md §8): the CKPI-judged
+    // cases, the coping scenario when the CKPI judges it, and Fig. 10 again. The sweeps are
+    // the same (only the CKPI's table changes), so the cache serves every sweep at the
+    // physical limits; only limits that move differently cost new ones.
+    let start = Instant::now();
+    let fluctuation = ckpi.fluctuation.other();
+    let phase = format!("the other CKPI definition ({})", fluctuation.name());
+    let other_phase = |s: &Settings, what: &str| {
+        let s = Settings { fluctuation, ..s.in_phase(&phase) };
+        s.progress.step(what);
+        s
+    };
+    let mut other_cases = Vec::new();
+    for (k, (task, case)) in study.limit_cases.iter().zip(&limit_cases).enumerate() {
+        if task.criterion.measure != Measure::Ckpi {
+            other_cases.push(case.clone());
+            continue;
+        }
+        let figure = FIRST_LIMITS_FIGURE + k as u32;
+        other_cases.push(limits_case(model, figure, task, &o.prevention, &other_phase(&ckpi, &format!("Fig. {figure}")), paper_study));
+        volume.cancel.check()?;
+    }
+    let other_coping = (study.scenario.criterion.measure == Measure::Ckpi)
+        .then(|| coping_of(model, &study, &other_cases, &o.prevention, &other_phase(scenario_settings, "Fig. 9")));
+    volume.cancel.check()?;
+    let other_analysis = analysis_sweep
+        .map(|sw| lock_analysis_of(&sw, CkpiDefinition { fluctuation, ..ckpi.ckpi_definition() }, joint))
+        .ok_or_else(|| Error::Unreachable(format!("Fig. 10's sweep failed: {}", lock_analysis.error.as_deref().unwrap_or(""))));
+    let other_cases: Vec<LimitsCase> =
+        other_cases.into_iter().zip(&study.limit_cases).filter(|(_, t)| t.criterion.measure == Measure::Ckpi).map(|(c, _)| c).collect();
+    let mut other = OtherDefinition {
+        fluctuation,
+        limit_cases: other_cases,
+        coping: other_coping,
+        lock_analysis: Outcome::from(other_analysis, start),
+        differences: Vec::new(),
+        seconds: 0.0,
+    };
+    other.differences = other.differences_from(&limit_cases, &coping, &lock_analysis);
+    other.seconds = start.elapsed().as_secs_f64();
+    volume.in_phase(&phase).progress.finished(&other);
 
     // Beyond the paper: every single and double failure under the scenario's criterion.
     let tolerance = if o.tolerance_depth > 0 {
@@ -645,10 +635,188 @@ pub fn run(model: &Model, o: &PaperOptions) -> Result<PaperResults> {
         limit_cases,
         coping,
         lock_analysis,
+        other_definition: other,
         tolerance,
         paper: paper_study.then_some(PAPER_COPING),
         total_seconds: t0.elapsed().as_secs_f64(),
     })
+}
+
+/// One artificial-limits case of the study, solved under `settings`.
+fn limits_case(
+    model: &Model,
+    figure: u32,
+    task: &Task,
+    prevention: &PreventionSettings,
+    settings: &Settings,
+    paper_study: bool,
+) -> LimitsCase {
+    let start = Instant::now();
+    let (r, unsolved) = match artificial_limits_traced(model, task, prevention, settings) {
+        Ok(r) => (Ok(r), None),
+        Err((e, unsolved)) => (Err(e), unsolved.map(|u| *u)),
+    };
+    LimitsCase {
+        figure,
+        criterion: task.criterion.to_string(),
+        mode: task.mode,
+        step: settings.step,
+        paper_limits_deg: paper_limits(figure).filter(|_| paper_study).map(|p| p.to_vec()),
+        outcome: Outcome::from(r, start),
+        unsolved,
+    }
+}
+
+/// The study's coping scenario (§IV.B; the paper's: J2 locks at its worst angle inside the
+/// CKPI limits, then J6 fails free-swinging), its `worst` angles read from `cases`.
+fn coping_of(
+    model: &Model,
+    study: &Study,
+    cases: &[LimitsCase],
+    prevention: &PreventionSettings,
+    settings: &Settings,
+) -> Outcome<CopingReport> {
+    let start = Instant::now();
+    let report = (|| {
+        let events = study.events.iter().map(|e| scenario_event(study, cases, e)).collect::<Result<Vec<_>>>()?;
+        let scenario =
+            Scenario { task: study.scenario, prevention: *prevention, step: settings.step, tie_tolerance: settings.tie_tolerance, events };
+        cope(model, &scenario, settings)
+    })();
+    Outcome::from(report, start)
+}
+
+/// Fig. 10 from one joint's sweep: every sub-index and the CKPI under `definition`, the peak
+/// outside the structural-singularity bands and the angles within noise of it.
+fn lock_analysis_of(sw: &Sweep, definition: CkpiDefinition, joint: JointNumber) -> LockAnalysis {
+    let c = sw.ckpi(definition);
+    let marks = &sw.singularities.marked;
+    let open = |j: usize| !marks[j] || marks.iter().all(|&m| m);
+    let top = (0..c.ci.len()).filter(|&j| open(j)).max_by(|&a, &b| c.ci[a].total_cmp(&c.ci[b]));
+    let peak = top.map_or(f64::NEG_INFINITY, |j| c.ci[j]);
+    let peak_ckpi_se = top.and_then(|j| c.standard_error.get(j).copied()).unwrap_or(f64::NAN);
+    let peak_angles = (0..c.ci.len()).filter(|&j| open(j) && c.ci[j] >= peak * (1.0 - 1e-9)).map(|j| sw.angles[j]).collect();
+    let overall = c.ci.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let closed: Vec<bool> = (0..c.ci.len()).map(|j| !open(j)).collect();
+    let replicates = (!c.replicates.is_empty()).then_some(c.replicates.as_slice());
+    let peak_within_noise = crate::freeswing::choose_lock_angle(&sw.angles, (&c.ci, replicates), 0.0, false, 1e-9, &closed)
+        .map_or_else(Vec::new, |(_, tied)| tied.iter().map(|&j| sw.angles[j]).collect());
+    LockAnalysis {
+        joint,
+        angles: sw.angles.clone(),
+        names: CKPI_SUB_INDICES.iter().map(|s| s.field()).collect(),
+        symbols: CKPI_SUB_INDICES.iter().map(|s| s.symbol()).collect(),
+        sub_indices: sw.sub_index_table(definition.fluctuation),
+        weights: c.weights,
+        ckpi: c.ci,
+        normalized: c.normalized,
+        peak_ckpi: peak,
+        peak_ckpi_se,
+        peak_angles,
+        singular: marks.clone(),
+        singular_bands: sw.singularities.bands.clone(),
+        excluded_peak_ckpi: (overall > peak).then_some(overall),
+        ckpi_standard_error: c.standard_error.clone(),
+        ckpi_error_leaves_out: c.error_leaves_out.clone(),
+        peak_within_noise,
+    }
+}
+
+/// The study's CKPI-judged results under the fluctuation definition not in force (the
+/// paper's spreads beside the coefficients of variation, or the other way round), so that a
+/// reader sees which answers depend on the choice (docs/REPRODUCTION.md).
+#[derive(Clone, Debug, Serialize)]
+pub struct OtherDefinition {
+    /// The definition these results use.
+    pub fluctuation: Fluctuation,
+    /// The study's artificial-limits cases judged by the CKPI, solved again.
+    pub limit_cases: Vec<LimitsCase>,
+    /// The coping scenario again, when the CKPI judges it (its `worst` angles read from the
+    /// limits above).
+    pub coping: Option<Outcome<CopingReport>>,
+    /// Fig. 10 again, from the same sweep.
+    pub lock_analysis: Outcome<LockAnalysis>,
+    /// One sentence per answer that differs from the definition in force: a joint's limits,
+    /// a lock angle, a verdict, Fig. 10's peak. Empty when every answer agrees.
+    pub differences: Vec<String>,
+    /// Wall time.
+    pub seconds: f64,
+}
+
+impl OtherDefinition {
+    /// Where these results differ from the ones under the definition in force.
+    fn differences_from(&self, cases: &[LimitsCase], coping: &Outcome<CopingReport>, analysis: &Outcome<LockAnalysis>) -> Vec<String> {
+        let other = self.fluctuation.name();
+        // As a reader sets them: "full", "[-108°, 105°]", or "all but (-129°, 93°)" for limits
+        // that wrap around ±180° (a run the library split in two inside the physical range).
+        let range = |j: &crate::limits::JointLimits| {
+            let (lo, hi) = (round_deg(j.limits.min), round_deg(j.limits.max));
+            if j.full_range {
+                "full".to_string()
+            } else if j.admissible.len() > 1 {
+                let (a, b) = if hi > 180.0 { (hi - 360.0, lo) } else { (hi, lo + 360.0) };
+                format!("all but ({a}°, {b}°)")
+            } else {
+                format!("[{lo}°, {hi}°]")
+            }
+        };
+        let mut out = Vec::new();
+        for alt in &self.limit_cases {
+            let Some(main) = cases.iter().find(|c| c.figure == alt.figure) else { continue };
+            let fig = alt.figure;
+            match (main.outcome.ok(), alt.outcome.ok()) {
+                (Some(a), Some(b)) => {
+                    for (ja, jb) in a.joints.iter().zip(&b.joints) {
+                        if range(ja) != range(jb) {
+                            out.push(format!("Fig. {fig}: J{} limits {} under {other} ({} in force)", ja.joint, range(jb), range(ja)));
+                        }
+                    }
+                }
+                (None, Some(_)) => out.push(format!("Fig. {fig}: solved under {other}, not under the definition in force")),
+                (Some(_), None) => {
+                    out.push(format!("Fig. {fig}: not solved under {other}: {}", alt.outcome.error.as_deref().unwrap_or("")))
+                }
+                (None, None) => {}
+            }
+        }
+        if let (Some(Some(b)), Some(a)) = (self.coping.as_ref().map(Outcome::ok), coping.ok()) {
+            for (ea, eb) in a.events.iter().zip(&b.events).map(|(a, b)| (&a.outcome, &b.outcome)) {
+                let joint = ea.event.joint();
+                if round_deg(ea.lock_angle) != round_deg(eb.lock_angle) {
+                    out.push(format!(
+                        "Fig. 9: J{joint} locks at {}° under {other} ({}° in force)",
+                        round_deg(eb.lock_angle),
+                        round_deg(ea.lock_angle)
+                    ));
+                }
+                if ea.pass != eb.pass {
+                    let verdict = |p: bool| if p { "passes" } else { "fails" };
+                    out.push(format!(
+                        "Fig. 9: after J{joint}'s failure the arm {} under {other} ({} in force)",
+                        verdict(eb.pass),
+                        verdict(ea.pass)
+                    ));
+                }
+            }
+        }
+        if let (Some(a), Some(b)) = (analysis.ok(), self.lock_analysis.ok()) {
+            if a.peak_angles != b.peak_angles {
+                let list = |v: &[f64]| v.iter().map(|&x| format!("{}°", round_deg(x))).collect::<Vec<_>>().join(", ");
+                out.push(format!(
+                    "Fig. 10: the J{} CKPI peaks at {} under {other} ({} in force)",
+                    a.joint,
+                    list(&b.peak_angles),
+                    list(&a.peak_angles)
+                ));
+            }
+        }
+        out
+    }
+}
+
+/// Radians as degrees to 0.1°, for the sentences of [`OtherDefinition::differences`].
+fn round_deg(x: f64) -> f64 {
+    (x.to_degrees() * 10.0).round() / 10.0 + 0.0
 }
 
 /// A study event as the coping strategy takes it: a `worst` lock angle is the worst angle, for
@@ -682,4 +850,63 @@ fn scenario_event(study: &Study, cases: &[LimitsCase], e: &StudyEvent) -> Result
             FailureEvent::Locked { joint, angle: j.angles[worst] }
         }
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The paper's study on its arm at tiny settings, under `fluctuation`, without the map.
+    fn tiny(fluctuation: Fluctuation) -> PaperResults {
+        let model = crate::model::preset(PAPER_ARM).unwrap();
+        let step = 30f64.to_radians();
+        let q = PaperOptions::quick();
+        let o = PaperOptions {
+            settings: Settings { samples: 2000, step, fluctuation, ..q.settings.clone() },
+            ckpi_step: step,
+            prevention: PreventionSettings { tolerance: step, ..q.prevention },
+            tolerance_depth: 0,
+            ..q
+        };
+        run(&model, &o).unwrap()
+    }
+
+    fn limits(c: &LimitsCase) -> Vec<crate::model::JointRange> {
+        c.outcome.ok().map_or_else(Vec::new, |r| r.limits.clone())
+    }
+
+    /// What a run shows under the other definition is what a run under that definition
+    /// computes itself, and its sentences name exactly the answers that differ.
+    #[test]
+    fn the_other_definition_is_a_run_under_it() {
+        let (spread, cv) = (tiny(Fluctuation::Spread), tiny(Fluctuation::Cv));
+        for (a, b) in [(&spread, &cv), (&cv, &spread)] {
+            let other = &a.other_definition;
+            // At these settings the free-swinging J6 locks elsewhere under the other one.
+            assert!(!other.differences.is_empty());
+            assert_eq!(other.fluctuation, b.settings.fluctuation);
+            let (oa, la) = (other.lock_analysis.ok().unwrap(), b.lock_analysis.ok().unwrap());
+            assert_eq!((&oa.ckpi, &oa.peak_angles, &oa.sub_indices), (&la.ckpi, &la.peak_angles, &la.sub_indices));
+            let ckpi_cases: Vec<&LimitsCase> = b.limit_cases.iter().filter(|c| c.criterion.starts_with("ckpi")).collect();
+            assert_eq!(other.limit_cases.len(), ckpi_cases.len());
+            for (o, c) in other.limit_cases.iter().zip(&ckpi_cases) {
+                assert_eq!((o.figure, limits(o)), (c.figure, limits(c)));
+            }
+            let lock = |c: &Outcome<CopingReport>| -> Vec<(f64, bool)> {
+                c.ok().unwrap().events.iter().map(|e| (e.outcome.lock_angle, e.outcome.pass)).collect()
+            };
+            assert_eq!(lock(other.coping.as_ref().unwrap()), lock(&b.coping));
+
+            let said = |what: &str| other.differences.iter().any(|d| d.starts_with(what));
+            let peak = a.lock_analysis.ok().unwrap().peak_angles != la.peak_angles;
+            assert_eq!(said("Fig. 10"), peak, "{:?}", other.differences);
+            let fig8 = a.limit_cases.iter().find(|c| c.figure == 8).unwrap();
+            for (k, (x, y)) in limits(fig8).iter().zip(limits(ckpi_cases[0])).enumerate() {
+                let moved = (x.min - y.min).abs() > 0.05f64.to_radians() || (x.max - y.max).abs() > 0.05f64.to_radians();
+                assert_eq!(said(&format!("Fig. 8: J{} limits", k + 1)), moved, "{:?}", other.differences);
+            }
+            let locks_differ = lock(&a.coping).iter().zip(lock(&b.coping)).any(|(x, y)| (x.0 - y.0).abs() > 0.05f64.to_radians());
+            assert_eq!(said("Fig. 9: J") && other.differences.iter().any(|d| d.contains("locks at")), locks_differ);
+        }
+    }
 }

@@ -197,12 +197,17 @@ pub struct FailureOutcome {
     /// Where the joint ends up locked, radians.
     #[serde(rename = "lock_angle_deg", serialize_with = "deg")]
     pub lock_angle: f64,
-    /// The criterion's value of the degraded arm.
+    /// The criterion's value of the degraded arm…
     pub value: f64,
+    /// …and its jackknife standard error (NaN, written null, without replicates).
+    pub standard_error: f64,
     /// The threshold in force before the failure.
     pub threshold: f64,
-    /// Whether the value meets it.
+    /// Whether the value meets it…
     pub pass: bool,
+    /// …and whether it lies within two standard errors of it (the verdict may flip with
+    /// another seed).
+    pub within_noise: bool,
     /// Whether the limits in force after the failure are artificial (maintained/solved
     /// again, D_f > 6) or physical (released).
     pub artificial_after: bool,
@@ -219,8 +224,10 @@ impl FailureOutcome {
             kind,
             lock_angle: o.lock_angle,
             value: o.value,
+            standard_error: o.standard_error,
             threshold: o.threshold,
             pass: o.pass,
+            within_noise: o.within_noise,
             artificial_after: after.artificial(),
         }
     }
@@ -233,6 +240,37 @@ pub struct Sequence {
     pub failures: Vec<FailureOutcome>,
     /// Every failure of the sequence passed.
     pub survives: bool,
+    /// Some failure's verdict lies within two standard errors of its threshold, so that
+    /// `survives` may differ with another seed.
+    pub within_noise: bool,
+}
+
+impl Sequence {
+    fn new(failures: Vec<FailureOutcome>) -> Self {
+        let survives = failures.iter().all(|f| f.pass);
+        let within_noise = failures.iter().any(|f| f.within_noise);
+        Sequence { failures, survives, within_noise }
+    }
+}
+
+/// A survival fraction as a percentage, with the range its verdicts within noise span:
+/// `78.6 %`, or `78.6 % (72.4–81.6 % as the verdicts within noise go)`.
+pub fn survival_text(fraction: f64, [lo, hi]: [f64; 2]) -> String {
+    if lo == hi {
+        format!("{:.1} %", 100.0 * fraction)
+    } else {
+        format!("{:.1} % ({:.1}–{:.1} % as the verdicts within noise go)", 100.0 * fraction, 100.0 * lo, 100.0 * hi)
+    }
+}
+
+/// The fraction of `sequences` that survive, and its range when every verdict within noise
+/// could go either way: `[fraction surely survived, fraction survived or within noise]`.
+fn survival(sequences: &[&Sequence]) -> (f64, [f64; 2]) {
+    let n = sequences.len().max(1) as f64;
+    let count = |f: &dyn Fn(&Sequence) -> bool| sequences.iter().filter(|s| f(s)).count() as f64 / n;
+    let surely = |s: &Sequence| s.failures.iter().all(|f| f.pass && !f.within_noise);
+    let maybe = |s: &Sequence| s.failures.iter().all(|f| f.pass || f.within_noise);
+    (count(&|s| s.survives), [count(&surely), count(&maybe)])
 }
 
 /// How often a joint's failure breaks a sequence.
@@ -255,10 +293,14 @@ pub struct MapRun {
     pub prevention_error: Option<String>,
     /// Every sequence.
     pub sequences: Vec<Sequence>,
-    /// Fraction of single failures survived.
+    /// Fraction of single failures survived…
     pub single_survival: f64,
-    /// Fraction of double failures survived (depth 2).
+    /// …between these two when the verdicts within noise go either way.
+    pub single_survival_range: [f64; 2],
+    /// Fraction of double failures survived (depth 2)…
     pub double_survival: Option<f64>,
+    /// …between these two when the verdicts within noise go either way.
+    pub double_survival_range: Option<[f64; 2]>,
     /// Every joint whose failure breaks a sequence, most often first.
     pub weakest_joints: Vec<WeakJoint>,
 }
@@ -281,6 +323,10 @@ pub struct ToleranceMap {
     pub with_limits: MapRun,
     /// Run on physical limits throughout.
     pub without_limits: MapRun,
+    /// The sub-indices whose noise the verdicts' standard errors leave out: W_OF's for a
+    /// CKPI map without orientation replicates (`--orientation-error-bars`), so that a verdict
+    /// near the threshold may be noisier than its mark says.
+    pub error_leaves_out: Vec<&'static str>,
     /// Sweeps evaluated for the map.
     pub sweeps_evaluated: usize,
     /// Sweeps served from the cache.
@@ -313,16 +359,13 @@ fn map_run(
     let start = CopingState::new(model.clone(), task, strategy, settings)?;
     let label = if strategy.is_some() { "with limits" } else { "without limits" };
     let mut sequences = Vec::new();
-    let mut singles = (0usize, 0usize);
-    let mut doubles = (0usize, 0usize);
     for a in model.joints.iter().map(|j| j.number) {
         progress.step(&format!("{label} J{a}"));
         for event in failures_of(&start, a, task, settings)? {
             let (o, state) = coping_step(&start, &event, task, settings)?;
             states.add(1);
             let first = FailureOutcome::new(&o, &state);
-            singles = (singles.0 + first.pass as usize, singles.1 + 1);
-            sequences.push(Sequence { failures: vec![first.clone()], survives: first.pass });
+            sequences.push(Sequence::new(vec![first.clone()]));
             if depth < 2 {
                 continue;
             }
@@ -330,14 +373,14 @@ fn map_run(
                 for event_b in failures_of(&state, b, task, settings)? {
                     let (o_b, after) = coping_step(&state, &event_b, task, settings)?;
                     states.add(1);
-                    let second = FailureOutcome::new(&o_b, &after);
-                    let survives = first.pass && second.pass;
-                    doubles = (doubles.0 + survives as usize, doubles.1 + 1);
-                    sequences.push(Sequence { failures: vec![first.clone(), second], survives });
+                    sequences.push(Sequence::new(vec![first.clone(), FailureOutcome::new(&o_b, &after)]));
                 }
             }
         }
     }
+    let of_length = |k: usize| sequences.iter().filter(|s| s.failures.len() == k).collect::<Vec<_>>();
+    let (single_survival, single_survival_range) = survival(&of_length(1));
+    let double = (depth >= 2).then(|| survival(&of_length(2)));
     let mut weak: HashMap<JointNumber, usize> = HashMap::new();
     for sq in sequences.iter().filter(|s| !s.survives) {
         if let Some(f) = sq.failures.iter().find(|f| !f.pass) {
@@ -352,8 +395,10 @@ fn map_run(
         initial_limits: start.summary().limits,
         prevention_error: start.note.clone(),
         sequences,
-        single_survival: singles.0 as f64 / singles.1.max(1) as f64,
-        double_survival: (depth >= 2).then(|| doubles.0 as f64 / doubles.1.max(1) as f64),
+        single_survival,
+        single_survival_range,
+        double_survival: double.map(|d| d.0),
+        double_survival_range: double.map(|d| d.1),
         weakest_joints,
     })
 }
@@ -401,6 +446,11 @@ pub fn tolerance_map(
         step: settings.step,
         with_limits,
         without_limits,
+        error_leaves_out: if task.criterion.measure == crate::criterion::Measure::Ckpi && !settings.eval.orientation_replicates {
+            vec![crate::ckpi::SubIndex::FullOrientationVolume.symbol()]
+        } else {
+            Vec::new()
+        },
         sweeps_evaluated: after.0 - before.0,
         sweeps_reused: after.1 - before.1,
     })

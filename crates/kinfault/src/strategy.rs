@@ -294,12 +294,17 @@ pub struct StepOutcome {
     /// The angle the failed joint is locked at, radians.
     #[serde(rename = "lock_angle_deg", serialize_with = "deg")]
     pub lock_angle: f64,
-    /// The criterion's value of the degraded arm.
+    /// The criterion's value of the degraded arm…
     pub value: f64,
+    /// …its jackknife standard error (NaN, written null, without replicates)…
+    pub standard_error: f64,
     /// The threshold in force.
     pub threshold: f64,
-    /// Whether the value meets the threshold.
+    /// Whether the value meets the threshold…
     pub pass: bool,
+    /// …and whether it lies within two standard errors of it: a verdict this N cannot be sure
+    /// of (another seed may give the other one).
+    pub within_noise: bool,
     /// Locked events: the worst value over lock angles inside the range in force.
     pub worst_within_limits: Option<f64>,
     /// Locked events: the worst value over the whole sweep, what the arm would risk without
@@ -363,8 +368,10 @@ pub fn coping_step(state: &CopingState, event: &FailureEvent, task: &Task, setti
         event: *event,
         lock_angle: event.angle(),
         value: f64::NAN,
+        standard_error: f64::NAN,
         threshold,
         pass: false,
+        within_noise: false,
         worst_within_limits: None,
         worst_without_limits: None,
         worst_without_limits_angle: None,
@@ -393,7 +400,9 @@ pub fn coping_step(state: &CopingState, event: &FailureEvent, task: &Task, setti
                 .ok_or_else(|| Error::invalid("event", "joint", joint.number, "the joint's sweep has no lock angle"))?;
             angles[near] = angle;
             let sw = settings.sweep_at(current, &judged, joint.number, angles, crit)?;
-            let values = sw.values(crit, settings.ckpi_definition());
+            let (values, replicates) = sw.values_with_replicates(crit, settings.ckpi_definition());
+            outcome.standard_error =
+                replicates.map_or(f64::NAN, |r| crate::workspace::jackknife::standard_error(r.iter().map(|x| x[near])));
             // Without limits: every angle, the lock angle too (it may lie outside the physical range).
             let everywhere = JointRange { min: f64::NEG_INFINITY, max: f64::INFINITY };
             let worst_all = crit.worst_inside(&sw.angles, &values, everywhere);
@@ -418,6 +427,7 @@ pub fn coping_step(state: &CopingState, event: &FailureEvent, task: &Task, setti
             let r = optimal_lock_angle(current, &judged, joint.number, stop, crit, settings)?;
             outcome.lock_angle = r.lock_angle;
             outcome.value = r.value;
+            outcome.standard_error = r.standard_error;
             outcome.tied = r.tied;
             if let Some(x) = &r.excluded_optimum {
                 outcome.warnings.push(format!(
@@ -437,6 +447,7 @@ pub fn coping_step(state: &CopingState, event: &FailureEvent, task: &Task, setti
         }
     }
     outcome.pass = crit.satisfied(outcome.value, threshold);
+    outcome.within_noise = (outcome.value - threshold).abs() <= 2.0 * outcome.standard_error;
     let next = CopingState::new(current.locked_at(joint.number, outcome.lock_angle)?, task, state.strategy, settings)?;
     if let Some(n) = &next.note {
         outcome.warnings.push(format!("the artificial limits could not be solved; the arm runs on its physical limits: {n}"));

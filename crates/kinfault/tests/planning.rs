@@ -209,3 +209,52 @@ fn the_map_reports_every_state_and_is_the_same_with_a_sink() {
     assert!(seen.iter().any(|e| e.starts_with("angles ")), "the map's sweeps report their angles");
     assert!(seen.iter().filter(|e| e.starts_with("step")).all(|e| e.contains("limits J")), "only the map's own steps: {seen:?}");
 }
+
+/// Every verdict of a CKPI map carries the jackknife error of its value (for a locked failure
+/// the CKPI's own error at that angle of the joint's sweep) and is marked within noise exactly
+/// when it lies within two of them of its threshold; the survival ranges span the fractions
+/// those verdicts allow, recounted here.
+#[test]
+fn map_verdicts_carry_their_noise() {
+    let m = load("ssrms-5m", None).unwrap();
+    let s = settings(3000, 30.0);
+    let task = Task::new(Criterion::parse("ckpi:0.006").unwrap(), Mode::Release);
+    let t = tolerance_map(&m, &task, &prevention(), 2, &s).unwrap();
+    assert_eq!(t.error_leaves_out, ["W_OF"]);
+    let mut noisy = 0;
+    for run in [&t.with_limits, &t.without_limits] {
+        for sq in &run.sequences {
+            for f in &sq.failures {
+                assert!(f.standard_error.is_finite() && f.standard_error >= 0.0, "{f:?}");
+                assert_eq!(f.within_noise, (f.value - f.threshold).abs() <= 2.0 * f.standard_error, "{f:?}");
+                noisy += usize::from(f.within_noise);
+            }
+            assert_eq!(sq.within_noise, sq.failures.iter().any(|f| f.within_noise));
+        }
+        for (k, fraction, range) in
+            [(1, run.single_survival, run.single_survival_range), (2, run.double_survival.unwrap(), run.double_survival_range.unwrap())]
+        {
+            let of: Vec<_> = run.sequences.iter().filter(|s| s.failures.len() == k).collect();
+            let share = |f: &dyn Fn(&kinfault::planning::FailureOutcome) -> bool| {
+                of.iter().filter(|s| s.failures.iter().all(f)).count() as f64 / of.len() as f64
+            };
+            assert_eq!(range, [share(&|f| f.pass && !f.within_noise), share(&|f| f.pass || f.within_noise)]);
+            assert!(range[0] <= fraction && fraction <= range[1]);
+        }
+    }
+    // At N = 3000 some verdicts are that close to 0.006.
+    assert!(noisy > 0);
+    let crit = &task.criterion;
+    for sq in t.without_limits.sequences.iter().filter(|s| s.failures.len() == 1 && s.failures[0].kind == FailureKind::Locked) {
+        let f = &sq.failures[0];
+        let sw = s.sweep(&m, &m.physical_limits(), f.joint, crit).unwrap();
+        let (values, replicates) = sw.values_with_replicates(crit, s.ckpi_definition());
+        let j = sw.angles.iter().position(|&a| a == f.lock_angle).unwrap();
+        // The jackknife's standard error, √((G−1)/G · Σ_g (θ_g − θ̄)²), over the G replicates.
+        let reps: Vec<f64> = replicates.unwrap().iter().map(|r| r[j]).collect();
+        let (g, mean) = (reps.len() as f64, reps.iter().sum::<f64>() / reps.len() as f64);
+        let se = ((g - 1.0) / g * reps.iter().map(|x| (x - mean).powi(2)).sum::<f64>()).sqrt();
+        assert_eq!(values[j], f.value, "J{}", f.joint);
+        assert!((se - f.standard_error).abs() <= 1e-12 * se.max(1e-300), "J{}: {se} vs {}", f.joint, f.standard_error);
+    }
+}

@@ -33,9 +33,18 @@ fn elbow_3r_locked_elbow_is_a_surface() {
 fn spherical_wrist_6r_volumes() {
     let m = example("spherical-6r.toml");
     let s = JointSamples::new(6, 200_000, 3);
-    let r = evaluate(&m, &s, &EvalOptions::default());
+    let r = evaluate(&m, &s, &EvalOptions::default().single());
     let wp = shell(0.0, 2.1);
     let wof = shell(0.5, 1.5);
+    // The 95 % intervals, which carry the bias bounds, cover the closed forms; without the
+    // bound W_OF's would not (its bias is several standard errors).
+    use kinfault::ckpi::SubIndex::{FullOrientationVolume, ReachableVolume};
+    for (sub, exact) in [(ReachableVolume, wp), (FullOrientationVolume, wof)] {
+        let [lo, hi] = sub.interval_95(&r);
+        assert!(lo <= exact && exact <= hi, "{sub:?}: {exact} outside [{lo}, {hi}]");
+    }
+    let se = FullOrientationVolume.standard_error(&r);
+    assert!((r.full_orientation_volume_m3 - wof).abs() > kinfault::workspace::jackknife::T_95 * se, "W_OF's s.e. {se}");
     assert!((r.reachable_volume_m3 / wp - 1.0).abs() < 0.02, "W_P {} vs {wp}", r.reachable_volume_m3);
     // Stated accuracy of the orientation estimator at N = 200,000 (docs/ESTIMATORS.md):
     // W_OF is overestimated by about 8-9 % (the coverage test's τ_F = 0.95 passes positions

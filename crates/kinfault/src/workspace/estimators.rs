@@ -59,6 +59,7 @@ pub fn estimate(points: &Points, opts: &EvalOptions, scratch: &mut GridScratch) 
     } else {
         out.standard_error = [f64::NAN; FIGURES];
     }
+    out.bias_bound = super::bias_bounds(&out);
     // An empty volume grid for the next estimate (`scratch` is reused).
     let GridScratch { counts, occupied, weight, mask, .. } = scratch;
     for &c in occupied.iter() {
@@ -80,6 +81,9 @@ pub fn estimate_degenerate(points: &Points, opts: &EvalOptions, why: String) -> 
     let n = points.len();
     let mut out = WorkspaceResult { samples: n, axisymmetric: points.axisymmetric, degenerate: Some(why), ..Default::default() };
     out.standard_error = [f64::NAN; FIGURES];
+    // The volumes are 0 by definition, not estimates: no bias.
+    out.bias_bound = [f64::NAN; FIGURES];
+    out.bias_bound[..3].fill(0.0);
     if n == 0 {
         return out;
     }

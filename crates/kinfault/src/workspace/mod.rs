@@ -168,6 +168,12 @@ pub struct WorkspaceResult {
     /// null, for a figure not computed or without replicates).
     #[serde(serialize_with = "crate::ckpi::by_field")]
     pub standard_error: [f64; FIGURES],
+    /// A bound on each figure's bias, in its units ([`SubIndex::relative_bias_bound`] times
+    /// the estimate; NaN, written null, where none was measured): the part of the uncertainty
+    /// the jackknife cannot see. A 95 % interval is the estimate ± (t₉,0.975 standard errors +
+    /// this) ([`SubIndex::interval_95`]).
+    #[serde(serialize_with = "crate::ckpi::by_field")]
+    pub bias_bound: [f64; FIGURES],
     /// The figures with each jackknife block left out, in the order of
     /// [`crate::ckpi::ALL_SUB_INDICES`] (empty without `EvalOptions::replicates`).
     #[serde(skip)]
@@ -177,6 +183,11 @@ pub struct WorkspaceResult {
 /// The figures of an evaluation that carry replicates and error bars: every
 /// [`crate::ckpi::SubIndex`].
 pub const FIGURES: usize = 9;
+
+/// [`WorkspaceResult::bias_bound`] of `r`'s figures.
+pub(crate) fn bias_bounds(r: &WorkspaceResult) -> [f64; FIGURES] {
+    crate::ckpi::ALL_SUB_INDICES.map(|s| s.relative_bias_bound().map_or(f64::NAN, |b| b * s.value(r).abs()))
+}
 
 /// Plain means and spreads over the joint samples, beside the workspace-integrated ones.
 #[derive(Clone, Debug, Default, Serialize)]
