@@ -168,10 +168,10 @@ pub struct WorkspaceResult {
     /// null, for a figure not computed or without replicates).
     #[serde(serialize_with = "crate::ckpi::by_field")]
     pub standard_error: [f64; FIGURES],
-    /// A bound on each figure's bias, in its units ([`SubIndex::relative_bias_bound`] times
+    /// A bound on each figure's bias, in its units ([`crate::ckpi::SubIndex::relative_bias_bound`] times
     /// the estimate; NaN, written null, where none was measured): the part of the uncertainty
     /// the jackknife cannot see. A 95 % interval is the estimate ± (t₉,0.975 standard errors +
-    /// this) ([`SubIndex::interval_95`]).
+    /// this) ([`crate::ckpi::SubIndex::interval_95`]).
     #[serde(serialize_with = "crate::ckpi::by_field")]
     pub bias_bound: [f64; FIGURES],
     /// The figures with each jackknife block left out, in the order of
