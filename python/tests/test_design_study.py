@@ -143,6 +143,7 @@ def test_urdf_base(tmp_path):
         ('method = "grid"', 'method = "random"', "method = 'random': use one of grid, lhs, sobol"),
         ("seed = 5", "sed = 5", "design 0 ({\"joints.4.xyz.0\": 4.5, \"tool.xyz.0\": 0.4}): its study: "),
         ("seed = 5", 'seed = 5\nfluctuation = "range"', "its study: fluctuation = range: expected `spread` or `cv`"),
+        ("tolerance_depth = 1", "tolerance_depth = 1\n[study.analysis]\njoint = 9", "its study: analysis"),
     ],
 )
 def test_bad_spec(spec_file, old, new, message, tmp_path):

@@ -180,6 +180,8 @@ impl PaperRequest {
         }
         o.settings.max_memory = crate::settings::max_memory_bytes(self.max_memory_gb)?;
         o.validate()?;
+        // The study's joints against the arm, before anything runs ([`run`] checks it too).
+        o.study.check_against(&model, o.study_file.as_deref().unwrap_or("study"))?;
         Ok((model, o))
     }
 }
