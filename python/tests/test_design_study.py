@@ -120,14 +120,18 @@ def test_dh_base(tmp_path):
 
 def test_urdf_base(tmp_path):
     joint = '<joint name="{0}" type="revolute"><parent link="{1}"/><child link="{0}"/><origin xyz="{2}"/><axis xyz="0 1 0"/><limit lower="-2" upper="2" effort="1" velocity="1"/></joint>'
-    links = "".join(f'<link name="{n}"/>' for n in ("base", "j1", "j2", "j3"))
-    (tmp_path / "arm.urdf").write_text(f'<robot name="arm">{links}{joint.format("j1", "base", "0 0 0.4")}{joint.format("j2", "j1", "1 0 0")}{joint.format("j3", "j2", "0.8 0 0")}</robot>')
-    (tmp_path / "spec.toml").write_text('base = "arm.urdf"\ntip = "j3"\n[parameters]\n"joints.3.xyz.0" = { values = [0.5] }\n"joints.2.limits.1" = { values = [60.0] }\n')
+    # Seven joints: the `paper` study every design runs needs a redundant arm.
+    names = [f"j{k}" for k in range(1, 8)]
+    links = "".join(f'<link name="{n}"/>' for n in ["base", *names])
+    origins = ["0 0 0.4", "1 0 0", "0.8 0 0"] + ["0.3 0 0"] * 4
+    chain = "".join(joint.format(n, p, o) for n, p, o in zip(names, ["base", *names], origins))
+    (tmp_path / "arm.urdf").write_text(f'<robot name="arm">{links}{chain}</robot>')
+    (tmp_path / "spec.toml").write_text('base = "arm.urdf"\ntip = "j7"\n[parameters]\n"joints.3.xyz.0" = { values = [0.5] }\n"joints.2.limits.1" = { values = [60.0] }\n')
     spec = study.load(tmp_path / "spec.toml")
     name, text = spec.model_file(0)
     (tmp_path / name).write_text(text)
     joints = kinfault.Model.from_file(tmp_path / name).summary()["joints"]
-    assert name == "model.urdf" and [j["origin_xyz_m"] for j in joints] == [[0, 0, 0.4], [1, 0, 0], [0.5, 0, 0]]
+    assert name == "model.urdf" and [j["origin_xyz_m"] for j in joints][:4] == [[0, 0, 0.4], [1, 0, 0], [0.5, 0, 0], [0.3, 0, 0]]
     assert joints[1]["limits_deg"][1] == pytest.approx(60.0) and joints[0]["limits_deg"][1] == pytest.approx(math.degrees(2.0))
 
 

@@ -180,10 +180,24 @@ impl PaperRequest {
         }
         o.settings.max_memory = crate::settings::max_memory_bytes(self.max_memory_gb)?;
         o.validate()?;
-        // The study's joints against the arm, before anything runs ([`run`] checks it too).
-        o.study.check_against(&model, o.study_file.as_deref().unwrap_or("study"))?;
+        // The arm and the study's joints, before anything runs ([`run`] checks them too).
+        check_arm(&model, &o)?;
         Ok((model, o))
     }
+}
+
+/// The study needs a redundant arm, and its joints must be the arm's (moving, inside their
+/// ranges: [`Study::check_against`]).
+fn check_arm(model: &Model, o: &PaperOptions) -> Result<()> {
+    if model.dof() < 7 {
+        return Err(Error::invalid(
+            "paper",
+            "model",
+            &model.name,
+            format!("the study needs a redundant arm (at least 7 moving joints); this one has {}", model.dof()),
+        ));
+    }
+    o.study.check_against(model, o.study_file.as_deref().unwrap_or("study"))
 }
 
 /// The figure number of a study's first limits case (the paper's Fig. 4); the coping
@@ -492,15 +506,7 @@ fn scale_for(model: &Model, normal: &WorkspaceResult, o: &PaperOptions) -> Resul
 pub fn run(model: &Model, o: &PaperOptions) -> Result<PaperResults> {
     let t0 = Instant::now();
     o.validate()?;
-    if model.dof() < 7 {
-        return Err(Error::invalid(
-            "paper",
-            "model",
-            &model.name,
-            format!("the study needs a redundant arm (at least 7 moving joints); this one has {}", model.dof()),
-        ));
-    }
-    o.study.check_against(model, o.study_file.as_deref().unwrap_or("study"))?;
+    check_arm(model, o)?;
     // The paper's figures are shown beside ours only for its study on its arm.
     let paper_study = is_paper_arm(model) && Study { model: None, ..o.study.clone() } == Study::paper();
     // Phases share the settings' cache: the CKPI case's sweeps serve the coping scenario,

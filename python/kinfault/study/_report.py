@@ -92,10 +92,15 @@ def _means(rows: List[Dict[str, Any]], x: str, y: str) -> Optional[List[Tuple[fl
     return [(v, sum(ys) / len(ys)) for v, ys in sorted(groups.items())]
 
 
+def _number(v: float) -> str:
+    """A table's number to 6 significant digits; "—" for a value the study has none of (NaN)."""
+    return f"{v:.6g}" if _finite(v) else "—"
+
+
 def _table(rows: List[Dict[str, Any]], columns: List[str]) -> str:
     head = "".join(f"<th>{html.escape(c)}</th>" for c in columns)
     body = "".join(
-        "<tr>" + "".join(f"<td>{r[c]:.6g}</td>" if isinstance(r[c], float) else f"<td>{html.escape(str(r[c]))}</td>" for c in columns) + "</tr>"
+        "<tr>" + "".join(f"<td>{_number(r[c])}</td>" if isinstance(r[c], float) else f"<td>{html.escape(str(r[c]))}</td>" for c in columns) + "</tr>"
         for r in rows
     )
     return f"<table><tr>{head}</tr>{body}</table>"
@@ -131,7 +136,7 @@ def report(out: "os.PathLike[str] | str") -> str:
     parts += [f"<tr><td>{m}</td><td>{'higher' if METRICS[m].maximize else 'lower'}</td><td style='text-align:left'>{html.escape(METRICS[m].meaning)}</td></tr>" for m in spec.metrics]
     parts.append("</table>")
     parts.append(
-        f"<h2>Pareto front</h2><p>The {len(front)} designs (red) that no other design beats on every one of {', '.join(spec.pareto)} at once; "
+        f"<h2>Pareto front</h2><p>The {len(front)} design{'' if len(front) == 1 else 's'} (red) that no other design beats on every one of {', '.join(spec.pareto)} at once; "
         "grey: the others. Hover a point for its design.</p><div class='charts'>"
     )
     for a, b in itertools.combinations(spec.pareto, 2):
