@@ -148,7 +148,7 @@ pub fn optimal_lock_angle(
         stop,
         lock_angle: sw.angles[chosen],
         value: values[chosen],
-        standard_error: replicates.as_ref().map_or(f64::NAN, |r| crate::workspace::jackknife::standard_error(r.iter().map(|x| x[chosen]))),
+        standard_error: replicates.as_deref().map_or(f64::NAN, |r| crate::workspace::jackknife::column_error(r, chosen)),
         tied: tied.iter().map(|&j| sw.angles[j]).collect(),
         ties_within_noise: replicates.is_some(),
         angles: sw.angles.clone(),

@@ -570,11 +570,7 @@ pub fn run(model: &Model, o: &PaperOptions) -> Result<PaperResults> {
         s
     };
     let mut other_cases = Vec::new();
-    for (k, (task, case)) in study.limit_cases.iter().zip(&limit_cases).enumerate() {
-        if task.criterion.measure != Measure::Ckpi {
-            other_cases.push(case.clone());
-            continue;
-        }
+    for (k, task) in study.limit_cases.iter().enumerate().filter(|(_, t)| t.criterion.measure == Measure::Ckpi) {
         let figure = FIRST_LIMITS_FIGURE + k as u32;
         other_cases.push(limits_case(model, figure, task, &o.prevention, &other_phase(&ckpi, &format!("Fig. {figure}")), paper_study));
         volume.cancel.check()?;
@@ -585,8 +581,6 @@ pub fn run(model: &Model, o: &PaperOptions) -> Result<PaperResults> {
     let other_analysis = analysis_sweep
         .map(|sw| lock_analysis_of(&sw, CkpiDefinition { fluctuation, ..ckpi.ckpi_definition() }, joint))
         .ok_or_else(|| Error::Unreachable(format!("Fig. 10's sweep failed: {}", lock_analysis.error.as_deref().unwrap_or(""))));
-    let other_cases: Vec<LimitsCase> =
-        other_cases.into_iter().zip(&study.limit_cases).filter(|(_, t)| t.criterion.measure == Measure::Ckpi).map(|(c, _)| c).collect();
     let mut other = OtherDefinition {
         fluctuation,
         limit_cases: other_cases,
@@ -676,7 +670,8 @@ fn limits_case(
 }
 
 /// The study's coping scenario (§IV.B; the paper's: J2 locks at its worst angle inside the
-/// CKPI limits, then J6 fails free-swinging), its `worst` angles read from `cases`.
+/// CKPI limits, then J6 fails free-swinging), its `worst` angles read from the case of
+/// `cases` with the scenario's task (found by its figure).
 fn coping_of(
     model: &Model,
     study: &Study,
@@ -836,7 +831,8 @@ fn scenario_event(study: &Study, cases: &[LimitsCase], e: &StudyEvent) -> Result
         StudyEvent::FreeSwinging { joint, stop } => FailureEvent::FreeSwinging { joint, stop },
         StudyEvent::Locked { joint, at: LockAt::Worst } => {
             let task = &study.scenario;
-            let case = study.scenario_case().map(|k| &cases[k]).ok_or_else(|| {
+            let figure = study.scenario_case().map(|k| FIRST_LIMITS_FIGURE + k as u32);
+            let case = cases.iter().find(|c| Some(c.figure) == figure).ok_or_else(|| {
                 Error::Unreachable(format!(
                     "J{joint} locks at its `worst` angle inside the artificial limits of the study's case {}, {}, and the study has no such [[limits]] case",
                     task.criterion, task.mode

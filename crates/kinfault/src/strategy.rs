@@ -401,8 +401,7 @@ pub fn coping_step(state: &CopingState, event: &FailureEvent, task: &Task, setti
             angles[near] = angle;
             let sw = settings.sweep_at(current, &judged, joint.number, angles, crit)?;
             let (values, replicates) = sw.values_with_replicates(crit, settings.ckpi_definition());
-            outcome.standard_error =
-                replicates.map_or(f64::NAN, |r| crate::workspace::jackknife::standard_error(r.iter().map(|x| x[near])));
+            outcome.standard_error = replicates.as_deref().map_or(f64::NAN, |r| crate::workspace::jackknife::column_error(r, near));
             // Without limits: every angle, the lock angle too (it may lie outside the physical range).
             let everywhere = JointRange { min: f64::NEG_INFINITY, max: f64::INFINITY };
             let worst_all = crit.worst_inside(&sw.angles, &values, everywhere);

@@ -81,9 +81,8 @@ pub fn estimate_degenerate(points: &Points, opts: &EvalOptions, why: String) -> 
     let n = points.len();
     let mut out = WorkspaceResult { samples: n, axisymmetric: points.axisymmetric, degenerate: Some(why), ..Default::default() };
     out.standard_error = [f64::NAN; FIGURES];
-    // The volumes are 0 by definition, not estimates: no bias.
-    out.bias_bound = [f64::NAN; FIGURES];
-    out.bias_bound[..3].fill(0.0);
+    // The volumes are 0 by definition, so their bounds are 0.
+    out.bias_bound = super::bias_bounds(&out);
     if n == 0 {
         return out;
     }

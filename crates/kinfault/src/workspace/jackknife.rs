@@ -50,9 +50,14 @@ pub fn standard_error(replicates: impl Iterator<Item = f64> + Clone) -> f64 {
     ((g - 1) as f64 / g as f64 * ss).sqrt()
 }
 
+/// The standard error of value `j` from replicates laid out `[g][j]`.
+pub fn column_error(replicates: &[Vec<f64>], j: usize) -> f64 {
+    standard_error(replicates.iter().map(|r| r[j]))
+}
+
 /// The standard error of each of `columns` values from replicates laid out `[g][j]`.
 pub fn column_errors(replicates: &[Vec<f64>], columns: usize) -> Vec<f64> {
-    (0..columns).map(|j| standard_error(replicates.iter().map(|r| r[j]))).collect()
+    (0..columns).map(|j| column_error(replicates, j)).collect()
 }
 
 /// Each sample's block in a bit of its volume cell's `mask` (zero before, for every cell).
