@@ -147,7 +147,8 @@ pub fn tolerance(model: &Model, task: &Task, prevention: &PreventionSettings, de
 }
 
 /// `kinfault paper`: the study's limit cases (the paper's Fig. 5 sweeps are its Fig. 4's), the
-/// coping scenario, Fig. 10's sweep (with W_OP's and W_OF's replicates) and the map. Absolute
+/// coping scenario, Fig. 10's sweep (with W_OP's and W_OF's replicates, serving the first CKPI
+/// case's sweep of its joint) and the map. Absolute
 /// volume thresholds scaled to the arm do not change the count.
 pub fn paper(model: &Model, o: &PaperOptions) -> Work {
     let ckpi = o.settings.with_step(o.ckpi_step);
@@ -174,6 +175,10 @@ pub fn paper(model: &Model, o: &PaperOptions) -> Work {
         let mut analysis = ckpi.clone();
         analysis.eval.orientation_replicates = analysis.eval.replicates;
         w = w + sweep(model, i, &analysis, &Criterion::CKPI);
+        // It serves the first CKPI case's sweep of that joint (`paper::run`).
+        if o.study.limit_cases.iter().any(|t| t.criterion.measure == Measure::Ckpi) {
+            w = w - sweep(model, i, &ckpi, &Criterion::CKPI);
+        }
     }
     if o.tolerance_depth > 0 {
         // Its first level is the case's with the scenario's task.

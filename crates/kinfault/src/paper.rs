@@ -522,10 +522,29 @@ pub fn run(model: &Model, o: &PaperOptions) -> Result<PaperResults> {
     // A case judged by the CKPI sweeps at the CKPI's Δq, any other at the volume cases'.
     let settings_for = |task: &Task| if task.criterion.measure == Measure::Ckpi { &ckpi } else { volume };
 
+    // Fig. 10's sweep: the analysis joint (the paper's J4) at the CKPI's Δq, the others at their
+    // physical limits, with W_OP's and W_OF's replicates (W_OF's noise is the largest part of
+    // the CKPI's: docs/REPRODUCTION.md).
+    let joint = study.analysis_joint;
+    let analysis_sweep = |s: &Settings| {
+        let mut s = s.clone();
+        s.eval.orientation_replicates = s.eval.replicates;
+        s.sweep(model, &model.physical_limits(), joint, &Criterion::CKPI)
+    };
     let mut limit_cases = Vec::new();
+    let mut first_ckpi_case = true;
     for (k, task) in study.limit_cases.iter().enumerate() {
         let figure = FIRST_LIMITS_FIGURE + k as u32;
         let settings = settings_for(task).in_phase(&format!("Fig. {figure}: {}, {}", task.criterion, task.mode));
+        if task.criterion.measure == Measure::Ckpi && std::mem::take(&mut first_ckpi_case) {
+            // The first CKPI case's first pass sweeps that joint at those limits too: evaluated
+            // here, Fig. 10's sweep serves it from the cache (a sweep with more replicates
+            // serves one without), instead of the same sweep being evaluated twice. An error
+            // is Fig. 10's to report.
+            settings.progress.step(&format!("J{joint} sweep with W_OF's error bars (Fig. 10's)"));
+            let _ = analysis_sweep(&settings);
+            volume.cancel.check()?;
+        }
         let case = limits_case(model, figure, task, &o.prevention, &settings, paper_study);
         volume.cancel.check()?;
         limit_cases.push(case);
@@ -540,16 +559,12 @@ pub fn run(model: &Model, o: &PaperOptions) -> Result<PaperResults> {
     volume.cancel.check()?;
     coping_phase.progress.finished(&coping);
 
-    // Fig. 10: every sub-index and the CKPI against one joint's lock angle (the paper's J4),
-    // the others at their physical limits. Its error bars include W_OF's noise (the largest
-    // part of the CKPI's: docs/REPRODUCTION.md), so this one sweep is evaluated again with
-    // W_OP's and W_OF's replicates rather than served from the CKPI case's.
+    // Fig. 10: every sub-index and the CKPI against one joint's lock angle (served from the
+    // cache when a CKPI case ran).
     let start = Instant::now();
-    let joint = study.analysis_joint;
-    let mut analysis_phase = ckpi.in_phase(&format!("Fig. 10: J{joint} lock analysis"));
-    analysis_phase.eval.orientation_replicates = analysis_phase.eval.replicates;
+    let analysis_phase = ckpi.in_phase(&format!("Fig. 10: J{joint} lock analysis"));
     analysis_phase.progress.step("sweep");
-    let (analysis, analysis_sweep) = match analysis_phase.sweep(model, &model.physical_limits(), joint, &Criterion::CKPI) {
+    let (analysis, analysis_sweep) = match analysis_sweep(&analysis_phase) {
         Ok(sw) => (Ok(lock_analysis_of(&sw, ckpi.ckpi_definition(), joint)), Some(sw)),
         Err(e) => (Err(e), None),
     };

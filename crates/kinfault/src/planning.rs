@@ -325,7 +325,8 @@ pub struct ToleranceMap {
     pub without_limits: MapRun,
     /// The sub-indices whose noise the verdicts' standard errors leave out: W_OF's for a
     /// CKPI map without orientation replicates (`--orientation-error-bars`), so that a verdict
-    /// near the threshold may be noisier than its mark says.
+    /// near the threshold may be noisier than its mark says. (A failure whose sweep the cache
+    /// serves from one with those replicates, such as `paper`'s Fig. 10 sweep, has them.)
     pub error_leaves_out: Vec<&'static str>,
     /// Sweeps evaluated for the map.
     pub sweeps_evaluated: usize,

@@ -330,9 +330,14 @@ impl SweepCache {
             samples: (q.samples.len(), q.samples.seed()),
             eval: format!("{:?}", q.eval),
         };
+        // A sweep asked for without W_OP's and W_OF's replicates is served as well by one
+        // evaluated with them: the same figures, with more of their error bars.
+        let with_orientation_replicates = (q.eval.replicates && !q.eval.orientation_replicates)
+            .then(|| CacheKey { eval: format!("{:?}", EvalOptions { orientation_replicates: true, ..*q.eval }), ..key.clone() });
         {
             let mut inner = self.inner.lock().expect("sweep cache");
-            if let Some(sw) = inner.sweeps.get(&key).cloned() {
+            let cached = inner.sweeps.get(&key).or_else(|| with_orientation_replicates.as_ref().and_then(|k| inner.sweeps.get(k)));
+            if let Some(sw) = cached.cloned() {
                 inner.counts.1 += 1;
                 return Ok(sw);
             }
@@ -406,6 +411,35 @@ mod tests {
         cancelled.cancel();
         assert!(matches!(cache.sweep(&q(&samples, &opts), r, 3.0 * step, &cancelled), Err(Error::Cancelled)));
         assert!(cache.sweep(&q(&samples, &opts), r, step, &cancelled).is_ok());
+    }
+
+    /// A sweep with W_OP's and W_OF's replicates serves a request without them (the same
+    /// figures, with more error bars), not the other way round.
+    #[test]
+    fn a_sweep_with_orientation_replicates_serves_one_without() {
+        let m = preset("ssrms-5m").unwrap();
+        let samples = JointSamples::new(m.chain_len, 3000, 5);
+        let without = EvalOptions::default();
+        let with = EvalOptions { orientation_replicates: true, ..without };
+        let physical = m.physical_limits();
+        let q = |eval| SweepQuery { model: &m, ranges: &physical, joint: crate::JointNumber(4), samples: &samples, eval };
+        let (r, step, never) = (m.joints[3].limits, 60f64.to_radians(), CancelToken::new());
+        let cache = SweepCache::new();
+        cache.sweep(&q(&without), r, step, &never).unwrap();
+        let full = cache.sweep(&q(&with), r, step, &never).unwrap();
+        // The other way round it is evaluated.
+        assert_eq!(cache.counts(), (2, 0));
+        let cache = SweepCache::new();
+        let full_first = cache.sweep(&q(&with), r, step, &never).unwrap();
+        let served_first = cache.sweep(&q(&without), r, step, &never).unwrap();
+        assert_eq!(cache.counts(), (1, 1));
+        assert!(Arc::ptr_eq(&full_first, &served_first));
+        same(&full, &served_first, 0.0);
+        // W_OF's standard error is there, and the figures are those of the sweep without.
+        let plain = sweep(&q(&without), r, step).unwrap();
+        same(&plain, &served_first, 0.0);
+        assert!(served_first.results.iter().all(|w| w.standard_error[2].is_finite()));
+        assert!(plain.results.iter().all(|w| w.standard_error[2].is_nan()));
     }
 
     /// A sweep reports its distinct lock angles, block by block, to the last one; an invariant

@@ -312,8 +312,8 @@ fn closing(points: &Points, opts: &EvalOptions, lattice: &Lattice, scratch: &mut
     // Dilation: each cell's window count and the union of its window's orientation bins.
     wcounts.clear();
     wcounts.extend_from_slice(ocounts);
-    og.box_filter(h, 1, wcounts, wcounts_tmp, |a, b| a + b);
-    og.box_filter(h, words, bits, bits_tmp, |a, b| a | b);
+    og.box_filter(h, 1, wcounts, wcounts_tmp, 0, |a, b| a + b);
+    og.box_filter(h, words, bits, bits_tmp, 0, |a, b| a | b);
     // Classes 2 = full, 1 = partial, 0 = neither; windows with fewer than 2M samples cannot be
     // judged and count as neither.
     class.clear();
@@ -334,6 +334,11 @@ fn closing(points: &Points, opts: &EvalOptions, lattice: &Lattice, scratch: &mut
             continue;
         }
         let hit: u32 = bits[c * words..(c + 1) * words].iter().map(|w| w.count_ones()).sum();
+        // Every bin hit meets any τ_F ≤ 1 without the reference (ρ_ref < 1).
+        if hit as usize == m && opts.tau_full <= 1.0 {
+            class[c] = 2;
+            continue;
+        }
         let (rho, rho_ref) = (hit as f64 / m as f64, 1.0 - q.powi(nc as i32));
         class[c] = if rho >= opts.tau_full * rho_ref {
             2
@@ -345,7 +350,7 @@ fn closing(points: &Points, opts: &EvalOptions, lattice: &Lattice, scratch: &mut
     }
     // Erosion by the same window: a cell's class becomes the lowest in its window (cells
     // outside the grid or without samples do not erode).
-    og.box_filter(h, 1, class, class_tmp, |a, b| a.min(b));
+    og.box_filter(h, 1, class, class_tmp, u8::MAX, |a, b| a.min(b));
     // The share of a cell's volume each set counts, in halves (0, 1, 2): W_OP in bits 0–1 and
     // W_OF in bits 2–3 of `wcounts`. A cell of a set with a face neighbour that has samples but
     // is not in the set lies on the set's boundary inside W_P and counts half; a neighbour

@@ -39,6 +39,9 @@ pub struct GridScratch {
     pub(super) replicate_volume: Vec<f64>,
 }
 
+/// Longest padded line [`Grid::box_filter`] folds on the stack.
+const LINE_STACK: usize = 512;
+
 /// A regular grid over the points' bounding box.
 #[derive(Clone, Copy, Debug)]
 pub(super) struct Grid {
@@ -144,24 +147,54 @@ impl Grid {
     }
 
     /// Replaces each cell's value (`words` values per cell in `data`) by the fold with `op` of
-    /// the values of the (2h+1)^dim cells around it, cells outside the grid left out: one pass
-    /// per axis (the box is separable), through `tmp` (of the same length).
-    pub(super) fn box_filter<T: Copy>(&self, h: usize, words: usize, data: &mut [T], tmp: &mut [T], op: impl Fn(T, T) -> T) {
+    /// the values of the (2h+1)^dim cells around it, cells outside the grid left out (they
+    /// count as `identity`, which `op` must leave unchanged): one pass per axis (the box is
+    /// separable), through `tmp` (of the same length). Each pass is the van Herk–Gil–Werman
+    /// algorithm: along a line padded by h identities at either end and cut into blocks of
+    /// 2h + 1, a window is the suffix fold of its first cell's block and the prefix fold of
+    /// its last cell's, the same three `op`s per cell whatever h (the direct fold takes 2h).
+    /// The two parts are disjoint, so it serves sums as well as unions and minima.
+    pub(super) fn box_filter<T: Copy>(&self, h: usize, words: usize, data: &mut [T], tmp: &mut [T], identity: T, op: impl Fn(T, T) -> T) {
         let cells = self.cells();
         let (mut src, mut dst) = (&mut *data, &mut *tmp);
+        let w = 2 * h + 1;
         let mut stride = 1;
         for a in 0..self.dim {
             let dim = self.dims[a];
-            for c in 0..cells {
-                let i = (c / stride) % dim;
-                let base = c - i * stride;
-                let (lo, hi) = (i.saturating_sub(h), (i + h).min(dim - 1));
-                for w in 0..words {
-                    let mut acc = src[(base + lo * stride) * words + w];
-                    for j in lo + 1..=hi {
-                        acc = op(acc, src[(base + j * stride) * words + w]);
+            let padded = (dim + 2 * h).div_ceil(w) * w;
+            // The prefix and suffix folds of one line, on the stack unless the line is long.
+            let mut stack = [[identity; LINE_STACK]; 2];
+            let mut heap = Vec::new();
+            let (prefix, suffix) = if padded <= LINE_STACK {
+                let [p, s] = &mut stack;
+                (&mut p[..padded], &mut s[..padded])
+            } else {
+                heap.resize(2 * padded, identity);
+                heap.split_at_mut(padded)
+            };
+            for line in 0..cells / dim {
+                let base = (line / stride) * stride * dim + line % stride;
+                for word in 0..words {
+                    let at = |i: usize| (base + i * stride) * words + word;
+                    // Padded position j holds cell j − h of the line.
+                    let x = |j: usize| if j >= h && j < h + dim { src[at(j - h)] } else { identity };
+                    for block in (0..padded).step_by(w) {
+                        let mut acc = identity;
+                        for j in block..block + w {
+                            acc = op(acc, x(j));
+                            prefix[j] = acc;
+                        }
+                        let mut acc = identity;
+                        for j in (block..block + w).rev() {
+                            acc = op(x(j), acc);
+                            suffix[j] = acc;
+                        }
                     }
-                    dst[c * words + w] = acc;
+                    // Cell i's window is padded positions i..=i + 2h.
+                    // (A block's first cell needs its suffix alone.)
+                    for (i, d) in (0..dim).zip((0..w).cycle()) {
+                        dst[at(i)] = if d == 0 { suffix[i] } else { op(suffix[i], prefix[i + w - 1]) };
+                    }
                 }
             }
             std::mem::swap(&mut src, &mut dst);
@@ -394,14 +427,16 @@ mod tests {
     }
 
     /// The separable box filter against the fold over every cell of the box, on 2-D and 3-D
-    /// grids, with sums, unions of bits and minima, boxes from one cell to wider than the grid.
+    /// grids, with sums, unions of bits and minima, boxes from one cell to wider than the grid,
+    /// and lines longer than the stack's buffer.
     #[test]
     fn box_filter_agrees_with_the_direct_fold() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
-        for (dim, hi) in [(2, [3.3, 1.7, 0.0]), (3, [1.2, 0.9, 0.7])] {
-            let grid = Grid::new(dim, 0.25, [0.0; 3], hi);
+        for (dim, delta, hi) in [(2, 0.25, [3.3, 1.7, 0.0]), (3, 0.25, [1.2, 0.9, 0.7]), (2, 0.01, [6.0, 0.02, 0.0])] {
+            let grid = Grid::new(dim, delta, [0.0; 3], hi);
+            assert_eq!(dim == 2 && delta == 0.01, grid.max_dim() > LINE_STACK);
             let cells = grid.cells();
-            for h in [0usize, 1, 2, 7] {
+            for h in [0usize, 1, 2, 3, 7] {
                 let direct = |c: usize, f: &dyn Fn(usize)| {
                     let ijk = grid.coords_of(c as u32);
                     for other in 0..cells {
@@ -413,14 +448,14 @@ mod tests {
                 };
                 let counts: Vec<u32> = (0..cells).map(|_| rng.gen_range(0..5)).collect();
                 let mut sum = counts.clone();
-                grid.box_filter(h, 1, &mut sum, &mut vec![0; cells], |a, b| a + b);
+                grid.box_filter(h, 1, &mut sum, &mut vec![0; cells], 0, |a, b| a + b);
                 let words = 2;
                 let bits: Vec<u64> = (0..cells * words).map(|_| rng.gen::<u64>() & rng.gen::<u64>() & rng.gen::<u64>()).collect();
                 let mut union = bits.clone();
-                grid.box_filter(h, words, &mut union, &mut vec![0; cells * words], |a, b| a | b);
+                grid.box_filter(h, words, &mut union, &mut vec![0; cells * words], 0, |a, b| a | b);
                 let class: Vec<u8> = (0..cells).map(|_| rng.gen_range(0..3)).collect();
                 let mut lowest = class.clone();
-                grid.box_filter(h, 1, &mut lowest, &mut vec![0; cells], |a, b| a.min(b));
+                grid.box_filter(h, 1, &mut lowest, &mut vec![0; cells], u8::MAX, |a, b| a.min(b));
                 for c in 0..cells {
                     let (s, u, l) = (std::cell::Cell::new(0), std::cell::Cell::new([0u64; 2]), std::cell::Cell::new(u8::MAX));
                     direct(c, &|o| {
