@@ -532,7 +532,7 @@ pub fn run(model: &Model, o: &PaperOptions) -> Result<PaperResults> {
         s.sweep(model, &model.physical_limits(), joint, &Criterion::CKPI)
     };
     let mut limit_cases = Vec::new();
-    let mut first_ckpi_case = true;
+    let (mut first_ckpi_case, mut analysis_seconds) = (true, 0.0);
     for (k, task) in study.limit_cases.iter().enumerate() {
         let figure = FIRST_LIMITS_FIGURE + k as u32;
         let settings = settings_for(task).in_phase(&format!("Fig. {figure}: {}, {}", task.criterion, task.mode));
@@ -541,8 +541,11 @@ pub fn run(model: &Model, o: &PaperOptions) -> Result<PaperResults> {
             // here, Fig. 10's sweep serves it from the cache (a sweep with more replicates
             // serves one without), instead of the same sweep being evaluated twice. An error
             // is Fig. 10's to report.
+            // Its time is Fig. 10's.
             settings.progress.step(&format!("J{joint} sweep with W_OF's error bars (Fig. 10's)"));
+            let start = Instant::now();
             let _ = analysis_sweep(&settings);
+            analysis_seconds = start.elapsed().as_secs_f64();
             volume.cancel.check()?;
         }
         let case = limits_case(model, figure, task, &o.prevention, &settings, paper_study);
@@ -569,7 +572,7 @@ pub fn run(model: &Model, o: &PaperOptions) -> Result<PaperResults> {
         Err(e) => (Err(e), None),
     };
     volume.cancel.check()?;
-    let lock_analysis = Outcome::from(analysis, start);
+    let lock_analysis = Outcome { seconds: analysis_seconds + start.elapsed().as_secs_f64(), ..Outcome::from(analysis, start) };
     analysis_phase.progress.finished(&lock_analysis);
 
     // Beside the paper's definition, the other one (docs/DEFINITIONS.md §8): the CKPI-judged
