@@ -481,6 +481,7 @@ def paper(
     tolerance_depth: Optional[int] = None,
     cost_transform: Optional[str] = None,
     fluctuation: Optional[str] = None,
+    orientation_error_bars: Optional[bool] = None,
     max_memory: Optional[float] = None,
     progress: ProgressArg = None,
 ) -> PaperResult:
@@ -488,8 +489,10 @@ def paper(
     (report.html, results.json, a CSV file per curve). ``study``: a study file; ``model``: a
     preset or model file (default the study's, else ``ssrms-5m``); ``quick``: the small
     settings; ``samples``, ``seed``, ``step``, ``ckpi_step`` (radians), ``tolerance_depth``,
-    ``cost_transform`` and ``fluctuation`` override the paper's (or the study file's)
-    settings (the paper's: ``"reciprocal"`` and ``"spread"``)."""
+    ``cost_transform``, ``fluctuation`` and ``orientation_error_bars`` override the paper's (or
+    the study file's) settings (the paper's: ``"reciprocal"``, ``"spread"`` and error bars on
+    W_OP and W_OF in Fig. 10's sweep only; ``True`` puts them in every sweep, so in every CKPI
+    error bar, at about twice the CKPI phases' time)."""
     kw = dict(
         study=None if study is None else os.fspath(study),
         model=model,
@@ -502,6 +505,7 @@ def paper(
         tolerance_depth=tolerance_depth,
         cost_transform=cost_transform,
         fluctuation=fluctuation,
+        orientation_error_bars=orientation_error_bars,
         max_memory=max_memory,
         out=os.fspath(out),
     )

@@ -122,15 +122,17 @@ def test_tolerance_map_writes_its_files(cli, arm, tmp_path):
 
 
 def test_paper_writes_the_report(cli, tmp_path):
-    args = dict(quick=True, samples=N, step=math.radians(STEP), ckpi_step=math.radians(STEP), tolerance_depth=0)
+    args = dict(quick=True, samples=N, step=math.radians(STEP), ckpi_step=math.radians(STEP), tolerance_depth=0, orientation_error_bars=True)
     r = kinfault.paper(out=tmp_path / "py", progress=False, **args)
-    doc = cli("paper", "--quick", "--samples", N, "--step", STEP, "--ckpi-step", STEP, "--tolerance-depth", 0, "--out", tmp_path / "cli")
+    doc = cli(
+        "paper", "--quick", "--samples", N, "--step", STEP, "--ckpi-step", STEP, "--tolerance-depth", 0, "--orientation-error-bars", "--out", tmp_path / "cli"
+    )
     mine, theirs = without_timings(r.to_dict()), without_timings(doc)
     # The CLI records its command line; the Python call has none.
     assert theirs["settings"].pop("invocation") is not None and mine["settings"].pop("invocation") is None
     assert mine == theirs
     assert (tmp_path / "py" / "report.html").exists() and (tmp_path / "py" / "results.json").exists()
-    assert isinstance(r, kinfault.PaperResult) and r.settings.samples == N
+    assert isinstance(r, kinfault.PaperResult) and r.settings.samples == N and r.to_dict()["settings"]["orientation_error_bars"] is True
 
 
 @pytest.mark.parametrize(

@@ -771,6 +771,7 @@ fn paper_cmd(a: &PaperArgs) -> Result<()> {
         cost_transform: a.cost_transform.clone(),
         fluctuation: a.fluctuation.clone(),
         max_memory_gb: a.max_memory,
+        orientation_error_bars: a.orientation_error_bars.then_some(true),
     };
     if let Some(f) = &a.fluctuation {
         fluctuation_flag(f)?;

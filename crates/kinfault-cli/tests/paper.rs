@@ -297,3 +297,29 @@ fn the_summary_comes_in_study_order_and_a_pipe_gets_no_progress() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// `--orientation-error-bars` puts W_OF's noise in every CKPI error bar: the map no longer
+/// says it leaves it out, Fig. 8's error bars of a joint other than Fig. 10's widen, and no
+/// figure moves.
+#[test]
+fn orientation_error_bars_reach_every_ckpi_error_bar() {
+    let run = |extra: &[&str]| -> Value {
+        let dir = std::env::temp_dir().join(format!("kinfault-oeb-{}-{}", std::process::id(), extra.len()));
+        let out = tiny_study("2000").args(["--json", "--out"]).arg(&dir).args(extra).output().unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        std::fs::remove_dir_all(&dir).ok();
+        serde_json::from_slice(&out.stdout).unwrap()
+    };
+    let (plain, with) = (run(&[]), run(&["--orientation-error-bars"]));
+    assert_eq!(plain["settings"]["orientation_error_bars"], false);
+    assert_eq!(with["settings"]["orientation_error_bars"], true);
+    assert_eq!(plain["tolerance"]["result"]["error_leaves_out"], serde_json::json!(["W_OF"]));
+    assert_eq!(with["tolerance"]["result"]["error_leaves_out"], serde_json::json!([]));
+    // Fig. 8 (the CKPI case), J2: the same limits and values, wider error bars.
+    let j2 = |r: &Value| r["limit_cases"][4]["outcome"]["result"]["joints"][1].clone();
+    let (a, b) = (j2(&plain), j2(&with));
+    assert_eq!(a["limits_deg"], b["limits_deg"]);
+    assert_eq!(a["values"], b["values"]);
+    let total = |v: &Value| v["standard_errors"].as_array().unwrap().iter().map(num).sum::<f64>();
+    assert!(total(&b) > total(&a), "J2's CKPI errors {} with W_OF's noise vs {} without", total(&b), total(&a));
+}

@@ -481,6 +481,7 @@ fn run(
                 cost_transform: kw.get("cost_transform")?,
                 fluctuation: kw.get("fluctuation")?,
                 max_memory_gb: sampling.max_memory_gb,
+                orientation_error_bars: kw.get("orientation_error_bars")?,
             };
             let out: std::path::PathBuf = kw.get("out")?.unwrap_or_else(|| "out/paper".into());
             run_study(py, progress, move |p, c| {
@@ -514,6 +515,7 @@ fn _check_paper(study: String, quick: bool) -> PyResult<()> {
         cost_transform: None,
         fluctuation: None,
         max_memory_gb: None,
+        orientation_error_bars: None,
     };
     guarded(|| request.resolve().map(|_| ()))
 }

@@ -1386,6 +1386,10 @@ fn settings_section(r: &PaperResults) -> String {
         ("condition-number cap", num(s.condition_cap)),
         ("τ_F (full orientation)", num(s.tau_full)),
         ("τ_P (partial orientation)", num(s.tau_partial)),
+        (
+            "W_OP's and W_OF's error bars",
+            if s.orientation_error_bars { "in every sweep" } else { "in Fig. 10's sweep (elsewhere W_OF's noise is left out)" }.into(),
+        ),
         ("free-swinging stop", opt(s.free_swing_stop.map(f64::to_degrees), deg)),
         ("quick settings", yes_no(s.quick).to_string()),
         ("threads", s.threads.to_string()),

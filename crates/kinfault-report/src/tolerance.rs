@@ -234,7 +234,7 @@ pub fn tolerance_section(r: &ToleranceMap) -> String {
         if r.error_leaves_out.is_empty() {
             String::new()
         } else {
-            format!(" (the errors leave out {}'s noise, which <code>kinfault tolerance --orientation-error-bars</code> includes: a verdict may be noisier than marked)", escape(&r.error_leaves_out.join(", ")))
+            format!(" (the errors leave out {}'s noise, which <code>--orientation-error-bars</code> (of <code>kinfault tolerance</code> or <code>kinfault paper</code>) includes: a verdict may be noisier than marked)", escape(&r.error_leaves_out.join(", ")))
         },
         r.sweeps_evaluated,
         r.sweeps_reused

@@ -84,6 +84,7 @@ impl PaperOptions {
         self.tolerance_depth = s.tolerance_depth.unwrap_or(self.tolerance_depth);
         self.settings.transform = s.cost_transform.unwrap_or(self.settings.transform);
         self.settings.fluctuation = s.fluctuation.unwrap_or(self.settings.fluctuation);
+        self.settings.eval.orientation_replicates = s.orientation_error_bars.unwrap_or(self.settings.eval.orientation_replicates);
         self
     }
 
@@ -149,6 +150,9 @@ pub struct PaperRequest {
     pub fluctuation: Option<String>,
     /// The memory the run may use, gigabytes.
     pub max_memory_gb: Option<f64>,
+    /// W_OP's and W_OF's error bars in every sweep, so in every CKPI error bar (about twice
+    /// the CKPI phases' time); `None`: the study file's, else only Fig. 10's sweep.
+    pub orientation_error_bars: Option<bool>,
 }
 
 impl PaperRequest {
@@ -178,6 +182,7 @@ impl PaperRequest {
         if let Some(f) = &self.fluctuation {
             o.settings.fluctuation = Fluctuation::parse(f)?;
         }
+        o.settings.eval.orientation_replicates = self.orientation_error_bars.unwrap_or(o.settings.eval.orientation_replicates);
         o.settings.max_memory = crate::settings::max_memory_bytes(self.max_memory_gb)?;
         o.validate()?;
         // The arm and the study's joints, before anything runs ([`run`] checks them too).
@@ -309,6 +314,8 @@ pub struct RunRecord {
     pub tau_full: f64,
     /// τ_P.
     pub tau_partial: f64,
+    /// W_OP's and W_OF's error bars in every sweep (else only in Fig. 10's).
+    pub orientation_error_bars: bool,
     /// The scenario's free-swing stop angle (its first free-swinging event).
     #[serde(rename = "free_swing_stop_deg", serialize_with = "deg_opt")]
     pub free_swing_stop: Option<f64>,
@@ -639,6 +646,7 @@ pub fn run(model: &Model, o: &PaperOptions) -> Result<PaperResults> {
             condition_cap: volume.eval.condition_cap,
             tau_full: volume.eval.tau_full,
             tau_partial: volume.eval.tau_partial,
+            orientation_error_bars: volume.eval.orientation_replicates,
             free_swing_stop: study.events.iter().find_map(|e| match e {
                 StudyEvent::FreeSwinging { stop, .. } => Some(*stop),
                 StudyEvent::Locked { .. } => None,

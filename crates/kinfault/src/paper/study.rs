@@ -79,6 +79,8 @@ pub struct StudySettings {
     pub cost_transform: Option<CostTransform>,
     /// The CKPI's fluctuation sub-indices.
     pub fluctuation: Option<Fluctuation>,
+    /// W_OP's and W_OF's error bars at every lock angle of every sweep (not only Fig. 10's).
+    pub orientation_error_bars: Option<bool>,
 }
 
 #[derive(Deserialize)]
@@ -94,6 +96,7 @@ struct RawStudy {
     tolerance_depth: Option<usize>,
     cost_transform: Option<String>,
     fluctuation: Option<String>,
+    orientation_error_bars: Option<bool>,
     #[serde(default)]
     limits: Vec<RawTask>,
     scenario: Option<RawScenario>,
@@ -218,6 +221,7 @@ impl Study {
             tolerance_depth: raw.tolerance_depth,
             cost_transform: raw.cost_transform.as_deref().map(CostTransform::parse).transpose().map_err(|e| e.in_context(&file))?,
             fluctuation: raw.fluctuation.as_deref().map(Fluctuation::parse).transpose().map_err(|e| e.in_context(&file))?,
+            orientation_error_bars: raw.orientation_error_bars,
         };
         let model = raw.model.map(|m| resolve(&m, path));
         Ok((Study { model, limit_cases, scenario, events, analysis_joint }, settings))
@@ -371,6 +375,7 @@ samples = 5000
 step = 2
 fluctuation = "cv"
 cost_transform = "flip"
+orientation_error_bars = true
 [[limits]]
 criterion = "volume-ratio:0.5"
 mode = "maintain"
@@ -398,6 +403,7 @@ joint = 2
         assert_eq!(s.analysis_joint, JointNumber(2));
         assert_eq!((set.samples, set.step), (Some(5000), Some(2f64.to_radians())));
         assert_eq!((set.fluctuation, set.cost_transform), (Some(Fluctuation::Cv), Some(CostTransform::Flip)));
+        assert_eq!(set.orientation_error_bars, Some(true));
         assert_eq!(s.scenario_case(), None);
     }
 
@@ -410,6 +416,7 @@ joint = 2
             ("step = nan", "step"),
             ("fluctuation = \"range\"", "fluctuation = range"),
             ("cost_transform = \"log\"", "cost_transform"),
+            ("orientation_error_bars = \"yes\"", "orientation_error_bars"),
             (
                 "[scenario]\ncriterion = \"ckpi:0.006\"\nmode = \"release\"\n[[scenario.events]]\nkind = \"locked\"\njoint = 2\nangle = \"best\"",
                 "\"best\"",
