@@ -492,7 +492,7 @@ def paper(
     ``cost_transform``, ``fluctuation`` and ``orientation_error_bars`` override the paper's (or
     the study file's) settings (the paper's: ``"reciprocal"``, ``"spread"`` and error bars on
     W_OP and W_OF in Fig. 10's sweep only; ``True`` puts them in every sweep, so in every CKPI
-    error bar, at about twice the CKPI phases' time)."""
+    error bar; Fig. 8 then took a third longer at the paper's settings)."""
     kw = dict(
         study=None if study is None else os.fspath(study),
         model=model,

@@ -239,8 +239,8 @@ pub struct PaperArgs {
     #[arg(long, value_name = "spread|cv")]
     pub fluctuation: Option<String>,
     /// Error bars on W_OP and W_OF in every sweep, so in every CKPI error bar: Figs. 8 and 9
-    /// and the map then include W_OF's noise, as Fig. 10 always does (about twice the CKPI
-    /// phases' time) [default: the study file's, else off].
+    /// and the map then include W_OF's noise, as Fig. 10 always does (Fig. 8 takes about a
+    /// third longer) [default: the study file's, else off].
     #[arg(long)]
     pub orientation_error_bars: bool,
     /// Depth of the failure-tolerance map of the scenario's criterion (0: none, 1: single

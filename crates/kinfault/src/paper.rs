@@ -150,8 +150,8 @@ pub struct PaperRequest {
     pub fluctuation: Option<String>,
     /// The memory the run may use, gigabytes.
     pub max_memory_gb: Option<f64>,
-    /// W_OP's and W_OF's error bars in every sweep, so in every CKPI error bar (about twice
-    /// the CKPI phases' time); `None`: the study file's, else only Fig. 10's sweep.
+    /// W_OP's and W_OF's error bars in every sweep, so in every CKPI error bar (Fig. 8 takes
+    /// about a third longer); `None`: the study file's, else only Fig. 10's sweep.
     pub orientation_error_bars: Option<bool>,
 }
 
