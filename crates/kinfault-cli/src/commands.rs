@@ -950,16 +950,7 @@ const TURN: [f64; 2] = [-180.0, 180.0];
 fn show_range(l: [f64; 2], physical: [f64; 2], full: bool) -> String {
     let l = l.map(|a| (a * 1e9).round() / 1e9);
     let wraps = l[1] - l[0] < 360.0 - 1e-9 && (l[1] > physical[1] + 1e-9 || l[0] < physical[0] - 1e-9);
-    if full {
-        "full".into()
-    } else if (l[0] + l[1]).abs() < 1e-9 {
-        format!("±{}", num(l[1]))
-    } else if wraps {
-        let (a, b) = if l[1] > 180.0 { (l[1] - 360.0, l[0]) } else { (l[1], l[0] + 360.0) };
-        format!("all but ({}, {})", num(a), num(b))
-    } else {
-        format!("[{}, {}]", num(l[0]), num(l[1]))
-    }
+    kinfault::limits::LimitText::of(l, full, wraps).write(num, true)
 }
 
 fn threshold_cmd(a: &ThresholdArgs) -> Result<()> {

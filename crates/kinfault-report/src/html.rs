@@ -1388,7 +1388,12 @@ fn settings_section(r: &PaperResults) -> String {
         ("τ_P (partial orientation)", num(s.tau_partial)),
         (
             "W_OP's and W_OF's error bars",
-            if s.orientation_error_bars { "in every sweep" } else { "in Fig. 10's sweep (elsewhere W_OF's noise is left out)" }.into(),
+            if s.orientation_error_bars {
+                "in every sweep"
+            } else {
+                "in Fig. 10's sweep, which also serves the CKPI case's sweep of that joint; elsewhere W_OF's noise is left out"
+            }
+            .into(),
         ),
         ("free-swinging stop", opt(s.free_swing_stop.map(f64::to_degrees), deg)),
         ("quick settings", yes_no(s.quick).to_string()),
@@ -1515,12 +1520,8 @@ fn limit_text(j: &JointLimits) -> String {
 }
 
 /// `[lo, hi]` (degrees) as [`limit_text`] writes it, `wrapped` or not.
-fn interval_text([lo, hi]: [f64; 2], wrapped: bool) -> String {
-    if !wrapped {
-        return interval([lo, hi]);
-    }
-    let (a, b) = if hi > 180.0 { (hi - 360.0, lo) } else { (hi, lo + 360.0) };
-    format!("all but ({}, {})", deg(a), deg(b))
+fn interval_text(l: [f64; 2], wrapped: bool) -> String {
+    kinfault::limits::LimitText::of(l, false, wrapped).write(deg, false)
 }
 
 /// Of the map's double failures that start with `first`, how many survive: (survived, all).

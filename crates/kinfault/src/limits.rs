@@ -19,6 +19,45 @@ use crate::units::{deg, deg_vec, history_deg, intervals_deg, range_deg, ranges_d
 use serde::Serialize;
 use std::f64::consts::TAU;
 
+/// Limits as a reader sets them: the whole range, an interval, or, for a run that wraps
+/// around ±180° (a run the library splits in two inside the physical range), the angles it
+/// leaves out. Every front end writes limits through it, each with its own number format.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum LimitText {
+    /// The physical range.
+    Full,
+    /// [lo, hi], degrees.
+    Interval(f64, f64),
+    /// Every angle but those of (a, b), degrees.
+    AllBut(f64, f64),
+}
+
+impl LimitText {
+    /// The text of limits `[lo, hi]` (degrees; a wrapping run is unwrapped past ±180°, so
+    /// `hi > 180` or `lo < -180`).
+    pub fn of([lo, hi]: [f64; 2], full: bool, wraps: bool) -> Self {
+        if full {
+            LimitText::Full
+        } else if wraps {
+            let (a, b) = if hi > 180.0 { (hi - 360.0, lo) } else { (hi, lo + 360.0) };
+            LimitText::AllBut(a, b)
+        } else {
+            LimitText::Interval(lo, hi)
+        }
+    }
+
+    /// Written with `num` for each angle: "full", "[lo, hi]" (or "±hi" with `symmetric` when
+    /// lo = −hi) and "all but (a, b)".
+    pub fn write(self, num: impl Fn(f64) -> String, symmetric: bool) -> String {
+        match self {
+            LimitText::Full => "full".into(),
+            LimitText::Interval(lo, hi) if symmetric && (lo + hi).abs() < 1e-9 => format!("±{}", num(hi)),
+            LimitText::Interval(lo, hi) => format!("[{}, {}]", num(lo), num(hi)),
+            LimitText::AllBut(a, b) => format!("all but ({}, {})", num(a), num(b)),
+        }
+    }
+}
+
 /// One joint's outcome of the last pass.
 #[derive(Clone, Debug, Serialize)]
 pub struct JointLimits {
@@ -415,6 +454,19 @@ fn solve(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A run unwrapped past +180° or below −180° reads as the angles it leaves out, the same
+    /// pair either way round; the others as intervals, symmetric ones as ± when asked.
+    #[test]
+    fn limits_read_as_a_reader_sets_them() {
+        let text = |l: [f64; 2], full: bool, wraps: bool, sym: bool| LimitText::of(l, full, wraps).write(|x| format!("{x}"), sym);
+        assert_eq!(text([96.0, 447.0], false, true, true), "all but (87, 96)");
+        assert_eq!(text([-264.0, -87.0], false, true, true), "all but (-87, 96)");
+        assert_eq!(text([-36.0, 42.0], false, false, true), "[-36, 42]");
+        assert_eq!(text([-79.0, 79.0], false, false, true), "±79");
+        assert_eq!(text([-79.0, 79.0], false, false, false), "[-79, 79]");
+        assert_eq!(text([-180.0, 180.0], true, false, true), "full");
+    }
 
     #[test]
     fn a_wrapped_limit_is_two_intervals_inside_the_physical_range() {

@@ -776,18 +776,10 @@ impl OtherDefinition {
     /// Where these results differ from the ones under the definition in force.
     fn differences_from(&self, cases: &[LimitsCase], coping: &Outcome<CopingReport>, analysis: &Outcome<LockAnalysis>) -> Vec<String> {
         let other = self.fluctuation.name();
-        // As a reader sets them: "full", "[-108°, 105°]", or "all but (-129°, 93°)" for limits
-        // that wrap around ±180° (a run the library split in two inside the physical range).
+        // "full", "[-108°, 105°]", or "all but (-129°, 93°)".
         let range = |j: &crate::limits::JointLimits| {
-            let (lo, hi) = (round_deg(j.limits.min), round_deg(j.limits.max));
-            if j.full_range {
-                "full".to_string()
-            } else if j.admissible.len() > 1 {
-                let (a, b) = if hi > 180.0 { (hi - 360.0, lo) } else { (hi, lo + 360.0) };
-                format!("all but ({a}°, {b}°)")
-            } else {
-                format!("[{lo}°, {hi}°]")
-            }
+            crate::limits::LimitText::of([round_deg(j.limits.min), round_deg(j.limits.max)], j.full_range, j.admissible.len() > 1)
+                .write(|x| format!("{x}°"), false)
         };
         let mut out = Vec::new();
         for alt in &self.limit_cases {
