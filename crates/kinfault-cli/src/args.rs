@@ -423,6 +423,11 @@ pub struct WorkspaceArgs {
     pub limits: Vec<String>,
     #[command(flatten)]
     pub sampling: SampleArgs,
+    /// Decide W_OF's open (window, orientation) pairs by inverse kinematics: a window that
+    /// passes the coverage test but misses orientation bins is full only when IK reaches each
+    /// of them inside it (docs/ESTIMATORS.md, "Orientation workspaces").
+    #[arg(long)]
+    pub orientation_ik: bool,
     /// Print one JSON object instead of a table.
     #[arg(long)]
     pub json: bool,

@@ -404,7 +404,9 @@ fn workspace(args: &WorkspaceArgs) -> Result<()> {
     let m = load_model(&args.model)?;
     let ranges = joint_ranges(&m, &args.limits)?;
     let progress = Progress::new("workspace: every index", !args.json);
-    let s = settings(&args.sampling, kinfault::settings::DEFAULT_STEP_DEG, ("reciprocal", "spread"), progress.sink().phase("workspace"))?;
+    let mut s =
+        settings(&args.sampling, kinfault::settings::DEFAULT_STEP_DEG, ("reciprocal", "spread"), progress.sink().phase("workspace"))?;
+    s.eval.orientation_ik = args.orientation_ik;
     let started = Instant::now();
     let report = WorkspaceReport::evaluate(&m, &ranges, &s);
     progress.finish()?;
@@ -463,6 +465,17 @@ fn workspace(args: &WorkspaceArgs) -> Result<()> {
         num(r.orientation_window_m),
         r.orientation_bins
     )?;
+    if let Some(c) = &r.orientation_completion {
+        outln!(
+            "  W_OF's boundary decided by IK: {} cells, {} of them full; {} (cell, bin) pairs, {} reached; {} solves in {:.3} s",
+            c.cells,
+            c.cells_full,
+            c.pairs,
+            c.reached,
+            c.solves,
+            c.seconds
+        )?;
+    }
     outln!("  convergence (N: W_P, W_OF, s̄_G, k̄_G):")?;
     for c in conv {
         outln!(

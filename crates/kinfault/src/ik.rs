@@ -174,6 +174,12 @@ fn rotation_error(a: &M3, b: &M3) -> [f64; 3] {
     [v[0], v[1], v[2]]
 }
 
+/// The angle of `a·bᵀ`, rad.
+pub(crate) fn orientation_error(a: &M3, b: &M3) -> f64 {
+    let e = rotation_error(a, b);
+    (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt()
+}
+
 /// Scaled error `[Δp/L; Δθ]` of `pose` against `target`, and its two norms (m, rad).
 fn pose_error(target: &Pose, pose: &Pose, inv_l: f64, position_only: bool) -> (Vector6<f64>, f64, f64) {
     let dp = [target.p[0] - pose.p[0], target.p[1] - pose.p[1], target.p[2] - pose.p[2]];

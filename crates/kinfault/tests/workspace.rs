@@ -59,6 +59,30 @@ fn spherical_wrist_6r_volumes() {
     assert!(r.partial_orientation_volume_m3 <= r.reachable_volume_m3);
 }
 
+/// W_OF's boundary decided by inverse kinematics (`EvalOptions::orientation_ik`): within 4 %
+/// of the closed form at N = 200,000 (measured +3.0 %, against +8.7 % by the closing alone;
+/// docs/ESTIMATORS.md), approached from above as N grows, and still inside W_OP.
+#[test]
+fn spherical_wrist_6r_full_orientation_by_ik() {
+    let m = example("spherical-6r.toml");
+    let wof = shell(0.5, 1.5);
+    let opts = EvalOptions { orientation_ik: true, ..EvalOptions::default() };
+    let s = JointSamples::new(6, 200_000, 3);
+    let mut ev = Evaluator::new();
+    let at = |ev: &mut Evaluator, n: usize| ev.evaluate(&m, &m.physical_limits(), &s.prefix(n), &opts);
+    let (half, full) = (at(&mut ev, 100_000), at(&mut ev, 200_000));
+    let closing = evaluate(&m, &s, &EvalOptions::default()).full_orientation_volume_m3;
+    let rel = full.full_orientation_volume_m3 / wof - 1.0;
+    assert!(rel > -0.01 && rel < 0.04, "W_OF {} vs {wof} ({:+.1} %)", full.full_orientation_volume_m3, 100.0 * rel);
+    assert!(full.full_orientation_volume_m3 < closing, "IK {} vs the closing's {closing}", full.full_orientation_volume_m3);
+    assert!(half.full_orientation_volume_m3 >= full.full_orientation_volume_m3, "from above: {} at N/2", half.full_orientation_volume_m3);
+    assert!(full.full_orientation_volume_m3 <= full.partial_orientation_volume_m3);
+    let stats = full.orientation_completion.expect("the completion's statistics");
+    assert!(stats.cells > 100 && stats.cells_full > 0 && stats.cells_full < stats.cells, "{stats:?}");
+    assert!(stats.reached <= stats.pairs && stats.pairs <= stats.solves, "{stats:?}");
+    assert!(evaluate(&m, &s, &EvalOptions::default()).orientation_completion.is_none());
+}
+
 /// Elbow locked at θ: the wrist centre lies on the sphere of radius ρ(θ) = |a2 + a3·e^{iθ}|
 /// and the full wrist fills the shell [ρ − d, ρ + d].
 #[test]
@@ -104,6 +128,25 @@ fn same_seed_same_result_any_thread_count() {
     assert_eq!(one, run(5));
     let again = JointSamples::new(7, 30_000, 9);
     assert_eq!(one, serde_json::to_value(evaluate(&m, &again, &EvalOptions::default())).unwrap());
+}
+
+/// The IK completion's solves run in parallel waves, seeded per cell and bin: the same
+/// result for any thread count (its wall time aside).
+#[test]
+fn ik_completion_same_result_any_thread_count() {
+    let m = preset("ssrms-5m").unwrap().locked_at(JointNumber(4), 90f64.to_radians()).unwrap();
+    let s = JointSamples::new(7, 20_000, 9);
+    let opts = EvalOptions { orientation_ik: true, ..EvalOptions::default() };
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        let mut r = pool.install(|| evaluate(&m, &s, &opts));
+        r.orientation_completion.as_mut().expect("statistics").seconds = 0.0;
+        serde_json::to_value(r).unwrap()
+    };
+    let one = run(1);
+    assert!(one["orientation_completion"]["cells"].as_u64().unwrap() > 0, "{}", one["orientation_completion"]);
+    assert_eq!(one, run(2));
+    assert_eq!(one, run(3));
 }
 
 #[test]
@@ -191,6 +234,14 @@ fn orientation_volumes_nest_in_the_reachable_volume() {
         }
     }
     assert!(some_positive > 50, "only {some_positive} evaluations with W_OF > 0");
+    // With W_OF's boundary decided by IK, on the arms of six and seven joints.
+    let ik = EvalOptions { orientation_ik: true, ..EvalOptions::default() };
+    for (name, m) in arms.iter().filter(|(_, m)| m.dof() >= 6) {
+        for n in [300usize, 2000] {
+            let r = ev.evaluate(m, &m.physical_limits(), &JointSamples::new(m.chain_len(), n, 4), &ik);
+            nested(&r, &format!("{name} with IK, N {n}"));
+        }
+    }
     // Every angle of sweeps (the shared-basis path), where the old estimator broke most often.
     for (name, m, joint) in [("franka-panda", &arms[5].1, 4), ("ssrms-5m", &arms[0].1, 4), ("kuka-iiwa14", &arms[4].1, 2)] {
         for n in [300usize, 2000, 20_000] {

@@ -2,6 +2,7 @@
 //! the global indices weighted by its cells, and W_OP and W_OF on its cells, each judged by a
 //! window of cells around it.
 
+use super::completion::{Completion, SEEDS};
 use super::grid::{bounding_box, clear_cells, fit_grid, volume_cells, Grid, GridScratch};
 use super::jackknife::{self, block_range, BLOCKS};
 use super::{EvalOptions, JointSpaceMeans, Points, WorkspaceResult, FIGURES};
@@ -10,6 +11,17 @@ use super::{EvalOptions, JointSpaceMeans, Points, WorkspaceResult, FIGURES};
 /// then W_OP and W_OF; with `opts.replicates`, each also with every jackknife block left out
 /// (`jackknife`), and from those their standard errors.
 pub fn estimate(points: &Points, opts: &EvalOptions, scratch: &mut GridScratch) -> WorkspaceResult {
+    estimate_completed(points, opts, scratch, None)
+}
+
+/// [`estimate`], with the (window, bin) pairs the samples leave open decided by `completion`
+/// ([`super::completion`]) when there is one.
+pub(crate) fn estimate_completed(
+    points: &Points,
+    opts: &EvalOptions,
+    scratch: &mut GridScratch,
+    completion: Option<&mut Completion>,
+) -> WorkspaceResult {
     let n = points.len();
     let axisym = points.axisymmetric;
     let dim = if axisym { 2 } else { 3 };
@@ -37,13 +49,16 @@ pub fn estimate(points: &Points, opts: &EvalOptions, scratch: &mut GridScratch) 
     if opts.orientation {
         if points.dof >= 6 {
             let lattice = orientation_lattice(points, &grid, scratch);
-            (out.partial_orientation_volume_m3, out.full_orientation_volume_m3) = closing(points, opts, &lattice, scratch, None);
+            let mut completion = completion;
+            (out.partial_orientation_volume_m3, out.full_orientation_volume_m3) =
+                closing(points, opts, &lattice, scratch, None, completion.as_deref_mut());
+            out.orientation_completion = completion.map(|c| c.stats);
             out.orientation_cell_size_m = lattice.grid.delta;
             out.orientation_window_m = (2 * lattice.h + 1) as f64 * lattice.grid.delta;
             out.orientation_bins = points.orientation_bins;
             if jack && opts.orientation_replicates {
                 for (g, r) in reps.iter_mut().enumerate() {
-                    (r[1], r[2]) = closing(points, opts, &lattice, scratch, Some(g));
+                    (r[1], r[2]) = closing(points, opts, &lattice, scratch, Some(g), None);
                 }
             }
         } else {
@@ -260,7 +275,20 @@ fn orientation_lattice(points: &Points, grid: &Grid, scratch: &mut GridScratch) 
 /// ½ or 1, never more for W_OF than for W_OP: W_OF ≤ W_OP ≤ W_P exactly, in floating point
 /// too (rounded addition is monotone). Reads the lattice cell of each volume cell from
 /// `scratch.counts` ([`orientation_lattice`]).
-fn closing(points: &Points, opts: &EvalOptions, lattice: &Lattice, scratch: &mut GridScratch, replicate: Option<usize>) -> (f64, f64) {
+///
+/// With a `completion` (the estimate itself, not a replicate), the cells of W_OF's boundary
+/// are then decided cell by cell by inverse kinematics ([`peel`]). Those verdicts are kept in
+/// `scratch` and applied to the replicates unchanged (a cell decided full stays full where
+/// the replicate has it in W_OP): the replicates measure the forward samples' noise in the
+/// cells the closing decides.
+fn closing(
+    points: &Points,
+    opts: &EvalOptions,
+    lattice: &Lattice,
+    scratch: &mut GridScratch,
+    replicate: Option<usize>,
+    completion: Option<&mut Completion>,
+) -> (f64, f64) {
     let GridScratch {
         counts,
         cell_of,
@@ -275,6 +303,9 @@ fn closing(points: &Points, opts: &EvalOptions, lattice: &Lattice, scratch: &mut
         class_tmp,
         changes,
         replicate_volume,
+        cell_start,
+        cell_samples,
+        verdicts,
         ..
     } = scratch;
     let (og, h) = (&lattice.grid, lattice.h);
@@ -297,6 +328,27 @@ fn closing(points: &Points, opts: &EvalOptions, lattice: &Lattice, scratch: &mut
         ocounts[c] += 1;
         bits[c * words + b / 64] |= 1u64 << (b % 64);
     }
+    if completion.is_some() {
+        // Each cell's samples, in sample order (a counting sort), for the solves' seeds.
+        cell_start.clear();
+        cell_start.push(0);
+        let mut total = 0;
+        cell_start.extend(ocounts.iter().map(|&k| {
+            total += k;
+            total
+        }));
+        cell_samples.resize(n, 0);
+        let mut fill = cell_start[..cells].to_vec();
+        for i in 0..n {
+            let c = counts[cell_of[i] as usize] as usize;
+            cell_samples[fill[c] as usize] = i as u32;
+            fill[c] += 1;
+        }
+    }
+    if replicate.is_none() {
+        verdicts.clear();
+    }
+
     // The W_P volumes the sets are carved from: the estimate's, or the replicate's.
     let volumes: &[f64] = match replicate {
         None => volumes,
@@ -351,6 +403,22 @@ fn closing(points: &Points, opts: &EvalOptions, lattice: &Lattice, scratch: &mut
     // Erosion by the same window: a cell's class becomes the lowest in its window (cells
     // outside the grid or without samples do not erode).
     og.box_filter(h, 1, class, class_tmp, u8::MAX, |a, b| a.min(b));
+    if let Some(comp) = completion {
+        let seeds = Seeds { grid: og, h, cell_start, cell_samples, bins: &points.bins };
+        peel(comp, og, ocounts, &seeds, class, verdicts);
+    }
+    for &(c, full) in verdicts.iter() {
+        let cls = &mut class[c as usize];
+        *cls = if full {
+            if *cls >= 1 {
+                2
+            } else {
+                0
+            }
+        } else {
+            (*cls).min(1)
+        };
+    }
     // The share of a cell's volume each set counts, in halves (0, 1, 2): W_OP in bits 0–1 and
     // W_OF in bits 2–3 of `wcounts`. A cell of a set with a face neighbour that has samples but
     // is not in the set lies on the set's boundary inside W_P and counts half; a neighbour
@@ -384,6 +452,91 @@ fn closing(points: &Points, opts: &EvalOptions, lattice: &Lattice, scratch: &mut
         full += v * 0.5 * ((code >> 2) & 3) as f64;
     }
     (partial, full)
+}
+
+/// W_OF's boundary decided by inverse kinematics ([`super::completion`]): the cells with
+/// samples on the boundary between the closing's W_OF (`class` 2) and the rest of W_OP
+/// (class 1) are decided cell by cell ([`Completion::cell_is_full`], seeded by `seeds`), in
+/// waves; a cell whose verdict
+/// differs from the closing's exposes its neighbours of the closing's class, the next wave.
+/// Appends each decided cell's verdict to `verdicts`, in cell order within each wave.
+fn peel(comp: &mut Completion, og: &Grid, ocounts: &[u32], seeds: &Seeds, class: &[u8], verdicts: &mut Vec<(u32, bool)>) {
+    use rayon::prelude::*;
+    let started = std::time::Instant::now();
+    let cells = og.cells();
+    // 0 untested, 1 decided not full, 2 decided full.
+    let mut decided = vec![0u8; cells];
+    let full = |c: usize, decided: &[u8]| if decided[c] == 0 { class[c] == 2 } else { decided[c] == 2 };
+    let candidate = |c: usize| ocounts[c] > 0 && class[c] >= 1;
+    let mut wave: Vec<u32> = (0..cells)
+        .filter(|&c| {
+            candidate(c) && {
+                let inside = class[c] == 2;
+                og.any_neighbour(og.coords_of(c as u32), |n| candidate(n) && (class[n] == 2) != inside)
+            }
+        })
+        .map(|c| c as u32)
+        .collect();
+    let half = 0.5 * og.delta;
+    while !wave.is_empty() {
+        let shared = &*comp;
+        let results: Vec<(bool, super::CompletionStats)> = wave
+            .par_iter()
+            .map_init(|| shared.solver(), |s, &c| shared.cell_is_full(s, (og.center(c), half, c), |b, out| seeds.nearest(c, b, out)))
+            .collect();
+        let mut next = Vec::new();
+        for (&c, (is_full, st)) in wave.iter().zip(results) {
+            comp.stats += st;
+            let was_full = full(c as usize, &decided);
+            decided[c as usize] = 1 + u8::from(is_full);
+            verdicts.push((c, is_full));
+            if is_full != was_full {
+                for n in og.face_neighbours(og.coords_of(c)) {
+                    if candidate(n) && decided[n] == 0 && full(n, &decided) == was_full {
+                        next.push(n as u32);
+                    }
+                }
+            }
+        }
+        next.sort_unstable();
+        next.dedup();
+        wave = next;
+    }
+    comp.stats.seconds += started.elapsed().as_secs_f64();
+}
+
+/// The samples of each lattice cell, to seed the solves of [`peel`].
+struct Seeds<'a> {
+    grid: &'a Grid,
+    h: usize,
+    /// Cell c's samples are `cell_samples[cell_start[c]..cell_start[c + 1]]`, in sample order.
+    cell_start: &'a [u32],
+    cell_samples: &'a [u32],
+    bins: &'a [u32],
+}
+
+impl Seeds<'_> {
+    /// The first [`SEEDS`] samples of bin `b` in cell `c`'s window, nearest the cell first
+    /// (by rings of Chebyshev distance, cells in index order, samples in sample order), into
+    /// `out`; returns how many.
+    fn nearest(&self, c: u32, b: u32, out: &mut [usize; SEEDS]) -> usize {
+        let ijk = self.grid.coords_of(c);
+        let mut found = 0;
+        for ring in 0..=self.h {
+            self.grid.for_each_at(ijk, ring, |cell| {
+                for &i in &self.cell_samples[self.cell_start[cell] as usize..self.cell_start[cell + 1] as usize] {
+                    if found < SEEDS && self.bins[i as usize] == b {
+                        out[found] = i as usize;
+                        found += 1;
+                    }
+                }
+            });
+            if found == SEEDS {
+                break;
+            }
+        }
+        found
+    }
 }
 
 /// Samples per orientation bin in a window of the mean occupancy (about 4√N samples with the
@@ -471,7 +624,7 @@ mod tests {
         global_indices(&sub, opts, &cell_of, &weight, &mut out);
         let mut lattice_scratch =
             GridScratch { counts: full.counts.clone(), cell_of, occupied, volume: volume.clone(), ..Default::default() };
-        let (op, of) = closing(&sub, opts, &lattice, &mut lattice_scratch, None);
+        let (op, of) = closing(&sub, opts, &lattice, &mut lattice_scratch, None, None);
         [
             volume.iter().sum(),
             op,

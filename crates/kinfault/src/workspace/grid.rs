@@ -37,6 +37,12 @@ pub struct GridScratch {
     pub(super) changes: Vec<Vec<(u32, f64)>>,
     pub(super) sums: Vec<f64>,
     pub(super) replicate_volume: Vec<f64>,
+    /// The completion's scratch and results ([`super::completion`]): each lattice cell's
+    /// samples (a counting sort: `cell_start`, `cell_samples`), and the cells decided by IK
+    /// with their verdicts.
+    pub(super) cell_start: Vec<u32>,
+    pub(super) cell_samples: Vec<u32>,
+    pub(super) verdicts: Vec<(u32, bool)>,
 }
 
 /// Longest padded line [`Grid::box_filter`] folds on the stack.
@@ -111,7 +117,29 @@ impl Grid {
         out
     }
 
-    fn index(&self, ijk: [usize; 3]) -> usize {
+    /// The centre of `cell` (0 along the axes past `dim`).
+    pub(super) fn center(&self, cell: u32) -> [f64; 3] {
+        let ijk = self.coords_of(cell);
+        std::array::from_fn(|a| if a < self.dim { self.lo[a] + (ijk[a] as f64 + 0.5) * self.delta } else { 0.0 })
+    }
+
+    /// Calls `f` with the index of every cell of the grid at Chebyshev distance exactly `d`
+    /// from `ijk`, in index order.
+    pub(super) fn for_each_at(&self, ijk: [usize; 3], d: usize, mut f: impl FnMut(usize)) {
+        let span = |a: usize| if a < self.dim { ijk[a].saturating_sub(d)..(ijk[a] + d + 1).min(self.dims[a]) } else { 0..1 };
+        for k in span(2) {
+            for j in span(1) {
+                for i in span(0) {
+                    let far = [i, j, k].iter().zip(ijk).take(self.dim).any(|(&x, y)| x.abs_diff(y) == d);
+                    if far || d == 0 {
+                        f(self.index([i, j, k]));
+                    }
+                }
+            }
+        }
+    }
+
+    pub(super) fn index(&self, ijk: [usize; 3]) -> usize {
         (ijk[2] * self.dims[1] + ijk[1]) * self.dims[0] + ijk[0]
     }
 

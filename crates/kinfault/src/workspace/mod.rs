@@ -46,6 +46,7 @@
 // LLVM vectorises (see `simd`).
 #![allow(clippy::needless_range_loop)]
 
+mod completion;
 mod estimators;
 mod grid;
 pub mod jackknife;
@@ -53,6 +54,7 @@ mod orientation;
 mod points;
 
 // The engine's stages, public for the benchmarks and the sweeps.
+pub use completion::CompletionStats;
 #[doc(hidden)]
 pub use estimators::{estimate, estimate_degenerate};
 #[doc(hidden)]
@@ -90,6 +92,10 @@ pub struct EvalOptions {
     /// jackknife block, which doubles to triples a sweep's time (docs/PERFORMANCE.md). On for
     /// single evaluations ([`EvalOptions::single`]); in sweeps only when asked for.
     pub orientation_replicates: bool,
+    /// Decide the (window, orientation bin) pairs the samples leave open in windows that pass
+    /// W_OF's coverage test by inverse kinematics ([`completion`]): W_OF without the coverage
+    /// test's leniency. Used by single evaluations ([`Evaluator::evaluate`]) only.
+    pub orientation_ik: bool,
 }
 
 impl Default for EvalOptions {
@@ -103,6 +109,7 @@ impl Default for EvalOptions {
             tau_partial: 0.5,
             replicates: true,
             orientation_replicates: false,
+            orientation_ik: false,
         }
     }
 }
@@ -161,6 +168,8 @@ pub struct WorkspaceResult {
     pub orientation_window_m: f64,
     /// Bins of the SO(3) partition.
     pub orientation_bins: usize,
+    /// What inverse kinematics decided of W_OF (with `EvalOptions::orientation_ik`).
+    pub orientation_completion: Option<CompletionStats>,
     /// Why the arm's reachable set has no volume, when it has none (see
     /// [`structural_degeneracy`]); its volumes are then 0, not an estimate of noise.
     pub degenerate: Option<String>,
@@ -219,9 +228,13 @@ impl Evaluator {
 
     /// Evaluates `model` with its moving joints over `ranges` on `samples`.
     pub fn evaluate(&mut self, model: &Model, ranges: &[JointRange], samples: &JointSamples, opts: &EvalOptions) -> WorkspaceResult {
-        fill_points(model, ranges, samples, opts, &mut self.points);
+        let frame = fill_points(model, ranges, samples, opts, &mut self.points);
         match structural_degeneracy(model, ranges) {
             Some(why) => estimate_degenerate(&self.points, opts, why),
+            None if opts.orientation_ik && opts.orientation && model.dof() >= 6 => {
+                let mut completion = completion::Completion::new(model, ranges, samples, frame);
+                estimators::estimate_completed(&self.points, opts, &mut self.scratch, Some(&mut completion))
+            }
             None => estimate(&self.points, opts, &mut self.scratch),
         }
     }

@@ -65,6 +65,27 @@ impl OrientationPartition {
     }
 }
 
+impl OrientationPartition {
+    /// The centre of `bin` in the reference frame, as the roll axis's direction `d` and the
+    /// perpendicular's `w` (the tool's roll axis and perpendicular carried there): the middle
+    /// of its band's height, of its longitude sector and of its roll sector.
+    pub(crate) fn center(&self, bin: u32) -> (V3, V3) {
+        let at = [0.5; 3];
+        let (n_lon, n_roll) = (self.lon.n as u32, self.spin.n as u32);
+        let (band, lon, roll) = (bin / (n_lon * n_roll), (bin / n_roll) % n_lon, bin % n_roll);
+        let z = -1.0 + 2.0 * (band as f64 + at[0]) / self.bands as f64;
+        let (s, c) = (-PI + 2.0 * PI * (lon as f64 + at[1]) / n_lon as f64).sin_cos();
+        let rho = (1.0 - z * z).max(0.0).sqrt();
+        let d = [rho * c, rho * s, z];
+        // The roll sectors' reference f1, as `bins_lanes` takes it.
+        let pole = d[2].abs() >= 0.9;
+        let f1 = normalize([if pole { 0.0 } else { -d[1] }, if pole { -d[2] } else { d[0] }, if pole { d[1] } else { 0.0 }]);
+        let f2 = cross(&d, &f1);
+        let (s, c) = (-PI + 2.0 * PI * (roll as f64 + at[2]) / n_roll as f64).sin_cos();
+        (d, std::array::from_fn(|i| c * f1[i] + s * f2[i]))
+    }
+}
+
 /// Largest number of bands `b` of the orientation partition (N ≈ 10¹¹ samples); longitudes
 /// and roll angles have at most twice as many sectors.
 const MAX_BANDS: usize = 32;
@@ -154,6 +175,19 @@ mod tests {
                 let got = part.bins_lanes(&lanes(d), &lanes(w));
                 assert_eq!(got[LANES - 1] as usize, (band * n_lon + lon) * n_roll + roll, "{part:?}, d {d:?}, w {w:?}");
                 assert!((got[0] as usize) < part.bins());
+            }
+        }
+    }
+
+    /// Every bin holds its centre, a rotation (unit, perpendicular axes).
+    #[test]
+    fn each_bin_holds_its_centre() {
+        for part in [100usize, 50_000, 200_000, 10_000_000].map(|n| OrientationPartition::for_samples(n, [0.0, 0.0, 1.0])) {
+            for bin in 0..part.bins() as u32 {
+                let (d, w) = part.center(bin);
+                assert!((dot(&d, &d) - 1.0).abs() < 1e-12 && (dot(&w, &w) - 1.0).abs() < 1e-12 && dot(&d, &w).abs() < 1e-12);
+                let lanes = |v: V3| v.map(|x| [x; LANES]);
+                assert_eq!(part.bins_lanes(&lanes(d), &lanes(w))[0], bin, "{part:?}");
             }
         }
     }

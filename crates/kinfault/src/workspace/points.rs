@@ -155,6 +155,42 @@ impl Frame {
     }
 }
 
+impl Frame {
+    /// A tool pose (in the first moving joint's frame) whose point has coordinates `coords`
+    /// and whose orientation is `bin`'s centre ([`OrientationPartition::center`]): the
+    /// inverse of [`Frame::point_of`], at azimuth 0 for an axisymmetric frame.
+    pub(crate) fn pose_of(&self, coords: [f64; 3], bin: u32) -> Pose {
+        let part = &self.partition;
+        let p = if self.axisymmetric { std::array::from_fn(|i| coords[0] * self.e1[i] + coords[1] * self.axis[i]) } else { coords };
+        // R carries (roll, perp, roll × perp) of the tool frame to (d, w, d × w).
+        let (d, w) = part.center(bin);
+        let (a, b) = ([d, w, cross(&d, &w)], [part.roll, part.perp, cross(&part.roll, &part.perp)]);
+        let r = std::array::from_fn(|i| std::array::from_fn(|j| (0..3).map(|k| a[k][i] * b[k][j]).sum()));
+        Pose { r, p }
+    }
+
+    /// The azimuth of point `p` (in the first moving joint's frame) about the first joint's
+    /// axis, from `e1` towards `e2`; 0 for a frame that is not axisymmetric.
+    pub(crate) fn azimuth(&self, p: &V3) -> f64 {
+        if self.axisymmetric {
+            dot(p, &self.e2).atan2(dot(p, &self.e1))
+        } else {
+            0.0
+        }
+    }
+
+    /// The coordinates and the orientation bin of the point of tool pose `tool` (in the first
+    /// moving joint's frame), as [`fill_points`] computes them.
+    pub(crate) fn point_of(&self, tool: &Pose) -> ([f64; 3], u32) {
+        let lanes = PoseLanes::splat(tool);
+        let (d, w) = (lanes.rotate_vector(&self.partition.roll), lanes.rotate_vector(&self.partition.perp));
+        let mut block = PointBlock::default();
+        let mut bins = [0u32; 1];
+        self.put_lanes(&lanes.p, Some((&d, &w)), &mut block, &mut bins);
+        (std::array::from_fn(|a| block.0[a][0]), bins[0])
+    }
+}
+
 pub(crate) const CHUNK: usize = 2048;
 
 /// σ_min, k and w of the samples of one chunk (`s.len()` of them). `jacobians(g, cols)` writes
