@@ -316,14 +316,17 @@ def workspace(
     model: Model,
     *,
     limits: Optional[Mapping[int, Sequence[float]]] = None,
+    orientation_ik: bool = False,
     progress: ProgressArg = None,
     **sampling: Unpack[Sampling],
 ) -> WorkspaceResult:
     """W_P, W_OP, W_OF, s̄_G, ŝ_G, k̄_G, k̂_G and the estimator's convergence at N/4, N/2, N
     (``kinfault workspace``). ``limits``: ``{joint: (min, max)}`` in radians in place of the
-    physical limits; the sampling options are :class:`Sampling`'s."""
+    physical limits; ``orientation_ik``: W_OF's boundary decided cell by cell by inverse
+    kinematics (``--orientation-ik``; ``result.workspace.orientation_completion`` says what it
+    did); the sampling options are :class:`Sampling`'s."""
     kw = _sampling(sampling)
-    return WorkspaceResult(_run("workspace", model, dict(kw, limits=_limits(limits)), progress))
+    return WorkspaceResult(_run("workspace", model, dict(kw, limits=_limits(limits), orientation_ik=orientation_ik), progress))
 
 
 def sweep(

@@ -32,6 +32,18 @@ def test_workspace(cli, arm):
     assert [c.samples for c in r.convergence] == [N // 4, N // 2, N]
 
 
+def test_workspace_orientation_ik(cli):
+    arm = kinfault.Model.from_file(str(ROOT / "examples" / "models" / "spherical-6r.toml"))
+    r = kinfault.workspace(arm, orientation_ik=True, samples=20000, seed=3, progress=False)
+    doc = cli("workspace", "--model", "examples/models/spherical-6r.toml", "--orientation-ik", "--samples", 20000, "--seed", 3)
+    mine = without_timings(r.to_dict()["result"])
+    assert mine == without_timings(doc["result"])
+    c = r.orientation_completion
+    assert c.cells > 0 and c.reached <= c.pairs <= c.solves
+    assert r.full_orientation_volume_m3 <= r.partial_orientation_volume_m3
+    assert kinfault.workspace(arm, samples=20000, seed=3, progress=False).orientation_completion is None
+
+
 def test_sweep(cli, arm):
     r = kinfault.sweep(arm, 4, step=math.radians(STEP), **SAMPLING)
     same_document(r, cli("sweep", "--joint", 4, "--step", STEP, *CLI_SAMPLING))

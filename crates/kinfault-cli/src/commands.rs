@@ -467,13 +467,14 @@ fn workspace(args: &WorkspaceArgs) -> Result<()> {
     )?;
     if let Some(c) = &r.orientation_completion {
         outln!(
-            "  W_OF's boundary decided by IK: {} cells, {} of them full; {} (cell, bin) pairs, {} reached; {} solves in {:.3} s",
+            "  W_OF's boundary decided by IK: {} cells, {} of them full; {} (cell, orientation) pairs, {} reached; {} solves in {:.3} s; the closing alone: W_OF = {} m³",
             c.cells,
             c.cells_full,
             c.pairs,
             c.reached,
             c.solves,
-            c.seconds
+            c.seconds,
+            num(c.closing_m3)
         )?;
     }
     outln!("  convergence (N: W_P, W_OF, s̄_G, k̄_G):")?;

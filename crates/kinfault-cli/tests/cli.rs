@@ -113,6 +113,28 @@ fn indices_json_has_exactly_the_contract_fields() {
     assert_eq!(first["dexterity"], 0.0);
 }
 
+/// `workspace --orientation-ik` says what IK decided, in the table and in `--json`; without the
+/// flag the field is null.
+#[test]
+fn workspace_orientation_ik_reports_its_solves() {
+    let args = ["workspace", "--model", "examples/models/spherical-6r.toml", "--samples", "20000"];
+    let out = kinfault(&[&args[..], &["--orientation-ik"]].concat());
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.contains("W_OF's boundary decided by IK:") && text.contains("the closing alone"), "{text}");
+    let doc: serde_json::Value = serde_json::from_slice(&kinfault(&[&args[..], &["--orientation-ik", "--json"]].concat()).stdout).unwrap();
+    let c = &doc["result"]["orientation_completion"];
+    for k in ["cells", "cells_full", "pairs", "reached", "solves", "seconds", "closing_m3"] {
+        assert!(c[k].is_number(), "orientation_completion lacks {k}: {c}");
+    }
+    assert!(
+        c["cells"].as_u64().unwrap() > 0
+            && c["closing_m3"].as_f64().unwrap() >= doc["result"]["full_orientation_volume_m3"].as_f64().unwrap() * 0.5
+    );
+    let plain: serde_json::Value = serde_json::from_slice(&kinfault(&[&args[..], &["--json"]].concat()).stdout).unwrap();
+    assert!(plain["result"]["orientation_completion"].is_null());
+}
+
 #[test]
 fn workspace_and_sweep_json_shapes() {
     let out = kinfault(&["workspace", "--samples", "4000", "--json"]);

@@ -381,8 +381,9 @@ fn run(
         "workspace" => {
             let m = m()?.clone();
             let ranges = kw.ranges(&m)?;
+            let orientation_ik = kw.get("orientation_ik")?.unwrap_or(false);
             run_study(py, progress, move |p, c| {
-                let s = Settings {
+                let mut s = Settings {
                     cancel: c,
                     ..sampling.settings(
                         kinfault::settings::DEFAULT_STEP_DEG.to_radians(),
@@ -390,6 +391,7 @@ fn run(
                         p.phase("workspace"),
                     )?
                 };
+                s.eval.orientation_ik = orientation_ik;
                 json(&Document::new("workspace", &m, Some(&s), seconds(), WorkspaceReport::evaluate(&m, &ranges, &s)))
             })
         }

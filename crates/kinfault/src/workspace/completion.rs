@@ -42,6 +42,8 @@ pub struct CompletionStats {
     pub reached: usize,
     /// IK solves run.
     pub solves: usize,
+    /// W_OF by the closing alone, m³, for comparison.
+    pub closing_m3: f64,
     /// Wall time of the completion, s.
     pub seconds: f64,
 }
@@ -53,6 +55,7 @@ impl AddAssign for CompletionStats {
         self.pairs += o.pairs;
         self.reached += o.reached;
         self.solves += o.solves;
+        self.closing_m3 += o.closing_m3;
         self.seconds += o.seconds;
     }
 }

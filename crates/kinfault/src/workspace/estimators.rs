@@ -14,8 +14,11 @@ pub fn estimate(points: &Points, opts: &EvalOptions, scratch: &mut GridScratch) 
     estimate_completed(points, opts, scratch, None)
 }
 
-/// [`estimate`], with the (window, bin) pairs the samples leave open decided by `completion`
-/// ([`super::completion`]) when there is one.
+/// [`estimate`], with W_OF's boundary decided by `completion` ([`super::completion`]) when
+/// there is one. The jackknife then sees only the noise of the cells the closing decides (the
+/// IK verdicts are the same in every replicate), so W_OF's standard error is the larger of its
+/// own and the closing's alone: measured over seeds, the completed estimate varies less than
+/// the closing's standard error (docs/ESTIMATORS.md).
 pub(crate) fn estimate_completed(
     points: &Points,
     opts: &EvalOptions,
@@ -46,13 +49,25 @@ pub(crate) fn estimate_completed(
             jackknife::index_replicates(points, opts.condition_cap, cell_of, slot, volume, changes, sums, &mut reps);
         }
     }
+    // The closing's own standard error of W_OF, with a completion.
+    let mut closing_se = 0.0;
     if opts.orientation {
         if points.dof >= 6 {
             let lattice = orientation_lattice(points, &grid, scratch);
             let mut completion = completion;
             (out.partial_orientation_volume_m3, out.full_orientation_volume_m3) =
                 closing(points, opts, &lattice, scratch, None, completion.as_deref_mut());
-            out.orientation_completion = completion.map(|c| c.stats);
+            if let Some(c) = completion {
+                // The closing alone, and its replicates, without the verdicts.
+                let verdicts = std::mem::take(&mut scratch.verdicts);
+                c.stats.closing_m3 = closing(points, opts, &lattice, scratch, None, None).1;
+                if jack && opts.orientation_replicates {
+                    let alone: Vec<f64> = (0..BLOCKS).map(|g| closing(points, opts, &lattice, scratch, Some(g), None).1).collect();
+                    closing_se = jackknife::standard_error(alone.into_iter());
+                }
+                scratch.verdicts = verdicts;
+                out.orientation_completion = Some(c.stats);
+            }
             out.orientation_cell_size_m = lattice.grid.delta;
             out.orientation_window_m = (2 * lattice.h + 1) as f64 * lattice.grid.delta;
             out.orientation_bins = points.orientation_bins;
@@ -71,6 +86,7 @@ pub(crate) fn estimate_completed(
     if jack {
         out.replicates = reps.to_vec();
         out.standard_error = jackknife::standard_errors(&reps);
+        out.standard_error[2] = out.standard_error[2].max(closing_se);
     } else {
         out.standard_error = [f64::NAN; FIGURES];
     }
