@@ -117,7 +117,8 @@ fn indices_json_has_exactly_the_contract_fields() {
 /// flag the field is null.
 #[test]
 fn workspace_orientation_ik_reports_its_solves() {
-    let args = ["workspace", "--model", "examples/models/spherical-6r.toml", "--samples", "20000"];
+    let model = format!("{}/../../examples/models/spherical-6r.toml", env!("CARGO_MANIFEST_DIR"));
+    let args = ["workspace", "--model", &model, "--samples", "20000"];
     let out = kinfault(&[&args[..], &["--orientation-ik"]].concat());
     assert!(out.status.success());
     let text = String::from_utf8(out.stdout).unwrap();
