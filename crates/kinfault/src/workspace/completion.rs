@@ -1,21 +1,22 @@
-//! Inverse kinematics decides W_OF's boundary cell by cell (docs/ESTIMATORS.md, "Orientation
-//! workspaces"; docs/DEFINITIONS.md §6).
+//! Inverse kinematics decides W_OF's boundary cell by cell (docs/DEFINITIONS.md §6;
+//! docs/ESTIMATORS.md, "Orientation workspaces").
 //!
 //! The closing judges a cell by the samples of a window around it: the window sets the
-//! statistics, but its verdict is about the window, and near W_OF's boundary a window pools
-//! orientations that no single position of it reaches. A cell's own samples are far too few
-//! to judge it (a few dozen against M ≈ √N / 3 bins), so inverse kinematics supplies the rest:
-//! a cell reaches bin k when some configuration inside the limits puts the tool point in the
-//! cell with its orientation in bin k, whether a forward sample or an IK solution shows it
-//! (one rule: an IK solution's point and bin are computed as [`super::fill_points`] computes a
-//! sample's). A cell is in W_OF when it reaches every bin. As N grows the cells and the bins
-//! shrink, and the set converges to W_OF from above.
+//! statistics, but its verdict is about the window, and a bin counts as reached when any
+//! orientation in it is, so near W_OF's boundary a cell passes that misses a cap of
+//! orientations smaller than a bin (+8.7 % on the 6R shell). A cell's own samples are far too
+//! few to judge it (a few dozen against M ≈ √N / 3 bins), so inverse kinematics does: a cell
+//! reaches a *test orientation* (a bin's centre) when some configuration inside the limits
+//! puts the tool point in the cell with its orientation within a tenth of a bin's radius of
+//! it. IK only proposes: its solution's point is computed as [`super::fill_points`] computes
+//! a sample's, and checked. A cell is in W_OF when it reaches every test orientation.
 //!
 //! Only the cells where the closing's verdict can be wrong are decided this way: starting
-//! from the closing's boundary (its cells with a neighbour outside it, and the W_OP cells
-//! beside it), each decided cell that changes the verdict exposes its neighbours, until the
-//! boundary holds. Cells are decided in waves, in parallel, each from random numbers seeded by
-//! the cell and bin, so the result does not depend on the thread count.
+//! from the closing's boundary (its cells with a neighbour in W_OP outside it, and those
+//! neighbours), each decided cell whose verdict differs from the closing's puts its
+//! neighbours on the boundary in turn, until it holds. Cells are decided in waves, in
+//! parallel, each from random numbers seeded by the cell and the orientation, so the result
+//! does not depend on the thread count.
 
 use super::points::Frame;
 use crate::ik::{self, IkOptions, IkScratch};

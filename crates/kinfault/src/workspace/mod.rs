@@ -37,10 +37,13 @@
 //! Positions and orientations are expressed in the first moving joint's frame, so locking
 //! the base joint at any angle changes no figure (docs/DEFINITIONS.md §6).
 //!
+//! With [`EvalOptions::orientation_ik`], the cells on W_OF's boundary are then decided cell by
+//! cell by inverse kinematics (`completion`; docs/DEFINITIONS.md §6).
+//!
 //! Layout: `points` maps the samples to points ([`fill_points`]), `orientation` has the
-//! partition of SO(3) the orientation bins come from, `grid` the grids of the estimators, and
+//! partition of SO(3) the orientation bins come from, `grid` the grids of the estimators,
 //! `estimators` the estimates from the points ([`estimate`]: W_P, the global indices, then
-//! W_OP and W_OF).
+//! W_OP and W_OF), and `completion` the IK decisions of W_OF's boundary.
 
 // Lane loops (`for l in 0..LANES`) stay index loops over several arrays: that is the form
 // LLVM vectorises (see `simd`).
