@@ -95,9 +95,10 @@ pub struct EvalOptions {
     /// jackknife block, which doubles to triples a sweep's time (docs/PERFORMANCE.md). On for
     /// single evaluations ([`EvalOptions::single`]); in sweeps only when asked for.
     pub orientation_replicates: bool,
-    /// Decide the (window, orientation bin) pairs the samples leave open in windows that pass
-    /// W_OF's coverage test by inverse kinematics ([`completion`]): W_OF without the coverage
-    /// test's leniency. Used by single evaluations ([`Evaluator::evaluate`]) only.
+    /// Decide the cells on W_OF's boundary by inverse kinematics, cell by cell against test
+    /// orientations (docs/DEFINITIONS.md §6): W_OF without the bins' leniency, at 1–2 s per
+    /// evaluation at N = 200,000. Used by single evaluations ([`Evaluator::evaluate`]) only;
+    /// sweeps keep the closing.
     pub orientation_ik: bool,
 }
 
