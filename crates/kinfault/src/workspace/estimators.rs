@@ -49,8 +49,8 @@ pub(crate) fn estimate_completed(
             jackknife::index_replicates(points, opts.condition_cap, cell_of, slot, volume, changes, sums, &mut reps);
         }
     }
-    // The closing's own standard error of W_OF, with a completion.
-    let mut closing_se = 0.0;
+    // The closing's own standard error of W_OF, with a completion and replicates.
+    let mut closing_se = None;
     if opts.orientation {
         if points.dof >= 6 {
             let lattice = orientation_lattice(points, &grid, scratch);
@@ -63,7 +63,7 @@ pub(crate) fn estimate_completed(
                 c.stats.closing_m3 = closing(points, opts, &lattice, scratch, None, None).1;
                 if jack && opts.orientation_replicates {
                     let alone: Vec<f64> = (0..BLOCKS).map(|g| closing(points, opts, &lattice, scratch, Some(g), None).1).collect();
-                    closing_se = jackknife::standard_error(alone.into_iter());
+                    closing_se = Some(jackknife::standard_error(alone.into_iter()));
                 }
                 scratch.verdicts = verdicts;
                 out.orientation_completion = Some(c.stats);
@@ -86,7 +86,9 @@ pub(crate) fn estimate_completed(
     if jack {
         out.replicates = reps.to_vec();
         out.standard_error = jackknife::standard_errors(&reps);
-        out.standard_error[2] = out.standard_error[2].max(closing_se);
+        if let Some(se) = closing_se {
+            out.standard_error[2] = out.standard_error[2].max(se);
+        }
     } else {
         out.standard_error = [f64::NAN; FIGURES];
     }
