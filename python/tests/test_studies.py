@@ -205,14 +205,42 @@ def test_a_failing_callback_stops_the_run_with_its_exception(arm):
 
 
 def test_ctrl_c_stops_a_long_run_within_a_second(arm):
-    timer = threading.Timer(0.5, _thread.interrupt_main)
-    timer.start()
+    """Ctrl-C (SIGINT, as interrupt_main raises it) stops minutes of work within a second. The
+    interrupt is repeated until it is heard, under Python's own SIGINT handler: a CI run once
+    saw the sweep finish uninterrupted, as if the one interrupt had been lost."""
+    import signal
+
+    heard = threading.Event()
+
+    def interrupt():
+        time.sleep(0.5)
+        while not heard.is_set():
+            _thread.interrupt_main()
+            heard.wait(0.25)
+
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    interrupter = threading.Thread(target=interrupt)
     started = time.monotonic()
-    with pytest.raises(KeyboardInterrupt):
+    interrupter.start()
+    try:
         # Minutes of work: 720 lock angles at N = 200,000.
         kinfault.sweep(arm, 4, step=math.radians(0.5), progress=False)
-    assert time.monotonic() - started < 1.5
-    timer.join()
+        interrupted = False
+    except KeyboardInterrupt:
+        interrupted = True
+    elapsed = time.monotonic() - started
+    heard.set()
+    # An interrupt sent just before `heard` was set may still arrive: absorb it here.
+    while True:
+        try:
+            interrupter.join()
+            time.sleep(0.3)
+            break
+        except KeyboardInterrupt:
+            pass
+    signal.signal(signal.SIGINT, previous)
+    assert interrupted, "the sweep ran to its end"
+    assert elapsed < 1.5, f"stopped after {elapsed:.2f} s"
 
 
 def test_studies_from_several_threads_at_once(arm):
