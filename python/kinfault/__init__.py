@@ -293,7 +293,9 @@ class Sampling(TypedDict, total=False):
     and a partially orientable cell, ``max_memory`` the memory budget in GB (80 % of the
     machine's), ``orientation_error_bars`` error bars on W_OP and W_OF at every lock angle of a
     sweep too (False: their jackknife doubles to triples a sweep's time; single evaluations
-    always have them). The library validates them, as for the CLI."""
+    always have them), ``orientation_ik`` W_OF's boundary decided by inverse kinematics
+    (False: 1–2 s per evaluation at N = 200,000 against 0.1 s; ``orientation_completion`` of
+    each workspace result says what it did). The library validates them, as for the CLI."""
 
     samples: int
     seed: int
@@ -303,6 +305,7 @@ class Sampling(TypedDict, total=False):
     tau_partial: float
     max_memory: Optional[float]
     orientation_error_bars: bool
+    orientation_ik: bool
 
 
 def _sampling(options: Mapping[str, Any]) -> Dict[str, Any]:
@@ -316,17 +319,14 @@ def workspace(
     model: Model,
     *,
     limits: Optional[Mapping[int, Sequence[float]]] = None,
-    orientation_ik: bool = False,
     progress: ProgressArg = None,
     **sampling: Unpack[Sampling],
 ) -> WorkspaceResult:
     """W_P, W_OP, W_OF, s̄_G, ŝ_G, k̄_G, k̂_G and the estimator's convergence at N/4, N/2, N
     (``kinfault workspace``). ``limits``: ``{joint: (min, max)}`` in radians in place of the
-    physical limits; ``orientation_ik``: W_OF's boundary decided cell by cell by inverse
-    kinematics (``--orientation-ik``; ``result.workspace.orientation_completion`` says what it
-    did); the sampling options are :class:`Sampling`'s."""
+    physical limits; the sampling options are :class:`Sampling`'s."""
     kw = _sampling(sampling)
-    return WorkspaceResult(_run("workspace", model, dict(kw, limits=_limits(limits), orientation_ik=orientation_ik), progress))
+    return WorkspaceResult(_run("workspace", model, dict(kw, limits=_limits(limits)), progress))
 
 
 def sweep(

@@ -412,6 +412,9 @@ pub struct SampleArgs {
     /// Error bars on W_OP and W_OF at every lock angle of a sweep too (their jackknife doubles to triples a sweep's time); single evaluations always have them, and every other figure has them everywhere.
     #[arg(long)]
     pub orientation_error_bars: bool,
+    /// Decide W_OF's boundary cell by cell by inverse kinematics against test orientations instead of trusting the window coverage (docs/ESTIMATORS.md): W_OF without the bins' leniency, at 1–2 s per evaluation at N = 200,000 against 0.1 s.
+    #[arg(long)]
+    pub orientation_ik: bool,
 }
 
 #[derive(Args)]
@@ -423,11 +426,6 @@ pub struct WorkspaceArgs {
     pub limits: Vec<String>,
     #[command(flatten)]
     pub sampling: SampleArgs,
-    /// Decide W_OF's open (window, orientation) pairs by inverse kinematics: a window that
-    /// passes the coverage test but misses orientation bins is full only when IK reaches each
-    /// of them inside it (docs/ESTIMATORS.md, "Orientation workspaces").
-    #[arg(long)]
-    pub orientation_ik: bool,
     /// Print one JSON object instead of a table.
     #[arg(long)]
     pub json: bool,

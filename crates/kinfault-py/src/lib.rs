@@ -244,6 +244,7 @@ impl<'py> Kw<'_, 'py> {
             tau_partial: self.get("tau_partial")?.unwrap_or(d.tau_partial),
             max_memory_gb: self.get("max_memory")?,
             orientation_error_bars: self.get("orientation_error_bars")?.unwrap_or(d.orientation_error_bars),
+            orientation_ik: self.get("orientation_ik")?.unwrap_or(d.orientation_ik),
         })
     }
 
@@ -381,9 +382,8 @@ fn run(
         "workspace" => {
             let m = m()?.clone();
             let ranges = kw.ranges(&m)?;
-            let orientation_ik = kw.get("orientation_ik")?.unwrap_or(false);
             run_study(py, progress, move |p, c| {
-                let mut s = Settings {
+                let s = Settings {
                     cancel: c,
                     ..sampling.settings(
                         kinfault::settings::DEFAULT_STEP_DEG.to_radians(),
@@ -391,7 +391,6 @@ fn run(
                         p.phase("workspace"),
                     )?
                 };
-                s.eval.orientation_ik = orientation_ik;
                 json(&Document::new("workspace", &m, Some(&s), seconds(), WorkspaceReport::evaluate(&m, &ranges, &s)))
             })
         }

@@ -257,6 +257,8 @@ pub struct SamplingOptions {
     pub max_memory_gb: Option<f64>,
     /// Jackknife W_OP and W_OF inside sweeps too ([`EvalOptions::orientation_replicates`]).
     pub orientation_error_bars: bool,
+    /// Decide W_OF's boundary by inverse kinematics ([`EvalOptions::orientation_ik`]).
+    pub orientation_ik: bool,
 }
 
 impl Default for SamplingOptions {
@@ -271,6 +273,7 @@ impl Default for SamplingOptions {
             tau_partial: e.tau_partial,
             max_memory_gb: None,
             orientation_error_bars: e.orientation_replicates,
+            orientation_ik: e.orientation_ik,
         }
     }
 }
@@ -288,6 +291,7 @@ impl SamplingOptions {
                 tau_full: self.tau_full,
                 tau_partial: self.tau_partial,
                 orientation_replicates: self.orientation_error_bars,
+                orientation_ik: self.orientation_ik,
                 ..Default::default()
             },
             transform: CostTransform::parse(transform)?,

@@ -234,13 +234,25 @@ fn orientation_volumes_nest_in_the_reachable_volume() {
         }
     }
     assert!(some_positive > 50, "only {some_positive} evaluations with W_OF > 0");
-    // With W_OF's boundary decided by IK, on the arms of six and seven joints.
+    // With W_OF's boundary decided by IK, on the arms of six and seven joints, and at every
+    // angle of a sweep (each angle's locked arm solved on its own).
     let ik = EvalOptions { orientation_ik: true, ..EvalOptions::default() };
     for (name, m) in arms.iter().filter(|(_, m)| m.dof() >= 6) {
         for n in [300usize, 2000] {
             let r = ev.evaluate(m, &m.physical_limits(), &JointSamples::new(m.chain_len(), n, 4), &ik);
             nested(&r, &format!("{name} with IK, N {n}"));
         }
+    }
+    let (m, s) = (&arms[0].1, JointSamples::new(7, 5000, 4));
+    let q = kinfault::sweep::SweepQuery { model: m, ranges: &m.physical_limits(), joint: JointNumber(4), samples: &s, eval: &ik };
+    let sw = kinfault::sweep::sweep(&q, m.joints()[3].limits, 60f64.to_radians()).unwrap();
+    let plain =
+        kinfault::sweep::sweep(&kinfault::sweep::SweepQuery { eval: &opts, ..q }, m.joints()[3].limits, 60f64.to_radians()).unwrap();
+    for ((a, r), p) in sw.angles.iter().zip(&sw.results).zip(&plain.results) {
+        nested(r, &format!("ssrms-5m sweep J4 with IK at {:.0}°", a.to_degrees()));
+        assert!(r.orientation_completion.is_some(), "{:.0}°: no completion", a.to_degrees());
+        assert_eq!(r.reachable_volume_m3, p.reachable_volume_m3, "IK changes W_OF only");
+        assert_eq!(r.partial_orientation_volume_m3, p.partial_orientation_volume_m3, "IK changes W_OF only");
     }
     // Every angle of sweeps (the shared-basis path), where the old estimator broke most often.
     for (name, m, joint) in [("franka-panda", &arms[5].1, 4), ("ssrms-5m", &arms[0].1, 4), ("kuka-iiwa14", &arms[4].1, 2)] {

@@ -18,9 +18,7 @@ use crate::error::{Error, Result};
 use crate::model::{JointNumber, JointRange, Model};
 use crate::sampling::JointSamples;
 use crate::singular::{self, Singularities};
-use crate::workspace::{
-    estimate, estimate_degenerate, structural_degeneracy, EvalOptions, Evaluator, GridScratch, Points, WorkspaceResult,
-};
+use crate::workspace::{estimate, estimate_arm, EvalOptions, Evaluator, Frame, GridScratch, Points, WorkspaceResult};
 #[doc(hidden)]
 pub use basis::{SweepBasis, ANGLE_BLOCK};
 
@@ -236,9 +234,9 @@ pub fn sweep_at_reporting(q: &SweepQuery, angles: Vec<f64>, cancel: &CancelToken
             basis.fill_many(block, points);
             results.par_extend(points.par_iter().zip(block).map(|(p, &a)| {
                 let mut scratch = scratch[rayon::current_thread_index().unwrap_or(0)].lock().expect("estimator scratch");
-                match model.locked_at(joint, a).ok().and_then(|m| structural_degeneracy(&m, &others)) {
-                    Some(why) => estimate_degenerate(p, opts, why),
-                    None => estimate(p, opts, &mut scratch),
+                match model.locked_at(joint, a) {
+                    Ok(m) => estimate_arm(&m, &others, samples, Frame::new(&m, &others, samples.len()), p, opts, &mut scratch),
+                    Err(_) => estimate(p, opts, &mut scratch),
                 }
             }));
             done.add(block.len() as u64);

@@ -97,8 +97,7 @@ pub struct EvalOptions {
     pub orientation_replicates: bool,
     /// Decide the cells on W_OF's boundary by inverse kinematics, cell by cell against test
     /// orientations (docs/DEFINITIONS.md §6): W_OF without the bins' leniency, at 1–2 s per
-    /// evaluation at N = 200,000. Used by single evaluations ([`Evaluator::evaluate`]) only;
-    /// sweeps keep the closing.
+    /// evaluation at N = 200,000 (against 0.1 s), so off by default.
     pub orientation_ik: bool,
 }
 
@@ -233,14 +232,29 @@ impl Evaluator {
     /// Evaluates `model` with its moving joints over `ranges` on `samples`.
     pub fn evaluate(&mut self, model: &Model, ranges: &[JointRange], samples: &JointSamples, opts: &EvalOptions) -> WorkspaceResult {
         let frame = fill_points(model, ranges, samples, opts, &mut self.points);
-        match structural_degeneracy(model, ranges) {
-            Some(why) => estimate_degenerate(&self.points, opts, why),
-            None if opts.orientation_ik && opts.orientation && model.dof() >= 6 => {
-                let mut completion = completion::Completion::new(model, ranges, samples, frame);
-                estimators::estimate_completed(&self.points, opts, &mut self.scratch, Some(&mut completion))
-            }
-            None => estimate(&self.points, opts, &mut self.scratch),
+        estimate_arm(model, ranges, samples, frame, &self.points, opts, &mut self.scratch)
+    }
+}
+
+/// The figures of `points`, the points of `model` over `ranges` on `samples` in `frame`: zero
+/// volumes for a structurally degenerate arm ([`structural_degeneracy`]), else [`estimate`],
+/// with W_OF's boundary decided by IK when `opts.orientation_ik` asks for it.
+pub(crate) fn estimate_arm(
+    model: &Model,
+    ranges: &[JointRange],
+    samples: &JointSamples,
+    frame: Frame,
+    points: &Points,
+    opts: &EvalOptions,
+    scratch: &mut GridScratch,
+) -> WorkspaceResult {
+    match structural_degeneracy(model, ranges) {
+        Some(why) => estimate_degenerate(points, opts, why),
+        None if opts.orientation_ik && opts.orientation && model.dof() >= 6 => {
+            let mut completion = completion::Completion::new(model, ranges, samples, frame);
+            estimators::estimate_completed(points, opts, scratch, Some(&mut completion))
         }
+        None => estimate(points, opts, scratch),
     }
 }
 
