@@ -210,6 +210,14 @@ fn sweep_cmd(a: &SweepArgs) -> Result<()> {
     if let Some(d) = sw.singularities.describe() {
         outln!("J{}: {d} (rows marked `singular`; docs/DEFINITIONS.md §18)", a.joint)?;
     }
+    let completions: Vec<_> = sw.results.iter().filter_map(|r| r.orientation_completion).collect();
+    if !completions.is_empty() {
+        let (solves, seconds) = completions.iter().fold((0, 0.0), |(n, t), c| (n + c.solves, t + c.seconds));
+        outln!(
+            "W_OF: the boundary decided by IK at {} angles, {solves} solves ({seconds:.1} s summed over the angles)",
+            completions.len()
+        )?;
+    }
     outln!(
         "weights: {}",
         CKPI_SUB_INDICES.iter().zip(c.weights).map(|(s, w)| format!("{} {:.4}", s.symbol(), w)).collect::<Vec<_>>().join(", ")

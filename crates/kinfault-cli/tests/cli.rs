@@ -134,6 +134,10 @@ fn workspace_orientation_ik_reports_its_solves() {
     );
     let plain: serde_json::Value = serde_json::from_slice(&kinfault(&[&args[..], &["--json"]].concat()).stdout).unwrap();
     assert!(plain["result"]["orientation_completion"].is_null());
+    // A sweep decides every angle's arm.
+    let out = kinfault(&["sweep", "--joint", "4", "--step", "90", "--samples", "3000", "--orientation-ik"]);
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(out.status.success() && text.contains("W_OF: the boundary decided by IK at 4 angles"), "{text}");
 }
 
 #[test]
