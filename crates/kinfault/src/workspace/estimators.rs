@@ -474,9 +474,9 @@ fn closing(
 
 /// W_OF's boundary decided by inverse kinematics ([`super::completion`]): the cells with
 /// samples on the boundary between the closing's W_OF (`class` 2) and the rest of W_OP
-/// (class 1) are decided cell by cell ([`Completion::cell_is_full`], seeded by `seeds`), in
-/// waves; a cell whose verdict
-/// differs from the closing's exposes its neighbours of the closing's class, the next wave.
+/// (class 1), and the closing's W_OF cells on W_P's boundary, are decided cell by cell
+/// ([`Completion::cell_is_full`], seeded by `seeds`), in waves; a cell whose verdict differs
+/// from the closing's exposes its neighbours of the closing's class, the next wave.
 /// Appends each decided cell's verdict to `verdicts`, in cell order within each wave.
 fn peel(comp: &mut Completion, og: &Grid, ocounts: &[u32], seeds: &Seeds, class: &[u8], verdicts: &mut Vec<(u32, bool)>) {
     use rayon::prelude::*;
@@ -486,11 +486,15 @@ fn peel(comp: &mut Completion, og: &Grid, ocounts: &[u32], seeds: &Seeds, class:
     let mut decided = vec![0u8; cells];
     let full = |c: usize, decided: &[u8]| if decided[c] == 0 { class[c] == 2 } else { decided[c] == 2 };
     let candidate = |c: usize| ocounts[c] > 0 && class[c] >= 1;
+    // The closing's boundary inside W_OP, and its cells on W_P's boundary (which it does not
+    // erode: at small N its W_OF may be all of W_P).
+    let axisymmetric = og.dim == 2;
     let mut wave: Vec<u32> = (0..cells)
         .filter(|&c| {
             candidate(c) && {
-                let inside = class[c] == 2;
-                og.any_neighbour(og.coords_of(c as u32), |n| candidate(n) && (class[n] == 2) != inside)
+                let (inside, ijk) = (class[c] == 2, og.coords_of(c as u32));
+                og.any_neighbour(ijk, |n| candidate(n) && (class[n] == 2) != inside)
+                    || (inside && og.is_boundary(ijk, axisymmetric, |n| ocounts[n] > 0))
             }
         })
         .map(|c| c as u32)
