@@ -36,8 +36,8 @@ pub struct CompletionStats {
     pub cells: usize,
     /// Of them, cells in W_OF.
     pub cells_full: usize,
-    /// (cell, bin) pairs the cells' samples left open and IK was asked to decide (a cell's
-    /// decision stops at its first pair without a solution).
+    /// (cell, test orientation) pairs IK was asked to decide (a cell's decision stops at its
+    /// first pair without a solution).
     pub pairs: usize,
     /// Of them, shown reachable.
     pub reached: usize,

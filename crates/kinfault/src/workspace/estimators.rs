@@ -2,7 +2,7 @@
 //! the global indices weighted by its cells, and W_OP and W_OF on its cells, each judged by a
 //! window of cells around it.
 
-use super::completion::{Completion, SEEDS};
+use super::completion::{Completion, CompletionStats, SEEDS};
 use super::grid::{bounding_box, clear_cells, fit_grid, volume_cells, Grid, GridScratch};
 use super::jackknife::{self, block_range, BLOCKS};
 use super::{EvalOptions, JointSpaceMeans, Points, WorkspaceResult, FIGURES};
@@ -55,25 +55,20 @@ pub(crate) fn estimate_completed(
         if points.dof >= 6 {
             let lattice = orientation_lattice(points, &grid, scratch);
             let mut completion = completion;
-            (out.partial_orientation_volume_m3, out.full_orientation_volume_m3) =
+            let alone;
+            (out.partial_orientation_volume_m3, out.full_orientation_volume_m3, alone) =
                 closing(points, opts, &lattice, scratch, None, completion.as_deref_mut());
-            if let Some(c) = completion {
-                // The closing alone, and its replicates, without the verdicts.
-                let verdicts = std::mem::take(&mut scratch.verdicts);
-                c.stats.closing_m3 = closing(points, opts, &lattice, scratch, None, None).1;
-                if jack && opts.orientation_replicates {
-                    let alone: Vec<f64> = (0..BLOCKS).map(|g| closing(points, opts, &lattice, scratch, Some(g), None).1).collect();
-                    closing_se = Some(jackknife::standard_error(alone.into_iter()));
-                }
-                scratch.verdicts = verdicts;
-                out.orientation_completion = Some(c.stats);
-            }
+            out.orientation_completion = completion.map(|c| CompletionStats { closing_m3: alone, ..c.stats });
             out.orientation_cell_size_m = lattice.grid.delta;
             out.orientation_window_m = (2 * lattice.h + 1) as f64 * lattice.grid.delta;
             out.orientation_bins = points.orientation_bins;
             if jack && opts.orientation_replicates {
+                let mut alone = [0.0; BLOCKS];
                 for (g, r) in reps.iter_mut().enumerate() {
-                    (r[1], r[2]) = closing(points, opts, &lattice, scratch, Some(g), None);
+                    (r[1], r[2], alone[g]) = closing(points, opts, &lattice, scratch, Some(g), None);
+                }
+                if out.orientation_completion.is_some() {
+                    closing_se = Some(jackknife::standard_error(alone.into_iter()));
                 }
             }
         } else {
@@ -298,7 +293,8 @@ fn orientation_lattice(points: &Points, grid: &Grid, scratch: &mut GridScratch) 
 /// are then decided cell by cell by inverse kinematics ([`peel`]). Those verdicts are kept in
 /// `scratch` and applied to the replicates unchanged (a cell decided full stays full where
 /// the replicate has it in W_OP): the replicates measure the forward samples' noise in the
-/// cells the closing decides.
+/// cells the closing decides. Returns (W_OP, W_OF, W_OF by the closing alone, before any
+/// verdict); the verdicts never change W_OP.
 fn closing(
     points: &Points,
     opts: &EvalOptions,
@@ -306,7 +302,7 @@ fn closing(
     scratch: &mut GridScratch,
     replicate: Option<usize>,
     completion: Option<&mut Completion>,
-) -> (f64, f64) {
+) -> (f64, f64, f64) {
     let GridScratch {
         counts,
         cell_of,
@@ -425,23 +421,26 @@ fn closing(
         let seeds = Seeds { grid: og, h, cell_start, cell_samples, bins: &points.bins };
         peel(comp, og, ocounts, &seeds, class, verdicts);
     }
+    let alone = (!verdicts.is_empty()).then(|| shares(og, counts, occupied, ocounts, class, volumes, wcounts).1);
     for &(c, full) in verdicts.iter() {
         let cls = &mut class[c as usize];
-        *cls = if full {
-            if *cls >= 1 {
-                2
-            } else {
-                0
-            }
-        } else {
-            (*cls).min(1)
+        *cls = match (full, *cls) {
+            (true, 0) => 0,
+            (true, _) => 2,
+            (false, c) => c.min(1),
         };
     }
-    // The share of a cell's volume each set counts, in halves (0, 1, 2): W_OP in bits 0–1 and
-    // W_OF in bits 2–3 of `wcounts`. A cell of a set with a face neighbour that has samples but
-    // is not in the set lies on the set's boundary inside W_P and counts half; a neighbour
-    // without samples is outside W_P, whose boundary the volume cells already resolve. A W_OP
-    // boundary cell (a neighbour not in W_OP) is a W_OF boundary cell too.
+    let (partial, full) = shares(og, counts, occupied, ocounts, class, volumes, wcounts);
+    (partial, full, alone.unwrap_or(full))
+}
+
+/// (W_OP, W_OF) of the lattice cells' classes `class`: each occupied volume cell's volume
+/// (`volumes`, in the order of `occupied`) times its lattice cell's share, in halves (0, 1, 2),
+/// W_OP's in bits 0–1 and W_OF's in bits 2–3 of `codes`. A cell of a set with a face neighbour
+/// that has samples but is not in the set lies on the set's boundary inside W_P and counts
+/// half; a neighbour without samples is outside W_P, whose boundary the volume cells already
+/// resolve. A W_OP boundary cell (a neighbour not in W_OP) is a W_OF boundary cell too.
+fn shares(og: &Grid, counts: &[u32], occupied: &[u32], ocounts: &[u32], class: &[u8], volumes: &[f64], codes: &mut [u32]) -> (f64, f64) {
     for &c in occupied.iter() {
         let oc = counts[c as usize] as usize;
         let cls = class[oc];
@@ -461,11 +460,11 @@ fn closing(
         } else {
             2
         };
-        wcounts[oc] = partial | (full << 2);
+        codes[oc] = partial | (full << 2);
     }
     let (mut full, mut partial) = (0.0, 0.0);
     for (&c, &v) in occupied.iter().zip(volumes.iter()) {
-        let code = wcounts[counts[c as usize] as usize];
+        let code = codes[counts[c as usize] as usize];
         partial += v * 0.5 * (code & 3) as f64;
         full += v * 0.5 * ((code >> 2) & 3) as f64;
     }
@@ -646,7 +645,7 @@ mod tests {
         global_indices(&sub, opts, &cell_of, &weight, &mut out);
         let mut lattice_scratch =
             GridScratch { counts: full.counts.clone(), cell_of, occupied, volume: volume.clone(), ..Default::default() };
-        let (op, of) = closing(&sub, opts, &lattice, &mut lattice_scratch, None, None);
+        let (op, of, _) = closing(&sub, opts, &lattice, &mut lattice_scratch, None, None);
         [
             volume.iter().sum(),
             op,

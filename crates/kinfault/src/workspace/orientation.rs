@@ -54,9 +54,7 @@ impl OrientationPartition {
             let d = [d[0][l], d[1][l], d[2][l]];
             let w = [w[0][l], w[1][l], w[2][l]];
             band[l] = (((d[2] + 1.0) * 0.5 * b as f64) as u32).min(b - 1);
-            // f1 = k × d normalised, with k the z axis away from the poles, else the x axis.
-            let pole = d[2].abs() >= 0.9;
-            let f1 = normalize([if pole { 0.0 } else { -d[1] }, if pole { -d[2] } else { d[0] }, if pole { d[1] } else { 0.0 }]);
+            let f1 = roll_reference(&d);
             let f2 = cross(&d, &f1);
             (y[l], x[l]) = (dot(&w, &f2), dot(&w, &f1));
         }
@@ -70,20 +68,26 @@ impl OrientationPartition {
     /// perpendicular's `w` (the tool's roll axis and perpendicular carried there): the middle
     /// of its band's height, of its longitude sector and of its roll sector.
     pub(crate) fn center(&self, bin: u32) -> (V3, V3) {
-        let at = [0.5; 3];
         let (n_lon, n_roll) = (self.lon.n as u32, self.spin.n as u32);
         let (band, lon, roll) = (bin / (n_lon * n_roll), (bin / n_roll) % n_lon, bin % n_roll);
-        let z = -1.0 + 2.0 * (band as f64 + at[0]) / self.bands as f64;
-        let (s, c) = (-PI + 2.0 * PI * (lon as f64 + at[1]) / n_lon as f64).sin_cos();
+        let mid = |k: u32, n: u32| -PI + 2.0 * PI * (k as f64 + 0.5) / n as f64;
+        let z = -1.0 + 2.0 * (band as f64 + 0.5) / self.bands as f64;
+        let (s, c) = mid(lon, n_lon).sin_cos();
         let rho = (1.0 - z * z).max(0.0).sqrt();
         let d = [rho * c, rho * s, z];
-        // The roll sectors' reference f1, as `bins_lanes` takes it.
-        let pole = d[2].abs() >= 0.9;
-        let f1 = normalize([if pole { 0.0 } else { -d[1] }, if pole { -d[2] } else { d[0] }, if pole { d[1] } else { 0.0 }]);
+        let f1 = roll_reference(&d);
         let f2 = cross(&d, &f1);
-        let (s, c) = (-PI + 2.0 * PI * (roll as f64 + at[2]) / n_roll as f64).sin_cos();
+        let (s, c) = mid(roll, n_roll).sin_cos();
         (d, std::array::from_fn(|i| c * f1[i] + s * f2[i]))
     }
+}
+
+/// The direction roll angles about unit `d` are measured from: k × d normalised, with k the
+/// z axis away from the poles, else the x axis.
+#[inline(always)]
+fn roll_reference(d: &V3) -> V3 {
+    let pole = d[2].abs() >= 0.9;
+    normalize([if pole { 0.0 } else { -d[1] }, if pole { -d[2] } else { d[0] }, if pole { d[1] } else { 0.0 }])
 }
 
 /// Largest number of bands `b` of the orientation partition (N ≈ 10¹¹ samples); longitudes
