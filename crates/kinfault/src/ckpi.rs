@@ -72,6 +72,12 @@ pub const ALL_SUB_INDICES: [SubIndex; 9] = [
     SubIndex::ManipulabilityMean,
 ];
 
+/// The bias bound of W_OF when inverse kinematics decided its boundary
+/// (`EvalOptions::orientation_ik`), as a fraction of the estimate: measured +0.8 % on the 6R
+/// shell (+0.15 % with three times the test orientations), within 0.1 % of the 16× reference
+/// on `ssrms-5m` and exactly zero with its J4 locked, at the default N (docs/ESTIMATORS.md).
+pub const FULL_ORIENTATION_IK_BIAS_BOUND: f64 = 0.03;
+
 impl SubIndex {
     /// The field name used in JSON (as in `workspace --json`).
     pub fn field(self) -> &'static str {
@@ -158,13 +164,23 @@ impl SubIndex {
     /// with J4 at 90°, against 16× N; it converges from above); W_OF: +9.2 % (the 6R
     /// shell), +11 % (`ssrms-5m` with J4 at 9°, against 16× N), −9 % (a synthetic ball).
     /// `None` for the global indices, whose bias was not measured. A bound from those cases,
-    /// not a guarantee for every arm.
+    /// not a guarantee for every arm. W_OF decided by inverse kinematics has its own,
+    /// [`FULL_ORIENTATION_IK_BIAS_BOUND`].
     pub fn relative_bias_bound(self) -> Option<f64> {
         match self {
             SubIndex::ReachableVolume => Some(0.01),
             SubIndex::PartialOrientationVolume => Some(0.20),
             SubIndex::FullOrientationVolume => Some(0.12),
             _ => None,
+        }
+    }
+
+    /// Its bias bound in `r` ([`SubIndex::relative_bias_bound`], or
+    /// [`FULL_ORIENTATION_IK_BIAS_BOUND`] for W_OF decided by IK), as a fraction of the estimate.
+    pub fn relative_bias_bound_in(self, r: &WorkspaceResult) -> Option<f64> {
+        match self {
+            SubIndex::FullOrientationVolume if r.orientation_completion.is_some() => Some(FULL_ORIENTATION_IK_BIAS_BOUND),
+            _ => self.relative_bias_bound(),
         }
     }
 

@@ -3,13 +3,20 @@
 //!
 //! The closing judges a cell by the samples of a window around it: the window sets the
 //! statistics, but its verdict is about the window, and a bin counts as reached when any
-//! orientation in it is, so near W_OF's boundary a cell passes that misses a cap of
-//! orientations smaller than a bin (+8.7 % on the 6R shell). A cell's own samples are far too
-//! few to judge it (a few dozen against M ≈ √N / 3 bins), so inverse kinematics does: a cell
-//! reaches a *test orientation* (a bin's centre) when some configuration inside the limits
-//! puts the tool point in the cell with its orientation within a tenth of a bin's radius of
-//! it. IK only proposes: its solution's point is computed as [`super::fill_points`] computes
-//! a sample's, and checked. A cell is in W_OF when it reaches every test orientation.
+//! orientation in it is, so near W_OF's boundary a cell passes that misses a set of
+//! orientations smaller than a bin (+8.7 % on the 6R shell; on `ssrms-5m` with J4 locked,
+//! whose dexterous set is empty, 180–220 m³). A cell's own samples are far too few to judge
+//! it (a few dozen against M ≈ √N / 3 bins), so inverse kinematics does, at the cell's
+//! centre: the centre reaches a *test orientation* (one of K = M rotations of a
+//! super-Fibonacci spiral, the same at every cell) when some configuration inside the limits
+//! puts the tool point within a hundredth of half a cell of it with its orientation within a
+//! tenth of r_K of the test orientation (r_K: the radius of a ball holding 1/K of SO(3)). IK
+//! only proposes: its solution's point is computed as [`super::fill_points`] computes a
+//! sample's, and checked. A cell is in W_OF when its centre reaches every test orientation.
+//! Judging the centre, not "some point of the cell", matters: where the orientations reached
+//! change fast with the position (a locked arm), the points of a cell together reach every
+//! test orientation although none of them does (judged so, the locked `ssrms-5m` kept 113 m³
+//! at N = 200,000 and 62 m³ at 3.2 M, falling with every refinement).
 //!
 //! Only the cells where the closing's verdict can be wrong are decided this way: starting
 //! from the closing's boundary (its cells with a neighbour in W_OP outside it, and those
@@ -20,7 +27,7 @@
 
 use super::points::Frame;
 use crate::ik::{self, IkOptions, IkScratch};
-use crate::kinematics::{Chain, Pose};
+use crate::kinematics::{Chain, Pose, M3};
 use crate::model::{JointRange, Model};
 use crate::sampling::JointSamples;
 use rand::{Rng, SeedableRng};
@@ -72,19 +79,18 @@ pub(super) const SEEDS: usize = 3;
 /// where about a third of the pairs the seeds miss are reached from random starts).
 const RANDOM_STARTS: usize = 6;
 
-/// Targets at random points of the cell (with the test orientation), from the seeds in turn
-/// or random configurations: a cell that reaches the orientation only in part of it may be
-/// missed from its centre, the solver converging to the pose nearest the target.
-const RANDOM_TARGETS: usize = 3;
+/// A pair is reached when the tool point is within this share of the cell's half-width of
+/// the cell's centre: the centre, to a tolerance far below the cell.
+const POSITION_SHARE: f64 = 0.01;
 
 /// Iterations per solve (rejected steps included): a reachable target within the tolerances
 /// is met in 5–20 from a seed; 40 left a fifth of the pairs that 500 random starts reach
 /// unreached on `ssrms-5m` with J4 locked.
 const ITERATIONS: usize = 100;
 
-/// A pair is reached when the tool's orientation is within this share of a bin's radius of
-/// the test orientation.
-const ORIENTATION_SHARE: f64 = 0.1;
+/// A pair is reached when the tool's orientation is within this share of r_K of the test
+/// orientation (0.01 gave the same figures on the 6R shell and the locked `ssrms-5m`).
+const ORIENTATION_SHARE: f64 = 0.01;
 
 /// The model, limits and samples an evaluation's completion solves over: shared by the
 /// threads, each with its own [`Solver`].
@@ -97,8 +103,10 @@ pub(crate) struct Completion<'a> {
     ranges: &'a [JointRange],
     cols: Vec<&'a [f64]>,
     seed: u64,
-    /// Radius of the ball of SO(3) with a bin's volume, rad.
-    bin_radius: f64,
+    /// The test orientations (in the points' frame) and each one's bin.
+    tests: Vec<(M3, u32)>,
+    /// Radius of the ball of SO(3) with 1/K of its volume (K test orientations), rad.
+    test_radius: f64,
     pub(super) stats: CompletionStats,
 }
 
@@ -115,8 +123,16 @@ impl<'a> Completion<'a> {
         let chain = Chain::new(model);
         let base = Pose::from_isometry(&model.joints[0].origin);
         // (θ − sin θ)/π is the share of SO(3) within angle θ of a rotation (Haar measure).
-        let m = frame.partition.bins() as f64;
-        let bin_radius = bisect(|t| (t - t.sin()) / PI - 1.0 / m, 0.0, PI);
+        // As many test orientations as bins: both refine as N grows.
+        let k = frame.partition.bins();
+        let test_radius = bisect(|t| (t - t.sin()) / PI - 1.0 / k as f64, 0.0, PI);
+        let tests = super_fibonacci(k)
+            .into_iter()
+            .map(|r| {
+                let pose = Pose { r, p: [0.0; 3] };
+                (r, frame.point_of(&pose).1)
+            })
+            .collect();
         Completion {
             chain,
             base,
@@ -125,14 +141,10 @@ impl<'a> Completion<'a> {
             ranges,
             cols: model.joints.iter().map(|j| samples.column(j.number)).collect(),
             seed: samples.seed(),
-            bin_radius,
+            tests,
+            test_radius,
             stats: CompletionStats::default(),
         }
-    }
-
-    /// Bins of the partition.
-    pub(super) fn bins(&self) -> usize {
-        self.frame.partition.bins()
     }
 
     /// Scratch for one thread.
@@ -140,11 +152,11 @@ impl<'a> Completion<'a> {
         Solver { scratch: IkScratch::new(&self.chain), q0: vec![0.0; self.chain.dof()] }
     }
 
-    /// Whether the cell `center ± half` (m, along each axis of the points' coordinates)
-    /// reaches every test orientation (each bin's centre), in bin order, until one is not
-    /// reached ([`Completion::reaches`]). `seeds(b, out)` writes the samples that seed bin b's
-    /// solves ([`SEEDS`]) and returns how many; `cell` is the cell's index, which seeds the
-    /// random numbers.
+    /// Whether the centre of the cell `center ± half` (m, along each axis of the points'
+    /// coordinates) reaches every test orientation, in order, until one is not reached
+    /// ([`Completion::reaches`]). `seeds(b, out)` writes the samples that seed the solves of a
+    /// test orientation in bin b ([`SEEDS`]) and returns how many; `cell` is the cell's index,
+    /// which seeds the random numbers.
     pub(super) fn cell_is_full(
         &self,
         s: &mut Solver,
@@ -152,12 +164,12 @@ impl<'a> Completion<'a> {
         seeds: impl Fn(u32, &mut [usize; SEEDS]) -> usize,
     ) -> (bool, CompletionStats) {
         let mut st = CompletionStats { cells: 1, ..Default::default() };
-        for b in 0..self.bins() as u32 {
+        for (t, &(r, b)) in self.tests.iter().enumerate() {
             st.pairs += 1;
-            let key = ((cell as u64) << 32) | b as u64;
+            let key = ((cell as u64) << 32) | t as u64;
             let mut from = [0; SEEDS];
             let found = seeds(b, &mut from);
-            if !self.reaches(s, (center, half), b, &from[..found], key, &mut st.solves) {
+            if !self.reaches(s, (center, half), &r, &from[..found], key, &mut st.solves) {
                 return (false, st);
             }
             st.reached += 1;
@@ -166,22 +178,21 @@ impl<'a> Completion<'a> {
         (true, st)
     }
 
-    /// Whether IK finds a configuration whose point lies in the box `center ± half` with its
-    /// orientation within [`ORIENTATION_SHARE`] of a bin's radius of `bin`'s centre: towards
-    /// the box's centre from each seed sample in `seeds` and from [`RANDOM_STARTS`] random
-    /// configurations, then towards [`RANDOM_TARGETS`] random points of the box, all random
-    /// numbers seeded by `key`. Counts its solves in `solves`.
-    fn reaches(&self, s: &mut Solver, (center, half): ([f64; 3], f64), bin: u32, seeds: &[usize], key: u64, solves: &mut usize) -> bool {
+    /// Whether IK finds a configuration whose point lies within [`POSITION_SHARE`]·`half` of
+    /// `center` with its orientation within [`ORIENTATION_SHARE`]·r_K of the test orientation
+    /// `r` (in the points' frame): from each seed sample in `seeds`, then from
+    /// [`RANDOM_STARTS`] random configurations seeded by `key`. Counts its solves in `solves`.
+    fn reaches(&self, s: &mut Solver, (center, half): ([f64; 3], f64), r: &M3, seeds: &[usize], key: u64, solves: &mut usize) -> bool {
         let mut rng = ChaCha8Rng::seed_from_u64(self.seed ^ key.wrapping_mul(0x9E37_79B9_7F4A_7C15));
         let dim = if self.frame.axisymmetric { 2 } else { 3 };
-        let tolerance = ORIENTATION_SHARE * self.bin_radius;
-        let centre_attempts = seeds.len() + RANDOM_STARTS;
-        for attempt in 0..centre_attempts + RANDOM_TARGETS {
-            let seed = match attempt {
-                a if a < seeds.len() => Some(seeds[a]),
-                a if a < centre_attempts || seeds.is_empty() => None,
-                a => Some(seeds[(a - centre_attempts) % seeds.len()]),
-            };
+        let tolerance = ORIENTATION_SHARE * self.test_radius;
+        let tp = POSITION_SHARE * half;
+        let target_local = Pose { r: *r, p: self.frame.pose_of(center, 0).p };
+        let target = self.base.compose(&target_local);
+        let opts =
+            IkOptions { max_iterations: ITERATIONS, position_tolerance: tp, orientation_tolerance: tolerance, ..IkOptions::default() };
+        for attempt in 0..seeds.len() + RANDOM_STARTS {
+            let seed = seeds.get(attempt).copied();
             for (j, (q, r)) in s.q0.iter_mut().zip(self.ranges).enumerate() {
                 *q = match seed {
                     // An axisymmetric arm's samples hold the first joint at zero.
@@ -192,23 +203,12 @@ impl<'a> Completion<'a> {
             }
             if seed.is_some() && self.frame.axisymmetric {
                 // The first joint (a full turn: the arm is axisymmetric) turns the seed back to
-                // azimuth 0, where the targets are, so its orientation is the one binned.
+                // azimuth 0, where the target is, so its orientation is the one binned.
                 let p = self.base_inv.compose(&self.chain.forward(&s.q0)).p;
                 s.q0[0] = -self.frame.azimuth(&p);
             }
-            // About the box's centre, a ball inside the box (a 2-D (r, h) box holds the 3-D ball
-            // about its point at azimuth 0: |Δr| ≤ |Δp|); about a random point, nearly the
-            // point itself. The point is checked after.
-            let (point, tp) = if attempt < centre_attempts {
-                (center, 0.9 * half)
-            } else {
-                (std::array::from_fn(|a| if a < dim { center[a] + rng.gen_range(-1.0..1.0) * half } else { 0.0 }), 0.1 * half)
-            };
-            let target_local = self.frame.pose_of(point, bin);
-            let opts =
-                IkOptions { max_iterations: ITERATIONS, position_tolerance: tp, orientation_tolerance: tolerance, ..IkOptions::default() };
             *solves += 1;
-            let mut res = ik::solve(&self.chain, &self.base.compose(&target_local), &s.q0, self.ranges, &opts, &mut s.scratch);
+            let mut res = ik::solve(&self.chain, &target, &s.q0, self.ranges, &opts, &mut s.scratch);
             if self.frame.axisymmetric {
                 // Judged at azimuth 0, as a sample's point and orientation are.
                 let p = self.base_inv.compose(&self.chain.forward(&res.q)).p;
@@ -216,12 +216,36 @@ impl<'a> Completion<'a> {
             }
             let tool = self.base_inv.compose(&self.chain.forward(&res.q));
             let (p, _) = self.frame.point_of(&tool);
-            if ik::orientation_error(&target_local.r, &tool.r) <= tolerance && (0..dim).all(|a| (p[a] - center[a]).abs() <= half) {
+            let dp2: f64 = (0..dim).map(|a| (p[a] - center[a]).powi(2)).sum();
+            if ik::orientation_error(&target_local.r, &tool.r) <= tolerance && dp2 <= tp * tp {
                 return true;
             }
         }
         false
     }
+}
+
+/// The first `n` rotations of the super-Fibonacci spiral (Alexa, "Super-Fibonacci spirals:
+/// fast, low-discrepancy sampling of SO(3)", CVPR 2022): unit quaternions
+/// (r sin α, r cos α, R sin β, R cos β) with s = i + ½, r = √(s/n), R = √(1 − s/n),
+/// α = 2πs/√2, β = 2πs/ψ (ψ⁴ = ψ + 4), as rotation matrices.
+fn super_fibonacci(n: usize) -> Vec<M3> {
+    const PSI: f64 = 1.533_751_168_755_204_3;
+    (0..n)
+        .map(|i| {
+            let s = i as f64 + 0.5;
+            let (r, big_r) = ((s / n as f64).sqrt(), (1.0 - s / n as f64).sqrt());
+            let (alpha, beta) = (std::f64::consts::TAU * s / std::f64::consts::SQRT_2, std::f64::consts::TAU * s / PSI);
+            let q = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                r * alpha.sin(),
+                r * alpha.cos(),
+                big_r * beta.sin(),
+                big_r * beta.cos(),
+            ));
+            let m = q.to_rotation_matrix();
+            std::array::from_fn(|a| std::array::from_fn(|b| m[(a, b)]))
+        })
+        .collect()
 }
 
 /// The root of increasing `f` in [lo, hi] to 10⁻¹².

@@ -421,7 +421,7 @@ fn closing(
         let seeds = Seeds { grid: og, h, cell_start, cell_samples, bins: &points.bins };
         peel(comp, og, ocounts, &seeds, class, verdicts);
     }
-    let alone = (!verdicts.is_empty()).then(|| shares(og, counts, occupied, ocounts, class, volumes, wcounts).1);
+    let alone = (!verdicts.is_empty()).then(|| shares(og, counts, occupied, ocounts, class, volumes, wcounts, false).1);
     for &(c, full) in verdicts.iter() {
         let cls = &mut class[c as usize];
         *cls = match (full, *cls) {
@@ -430,7 +430,7 @@ fn closing(
             (false, c) => c.min(1),
         };
     }
-    let (partial, full) = shares(og, counts, occupied, ocounts, class, volumes, wcounts);
+    let (partial, full) = shares(og, counts, occupied, ocounts, class, volumes, wcounts, !verdicts.is_empty());
     (partial, full, alone.unwrap_or(full))
 }
 
@@ -440,7 +440,16 @@ fn closing(
 /// that has samples but is not in the set lies on the set's boundary inside W_P and counts
 /// half; a neighbour without samples is outside W_P, whose boundary the volume cells already
 /// resolve. A W_OP boundary cell (a neighbour not in W_OP) is a W_OF boundary cell too.
-fn shares(og: &Grid, counts: &[u32], occupied: &[u32], ocounts: &[u32], class: &[u8], volumes: &[f64], codes: &mut [u32]) -> (f64, f64) {
+fn shares(
+    og: &Grid,
+    counts: &[u32],
+    occupied: &[u32],
+    ocounts: &[u32],
+    class: &[u8],
+    volumes: &[f64],
+    codes: &mut [u32],
+    midpoint: bool,
+) -> (f64, f64) {
     for &c in occupied.iter() {
         let oc = counts[c as usize] as usize;
         let cls = class[oc];
@@ -455,6 +464,8 @@ fn shares(og: &Grid, counts: &[u32], occupied: &[u32], ocounts: &[u32], class: &
         };
         let full = if cls < 2 {
             0
+        } else if midpoint {
+            partial
         } else if below(2) {
             1
         } else {
@@ -471,6 +482,12 @@ fn shares(og: &Grid, counts: &[u32], occupied: &[u32], ocounts: &[u32], class: &
     (partial, full)
 }
 
+/// The stride of the lattice of the closing's W_OF cells [`peel`] decides besides its
+/// boundary: every hole at least this many cells wide holds one of them. On the 6R shell at
+/// N = 100,000 (seed 3) the closing filled the inner hole, 0.5 m³, which no boundary reached;
+/// the lattice costs about a ninth (2-D) or 27th (3-D) of deciding every cell.
+const INTERIOR_STRIDE: usize = 3;
+
 /// W_OF's boundary decided by inverse kinematics ([`super::completion`]): the cells with
 /// samples on the boundary between the closing's W_OF (`class` 2) and the rest of W_OP
 /// (class 1), and the closing's W_OF cells on W_P's boundary, are decided cell by cell
@@ -485,16 +502,23 @@ fn peel(comp: &mut Completion, og: &Grid, ocounts: &[u32], seeds: &Seeds, class:
     let mut decided = vec![0u8; cells];
     let full = |c: usize, decided: &[u8]| if decided[c] == 0 { class[c] == 2 } else { decided[c] == 2 };
     let candidate = |c: usize| ocounts[c] > 0 && class[c] >= 1;
-    // The closing's boundary inside W_OP, and its cells on W_P's boundary (which it does not
-    // erode: at small N its W_OF may be all of W_P).
+    // The closing's W_OF boundary inside W_P (a W_OF cell beside a cell with samples outside
+    // W_OF, which may be outside W_OP too: a window too sparse to judge), its cells on W_P's
+    // boundary (which it does not erode: at small N its W_OF may be all of W_P) and its cells
+    // on a lattice of stride INTERIOR_STRIDE (the closing fills holes narrower than its
+    // window, which have no boundary to start from); and the W_OP cells beside W_OF.
     let axisymmetric = og.dim == 2;
     let mut wave: Vec<u32> = (0..cells)
         .filter(|&c| {
-            candidate(c) && {
-                let (inside, ijk) = (class[c] == 2, og.coords_of(c as u32));
-                og.any_neighbour(ijk, |n| candidate(n) && (class[n] == 2) != inside)
-                    || (inside && og.is_boundary(ijk, axisymmetric, |n| ocounts[n] > 0))
-            }
+            let ijk = og.coords_of(c as u32);
+            candidate(c)
+                && if class[c] == 2 {
+                    og.any_neighbour(ijk, |n| ocounts[n] > 0 && class[n] < 2)
+                        || og.is_boundary(ijk, axisymmetric, |n| ocounts[n] > 0)
+                        || ijk.iter().all(|&i| i % INTERIOR_STRIDE == 0)
+                } else {
+                    og.any_neighbour(ijk, |n| candidate(n) && class[n] == 2)
+                }
         })
         .map(|c| c as u32)
         .collect();
