@@ -66,7 +66,7 @@ fn spherical_wrist_6r_volumes() {
 fn spherical_wrist_6r_full_orientation_by_ik() {
     let m = example("spherical-6r.toml");
     let wof = shell(0.5, 1.5);
-    let opts = EvalOptions { orientation_ik: true, ..EvalOptions::default() };
+    let opts = EvalOptions { orientation_ik: true, ..EvalOptions::default() }.single();
     let s = JointSamples::new(6, 200_000, 3);
     let mut ev = Evaluator::new();
     let at = |ev: &mut Evaluator, n: usize| ev.evaluate(&m, &m.physical_limits(), &s.prefix(n), &opts);
@@ -78,6 +78,12 @@ fn spherical_wrist_6r_full_orientation_by_ik() {
     let change = full.full_orientation_volume_m3 / half.full_orientation_volume_m3 - 1.0;
     assert!(change.abs() < 0.03, "{} at N/2 ({:+.1} %)", half.full_orientation_volume_m3, 100.0 * change);
     assert!(full.full_orientation_volume_m3 <= full.partial_orientation_volume_m3);
+    // Its error bar: the cells' volumes' jackknife and the midpoint rule's variance; the 95 %
+    // interval, with IK's 3 % bias bound, covers the closed form.
+    use kinfault::ckpi::SubIndex::FullOrientationVolume;
+    assert!(FullOrientationVolume.standard_error(&full) > 0.0);
+    let [lo, hi] = FullOrientationVolume.interval_95(&full);
+    assert!(lo <= wof && wof <= hi, "{wof} outside [{lo}, {hi}]");
     let stats = full.orientation_completion.expect("the completion's statistics");
     assert!(stats.cells > 100 && stats.cells_full > 0 && stats.cells_full < stats.cells, "{stats:?}");
     assert!(stats.reached <= stats.pairs && stats.pairs <= stats.solves, "{stats:?}");

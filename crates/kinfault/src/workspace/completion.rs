@@ -260,3 +260,47 @@ fn bisect(f: impl Fn(f64) -> f64, mut lo: f64, mut hi: f64) -> f64 {
     }
     0.5 * (lo + hi)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn angle(a: &M3, b: &M3) -> f64 {
+        let tr: f64 = (0..3).map(|i| (0..3).map(|k| a[k][i] * b[k][i]).sum::<f64>()).sum();
+        ((tr - 1.0) / 2.0).clamp(-1.0, 1.0).acos()
+    }
+
+    /// Rotations; spread evenly (the mean of Haar-uniform rotations is 0); every random
+    /// rotation within 1.6·r_K of one of them (measured: 1.45–1.47·r_K at K = 144 and 500).
+    #[test]
+    fn super_fibonacci_rotations_cover_so3() {
+        let k = 500;
+        let set = super_fibonacci(k);
+        let mut mean = [[0.0; 3]; 3];
+        for r in &set {
+            for i in 0..3 {
+                for j in 0..3 {
+                    let dot: f64 = (0..3).map(|a| r[a][i] * r[a][j]).sum();
+                    assert!((dot - f64::from(u8::from(i == j))).abs() < 1e-12);
+                    mean[i][j] += r[i][j] / k as f64;
+                }
+            }
+            let det = r[0][0] * (r[1][1] * r[2][2] - r[1][2] * r[2][1]) - r[0][1] * (r[1][0] * r[2][2] - r[1][2] * r[2][0])
+                + r[0][2] * (r[1][0] * r[2][1] - r[1][1] * r[2][0]);
+            assert!((det - 1.0).abs() < 1e-12);
+        }
+        assert!(mean.iter().flatten().all(|m| m.abs() < 0.01), "{mean:?}");
+        let r_k = bisect(|t| (t - t.sin()) / PI - 1.0 / k as f64, 0.0, PI);
+        // Shoemake's uniform unit quaternions.
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let probes = (0..5000).map(|_| {
+            let (u, a, b): (f64, f64, f64) = (rng.gen(), rng.gen::<f64>() * 2.0 * PI, rng.gen::<f64>() * 2.0 * PI);
+            let q =
+                nalgebra::Quaternion::new(u.sqrt() * b.cos(), (1.0 - u).sqrt() * a.sin(), (1.0 - u).sqrt() * a.cos(), u.sqrt() * b.sin());
+            let m = nalgebra::UnitQuaternion::from_quaternion(q).to_rotation_matrix();
+            std::array::from_fn(|i| std::array::from_fn(|j| m[(i, j)]))
+        });
+        let worst = probes.map(|p: M3| set.iter().map(|r| angle(&p, r)).fold(f64::INFINITY, f64::min)).fold(0.0, f64::max);
+        assert!(worst < 1.6 * r_k, "covering radius {worst} against r_K = {r_k}");
+    }
+}

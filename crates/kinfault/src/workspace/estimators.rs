@@ -15,10 +15,9 @@ pub fn estimate(points: &Points, opts: &EvalOptions, scratch: &mut GridScratch) 
 }
 
 /// [`estimate`], with W_OF's boundary decided by `completion` ([`super::completion`]) when
-/// there is one. The jackknife then sees only the noise of the cells the closing decides (the
-/// IK verdicts are the same in every replicate), so W_OF's standard error is the larger of its
-/// own and the closing's alone: measured over seeds, the completed estimate varies less than
-/// the closing's standard error (docs/ESTIMATORS.md).
+/// there is one. Its replicates keep the estimate's W_OF cells, so W_OF's jackknife sees the
+/// noise of the cells' volumes, not of the verdicts (which depend on the samples only through
+/// the grid and the solves' seeds); measured over seeds (docs/ESTIMATORS.md, "Error bars").
 pub(crate) fn estimate_completed(
     points: &Points,
     opts: &EvalOptions,
@@ -49,8 +48,8 @@ pub(crate) fn estimate_completed(
             jackknife::index_replicates(points, opts.condition_cap, cell_of, slot, volume, changes, sums, &mut reps);
         }
     }
-    // The closing's own standard error of W_OF, with a completion and replicates.
-    let mut closing_se = None;
+    // The variance of W_OF's midpoint rule, with a completion ([`midpoint_variance`]).
+    let mut midpoint_var = 0.0;
     if opts.orientation {
         if points.dof >= 6 {
             let lattice = orientation_lattice(points, &grid, scratch);
@@ -59,16 +58,15 @@ pub(crate) fn estimate_completed(
             (out.partial_orientation_volume_m3, out.full_orientation_volume_m3, alone) =
                 closing(points, opts, &lattice, scratch, None, completion.as_deref_mut());
             out.orientation_completion = completion.map(|c| CompletionStats { closing_m3: alone, ..c.stats });
+            if out.orientation_completion.is_some() {
+                midpoint_var = midpoint_variance(&lattice.grid, scratch);
+            }
             out.orientation_cell_size_m = lattice.grid.delta;
             out.orientation_window_m = (2 * lattice.h + 1) as f64 * lattice.grid.delta;
             out.orientation_bins = points.orientation_bins;
             if jack && opts.orientation_replicates {
-                let mut alone = [0.0; BLOCKS];
                 for (g, r) in reps.iter_mut().enumerate() {
-                    (r[1], r[2], alone[g]) = closing(points, opts, &lattice, scratch, Some(g), None);
-                }
-                if out.orientation_completion.is_some() {
-                    closing_se = Some(jackknife::standard_error(alone.into_iter()));
+                    (r[1], r[2], _) = closing(points, opts, &lattice, scratch, Some(g), None);
                 }
             }
         } else {
@@ -81,9 +79,7 @@ pub(crate) fn estimate_completed(
     if jack {
         out.replicates = reps.to_vec();
         out.standard_error = jackknife::standard_errors(&reps);
-        if let Some(se) = closing_se {
-            out.standard_error[2] = out.standard_error[2].max(se);
-        }
+        out.standard_error[2] = (out.standard_error[2].powi(2) + midpoint_var).sqrt();
     } else {
         out.standard_error = [f64::NAN; FIGURES];
     }
@@ -290,11 +286,11 @@ fn orientation_lattice(points: &Points, grid: &Grid, scratch: &mut GridScratch) 
 /// `scratch.counts` ([`orientation_lattice`]).
 ///
 /// With a `completion` (the estimate itself, not a replicate), the cells of W_OF's boundary
-/// are then decided cell by cell by inverse kinematics ([`peel`]). Those verdicts are kept in
-/// `scratch` and applied to the replicates unchanged (a cell decided full stays full where
-/// the replicate has it in W_OP): the replicates measure the forward samples' noise in the
-/// cells the closing decides. Returns (W_OP, W_OF, W_OF by the closing alone, before any
-/// verdict); the verdicts never change W_OP.
+/// are then decided cell by cell by inverse kinematics ([`peel`]). The W_OF that results is
+/// kept in `scratch` and is each replicate's W_OF (where the replicate has the cell in W_OP):
+/// the replicates measure the noise of the cells' volumes, not of the verdicts. Returns
+/// (W_OP, W_OF, W_OF by the closing alone, before any verdict); the verdicts never change
+/// W_OP.
 fn closing(
     points: &Points,
     opts: &EvalOptions,
@@ -320,6 +316,7 @@ fn closing(
         cell_start,
         cell_samples,
         verdicts,
+        completed_full,
         ..
     } = scratch;
     let (og, h) = (&lattice.grid, lattice.h);
@@ -361,6 +358,7 @@ fn closing(
     }
     if replicate.is_none() {
         verdicts.clear();
+        completed_full.clear();
     }
 
     // The W_P volumes the sets are carved from: the estimate's, or the replicate's.
@@ -421,17 +419,58 @@ fn closing(
         let seeds = Seeds { grid: og, h, cell_start, cell_samples, bins: &points.bins };
         peel(comp, og, ocounts, &seeds, class, verdicts);
     }
-    let alone = (!verdicts.is_empty()).then(|| shares(og, counts, occupied, ocounts, class, volumes, wcounts, false).1);
-    for &(c, full) in verdicts.iter() {
-        let cls = &mut class[c as usize];
-        *cls = match (full, *cls) {
-            (true, 0) => 0,
-            (true, _) => 2,
-            (false, c) => c.min(1),
-        };
+    let alone =
+        (replicate.is_none() && !verdicts.is_empty()).then(|| shares(og, counts, occupied, ocounts, class, volumes, wcounts, false).1);
+    // The estimate applies its verdicts and keeps the W_OF it ends with; a replicate keeps
+    // that W_OF (inside its own W_OP), so it varies by the cells' volumes only: re-judging
+    // the boundary by its own closing would add the closing's noise, which IK removed.
+    if replicate.is_none() {
+        for &(c, full) in verdicts.iter() {
+            class[c as usize] = keep_verdict(full, class[c as usize]);
+        }
+        if !verdicts.is_empty() {
+            completed_full.extend(class.iter().map(|&k| k == 2));
+        }
+    } else if !completed_full.is_empty() {
+        for (k, &full) in class.iter_mut().zip(completed_full.iter()) {
+            *k = keep_verdict(full, *k);
+        }
     }
-    let (partial, full) = shares(og, counts, occupied, ocounts, class, volumes, wcounts, !verdicts.is_empty());
+    let (partial, full) = shares(og, counts, occupied, ocounts, class, volumes, wcounts, !completed_full.is_empty());
     (partial, full, alone.unwrap_or(full))
+}
+
+/// The variance of the midpoint rule by which IK's verdicts count W_OF's boundary cells
+/// (`scratch.completed_full`): where the boundary crosses a cell, the cell counts whole or not
+/// at all by its centre, an error uniform over ± half its volume v for a boundary at a random
+/// place in it, so Σ v²/12 over W_OF's boundary cells, taken as independent. It is the part
+/// of W_OF's seed-to-seed variation that the jackknife, whose replicates keep the W_OF cells,
+/// does not see (the grid's placement moves with the samples); docs/ESTIMATORS.md, "Error
+/// bars".
+fn midpoint_variance(og: &Grid, scratch: &GridScratch) -> f64 {
+    let GridScratch { counts, occupied, volume, ocounts, completed_full, .. } = scratch;
+    let mut cell_volume = vec![0.0; og.cells()];
+    for (&c, &v) in occupied.iter().zip(volume.iter()) {
+        cell_volume[counts[c as usize] as usize] += v;
+    }
+    (0..og.cells())
+        .filter(|&c| {
+            completed_full.get(c) == Some(&true)
+                && ocounts[c] > 0
+                && og.any_neighbour(og.coords_of(c as u32), |n| ocounts[n] > 0 && !completed_full[n])
+        })
+        .map(|c| cell_volume[c].powi(2) / 12.0)
+        .sum()
+}
+
+/// A cell's class once IK (or the estimate, for a replicate) says whether it is in W_OF:
+/// full only inside W_OP, so W_OF ⊆ W_OP holds; not full keeps W_OP's verdict.
+fn keep_verdict(full: bool, class: u8) -> u8 {
+    match (full, class) {
+        (true, 0) => 0,
+        (true, _) => 2,
+        (false, c) => c.min(1),
+    }
 }
 
 /// (W_OP, W_OF) of the lattice cells' classes `class`: each occupied volume cell's volume
@@ -439,7 +478,10 @@ fn closing(
 /// W_OP's in bits 0–1 and W_OF's in bits 2–3 of `codes`. A cell of a set with a face neighbour
 /// that has samples but is not in the set lies on the set's boundary inside W_P and counts
 /// half; a neighbour without samples is outside W_P, whose boundary the volume cells already
-/// resolve. A W_OP boundary cell (a neighbour not in W_OP) is a W_OF boundary cell too.
+/// resolve. A W_OP boundary cell (a neighbour not in W_OP) is a W_OF boundary cell too. With
+/// `midpoint` (W_OF decided at the cells' centres by IK) a W_OF cell counts as it counts in
+/// W_OP: its boundary needs no halving.
+#[allow(clippy::too_many_arguments)]
 fn shares(
     og: &Grid,
     counts: &[u32],

@@ -39,10 +39,11 @@ pub struct GridScratch {
     pub(super) replicate_volume: Vec<f64>,
     /// The completion's scratch and results ([`super::completion`]): each lattice cell's
     /// samples (a counting sort: `cell_start`, `cell_samples`), and the cells decided by IK
-    /// with their verdicts.
+    /// with their verdicts, and the estimate's W_OF cells, which its replicates keep.
     pub(super) cell_start: Vec<u32>,
     pub(super) cell_samples: Vec<u32>,
     pub(super) verdicts: Vec<(u32, bool)>,
+    pub(super) completed_full: Vec<bool>,
 }
 
 /// Longest padded line [`Grid::box_filter`] folds on the stack.
