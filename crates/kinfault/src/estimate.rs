@@ -35,8 +35,8 @@ pub const NS_PER_ORIENTATION_EVALUATION: f64 = 15.0;
 pub const ORIENTATION_REPLICATES_FACTOR: f64 = 2.2;
 /// What deciding W_OF's boundary by IK (`EvalOptions::orientation_ik`) adds to an
 /// evaluation, nanoseconds: `sweep --joint 4 --step 3 --orientation-ik` at N = 200,000 took
-/// 210 s on 2 cores (3.8 s without; docs/PERFORMANCE.md), 2 × 210 s / (121 × 200,000).
-pub const NS_PER_IK_EVALUATION: f64 = 17_400.0;
+/// 118 s on 2 cores (3.8 s without; docs/PERFORMANCE.md), 2 × 118 s / (121 × 200,000).
+pub const NS_PER_IK_EVALUATION: f64 = 9_700.0;
 /// Passes' worth of sweeps a maintain-mode iteration is assumed to take (the paper's Fig. 7
 /// takes 3 passes, Fig. 6 stops in its second; both take about two passes' time, their later
 /// sweeps over narrower ranges).
@@ -214,10 +214,10 @@ mod tests {
         assert!((70.0..150.0).contains(&all), "{all}");
         let study = t(paper(&m, &PaperOptions { tolerance_depth: 0, ..Default::default() }));
         assert!((10.0..35.0).contains(&study), "{study}");
-        // Fig. 10's sweep of J4 with W_OF decided by IK: measured 210 s.
+        // Fig. 10's sweep of J4 with W_OF decided by IK: measured 118 s.
         let ik = Settings { eval: EvalOptions { orientation_ik: true, ..ckpi.eval.clone() }, ..ckpi.clone() };
         let ik_sweep = t(sweep(&m, 3, &ik, &Criterion::CKPI));
-        assert!((150.0..300.0).contains(&ik_sweep), "{ik_sweep}");
+        assert!((80.0..200.0).contains(&ik_sweep), "{ik_sweep}");
         // Linear in N.
         let big = PaperOptions { settings: Settings { samples: 2_000_000, ..Default::default() }, ..Default::default() };
         assert!((t(paper(&m, &big)) / all - 10.0).abs() < 0.1);

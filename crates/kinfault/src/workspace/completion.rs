@@ -107,6 +107,13 @@ pub(crate) struct Completion<'a> {
     tests: Vec<(M3, u32)>,
     /// Radius of the ball of SO(3) with 1/K of its volume (K test orientations), rad.
     test_radius: f64,
+    /// The order the test orientations are tried in: those missed most often by the cells of
+    /// the waves so far first ([`Completion::count_misses`]), so a cell outside W_OF meets its
+    /// miss after few solves. The verdicts do not depend on it, only the cost: 40 % less IK
+    /// time on `ssrms-5m` with J4 locked (1.65 → 1.01 s at N = 200,000), the same within the
+    /// noise of the timings elsewhere.
+    order: Vec<u32>,
+    misses: Vec<u32>,
     pub(super) stats: CompletionStats,
 }
 
@@ -141,6 +148,8 @@ impl<'a> Completion<'a> {
             ranges,
             cols: model.joints.iter().map(|j| samples.column(j.number)).collect(),
             seed: samples.seed(),
+            order: (0..k as u32).collect(),
+            misses: vec![0; k],
             tests,
             test_radius,
             stats: CompletionStats::default(),
@@ -153,29 +162,43 @@ impl<'a> Completion<'a> {
     }
 
     /// Whether the centre of the cell `center ± half` (m, along each axis of the points'
-    /// coordinates) reaches every test orientation, in order, until one is not reached
-    /// ([`Completion::reaches`]). `seeds(b, out)` writes the samples that seed the solves of a
-    /// test orientation in bin b ([`SEEDS`]) and returns how many; `cell` is the cell's index,
-    /// which seeds the random numbers.
+    /// coordinates) reaches every test orientation, tried in [`Completion::order`], until one
+    /// is not reached ([`Completion::reaches`]): `None` when it reaches all, else the one
+    /// missed. `seeds(b, out)` writes the samples that seed the solves of a test orientation in
+    /// bin b ([`SEEDS`]) and returns how many; `cell` is the cell's index, which seeds the
+    /// random numbers (with the test orientation's index, so a pair's verdict does not depend
+    /// on the order).
     pub(super) fn cell_is_full(
         &self,
         s: &mut Solver,
         (center, half, cell): ([f64; 3], f64, u32),
         seeds: impl Fn(u32, &mut [usize; SEEDS]) -> usize,
-    ) -> (bool, CompletionStats) {
+    ) -> (Option<u32>, CompletionStats) {
         let mut st = CompletionStats { cells: 1, ..Default::default() };
-        for (t, &(r, b)) in self.tests.iter().enumerate() {
+        for &t in &self.order {
+            let (r, b) = self.tests[t as usize];
             st.pairs += 1;
             let key = ((cell as u64) << 32) | t as u64;
             let mut from = [0; SEEDS];
             let found = seeds(b, &mut from);
             if !self.reaches(s, (center, half), &r, &from[..found], key, &mut st.solves) {
-                return (false, st);
+                return (Some(t), st);
             }
             st.reached += 1;
         }
         st.cells_full = 1;
-        (true, st)
+        (None, st)
+    }
+
+    /// Counts the test orientations a wave's cells missed and re-orders the tests, most missed
+    /// first (ties by index): called between waves, so the order is the same for any thread
+    /// count.
+    pub(super) fn count_misses(&mut self, missed: impl Iterator<Item = u32>) {
+        for t in missed {
+            self.misses[t as usize] += 1;
+        }
+        let misses = &self.misses;
+        self.order.sort_by_key(|&t| (std::cmp::Reverse(misses[t as usize]), t));
     }
 
     /// Whether IK finds a configuration whose point lies within [`POSITION_SHARE`]·`half` of

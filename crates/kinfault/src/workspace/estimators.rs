@@ -567,12 +567,14 @@ fn peel(comp: &mut Completion, og: &Grid, ocounts: &[u32], seeds: &Seeds, class:
     let half = 0.5 * og.delta;
     while !wave.is_empty() {
         let shared = &*comp;
-        let results: Vec<(bool, super::CompletionStats)> = wave
+        let results: Vec<(Option<u32>, super::CompletionStats)> = wave
             .par_iter()
             .map_init(|| shared.solver(), |s, &c| shared.cell_is_full(s, (og.center(c), half, c), |b, out| seeds.nearest(c, b, out)))
             .collect();
+        comp.count_misses(results.iter().filter_map(|r| r.0));
         let mut next = Vec::new();
-        for (&c, (is_full, st)) in wave.iter().zip(results) {
+        for (&c, (missed, st)) in wave.iter().zip(results) {
+            let is_full = missed.is_none();
             comp.stats += st;
             let was_full = full(c as usize, &decided);
             decided[c as usize] = 1 + u8::from(is_full);
