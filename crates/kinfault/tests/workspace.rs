@@ -90,70 +90,7 @@ fn spherical_wrist_6r_full_orientation_by_ik() {
     assert!(evaluate(&m, &s, &EvalOptions::default()).orientation_completion.is_none());
 }
 
-/// An estimator of W_P and W_OF that shares nothing with the engine's but the IK solver:
-/// `points` points uniform in the cube ±`half` m about the first joint's origin; a point is in
-/// W_P when a position-only solve from one of 20 random starts reaches it, and in W_OF when
-/// full solves (from the point's earlier solutions nearest in orientation, then 10 random
-/// starts) reach each of `orientations` uniformly random orientations, the same at every
-/// point. Returns (W_P, W_OF, W_OF's binomial standard error), m³.
-fn pointwise_volumes(m: &kinfault::Model, half: f64, points: usize, orientations: usize) -> (f64, f64, f64) {
-    use kinfault::ik::{solve, IkOptions, IkScratch};
-    use kinfault::kinematics::{Chain, Pose};
-    use rand::{Rng, SeedableRng};
-    let chain = Chain::new(m);
-    let ranges = m.physical_limits();
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
-    let random_q = |rng: &mut rand_chacha::ChaCha8Rng| ranges.iter().map(|r| r.min + rng.gen::<f64>() * r.width()).collect::<Vec<f64>>();
-    // Uniform on SO(3): Shoemake's uniform unit quaternions.
-    let turns: Vec<kinfault::kinematics::M3> = (0..orientations)
-        .map(|_| {
-            let (u, a, b) = (rng.gen::<f64>(), std::f64::consts::TAU * rng.gen::<f64>(), std::f64::consts::TAU * rng.gen::<f64>());
-            let (s, c) = ((1.0 - u).sqrt(), u.sqrt());
-            let q = kinfault::nalgebra::Quaternion::new(c * b.cos(), s * a.sin(), s * a.cos(), c * b.sin());
-            let r = kinfault::nalgebra::UnitQuaternion::from_quaternion(q).to_rotation_matrix();
-            std::array::from_fn(|i| std::array::from_fn(|j| r[(i, j)]))
-        })
-        .collect();
-    let (mut in_p, mut in_f) = (0usize, 0usize);
-    let mut scratch = IkScratch::new(&chain);
-    let position = IkOptions { position_only: true, position_tolerance: 1e-5, ..IkOptions::default() };
-    let pose = IkOptions { max_iterations: 100, position_tolerance: 1e-4, orientation_tolerance: 1e-3, ..IkOptions::default() };
-    for _ in 0..points {
-        let p = [rng.gen_range(-half..half), rng.gen_range(-half..half), rng.gen_range(-half..half)];
-        let Some(q) = (0..20).find_map(|_| {
-            let r = solve(&chain, &Pose { p, ..Pose::IDENTITY }, &random_q(&mut rng), &ranges, &position, &mut scratch);
-            r.success.then_some(r.q)
-        }) else {
-            continue;
-        };
-        in_p += 1;
-        let mut known = vec![q];
-        let all = turns.iter().all(|r| {
-            let target = Pose { r: *r, p };
-            let closeness = |q: &Vec<f64>| {
-                let f = chain.forward(q).r;
-                -(0..3).map(|a| (0..3).map(|b| f[a][b] * r[a][b]).sum::<f64>()).sum::<f64>()
-            };
-            known.sort_by(|a, b| closeness(a).total_cmp(&closeness(b)));
-            let starts: Vec<Vec<f64>> = known.iter().take(3).cloned().chain((0..10).map(|_| random_q(&mut rng))).collect();
-            match starts.iter().map(|q0| solve(&chain, &target, q0, &ranges, &pose, &mut scratch)).find(|r| r.success) {
-                Some(r) => {
-                    if known.len() < 32 {
-                        known.push(r.q);
-                    }
-                    true
-                }
-                None => false,
-            }
-        });
-        in_f += usize::from(all);
-    }
-    let cube = (2.0 * half).powi(3);
-    let f = in_f as f64 / points as f64;
-    (cube * in_p as f64 / points as f64, cube * f, cube * (f * (1.0 - f) / points as f64).sqrt())
-}
-
-/// `ssrms-5m` with W_OF by IK against [`pointwise_volumes`], which judges random points
+/// `ssrms-5m` with W_OF by IK against `workspace::pointwise`, which judges random points
 /// against random orientations with no grid, window or partition: healthy, the two agree
 /// within their errors; with J4 locked at 90° (docs/ESTIMATORS.md), no random point of W_P
 /// reaches 300 random orientations, and W_OF by IK is zero where the closing says about 200 m³.
@@ -164,11 +101,17 @@ fn ssrms_full_orientation_by_ik_against_pointwise_reference() {
     let opts = EvalOptions { orientation_ik: true, ..EvalOptions::default() };
     let s = JointSamples::new(7, 100_000, 1);
     let (h, l) = (evaluate(&healthy, &s, &opts), evaluate(&locked, &s, &opts));
-    let (wp, wof, se) = pointwise_volumes(&healthy, 11.5, 600, 300);
+    use kinfault::workspace::pointwise::{pointwise_volumes, PointwiseOptions};
+    let o = PointwiseOptions { half_width: 11.5, points: 600, orientations: 300, ..Default::default() };
+    let r = pointwise_volumes(&healthy, &o);
+    let (wp, wof, se) = (r.reachable_m3, r.full_m3, r.full_se_m3);
     assert!((h.reachable_volume_m3 - wp).abs() < 0.12 * wp, "W_P {} vs {wp}", h.reachable_volume_m3);
     assert!((h.full_orientation_volume_m3 - wof).abs() < 3.0 * se + 0.03 * wof, "W_OF {} vs {wof} ± {se}", h.full_orientation_volume_m3);
-    let (wp, wof, _) = pointwise_volumes(&locked, 11.5, 1500, 300);
-    assert!(wp > 1000.0 && wof == 0.0, "locked: W_P {wp}, W_OF {wof}");
+    let r = pointwise_volumes(&locked, &PointwiseOptions { points: 1500, ..o });
+    assert!(r.reachable_m3 > 1000.0 && r.full_m3 == 0.0, "locked: {r:?}");
+    // W_OF ⊆ W_OP ⊆ W_P point by point.
+    let r = pointwise_volumes(&locked, &PointwiseOptions { points: 300, orientations: 60, partial: true, ..o });
+    assert!(r.full_m3 <= r.partial_m3 && r.partial_m3 <= r.reachable_m3 && r.partial_m3 > 0.0, "{r:?}");
     let closing = l.orientation_completion.unwrap().closing_m3;
     assert!(
         closing > 100.0 && l.full_orientation_volume_m3 < 0.01 * closing,

@@ -314,15 +314,8 @@ mod tests {
         }
         assert!(mean.iter().flatten().all(|m| m.abs() < 0.01), "{mean:?}");
         let r_k = bisect(|t| (t - t.sin()) / PI - 1.0 / k as f64, 0.0, PI);
-        // Shoemake's uniform unit quaternions.
         let mut rng = ChaCha8Rng::seed_from_u64(3);
-        let probes = (0..5000).map(|_| {
-            let (u, a, b): (f64, f64, f64) = (rng.gen(), rng.gen::<f64>() * 2.0 * PI, rng.gen::<f64>() * 2.0 * PI);
-            let q =
-                nalgebra::Quaternion::new(u.sqrt() * b.cos(), (1.0 - u).sqrt() * a.sin(), (1.0 - u).sqrt() * a.cos(), u.sqrt() * b.sin());
-            let m = nalgebra::UnitQuaternion::from_quaternion(q).to_rotation_matrix();
-            std::array::from_fn(|i| std::array::from_fn(|j| m[(i, j)]))
-        });
+        let probes = (0..5000).map(|_| super::super::pointwise::uniform_rotation(&mut rng));
         let worst = probes.map(|p: M3| set.iter().map(|r| angle(&p, r)).fold(f64::INFINITY, f64::min)).fold(0.0, f64::max);
         assert!(worst < 1.6 * r_k, "covering radius {worst} against r_K = {r_k}");
     }

@@ -55,6 +55,7 @@ mod grid;
 pub mod jackknife;
 mod orientation;
 mod points;
+pub mod pointwise;
 
 // The engine's stages, public for the benchmarks and the sweeps.
 pub use completion::CompletionStats;
