@@ -37,17 +37,24 @@ fn parse(args: &[String]) -> Option<(String, Option<Lock>, PointwiseOptions)> {
     }
 }
 
-fn main() -> kinfault::Result<()> {
+fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let Some((spec, lock, opts)) = parse(&args) else {
         eprintln!("{USAGE}");
         std::process::exit(2);
     };
-    let mut model = kinfault::model::load(&spec, None)?;
+    if let Err(e) = run(&spec, lock, &opts) {
+        eprintln!("error: {e}");
+        std::process::exit(2);
+    }
+}
+
+fn run(spec: &str, lock: Option<Lock>, opts: &PointwiseOptions) -> kinfault::Result<()> {
+    let mut model = kinfault::model::load(spec, None)?;
     if let Some((j, deg)) = lock {
         model = model.locked_at(JointNumber(j), deg.to_radians())?;
     }
-    let r = pointwise_volumes(&model, &opts);
+    let r = pointwise_volumes(&model, opts)?;
     println!("{} of {} points in W_P", r.in_reach, opts.points);
     println!("W_P  = {:.4} ± {:.4} m³", r.reachable_m3, r.reachable_se_m3);
     println!("W_OP = {:.4} ± {:.4} m³ (at least half of K = {} orientations)", r.partial_m3, r.partial_se_m3, opts.orientations);

@@ -103,15 +103,20 @@ fn ssrms_full_orientation_by_ik_against_pointwise_reference() {
     let (h, l) = (evaluate(&healthy, &s, &opts), evaluate(&locked, &s, &opts));
     use kinfault::workspace::pointwise::{pointwise_volumes, PointwiseOptions};
     let o = PointwiseOptions { half_width: 11.5, points: 600, orientations: 300, ..Default::default() };
-    let r = pointwise_volumes(&healthy, &o);
+    let r = pointwise_volumes(&healthy, &o).unwrap();
     let (wp, wof, se) = (r.reachable_m3, r.full_m3, r.full_se_m3);
     assert!((h.reachable_volume_m3 - wp).abs() < 0.12 * wp, "W_P {} vs {wp}", h.reachable_volume_m3);
     assert!((h.full_orientation_volume_m3 - wof).abs() < 3.0 * se + 0.03 * wof, "W_OF {} vs {wof} ± {se}", h.full_orientation_volume_m3);
-    let r = pointwise_volumes(&locked, &PointwiseOptions { points: 1500, ..o });
+    let r = pointwise_volumes(&locked, &PointwiseOptions { points: 1500, ..o }).unwrap();
     assert!(r.reachable_m3 > 1000.0 && r.full_m3 == 0.0, "locked: {r:?}");
     // W_OF ⊆ W_OP ⊆ W_P point by point.
-    let r = pointwise_volumes(&locked, &PointwiseOptions { points: 300, orientations: 60, partial: true, ..o });
+    let r = pointwise_volumes(&locked, &PointwiseOptions { points: 300, orientations: 60, partial: true, ..o }).unwrap();
     assert!(r.full_m3 <= r.partial_m3 && r.partial_m3 <= r.reachable_m3 && r.partial_m3 > 0.0, "{r:?}");
+    // Refused, not a panic.
+    for bad in [PointwiseOptions { half_width: 0.0, ..o }, PointwiseOptions { points: 0, ..o }, PointwiseOptions { tau_partial: 1.5, ..o }]
+    {
+        assert!(pointwise_volumes(&locked, &bad).is_err(), "{bad:?}");
+    }
     let closing = l.orientation_completion.unwrap().closing_m3;
     assert!(
         closing > 100.0 && l.full_orientation_volume_m3 < 0.01 * closing,

@@ -7,6 +7,7 @@
 //! approaches the positions that reach every orientation from above. Slow (K solves per
 //! point of W_OF), so it is a check, not part of any command.
 
+use crate::error::{Error, Result};
 use crate::ik::{solve, IkOptions, IkScratch};
 use crate::kinematics::{Chain, Pose, M3};
 use crate::model::{JointRange, Model};
@@ -70,9 +71,31 @@ pub(crate) fn uniform_rotation(rng: &mut ChaCha8Rng) -> M3 {
     std::array::from_fn(|i| std::array::from_fn(|j| m[(i, j)]))
 }
 
+impl PointwiseOptions {
+    /// Refuses a cube without volume, no points or orientations, and τ_P outside (0, 1].
+    pub fn validate(&self) -> Result<()> {
+        let bad = |field: &str, value: f64, why: &str| Err(Error::invalid("pointwise reference", field, value, why));
+        if !(self.half_width.is_finite() && self.half_width > 0.0) {
+            return bad("half_width", self.half_width, "the cube's half width must be a positive length (m)");
+        }
+        if self.points == 0 || self.orientations == 0 {
+            return bad(
+                "points/orientations",
+                self.points.min(self.orientations) as f64,
+                "at least one point and one orientation are needed",
+            );
+        }
+        if !(self.tau_partial > 0.0 && self.tau_partial <= 1.0) {
+            return bad("tau_partial", self.tau_partial, "τ_P must lie in (0, 1]");
+        }
+        Ok(())
+    }
+}
+
 /// The reference volumes of `model` over its physical limits. Each point draws its own random
 /// numbers (seeded by `seed` and its index): the same result for any thread count.
-pub fn pointwise_volumes(model: &Model, opts: &PointwiseOptions) -> PointwiseVolumes {
+pub fn pointwise_volumes(model: &Model, opts: &PointwiseOptions) -> Result<PointwiseVolumes> {
+    opts.validate()?;
     let chain = Chain::new(model);
     let ranges = model.physical_limits();
     let base = Pose::from_isometry(&model.joints()[0].origin);
@@ -125,7 +148,7 @@ pub fn pointwise_volumes(model: &Model, opts: &PointwiseOptions) -> PointwiseVol
         )
         .collect();
     let cube = (2.0 * opts.half_width).powi(3);
-    let n = opts.points.max(1) as f64;
+    let n = opts.points as f64;
     let share = |k: usize| {
         let f = k as f64 / n;
         (cube * f, cube * (f * (1.0 - f) / n).sqrt())
@@ -136,5 +159,5 @@ pub fn pointwise_volumes(model: &Model, opts: &PointwiseOptions) -> PointwiseVol
     let need = (opts.tau_partial * opts.orientations as f64).ceil() as usize;
     let (partial_m3, partial_se_m3) =
         if opts.partial { share(per_point.iter().filter(|p| p.0 && p.1 >= need).count()) } else { (f64::NAN, f64::NAN) };
-    PointwiseVolumes { reachable_m3, reachable_se_m3, partial_m3, partial_se_m3, full_m3, full_se_m3, in_reach }
+    Ok(PointwiseVolumes { reachable_m3, reachable_se_m3, partial_m3, partial_se_m3, full_m3, full_se_m3, in_reach })
 }
