@@ -194,18 +194,21 @@ def wait_for(condition, timeout=120.0):
 
 
 def test_killed_driver_resumes(cluster, spec_file, tmp_path):
+    # Eight designs, so that some are still to run when the first row lands (with four, the
+    # driver sometimes finished them all between the poll and the kill).
+    spec_file.write_text(SPEC.replace("[4.5, 5.5]", "[4.5, 5.0, 5.5, 6.0]"))
     out = tmp_path / "out"
     first = driver(spec_file, out, cluster)
     wait_for(lambda: (out / "results.parquet").is_dir() and len(study.read_rows(out)) >= 1)
     first.send_signal(signal.SIGKILL)
     first.wait()
     kept = len(study.read_rows(out))
-    assert kept < 4, "the driver finished before it was killed"
+    assert kept < 8, "the driver finished before it was killed"
     second = driver(spec_file, out, cluster)
     _, err = second.communicate(timeout=300)
     assert second.returncode == 0, err
-    assert f"{4 - kept} designs submitted" in err
-    assert designs_in(out) == [0, 1, 2, 3]
+    assert f"{8 - kept} designs submitted" in err
+    assert designs_in(out) == list(range(8))
 
 
 def test_killed_worker_is_retried(cluster, spec_file, tmp_path):
