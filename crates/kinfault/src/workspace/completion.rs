@@ -10,7 +10,7 @@
 //! centre: the centre reaches a *test orientation* (one of K = M rotations of a
 //! super-Fibonacci spiral, the same at every cell) when some configuration inside the limits
 //! puts the tool point within a hundredth of half a cell of it with its orientation within a
-//! tenth of r_K of the test orientation (r_K: the radius of a ball holding 1/K of SO(3)). IK
+//! hundredth of r_K of the test orientation (r_K: the radius of a ball holding 1/K of SO(3)). IK
 //! only proposes: its solution's point is computed as [`super::fill_points`] computes a
 //! sample's, and checked. A cell is in W_OF when its centre reaches every test orientation.
 //! Judging the centre, not "some point of the cell", matters: where the orientations reached
@@ -27,7 +27,7 @@
 
 use super::points::Frame;
 use crate::ik::{self, IkOptions, IkScratch};
-use crate::kinematics::{Chain, Pose, M3};
+use crate::kinematics::{Chain, Pose, M3, V3};
 use crate::model::{JointRange, Model};
 use crate::sampling::JointSamples;
 use rand::{Rng, SeedableRng};
@@ -89,7 +89,8 @@ const POSITION_SHARE: f64 = 0.01;
 const ITERATIONS: usize = 100;
 
 /// A pair is reached when the tool's orientation is within this share of r_K of the test
-/// orientation (0.01 gave the same figures on the 6R shell and the locked `ssrms-5m`).
+/// orientation (0.1 gave the same figures on the 6R shell and the locked `ssrms-5m`, judged
+/// against the bins' centres).
 const ORIENTATION_SHARE: f64 = 0.01;
 
 /// The model, limits and samples an evaluation's completion solves over: shared by the
@@ -175,13 +176,14 @@ impl<'a> Completion<'a> {
         seeds: impl Fn(u32, &mut [usize; SEEDS]) -> usize,
     ) -> (Option<u32>, CompletionStats) {
         let mut st = CompletionStats { cells: 1, ..Default::default() };
+        let point = self.frame.position_of(center);
         for &t in &self.order {
             let (r, b) = self.tests[t as usize];
             st.pairs += 1;
             let key = ((cell as u64) << 32) | t as u64;
             let mut from = [0; SEEDS];
             let found = seeds(b, &mut from);
-            if !self.reaches(s, (center, half), &r, &from[..found], key, &mut st.solves) {
+            if !self.reaches(s, (center, half, point), &r, &from[..found], key, &mut st.solves) {
                 return (Some(t), st);
             }
             st.reached += 1;
@@ -202,15 +204,23 @@ impl<'a> Completion<'a> {
     }
 
     /// Whether IK finds a configuration whose point lies within [`POSITION_SHARE`]·`half` of
-    /// `center` with its orientation within [`ORIENTATION_SHARE`]·r_K of the test orientation
+    /// `center` (whose point is `point`, [`Frame::position_of`]) with its orientation within [`ORIENTATION_SHARE`]·r_K of the test orientation
     /// `r` (in the points' frame): from each seed sample in `seeds`, then from
     /// [`RANDOM_STARTS`] random configurations seeded by `key`. Counts its solves in `solves`.
-    fn reaches(&self, s: &mut Solver, (center, half): ([f64; 3], f64), r: &M3, seeds: &[usize], key: u64, solves: &mut usize) -> bool {
+    fn reaches(
+        &self,
+        s: &mut Solver,
+        (center, half, point): ([f64; 3], f64, V3),
+        r: &M3,
+        seeds: &[usize],
+        key: u64,
+        solves: &mut usize,
+    ) -> bool {
         let mut rng = ChaCha8Rng::seed_from_u64(self.seed ^ key.wrapping_mul(0x9E37_79B9_7F4A_7C15));
         let dim = if self.frame.axisymmetric { 2 } else { 3 };
         let tolerance = ORIENTATION_SHARE * self.test_radius;
         let tp = POSITION_SHARE * half;
-        let target_local = Pose { r: *r, p: self.frame.pose_of(center, 0).p };
+        let target_local = Pose { r: *r, p: point };
         let target = self.base.compose(&target_local);
         let opts =
             IkOptions { max_iterations: ITERATIONS, position_tolerance: tp, orientation_tolerance: tolerance, ..IkOptions::default() };

@@ -66,7 +66,9 @@ impl OrientationPartition {
 impl OrientationPartition {
     /// The centre of `bin` in the reference frame, as the roll axis's direction `d` and the
     /// perpendicular's `w` (the tool's roll axis and perpendicular carried there): the middle
-    /// of its band's height, of its longitude sector and of its roll sector.
+    /// of its band's height, of its longitude sector and of its roll sector. The oracle of the
+    /// test that every bin holds its centre.
+    #[cfg(test)]
     pub(crate) fn center(&self, bin: u32) -> (V3, V3) {
         let (n_lon, n_roll) = (self.lon.n as u32, self.spin.n as u32);
         let (band, lon, roll) = (bin / (n_lon * n_roll), (bin / n_roll) % n_lon, bin % n_roll);

@@ -156,17 +156,14 @@ impl Frame {
 }
 
 impl Frame {
-    /// A tool pose (in the first moving joint's frame) whose point has coordinates `coords`
-    /// and whose orientation is `bin`'s centre ([`OrientationPartition::center`]): the
-    /// inverse of [`Frame::point_of`], at azimuth 0 for an axisymmetric frame.
-    pub(crate) fn pose_of(&self, coords: [f64; 3], bin: u32) -> Pose {
-        let part = &self.partition;
-        let p = if self.axisymmetric { std::array::from_fn(|i| coords[0] * self.e1[i] + coords[1] * self.axis[i]) } else { coords };
-        // R carries (roll, perp, roll × perp) of the tool frame to (d, w, d × w).
-        let (d, w) = part.center(bin);
-        let (a, b) = ([d, w, cross(&d, &w)], [part.roll, part.perp, cross(&part.roll, &part.perp)]);
-        let r = std::array::from_fn(|i| std::array::from_fn(|j| (0..3).map(|k| a[k][i] * b[k][j]).sum()));
-        Pose { r, p }
+    /// The point (in the first moving joint's frame) with coordinates `coords`: the inverse of
+    /// [`Frame::point_of`]'s coordinates, at azimuth 0 for an axisymmetric frame.
+    pub(crate) fn position_of(&self, coords: [f64; 3]) -> V3 {
+        if self.axisymmetric {
+            std::array::from_fn(|i| coords[0] * self.e1[i] + coords[1] * self.axis[i])
+        } else {
+            coords
+        }
     }
 
     /// The azimuth of point `p` (in the first moving joint's frame) about the first joint's

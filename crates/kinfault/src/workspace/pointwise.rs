@@ -121,22 +121,25 @@ pub fn pointwise_volumes(model: &Model, opts: &PointwiseOptions) -> Result<Point
                 }) else {
                     return (false, 0, false);
                 };
-                let mut known = vec![q];
+                // The point's solutions, each with its orientation (computed once).
+                let mut known = vec![(chain.forward(&q).r, q)];
                 let mut reached = 0;
                 for r in &turns {
-                    let closeness = |q: &Vec<f64>| {
-                        let f = chain.forward(q).r;
-                        -(0..3).map(|a| (0..3).map(|b| f[a][b] * r[a][b]).sum::<f64>()).sum::<f64>()
-                    };
-                    known.sort_by(|a, b| closeness(a).total_cmp(&closeness(b)));
+                    // Nearest in orientation first: the largest trace of R_known^T R.
+                    let closeness = |f: &M3| -(0..3).map(|a| (0..3).map(|b| f[a][b] * r[a][b]).sum::<f64>()).sum::<f64>();
+                    known.sort_by(|a, b| closeness(&a.0).total_cmp(&closeness(&b.0)));
                     let target = Pose { r: *r, p };
-                    let starts: Vec<Vec<f64>> =
-                        known.iter().take(3).cloned().chain((0..opts.random_starts).map(|_| random_q(&mut rng, &ranges))).collect();
+                    let starts: Vec<Vec<f64>> = known
+                        .iter()
+                        .take(3)
+                        .map(|k| k.1.clone())
+                        .chain((0..opts.random_starts).map(|_| random_q(&mut rng, &ranges)))
+                        .collect();
                     match starts.iter().map(|q0| solve(&chain, &target, q0, &ranges, &pose, scratch)).find(|r| r.success) {
                         Some(s) => {
                             reached += 1;
                             if known.len() < 32 {
-                                known.push(s.q);
+                                known.push((chain.forward(&s.q).r, s.q));
                             }
                         }
                         None if !opts.partial => return (true, reached, false),
