@@ -214,7 +214,7 @@ fn sweep_cmd(a: &SweepArgs) -> Result<()> {
     if !completions.is_empty() {
         let (solves, seconds) = completions.iter().fold((0, 0.0), |(n, t), c| (n + c.solves, t + c.seconds));
         outln!(
-            "W_OF: the boundary decided by IK at {} angles, {solves} solves ({seconds:.1} s summed over the angles)",
+            "W_OP and W_OF: the boundaries decided by IK at {} angles, {solves} solves ({seconds:.1} s summed over the angles)",
             completions.len()
         )?;
     }
@@ -474,13 +474,16 @@ fn workspace(args: &WorkspaceArgs) -> Result<()> {
     )?;
     if let Some(c) = &r.orientation_completion {
         outln!(
-            "  W_OF's boundary decided by IK: {} cells, {} of them full; {} (cell, orientation) pairs, {} reached; {} solves in {:.3} s; the closing alone: W_OF = {} m³",
+            "  W_OP's and W_OF's boundaries decided by IK: {} cells for W_OP, {} of them in it, and {} for W_OF, {} of them full; {} (cell, orientation) pairs, {} reached; {} solves in {:.3} s; the closing alone: W_OP = {} m³, W_OF = {} m³",
+            c.partial_cells,
+            c.partial_cells_in,
             c.cells,
             c.cells_full,
             c.pairs,
             c.reached,
             c.solves,
             c.seconds,
+            num(c.closing_partial_m3),
             num(c.closing_m3)
         )?;
     }

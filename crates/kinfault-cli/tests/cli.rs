@@ -122,10 +122,21 @@ fn workspace_orientation_ik_reports_its_solves() {
     let out = kinfault(&[&args[..], &["--orientation-ik"]].concat());
     assert!(out.status.success());
     let text = String::from_utf8(out.stdout).unwrap();
-    assert!(text.contains("W_OF's boundary decided by IK:") && text.contains("the closing alone"), "{text}");
+    assert!(text.contains("W_OP's and W_OF's boundaries decided by IK:") && text.contains("the closing alone"), "{text}");
     let doc: serde_json::Value = serde_json::from_slice(&kinfault(&[&args[..], &["--orientation-ik", "--json"]].concat()).stdout).unwrap();
     let c = &doc["result"]["orientation_completion"];
-    for k in ["cells", "cells_full", "pairs", "reached", "solves", "seconds", "closing_m3"] {
+    for k in [
+        "cells",
+        "cells_full",
+        "partial_cells",
+        "partial_cells_in",
+        "pairs",
+        "reached",
+        "solves",
+        "seconds",
+        "closing_m3",
+        "closing_partial_m3",
+    ] {
         assert!(c[k].is_number(), "orientation_completion lacks {k}: {c}");
     }
     assert!(
@@ -137,7 +148,7 @@ fn workspace_orientation_ik_reports_its_solves() {
     // A sweep decides every angle's arm.
     let out = kinfault(&["sweep", "--joint", "4", "--step", "90", "--samples", "3000", "--orientation-ik"]);
     let text = String::from_utf8(out.stdout).unwrap();
-    assert!(out.status.success() && text.contains("W_OF: the boundary decided by IK at 4 angles"), "{text}");
+    assert!(out.status.success() && text.contains("W_OP and W_OF: the boundaries decided by IK at 4 angles"), "{text}");
 }
 
 #[test]

@@ -74,9 +74,15 @@ pub const ALL_SUB_INDICES: [SubIndex; 9] = [
 
 /// The bias bound of W_OF when inverse kinematics decided its boundary
 /// (`EvalOptions::orientation_ik`), as a fraction of the estimate: measured +0.8 % on the 6R
-/// shell (+0.15 % with three times the test orientations), within 0.1 % of the 16× reference
-/// on `ssrms-5m` and exactly zero with its J4 locked, at the default N (docs/ESTIMATORS.md).
+/// shell, −1.0 ± 2.1 % against the point-wise reference on `ssrms-5m` (and within 0.1 % of
+/// its 4× run), and exactly zero with its J4 locked, at the default N (docs/ESTIMATORS.md).
 pub const FULL_ORIENTATION_IK_BIAS_BOUND: f64 = 0.03;
+
+/// The bias bound of W_OP when inverse kinematics decided its boundary, as a fraction of the
+/// estimate: measured −0.1 % on the 6R arm's closed form, and against the point-wise reference
+/// −0.7 ± 1.6 % on `ssrms-5m` and +0.9 ± 3.4 % with its J4 locked at 90°, at the default N
+/// (docs/ESTIMATORS.md); the bound takes in the references' noise.
+pub const PARTIAL_ORIENTATION_IK_BIAS_BOUND: f64 = 0.05;
 
 impl SubIndex {
     /// The field name used in JSON (as in `workspace --json`).
@@ -164,8 +170,8 @@ impl SubIndex {
     /// with J4 at 90°, against a point-wise IK reference; +18.5 % against 16× N); W_OF: +9.2 % (the 6R
     /// shell), +11 % (`ssrms-5m` with J4 at 9°, against 16× N), −9 % (a synthetic ball).
     /// `None` for the global indices, whose bias was not measured. A bound from those cases,
-    /// not a guarantee for every arm. W_OF decided by inverse kinematics has its own,
-    /// [`FULL_ORIENTATION_IK_BIAS_BOUND`].
+    /// not a guarantee for every arm. W_OP and W_OF decided by inverse kinematics have their
+    /// own, [`PARTIAL_ORIENTATION_IK_BIAS_BOUND`] and [`FULL_ORIENTATION_IK_BIAS_BOUND`].
     pub fn relative_bias_bound(self) -> Option<f64> {
         match self {
             SubIndex::ReachableVolume => Some(0.01),
@@ -176,9 +182,11 @@ impl SubIndex {
     }
 
     /// Its bias bound in `r` ([`SubIndex::relative_bias_bound`], or
-    /// [`FULL_ORIENTATION_IK_BIAS_BOUND`] for W_OF decided by IK), as a fraction of the estimate.
+    /// [`PARTIAL_ORIENTATION_IK_BIAS_BOUND`] and [`FULL_ORIENTATION_IK_BIAS_BOUND`] for W_OP
+    /// and W_OF decided by IK), as a fraction of the estimate.
     pub fn relative_bias_bound_in(self, r: &WorkspaceResult) -> Option<f64> {
         match self {
+            SubIndex::PartialOrientationVolume if r.orientation_completion.is_some() => Some(PARTIAL_ORIENTATION_IK_BIAS_BOUND),
             SubIndex::FullOrientationVolume if r.orientation_completion.is_some() => Some(FULL_ORIENTATION_IK_BIAS_BOUND),
             _ => self.relative_bias_bound(),
         }

@@ -82,7 +82,7 @@ impl WorkspaceReport {
         let workspace = Evaluator::new().evaluate(model, ranges, &samples, &opts);
         let evaluation_seconds = started.elapsed().as_secs_f64();
         settings.progress.step("convergence at N/4, N/2, N");
-        let convergence = convergence(model, ranges, &samples, &opts);
+        let convergence = convergence(model, ranges, &samples, &opts, &workspace);
         let settled = |f: fn(&ConvergencePoint) -> f64| {
             let (a, b) = (f(&convergence[convergence.len() - 2]), f(&convergence[convergence.len() - 1]));
             if b == 0.0 {

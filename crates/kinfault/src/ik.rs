@@ -54,6 +54,11 @@ pub struct IkOptions {
     /// Two solutions are distinct when their joint-space distance ([`joint_distance`])
     /// exceeds this (rad; default 1° = 0.01745 rad).
     pub distinct_threshold: f64,
+    /// Give up (as [`Stop::Stalled`]) when, over this many iterations, the error's energy has
+    /// not fallen below [`IkOptions::progress_ratio`] of what it was (0: never, the default).
+    pub progress_window: usize,
+    /// See [`IkOptions::progress_window`].
+    pub progress_ratio: f64,
 }
 
 impl Default for IkOptions {
@@ -66,6 +71,8 @@ impl Default for IkOptions {
             position_only: false,
             base_damping: 1e-6,
             distinct_threshold: 1f64.to_radians(),
+            progress_window: 0,
+            progress_ratio: 0.5,
         }
     }
 }
@@ -216,10 +223,18 @@ pub fn solve(chain: &Chain, target: &Pose, q0: &[f64], ranges: &[JointRange], op
         let c = data.jac[i];
         Vector6::new(c[0] * inv_l, c[1] * inv_l, c[2] * inv_l, orient * c[3], orient * c[4], orient * c[5])
     };
+    let mut window_start = energy;
     while iterations < opts.max_iterations {
         if converged(pe, oe, opts) {
             stop = Stop::Converged;
             break;
+        }
+        if opts.progress_window > 0 && iterations > 0 && iterations % opts.progress_window == 0 {
+            if energy > opts.progress_ratio * window_start {
+                stop = Stop::Stalled;
+                break;
+            }
+            window_start = energy;
         }
         iterations += 1;
         let lambda = mu * (energy + opts.base_damping);

@@ -59,11 +59,19 @@ fn spherical_wrist_6r_volumes() {
     assert!(r.partial_orientation_volume_m3 <= r.reachable_volume_m3);
 }
 
-/// W_OF's boundary decided by inverse kinematics (`EvalOptions::orientation_ik`): within 2 %
-/// of the closed form at N = 200,000 (measured +0.8 %, against +8.7 % by the closing alone;
-/// docs/ESTIMATORS.md), moving < 3 % from N/2 to N, and still inside W_OP.
+/// W_OP's and W_OF's boundaries decided by inverse kinematics (`EvalOptions::orientation_ik`):
+/// W_OF within 2 % of the closed form at N = 200,000 (measured +0.8 %, against +8.7 % by the
+/// closing alone; docs/ESTIMATORS.md), moving < 3 % from N/2 to N, and still inside W_OP; W_OP
+/// within 1 % of its closed form (measured −0.1 %, the closing +4.4 %). With a full-range
+/// spherical wrist the tool's orientations at p are those whose last axis u puts the wrist
+/// centre p − d·u in the shell [r1, r2]; u is uniform on the sphere for Haar-uniform
+/// orientations, so |p − d·u|² is uniform on [(ρ − d)², (ρ + d)²] (ρ = |p|) and the share of
+/// orientations reached is the share of that interval inside [r1², r2²]. It is at least ½
+/// exactly for ρ² ≤ r2² − d² (inside, the interval reaches below r1² only for ρ < r1 + d,
+/// where its share above r1² is ((ρ + d)² − r1²)/(4ρd) ≥ ½ always): W_OP is the ball of radius
+/// √(r2² − d²) = √3.15 m.
 #[test]
-fn spherical_wrist_6r_full_orientation_by_ik() {
+fn spherical_wrist_6r_orientation_volumes_by_ik() {
     let m = example("spherical-6r.toml");
     let wof = shell(0.5, 1.5);
     let opts = EvalOptions { orientation_ik: true, ..EvalOptions::default() }.single();
@@ -78,22 +86,31 @@ fn spherical_wrist_6r_full_orientation_by_ik() {
     let change = full.full_orientation_volume_m3 / half.full_orientation_volume_m3 - 1.0;
     assert!(change.abs() < 0.03, "{} at N/2 ({:+.1} %)", half.full_orientation_volume_m3, 100.0 * change);
     assert!(full.full_orientation_volume_m3 <= full.partial_orientation_volume_m3);
+    let wop = shell(0.0, 3.15f64.sqrt());
+    let rel = full.partial_orientation_volume_m3 / wop - 1.0;
+    assert!(rel.abs() < 0.01, "W_OP {} vs {wop} ({:+.1} %)", full.partial_orientation_volume_m3, 100.0 * rel);
+    let closing = full.orientation_completion.unwrap().closing_partial_m3;
+    assert!(closing / wop - 1.0 > 2.0 * rel.abs(), "IK {} vs the closing's {closing}", full.partial_orientation_volume_m3);
     // Its error bar: the cells' volumes' jackknife and the midpoint rule's variance; the 95 %
     // interval, with IK's 3 % bias bound, covers the closed form.
-    use kinfault::ckpi::SubIndex::FullOrientationVolume;
-    assert!(FullOrientationVolume.standard_error(&full) > 0.0);
-    let [lo, hi] = FullOrientationVolume.interval_95(&full);
-    assert!(lo <= wof && wof <= hi, "{wof} outside [{lo}, {hi}]");
+    use kinfault::ckpi::SubIndex::{FullOrientationVolume, PartialOrientationVolume};
+    for (sub, exact) in [(FullOrientationVolume, wof), (PartialOrientationVolume, wop)] {
+        assert!(sub.standard_error(&full) > 0.0);
+        let [lo, hi] = sub.interval_95(&full);
+        assert!(lo <= exact && exact <= hi, "{sub:?}: {exact} outside [{lo}, {hi}]");
+    }
     let stats = full.orientation_completion.expect("the completion's statistics");
     assert!(stats.cells > 100 && stats.cells_full > 0 && stats.cells_full < stats.cells, "{stats:?}");
     assert!(stats.reached <= stats.pairs && stats.pairs <= stats.solves, "{stats:?}");
     assert!(evaluate(&m, &s, &EvalOptions::default()).orientation_completion.is_none());
 }
 
-/// `ssrms-5m` with W_OF by IK against `workspace::pointwise`, which judges random points
-/// against random orientations with no grid, window or partition: healthy, the two agree
-/// within their errors; with J4 locked at 90° (docs/ESTIMATORS.md), no random point of W_P
-/// reaches 300 random orientations, and W_OF by IK is zero where the closing says about 200 m³.
+/// `ssrms-5m` with W_OP and W_OF by IK against `workspace::pointwise`, which judges random
+/// points against random orientations with no grid, window or partition: healthy, the two
+/// W_OF agree within their errors; with J4 locked at 90° (docs/ESTIMATORS.md), no random point
+/// of W_P reaches 300 random orientations, and W_OF by IK is zero where the closing says about
+/// 200 m³, and W_OP's share of W_P agrees with the reference's where the closing's is 0.94
+/// against 0.77.
 #[test]
 fn ssrms_full_orientation_by_ik_against_pointwise_reference() {
     let healthy = preset("ssrms-5m").unwrap();
@@ -109,9 +126,19 @@ fn ssrms_full_orientation_by_ik_against_pointwise_reference() {
     assert!((h.full_orientation_volume_m3 - wof).abs() < 3.0 * se + 0.03 * wof, "W_OF {} vs {wof} ± {se}", h.full_orientation_volume_m3);
     let r = pointwise_volumes(&locked, &PointwiseOptions { points: 1500, ..o }).unwrap();
     assert!(r.reachable_m3 > 1000.0 && r.full_m3 == 0.0, "locked: {r:?}");
-    // W_OF ⊆ W_OP ⊆ W_P point by point.
-    let r = pointwise_volumes(&locked, &PointwiseOptions { points: 300, orientations: 60, partial: true, ..o }).unwrap();
+    // W_OP by IK: the share of W_P in it against the share of the reference's points of W_P
+    // that reach at least half of K orientations (the ratio cancels W_P's binomial noise),
+    // within three binomial standard errors and 3 %; the closing's is 0.18 too high.
+    let r = pointwise_volumes(&locked, &PointwiseOptions { points: 2000, orientations: 100, partial: true, ..o }).unwrap();
     assert!(r.full_m3 <= r.partial_m3 && r.partial_m3 <= r.reachable_m3 && r.partial_m3 > 0.0, "{r:?}");
+    let reference = r.partial_m3 / r.reachable_m3;
+    let se = (reference * (1.0 - reference) / r.in_reach as f64).sqrt();
+    let share = l.partial_orientation_volume_m3 / l.reachable_volume_m3;
+    assert!((share - reference).abs() < 3.0 * se + 0.03, "W_OP/W_P {share:.3} vs the reference's {reference:.3} ± {se:.3}");
+    let stats = l.orientation_completion.unwrap();
+    let closing_share = stats.closing_partial_m3 / l.reachable_volume_m3;
+    assert!(closing_share - reference > 2.0 * (share - reference).abs(), "the closing's {closing_share:.3}, IK's {share:.3}");
+    assert!(stats.partial_cells > 100 && stats.partial_cells_in > 0 && stats.partial_cells_in < stats.partial_cells, "{stats:?}");
     // Refused, not a panic.
     for bad in [PointwiseOptions { half_width: 0.0, ..o }, PointwiseOptions { points: 0, ..o }, PointwiseOptions { tau_partial: 1.5, ..o }]
     {
@@ -293,8 +320,7 @@ fn orientation_volumes_nest_in_the_reachable_volume() {
     for ((a, r), p) in sw.angles.iter().zip(&sw.results).zip(&plain.results) {
         nested(r, &format!("ssrms-5m sweep J4 with IK at {:.0}°", a.to_degrees()));
         assert!(r.orientation_completion.is_some(), "{:.0}°: no completion", a.to_degrees());
-        assert_eq!(r.reachable_volume_m3, p.reachable_volume_m3, "IK changes W_OF only");
-        assert_eq!(r.partial_orientation_volume_m3, p.partial_orientation_volume_m3, "IK changes W_OF only");
+        assert_eq!(r.reachable_volume_m3, p.reachable_volume_m3, "IK changes W_OP and W_OF only");
     }
     // Every angle of sweeps (the shared-basis path), where the old estimator broke most often.
     for (name, m, joint) in [("franka-panda", &arms[5].1, 4), ("ssrms-5m", &arms[0].1, 4), ("kuka-iiwa14", &arms[4].1, 2)] {

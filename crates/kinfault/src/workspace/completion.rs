@@ -1,29 +1,33 @@
-//! Inverse kinematics decides W_OF's boundary cell by cell (docs/DEFINITIONS.md §6;
-//! docs/ESTIMATORS.md, "Orientation workspaces").
+//! Inverse kinematics decides W_OP's and W_OF's boundaries cell by cell (docs/DEFINITIONS.md
+//! §6; docs/ESTIMATORS.md, "Orientation workspaces").
 //!
 //! The closing judges a cell by the samples of a window around it: the window sets the
 //! statistics, but its verdict is about the window, and a bin counts as reached when any
 //! orientation in it is, so near W_OF's boundary a cell passes that misses a set of
 //! orientations smaller than a bin (+8.7 % on the 6R shell; on `ssrms-5m` with J4 locked,
-//! whose dexterous set is empty, 180–220 m³). A cell's own samples are far too few to judge
+//! whose dexterous set is empty, 180–220 m³), and a window pools the orientations of all its
+//! positions, which together reach half of SO(3) where no single one does (W_OP +4.4 % on the
+//! 6R arm, +24 % on `ssrms-5m` with J4 locked). A cell's own samples are far too few to judge
 //! it (a few dozen against M ≈ √N / 3 bins), so inverse kinematics does, at the cell's
 //! centre: the centre reaches a *test orientation* (one of K = M rotations of a
 //! super-Fibonacci spiral, the same at every cell) when some configuration inside the limits
 //! puts the tool point within a hundredth of half a cell of it with its orientation within a
 //! hundredth of r_K of the test orientation (r_K: the radius of a ball holding 1/K of SO(3)). IK
 //! only proposes: its solution's point is computed as [`super::fill_points`] computes a
-//! sample's, and checked. A cell is in W_OF when its centre reaches every test orientation.
-//! Judging the centre, not "some point of the cell", matters: where the orientations reached
-//! change fast with the position (a locked arm), the points of a cell together reach every
-//! test orientation although none of them does (judged so, the locked `ssrms-5m` kept 113 m³
-//! at N = 200,000 and 62 m³ at 3.2 M, falling with every refinement).
+//! sample's, and checked. A cell is in W_OF when its centre reaches every test orientation,
+//! in W_OP when it reaches at least τ_P of them (decided from a random share of them when
+//! that settles it, [`Completion::cell_is_partial`]). Judging the centre, not "some point of
+//! the cell", matters: where the orientations reached change fast with the position (a
+//! locked arm), the points of a cell together reach every test orientation although none of
+//! them does (judged so, the locked `ssrms-5m` kept 113 m³ at N = 200,000 and 62 m³ at 3.2 M,
+//! falling with every refinement).
 //!
 //! Only the cells where the closing's verdict can be wrong are decided this way: starting
-//! from the closing's boundary (its cells with a neighbour in W_OP outside it, and those
-//! neighbours), each decided cell whose verdict differs from the closing's puts its
-//! neighbours on the boundary in turn, until it holds. Cells are decided in waves, in
-//! parallel, each from random numbers seeded by the cell and the orientation, so the result
-//! does not depend on the thread count.
+//! from the closing's boundary of the set (its cells with a neighbour with samples outside
+//! it, and those neighbours), each decided cell whose verdict differs from the closing's puts
+//! its neighbours on the boundary in turn, until it holds; W_OP first, then W_OF inside the
+//! W_OP that results. Cells are decided in waves, in parallel, each from random numbers
+//! seeded by the cell and the orientation, so the result does not depend on the thread count.
 
 use super::points::Frame;
 use crate::ik::{self, IkOptions, IkScratch};
@@ -52,6 +56,12 @@ pub struct CompletionStats {
     pub solves: usize,
     /// W_OF by the closing alone, m³, for comparison.
     pub closing_m3: f64,
+    /// Cells whose membership of W_OP IK decided.
+    pub partial_cells: usize,
+    /// Of them, cells in W_OP.
+    pub partial_cells_in: usize,
+    /// W_OP by the closing alone, m³, for comparison.
+    pub closing_partial_m3: f64,
     /// Wall time of the completion, s.
     pub seconds: f64,
 }
@@ -64,6 +74,9 @@ impl AddAssign for CompletionStats {
         self.reached += o.reached;
         self.solves += o.solves;
         self.closing_m3 += o.closing_m3;
+        self.partial_cells += o.partial_cells;
+        self.partial_cells_in += o.partial_cells_in;
+        self.closing_partial_m3 += o.closing_partial_m3;
         self.seconds += o.seconds;
     }
 }
@@ -87,6 +100,18 @@ const POSITION_SHARE: f64 = 0.01;
 /// is met in 5–20 from a seed; 40 left a fifth of the pairs that 500 random starts reach
 /// unreached on `ssrms-5m` with J4 locked.
 const ITERATIONS: usize = 100;
+
+/// A solve gives up when its error's energy has not fallen below [`PROGRESS_RATIO`] of its
+/// value [`PROGRESS_WINDOW`] iterations before: a start that has settled in a local minimum
+/// away from the target. Nine in ten solves fail (most pairs a cell misses are unreachable,
+/// and each is tried from every start), and without this they ran 65 iterations on average,
+/// 97 % of the iterations. Measured on `ssrms-5m` at N = 50,000 (2026-12-17): IK time 17.5 →
+/// 6.5 s with J4 locked at 90° (W_OP 1,138.04 m³ both), 5.9 → 2.1 s healthy (W_OF 4,016 →
+/// 4,012 m³, two cells of 1,227 lost; W_OP the same within 0.1 %); a ratio of 0.5 lost more.
+const PROGRESS_WINDOW: usize = 10;
+
+/// See [`PROGRESS_WINDOW`].
+const PROGRESS_RATIO: f64 = 0.8;
 
 /// A pair is reached when the tool's orientation is within this share of r_K of the test
 /// orientation (0.1 gave the same figures on the 6R shell and the locked `ssrms-5m`, judged
@@ -118,10 +143,21 @@ pub(crate) struct Completion<'a> {
     pub(super) stats: CompletionStats,
 }
 
-/// One thread's scratch for [`Completion::cell_is_full`].
+/// Test orientations a cell's share is judged on before [`Completion::cell_is_partial`] may
+/// decide it from a confidence interval.
+const MIN_PARTIAL_TESTS: usize = 20;
+
+/// z of the Wilson interval on a cell's share that decides its membership of W_OP before
+/// every test orientation is tried: a cell whose share of K lies a few hundredths from τ_P or
+/// more is decided right with probability ≳ 99.7 % at each look.
+const PARTIAL_Z: f64 = 3.0;
+
+/// One thread's scratch for [`Completion::cell_is_full`] and [`Completion::cell_is_partial`].
 pub(super) struct Solver {
     scratch: IkScratch,
     q0: Vec<f64>,
+    /// A cell's order of the test orientations.
+    order: Vec<u32>,
 }
 
 impl<'a> Completion<'a> {
@@ -159,7 +195,67 @@ impl<'a> Completion<'a> {
 
     /// Scratch for one thread.
     pub(super) fn solver(&self) -> Solver {
-        Solver { scratch: IkScratch::new(&self.chain), q0: vec![0.0; self.chain.dof()] }
+        Solver { scratch: IkScratch::new(&self.chain), q0: vec![0.0; self.chain.dof()], order: Vec::new() }
+    }
+
+    /// Whether the centre of the cell `center ± half` reaches at least τ_P (`tau`) of the test
+    /// orientations ([`Completion::reaches`]), the cell being in W_OP then. The tests are tried
+    /// in an order of the cell's own (a shuffle seeded by `cell`), so after n of them the share
+    /// reached is that of a sample drawn without replacement from the K; the cell is decided
+    /// as soon as the count settles it (τ_P·K reached, or more than (1 − τ_P)·K missed) or,
+    /// from [`MIN_PARTIAL_TESTS`] tests on, as soon as the Wilson interval of z = [`PARTIAL_Z`]
+    /// (widened by nothing for sampling without replacement, so conservative) lies on one side
+    /// of τ_P. Cells far from τ_P are decided after a few dozen tests; those whose share is
+    /// within a few hundredths of it may go either way, which moves W_OP by a part of the
+    /// volume where the share is that close to τ_P (docs/ESTIMATORS.md). `seeds` as for
+    /// [`Completion::cell_is_full`]; a pair's solves are the same in both.
+    pub(super) fn cell_is_partial(
+        &self,
+        s: &mut Solver,
+        (center, half, cell): ([f64; 3], f64, u32),
+        tau: f64,
+        seeds: impl Fn(u32, &mut [usize; SEEDS]) -> usize,
+    ) -> (bool, CompletionStats) {
+        use rand::seq::SliceRandom;
+        let k = self.tests.len();
+        let need = ((tau * k as f64).ceil() as usize).clamp(1, k);
+        let mut st = CompletionStats { partial_cells: 1, ..Default::default() };
+        let point = self.frame.position_of(center);
+        let mut order = std::mem::take(&mut s.order);
+        order.clear();
+        order.extend(0..k as u32);
+        order.shuffle(&mut ChaCha8Rng::seed_from_u64(self.seed ^ (u64::from(cell) + 1).wrapping_mul(0xD1B5_4A32_D192_ED03)));
+        let (mut tried, mut hit) = (0, 0);
+        let mut verdict = None;
+        for &t in &order {
+            let (r, b) = self.tests[t as usize];
+            st.pairs += 1;
+            let mut from = [0; SEEDS];
+            let found = seeds(b, &mut from);
+            let key = ((cell as u64) << 32) | t as u64;
+            tried += 1;
+            if self.reaches(s, (center, half, point), &r, &from[..found], key, &mut st.solves) {
+                hit += 1;
+            }
+            verdict = if hit >= need {
+                Some(true)
+            } else if tried - hit > k - need {
+                Some(false)
+            } else if tried >= MIN_PARTIAL_TESTS {
+                let (lo, hi) = wilson_interval(hit, tried, PARTIAL_Z);
+                (lo > tau).then_some(true).or((hi < tau).then_some(false))
+            } else {
+                None
+            };
+            if verdict.is_some() {
+                break;
+            }
+        }
+        s.order = order;
+        st.reached = hit;
+        let is_in = verdict.unwrap_or(hit >= need);
+        st.partial_cells_in = usize::from(is_in);
+        (is_in, st)
     }
 
     /// Whether the centre of the cell `center ± half` (m, along each axis of the points'
@@ -222,8 +318,14 @@ impl<'a> Completion<'a> {
         let tp = POSITION_SHARE * half;
         let target_local = Pose { r: *r, p: point };
         let target = self.base.compose(&target_local);
-        let opts =
-            IkOptions { max_iterations: ITERATIONS, position_tolerance: tp, orientation_tolerance: tolerance, ..IkOptions::default() };
+        let opts = IkOptions {
+            max_iterations: ITERATIONS,
+            position_tolerance: tp,
+            orientation_tolerance: tolerance,
+            progress_window: PROGRESS_WINDOW,
+            progress_ratio: PROGRESS_RATIO,
+            ..IkOptions::default()
+        };
         for attempt in 0..seeds.len() + RANDOM_STARTS {
             let seed = seeds.get(attempt).copied();
             for (j, (q, r)) in s.q0.iter_mut().zip(self.ranges).enumerate() {
@@ -279,6 +381,17 @@ fn super_fibonacci(n: usize) -> Vec<M3> {
             std::array::from_fn(|a| std::array::from_fn(|b| m[(a, b)]))
         })
         .collect()
+}
+
+/// The Wilson score interval of a share from `hit` of `n` trials, `z` standard errors wide on
+/// either side.
+fn wilson_interval(hit: usize, n: usize, z: f64) -> (f64, f64) {
+    let (p, n) = (hit as f64 / n as f64, n as f64);
+    let z2 = z * z;
+    let denom = 1.0 + z2 / n;
+    let center = (p + z2 / (2.0 * n)) / denom;
+    let half = z / denom * (p * (1.0 - p) / n + z2 / (4.0 * n * n)).sqrt();
+    (center - half, center + half)
 }
 
 /// The root of increasing `f` in [lo, hi] to 10⁻¹².

@@ -14,9 +14,9 @@ pub fn estimate(points: &Points, opts: &EvalOptions, scratch: &mut GridScratch) 
     estimate_completed(points, opts, scratch, None)
 }
 
-/// [`estimate`], with W_OF's boundary decided by `completion` ([`super::completion`]) when
-/// there is one. Its replicates keep the estimate's W_OF cells, so W_OF's jackknife sees the
-/// noise of the cells' volumes, not of the verdicts (which depend on the samples only through
+/// [`estimate`], with W_OP's and W_OF's boundaries decided by `completion`
+/// ([`super::completion`]) when there is one. Its replicates keep the estimate's classes, so
+/// their jackknife sees the noise of the cells' volumes, not of the verdicts (which depend on the samples only through
 /// the grid and the solves' seeds); measured over seeds (docs/ESTIMATORS.md, "Error bars").
 pub(crate) fn estimate_completed(
     points: &Points,
@@ -48,16 +48,18 @@ pub(crate) fn estimate_completed(
             jackknife::index_replicates(points, opts.condition_cap, cell_of, slot, volume, changes, sums, &mut reps);
         }
     }
-    // The variance of W_OF's midpoint rule, with a completion ([`midpoint_variance`]).
-    let mut midpoint_var = 0.0;
+    // The variances of W_OP's and W_OF's midpoint rule, with a completion
+    // ([`midpoint_variance`]).
+    let mut midpoint_var = (0.0, 0.0);
     if opts.orientation {
         if points.dof >= 6 {
             let lattice = orientation_lattice(points, &grid, scratch);
             let mut completion = completion;
-            let alone;
-            (out.partial_orientation_volume_m3, out.full_orientation_volume_m3, alone) =
+            let (partial_alone, full_alone);
+            (out.partial_orientation_volume_m3, out.full_orientation_volume_m3, partial_alone, full_alone) =
                 closing(points, opts, &lattice, scratch, None, completion.as_deref_mut());
-            out.orientation_completion = completion.map(|c| CompletionStats { closing_m3: alone, ..c.stats });
+            out.orientation_completion =
+                completion.map(|c| CompletionStats { closing_m3: full_alone, closing_partial_m3: partial_alone, ..c.stats });
             if out.orientation_completion.is_some() {
                 midpoint_var = midpoint_variance(&lattice.grid, scratch);
             }
@@ -66,7 +68,7 @@ pub(crate) fn estimate_completed(
             out.orientation_bins = points.orientation_bins;
             if jack && opts.orientation_replicates {
                 for (g, r) in reps.iter_mut().enumerate() {
-                    (r[1], r[2], _) = closing(points, opts, &lattice, scratch, Some(g), None);
+                    (r[1], r[2], ..) = closing(points, opts, &lattice, scratch, Some(g), None);
                 }
             }
         } else {
@@ -79,7 +81,8 @@ pub(crate) fn estimate_completed(
     if jack {
         out.replicates = reps.to_vec();
         out.standard_error = jackknife::standard_errors(&reps);
-        out.standard_error[2] = (out.standard_error[2].powi(2) + midpoint_var).sqrt();
+        out.standard_error[1] = (out.standard_error[1].powi(2) + midpoint_var.0).sqrt();
+        out.standard_error[2] = (out.standard_error[2].powi(2) + midpoint_var.1).sqrt();
     } else {
         out.standard_error = [f64::NAN; FIGURES];
     }
@@ -285,12 +288,12 @@ fn orientation_lattice(points: &Points, grid: &Grid, scratch: &mut GridScratch) 
 /// too (rounded addition is monotone). Reads the lattice cell of each volume cell from
 /// `scratch.counts` ([`orientation_lattice`]).
 ///
-/// With a `completion` (the estimate itself, not a replicate), the cells of W_OF's boundary
-/// are then decided cell by cell by inverse kinematics ([`peel`]). The W_OF that results is
-/// kept in `scratch` and is each replicate's W_OF (where the replicate has the cell in W_OP):
-/// the replicates measure the noise of the cells' volumes, not of the verdicts. Returns
-/// (W_OP, W_OF, W_OF by the closing alone, before any verdict); the verdicts never change
-/// W_OP.
+/// With a `completion` (the estimate itself, not a replicate), the cells of W_OP's boundary
+/// and then of W_OF's are decided cell by cell by inverse kinematics ([`peel`]), and counted
+/// whole or not at all (the midpoint rule, [`shares`]). The classes that result are kept in
+/// `scratch` and are each replicate's: the replicates measure the noise of the cells'
+/// volumes, not of the verdicts. Returns (W_OP, W_OF, W_OP and W_OF by the closing alone,
+/// before any verdict).
 fn closing(
     points: &Points,
     opts: &EvalOptions,
@@ -298,7 +301,7 @@ fn closing(
     scratch: &mut GridScratch,
     replicate: Option<usize>,
     completion: Option<&mut Completion>,
-) -> (f64, f64, f64) {
+) -> (f64, f64, f64, f64) {
     let GridScratch {
         counts,
         cell_of,
@@ -315,8 +318,7 @@ fn closing(
         replicate_volume,
         cell_start,
         cell_samples,
-        verdicts,
-        completed_full,
+        completed,
         ..
     } = scratch;
     let (og, h) = (&lattice.grid, lattice.h);
@@ -324,6 +326,25 @@ fn closing(
     let m = points.orientation_bins;
     let words = m.div_ceil(64);
     let cells = og.cells();
+    // The W_P volumes the sets are carved from: the estimate's, or the replicate's.
+    let volumes: &[f64] = match replicate {
+        None => volumes,
+        Some(g) => {
+            replicate_volume.clear();
+            replicate_volume.extend_from_slice(volumes);
+            for &(o, v) in &changes[g] {
+                replicate_volume[o as usize] = v;
+            }
+            replicate_volume
+        }
+    };
+    if replicate.is_some() && !completed.is_empty() {
+        // A replicate of an estimate IK completed keeps its classes: it varies by the cells'
+        // volumes only, as re-judging the boundaries by its own closing would add the
+        // closing's noise, which IK removed.
+        let (partial, full) = shares(og, counts, occupied, ocounts, completed, volumes, wcounts, true);
+        return (partial, full, partial, full);
+    }
     // `ocounts` and `bits` are accumulated into, so they start at zero; the filters' second
     // buffers are overwritten whole, so they only need the length.
     ocounts.clear();
@@ -357,22 +378,9 @@ fn closing(
         }
     }
     if replicate.is_none() {
-        verdicts.clear();
-        completed_full.clear();
+        completed.clear();
     }
 
-    // The W_P volumes the sets are carved from: the estimate's, or the replicate's.
-    let volumes: &[f64] = match replicate {
-        None => volumes,
-        Some(g) => {
-            replicate_volume.clear();
-            replicate_volume.extend_from_slice(volumes);
-            for &(o, v) in &changes[g] {
-                replicate_volume[o as usize] = v;
-            }
-            replicate_volume
-        }
-    };
     // Dilation: each cell's window count and the union of its window's orientation bins.
     wcounts.clear();
     wcounts.extend_from_slice(ocounts);
@@ -415,55 +423,55 @@ fn closing(
     // Erosion by the same window: a cell's class becomes the lowest in its window (cells
     // outside the grid or without samples do not erode).
     og.box_filter(h, 1, class, class_tmp, u8::MAX, |a, b| a.min(b));
+    // The closing's own verdict, before IK's: W_OP and W_OF by the closing alone.
+    let mut alone = None;
     if let Some(comp) = completion {
+        alone = Some(shares(og, counts, occupied, ocounts, class, volumes, wcounts, false));
         let seeds = Seeds { grid: og, h, cell_start, cell_samples, bins: &points.bins };
-        peel(comp, og, ocounts, &seeds, class, verdicts);
-    }
-    let alone =
-        (replicate.is_none() && !verdicts.is_empty()).then(|| shares(og, counts, occupied, ocounts, class, volumes, wcounts, false).1);
-    // The estimate applies its verdicts and keeps the W_OF it ends with; a replicate keeps
-    // that W_OF (inside its own W_OP), so it varies by the cells' volumes only: re-judging
-    // the boundary by its own closing would add the closing's noise, which IK removed.
-    if replicate.is_none() {
-        for &(c, full) in verdicts.iter() {
+        // W_OP first, then W_OF inside it (a cell IK puts in W_OF reaches every test
+        // orientation, so it is in W_OP by IK's rule too, when IK decided that).
+        for (c, is_in) in peel(comp, og, ocounts, &seeds, class, 1, opts.tau_partial) {
+            let k = &mut class[c as usize];
+            *k = if is_in { (*k).max(1) } else { 0 };
+        }
+        for (c, full) in peel(comp, og, ocounts, &seeds, class, 2, opts.tau_partial) {
             class[c as usize] = keep_verdict(full, class[c as usize]);
         }
-        if !verdicts.is_empty() {
-            completed_full.extend(class.iter().map(|&k| k == 2));
-        }
-    } else if !completed_full.is_empty() {
-        for (k, &full) in class.iter_mut().zip(completed_full.iter()) {
-            *k = keep_verdict(full, *k);
-        }
+        completed.clear();
+        completed.extend_from_slice(class);
     }
-    let (partial, full) = shares(og, counts, occupied, ocounts, class, volumes, wcounts, !completed_full.is_empty());
-    (partial, full, alone.unwrap_or(full))
+    let (partial, full) = shares(og, counts, occupied, ocounts, class, volumes, wcounts, !completed.is_empty());
+    let (partial_alone, full_alone) = alone.unwrap_or((partial, full));
+    (partial, full, partial_alone, full_alone)
 }
 
-/// The variance of the midpoint rule by which IK's verdicts count W_OF's boundary cells
-/// (`scratch.completed_full`): where the boundary crosses a cell, the cell counts whole or not
-/// at all by its centre, an error uniform over ± half its volume v for a boundary at a random
-/// place in it, so Σ v²/12 over W_OF's boundary cells, taken as independent. It is the part
-/// of W_OF's seed-to-seed variation that the jackknife, whose replicates keep the W_OF cells,
-/// does not see (the grid's placement moves with the samples); docs/ESTIMATORS.md, "Error
-/// bars".
-fn midpoint_variance(og: &Grid, scratch: &GridScratch) -> f64 {
-    let GridScratch { counts, occupied, volume, ocounts, completed_full, .. } = scratch;
+/// The variances of the midpoint rule by which IK's verdicts count the cells of W_OP's and
+/// W_OF's boundaries (`scratch.completed`): where a boundary crosses a cell, the cell counts
+/// whole or not at all by its centre, an error uniform over ± half its volume v for a
+/// boundary at a random place in it, so Σ v²/12 over the set's boundary cells, taken as
+/// independent. It is the part of the sets' seed-to-seed variation that the jackknife, whose
+/// replicates keep the estimate's classes, does not see (the grid's placement moves with the
+/// samples); docs/ESTIMATORS.md, "Error bars". Returns (W_OP's, W_OF's).
+fn midpoint_variance(og: &Grid, scratch: &GridScratch) -> (f64, f64) {
+    let GridScratch { counts, occupied, volume, ocounts, completed, .. } = scratch;
     let mut cell_volume = vec![0.0; og.cells()];
     for (&c, &v) in occupied.iter().zip(volume.iter()) {
         cell_volume[counts[c as usize] as usize] += v;
     }
-    (0..og.cells())
-        .filter(|&c| {
-            completed_full.get(c) == Some(&true)
-                && ocounts[c] > 0
-                && og.any_neighbour(og.coords_of(c as u32), |n| ocounts[n] > 0 && !completed_full[n])
-        })
-        .map(|c| cell_volume[c].powi(2) / 12.0)
-        .sum()
+    let of_boundary = |level: u8| -> f64 {
+        (0..og.cells())
+            .filter(|&c| {
+                completed.get(c).is_some_and(|&k| k >= level)
+                    && ocounts[c] > 0
+                    && og.any_neighbour(og.coords_of(c as u32), |n| ocounts[n] > 0 && completed[n] < level)
+            })
+            .map(|c| cell_volume[c].powi(2) / 12.0)
+            .sum()
+    };
+    (of_boundary(1), of_boundary(2))
 }
 
-/// A cell's class once IK (or the estimate, for a replicate) says whether it is in W_OF:
+/// A cell's class once IK says whether it is in W_OF:
 /// full only inside W_OP, so W_OF ⊆ W_OP holds; not full keeps W_OP's verdict.
 fn keep_verdict(full: bool, class: u8) -> u8 {
     match (full, class) {
@@ -478,9 +486,9 @@ fn keep_verdict(full: bool, class: u8) -> u8 {
 /// W_OP's in bits 0–1 and W_OF's in bits 2–3 of `codes`. A cell of a set with a face neighbour
 /// that has samples but is not in the set lies on the set's boundary inside W_P and counts
 /// half; a neighbour without samples is outside W_P, whose boundary the volume cells already
-/// resolve. A W_OP boundary cell (a neighbour not in W_OP) is a W_OF boundary cell too. With
-/// `midpoint` (W_OF decided at the cells' centres by IK) a W_OF cell counts as it counts in
-/// W_OP: its boundary needs no halving.
+/// resolve. A W_OP boundary cell (a neighbour not in W_OP) is a W_OF boundary cell too, so a
+/// cell never counts more in W_OF than in W_OP. With `midpoint` (both decided at the cells'
+/// centres by IK) a cell of a set counts whole: its boundary needs no halving.
 #[allow(clippy::too_many_arguments)]
 fn shares(
     og: &Grid,
@@ -496,24 +504,13 @@ fn shares(
         let oc = counts[c as usize] as usize;
         let cls = class[oc];
         let ijk = og.coords_of(oc as u32);
-        let below = |level: u8| og.any_neighbour(ijk, |i| ocounts[i] > 0 && class[i] < level);
-        let partial = if cls == 0 {
-            0
-        } else if below(1) {
-            1
-        } else {
-            2
+        let share = |level: u8| match (cls >= level, midpoint) {
+            (false, _) => 0,
+            (true, true) => 2,
+            (true, false) if og.any_neighbour(ijk, |i| ocounts[i] > 0 && class[i] < level) => 1,
+            (true, false) => 2,
         };
-        let full = if cls < 2 {
-            0
-        } else if midpoint {
-            partial
-        } else if below(2) {
-            1
-        } else {
-            2
-        };
-        codes[oc] = partial | (full << 2);
+        codes[oc] = share(1) | (share(2) << 2);
     }
     let (mut full, mut partial) = (0.0, 0.0);
     for (&c, &v) in occupied.iter().zip(volumes.iter()) {
@@ -530,36 +527,40 @@ fn shares(
 /// the lattice costs about a ninth (2-D) or 27th (3-D) of deciding every cell.
 const INTERIOR_STRIDE: usize = 3;
 
-/// W_OF's boundary decided by inverse kinematics ([`super::completion`]): the cells with
-/// samples on the boundary between the closing's W_OF (`class` 2) and the rest of W_OP
-/// (class 1), and the closing's W_OF cells on W_P's boundary, are decided cell by cell
-/// ([`Completion::cell_is_full`], seeded by `seeds`), in waves; a cell whose verdict differs
-/// from the closing's exposes its neighbours of the closing's class, the next wave.
-/// Appends each decided cell's verdict to `verdicts`, in cell order within each wave.
-fn peel(comp: &mut Completion, og: &Grid, ocounts: &[u32], seeds: &Seeds, class: &[u8], verdicts: &mut Vec<(u32, bool)>) {
+/// The boundary of W_OP (`level` 1: class ≥ 1) or of W_OF (`level` 2: class 2) decided by
+/// inverse kinematics ([`super::completion`]): the closing's cells of the set (`class` ≥
+/// `level`) with a neighbour with samples outside it, its cells on W_P's boundary and on a
+/// lattice of stride [`INTERIOR_STRIDE`], and the cells with samples of the class below
+/// beside it, are decided cell by cell ([`Completion::cell_is_partial`] or
+/// [`Completion::cell_is_full`], seeded by `seeds`), in waves; a cell whose verdict differs
+/// from the closing's exposes its undecided neighbours of the closing's class, the next wave.
+/// Returns each decided cell's verdict (in the set or not), in cell order within each wave.
+fn peel(comp: &mut Completion, og: &Grid, ocounts: &[u32], seeds: &Seeds, class: &[u8], level: u8, tau: f64) -> Vec<(u32, bool)> {
     use rayon::prelude::*;
     let started = std::time::Instant::now();
     let cells = og.cells();
-    // 0 untested, 1 decided not full, 2 decided full.
+    let mut verdicts = Vec::new();
+    // 0 untested, 1 decided out, 2 decided in.
     let mut decided = vec![0u8; cells];
-    let full = |c: usize, decided: &[u8]| if decided[c] == 0 { class[c] == 2 } else { decided[c] == 2 };
-    let candidate = |c: usize| ocounts[c] > 0 && class[c] >= 1;
-    // The closing's W_OF boundary inside W_P (a W_OF cell beside a cell with samples outside
-    // W_OF, which may be outside W_OP too: a window too sparse to judge), its cells on W_P's
-    // boundary (which it does not erode: at small N its W_OF may be all of W_P) and its cells
-    // on a lattice of stride INTERIOR_STRIDE (the closing fills holes narrower than its
-    // window, which have no boundary to start from); and the W_OP cells beside W_OF.
+    let member = |c: usize, decided: &[u8]| if decided[c] == 0 { class[c] >= level } else { decided[c] == 2 };
+    let candidate = |c: usize| ocounts[c] > 0 && class[c] + 1 >= level;
+    // The closing's boundary of the set inside W_P (a cell beside a cell with samples
+    // outside it, which for W_OF may be outside W_OP too: a window too sparse to judge), its
+    // cells on W_P's boundary (which it does not erode: at small N the set may be all of
+    // W_P) and its cells on a lattice of stride INTERIOR_STRIDE (the closing fills holes
+    // narrower than its window, which have no boundary to start from); and the cells of the
+    // class below beside the set.
     let axisymmetric = og.dim == 2;
     let mut wave: Vec<u32> = (0..cells)
         .filter(|&c| {
             let ijk = og.coords_of(c as u32);
             candidate(c)
-                && if class[c] == 2 {
-                    og.any_neighbour(ijk, |n| ocounts[n] > 0 && class[n] < 2)
+                && if class[c] >= level {
+                    og.any_neighbour(ijk, |n| ocounts[n] > 0 && class[n] < level)
                         || og.is_boundary(ijk, axisymmetric, |n| ocounts[n] > 0)
                         || ijk.iter().all(|&i| i % INTERIOR_STRIDE == 0)
                 } else {
-                    og.any_neighbour(ijk, |n| candidate(n) && class[n] == 2)
+                    og.any_neighbour(ijk, |n| candidate(n) && class[n] >= level)
                 }
         })
         .map(|c| c as u32)
@@ -567,21 +568,35 @@ fn peel(comp: &mut Completion, og: &Grid, ocounts: &[u32], seeds: &Seeds, class:
     let half = 0.5 * og.delta;
     while !wave.is_empty() {
         let shared = &*comp;
-        let results: Vec<(Option<u32>, super::CompletionStats)> = wave
+        let results: Vec<(bool, Option<u32>, super::CompletionStats)> = wave
             .par_iter()
-            .map_init(|| shared.solver(), |s, &c| shared.cell_is_full(s, (og.center(c), half, c), |b, out| seeds.nearest(c, b, out)))
+            .map_init(
+                || shared.solver(),
+                |s, &c| {
+                    let cell = (og.center(c), half, c);
+                    let seeds = |b, out: &mut [usize; SEEDS]| seeds.nearest(c, b, out);
+                    if level == 2 {
+                        let (missed, st) = shared.cell_is_full(s, cell, seeds);
+                        (missed.is_none(), missed, st)
+                    } else {
+                        let (is_in, st) = shared.cell_is_partial(s, cell, tau, seeds);
+                        (is_in, None, st)
+                    }
+                },
+            )
             .collect();
-        comp.count_misses(results.iter().filter_map(|r| r.0));
+        if level == 2 {
+            comp.count_misses(results.iter().filter_map(|r| r.1));
+        }
         let mut next = Vec::new();
-        for (&c, (missed, st)) in wave.iter().zip(results) {
-            let is_full = missed.is_none();
+        for (&c, (is_in, _, st)) in wave.iter().zip(results) {
             comp.stats += st;
-            let was_full = full(c as usize, &decided);
-            decided[c as usize] = 1 + u8::from(is_full);
-            verdicts.push((c, is_full));
-            if is_full != was_full {
+            let was_in = member(c as usize, &decided);
+            decided[c as usize] = 1 + u8::from(is_in);
+            verdicts.push((c, is_in));
+            if is_in != was_in {
                 for n in og.face_neighbours(og.coords_of(c)) {
-                    if candidate(n) && decided[n] == 0 && full(n, &decided) == was_full {
+                    if candidate(n) && decided[n] == 0 && member(n, &decided) == was_in {
                         next.push(n as u32);
                     }
                 }
@@ -592,6 +607,7 @@ fn peel(comp: &mut Completion, og: &Grid, ocounts: &[u32], seeds: &Seeds, class:
         wave = next;
     }
     comp.stats.seconds += started.elapsed().as_secs_f64();
+    verdicts
 }
 
 /// The samples of each lattice cell, to seed the solves of [`peel`].
@@ -713,7 +729,7 @@ mod tests {
         global_indices(&sub, opts, &cell_of, &weight, &mut out);
         let mut lattice_scratch =
             GridScratch { counts: full.counts.clone(), cell_of, occupied, volume: volume.clone(), ..Default::default() };
-        let (op, of, _) = closing(&sub, opts, &lattice, &mut lattice_scratch, None, None);
+        let (op, of, ..) = closing(&sub, opts, &lattice, &mut lattice_scratch, None, None);
         [
             volume.iter().sum(),
             op,

@@ -38,12 +38,11 @@ pub struct GridScratch {
     pub(super) sums: Vec<f64>,
     pub(super) replicate_volume: Vec<f64>,
     /// The completion's scratch and results ([`super::completion`]): each lattice cell's
-    /// samples (a counting sort: `cell_start`, `cell_samples`), and the cells decided by IK
-    /// with their verdicts, and the estimate's W_OF cells, which its replicates keep.
+    /// samples (a counting sort: `cell_start`, `cell_samples`), and the estimate's classes
+    /// once IK decided them (2 in W_OF, 1 in W_OP only, 0 neither), which its replicates keep.
     pub(super) cell_start: Vec<u32>,
     pub(super) cell_samples: Vec<u32>,
-    pub(super) verdicts: Vec<(u32, bool)>,
-    pub(super) completed_full: Vec<bool>,
+    pub(super) completed: Vec<u8>,
 }
 
 /// Longest padded line [`Grid::box_filter`] folds on the stack.

@@ -37,13 +37,13 @@
 //! Positions and orientations are expressed in the first moving joint's frame, so locking
 //! the base joint at any angle changes no figure (docs/DEFINITIONS.md §6).
 //!
-//! With [`EvalOptions::orientation_ik`], the cells on W_OF's boundary are then decided cell by
-//! cell by inverse kinematics (`completion`; docs/DEFINITIONS.md §6).
+//! With [`EvalOptions::orientation_ik`], the cells on W_OP's and then on W_OF's boundary are
+//! decided cell by cell by inverse kinematics (`completion`; docs/DEFINITIONS.md §6).
 //!
 //! Layout: `points` maps the samples to points ([`fill_points`]), `orientation` has the
 //! partition of SO(3) the orientation bins come from, `grid` the grids of the estimators,
 //! `estimators` the estimates from the points ([`estimate`]: W_P, the global indices, then
-//! W_OP and W_OF), and `completion` the IK decisions of W_OF's boundary.
+//! W_OP and W_OF), and `completion` the IK decisions of W_OP's and W_OF's boundaries.
 
 // Lane loops (`for l in 0..LANES`) stay index loops over several arrays: that is the form
 // LLVM vectorises (see `simd`).
@@ -96,9 +96,10 @@ pub struct EvalOptions {
     /// jackknife block, which doubles to triples a sweep's time (docs/PERFORMANCE.md). On for
     /// single evaluations ([`EvalOptions::single`]); in sweeps only when asked for.
     pub orientation_replicates: bool,
-    /// Decide the cells on W_OF's boundary by inverse kinematics, cell by cell against test
-    /// orientations (docs/DEFINITIONS.md §6): W_OF without the bins' leniency, at 1–2 s per
-    /// evaluation at N = 200,000 (against 0.1 s), so off by default.
+    /// Decide the cells on W_OP's and W_OF's boundaries by inverse kinematics, cell by cell
+    /// against test orientations (docs/DEFINITIONS.md §6): the sets without the window's
+    /// pooling, at 10–25 s per evaluation of `ssrms-5m` at N = 200,000 on 2 cores (against
+    /// 0.1 s), so off by default.
     pub orientation_ik: bool,
 }
 
@@ -239,7 +240,7 @@ impl Evaluator {
 
 /// The figures of `points`, the points of `model` over `ranges` on `samples` in `frame`: zero
 /// volumes for a structurally degenerate arm ([`structural_degeneracy`]), else [`estimate`],
-/// with W_OF's boundary decided by IK when `opts.orientation_ik` asks for it.
+/// with W_OP's and W_OF's boundaries decided by IK when `opts.orientation_ik` asks for it.
 pub(crate) fn estimate_arm(
     model: &Model,
     ranges: &[JointRange],
@@ -315,24 +316,30 @@ pub struct ConvergencePoint {
     pub condition_number_mean: f64,
 }
 
-/// The estimates at N/4, N/2 and N (same seed: nested sample sets).
-pub fn convergence(model: &Model, ranges: &[JointRange], samples: &JointSamples, opts: &EvalOptions) -> Vec<ConvergencePoint> {
+/// The estimates at N/4, N/2 and N (same seed: nested sample sets), `at_n` being the
+/// evaluation at N on `samples` with `opts` (not repeated: with IK it is the costliest).
+pub fn convergence(
+    model: &Model,
+    ranges: &[JointRange],
+    samples: &JointSamples,
+    opts: &EvalOptions,
+    at_n: &WorkspaceResult,
+) -> Vec<ConvergencePoint> {
     let n = samples.len();
     let mut ev = Evaluator::new();
     let opts = &EvalOptions { replicates: false, ..opts.clone() };
-    [n / 4, n / 2, n]
+    let point = |m: usize, r: &WorkspaceResult| ConvergencePoint {
+        samples: m,
+        reachable_volume_m3: r.reachable_volume_m3,
+        full_orientation_volume_m3: r.full_orientation_volume_m3,
+        min_singular_value_mean: r.min_singular_value_mean,
+        condition_number_mean: r.condition_number_mean,
+    };
+    [n / 4, n / 2]
         .iter()
         .filter(|&&m| m > 0)
-        .map(|&m| {
-            let r = ev.evaluate(model, ranges, &samples.prefix(m), opts);
-            ConvergencePoint {
-                samples: m,
-                reachable_volume_m3: r.reachable_volume_m3,
-                full_orientation_volume_m3: r.full_orientation_volume_m3,
-                min_singular_value_mean: r.min_singular_value_mean,
-                condition_number_mean: r.condition_number_mean,
-            }
-        })
+        .map(|&m| point(m, &ev.evaluate(model, ranges, &samples.prefix(m), opts)))
+        .chain(std::iter::once(point(n, at_n)))
         .collect()
 }
 
