@@ -293,9 +293,10 @@ class Sampling(TypedDict, total=False):
     and a partially orientable cell, ``max_memory`` the memory budget in GB (80 % of the
     machine's), ``orientation_error_bars`` error bars on W_OP and W_OF at every lock angle of a
     sweep too (False: their jackknife doubles to triples a sweep's time; single evaluations
-    always have them), ``orientation_ik`` W_OP's and W_OF's boundaries decided by inverse
-    kinematics (False: 10–25 s per evaluation of ``ssrms-5m`` at N = 200,000 on 2 cores against
-    0.1 s; ``orientation_completion`` of each workspace result says what it did). The library validates them, as for the CLI."""
+    always have them), ``orientation_ik`` W_OF's boundary decided by inverse kinematics, and
+    W_OP's too where the answer uses W_OP (``workspace``, a criterion on W_OP) (False: 0.5–2.5 s
+    per evaluation of ``ssrms-5m`` at N = 200,000 on 2 cores, 10–25 s with W_OP, against 0.1 s;
+    ``orientation_completion`` of each workspace result says what it did). The library validates them, as for the CLI."""
 
     samples: int
     seed: int

@@ -214,7 +214,7 @@ fn sweep_cmd(a: &SweepArgs) -> Result<()> {
     if !completions.is_empty() {
         let (solves, seconds) = completions.iter().fold((0, 0.0), |(n, t), c| (n + c.solves, t + c.seconds));
         outln!(
-            "W_OP and W_OF: the boundaries decided by IK at {} angles, {solves} solves ({seconds:.1} s summed over the angles)",
+            "W_OF: the boundary decided by IK at {} angles, {solves} solves ({seconds:.1} s summed over the angles); W_OP is the closing's, the CKPI does not use it (`workspace --orientation-ik` decides it too)",
             completions.len()
         )?;
     }

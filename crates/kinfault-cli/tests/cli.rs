@@ -148,7 +148,7 @@ fn workspace_orientation_ik_reports_its_solves() {
     // A sweep decides every angle's arm.
     let out = kinfault(&["sweep", "--joint", "4", "--step", "90", "--samples", "3000", "--orientation-ik"]);
     let text = String::from_utf8(out.stdout).unwrap();
-    assert!(out.status.success() && text.contains("W_OP and W_OF: the boundaries decided by IK at 4 angles"), "{text}");
+    assert!(out.status.success() && text.contains("W_OF: the boundary decided by IK at 4 angles"), "{text}");
 }
 
 #[test]

@@ -1282,9 +1282,9 @@ fn lock_figure(r: &PaperResults) -> String {
          (the other joints over their physical limits), each divided by its largest value over the sweep so that they share one axis. \
          Right: the CI they combine into, with the entropy weights in the table below; a sub-index that varies more over the sweep weighs more. \
          The peak is where the treatment strategy locks J{joint} should it swing free as the arm's first failure (release mode). \
-         W_OP and W_OF are estimated from the forward samples (the closing), which for a locked arm can lie well above the volumes it \
-         reaches in half and in every orientation; <code>kinfault sweep --joint {joint} --orientation-ik</code> decides their boundaries by \
-         inverse kinematics instead (10–25 s per angle)."
+         W_OF is estimated from the forward samples (the closing), which for a locked arm can lie well above the volume it reaches in every \
+         orientation; <code>kinfault sweep --joint {joint} --orientation-ik</code> decides W_OF's boundary by inverse kinematics instead \
+         (about 0.5 s per angle)."
     );
     figure_section(10, &title, &facts, &lead_html, &outcome_body(o, |a| lock_body(r, a)))
 }

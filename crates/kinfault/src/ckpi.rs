@@ -166,7 +166,9 @@ impl SubIndex {
     /// A bound on its estimator's bias at the default N, as a fraction of the estimate, for
     /// the figures whose bias was measured larger than their noise (docs/ESTIMATORS.md,
     /// "Bias"): the largest |bias| measured against closed forms and 16× reference runs,
-    /// rounded up. W_P: +0.1 to +0.8 % on closed-form shells; W_OP: +24 ± 4 % (`ssrms-5m`
+    /// rounded up. W_P: +0.1 to +0.8 % on closed-form shells, but −3.4 ± 0.7 % (`ssrms-5m`),
+    /// −3.1 ± 1.9 % (KUKA iiwa 14) and −5.2 ± 1.9 % (Franka Panda) against the point-wise IK
+    /// reference on arms with joint limits, converging from below; W_OP: +24 ± 4 % (`ssrms-5m`
     /// with J4 at 90°, against a point-wise IK reference; +18.5 % against 16× N); W_OF: +9.2 % (the 6R
     /// shell), +11 % (`ssrms-5m` with J4 at 9°, against 16× N), −9 % (a synthetic ball).
     /// `None` for the global indices, whose bias was not measured. A bound from those cases,
@@ -174,7 +176,7 @@ impl SubIndex {
     /// own, [`PARTIAL_ORIENTATION_IK_BIAS_BOUND`] and [`FULL_ORIENTATION_IK_BIAS_BOUND`].
     pub fn relative_bias_bound(self) -> Option<f64> {
         match self {
-            SubIndex::ReachableVolume => Some(0.01),
+            SubIndex::ReachableVolume => Some(0.06),
             SubIndex::PartialOrientationVolume => Some(0.30),
             SubIndex::FullOrientationVolume => Some(0.12),
             _ => None,

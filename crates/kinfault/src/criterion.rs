@@ -129,7 +129,9 @@ impl Criterion {
             Measure::Ckpi => (true, true),
             Measure::Index(s) => s.needs(),
         };
-        EvalOptions { indices, orientation, ..base.clone() }
+        // W_OP decided by IK (with `orientation_ik`) only where it is the measure.
+        let partial_orientation_ik = self.measure == Measure::Index(SubIndex::PartialOrientationVolume);
+        EvalOptions { indices, orientation, partial_orientation_ik, ..base.clone() }
     }
 
     /// Whether the threshold is a ratio.

@@ -12,7 +12,7 @@ use crate::settings::Settings;
 use crate::strategy::JointState;
 use crate::sweep::Sweep;
 use crate::units::SCHEMA_VERSION;
-use crate::workspace::{convergence, ConvergencePoint, Evaluator, WorkspaceResult};
+use crate::workspace::{convergence, ConvergencePoint, EvalOptions, Evaluator, WorkspaceResult};
 use serde::Serialize;
 use std::sync::Arc;
 
@@ -76,7 +76,8 @@ impl WorkspaceReport {
     /// Evaluates `model` with its moving joints over `ranges`, every index computed (as the
     /// CKPI needs them), then at N/4, N/2 and N.
     pub fn evaluate(model: &Model, ranges: &[JointRange], settings: &Settings) -> WorkspaceReport {
-        let opts = Criterion::CKPI.eval_options(&settings.eval).single();
+        // Every figure is reported: W_OP decided by IK too, with `orientation_ik`.
+        let opts = EvalOptions { partial_orientation_ik: true, ..Criterion::CKPI.eval_options(&settings.eval).single() };
         let samples = settings.joint_samples(model);
         let started = std::time::Instant::now();
         let workspace = Evaluator::new().evaluate(model, ranges, &samples, &opts);

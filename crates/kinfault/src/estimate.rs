@@ -35,8 +35,12 @@ pub const NS_PER_ORIENTATION_EVALUATION: f64 = 15.0;
 pub const ORIENTATION_REPLICATES_FACTOR: f64 = 2.2;
 /// What deciding W_OF's boundary by IK (`EvalOptions::orientation_ik`) adds to an
 /// evaluation, nanoseconds: `sweep --joint 4 --step 3 --orientation-ik` at N = 200,000 took
-/// 118 s on 2 cores (3.8 s without; docs/PERFORMANCE.md), 2 × 118 s / (121 × 200,000).
-pub const NS_PER_IK_EVALUATION: f64 = 9_700.0;
+/// 51 s on 2 cores (3.8 s without; docs/PERFORMANCE.md), 2 × 51 s / (120 × 200,000).
+pub const NS_PER_IK_EVALUATION: f64 = 4_200.0;
+/// What deciding W_OP's boundary by IK too (`EvalOptions::partial_orientation_ik`) adds,
+/// nanoseconds: `sweep --joint 4 --step 9` with both decided at N = 200,000 took 846 s on 2
+/// cores, 2 × 846 s / (40 × 200,000) = 211,000, less W_OF's part.
+pub const NS_PER_PARTIAL_IK_EVALUATION: f64 = 207_000.0;
 /// Passes' worth of sweeps a maintain-mode iteration is assumed to take (the paper's Fig. 7
 /// takes 3 passes, Fig. 6 stops in its second; both take about two passes' time, their later
 /// sweeps over narrower ranges).
@@ -81,7 +85,9 @@ impl Work {
             NS_PER_POSITION_EVALUATION + if eval.orientation { NS_PER_ORIENTATION_EVALUATION } else { 0.0 }
         };
         let ns = if eval.orientation && eval.orientation_replicates { ns * ORIENTATION_REPLICATES_FACTOR } else { ns };
-        let ns = if eval.orientation && eval.orientation_ik && dof >= 6 { ns + NS_PER_IK_EVALUATION } else { ns };
+        let ik = eval.orientation && eval.orientation_ik && dof >= 6;
+        let ns = if ik { ns + NS_PER_IK_EVALUATION } else { ns };
+        let ns = if ik && eval.partial_orientation_ik { ns + NS_PER_PARTIAL_IK_EVALUATION } else { ns };
         Work { evaluations, core_ns: evaluations * ns }
     }
 
@@ -214,10 +220,15 @@ mod tests {
         assert!((70.0..150.0).contains(&all), "{all}");
         let study = t(paper(&m, &PaperOptions { tolerance_depth: 0, ..Default::default() }));
         assert!((10.0..35.0).contains(&study), "{study}");
-        // Fig. 10's sweep of J4 with W_OF decided by IK: measured 118 s.
+        // Fig. 10's sweep of J4 with W_OF decided by IK: measured 51 s; with W_OP too (a
+        // criterion on W_OP), at Δq = 9°: 846 s.
         let ik = Settings { eval: EvalOptions { orientation_ik: true, ..ckpi.eval.clone() }, ..ckpi.clone() };
         let ik_sweep = t(sweep(&m, 3, &ik, &Criterion::CKPI));
-        assert!((80.0..200.0).contains(&ik_sweep), "{ik_sweep}");
+        assert!((35.0..80.0).contains(&ik_sweep), "{ik_sweep}");
+        let wop = Criterion::parse("partial-orientation-volume:1000").unwrap();
+        let ik9 = Settings { step: 9f64.to_radians(), ..ik.clone() };
+        let wop_sweep = t(sweep(&m, 3, &ik9, &wop));
+        assert!((600.0..1200.0).contains(&wop_sweep), "{wop_sweep}");
         // Linear in N.
         let big = PaperOptions { settings: Settings { samples: 2_000_000, ..Default::default() }, ..Default::default() };
         assert!((t(paper(&m, &big)) / all - 10.0).abs() < 0.1);

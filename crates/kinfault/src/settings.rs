@@ -257,7 +257,8 @@ pub struct SamplingOptions {
     pub max_memory_gb: Option<f64>,
     /// Jackknife W_OP and W_OF inside sweeps too ([`EvalOptions::orientation_replicates`]).
     pub orientation_error_bars: bool,
-    /// Decide W_OP's and W_OF's boundaries by inverse kinematics ([`EvalOptions::orientation_ik`]).
+    /// Decide W_OF's boundary, and W_OP's where the answer uses it, by inverse kinematics
+    /// ([`EvalOptions::orientation_ik`], [`EvalOptions::partial_orientation_ik`]).
     pub orientation_ik: bool,
 }
 

@@ -74,7 +74,7 @@ fn spherical_wrist_6r_volumes() {
 fn spherical_wrist_6r_orientation_volumes_by_ik() {
     let m = example("spherical-6r.toml");
     let wof = shell(0.5, 1.5);
-    let opts = EvalOptions { orientation_ik: true, ..EvalOptions::default() }.single();
+    let opts = EvalOptions { orientation_ik: true, partial_orientation_ik: true, ..EvalOptions::default() }.single();
     let s = JointSamples::new(6, 200_000, 3);
     let mut ev = Evaluator::new();
     let at = |ev: &mut Evaluator, n: usize| ev.evaluate(&m, &m.physical_limits(), &s.prefix(n), &opts);
@@ -91,6 +91,12 @@ fn spherical_wrist_6r_orientation_volumes_by_ik() {
     assert!(rel.abs() < 0.01, "W_OP {} vs {wop} ({:+.1} %)", full.partial_orientation_volume_m3, 100.0 * rel);
     let closing = full.orientation_completion.unwrap().closing_partial_m3;
     assert!(closing / wop - 1.0 > 2.0 * rel.abs(), "IK {} vs the closing's {closing}", full.partial_orientation_volume_m3);
+    // W_OF decided alone (as in a CKPI sweep): the same W_OF within 0.5 %, W_OP the closing's
+    // with the cells IK put in W_OF, no W_OP cell decided.
+    let alone = evaluate(&m, &s, &EvalOptions { partial_orientation_ik: false, ..opts.clone() });
+    let st = alone.orientation_completion.unwrap();
+    assert!((alone.full_orientation_volume_m3 / full.full_orientation_volume_m3 - 1.0).abs() < 0.005, "{}", alone.full_orientation_volume_m3);
+    assert!(st.partial_cells == 0 && alone.partial_orientation_volume_m3 >= st.closing_partial_m3, "{st:?}");
     // Its error bar: the cells' volumes' jackknife and the midpoint rule's variance; the 95 %
     // interval, with IK's 3 % bias bound, covers the closed form.
     use kinfault::ckpi::SubIndex::{FullOrientationVolume, PartialOrientationVolume};
@@ -115,7 +121,7 @@ fn spherical_wrist_6r_orientation_volumes_by_ik() {
 fn ssrms_full_orientation_by_ik_against_pointwise_reference() {
     let healthy = preset("ssrms-5m").unwrap();
     let locked = healthy.locked_at(JointNumber(4), 90f64.to_radians()).unwrap();
-    let opts = EvalOptions { orientation_ik: true, ..EvalOptions::default() };
+    let opts = EvalOptions { orientation_ik: true, partial_orientation_ik: true, ..EvalOptions::default() };
     let s = JointSamples::new(7, 100_000, 1);
     let (h, l) = (evaluate(&healthy, &s, &opts), evaluate(&locked, &s, &opts));
     use kinfault::workspace::pointwise::{pointwise_volumes, PointwiseOptions};
@@ -205,7 +211,7 @@ fn same_seed_same_result_any_thread_count() {
 fn ik_completion_same_result_any_thread_count() {
     let m = preset("ssrms-5m").unwrap().locked_at(JointNumber(4), 90f64.to_radians()).unwrap();
     let s = JointSamples::new(7, 20_000, 9);
-    let opts = EvalOptions { orientation_ik: true, ..EvalOptions::default() };
+    let opts = EvalOptions { orientation_ik: true, partial_orientation_ik: true, ..EvalOptions::default() };
     let run = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         let mut r = pool.install(|| evaluate(&m, &s, &opts));
@@ -303,13 +309,16 @@ fn orientation_volumes_nest_in_the_reachable_volume() {
         }
     }
     assert!(some_positive > 50, "only {some_positive} evaluations with W_OF > 0");
-    // With W_OF's boundary decided by IK, on the arms of six and seven joints, and at every
-    // angle of a sweep (each angle's locked arm solved on its own).
+    // With W_OF's (and W_OP's) boundary decided by IK, on the arms of six and seven joints,
+    // and at every angle of a sweep (each angle's locked arm solved on its own).
     let ik = EvalOptions { orientation_ik: true, ..EvalOptions::default() };
     for (name, m) in arms.iter().filter(|(_, m)| m.dof() >= 6) {
         for n in [300usize, 2000] {
-            let r = ev.evaluate(m, &m.physical_limits(), &JointSamples::new(m.chain_len(), n, 4), &ik);
-            nested(&r, &format!("{name} with IK, N {n}"));
+            for partial in [false, true] {
+                let o = EvalOptions { partial_orientation_ik: partial, ..ik.clone() };
+                let r = ev.evaluate(m, &m.physical_limits(), &JointSamples::new(m.chain_len(), n, 4), &o);
+                nested(&r, &format!("{name} with IK (W_OP too: {partial}), N {n}"));
+            }
         }
     }
     let (m, s) = (&arms[0].1, JointSamples::new(7, 5000, 4));

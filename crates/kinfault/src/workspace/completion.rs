@@ -25,8 +25,8 @@
 //! Only the cells where the closing's verdict can be wrong are decided this way: starting
 //! from the closing's boundary of the set (its cells with a neighbour with samples outside
 //! it, and those neighbours), each decided cell whose verdict differs from the closing's puts
-//! its neighbours on the boundary in turn, until it holds; W_OP first, then W_OF inside the
-//! W_OP that results. Cells are decided in waves, in parallel, each from random numbers
+//! its neighbours on the boundary in turn, until it holds; W_OP first where the answer uses
+//! it (`EvalOptions::partial_orientation_ik`), then W_OF inside the W_OP that results. Cells are decided in waves, in parallel, each from random numbers
 //! seeded by the cell and the orientation, so the result does not depend on the thread count.
 
 use super::points::Frame;
@@ -414,6 +414,23 @@ mod tests {
     fn angle(a: &M3, b: &M3) -> f64 {
         let tr: f64 = (0..3).map(|i| (0..3).map(|k| a[k][i] * b[k][i]).sum::<f64>()).sum();
         ((tr - 1.0) / 2.0).clamp(-1.0, 1.0).acos()
+    }
+
+    /// The Wilson interval: at 0 of n its upper end is z²/(n + z²) (closed form); it mirrors
+    /// under hit ↔ n − hit; it holds the share; and it narrows as n grows.
+    #[test]
+    fn wilson_interval_closed_forms() {
+        let (lo, hi) = wilson_interval(0, 20, 3.0);
+        assert!(lo.abs() < 1e-15 && (hi - 9.0 / 29.0).abs() < 1e-15, "{lo} {hi}");
+        for (hit, n) in [(3, 20), (10, 20), (37, 90), (144, 144)] {
+            let (lo, hi) = wilson_interval(hit, n, 3.0);
+            let (mlo, mhi) = wilson_interval(n - hit, n, 3.0);
+            assert!((lo - (1.0 - mhi)).abs() < 1e-12 && (hi - (1.0 - mlo)).abs() < 1e-12);
+            let p = hit as f64 / n as f64;
+            assert!(lo <= p && p <= hi && (0.0..=1.0).contains(&lo) && hi <= 1.0 + 1e-12);
+            let (wlo, whi) = wilson_interval(4 * hit, 4 * n, 3.0);
+            assert!(whi - wlo < hi - lo);
+        }
     }
 
     /// Rotations; spread evenly (the mean of Haar-uniform rotations is 0); every random

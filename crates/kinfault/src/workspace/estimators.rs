@@ -62,6 +62,9 @@ pub(crate) fn estimate_completed(
                 completion.map(|c| CompletionStats { closing_m3: full_alone, closing_partial_m3: partial_alone, ..c.stats });
             if out.orientation_completion.is_some() {
                 midpoint_var = midpoint_variance(&lattice.grid, scratch);
+                if !opts.partial_orientation_ik {
+                    midpoint_var.0 = 0.0;
+                }
             }
             out.orientation_cell_size_m = lattice.grid.delta;
             out.orientation_window_m = (2 * lattice.h + 1) as f64 * lattice.grid.delta;
@@ -289,10 +292,11 @@ fn orientation_lattice(points: &Points, grid: &Grid, scratch: &mut GridScratch) 
 /// `scratch.counts` ([`orientation_lattice`]).
 ///
 /// With a `completion` (the estimate itself, not a replicate), the cells of W_OP's boundary
-/// and then of W_OF's are decided cell by cell by inverse kinematics ([`peel`]), and counted
-/// whole or not at all (the midpoint rule, [`shares`]). The classes that result are kept in
-/// `scratch` and are each replicate's: the replicates measure the noise of the cells'
-/// volumes, not of the verdicts. Returns (W_OP, W_OF, W_OP and W_OF by the closing alone,
+/// (with `opts.partial_orientation_ik`) and then of W_OF's are decided cell by cell by
+/// inverse kinematics ([`peel`]), and counted whole or not at all (the midpoint rule,
+/// [`shares`]). The classes that result are kept in `scratch` and are each replicate's (W_OF's
+/// only, when W_OP is the closing's): the replicates measure the noise of the cells' volumes,
+/// not of the verdicts. Returns (W_OP, W_OF, W_OP and W_OF by the closing alone,
 /// before any verdict).
 fn closing(
     points: &Points,
@@ -338,11 +342,12 @@ fn closing(
             replicate_volume
         }
     };
-    if replicate.is_some() && !completed.is_empty() {
+    let partial_ik = opts.partial_orientation_ik;
+    if replicate.is_some() && !completed.is_empty() && partial_ik {
         // A replicate of an estimate IK completed keeps its classes: it varies by the cells'
         // volumes only, as re-judging the boundaries by its own closing would add the
         // closing's noise, which IK removed.
-        let (partial, full) = shares(og, counts, occupied, ocounts, completed, volumes, wcounts, true);
+        let (partial, full) = shares(og, counts, occupied, ocounts, completed, volumes, wcounts, (true, true));
         return (partial, full, partial, full);
     }
     // `ocounts` and `bits` are accumulated into, so they start at zero; the filters' second
@@ -426,21 +431,32 @@ fn closing(
     // The closing's own verdict, before IK's: W_OP and W_OF by the closing alone.
     let mut alone = None;
     if let Some(comp) = completion {
-        alone = Some(shares(og, counts, occupied, ocounts, class, volumes, wcounts, false));
+        alone = Some(shares(og, counts, occupied, ocounts, class, volumes, wcounts, (false, false)));
         let seeds = Seeds { grid: og, h, cell_start, cell_samples, bins: &points.bins };
-        // W_OP first, then W_OF inside it (a cell IK puts in W_OF reaches every test
-        // orientation, so it is in W_OP by IK's rule too, when IK decided that).
-        for (c, is_in) in peel(comp, og, ocounts, &seeds, class, 1, opts.tau_partial) {
-            let k = &mut class[c as usize];
-            *k = if is_in { (*k).max(1) } else { 0 };
+        // W_OP first when asked for, then W_OF (inside it: a cell decided out of W_OP is out
+        // of W_OF; a cell IK puts in W_OF reaches every test orientation, so it is in W_OP by
+        // IK's rule too).
+        if partial_ik {
+            for (c, is_in) in peel(comp, og, ocounts, &seeds, class, 1, opts.tau_partial) {
+                let k = &mut class[c as usize];
+                *k = if is_in { (*k).max(1) } else { 0 };
+            }
         }
         for (c, full) in peel(comp, og, ocounts, &seeds, class, 2, opts.tau_partial) {
-            class[c as usize] = keep_verdict(full, class[c as usize]);
+            let k = &mut class[c as usize];
+            *k = if full { 2 } else { (*k).min(1) };
         }
         completed.clear();
         completed.extend_from_slice(class);
+    } else if replicate.is_some() && !completed.is_empty() {
+        // W_OF decided by IK, W_OP by the closing: the replicate's W_OP is its own closing's,
+        // its W_OF the estimate's (and in W_OP, as there).
+        for (k, &done) in class.iter_mut().zip(completed.iter()) {
+            *k = if done == 2 { 2 } else { (*k).min(1) };
+        }
     }
-    let (partial, full) = shares(og, counts, occupied, ocounts, class, volumes, wcounts, !completed.is_empty());
+    let decided = !completed.is_empty();
+    let (partial, full) = shares(og, counts, occupied, ocounts, class, volumes, wcounts, (decided && partial_ik, decided));
     let (partial_alone, full_alone) = alone.unwrap_or((partial, full));
     (partial, full, partial_alone, full_alone)
 }
@@ -471,24 +487,14 @@ fn midpoint_variance(og: &Grid, scratch: &GridScratch) -> (f64, f64) {
     (of_boundary(1), of_boundary(2))
 }
 
-/// A cell's class once IK says whether it is in W_OF:
-/// full only inside W_OP, so W_OF ⊆ W_OP holds; not full keeps W_OP's verdict.
-fn keep_verdict(full: bool, class: u8) -> u8 {
-    match (full, class) {
-        (true, 0) => 0,
-        (true, _) => 2,
-        (false, c) => c.min(1),
-    }
-}
-
 /// (W_OP, W_OF) of the lattice cells' classes `class`: each occupied volume cell's volume
 /// (`volumes`, in the order of `occupied`) times its lattice cell's share, in halves (0, 1, 2),
 /// W_OP's in bits 0–1 and W_OF's in bits 2–3 of `codes`. A cell of a set with a face neighbour
 /// that has samples but is not in the set lies on the set's boundary inside W_P and counts
 /// half; a neighbour without samples is outside W_P, whose boundary the volume cells already
-/// resolve. A W_OP boundary cell (a neighbour not in W_OP) is a W_OF boundary cell too, so a
-/// cell never counts more in W_OF than in W_OP. With `midpoint` (both decided at the cells'
-/// centres by IK) a cell of a set counts whole: its boundary needs no halving.
+/// resolve. A cell never counts more in W_OF than in W_OP (without IK a W_OP boundary cell is
+/// a W_OF boundary cell anyway). With `midpoint` = (W_OP's, W_OF's), a set decided at the
+/// cells' centres by IK, a cell of it counts whole: its boundary needs no halving.
 #[allow(clippy::too_many_arguments)]
 fn shares(
     og: &Grid,
@@ -498,19 +504,20 @@ fn shares(
     class: &[u8],
     volumes: &[f64],
     codes: &mut [u32],
-    midpoint: bool,
+    midpoint: (bool, bool),
 ) -> (f64, f64) {
     for &c in occupied.iter() {
         let oc = counts[c as usize] as usize;
         let cls = class[oc];
         let ijk = og.coords_of(oc as u32);
-        let share = |level: u8| match (cls >= level, midpoint) {
+        let share = |level: u8, midpoint: bool| match (cls >= level, midpoint) {
             (false, _) => 0,
             (true, true) => 2,
             (true, false) if og.any_neighbour(ijk, |i| ocounts[i] > 0 && class[i] < level) => 1,
             (true, false) => 2,
         };
-        codes[oc] = share(1) | (share(2) << 2);
+        let partial = share(1, midpoint.0);
+        codes[oc] = partial | (share(2, midpoint.1).min(partial) << 2);
     }
     let (mut full, mut partial) = (0.0, 0.0);
     for (&c, &v) in occupied.iter().zip(volumes.iter()) {
@@ -530,10 +537,11 @@ const INTERIOR_STRIDE: usize = 3;
 /// The boundary of W_OP (`level` 1: class ≥ 1) or of W_OF (`level` 2: class 2) decided by
 /// inverse kinematics ([`super::completion`]): the closing's cells of the set (`class` ≥
 /// `level`) with a neighbour with samples outside it, its cells on W_P's boundary and on a
-/// lattice of stride [`INTERIOR_STRIDE`], and the cells with samples of the class below
-/// beside it, are decided cell by cell ([`Completion::cell_is_partial`] or
+/// lattice of stride [`INTERIOR_STRIDE`], and the cells with samples outside it beside it,
+/// are decided cell by cell ([`Completion::cell_is_partial`] or
 /// [`Completion::cell_is_full`], seeded by `seeds`), in waves; a cell whose verdict differs
-/// from the closing's exposes its undecided neighbours of the closing's class, the next wave.
+/// from the closing's exposes its undecided neighbours with samples whose membership is the
+/// one it lost or gained (by the closing's class), the next wave.
 /// Returns each decided cell's verdict (in the set or not), in cell order within each wave.
 fn peel(comp: &mut Completion, og: &Grid, ocounts: &[u32], seeds: &Seeds, class: &[u8], level: u8, tau: f64) -> Vec<(u32, bool)> {
     use rayon::prelude::*;
@@ -543,7 +551,10 @@ fn peel(comp: &mut Completion, og: &Grid, ocounts: &[u32], seeds: &Seeds, class:
     // 0 untested, 1 decided out, 2 decided in.
     let mut decided = vec![0u8; cells];
     let member = |c: usize, decided: &[u8]| if decided[c] == 0 { class[c] >= level } else { decided[c] == 2 };
-    let candidate = |c: usize| ocounts[c] > 0 && class[c] + 1 >= level;
+    // Any cell with samples: W_OF's include those outside W_OP (for the closing, a window too
+    // sparse to judge, near W_P's boundary); one that reaches every test orientation is in
+    // W_OP too.
+    let candidate = |c: usize| ocounts[c] > 0;
     // The closing's boundary of the set inside W_P (a cell beside a cell with samples
     // outside it, which for W_OF may be outside W_OP too: a window too sparse to judge), its
     // cells on W_P's boundary (which it does not erode: at small N the set may be all of

@@ -37,8 +37,9 @@
 //! Positions and orientations are expressed in the first moving joint's frame, so locking
 //! the base joint at any angle changes no figure (docs/DEFINITIONS.md §6).
 //!
-//! With [`EvalOptions::orientation_ik`], the cells on W_OP's and then on W_OF's boundary are
-//! decided cell by cell by inverse kinematics (`completion`; docs/DEFINITIONS.md §6).
+//! With [`EvalOptions::orientation_ik`], the cells on W_OF's boundary (first W_OP's, with
+//! [`EvalOptions::partial_orientation_ik`]) are decided cell by cell by inverse kinematics
+//! (`completion`; docs/DEFINITIONS.md §6).
 //!
 //! Layout: `points` maps the samples to points ([`fill_points`]), `orientation` has the
 //! partition of SO(3) the orientation bins come from, `grid` the grids of the estimators,
@@ -96,11 +97,18 @@ pub struct EvalOptions {
     /// jackknife block, which doubles to triples a sweep's time (docs/PERFORMANCE.md). On for
     /// single evaluations ([`EvalOptions::single`]); in sweeps only when asked for.
     pub orientation_replicates: bool,
-    /// Decide the cells on W_OP's and W_OF's boundaries by inverse kinematics, cell by cell
-    /// against test orientations (docs/DEFINITIONS.md §6): the sets without the window's
-    /// pooling, at 10–25 s per evaluation of `ssrms-5m` at N = 200,000 on 2 cores (against
-    /// 0.1 s), so off by default.
+    /// Decide the cells on W_OF's boundary by inverse kinematics, cell by cell against test
+    /// orientations (docs/DEFINITIONS.md §6): W_OF without the window's leniency, at 1–2 s
+    /// per evaluation of `ssrms-5m` at N = 200,000 on 2 cores (against 0.1 s), so off by
+    /// default.
     pub orientation_ik: bool,
+    /// With `orientation_ik`, decide W_OP's boundary by IK too, first: 10–25 s per
+    /// evaluation. On where the answer uses W_OP: a single evaluation's report
+    /// ([`crate::document::WorkspaceReport`]) and a criterion on W_OP
+    /// ([`crate::criterion::Criterion::eval_options`]); off in a CKPI sweep, whose CKPI does
+    /// not use W_OP (it reports the closing's W_OP then, `partial_cells` = 0 in the
+    /// completion's statistics).
+    pub partial_orientation_ik: bool,
 }
 
 impl Default for EvalOptions {
@@ -115,6 +123,7 @@ impl Default for EvalOptions {
             replicates: true,
             orientation_replicates: false,
             orientation_ik: false,
+            partial_orientation_ik: false,
         }
     }
 }
@@ -173,7 +182,7 @@ pub struct WorkspaceResult {
     pub orientation_window_m: f64,
     /// Bins of the SO(3) partition.
     pub orientation_bins: usize,
-    /// What inverse kinematics decided of W_OF (with `EvalOptions::orientation_ik`).
+    /// What inverse kinematics decided of W_OF and W_OP (with `EvalOptions::orientation_ik`).
     pub orientation_completion: Option<CompletionStats>,
     /// Why the arm's reachable set has no volume, when it has none (see
     /// [`structural_degeneracy`]); its volumes are then 0, not an estimate of noise.
@@ -240,7 +249,8 @@ impl Evaluator {
 
 /// The figures of `points`, the points of `model` over `ranges` on `samples` in `frame`: zero
 /// volumes for a structurally degenerate arm ([`structural_degeneracy`]), else [`estimate`],
-/// with W_OP's and W_OF's boundaries decided by IK when `opts.orientation_ik` asks for it.
+/// with W_OF's (and W_OP's) boundary decided by IK when `opts.orientation_ik` (and
+/// `opts.partial_orientation_ik`) asks for it.
 pub(crate) fn estimate_arm(
     model: &Model,
     ranges: &[JointRange],
