@@ -95,7 +95,11 @@ fn spherical_wrist_6r_orientation_volumes_by_ik() {
     // with the cells IK put in W_OF, no W_OP cell decided.
     let alone = evaluate(&m, &s, &EvalOptions { partial_orientation_ik: false, ..opts.clone() });
     let st = alone.orientation_completion.unwrap();
-    assert!((alone.full_orientation_volume_m3 / full.full_orientation_volume_m3 - 1.0).abs() < 0.005, "{}", alone.full_orientation_volume_m3);
+    assert!(
+        (alone.full_orientation_volume_m3 / full.full_orientation_volume_m3 - 1.0).abs() < 0.005,
+        "{}",
+        alone.full_orientation_volume_m3
+    );
     assert!(st.partial_cells == 0 && alone.partial_orientation_volume_m3 >= st.closing_partial_m3, "{st:?}");
     // Its error bar: the cells' volumes' jackknife and the midpoint rule's variance; the 95 %
     // interval, with IK's 3 % bias bound, covers the closed form.
