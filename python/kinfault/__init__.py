@@ -486,6 +486,7 @@ def paper(
     cost_transform: Optional[str] = None,
     fluctuation: Optional[str] = None,
     orientation_error_bars: Optional[bool] = None,
+    orientation_ik: Optional[bool] = None,
     max_memory: Optional[float] = None,
     progress: ProgressArg = None,
 ) -> PaperResult:
@@ -496,7 +497,9 @@ def paper(
     ``cost_transform``, ``fluctuation`` and ``orientation_error_bars`` override the paper's (or
     the study file's) settings (the paper's: ``"reciprocal"``, ``"spread"`` and error bars on
     W_OP and W_OF in Fig. 10's sweep only; ``True`` puts them in every sweep, so in every CKPI
-    error bar; Fig. 8 then took a third longer at the paper's settings)."""
+    error bar; Fig. 8 then took a third longer at the paper's settings); ``orientation_ik``
+    decides W_OF by inverse kinematics in every evaluation (``paper --orientation-ik``: about
+    9 times the job's time)."""
     kw = dict(
         study=None if study is None else os.fspath(study),
         model=model,
@@ -510,6 +513,7 @@ def paper(
         cost_transform=cost_transform,
         fluctuation=fluctuation,
         orientation_error_bars=orientation_error_bars,
+        orientation_ik=orientation_ik,
         max_memory=max_memory,
         out=os.fspath(out),
     )

@@ -796,6 +796,7 @@ fn paper_cmd(a: &PaperArgs) -> Result<()> {
         fluctuation: a.fluctuation.clone(),
         max_memory_gb: a.max_memory,
         orientation_error_bars: a.orientation_error_bars.then_some(true),
+        orientation_ik: a.orientation_ik.then_some(true),
     };
     if let Some(f) = &a.fluctuation {
         fluctuation_flag(f)?;

@@ -483,6 +483,7 @@ fn run(
                 fluctuation: kw.get("fluctuation")?,
                 max_memory_gb: sampling.max_memory_gb,
                 orientation_error_bars: kw.get("orientation_error_bars")?,
+                orientation_ik: kw.get("orientation_ik")?,
             };
             let out: std::path::PathBuf = kw.get("out")?.unwrap_or_else(|| "out/paper".into());
             run_study(py, progress, move |p, c| {
@@ -517,6 +518,7 @@ fn _check_paper(study: String, quick: bool) -> PyResult<()> {
         fluctuation: None,
         max_memory_gb: None,
         orientation_error_bars: None,
+        orientation_ik: None,
     };
     guarded(|| request.resolve().map(|_| ()))
 }

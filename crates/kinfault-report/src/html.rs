@@ -1277,14 +1277,23 @@ fn lock_figure(r: &PaperResults) -> String {
     facts.push(("time", seconds(o.seconds)));
     let joint = o.ok().map(|a| a.joint).unwrap_or(JointNumber(4));
     let title = format!("CKPI and its sub-indices against J{joint}'s lock angle");
+    let w_of = if r.settings.orientation_ik {
+        "W_OF is decided by inverse kinematics at the cells' centres in this run (<code>--orientation-ik</code>), not by the paper's \
+         forward-sampling estimate."
+            .to_string()
+    } else {
+        format!(
+            "W_OF is estimated from the forward samples (the closing), which for a locked arm can lie well above the volume it reaches in \
+             every orientation; <code>kinfault sweep --joint {joint} --orientation-ik</code> (or <code>paper --orientation-ik</code>) \
+             decides W_OF's boundary by inverse kinematics instead (about 0.5 s per angle)."
+        )
+    };
     let lead_html = format!(
         "How the CI of one joint's lock angle is made. Left: the six sub-indices of eq. 16 of the arm with J{joint} locked at the angle \
          (the other joints over their physical limits), each divided by its largest value over the sweep so that they share one axis. \
          Right: the CI they combine into, with the entropy weights in the table below; a sub-index that varies more over the sweep weighs more. \
          The peak is where the treatment strategy locks J{joint} should it swing free as the arm's first failure (release mode). \
-         W_OF is estimated from the forward samples (the closing), which for a locked arm can lie well above the volume it reaches in every \
-         orientation; <code>kinfault sweep --joint {joint} --orientation-ik</code> decides W_OF's boundary by inverse kinematics instead \
-         (about 0.5 s per angle)."
+         {w_of}"
     );
     figure_section(10, &title, &facts, &lead_html, &outcome_body(o, |a| lock_body(r, a)))
 }

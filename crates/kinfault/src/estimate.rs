@@ -34,9 +34,11 @@ pub const NS_PER_ORIENTATION_EVALUATION: f64 = 15.0;
 /// user time without and 9.2 s with them (docs/PERFORMANCE.md).
 pub const ORIENTATION_REPLICATES_FACTOR: f64 = 2.2;
 /// What deciding W_OF's boundary by IK (`EvalOptions::orientation_ik`) adds to an
-/// evaluation, nanoseconds: `sweep --joint 4 --step 3 --orientation-ik` at N = 200,000 took
-/// 51 s on 2 cores (3.8 s without; docs/PERFORMANCE.md), 2 × 51 s / (120 × 200,000).
-pub const NS_PER_IK_EVALUATION: f64 = 4_200.0;
+/// evaluation, nanoseconds: Fig. 8's CKPI limits of `paper --orientation-ik` (sweeps of J2–J6,
+/// 600 lock angles) took 598 s on 2 cores at N = 200,000 (8 s without; docs/PERFORMANCE.md),
+/// 2 × 598 s / (600 × 200,000) ≈ 10,000, less the rest of the evaluation. The locks differ:
+/// `sweep --joint 4 --step 3 --orientation-ik` takes 51 s, 4,200 per evaluation.
+pub const NS_PER_IK_EVALUATION: f64 = 9_800.0;
 /// What deciding W_OP's boundary by IK too (`EvalOptions::partial_orientation_ik`) adds,
 /// nanoseconds: `sweep --joint 4 --step 9` with both decided at N = 200,000 took 846 s on 2
 /// cores, 2 × 846 s / (40 × 200,000) = 211,000, less W_OF's part.
@@ -220,11 +222,11 @@ mod tests {
         assert!((70.0..150.0).contains(&all), "{all}");
         let study = t(paper(&m, &PaperOptions { tolerance_depth: 0, ..Default::default() }));
         assert!((10.0..35.0).contains(&study), "{study}");
-        // Fig. 10's sweep of J4 with W_OF decided by IK: measured 51 s; with W_OP too (a
-        // criterion on W_OP), at Δq = 9°: 846 s.
+        // Fig. 8's CKPI limits with W_OF decided by IK: measured 598 s (Fig. 10's sweep of J4,
+        // the cheapest lock, 51 s); with W_OP too (a criterion on W_OP), J4 at Δq = 9°: 846 s.
         let ik = Settings { eval: EvalOptions { orientation_ik: true, ..ckpi.eval.clone() }, ..ckpi.clone() };
-        let ik_sweep = t(sweep(&m, 3, &ik, &Criterion::CKPI));
-        assert!((35.0..80.0).contains(&ik_sweep), "{ik_sweep}");
+        let ik_limits = t(limits(&m, &release("ckpi:0.006"), &p, &ik));
+        assert!((400.0..900.0).contains(&ik_limits), "{ik_limits}");
         let wop = Criterion::parse("partial-orientation-volume:1000").unwrap();
         let ik9 = Settings { step: 9f64.to_radians(), ..ik.clone() };
         let wop_sweep = t(sweep(&m, 3, &ik9, &wop));

@@ -153,6 +153,10 @@ pub struct PaperRequest {
     /// W_OP's and W_OF's error bars in every sweep, so in every CKPI error bar (Fig. 8 takes
     /// about a third longer); `None`: the study file's, else only Fig. 10's sweep.
     pub orientation_error_bars: Option<bool>,
+    /// W_OF decided by inverse kinematics in every evaluation
+    /// ([`crate::workspace::EvalOptions::orientation_ik`]; about 9 times the job's time);
+    /// `None`: off, the paper's forward-sampling estimate.
+    pub orientation_ik: Option<bool>,
 }
 
 impl PaperRequest {
@@ -183,6 +187,7 @@ impl PaperRequest {
             o.settings.fluctuation = Fluctuation::parse(f)?;
         }
         o.settings.eval.orientation_replicates = self.orientation_error_bars.unwrap_or(o.settings.eval.orientation_replicates);
+        o.settings.eval.orientation_ik = self.orientation_ik.unwrap_or(o.settings.eval.orientation_ik);
         o.settings.max_memory = crate::settings::max_memory_bytes(self.max_memory_gb)?;
         o.validate()?;
         // The arm and the study's joints, before anything runs ([`run`] checks them too).
@@ -316,6 +321,8 @@ pub struct RunRecord {
     pub tau_partial: f64,
     /// W_OP's and W_OF's error bars in every sweep (else only in Fig. 10's).
     pub orientation_error_bars: bool,
+    /// W_OF decided by inverse kinematics (`--orientation-ik`), else by the closing.
+    pub orientation_ik: bool,
     /// The scenario's free-swing stop angle (its first free-swinging event).
     #[serde(rename = "free_swing_stop_deg", serialize_with = "deg_opt")]
     pub free_swing_stop: Option<f64>,
@@ -647,6 +654,7 @@ pub fn run(model: &Model, o: &PaperOptions) -> Result<PaperResults> {
             tau_full: volume.eval.tau_full,
             tau_partial: volume.eval.tau_partial,
             orientation_error_bars: volume.eval.orientation_replicates,
+            orientation_ik: volume.eval.orientation_ik,
             free_swing_stop: study.events.iter().find_map(|e| match e {
                 StudyEvent::FreeSwinging { stop, .. } => Some(*stop),
                 StudyEvent::Locked { .. } => None,
@@ -880,17 +888,35 @@ mod tests {
 
     /// The paper's study on its arm at tiny settings, under `fluctuation`, without the map.
     fn tiny(fluctuation: Fluctuation) -> PaperResults {
-        let model = crate::model::preset(PAPER_ARM).unwrap();
+        run(&crate::model::preset(PAPER_ARM).unwrap(), &tiny_options(fluctuation)).unwrap()
+    }
+
+    fn tiny_options(fluctuation: Fluctuation) -> PaperOptions {
         let step = 30f64.to_radians();
         let q = PaperOptions::quick();
-        let o = PaperOptions {
+        PaperOptions {
             settings: Settings { samples: 2000, step, fluctuation, ..q.settings.clone() },
             ckpi_step: step,
             prevention: PreventionSettings { tolerance: step, ..q.prevention },
             tolerance_depth: 0,
             ..q
-        };
-        run(&model, &o).unwrap()
+        }
+    }
+
+    /// `paper --orientation-ik` reaches every evaluation: the request sets it, the record says
+    /// so, and Fig. 10's W_OF is IK's (not the closing's) at some angle.
+    #[test]
+    fn orientation_ik_reaches_the_study() {
+        let request = PaperRequest { quick: true, orientation_ik: Some(true), ..Default::default() };
+        assert!(request.resolve().unwrap().1.settings.eval.orientation_ik);
+        assert!(!PaperRequest { quick: true, ..Default::default() }.resolve().unwrap().1.settings.eval.orientation_ik);
+        let mut o = tiny_options(Fluctuation::Spread);
+        o.settings.eval.orientation_ik = true;
+        let model = crate::model::preset(PAPER_ARM).unwrap();
+        let (ik, plain) = (run(&model, &o).unwrap(), tiny(Fluctuation::Spread));
+        assert!(ik.settings.orientation_ik && !plain.settings.orientation_ik);
+        let w_of = |r: &PaperResults| r.lock_analysis.ok().unwrap().sub_indices.iter().map(|s| s[1]).collect::<Vec<_>>();
+        assert_ne!(w_of(&ik), w_of(&plain));
     }
 
     fn limits(c: &LimitsCase) -> Vec<crate::model::JointRange> {
