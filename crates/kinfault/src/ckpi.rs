@@ -76,6 +76,10 @@ pub const ALL_SUB_INDICES: [SubIndex; 9] = [
 /// (`EvalOptions::orientation_ik`), as a fraction of the estimate: measured +0.8 % on the 6R
 /// shell, −1.0 ± 2.1 % against the point-wise reference on `ssrms-5m` (and within 0.1 % of
 /// its 4× run), and exactly zero with its J4 locked, at the default N (docs/ESTIMATORS.md).
+/// Not a bound where the dexterous set is empty or nearly and the K test orientations'
+/// resolution is all the estimate holds (the Panda; `ssrms-5m` with J6 locked at 0°: 677 m³
+/// where the point-wise reference falls to 5.6 m³ at K = 1,000): W_OF by IK converges from
+/// above as K grows.
 pub const FULL_ORIENTATION_IK_BIAS_BOUND: f64 = 0.03;
 
 /// The bias bound of W_OP when inverse kinematics decided its boundary, as a fraction of the
