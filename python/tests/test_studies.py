@@ -30,6 +30,13 @@ def test_workspace(cli, arm):
     assert r.reachable_volume_m3 == r.to_dict()["result"]["reachable_volume_m3"] > 0
     assert r.limits[1].limits == pytest.approx([-math.pi / 3, math.pi / 3], abs=1e-11)
     assert [c.samples for c in r.convergence] == [N // 4, N // 2, N]
+    # The record's N is the evaluation itself, not a second one.
+    last = r.convergence[-1]
+    assert (last.reachable_volume_m3, last.partial_orientation_volume_m3, last.full_orientation_volume_m3) == (
+        r.reachable_volume_m3,
+        r.partial_orientation_volume_m3,
+        r.full_orientation_volume_m3,
+    )
 
 
 def test_workspace_orientation_ik(cli):

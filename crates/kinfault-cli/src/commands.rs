@@ -487,12 +487,13 @@ fn workspace(args: &WorkspaceArgs) -> Result<()> {
             num(c.closing_m3)
         )?;
     }
-    outln!("  convergence (N: W_P, W_OF, s̄_G, k̄_G):")?;
+    outln!("  convergence (N: W_P, W_OP, W_OF, s̄_G, k̄_G):")?;
     for c in conv {
         outln!(
-            "    {:>9}: {:>12} {:>12} {:>10} {:>10}",
+            "    {:>9}: {:>12} {:>12} {:>12} {:>10} {:>10}",
             c.samples,
             num(c.reachable_volume_m3),
+            num(c.partial_orientation_volume_m3),
             num(c.full_orientation_volume_m3),
             num(c.min_singular_value_mean),
             num(c.condition_number_mean)

@@ -318,6 +318,8 @@ pub struct ConvergencePoint {
     pub samples: usize,
     /// W_P.
     pub reachable_volume_m3: f64,
+    /// W_OP.
+    pub partial_orientation_volume_m3: f64,
     /// W_OF.
     pub full_orientation_volume_m3: f64,
     /// s̄_G.
@@ -341,6 +343,7 @@ pub fn convergence(
     let point = |m: usize, r: &WorkspaceResult| ConvergencePoint {
         samples: m,
         reachable_volume_m3: r.reachable_volume_m3,
+        partial_orientation_volume_m3: r.partial_orientation_volume_m3,
         full_orientation_volume_m3: r.full_orientation_volume_m3,
         min_singular_value_mean: r.min_singular_value_mean,
         condition_number_mean: r.condition_number_mean,
