@@ -225,18 +225,11 @@ impl<'a> Completion<'a> {
         order.clear();
         order.extend(0..k as u32);
         order.shuffle(&mut ChaCha8Rng::seed_from_u64(self.seed ^ (u64::from(cell) + 1).wrapping_mul(0xD1B5_4A32_D192_ED03)));
-        let (mut tried, mut hit) = (0, 0);
+        let mut hit = 0;
         let mut verdict = None;
         for &t in &order {
-            let (r, b) = self.tests[t as usize];
-            st.pairs += 1;
-            let mut from = [0; SEEDS];
-            let found = seeds(b, &mut from);
-            let key = ((cell as u64) << 32) | t as u64;
-            tried += 1;
-            if self.reaches(s, (center, half, point), &r, &from[..found], key, &mut st.solves) {
-                hit += 1;
-            }
+            hit += usize::from(self.pair_reached(s, (center, half, point, cell), t, &seeds, &mut st));
+            let tried = st.pairs;
             verdict = if hit >= need {
                 Some(true)
             } else if tried - hit > k - need {
@@ -274,18 +267,33 @@ impl<'a> Completion<'a> {
         let mut st = CompletionStats { cells: 1, ..Default::default() };
         let point = self.frame.position_of(center);
         for &t in &self.order {
-            let (r, b) = self.tests[t as usize];
-            st.pairs += 1;
-            let key = ((cell as u64) << 32) | t as u64;
-            let mut from = [0; SEEDS];
-            let found = seeds(b, &mut from);
-            if !self.reaches(s, (center, half, point), &r, &from[..found], key, &mut st.solves) {
+            if !self.pair_reached(s, (center, half, point, cell), t, &seeds, &mut st) {
                 return (Some(t), st);
             }
             st.reached += 1;
         }
         st.cells_full = 1;
         (None, st)
+    }
+
+    /// Whether the cell (`center`, `half`, its point, its index) reaches test orientation `t`
+    /// ([`Completion::reaches`], seeded by `seeds` from its bin and keyed by the cell and `t`,
+    /// so a pair's solves are the same whichever set asks); counts the pair and its solves in
+    /// `st`.
+    fn pair_reached(
+        &self,
+        s: &mut Solver,
+        (center, half, point, cell): ([f64; 3], f64, V3, u32),
+        t: u32,
+        seeds: &impl Fn(u32, &mut [usize; SEEDS]) -> usize,
+        st: &mut CompletionStats,
+    ) -> bool {
+        let (r, b) = self.tests[t as usize];
+        st.pairs += 1;
+        let mut from = [0; SEEDS];
+        let found = seeds(b, &mut from);
+        let key = ((cell as u64) << 32) | t as u64;
+        self.reaches(s, (center, half, point), &r, &from[..found], key, &mut st.solves)
     }
 
     /// Counts the test orientations a wave's cells missed and re-orders the tests, most missed

@@ -61,10 +61,7 @@ pub(crate) fn estimate_completed(
             out.orientation_completion =
                 completion.map(|c| CompletionStats { closing_m3: full_alone, closing_partial_m3: partial_alone, ..c.stats });
             if out.orientation_completion.is_some() {
-                midpoint_var = midpoint_variance(&lattice.grid, scratch);
-                if !opts.partial_orientation_ik {
-                    midpoint_var.0 = 0.0;
-                }
+                midpoint_var = midpoint_variance(&lattice.grid, scratch, opts.partial_orientation_ik);
             }
             out.orientation_cell_size_m = lattice.grid.delta;
             out.orientation_window_m = (2 * lattice.h + 1) as f64 * lattice.grid.delta;
@@ -467,8 +464,9 @@ fn closing(
 /// boundary at a random place in it, so Σ v²/12 over the set's boundary cells, taken as
 /// independent. It is the part of the sets' seed-to-seed variation that the jackknife, whose
 /// replicates keep the estimate's classes, does not see (the grid's placement moves with the
-/// samples); docs/ESTIMATORS.md, "Error bars". Returns (W_OP's, W_OF's).
-fn midpoint_variance(og: &Grid, scratch: &GridScratch) -> (f64, f64) {
+/// samples); docs/ESTIMATORS.md, "Error bars". Returns (W_OP's, W_OF's); W_OP's is 0 unless
+/// IK decided W_OP (`partial`), its boundary being the closing's then.
+fn midpoint_variance(og: &Grid, scratch: &GridScratch, partial: bool) -> (f64, f64) {
     let GridScratch { counts, occupied, volume, ocounts, completed, .. } = scratch;
     let mut cell_volume = vec![0.0; og.cells()];
     for (&c, &v) in occupied.iter().zip(volume.iter()) {
@@ -484,7 +482,7 @@ fn midpoint_variance(og: &Grid, scratch: &GridScratch) -> (f64, f64) {
             .map(|c| cell_volume[c].powi(2) / 12.0)
             .sum()
     };
-    (of_boundary(1), of_boundary(2))
+    (if partial { of_boundary(1) } else { 0.0 }, of_boundary(2))
 }
 
 /// (W_OP, W_OF) of the lattice cells' classes `class`: each occupied volume cell's volume
