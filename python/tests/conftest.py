@@ -34,9 +34,10 @@ def arm():
 
 
 def without_timings(doc):
-    """`doc` without its wall times (the only fields two runs of one analysis may differ in)."""
+    """`doc` without its wall times, the fields named `…seconds` (the only fields two runs of one
+    analysis may differ in)."""
     if isinstance(doc, dict):
-        return {k: without_timings(v) for k, v in doc.items() if k not in ("seconds", "total_seconds")}
+        return {k: without_timings(v) for k, v in doc.items() if not k.endswith("seconds")}
     if isinstance(doc, list):
         return [without_timings(v) for v in doc]
     return doc

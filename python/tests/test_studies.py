@@ -47,6 +47,11 @@ def test_workspace_orientation_ik(cli):
     assert mine == without_timings(doc["result"])
     c = r.orientation_completion
     assert c.cells > 0 and c.reached <= c.pairs <= c.solves
+    # W_OF's resolution in K: 2K test orientations, and the bias bound it implies.
+    q = r.full_orientation_resolution
+    assert q.test_orientations == 2 * r.orientation_bins and q.missed <= q.cells <= q.full_cells
+    assert q.resolved and q.loss_interval[0] <= q.loss <= q.loss_interval[1]
+    assert r.bias_bound.full_orientation_volume_m3 == pytest.approx(max(0.03, q.loss) * r.full_orientation_volume_m3)
     assert r.full_orientation_volume_m3 <= r.partial_orientation_volume_m3
     assert kinfault.workspace(arm, samples=20000, seed=3, progress=False).orientation_completion is None
 

@@ -5,7 +5,7 @@ use crate::args::{
     ModelArgs, PaperArgs, SampleArgs, SweepArgs, ThresholdArgs, ToleranceArgs, WorkspaceArgs,
 };
 use crate::output::{announce, note, num, outln, print_json, Progress};
-use kinfault::ckpi::{Fluctuation, ALL_SUB_INDICES, CKPI_SUB_INDICES};
+use kinfault::ckpi::{Fluctuation, SubIndex, ALL_SUB_INDICES, CKPI_SUB_INDICES};
 use kinfault::control;
 use kinfault::criterion::{Criterion, Measure};
 use kinfault::document::{Document, FreeswingReport, SweepReport, WorkspaceReport};
@@ -151,7 +151,9 @@ fn sweep_cmd(a: &SweepArgs) -> Result<()> {
         let mut head: Vec<String> = vec!["angle_deg".into()];
         head.extend(ALL_SUB_INDICES.iter().map(|s| s.field().to_string()));
         head.extend(ALL_SUB_INDICES.iter().map(|s| format!("{}_se", s.field())));
-        head.extend(["ckpi", "ckpi_normalized", "ckpi_se", "ckpi_normalized_se", "singular"].map(String::from));
+        head.extend(
+            ["ckpi", "ckpi_normalized", "ckpi_se", "ckpi_normalized_se", "singular", "full_orientation_resolved"].map(String::from),
+        );
         outln!("{}", head.join(","))?;
         let text = |v: f64| if v.is_finite() { v.to_string() } else { String::new() };
         let m = sw.results.len() as f64;
@@ -162,6 +164,8 @@ fn sweep_cmd(a: &SweepArgs) -> Result<()> {
             let se = c.standard_error.get(j).copied().unwrap_or(f64::NAN);
             row.extend([c.ci[j].to_string(), c.normalized[j].to_string(), text(se), text(m * se)]);
             row.push(u8::from(sw.singularities.is_marked(j)).to_string());
+            // Empty where IK did not decide W_OF.
+            row.push(r.full_orientation_resolution.map_or(String::new(), |q| u8::from(q.resolved).to_string()));
             outln!("{}", row.join(","))?;
         }
         return Ok(());
@@ -196,7 +200,14 @@ fn sweep_cmd(a: &SweepArgs) -> Result<()> {
             c.ci[j],
             c.normalized[j],
             m_angles * c.standard_error.get(j).copied().unwrap_or(f64::NAN),
-            if sw.singularities.is_marked(j) { "  singular" } else { "" }
+            [
+                (sw.singularities.is_marked(j), "  singular"),
+                (r.full_orientation_resolution.is_some_and(|q| !q.resolved), "  W_OF unresolved")
+            ]
+            .iter()
+            .filter(|m| m.0)
+            .map(|m| m.1)
+            .collect::<String>()
         )?;
     }
     if !c.standard_error.is_empty() {
@@ -209,6 +220,10 @@ fn sweep_cmd(a: &SweepArgs) -> Result<()> {
     }
     if let Some(d) = sw.singularities.describe() {
         outln!("J{}: {d} (rows marked `singular`; docs/DEFINITIONS.md §18)", a.joint)?;
+    }
+    let of_weight = CKPI_SUB_INDICES.iter().position(|&s| s == SubIndex::FullOrientationVolume).map(|k| c.weights[k]);
+    if let Some(d) = sw.describe_unresolved(of_weight) {
+        outln!("{d} (rows marked `W_OF unresolved`)")?;
     }
     let completions: Vec<_> = sw.results.iter().filter_map(|r| r.orientation_completion).collect();
     if !completions.is_empty() {
@@ -284,6 +299,9 @@ fn limits_cmd(a: &LimitsArgs) -> Result<()> {
         if let Some(n) = &j.singular_note {
             outln!("    singular: {n}")?;
         }
+        if let Some(n) = &j.resolution_note {
+            outln!("    {n}")?;
+        }
     }
     for j in r.joints.iter().filter(|j| j.invariance != Invariance::None) {
         note(format!("J{} is structurally invariant ({}): its sweep was evaluated at one angle", j.joint, j.invariance.describe()));
@@ -330,6 +348,11 @@ fn freeswing_cmd(a: &FreeswingArgs) -> Result<()> {
     }
     if r.singular_everywhere {
         outln!("  J{}: {}", a.joint, r.sweep.singularities.describe().unwrap_or_default())?;
+    }
+    if criterion.uses_full_orientation() {
+        if let Some(d) = r.sweep.describe_unresolved(None) {
+            outln!("  {d}")?;
+        }
     }
     if let (Some(t), Some(p)) = (threshold, pass) {
         outln!("  threshold {}: {}", num(t), if p { "pass" } else { "FAIL" })?;
@@ -486,6 +509,9 @@ fn workspace(args: &WorkspaceArgs) -> Result<()> {
             num(c.closing_partial_m3),
             num(c.closing_m3)
         )?;
+    }
+    if let Some(q) = &r.full_orientation_resolution {
+        outln!("  {}", q.describe())?;
     }
     outln!("  convergence (N: W_P, W_OP, W_OF, s̄_G, k̄_G):")?;
     for c in conv {

@@ -136,6 +136,10 @@ fn workspace_orientation_ik_reports_its_solves() {
         "seconds",
         "closing_m3",
         "closing_partial_m3",
+        "resolution_cells",
+        "resolution_missed",
+        "resolution_solves",
+        "resolution_seconds",
     ] {
         assert!(c[k].is_number(), "orientation_completion lacks {k}: {c}");
     }
@@ -462,6 +466,37 @@ fn ik_round_trips_fk_and_refuses_bad_input() {
     fails_with(&["ik", "--pose", "1,0,0,0,0,0", "--distinct=-1"], &["--distinct", "-1"]);
 }
 
+/// W_OF's resolution in K reaches every output format: with `ssrms-5m`'s J6 locked at 0° its
+/// dexterous set is about empty, and W_OF by IK there is not resolved (docs/ESTIMATORS.md,
+/// "Resolution in K"): a JSON field, whose bias bound is the whole W_OF; a CSV column (empty
+/// without IK); a row mark and a line in text; and the `workspace` command's line.
+#[test]
+fn full_orientation_resolution_is_in_json_csv_and_text() {
+    let base = ["sweep", "--joint", "6", "--step", "90", "--samples", "20000", "--orientation-ik"];
+    let out = kinfault(&[&base[..], &["--json"]].concat());
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let sw = &v["result"]["sweep"];
+    let angles: Vec<f64> = sw["angles_deg"].as_array().unwrap().iter().map(|a| a.as_f64().unwrap()).collect();
+    let at0 = angles.iter().position(|&a| a == 0.0).unwrap();
+    let r = &sw["results"][at0];
+    assert_eq!(r["full_orientation_resolution"]["resolved"], false, "{r}");
+    assert!(r["full_orientation_volume_m3"].as_f64().unwrap() > 0.0);
+    assert_eq!(r["bias_bound"]["full_orientation_volume_m3"], r["full_orientation_volume_m3"]);
+    let csv = String::from_utf8(kinfault(&[&base[..], &["--csv"]].concat()).stdout).unwrap();
+    let row = csv.lines().nth(1 + at0).unwrap();
+    assert!(row.starts_with("0,") && row.ends_with(",0"), "{row}");
+    let plain = String::from_utf8(kinfault(&["sweep", "--joint", "6", "--step", "90", "--samples", "2000", "--csv"]).stdout).unwrap();
+    assert!(plain.lines().skip(1).all(|l| l.ends_with(',')), "{plain}");
+    let text = String::from_utf8(kinfault(&base).stdout).unwrap();
+    let row = text.lines().find(|l| l.trim_start().starts_with("0 ")).unwrap();
+    assert!(row.ends_with("W_OF unresolved"), "{row}");
+    assert!(text.contains("W_OF is not resolved in K at") && text.contains("the CKPI gives W_OF the weight"), "{text}");
+    let ws = kinfault(&["workspace", "--lock", "6=0", "--samples", "20000", "--orientation-ik"]);
+    let text = String::from_utf8_lossy(&ws.stdout);
+    assert!(text.contains("W_OF NOT resolved in K = "), "{text}");
+}
+
 /// The structural-singularity marks and the CKPI definition reach every output format.
 #[test]
 fn singular_marks_and_the_ckpi_definition_are_in_json_csv_and_text() {
@@ -479,8 +514,8 @@ fn singular_marks_and_the_ckpi_definition_are_in_json_csv_and_text() {
     assert_eq!(s["bands"].as_array().unwrap().len(), 2);
     let csv = String::from_utf8(kinfault(&[&base[..], &["--csv"]].concat()).stdout).unwrap();
     let mut lines = csv.lines();
-    assert!(lines.next().unwrap().ends_with(",singular"));
-    let flags: Vec<&str> = lines.map(|l| l.rsplit(',').next().unwrap()).collect();
+    assert!(lines.next().unwrap().ends_with(",singular,full_orientation_resolved"));
+    let flags: Vec<&str> = lines.map(|l| l.rsplit(',').nth(1).unwrap()).collect();
     assert_eq!(flags.iter().filter(|f| **f == "1").count(), 2);
     let text = String::from_utf8(kinfault(&base).stdout).unwrap();
     assert!(text.contains("CKPI fluctuation cv") && text.contains("structurally singular lock at"), "{text}");

@@ -981,6 +981,9 @@ fn joint_chart(r: &PaperResults, j: &JointLimits, y_desc: &str, linear: bool) ->
     if let Some(n) = &j.singular_note {
         notes.push(format!("<span class=\"singular\">{}</span>", esc(n)));
     }
+    if let Some(n) = &j.resolution_note {
+        notes.push(format!("<span class=\"singular\">{}</span>", esc(n)));
+    }
     chart_cell(&title, &notes, chart_html(&chart))
 }
 
@@ -1775,6 +1778,7 @@ mod tests {
             singular: vec![],
             singular_bands: vec![],
             singular_note: None,
+            resolution_note: None,
         };
         assert_eq!(limit_text(&joint([-1.0, 215.0], [12.0, 215.0])), "[12°, 215°]");
         assert_eq!(limit_text(&joint([-1.0, 215.0], [-1.0, 215.0])), "[-1°, 215°]");

@@ -193,18 +193,26 @@ impl SubIndex {
     pub fn relative_bias_bound_in(self, r: &WorkspaceResult) -> Option<f64> {
         match self {
             SubIndex::PartialOrientationVolume if r.orientation_completion.is_some() => Some(PARTIAL_ORIENTATION_IK_BIAS_BOUND),
-            SubIndex::FullOrientationVolume if r.orientation_completion.is_some() => Some(FULL_ORIENTATION_IK_BIAS_BOUND),
+            SubIndex::FullOrientationVolume if r.orientation_completion.is_some() => Some(match r.full_orientation_resolution {
+                // Not resolved in K: an upper bound whose bias is not known.
+                Some(res) if !res.resolved => 1.0,
+                Some(res) => res.loss.max(FULL_ORIENTATION_IK_BIAS_BOUND),
+                None => FULL_ORIENTATION_IK_BIAS_BOUND,
+            }),
             _ => self.relative_bias_bound(),
         }
     }
 
     /// Its 95 % interval in one evaluation: the estimate ± (t₉,0.975 standard errors + the
-    /// bias bound, [`WorkspaceResult::bias_bound`]); NaN bounds without a standard error.
+    /// bias bound, [`WorkspaceResult::bias_bound`]), its lower end at least 0 (every figure
+    /// is non-negative); NaN bounds without a standard error.
     pub fn interval_95(self, r: &WorkspaceResult) -> [f64; 2] {
         let k = self.position();
         let bias = if r.bias_bound[k].is_nan() { 0.0 } else { r.bias_bound[k] };
         let half = crate::workspace::jackknife::T_95 * r.standard_error[k] + bias;
-        [self.value(r) - half, self.value(r) + half]
+        let lo = self.value(r) - half;
+        // NaN stays NaN.
+        [if lo < 0.0 { 0.0 } else { lo }, self.value(r) + half]
     }
 
     /// Whether evaluating it needs the Jacobian / the orientation bins.

@@ -134,6 +134,12 @@ impl Criterion {
         EvalOptions { indices, orientation, partial_orientation_ik, ..base.clone() }
     }
 
+    /// Whether its value depends on W_OF (the CKPI, or W_OF itself), so an unresolved W_OF
+    /// ([`crate::workspace::Resolution`]) concerns it.
+    pub fn uses_full_orientation(&self) -> bool {
+        matches!(self.measure, Measure::Ckpi | Measure::Index(SubIndex::FullOrientationVolume))
+    }
+
     /// Whether the threshold is a ratio.
     pub fn is_ratio(&self) -> bool {
         matches!(self.threshold, Some(Threshold::Ratio(_)))

@@ -104,6 +104,9 @@ pub struct JointLimits {
     pub singular_bands: Vec<SingularBand>,
     /// When the chosen limit reaches into a band, or every lock angle is singular: what and where.
     pub singular_note: Option<String>,
+    /// When the criterion uses W_OF and IK's W_OF is not resolved in K at some angles
+    /// ([`crate::sweep::Sweep::describe_unresolved`]): which.
+    pub resolution_note: Option<String>,
 }
 
 /// Outcome of the prevention strategy.
@@ -411,6 +414,7 @@ fn solve(
                 singular: sw.singularities.marked.clone(),
                 singular_bands: sw.singularities.bands.clone(),
                 singular_note: singular_note(&sw.singularities, chosen, joint.number),
+                resolution_note: criterion.uses_full_orientation().then(|| sw.describe_unresolved(None)).flatten(),
             });
         }
         if let Some(e) = first_error {

@@ -417,6 +417,9 @@ pub fn coping_step(state: &CopingState, event: &FailureEvent, task: &Task, setti
                     b.describe()
                 ));
             }
+            if crit.uses_full_orientation() {
+                outcome.warnings.extend(sw.describe_unresolved(None));
+            }
             outcome.angles = sw.angles.clone();
             outcome.values = values;
             outcome.singular = sw.singularities.marked.clone();
@@ -438,6 +441,9 @@ pub fn coping_step(state: &CopingState, event: &FailureEvent, task: &Task, setti
             }
             if r.singular_everywhere {
                 outcome.warnings.extend(r.sweep.singularities.describe().map(|d| format!("J{}: {d}", joint.number)));
+            }
+            if crit.uses_full_orientation() {
+                outcome.warnings.extend(r.sweep.describe_unresolved(None));
             }
             outcome.angles = r.angles;
             outcome.values = r.values;

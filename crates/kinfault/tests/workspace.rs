@@ -109,10 +109,53 @@ fn spherical_wrist_6r_orientation_volumes_by_ik() {
         let [lo, hi] = sub.interval_95(&full);
         assert!(lo <= exact && exact <= hi, "{sub:?}: {exact} outside [{lo}, {hi}]");
     }
+    // Resolved in K: twice the test orientations drop a few per cent at most of a W_OF that
+    // is within 2 % of the closed form; its bias bound is then IK's 3 %, or the share dropped.
+    let q = full.full_orientation_resolution.expect("W_OF's resolution in K");
+    assert!(q.resolved && q.cells == 256 && q.full_cells > 1000 && q.loss < 0.05, "{q:?}");
+    assert_eq!(q.test_orientations, 2 * full.orientation_bins);
+    let bias = full.bias_bound[FullOrientationVolume.position()];
+    assert_eq!(bias, q.loss.max(kinfault::ckpi::FULL_ORIENTATION_IK_BIAS_BOUND) * full.full_orientation_volume_m3);
     let stats = full.orientation_completion.expect("the completion's statistics");
+    assert!(stats.resolution_cells == 256 && stats.resolution_missed == q.missed, "{stats:?}");
     assert!(stats.cells > 100 && stats.cells_full > 0 && stats.cells_full < stats.cells, "{stats:?}");
     assert!(stats.reached <= stats.pairs && stats.pairs <= stats.solves, "{stats:?}");
     assert!(evaluate(&m, &s, &EvalOptions::default()).orientation_completion.is_none());
+}
+
+/// W_OF's resolution in K (`workspace::Resolution`) where the answer is known independently:
+/// `ssrms-5m`, whose W_OF by IK agrees with the point-wise reference (below), is resolved;
+/// with its J6 locked at 0° the dexterous set is about empty: W_OF by IK at N = 50,000
+/// (K = 72 test orientations) is about 1,900 m³, and the point-wise reference, 300 random
+/// orientations at each of 500 random points, with no grid, window or partition, finds less
+/// than half of it. There the check says unresolved, the bias bound is the whole estimate and
+/// the 95 % interval reaches 0.
+#[test]
+fn full_orientation_resolution_in_k() {
+    use kinfault::ckpi::SubIndex::FullOrientationVolume;
+    use kinfault::workspace::pointwise::{pointwise_volumes, PointwiseOptions};
+    let healthy = preset("ssrms-5m").unwrap();
+    let locked = healthy.locked_at(JointNumber(6), 0.0).unwrap();
+    let opts = EvalOptions { orientation_ik: true, ..EvalOptions::default() }.single();
+    let s = JointSamples::new(7, 50_000, 1);
+    let (h, l) = (evaluate(&healthy, &s, &opts), evaluate(&locked, &s, &opts));
+    let of = FullOrientationVolume.position();
+    let qh = h.full_orientation_resolution.expect("healthy: W_OF's resolution");
+    assert!(qh.resolved && qh.cells == 256 && qh.loss < 0.1, "{qh:?}");
+    assert!(h.bias_bound[of] < 0.1 * h.full_orientation_volume_m3);
+    let ql = l.full_orientation_resolution.expect("J6 locked: W_OF's resolution");
+    assert!(!ql.resolved && ql.loss > 0.5 && ql.loss_interval[0] > 0.03, "{ql:?}");
+    assert_eq!(l.bias_bound[of], l.full_orientation_volume_m3);
+    assert_eq!(FullOrientationVolume.interval_95(&l)[0], 0.0);
+    let o = PointwiseOptions { half_width: 11.5, points: 500, orientations: 300, ..Default::default() };
+    let r = pointwise_volumes(&locked, &o).unwrap();
+    assert!(
+        r.full_m3 + 3.0 * r.full_se_m3 < 0.5 * l.full_orientation_volume_m3,
+        "reference {} ± {} against W_OF by IK {}",
+        r.full_m3,
+        r.full_se_m3,
+        l.full_orientation_volume_m3
+    );
 }
 
 /// `ssrms-5m` with W_OP and W_OF by IK against `workspace::pointwise`, which judges random
@@ -210,22 +253,29 @@ fn same_seed_same_result_any_thread_count() {
 }
 
 /// The IK completion's solves run in parallel waves, seeded per cell and test orientation: the same
-/// result for any thread count (its wall time aside).
+/// result for any thread count (its wall time aside). Both arms: the locked one's W_OF
+/// resolution check re-decides every W_OF cell, the healthy one's a weighted draw of them.
 #[test]
 fn ik_completion_same_result_any_thread_count() {
-    let m = preset("ssrms-5m").unwrap().locked_at(JointNumber(4), 90f64.to_radians()).unwrap();
+    let healthy = preset("ssrms-5m").unwrap();
+    let locked = healthy.locked_at(JointNumber(4), 90f64.to_radians()).unwrap();
     let s = JointSamples::new(7, 20_000, 9);
-    let opts = EvalOptions { orientation_ik: true, partial_orientation_ik: true, ..EvalOptions::default() };
-    let run = |threads: usize| {
+    let both = EvalOptions { orientation_ik: true, partial_orientation_ik: true, ..EvalOptions::default() };
+    let run = |m: &kinfault::Model, opts: &EvalOptions, threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-        let mut r = pool.install(|| evaluate(&m, &s, &opts));
-        r.orientation_completion.as_mut().expect("statistics").seconds = 0.0;
+        let mut r = pool.install(|| evaluate(m, &s, opts));
+        let c = r.orientation_completion.as_mut().expect("statistics");
+        (c.seconds, c.resolution_seconds) = (0.0, 0.0);
         serde_json::to_value(r).unwrap()
     };
-    let one = run(1);
-    assert!(one["orientation_completion"]["cells"].as_u64().unwrap() > 0, "{}", one["orientation_completion"]);
-    assert_eq!(one, run(2));
-    assert_eq!(one, run(3));
+    for (m, opts) in [(&locked, &both), (&healthy, &EvalOptions { partial_orientation_ik: false, ..both.clone() })] {
+        let one = run(m, opts, 1);
+        assert!(one["orientation_completion"]["cells"].as_u64().unwrap() > 0, "{}", one["orientation_completion"]);
+        assert_eq!(one, run(m, opts, 2));
+        assert_eq!(one, run(m, opts, 3));
+    }
+    let q = &run(&healthy, &both, 2)["full_orientation_resolution"];
+    assert!(q["cells"].as_u64().unwrap() < q["full_cells"].as_u64().unwrap(), "{q}");
 }
 
 #[test]

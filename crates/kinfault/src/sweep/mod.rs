@@ -142,6 +142,36 @@ impl Sweep {
     }
 }
 
+impl Sweep {
+    /// The angles (indices) at which W_OF, decided by IK, is not resolved in K
+    /// ([`crate::workspace::Resolution`]).
+    pub fn unresolved_full_orientation(&self) -> Vec<usize> {
+        (0..self.results.len()).filter(|&j| self.results[j].full_orientation_resolution.is_some_and(|r| !r.resolved)).collect()
+    }
+
+    /// [`Sweep::unresolved_full_orientation`] in words (`None`: none), with W_OF's CKPI
+    /// weight `weight` when it enters a CKPI.
+    pub fn describe_unresolved(&self, weight: Option<f64>) -> Option<String> {
+        let at = self.unresolved_full_orientation();
+        if at.is_empty() {
+            return None;
+        }
+        let angles: Vec<String> = at.iter().map(|&j| format!("{:.1}°", self.angles[j].to_degrees())).collect();
+        let mut t = format!(
+            "W_OF is not resolved in K at {} of {} angles (J{} = {}): there twice the test orientations drop more of it than its bias \
+             bound, and it is an upper bound whose bias is not known (docs/ESTIMATORS.md, \"Resolution in K\")",
+            at.len(),
+            self.results.len(),
+            self.joint,
+            angles.join(", ")
+        );
+        if let Some(w) = weight {
+            t += &format!("; the CKPI gives W_OF the weight {w:.3}");
+        }
+        Some(t)
+    }
+}
+
 impl Invariance {
     /// Why, in words.
     pub fn describe(self) -> &'static str {

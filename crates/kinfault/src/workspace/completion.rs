@@ -62,6 +62,14 @@ pub struct CompletionStats {
     pub partial_cells_in: usize,
     /// W_OP by the closing alone, m³, for comparison.
     pub closing_partial_m3: f64,
+    /// W_OF's cells re-decided on 2K test orientations ([`Resolution`]).
+    pub resolution_cells: usize,
+    /// Of them, cells that missed one.
+    pub resolution_missed: usize,
+    /// IK solves those re-decisions ran (counted in `solves` too).
+    pub resolution_solves: usize,
+    /// Their wall time, s (counted in `seconds` too).
+    pub resolution_seconds: f64,
     /// Wall time of the completion, s.
     pub seconds: f64,
 }
@@ -77,9 +85,80 @@ impl AddAssign for CompletionStats {
         self.partial_cells += o.partial_cells;
         self.partial_cells_in += o.partial_cells_in;
         self.closing_partial_m3 += o.closing_partial_m3;
+        self.resolution_cells += o.resolution_cells;
+        self.resolution_missed += o.resolution_missed;
+        self.resolution_solves += o.resolution_solves;
+        self.resolution_seconds += o.resolution_seconds;
         self.seconds += o.seconds;
     }
 }
+
+/// How much of W_OF decided at K test orientations a finer test set would drop: its cells (or
+/// [`RESOLUTION_CELLS`] of them, drawn with probability proportional to their volume)
+/// re-decided on the 2K rotations of a super-Fibonacci spiral of twice the size. W_OF by IK
+/// converges from above as K grows (a cell that misses a set of orientations smaller than the
+/// tests' spacing passes at K); where the dexterous set nearly vanishes it converges slowly
+/// (`ssrms-5m` with J6 locked at 0°: 677 m³ at K = 144, a point-wise reference 275 m³ at
+/// K = 300), and the share lost from K to 2K is the measure of it (docs/ESTIMATORS.md,
+/// "Resolution in K").
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct Resolution {
+    /// The finer test set's size, 2K.
+    pub test_orientations: usize,
+    /// W_OF's lattice cells.
+    pub full_cells: usize,
+    /// Of them, re-decided on the finer set (all, or [`RESOLUTION_CELLS`]).
+    pub cells: usize,
+    /// Of those, cells that missed one of its orientations.
+    pub missed: usize,
+    /// The share of W_OF's volume they stand for: the volume share of the cells missed when
+    /// all were re-decided (exact), else `missed / cells`.
+    pub loss: f64,
+    /// Its 95 % interval (Wilson; the share itself when every cell was re-decided).
+    pub loss_interval: [f64; 2],
+    /// Whether W_OF is resolved at K: the interval's lower end is within
+    /// [`crate::ckpi::FULL_ORIENTATION_IK_BIAS_BOUND`]. When it is not, W_OF at K is an upper
+    /// bound whose bias is not known, and its bias bound is the whole estimate.
+    pub resolved: bool,
+}
+
+impl Resolution {
+    /// The check in words: "resolved in K: 2 of 64 of its 6432 cells miss one of 2K = 288
+    /// test orientations (a volume share of 3.1 %, 95 % interval 0.9–10.7 %)".
+    pub fn describe(&self) -> String {
+        let of = if self.cells == self.full_cells {
+            format!("{} of its {} cells", self.missed, self.full_cells)
+        } else {
+            format!("{} of {} of its {} cells", self.missed, self.cells, self.full_cells)
+        };
+        let [lo, hi] = self.loss_interval.map(|x| 100.0 * x);
+        let share = if lo == hi {
+            format!("a volume share of {:.1} %", 100.0 * self.loss)
+        } else {
+            format!("a volume share of {:.1} %, 95 % interval {lo:.1}–{hi:.1} %", 100.0 * self.loss)
+        };
+        let verdict = if self.resolved { "resolved" } else { "NOT resolved" };
+        let mut t = format!(
+            "W_OF {verdict} in K = {}: {of} miss one of 2K = {} test orientations ({share})",
+            self.test_orientations / 2,
+            self.test_orientations
+        );
+        if !self.resolved {
+            t += &format!(
+                "; more than W_OF's bias bound of {:.0} %: W_OF at K is an upper bound whose bias is not known (its bias bound is \
+                 the whole estimate)",
+                100.0 * crate::ckpi::FULL_ORIENTATION_IK_BIAS_BOUND
+            );
+        }
+        t
+    }
+}
+
+/// W_OF's cells [`Resolution`] re-decides at most: enough that a share of 8 % lost is told
+/// from 3 % (the Wilson interval of 0 missed of 256 reaches 1.5 %, of 20 missed 5.1–11.8 %);
+/// the cells that stay reach their pairs from seeds in a solve or two, so it costs 1–3 % of
+/// the completion (docs/PERFORMANCE.md).
+pub(super) const RESOLUTION_CELLS: usize = 256;
 
 /// Samples of the window whose orientation lies in the pair's bin, nearest the cell first,
 /// that seed its solves: each is a configuration a few cells away with an orientation within
@@ -131,6 +210,10 @@ pub(crate) struct Completion<'a> {
     seed: u64,
     /// The test orientations (in the points' frame) and each one's bin.
     tests: Vec<(M3, u32)>,
+    /// The 2K test orientations of [`Resolution`], in the same form, and their order (by
+    /// index).
+    finer: Vec<(M3, u32)>,
+    finer_order: Vec<u32>,
     /// Radius of the ball of SO(3) with 1/K of its volume (K test orientations), rad.
     test_radius: f64,
     /// The order the test orientations are tried in: those missed most often by the cells of
@@ -141,7 +224,13 @@ pub(crate) struct Completion<'a> {
     order: Vec<u32>,
     misses: Vec<u32>,
     pub(super) stats: CompletionStats,
+    /// The resolution check of the last W_OF decided ([`Resolution`]).
+    pub(super) resolution: Option<Resolution>,
 }
+
+/// Keys the random numbers of [`Resolution`]'s test orientations apart from the K's (an
+/// index's top bit: K < 2³⁰).
+const FINER_KEY: u32 = 1 << 31;
 
 /// Test orientations a cell's share is judged on before [`Completion::cell_is_partial`] may
 /// decide it from a confidence interval.
@@ -170,13 +259,16 @@ impl<'a> Completion<'a> {
         // As many test orientations as bins: both refine as N grows.
         let k = frame.partition.bins();
         let test_radius = bisect(|t| (t - t.sin()) / PI - 1.0 / k as f64, 0.0, PI);
-        let tests = super_fibonacci(k)
-            .into_iter()
-            .map(|r| {
-                let pose = Pose { r, p: [0.0; 3] };
-                (r, frame.point_of(&pose).1)
-            })
-            .collect();
+        let binned = |n| -> Vec<(M3, u32)> {
+            super_fibonacci(n)
+                .into_iter()
+                .map(|r| {
+                    let pose = Pose { r, p: [0.0; 3] };
+                    (r, frame.point_of(&pose).1)
+                })
+                .collect()
+        };
+        let (tests, finer) = (binned(k), binned(2 * k));
         Completion {
             chain,
             base,
@@ -188,8 +280,11 @@ impl<'a> Completion<'a> {
             order: (0..k as u32).collect(),
             misses: vec![0; k],
             tests,
+            finer_order: (0..2 * k as u32).collect(),
+            finer,
             test_radius,
             stats: CompletionStats::default(),
+            resolution: None,
         }
     }
 
@@ -228,7 +323,7 @@ impl<'a> Completion<'a> {
         let mut hit = 0;
         let mut verdict = None;
         for &t in &order {
-            hit += usize::from(self.pair_reached(s, (center, half, point, cell), t, &seeds, &mut st));
+            hit += usize::from(self.pair_reached(s, (center, half, point, cell), (&self.tests, t, 0), &seeds, &mut st));
             let tried = st.pairs;
             verdict = if hit >= need {
                 Some(true)
@@ -261,13 +356,47 @@ impl<'a> Completion<'a> {
     pub(super) fn cell_is_full(
         &self,
         s: &mut Solver,
+        cell: ([f64; 3], f64, u32),
+        seeds: impl Fn(u32, &mut [usize; SEEDS]) -> usize,
+    ) -> (Option<u32>, CompletionStats) {
+        self.first_miss(s, cell, (&self.tests, &self.order, 0), seeds)
+    }
+
+    /// [`Completion::cell_is_full`] on the 2K test orientations of [`Resolution`], by index:
+    /// whether the cell stays in W_OF when its test orientations double.
+    pub(super) fn cell_is_full_finer(
+        &self,
+        s: &mut Solver,
+        cell: ([f64; 3], f64, u32),
+        seeds: impl Fn(u32, &mut [usize; SEEDS]) -> usize,
+    ) -> (bool, CompletionStats) {
+        let (missed, st) = self.first_miss(s, cell, (&self.finer, &self.finer_order, FINER_KEY), seeds);
+        (missed.is_none(), st)
+    }
+
+    /// The size of [`Resolution`]'s test set, 2K.
+    pub(super) fn finer_tests(&self) -> usize {
+        self.finer.len()
+    }
+
+    /// The seed of the evaluation's samples, which seeds the completion's random numbers.
+    pub(super) fn seed(&self) -> u64 {
+        self.seed
+    }
+
+    /// The first of `tests` (in `order`; `tag` keys their random numbers apart from another
+    /// set's) the cell misses, as [`Completion::cell_is_full`] says.
+    fn first_miss(
+        &self,
+        s: &mut Solver,
         (center, half, cell): ([f64; 3], f64, u32),
+        (tests, order, tag): (&[(M3, u32)], &[u32], u32),
         seeds: impl Fn(u32, &mut [usize; SEEDS]) -> usize,
     ) -> (Option<u32>, CompletionStats) {
         let mut st = CompletionStats { cells: 1, ..Default::default() };
         let point = self.frame.position_of(center);
-        for &t in &self.order {
-            if !self.pair_reached(s, (center, half, point, cell), t, &seeds, &mut st) {
+        for &t in order {
+            if !self.pair_reached(s, (center, half, point, cell), (tests, t, tag), &seeds, &mut st) {
                 return (Some(t), st);
             }
             st.reached += 1;
@@ -277,22 +406,22 @@ impl<'a> Completion<'a> {
     }
 
     /// Whether the cell (`center`, `half`, its point, its index) reaches test orientation `t`
-    /// ([`Completion::reaches`], seeded by `seeds` from its bin and keyed by the cell and `t`,
-    /// so a pair's solves are the same whichever set asks); counts the pair and its solves in
-    /// `st`.
+    /// of `tests` ([`Completion::reaches`], seeded by `seeds` from its bin and keyed by the
+    /// cell, `t` and `tag`, so a pair's solves are the same whichever set asks); counts the
+    /// pair and its solves in `st`.
     fn pair_reached(
         &self,
         s: &mut Solver,
         (center, half, point, cell): ([f64; 3], f64, V3, u32),
-        t: u32,
+        (tests, t, tag): (&[(M3, u32)], u32, u32),
         seeds: &impl Fn(u32, &mut [usize; SEEDS]) -> usize,
         st: &mut CompletionStats,
     ) -> bool {
-        let (r, b) = self.tests[t as usize];
+        let (r, b) = tests[t as usize];
         st.pairs += 1;
         let mut from = [0; SEEDS];
         let found = seeds(b, &mut from);
-        let key = ((cell as u64) << 32) | t as u64;
+        let key = ((cell as u64) << 32) | (t | tag) as u64;
         self.reaches(s, (center, half, point), &r, &from[..found], key, &mut st.solves)
     }
 
@@ -393,13 +522,13 @@ fn super_fibonacci(n: usize) -> Vec<M3> {
 
 /// The Wilson score interval of a share from `hit` of `n` trials, `z` standard errors wide on
 /// either side.
-fn wilson_interval(hit: usize, n: usize, z: f64) -> (f64, f64) {
+pub(super) fn wilson_interval(hit: usize, n: usize, z: f64) -> (f64, f64) {
     let (p, n) = (hit as f64 / n as f64, n as f64);
     let z2 = z * z;
     let denom = 1.0 + z2 / n;
     let center = (p + z2 / (2.0 * n)) / denom;
     let half = z / denom * (p * (1.0 - p) / n + z2 / (4.0 * n * n)).sqrt();
-    (center - half, center + half)
+    ((center - half).max(0.0), (center + half).min(1.0))
 }
 
 /// The root of increasing `f` in [lo, hi] to 10⁻¹².

@@ -2,7 +2,7 @@
 //! the global indices weighted by its cells, and W_OP and W_OF on its cells, each judged by a
 //! window of cells around it.
 
-use super::completion::{Completion, CompletionStats, SEEDS};
+use super::completion::{wilson_interval, Completion, CompletionStats, Resolution, RESOLUTION_CELLS, SEEDS};
 use super::grid::{bounding_box, clear_cells, fit_grid, volume_cells, Grid, GridScratch};
 use super::jackknife::{self, block_range, BLOCKS};
 use super::{EvalOptions, JointSpaceMeans, Points, WorkspaceResult, FIGURES};
@@ -58,6 +58,7 @@ pub(crate) fn estimate_completed(
             let (partial_alone, full_alone);
             (out.partial_orientation_volume_m3, out.full_orientation_volume_m3, partial_alone, full_alone) =
                 closing(points, opts, &lattice, scratch, None, completion.as_deref_mut());
+            out.full_orientation_resolution = completion.as_ref().and_then(|c| c.resolution);
             out.orientation_completion =
                 completion.map(|c| CompletionStats { closing_m3: full_alone, closing_partial_m3: partial_alone, ..c.stats });
             if out.orientation_completion.is_some() {
@@ -443,6 +444,7 @@ fn closing(
             let k = &mut class[c as usize];
             *k = if full { 2 } else { (*k).min(1) };
         }
+        comp.resolution = Some(resolution(comp, og, ocounts, &seeds, class, &lattice_volumes(og, counts, occupied, volumes)));
         completed.clear();
         completed.extend_from_slice(class);
     } else if replicate.is_some() && !completed.is_empty() {
@@ -468,10 +470,7 @@ fn closing(
 /// IK decided W_OP (`partial`), its boundary being the closing's then.
 fn midpoint_variance(og: &Grid, scratch: &GridScratch, partial: bool) -> (f64, f64) {
     let GridScratch { counts, occupied, volume, ocounts, completed, .. } = scratch;
-    let mut cell_volume = vec![0.0; og.cells()];
-    for (&c, &v) in occupied.iter().zip(volume.iter()) {
-        cell_volume[counts[c as usize] as usize] += v;
-    }
+    let cell_volume = lattice_volumes(og, counts, occupied, volume);
     let of_boundary = |level: u8| -> f64 {
         (0..og.cells())
             .filter(|&c| {
@@ -483,6 +482,16 @@ fn midpoint_variance(og: &Grid, scratch: &GridScratch, partial: bool) -> (f64, f
             .sum()
     };
     (if partial { of_boundary(1) } else { 0.0 }, of_boundary(2))
+}
+
+/// Each lattice cell's volume in W_P: the sum of its occupied volume cells' `volumes` (in the
+/// order of `occupied`; their lattice cells in `counts`).
+fn lattice_volumes(og: &Grid, counts: &[u32], occupied: &[u32], volumes: &[f64]) -> Vec<f64> {
+    let mut cell_volume = vec![0.0; og.cells()];
+    for (&c, &v) in occupied.iter().zip(volumes.iter()) {
+        cell_volume[counts[c as usize] as usize] += v;
+    }
+    cell_volume
 }
 
 /// (W_OP, W_OF) of the lattice cells' classes `class`: each occupied volume cell's volume
@@ -618,6 +627,65 @@ fn peel(comp: &mut Completion, og: &Grid, ocounts: &[u32], seeds: &Seeds, class:
     comp.stats.seconds += started.elapsed().as_secs_f64();
     verdicts
 }
+
+/// W_OF's resolution in K ([`Resolution`]): its lattice cells with samples (`class` 2), all
+/// of them or [`RESOLUTION_CELLS`] drawn with probability proportional to their volume
+/// `cell_volume` (the largest keys u^(1/v), u uniform and seeded by the cell: Efraimidis and
+/// Spirakis's weighted sampling without replacement, so the share missed estimates the volume
+/// share), re-decided on 2K test orientations ([`Completion::cell_is_full_finer`]). Its solves
+/// and time count in the completion's.
+fn resolution(comp: &mut Completion, og: &Grid, ocounts: &[u32], seeds: &Seeds, class: &[u8], cell_volume: &[f64]) -> Resolution {
+    use rand::{Rng, SeedableRng};
+    use rayon::prelude::*;
+    let started = std::time::Instant::now();
+    let mut cells: Vec<u32> = (0..og.cells()).filter(|&c| class[c] == 2 && ocounts[c] > 0).map(|c| c as u32).collect();
+    let full_cells = cells.len();
+    let exhaustive = full_cells <= RESOLUTION_CELLS;
+    if !exhaustive {
+        let key = |c: u32| {
+            let u: f64 = rand_chacha::ChaCha8Rng::seed_from_u64(comp.seed() ^ (u64::from(c) + 1).wrapping_mul(0xA24B_AED4_963E_E407)).gen();
+            u.ln() / cell_volume[c as usize]
+        };
+        let mut keyed: Vec<(f64, u32)> = cells.iter().map(|&c| (key(c), c)).collect();
+        keyed.sort_unstable_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+        cells = keyed.into_iter().take(RESOLUTION_CELLS).map(|(_, c)| c).collect();
+    }
+    let half = 0.5 * og.delta;
+    let shared = &*comp;
+    let kept: Vec<(bool, CompletionStats)> = cells
+        .par_iter()
+        .map_init(|| shared.solver(), |s, &c| shared.cell_is_full_finer(s, (og.center(c), half, c), |b, out| seeds.nearest(c, b, out)))
+        .collect();
+    let missed = kept.iter().filter(|k| !k.0).count();
+    let (loss, loss_interval) = if exhaustive {
+        let total: f64 = cells.iter().map(|&c| cell_volume[c as usize]).sum();
+        let lost: f64 = cells.iter().zip(&kept).filter(|(_, k)| !k.0).map(|(&c, _)| cell_volume[c as usize]).sum();
+        let share = if total > 0.0 { lost / total } else { 0.0 };
+        (share, [share, share])
+    } else {
+        let (lo, hi) = wilson_interval(missed, cells.len(), RESOLUTION_Z);
+        (missed as f64 / cells.len() as f64, [lo, hi])
+    };
+    let (solves, seconds) = (kept.iter().map(|k| k.1.solves).sum::<usize>(), started.elapsed().as_secs_f64());
+    comp.stats.solves += solves;
+    comp.stats.resolution_solves += solves;
+    comp.stats.resolution_cells += cells.len();
+    comp.stats.resolution_missed += missed;
+    comp.stats.seconds += seconds;
+    comp.stats.resolution_seconds += seconds;
+    Resolution {
+        test_orientations: comp.finer_tests(),
+        full_cells,
+        cells: cells.len(),
+        missed,
+        loss,
+        loss_interval,
+        resolved: loss_interval[0] <= crate::ckpi::FULL_ORIENTATION_IK_BIAS_BOUND,
+    }
+}
+
+/// z of the 95 % Wilson interval of [`Resolution::loss`].
+const RESOLUTION_Z: f64 = 1.96;
 
 /// The samples of each lattice cell, to seed the solves of [`peel`].
 struct Seeds<'a> {

@@ -59,7 +59,7 @@ mod points;
 pub mod pointwise;
 
 // The engine's stages, public for the benchmarks and the sweeps.
-pub use completion::CompletionStats;
+pub use completion::{CompletionStats, Resolution};
 #[doc(hidden)]
 pub use estimators::{estimate, estimate_degenerate};
 #[doc(hidden)]
@@ -184,6 +184,9 @@ pub struct WorkspaceResult {
     pub orientation_bins: usize,
     /// What inverse kinematics decided of W_OF and W_OP (with `EvalOptions::orientation_ik`).
     pub orientation_completion: Option<CompletionStats>,
+    /// How much of W_OF a test set of twice the orientations drops, when IK decided it
+    /// ([`Resolution`]): W_OF's resolution in K.
+    pub full_orientation_resolution: Option<Resolution>,
     /// Why the arm's reachable set has no volume, when it has none (see
     /// [`structural_degeneracy`]); its volumes are then 0, not an estimate of noise.
     pub degenerate: Option<String>,
