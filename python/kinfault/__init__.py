@@ -296,7 +296,10 @@ class Sampling(TypedDict, total=False):
     always have them), ``orientation_ik`` W_OF's boundary decided by inverse kinematics, and
     W_OP's too where the answer uses W_OP (``workspace``, a criterion on W_OP) (False: 0.5–2.5 s
     per evaluation of ``ssrms-5m`` at N = 200,000 on 2 cores, 10–25 s with W_OP, against 0.1 s;
-    ``orientation_completion`` of each workspace result says what it did). The library validates them, as for the CLI."""
+    ``orientation_completion`` of each workspace result says what it did, and
+    ``full_orientation_resolution`` whether W_OF is resolved in K: whether twice the test
+    orientations drop more of it than its 3 % bias bound). The library validates them, as for
+    the CLI."""
 
     samples: int
     seed: int

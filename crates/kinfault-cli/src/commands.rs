@@ -1043,10 +1043,15 @@ fn threshold_cmd(a: &ThresholdArgs) -> Result<()> {
     }
     if let Some(x) = &r.excluded_minimum {
         outln!(
-            "  not J{} locked at {}° (CKPI {}): in a structural-singularity band, where the arm is singular at every configuration or next to it",
+            "  not J{} locked at {}° (CKPI {}): {}",
             x.joint,
             num(deg(x.angle)),
-            num(x.ckpi)
+            num(x.ckpi),
+            if x.singular {
+                "in a structural-singularity band, where the arm is singular at every configuration or next to it"
+            } else {
+                "W_OF there is not resolved in K (twice the test orientations drop more of it than its bias bound), so the CKPI there rests on an upper bound"
+            }
         )?;
     }
     Ok(())

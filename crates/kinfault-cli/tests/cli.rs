@@ -495,6 +495,30 @@ fn full_orientation_resolution_is_in_json_csv_and_text() {
     let ws = kinfault(&["workspace", "--lock", "6=0", "--samples", "20000", "--orientation-ik"]);
     let text = String::from_utf8_lossy(&ws.stdout);
     assert!(text.contains("W_OF NOT resolved in K = "), "{text}");
+    // A free-swinging J6 judged by W_OF: the largest W_OF, at 0°, is not resolved and is not
+    // chosen; the choice says why.
+    let fs = kinfault(&[
+        "freeswing",
+        "--joint",
+        "6",
+        "--stop",
+        "30",
+        "--criterion",
+        "full_orientation_volume_m3",
+        "--step",
+        "45",
+        "--samples",
+        "20000",
+        "--orientation-ik",
+        "--json",
+    ]);
+    assert!(fs.status.success(), "{}", String::from_utf8_lossy(&fs.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&fs.stdout).unwrap();
+    let t = &v["result"];
+    let x = &t["excluded_optimum"];
+    assert_eq!(x["lock_angle_deg"], 0.0, "{t}");
+    assert!(x["reason"].as_str().unwrap().contains("not resolved in K"), "{x}");
+    assert_ne!(t["lock_angle_deg"], 0.0, "{t}");
 }
 
 /// The structural-singularity marks and the CKPI definition reach every output format.

@@ -39,6 +39,9 @@ pub struct Condition {
     /// In the band of a structural singularity (docs/DEFINITIONS.md §18): never the condition
     /// that attains the threshold.
     pub singular: bool,
+    /// W_OF, decided by IK, is not resolved in K there ([`crate::workspace::Resolution`]): the
+    /// CKPI, and a requirement on W_OF, rest on an upper bound.
+    pub full_orientation_unresolved: bool,
 }
 
 /// Lock angles of one joint's sweep.
@@ -65,9 +68,11 @@ pub struct ThresholdResult {
     pub ckpi_threshold: f64,
     /// …and its m·CI_j.
     pub normalized_threshold: f64,
-    /// The condition that attains the minimum (outside every structural-singularity band).
+    /// The condition that attains the minimum (outside every structural-singularity band, and
+    /// where W_OF is resolved in K).
     pub attained_at: Condition,
-    /// The minimum over every qualifying condition, when it lies in a band and was left out.
+    /// The minimum over every qualifying condition, when it is flagged ([`Condition::flagged`])
+    /// and was left out.
     pub excluded_minimum: Option<Condition>,
     /// Conditions that meet every requirement.
     pub qualified: usize,
@@ -80,16 +85,24 @@ pub struct ThresholdResult {
     pub table: Vec<Condition>,
 }
 
+impl Condition {
+    /// In a structural-singularity band, or with W_OF not resolved in K: never the condition
+    /// that attains a threshold.
+    pub fn flagged(&self) -> bool {
+        self.singular || self.full_orientation_unresolved
+    }
+}
+
 /// The minimum CKPI over the conditions that meet every requirement: `(index, count)`;
-/// conditions in a structural-singularity band are left out unless `with_singular`.
+/// flagged conditions ([`Condition::flagged`]) are left out unless `with_flagged`.
 pub fn qualifying_minimum(
     table: &[Condition],
     requirements: &[Criterion],
     thresholds: &[f64],
-    with_singular: bool,
+    with_flagged: bool,
 ) -> Option<(usize, usize)> {
     let ok = |c: &Condition| {
-        (with_singular || !c.singular) && requirements.iter().zip(thresholds).zip(&c.values).all(|((r, t), v)| r.satisfied(*v, *t))
+        (with_flagged || !c.flagged()) && requirements.iter().zip(thresholds).zip(&c.values).all(|((r, t), v)| r.satisfied(*v, *t))
     };
     let qualified: Vec<usize> = (0..table.len()).filter(|&j| ok(&table[j])).collect();
     let best = qualified.iter().copied().min_by(|&a, &b| table[a].ckpi.total_cmp(&table[b].ckpi))?;
@@ -132,11 +145,12 @@ pub fn derive_ckpi_threshold(model: &Model, requirements: &[Criterion], settings
                 normalized_ckpi: c.normalized[j],
                 values: req.iter().map(|r| r[j]).collect(),
                 singular: sw.singularities.is_marked(j),
+                full_orientation_unresolved: sw.results[j].full_orientation_resolution.is_some_and(|q| !q.resolved),
             });
         }
     }
     let excluded_minimum =
-        qualifying_minimum(&table, requirements, &thresholds, true).map(|(j, _)| table[j].clone()).filter(|c| c.singular);
+        qualifying_minimum(&table, requirements, &thresholds, true).map(|(j, _)| table[j].clone()).filter(|c| c.flagged());
     let (best, qualified) = qualifying_minimum(&table, requirements, &thresholds, false).ok_or_else(|| {
         let worst: Vec<String> = requirements
             .iter()
@@ -153,7 +167,7 @@ pub fn derive_ckpi_threshold(model: &Model, requirements: &[Criterion], settings
             })
             .collect();
         let singular = if excluded_minimum.is_some() {
-            " (conditions in a structural-singularity band, where the arm is singular at every configuration or next to it, are left out)"
+            " (conditions in a structural-singularity band, where the arm is singular at every configuration or next to it, and those where W_OF is not resolved in K, are left out)"
         } else {
             ""
         };

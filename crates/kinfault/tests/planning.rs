@@ -16,6 +16,7 @@ fn cond(joint: usize, angle: f64, ckpi: f64, values: &[f64]) -> Condition {
         normalized_ckpi: ckpi * 4.0,
         values: values.to_vec(),
         singular: false,
+        full_orientation_unresolved: false,
     }
 }
 
@@ -40,6 +41,11 @@ fn derived_threshold_is_the_minimum_over_qualifying_conditions() {
     marked[2].singular = true;
     assert_eq!(qualifying_minimum(&marked, &reqs, &t, false).unwrap(), (4, 2));
     assert_eq!(qualifying_minimum(&marked, &reqs, &t, true).unwrap(), (2, 3));
+    // Nor does one whose W_OF is not resolved in K.
+    let mut unresolved = table.to_vec();
+    unresolved[2].full_orientation_unresolved = true;
+    assert!(unresolved[2].flagged() && !table[2].flagged());
+    assert_eq!(qualifying_minimum(&unresolved, &reqs, &t, false).unwrap(), (4, 2));
 }
 
 /// On ssrms-5m the lowest CKPI of every condition that keeps W_P ≥ 1500 m³ is J6 locked at

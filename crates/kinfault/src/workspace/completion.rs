@@ -94,7 +94,7 @@ impl AddAssign for CompletionStats {
 }
 
 /// How much of W_OF decided at K test orientations a finer test set would drop: its cells (or
-/// [`RESOLUTION_CELLS`] of them, drawn with probability proportional to their volume)
+/// 256 of them, `RESOLUTION_CELLS`, drawn with probability proportional to their volume)
 /// re-decided on the 2K rotations of a super-Fibonacci spiral of twice the size. W_OF by IK
 /// converges from above as K grows (a cell that misses a set of orientations smaller than the
 /// tests' spacing passes at K); where the dexterous set nearly vanishes it converges slowly
@@ -107,7 +107,7 @@ pub struct Resolution {
     pub test_orientations: usize,
     /// W_OF's lattice cells.
     pub full_cells: usize,
-    /// Of them, re-decided on the finer set (all, or [`RESOLUTION_CELLS`]).
+    /// Of them, re-decided on the finer set (all, or 256 drawn by volume).
     pub cells: usize,
     /// Of those, cells that missed one of its orientations.
     pub missed: usize,
