@@ -53,8 +53,7 @@ pub struct FreeSwingResult {
     pub values: Vec<f64>,
     /// Per angle of `angles`: in the band of a structural singularity, never chosen.
     pub singular: Vec<bool>,
-    /// The optimum over every angle, when it lies in a band (or, for a criterion that uses
-    /// W_OF, where W_OF is not resolved in K) and was therefore not chosen.
+    /// The optimum over every angle, when it lies in a band and was therefore not chosen.
     pub excluded_optimum: Option<ExcludedOptimum>,
     /// Every lock angle is marked (the arm is singular at every configuration whatever the
     /// angle): the choice is then made over every angle outside the bands, or over all.
@@ -65,8 +64,7 @@ pub struct FreeSwingResult {
 }
 
 /// The unconstrained optimum of a free-swing sweep, left out because it lies in the band of a
-/// structural singularity, or because the criterion uses W_OF and W_OF there is not resolved
-/// in K ([`crate::workspace::Resolution`]).
+/// structural singularity.
 #[derive(Clone, Debug, Serialize)]
 pub struct ExcludedOptimum {
     /// Where it lies, radians.
@@ -132,30 +130,18 @@ pub fn optimal_lock_angle(
     let everywhere = sing.everywhere();
     let mask: Vec<bool> = if everywhere { sw.angles.iter().map(|&a| sing.band_of(a).is_some()).collect() } else { singular.clone() };
     let mask = if mask.iter().all(|&m| m) { Vec::new() } else { mask };
-    // Nor, where the criterion uses W_OF, an angle whose W_OF (decided by IK) is not resolved
-    // in K: its value rests on an upper bound (docs/ESTIMATORS.md, "Resolution in K").
-    let unresolved: Vec<bool> = sw
-        .results
-        .iter()
-        .map(|r| criterion.uses_full_orientation() && r.full_orientation_resolution.is_some_and(|q| !q.resolved))
-        .collect();
-    let either: Vec<bool> = (0..sw.angles.len()).map(|j| mask.get(j).copied().unwrap_or(false) || unresolved[j]).collect();
-    let mask = if either.iter().all(|&m| m) { mask } else { either };
     let choose = |mask: &[bool]| {
         choose_lock_angle(&sw.angles, (&values, replicates.as_deref()), stop, criterion.is_cost(), settings.tie_tolerance, mask)
     };
     let (chosen, tied) =
         choose(&mask).ok_or_else(|| Error::invalid("free-swinging", "joint", joint, "the joint's sweep has no lock angle"))?;
     let excluded_optimum = choose(&[]).filter(|&(free, _)| free != chosen && mask.get(free).copied().unwrap_or(false)).map(|(free, _)| {
-        let reason = if unresolved[free] && !singular[free] {
-            "W_OF there is not resolved in K: twice the test orientations drop more of it than its bias bound, so the value rests on an \
-             upper bound"
-                .to_string()
-        } else {
-            let band = sing.band_of(sw.angles[free]).map_or_else(|| "a structural singularity".to_string(), |b| b.describe());
-            format!("the arm locked there is singular at every configuration or next to it: J{joint} {band}")
-        };
-        ExcludedOptimum { lock_angle: sw.angles[free], value: values[free], reason }
+        let band = sing.band_of(sw.angles[free]).map_or_else(|| "a structural singularity".to_string(), |b| b.describe());
+        ExcludedOptimum {
+            lock_angle: sw.angles[free],
+            value: values[free],
+            reason: format!("the arm locked there is singular at every configuration or next to it: J{joint} {band}"),
+        }
     });
     Ok(FreeSwingResult {
         joint,

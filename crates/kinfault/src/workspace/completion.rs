@@ -14,7 +14,8 @@
 //! puts the tool point within a hundredth of half a cell of it with its orientation within a
 //! hundredth of r_K of the test orientation (r_K: the radius of a ball holding 1/K of SO(3)). IK
 //! only proposes: its solution's point is computed as [`super::fill_points`] computes a
-//! sample's, and checked. A cell is in W_OF when its centre reaches every test orientation,
+//! sample's, and checked. A W_OF pair IK misses is tried again from further random starts
+//! before it counts ([`CONFIRM_STARTS`]): on a locked arm many first misses are IK's. A cell is in W_OF when its centre reaches every test orientation,
 //! in W_OP when it reaches at least τ_P of them (decided from a random share of them when
 //! that settles it, [`Completion::cell_is_partial`]). Judging the centre, not "some point of
 //! the cell", matters: where the orientations reached change fast with the position (a
@@ -54,6 +55,11 @@ pub struct CompletionStats {
     pub reached: usize,
     /// IK solves run.
     pub solves: usize,
+    /// W_OF's pairs missed and tried again (with 15 more random starts), and of them those reached
+    /// then: misses of the first try that were IK's, not the arm's.
+    pub confirmations: usize,
+    /// See `confirmations`.
+    pub overturned: usize,
     /// W_OF by the closing alone, m³, for comparison.
     pub closing_m3: f64,
     /// Cells whose membership of W_OP IK decided.
@@ -81,6 +87,8 @@ impl AddAssign for CompletionStats {
         self.pairs += o.pairs;
         self.reached += o.reached;
         self.solves += o.solves;
+        self.confirmations += o.confirmations;
+        self.overturned += o.overturned;
         self.closing_m3 += o.closing_m3;
         self.partial_cells += o.partial_cells;
         self.partial_cells_in += o.partial_cells_in;
@@ -170,6 +178,16 @@ pub(super) const SEEDS: usize = 3;
 /// the branch that reaches it may not be the seeds' (measured on `ssrms-5m` with J4 locked,
 /// where about a third of the pairs the seeds miss are reached from random starts).
 const RANDOM_STARTS: usize = 6;
+
+/// Random starts with which a pair of W_OF missed by the first try ([`RANDOM_STARTS`]) is tried
+/// again, from its seeds too, before W_OF loses the cell: the first try's misses were IK's,
+/// not the arm's, often enough on a locked arm to matter. Measured on `ssrms-5m` at
+/// N = 200,000 (2026-12-17; docs/ESTIMATORS.md, "Resolution in K"): 40 starts without giving
+/// up for every pair put W_OF at 3,672 m³ with J3 locked at −45° (3,518 without) and at
+/// 1,111 with J5 at −45° (931). Confirming the misses with 15 starts gives the same figures
+/// (3,671.5; 1,110.2, giving up or not) at 1.0–1.1× the IK time of one evaluation, against
+/// 1.6–2× with 40 starts without giving up.
+const CONFIRM_STARTS: usize = 15;
 
 /// A pair is reached when the tool point is within this share of the cell's half-width of
 /// the cell's centre: the centre, to a tolerance far below the cell.
@@ -323,7 +341,7 @@ impl<'a> Completion<'a> {
         let mut hit = 0;
         let mut verdict = None;
         for &t in &order {
-            hit += usize::from(self.pair_reached(s, (center, half, point, cell), (&self.tests, t, 0), &seeds, &mut st));
+            hit += usize::from(self.pair_reached(s, (center, half, point, cell), (&self.tests, t, 0, false), &seeds, &mut st));
             let tried = st.pairs;
             verdict = if hit >= need {
                 Some(true)
@@ -352,7 +370,9 @@ impl<'a> Completion<'a> {
     /// missed. `seeds(b, out)` writes the samples that seed the solves of a test orientation in
     /// bin b ([`SEEDS`]) and returns how many; `cell` is the cell's index, which seeds the
     /// random numbers (with the test orientation's index, so a pair's verdict does not depend
-    /// on the order).
+    /// on the order). A miss is tried again before it counts ([`CONFIRM_STARTS`]): confirming
+    /// only the cells the closing puts in W_OF cost as much on a sweep of J4 and lost 1–5 % of
+    /// W_OF with J3 or J5 locked.
     pub(super) fn cell_is_full(
         &self,
         s: &mut Solver,
@@ -396,7 +416,7 @@ impl<'a> Completion<'a> {
         let mut st = CompletionStats { cells: 1, ..Default::default() };
         let point = self.frame.position_of(center);
         for &t in order {
-            if !self.pair_reached(s, (center, half, point, cell), (tests, t, tag), &seeds, &mut st) {
+            if !self.pair_reached(s, (center, half, point, cell), (tests, t, tag, true), &seeds, &mut st) {
                 return (Some(t), st);
             }
             st.reached += 1;
@@ -413,7 +433,7 @@ impl<'a> Completion<'a> {
         &self,
         s: &mut Solver,
         (center, half, point, cell): ([f64; 3], f64, V3, u32),
-        (tests, t, tag): (&[(M3, u32)], u32, u32),
+        (tests, t, tag, confirm): (&[(M3, u32)], u32, u32, bool),
         seeds: &impl Fn(u32, &mut [usize; SEEDS]) -> usize,
         st: &mut CompletionStats,
     ) -> bool {
@@ -422,7 +442,7 @@ impl<'a> Completion<'a> {
         let mut from = [0; SEEDS];
         let found = seeds(b, &mut from);
         let key = ((cell as u64) << 32) | (t | tag) as u64;
-        self.reaches(s, (center, half, point), &r, &from[..found], key, &mut st.solves)
+        self.reaches(s, (center, half, point), &r, (&from[..found], key, confirm), st)
     }
 
     /// Counts the test orientations a wave's cells missed and re-orders the tests, most missed
@@ -437,17 +457,19 @@ impl<'a> Completion<'a> {
     }
 
     /// Whether IK finds a configuration whose point lies within [`POSITION_SHARE`]·`half` of
-    /// `center` (whose point is `point`, [`Frame::position_of`]) with its orientation within [`ORIENTATION_SHARE`]·r_K of the test orientation
-    /// `r` (in the points' frame): from each seed sample in `seeds`, then from
-    /// [`RANDOM_STARTS`] random configurations seeded by `key`. Counts its solves in `solves`.
+    /// `center` (whose point is `point`, [`Frame::position_of`]) with its orientation within
+    /// [`ORIENTATION_SHARE`]·r_K of the test orientation `r` (in the points' frame): from each
+    /// seed sample in `seeds`, then from [`RANDOM_STARTS`] random configurations seeded by
+    /// `key`, each giving up in a local minimum ([`PROGRESS_WINDOW`]); with `confirm`, a miss is
+    /// tried again, with [`CONFIRM_STARTS`] further random starts. Counts its solves, and the
+    /// misses a confirmation overturned, in `st`.
     fn reaches(
         &self,
         s: &mut Solver,
         (center, half, point): ([f64; 3], f64, V3),
         r: &M3,
-        seeds: &[usize],
-        key: u64,
-        solves: &mut usize,
+        (seeds, key, confirm): (&[usize], u64, bool),
+        st: &mut CompletionStats,
     ) -> bool {
         let mut rng = ChaCha8Rng::seed_from_u64(self.seed ^ key.wrapping_mul(0x9E37_79B9_7F4A_7C15));
         let dim = if self.frame.axisymmetric { 2 } else { 3 };
@@ -463,37 +485,49 @@ impl<'a> Completion<'a> {
             progress_ratio: PROGRESS_RATIO,
             ..IkOptions::default()
         };
-        for attempt in 0..seeds.len() + RANDOM_STARTS {
-            let seed = seeds.get(attempt).copied();
-            for (j, (q, r)) in s.q0.iter_mut().zip(self.ranges).enumerate() {
-                *q = match seed {
-                    // An axisymmetric arm's samples hold the first joint at zero.
-                    Some(_) if j == 0 && self.frame.axisymmetric => 0.0,
-                    Some(i) => r.min + self.cols[j][i] * r.width(),
-                    None => r.min + rng.gen::<f64>() * r.width(),
-                };
+        let mut attempts = |s: &mut Solver, starts: usize, opts: &IkOptions, solves: &mut usize| {
+            for attempt in 0..seeds.len() + starts {
+                let seed = seeds.get(attempt).copied();
+                for (j, (q, r)) in s.q0.iter_mut().zip(self.ranges).enumerate() {
+                    *q = match seed {
+                        // An axisymmetric arm's samples hold the first joint at zero.
+                        Some(_) if j == 0 && self.frame.axisymmetric => 0.0,
+                        Some(i) => r.min + self.cols[j][i] * r.width(),
+                        None => r.min + rng.gen::<f64>() * r.width(),
+                    };
+                }
+                if seed.is_some() && self.frame.axisymmetric {
+                    // The first joint (a full turn: the arm is axisymmetric) turns the seed back
+                    // to azimuth 0, where the target is, so its orientation is the one binned.
+                    let p = self.base_inv.compose(&self.chain.forward(&s.q0)).p;
+                    s.q0[0] = -self.frame.azimuth(&p);
+                }
+                *solves += 1;
+                let mut res = ik::solve(&self.chain, &target, &s.q0, self.ranges, opts, &mut s.scratch);
+                if self.frame.axisymmetric {
+                    // Judged at azimuth 0, as a sample's point and orientation are.
+                    let p = self.base_inv.compose(&self.chain.forward(&res.q)).p;
+                    res.q[0] -= self.frame.azimuth(&p);
+                }
+                let tool = self.base_inv.compose(&self.chain.forward(&res.q));
+                let (p, _) = self.frame.point_of(&tool);
+                let dp2: f64 = (0..dim).map(|a| (p[a] - center[a]).powi(2)).sum();
+                if ik::orientation_error(&target_local.r, &tool.r) <= tolerance && dp2 <= tp * tp {
+                    return true;
+                }
             }
-            if seed.is_some() && self.frame.axisymmetric {
-                // The first joint (a full turn: the arm is axisymmetric) turns the seed back to
-                // azimuth 0, where the target is, so its orientation is the one binned.
-                let p = self.base_inv.compose(&self.chain.forward(&s.q0)).p;
-                s.q0[0] = -self.frame.azimuth(&p);
-            }
-            *solves += 1;
-            let mut res = ik::solve(&self.chain, &target, &s.q0, self.ranges, &opts, &mut s.scratch);
-            if self.frame.axisymmetric {
-                // Judged at azimuth 0, as a sample's point and orientation are.
-                let p = self.base_inv.compose(&self.chain.forward(&res.q)).p;
-                res.q[0] -= self.frame.azimuth(&p);
-            }
-            let tool = self.base_inv.compose(&self.chain.forward(&res.q));
-            let (p, _) = self.frame.point_of(&tool);
-            let dp2: f64 = (0..dim).map(|a| (p[a] - center[a]).powi(2)).sum();
-            if ik::orientation_error(&target_local.r, &tool.r) <= tolerance && dp2 <= tp * tp {
-                return true;
-            }
+            false
+        };
+        if attempts(s, RANDOM_STARTS, &opts, &mut st.solves) {
+            return true;
         }
-        false
+        if !confirm {
+            return false;
+        }
+        st.confirmations += 1;
+        let overturned = attempts(s, CONFIRM_STARTS, &opts, &mut st.solves);
+        st.overturned += usize::from(overturned);
+        overturned
     }
 }
 
