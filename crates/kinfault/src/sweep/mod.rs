@@ -156,7 +156,16 @@ impl Sweep {
         if at.is_empty() {
             return None;
         }
-        let angles: Vec<String> = at.iter().map(|&j| format!("{:.1}°", self.angles[j].to_degrees())).collect();
+        // Runs of neighbouring angles as ranges: "-180.0°…-93.0°, 93.0°…180.0°".
+        let mut runs: Vec<(usize, usize)> = Vec::new();
+        for &j in &at {
+            match runs.last_mut() {
+                Some(run) if run.1 + 1 == j => run.1 = j,
+                _ => runs.push((j, j)),
+            }
+        }
+        let deg = |j: usize| format!("{:.1}°", self.angles[j].to_degrees());
+        let angles: Vec<String> = runs.iter().map(|&(a, b)| if a == b { deg(a) } else { format!("{}…{}", deg(a), deg(b)) }).collect();
         let mut t = format!(
             "W_OF is not resolved in K at {} of {} angles (J{} = {}): there twice the test orientations drop more of it than its bias \
              bound, and it is an upper bound whose bias is not known (docs/ESTIMATORS.md, \"Resolution in K\")",
@@ -402,6 +411,30 @@ impl std::fmt::Debug for SweepCache {
 mod tests {
     use super::*;
     use crate::model::preset;
+
+    /// The unresolved angles in words: runs of neighbouring angles as ranges, and none when
+    /// every W_OF is resolved or was not decided by IK.
+    #[test]
+    fn unresolved_angles_read_as_runs() {
+        use crate::workspace::{Resolution, WorkspaceResult};
+        let at = |resolved: Option<bool>| WorkspaceResult {
+            full_orientation_resolution: resolved.map(|resolved| Resolution { resolved, ..Default::default() }),
+            ..Default::default()
+        };
+        let flags = [Some(false), Some(false), Some(false), Some(true), None, Some(false), Some(true)];
+        let sw = Sweep {
+            joint: JointNumber(5),
+            angles: (0..flags.len()).map(|j| (10.0 * j as f64).to_radians()).collect(),
+            results: flags.iter().map(|&f| at(f)).collect(),
+            invariance: Invariance::None,
+            singularities: Singularities::default(),
+        };
+        assert_eq!(sw.unresolved_full_orientation(), vec![0, 1, 2, 5]);
+        let text = sw.describe_unresolved(Some(0.5)).unwrap();
+        assert!(text.contains("at 4 of 7 angles (J5 = 0.0°…20.0°, 50.0°)") && text.ends_with("weight 0.500"), "{text}");
+        let resolved = Sweep { results: vec![at(Some(true)), at(None)], angles: vec![0.0, 1.0], ..sw };
+        assert!(resolved.describe_unresolved(None).is_none());
+    }
 
     fn same(a: &Sweep, b: &Sweep, tol: f64) {
         assert_eq!(a.angles, b.angles);
