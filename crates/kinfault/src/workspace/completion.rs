@@ -15,8 +15,9 @@
 //! hundredth of r_K of the test orientation (r_K: the radius of a ball holding 1/K of SO(3)). IK
 //! only proposes: its solution's point is computed as [`super::fill_points`] computes a
 //! sample's, and checked. A W_OF pair IK misses is tried again from further random starts
-//! before it counts ([`CONFIRM_STARTS`]): on a locked arm many first misses are IK's. A cell is in W_OF when its centre reaches every test orientation,
-//! in W_OP when it reaches at least τ_P of them (decided from a random share of them when
+//! before it counts ([`CONFIRM_STARTS`]): on a locked arm many first misses are IK's. A cell
+//! is in W_OF when its centre reaches every test orientation, in W_OP when it reaches at
+//! least τ_P of them (decided from a random share of them when
 //! that settles it, [`Completion::cell_is_partial`]). Judging the centre, not "some point of
 //! the cell", matters: where the orientations reached change fast with the position (a
 //! locked arm), the points of a cell together reach every test orientation although none of
@@ -55,8 +56,9 @@ pub struct CompletionStats {
     pub reached: usize,
     /// IK solves run.
     pub solves: usize,
-    /// W_OF's pairs missed and tried again (with 15 more random starts), and of them those reached
-    /// then: misses of the first try that were IK's, not the arm's.
+    /// W_OF's pairs missed and tried again (with 15 more random starts) in deciding W_OF (not
+    /// in its resolution check), and of them those reached then: misses of the first try that
+    /// were IK's, not the arm's.
     pub confirmations: usize,
     /// See `confirmations`.
     pub overturned: usize,
@@ -131,8 +133,8 @@ pub struct Resolution {
 }
 
 impl Resolution {
-    /// The check in words: "resolved in K: 2 of 64 of its 6432 cells miss one of 2K = 288
-    /// test orientations (a volume share of 3.1 %, 95 % interval 0.9–10.7 %)".
+    /// The check in words: "W_OF resolved in K = 144: 1 of 256 of its 6446 cells miss one of
+    /// 2K = 288 test orientations (a volume share of 0.4 %, 95 % interval 0.1–2.2 %)".
     pub fn describe(&self) -> String {
         let of = if self.cells == self.full_cells {
             format!("{} of its {} cells", self.missed, self.full_cells)
@@ -140,7 +142,8 @@ impl Resolution {
             format!("{} of {} of its {} cells", self.missed, self.cells, self.full_cells)
         };
         let [lo, hi] = self.loss_interval.map(|x| 100.0 * x);
-        let share = if lo == hi {
+        // Every cell re-decided: the share is exact.
+        let share = if self.cells == self.full_cells {
             format!("a volume share of {:.1} %", 100.0 * self.loss)
         } else {
             format!("a volume share of {:.1} %, 95 % interval {lo:.1}–{hi:.1} %", 100.0 * self.loss)
@@ -228,10 +231,8 @@ pub(crate) struct Completion<'a> {
     seed: u64,
     /// The test orientations (in the points' frame) and each one's bin.
     tests: Vec<(M3, u32)>,
-    /// The 2K test orientations of [`Resolution`], in the same form, and their order (by
-    /// index).
+    /// The 2K test orientations of [`Resolution`], in the same form (tried by index).
     finer: Vec<(M3, u32)>,
-    finer_order: Vec<u32>,
     /// Radius of the ball of SO(3) with 1/K of its volume (K test orientations), rad.
     test_radius: f64,
     /// The order the test orientations are tried in: those missed most often by the cells of
@@ -298,7 +299,6 @@ impl<'a> Completion<'a> {
             order: (0..k as u32).collect(),
             misses: vec![0; k],
             tests,
-            finer_order: (0..2 * k as u32).collect(),
             finer,
             test_radius,
             stats: CompletionStats::default(),
@@ -379,7 +379,7 @@ impl<'a> Completion<'a> {
         cell: ([f64; 3], f64, u32),
         seeds: impl Fn(u32, &mut [usize; SEEDS]) -> usize,
     ) -> (Option<u32>, CompletionStats) {
-        self.first_miss(s, cell, (&self.tests, &self.order, 0), seeds)
+        self.first_miss(s, cell, (&self.tests, self.order.iter().copied(), 0), seeds)
     }
 
     /// [`Completion::cell_is_full`] on the 2K test orientations of [`Resolution`], by index:
@@ -390,7 +390,7 @@ impl<'a> Completion<'a> {
         cell: ([f64; 3], f64, u32),
         seeds: impl Fn(u32, &mut [usize; SEEDS]) -> usize,
     ) -> (bool, CompletionStats) {
-        let (missed, st) = self.first_miss(s, cell, (&self.finer, &self.finer_order, FINER_KEY), seeds);
+        let (missed, st) = self.first_miss(s, cell, (&self.finer, 0..self.finer.len() as u32, FINER_KEY), seeds);
         (missed.is_none(), st)
     }
 
@@ -410,12 +410,12 @@ impl<'a> Completion<'a> {
         &self,
         s: &mut Solver,
         (center, half, cell): ([f64; 3], f64, u32),
-        (tests, order, tag): (&[(M3, u32)], &[u32], u32),
+        (tests, order, tag): (&[(M3, u32)], impl IntoIterator<Item = u32>, u32),
         seeds: impl Fn(u32, &mut [usize; SEEDS]) -> usize,
     ) -> (Option<u32>, CompletionStats) {
         let mut st = CompletionStats { cells: 1, ..Default::default() };
         let point = self.frame.position_of(center);
-        for &t in order {
+        for t in order {
             if !self.pair_reached(s, (center, half, point, cell), (tests, t, tag, true), &seeds, &mut st) {
                 return (Some(t), st);
             }
