@@ -183,7 +183,7 @@ pub(super) const SEEDS: usize = 3;
 const RANDOM_STARTS: usize = 6;
 
 /// Random starts with which a pair of W_OF missed by the first try ([`RANDOM_STARTS`]) is tried
-/// again, from its seeds too, before W_OF loses the cell: the first try's misses were IK's,
+/// again (not from its seeds: a solve is deterministic) before W_OF loses the cell: the first try's misses were IK's,
 /// not the arm's, often enough on a locked arm to matter. Measured on `ssrms-5m` at
 /// N = 200,000 (2026-12-17; docs/ESTIMATORS.md, "Resolution in K"): 40 starts without giving
 /// up for every pair put W_OF at 3,672 m³ with J3 locked at −45° (3,518 without) and at
@@ -485,7 +485,7 @@ impl<'a> Completion<'a> {
             progress_ratio: PROGRESS_RATIO,
             ..IkOptions::default()
         };
-        let mut attempts = |s: &mut Solver, starts: usize, opts: &IkOptions, solves: &mut usize| {
+        let mut attempts = |s: &mut Solver, seeds: &[usize], starts: usize, solves: &mut usize| {
             for attempt in 0..seeds.len() + starts {
                 let seed = seeds.get(attempt).copied();
                 for (j, (q, r)) in s.q0.iter_mut().zip(self.ranges).enumerate() {
@@ -503,7 +503,7 @@ impl<'a> Completion<'a> {
                     s.q0[0] = -self.frame.azimuth(&p);
                 }
                 *solves += 1;
-                let mut res = ik::solve(&self.chain, &target, &s.q0, self.ranges, opts, &mut s.scratch);
+                let mut res = ik::solve(&self.chain, &target, &s.q0, self.ranges, &opts, &mut s.scratch);
                 if self.frame.axisymmetric {
                     // Judged at azimuth 0, as a sample's point and orientation are.
                     let p = self.base_inv.compose(&self.chain.forward(&res.q)).p;
@@ -518,14 +518,15 @@ impl<'a> Completion<'a> {
             }
             false
         };
-        if attempts(s, RANDOM_STARTS, &opts, &mut st.solves) {
+        if attempts(s, seeds, RANDOM_STARTS, &mut st.solves) {
             return true;
         }
         if !confirm {
             return false;
         }
         st.confirmations += 1;
-        let overturned = attempts(s, CONFIRM_STARTS, &opts, &mut st.solves);
+        // Not from the seeds again: a solve is deterministic, so they would miss again.
+        let overturned = attempts(s, &[], CONFIRM_STARTS, &mut st.solves);
         st.overturned += usize::from(overturned);
         overturned
     }
@@ -585,6 +586,28 @@ mod tests {
     fn angle(a: &M3, b: &M3) -> f64 {
         let tr: f64 = (0..3).map(|i| (0..3).map(|k| a[k][i] * b[k][i]).sum::<f64>()).sum();
         ((tr - 1.0) / 2.0).clamp(-1.0, 1.0).acos()
+    }
+
+    /// A pair out of reach is tried from its seeds and the random starts, then confirmed from
+    /// further random starts only: the seeds' solves are deterministic and would miss again.
+    #[test]
+    fn a_miss_is_confirmed_from_new_starts_only() {
+        let model = crate::model::preset("ssrms-5m").unwrap();
+        let ranges = model.physical_limits();
+        let samples = JointSamples::new(model.joints.len(), 1000, 7);
+        let frame = Frame::new(&model, &ranges, samples.len());
+        let completion = Completion::new(&model, &ranges, &samples, frame);
+        let mut solver = completion.solver();
+        // 100 m from the base: no configuration reaches it.
+        let seeds = |_, out: &mut [usize; SEEDS]| {
+            *out = std::array::from_fn(|i| i);
+            SEEDS
+        };
+        let (missed, st) = completion.cell_is_full(&mut solver, ([100.0, 0.0, 0.0], 0.1, 5), seeds);
+        assert_eq!(missed, Some(completion.order[0]));
+        assert_eq!((st.pairs, st.reached, st.cells_full), (1, 0, 0));
+        assert_eq!((st.confirmations, st.overturned), (1, 0));
+        assert_eq!(st.solves, SEEDS + RANDOM_STARTS + CONFIRM_STARTS);
     }
 
     /// The Wilson interval: at 0 of n its upper end is z²/(n + z²) (closed form); it mirrors
