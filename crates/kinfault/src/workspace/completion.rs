@@ -188,7 +188,7 @@ const RANDOM_STARTS: usize = 6;
 /// N = 200,000 (2026-12-17; docs/ESTIMATORS.md, "Resolution in K"): 40 starts without giving
 /// up for every pair put W_OF at 3,672 m³ with J3 locked at −45° (3,518 without) and at
 /// 1,111 with J5 at −45° (931). Confirming the misses with 15 starts gives the same figures
-/// (3,671.5; 1,110.2, giving up or not) at 1.0–1.1× the IK time of one evaluation, against
+/// (3,670.5; 1,110.2, giving up or not) at 1.0–1.1× the IK time of one evaluation, against
 /// 1.6–2× with 40 starts without giving up.
 const CONFIRM_STARTS: usize = 15;
 
