@@ -298,8 +298,9 @@ class Sampling(TypedDict, total=False):
     per evaluation of ``ssrms-5m`` at N = 200,000 on 2 cores, 10–25 s with W_OP, against 0.1 s;
     ``orientation_completion`` of each workspace result says what it did, and
     ``full_orientation_resolution`` whether W_OF is resolved in K: whether twice the test
-    orientations drop more of it than its 3 % bias bound). The library validates them, as for
-    the CLI."""
+    orientations drop more of it than its 3 % bias bound; limits and free-swinging results say
+    with ``robust_to_unresolved_full_orientation`` whether their answer holds with W_OF at 0
+    where it is not). The library validates them, as for the CLI."""
 
     samples: int
     seed: int

@@ -94,6 +94,19 @@ def test_artificial_limits(cli, arm):
     assert r.joints[0].limits.shape == (2,)
 
 
+def test_limits_at_the_lower_bound_of_an_unresolved_full_orientation_volume(cli, arm):
+    # Each joint's limit with W_OF at 0 where IK's W_OF is not resolved, and whether it is the
+    # one chosen: the same document as the CLI's, and a flag exactly where a note is.
+    kw = dict(mode="release", method="single-pass", step=math.radians(90), samples=5000, orientation_ik=True, progress=False)
+    r = kinfault.artificial_limits(arm, "full_orientation_volume_m3:1", **kw)
+    doc = cli("limits", "--criterion", "full_orientation_volume_m3:1", "--mode", "release", "--method", "single-pass",
+              "--step", 90, "--samples", 5000, "--orientation-ik")
+    same_document(r, doc)
+    flags = [j.robust_to_unresolved_full_orientation for j in r.joints]
+    assert [f is None for f in flags] == [j.resolution_note is None for j in r.joints]
+    assert False in flags
+
+
 def test_freeswing(cli, arm):
     r = kinfault.freeswing(arm, 6, stop=math.radians(30), step=math.radians(STEP), **SAMPLING)
     same_document(r, cli("freeswing", "--joint", 6, "--stop", 30, "--step", STEP, *CLI_SAMPLING))

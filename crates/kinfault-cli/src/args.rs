@@ -415,7 +415,7 @@ pub struct SampleArgs {
     /// Error bars on W_OP and W_OF at every lock angle of a sweep too (their jackknife doubles to triples a sweep's time); single evaluations always have them, and every other figure has them everywhere.
     #[arg(long)]
     pub orientation_error_bars: bool,
-    /// Decide W_OF's boundary cell by cell by inverse kinematics, each cell's centre against M test orientations, instead of trusting the window coverage (docs/ESTIMATORS.md): within 1 % of closed forms, at 0.5–2.5 s per evaluation of `ssrms-5m` at N = 200,000 on 2 cores against 0.1 s. W_OP's boundary too where the answer uses W_OP (`workspace`, a criterion on W_OP): 10–25 s per evaluation. W_OF's resolution is checked on twice the test orientations, and W_OF is marked unresolved where they drop more than its 3 % bias bound (its bias bound is then the whole estimate).
+    /// Decide W_OF's boundary cell by cell by inverse kinematics, each cell's centre against M test orientations, instead of trusting the window coverage (docs/ESTIMATORS.md): within 1 % of closed forms, at 0.5–2.5 s per evaluation of `ssrms-5m` at N = 200,000 on 2 cores against 0.1 s. W_OP's boundary too where the answer uses W_OP (`workspace`, a criterion on W_OP): 10–25 s per evaluation. W_OF's resolution is checked on twice the test orientations, and W_OF is marked unresolved where they drop more than its 3 % bias bound (its bias bound is then the whole estimate); limits and lock angles judged on W_OF are chosen again with W_OF at 0 there, and say whether they hold.
     #[arg(long)]
     pub orientation_ik: bool,
 }

@@ -349,10 +349,8 @@ fn freeswing_cmd(a: &FreeswingArgs) -> Result<()> {
     if r.singular_everywhere {
         outln!("  J{}: {}", a.joint, r.sweep.singularities.describe().unwrap_or_default())?;
     }
-    if criterion.uses_full_orientation() {
-        if let Some(d) = r.sweep.describe_unresolved(None) {
-            outln!("  {d}")?;
-        }
+    if let Some(d) = r.describe_unresolved() {
+        outln!("  {d}")?;
     }
     if let (Some(t), Some(p)) = (threshold, pass) {
         outln!("  threshold {}: {}", num(t), if p { "pass" } else { "FAIL" })?;

@@ -514,6 +514,45 @@ fn full_orientation_resolution_is_in_json_csv_and_text() {
     assert!(fs.status.success(), "{}", String::from_utf8_lossy(&fs.stderr));
     let text = String::from_utf8_lossy(&fs.stdout);
     assert!(text.contains("lock at 0°") && text.contains("W_OF is not resolved in K at 2 of 8 angles"), "{text}");
+    // With W_OF at 0 at the two unresolved angles every W_OF is 0: all tie, 0° among them, so
+    // the choice loses nothing there (the rule would take 45°, nearest the stop).
+    assert!(text.contains("with W_OF at its lower bound, 0, at those angles 0.0° ties with the best there too"), "{text}");
+}
+
+/// Limits whose criterion uses W_OF say whether they hold with W_OF at its lower bound, 0, at
+/// the angles where it is not resolved: checked against the sweep of the same joint.
+#[test]
+fn limits_with_unresolved_full_orientation_at_its_lower_bound() {
+    let common = ["--step", "90", "--samples", "5000", "--orientation-ik", "--json"];
+    let out = kinfault(
+        &[&["limits", "--criterion", "full_orientation_volume_m3:1", "--mode", "release", "--method", "single-pass"][..], &common].concat(),
+    );
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let joints = v["result"]["joints"].as_array().unwrap();
+    let mut checked = 0;
+    for j in joints {
+        let robust = &j["robust_to_unresolved_full_orientation"];
+        assert_eq!(robust.is_null(), j["resolution_note"].is_null(), "{j}");
+        if robust == false {
+            assert_ne!(j["lower_bound_limits_deg"], j["limits_deg"]);
+            assert!(j["resolution_note"].as_str().unwrap().contains("rests on W_OF figures whose bias is not known"));
+        }
+        let Some(lower) = j["lower_bound_limits_deg"].as_array() else { continue };
+        // The sweep's angles that meet W_OF ≥ 1 m³ with W_OF resolved are those of the limit.
+        let (lo, hi) = (lower[0].as_f64().unwrap(), lower[1].as_f64().unwrap());
+        let joint = j["joint"].to_string();
+        let sw = kinfault(&[&["sweep", "--joint", &joint][..], &common].concat());
+        let sv: serde_json::Value = serde_json::from_slice(&sw.stdout).unwrap();
+        let s = &sv["result"]["sweep"];
+        for (a, r) in s["angles_deg"].as_array().unwrap().iter().zip(s["results"].as_array().unwrap()) {
+            let a = a.as_f64().unwrap();
+            let ok = r["full_orientation_volume_m3"].as_f64().unwrap() >= 1.0 && r["full_orientation_resolution"]["resolved"] == true;
+            assert_eq!(ok, (lo..=hi).contains(&a), "J{joint} at {a}: {r}");
+        }
+        checked += 1;
+    }
+    assert!(checked >= 1, "no joint had a lower-bound limit: {v}");
 }
 
 /// The structural-singularity marks and the CKPI definition reach every output format.

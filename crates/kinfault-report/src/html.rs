@@ -1779,6 +1779,8 @@ mod tests {
             singular_bands: vec![],
             singular_note: None,
             resolution_note: None,
+            lower_bound_limits: None,
+            robust_to_unresolved_full_orientation: None,
         };
         assert_eq!(limit_text(&joint([-1.0, 215.0], [12.0, 215.0])), "[12°, 215°]");
         assert_eq!(limit_text(&joint([-1.0, 215.0], [-1.0, 215.0])), "[-1°, 215°]");

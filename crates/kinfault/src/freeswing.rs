@@ -58,9 +58,35 @@ pub struct FreeSwingResult {
     /// Every lock angle is marked (the arm is singular at every configuration whatever the
     /// angle): the choice is then made over every angle outside the bands, or over all.
     pub singular_everywhere: bool,
+    /// With W_OF at its lower bound, 0, at the angles where it is not resolved
+    /// ([`Sweep::with_unresolved_full_orientation_at_zero`]): the lock angle the same rule
+    /// chooses (radians; `None` where the criterion does not use W_OF or W_OF is resolved at
+    /// every angle).
+    #[serde(rename = "lower_bound_lock_angle_deg", serialize_with = "crate::units::option_deg")]
+    pub lower_bound_lock_angle: Option<f64>,
+    /// Whether the lock angle is among the angles tied there: `false` means the choice rests
+    /// on W_OF figures whose bias is not known.
+    pub robust_to_unresolved_full_orientation: Option<bool>,
     /// The sweep the choice was made from.
     #[serde(skip)]
     pub sweep: Sweep,
+}
+
+impl FreeSwingResult {
+    /// Where the criterion uses W_OF and W_OF is not resolved at some angles: which
+    /// ([`Sweep::describe_unresolved`]), and whether the choice holds with W_OF at its lower
+    /// bound there.
+    pub fn describe_unresolved(&self) -> Option<String> {
+        let robust = self.robust_to_unresolved_full_orientation?;
+        let then = match (robust, self.lower_bound_lock_angle) {
+            (true, _) => format!("{:.1}° ties with the best there too", self.lock_angle.to_degrees()),
+            (false, Some(a)) => {
+                format!("the rule chooses {:.1}° instead: this lock angle rests on W_OF figures whose bias is not known", a.to_degrees())
+            }
+            (false, None) => "no angle is left to choose".to_string(),
+        };
+        Some(format!("{}; with W_OF at its lower bound, 0, at those angles {then}", self.sweep.describe_unresolved(None)?))
+    }
 }
 
 /// The unconstrained optimum of a free-swing sweep, left out because it lies in the band of a
@@ -143,6 +169,11 @@ pub fn optimal_lock_angle(
             reason: format!("the arm locked there is singular at every configuration or next to it: J{joint} {band}"),
         }
     });
+    // The same rule with W_OF at its lower bound where it is not resolved.
+    let lower = criterion.uses_full_orientation().then(|| sw.with_unresolved_full_orientation_at_zero()).flatten().and_then(|lower| {
+        let (v, reps) = lower.values_with_replicates(criterion, settings.ckpi_definition());
+        choose_lock_angle(&sw.angles, (&v, reps.as_deref()), stop, criterion.is_cost(), settings.tie_tolerance, &mask)
+    });
     Ok(FreeSwingResult {
         joint,
         stop,
@@ -156,6 +187,8 @@ pub fn optimal_lock_angle(
         singular,
         excluded_optimum,
         singular_everywhere: everywhere,
+        lower_bound_lock_angle: lower.as_ref().map(|(j, _)| sw.angles[*j]),
+        robust_to_unresolved_full_orientation: lower.as_ref().map(|(_, tied)| tied.contains(&chosen)),
         sweep: (*sw).clone(),
     })
 }

@@ -10,6 +10,7 @@
 //! (eq. 28), at least two passes, at most K_max. A single pass is exact only in release mode
 //! with a constant criterion (the paper's Table 3); `Method::Auto` follows that rule.
 
+use crate::criterion::Criterion;
 use crate::error::{Error, Result};
 use crate::model::{JointNumber, JointRange, Model};
 use crate::settings::{Method, Mode, PreventionSettings, Settings, Task};
@@ -105,8 +106,18 @@ pub struct JointLimits {
     /// When the chosen limit reaches into a band, or every lock angle is singular: what and where.
     pub singular_note: Option<String>,
     /// When the criterion uses W_OF and IK's W_OF is not resolved in K at some angles
-    /// ([`crate::sweep::Sweep::describe_unresolved`]): which.
+    /// ([`crate::sweep::Sweep::describe_unresolved`]): which, and the limit with W_OF at its
+    /// lower bound there.
     pub resolution_note: Option<String>,
+    /// With W_OF at its lower bound, 0, at the angles where it is not resolved
+    /// ([`crate::sweep::Sweep::with_unresolved_full_orientation_at_zero`]): the limit the pass
+    /// would choose (`None`: no angle would meet the criterion, or no angle is unresolved).
+    #[serde(rename = "lower_bound_limits_deg", serialize_with = "crate::units::option_range_deg")]
+    pub lower_bound_limits: Option<JointRange>,
+    /// Whether that limit is the one chosen: `None` where the criterion does not use W_OF or
+    /// W_OF is resolved at every angle; `false` means the limit rests on W_OF figures whose
+    /// bias is not known.
+    pub robust_to_unresolved_full_orientation: Option<bool>,
 }
 
 /// Outcome of the prevention strategy.
@@ -129,6 +140,24 @@ pub struct LimitsResult {
     /// Reference value of the normal arm per pass (ratio criteria only; NaN, written null,
     /// otherwise).
     pub reference: Vec<f64>,
+}
+
+/// The artificial limit a sweep's `values` at `angles` give against `threshold` for a joint
+/// of physical range `physical`: the admissible runs, whether every angle is admissible, and
+/// the limit (the physical range when every angle is, the widest run otherwise; `None` when
+/// no angle is admissible).
+fn choose_limit(
+    criterion: &Criterion,
+    threshold: f64,
+    angles: &[f64],
+    values: &[f64],
+    physical: JointRange,
+) -> (Vec<[f64; 2]>, bool, Option<JointRange>) {
+    let ok: Vec<bool> = values.iter().map(|&v| criterion.satisfied(v, threshold)).collect();
+    let runs: Vec<[f64; 2]> = admissible_runs(&ok, physical.is_one_turn()).into_iter().map(|r| run_interval(angles, r)).collect();
+    let full_range = ok.iter().all(|&b| b);
+    let chosen = if full_range { Some(physical) } else { widest_run(&runs, physical).map(|r| JointRange::new(r[0], r[1])) };
+    (runs, full_range, chosen)
 }
 
 /// What a case that could not be solved had computed when it stopped: the pass it stopped in,
@@ -354,23 +383,16 @@ fn solve(
             // Release-mode sweeps do not depend on the limits: the cache serves passes 2, 3, ….
             let sw = settings.sweep(model, others, joint.number, criterion).map_err(|e| (e, None))?;
             let (values, replicates) = sw.values_with_replicates(criterion, settings.ckpi_definition());
-            let ok: Vec<bool> = values.iter().map(|&v| criterion.satisfied(v, threshold)).collect();
-            let runs: Vec<[f64; 2]> =
-                admissible_runs(&ok, joint.limits.is_one_turn()).into_iter().map(|r| run_interval(&sw.angles, r)).collect();
-            let full_range = ok.iter().all(|&b| b);
-            let chosen = if full_range {
-                joint.limits
-            } else {
-                match widest_run(&runs, joint.limits) {
-                    Some(r) => JointRange::new(r[0], r[1]),
-                    None => {
-                        let (bj, bv) =
-                            values
-                                .iter()
-                                .enumerate()
-                                .fold((0, values[0]), |(bj, bv), (j, &v)| if criterion.better(v, bv) { (j, v) } else { (bj, bv) });
-                        unreachable.push(BestLock { joint: joint.number, angle: sw.angles[bj], value: bv, threshold });
-                        let e = Error::Unreachable(format!(
+            let (runs, full_range, choice) = choose_limit(criterion, threshold, &sw.angles, &values, joint.limits);
+            let chosen = match choice {
+                Some(r) => r,
+                None => {
+                    let (bj, bv) = values
+                        .iter()
+                        .enumerate()
+                        .fold((0, values[0]), |(bj, bv), (j, &v)| if criterion.better(v, bv) { (j, v) } else { (bj, bv) });
+                    unreachable.push(BestLock { joint: joint.number, angle: sw.angles[bj], value: bv, threshold });
+                    let e = Error::Unreachable(format!(
                             "joint {} ({}): no lock angle meets {} (threshold {:.6}); the best value is {:.6} at {:.1}°; suggested threshold: {} {:.6}",
                             joint.number,
                             joint.name,
@@ -381,12 +403,11 @@ fn solve(
                             if criterion.is_cost() { "at least" } else { "at most" },
                             bv
                         ));
-                        if !keep_going {
-                            return Err((e, None));
-                        }
-                        first_error.get_or_insert(e);
-                        limits[i]
+                    if !keep_going {
+                        return Err((e, None));
                     }
+                    first_error.get_or_insert(e);
+                    limits[i]
                 }
             };
             limits[i] = chosen;
@@ -397,6 +418,31 @@ fn solve(
             let within_noise: Vec<bool> = values.iter().zip(&standard_errors).map(|(v, e)| (v - threshold).abs() <= 2.0 * e).collect();
             let ends_within_noise =
                 if full_range { Vec::new() } else { ends_within_noise(&sw.angles, &within_noise, chosen, joint.limits.is_one_turn()) };
+            // The same choice with W_OF at its lower bound where it is not resolved.
+            let lower = criterion.uses_full_orientation().then(|| sw.with_unresolved_full_orientation_at_zero()).flatten().map(|lower| {
+                let (v, _) = lower.values_with_replicates(criterion, settings.ckpi_definition());
+                choose_limit(criterion, threshold, &sw.angles, &v, joint.limits).2
+            });
+            let (lower_bound_limits, robust) = (lower.flatten(), lower.map(|l| l == Some(chosen)));
+            let resolution_note = sw.describe_unresolved(None).filter(|_| criterion.uses_full_orientation()).map(|t| {
+                let then = match (robust, lower_bound_limits) {
+                    (Some(true), _) => "the same limit".to_string(),
+                    (_, Some(r)) => {
+                        let [lo, hi] = r.degrees();
+                        let wraps = r.min < joint.limits.min || r.max > joint.limits.max;
+                        let text = if r == joint.limits {
+                            "the physical range".to_string()
+                        } else {
+                            LimitText::of([lo, hi], false, wraps).write(|x| format!("{x:.0}°"), false)
+                        };
+                        format!("{text} instead: this limit rests on W_OF figures whose bias is not known")
+                    }
+                    (_, None) => {
+                        "no lock angle meeting the criterion: this limit rests on W_OF figures whose bias is not known".to_string()
+                    }
+                };
+                format!("{t}; with W_OF at its lower bound, 0, at those angles the sweep gives {then}")
+            });
             joints_out.push(JointLimits {
                 joint: joint.number,
                 name: joint.name.clone(),
@@ -414,7 +460,9 @@ fn solve(
                 singular: sw.singularities.marked.clone(),
                 singular_bands: sw.singularities.bands.clone(),
                 singular_note: singular_note(&sw.singularities, chosen, joint.number),
-                resolution_note: criterion.uses_full_orientation().then(|| sw.describe_unresolved(None)).flatten(),
+                resolution_note,
+                lower_bound_limits,
+                robust_to_unresolved_full_orientation: robust,
             });
         }
         if let Some(e) = first_error {

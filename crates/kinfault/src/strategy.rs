@@ -427,6 +427,7 @@ pub fn coping_step(state: &CopingState, event: &FailureEvent, task: &Task, setti
         }
         FailureEvent::FreeSwinging { stop, .. } => {
             let r = optimal_lock_angle(current, &judged, joint.number, stop, crit, settings)?;
+            let unresolved = r.describe_unresolved();
             outcome.lock_angle = r.lock_angle;
             outcome.value = r.value;
             outcome.standard_error = r.standard_error;
@@ -442,9 +443,8 @@ pub fn coping_step(state: &CopingState, event: &FailureEvent, task: &Task, setti
             if r.singular_everywhere {
                 outcome.warnings.extend(r.sweep.singularities.describe().map(|d| format!("J{}: {d}", joint.number)));
             }
-            if crit.uses_full_orientation() {
-                outcome.warnings.extend(r.sweep.describe_unresolved(None));
-            }
+            outcome.warnings.extend(unresolved);
+
             outcome.angles = r.angles;
             outcome.values = r.values;
             outcome.singular = r.singular;

@@ -96,6 +96,16 @@ pub fn range_deg<S: Serializer>(r: &JointRange, s: S) -> Result<S::Ok, S::Error>
     serde::Serialize::serialize(&[degrees(r.min), degrees(r.max)], s)
 }
 
+/// An angle in radians or none, written in degrees or `null`.
+pub fn option_deg<S: Serializer>(x: &Option<f64>, s: S) -> Result<S::Ok, S::Error> {
+    serde::Serialize::serialize(&x.map(degrees), s)
+}
+
+/// A joint range or none, written as `[min, max]` in degrees or `null`.
+pub fn option_range_deg<S: Serializer>(r: &Option<JointRange>, s: S) -> Result<S::Ok, S::Error> {
+    serde::Serialize::serialize(&r.map(|r| [degrees(r.min), degrees(r.max)]), s)
+}
+
 /// Joint ranges, each written as `[min, max]` in degrees.
 pub fn ranges_deg<S: Serializer>(v: &[JointRange], s: S) -> Result<S::Ok, S::Error> {
     let mut seq = s.serialize_seq(Some(v.len()))?;

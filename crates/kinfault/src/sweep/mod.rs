@@ -11,7 +11,7 @@
 //! evaluated once and the result is repeated (the orientation estimate of the other angles
 //! would differ only by how the fixed partition of SO(3) happens to cut the turned set).
 
-use crate::ckpi::{Ckpi, CkpiDefinition, Fluctuation, CKPI_SUB_INDICES};
+use crate::ckpi::{Ckpi, CkpiDefinition, Fluctuation, SubIndex, CKPI_SUB_INDICES};
 use crate::control::{CancelToken, Progress};
 use crate::criterion::{Criterion, Measure};
 use crate::error::{Error, Result};
@@ -147,6 +147,27 @@ impl Sweep {
     /// ([`crate::workspace::Resolution`]).
     pub fn unresolved_full_orientation(&self) -> Vec<usize> {
         (0..self.results.len()).filter(|&j| self.results[j].full_orientation_resolution.is_some_and(|r| !r.resolved)).collect()
+    }
+
+    /// The sweep with W_OF at its lower bound, 0, where it is not resolved in K (its
+    /// standard error and replicates too), `None` when it is resolved at every angle. There
+    /// W_OF at K is an upper bound whose bias is not known, so a recommendation that holds on
+    /// both this sweep and the sweep itself does not rest on it (docs/DEFINITIONS.md §11, §12).
+    pub fn with_unresolved_full_orientation_at_zero(&self) -> Option<Sweep> {
+        let at = self.unresolved_full_orientation();
+        if at.is_empty() {
+            return None;
+        }
+        let mut lower = self.clone();
+        let h = SubIndex::FullOrientationVolume.position();
+        for j in at {
+            let r = &mut lower.results[j];
+            r.full_orientation_volume_m3 = 0.0;
+            r.standard_error[h] = 0.0;
+            r.bias_bound[h] = 0.0;
+            r.replicates.iter_mut().for_each(|g| g[h] = 0.0);
+        }
+        Some(lower)
     }
 
     /// [`Sweep::unresolved_full_orientation`] in words (`None`: none), with W_OF's CKPI
@@ -434,6 +455,67 @@ mod tests {
         assert!(text.contains("at 4 of 7 angles (J5 = 0.0°…20.0°, 50.0°)") && text.ends_with("weight 0.500"), "{text}");
         let resolved = Sweep { results: vec![at(Some(true)), at(None)], angles: vec![0.0, 1.0], ..sw };
         assert!(resolved.describe_unresolved(None).is_none());
+    }
+
+    /// W_OF at its lower bound where it is not resolved: 0 there (value, standard error, bias
+    /// bound, replicates), everything else as it was, and the CKPI the entropy method gives the
+    /// table with those entries set to 0.
+    #[test]
+    fn unresolved_full_orientation_at_its_lower_bound() {
+        use crate::workspace::{Resolution, WorkspaceResult};
+        let h = SubIndex::FullOrientationVolume.position();
+        let flags = [Some(false), Some(true), None, Some(false), Some(true), Some(true)];
+        let results: Vec<WorkspaceResult> = flags
+            .iter()
+            .enumerate()
+            .map(|(j, &f)| {
+                let x = j as f64;
+                let mut r = WorkspaceResult {
+                    reachable_volume_m3: 100.0 + 7.0 * x,
+                    full_orientation_volume_m3: 50.0 - 3.0 * x * x,
+                    min_singular_value_mean: 0.5 + 0.01 * x,
+                    min_singular_value_std: 0.1 + 0.02 * x,
+                    condition_number_mean: 10.0 + x,
+                    condition_number_std: 2.0 + 0.3 * x,
+                    full_orientation_resolution: f.map(|resolved| Resolution { resolved, ..Default::default() }),
+                    ..Default::default()
+                };
+                r.standard_error[h] = 1.5;
+                r.bias_bound[h] = 0.2;
+                r.replicates = vec![[x; crate::workspace::FIGURES]; 3];
+                r
+            })
+            .collect();
+        let sw = Sweep {
+            joint: JointNumber(5),
+            angles: (0..flags.len()).map(|j| j as f64).collect(),
+            results,
+            invariance: Invariance::None,
+            singularities: Singularities::default(),
+        };
+        let lower = sw.with_unresolved_full_orientation_at_zero().unwrap();
+        for (j, (a, b)) in sw.results.iter().zip(&lower.results).enumerate() {
+            let zeroed = j == 0 || j == 3;
+            let w = if zeroed { 0.0 } else { a.full_orientation_volume_m3 };
+            assert_eq!(b.full_orientation_volume_m3, w);
+            assert_eq!((b.standard_error[h], b.bias_bound[h]), if zeroed { (0.0, 0.0) } else { (1.5, 0.2) });
+            for (ga, gb) in a.replicates.iter().zip(&b.replicates) {
+                for k in 0..ga.len() {
+                    assert_eq!(gb[k], if zeroed && k == h { 0.0 } else { ga[k] });
+                }
+            }
+            assert_eq!(a.reachable_volume_m3, b.reachable_volume_m3);
+        }
+        let mut table = sw.sub_index_table(Fluctuation::Spread);
+        table[0][1] = 0.0;
+        table[3][1] = 0.0;
+        let expected = crate::ckpi::ckpi(&table, crate::ckpi::CostTransform::Reciprocal);
+        let got = lower.ckpi(crate::ckpi::CostTransform::Reciprocal);
+        for (e, g) in expected.ci.iter().zip(&got.ci) {
+            assert!((e - g).abs() < 1e-15, "{e} {g}");
+        }
+        let resolved = Sweep { results: vec![lower.results[1].clone(), lower.results[2].clone()], angles: vec![0.0, 1.0], ..lower };
+        assert!(resolved.with_unresolved_full_orientation_at_zero().is_none());
     }
 
     fn same(a: &Sweep, b: &Sweep, tol: f64) {
