@@ -116,6 +116,24 @@ fn write_stdout(bytes: &[u8]) -> Result<()> {
     out.write_all(bytes).and_then(|_| out.flush()).map_err(crate::output::stdout_error)
 }
 
+/// The joints whose limits do not hold with W_OF at its lower bound, 0, where it is not
+/// resolved in K, and their limits then: `None` when every limit holds.
+fn lower_bound_limits(m: &Model, joints: &[JointLimits]) -> Option<String> {
+    let shaky: Vec<String> = joints
+        .iter()
+        .filter(|j| j.robust_to_unresolved_full_orientation == Some(false))
+        .map(|j| {
+            let physical = m.joint(j.joint).map_or([-180.0, 180.0], |p| p.limits.degrees());
+            let lower =
+                j.lower_bound_limits.map_or("no admissible angle".into(), |l| show_range(l.degrees(), physical, l.degrees() == physical));
+            format!("J{} {lower}", j.joint)
+        })
+        .collect();
+    (!shaky.is_empty()).then(|| {
+        format!("rest on W_OF not resolved in K (docs/DEFINITIONS.md §11): with W_OF at 0 there the limits would be {}", shaky.join(", "))
+    })
+}
+
 /// `j`'s limits as [`show_range`] prints them.
 fn shown_limits(m: &Model, j: &JointLimits) -> String {
     let physical = m.joint(j.joint).map_or([-180.0, 180.0], |p| p.limits.degrees());
@@ -915,6 +933,9 @@ impl PaperSummary {
                     if let Some(l) = &c.paper_limits_deg {
                         let cells = self.cells(l.iter().map(|&l| show_range(l, TURN, l == TURN)));
                         p.println(&format!("{:<34} {:<10}{cells}", "  paper", ""));
+                    }
+                    if let Some(t) = lower_bound_limits(&self.model, &res.joints) {
+                        p.println(&format!("  {t}"));
                     }
                 }
                 None => p.println(&format!("{label:<34} {:<10.1} error: {}", c.outcome.seconds, c.outcome.error.as_deref().unwrap_or(""))),

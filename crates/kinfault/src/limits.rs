@@ -291,23 +291,25 @@ pub fn inside(limit: JointRange, physical: JointRange) -> Vec<[f64; 2]> {
 }
 
 /// Chooses the widest run; ties go to the run containing 0, else the one nearest the middle
-/// of the physical range.
+/// of the physical range, else the first. Widths and distances are compared to 10⁻⁹ rad, so
+/// mirrored runs tie whatever the rounding of their angles (it decided before: ±[54°, 87°]
+/// differ by 4·10⁻¹⁶ rad in their middles' distance).
 fn widest_run(runs: &[[f64; 2]], physical: JointRange) -> Option<[f64; 2]> {
     let mid = 0.5 * (physical.min + physical.max);
     let contains_zero = |r: &[f64; 2]| (r[0] - 1e-9..=r[1] + 1e-9).contains(&0.0) || (r[0] - TAU - 1e-9..=r[1] - TAU + 1e-9).contains(&0.0);
     let key = |r: &[f64; 2]| (r[1] - r[0], contains_zero(r), -((0.5 * (r[0] + r[1]) - mid).abs()));
-    runs.iter().copied().fold(None, |best: Option<[f64; 2]>, r| match best {
-        None => Some(r),
-        Some(b) => {
-            let (kr, kb) = (key(&r), key(&b));
-            let wider = kr.0 > kb.0 + 1e-9;
-            let same = (kr.0 - kb.0).abs() <= 1e-9;
-            if wider || (same && (kr.1, kr.2) > (kb.1, kb.2)) {
-                Some(r)
-            } else {
-                Some(b)
-            }
+    let better = |kr: (f64, bool, f64), kb: (f64, bool, f64)| {
+        if (kr.0 - kb.0).abs() > 1e-9 {
+            kr.0 > kb.0
+        } else if kr.1 != kb.1 {
+            kr.1
+        } else {
+            kr.2 > kb.2 + 1e-9
         }
+    };
+    runs.iter().copied().fold(None, |best: Option<[f64; 2]>, r| match best {
+        Some(b) if !better(key(&r), key(&b)) => Some(b),
+        _ => Some(r),
     })
 }
 
@@ -506,6 +508,24 @@ fn solve(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::f64::consts::PI;
+
+    /// The widest run wins; then the one holding 0; then the one whose middle is nearest the
+    /// range's; mirrored runs, whose middles' distances differ by rounding only, go to the first.
+    #[test]
+    fn widest_run_ties() {
+        let turn = JointRange::new(-PI, PI);
+        let step = 3f64.to_radians();
+        let at = |j: usize| -PI + j as f64 * step;
+        let run = |a: usize, b: usize| [at(a), at(b)];
+        // ±[54°, 87°] and ±[93°, 126°], as a sweep of Δq = 3° from −180° gives them.
+        let mirrored = [run(18, 29), run(31, 42), run(78, 89), run(91, 102)];
+        assert_eq!(widest_run(&mirrored, turn), Some(run(31, 42)));
+        assert_eq!(widest_run(&[run(78, 89), run(31, 42)], turn), Some(run(78, 89)));
+        assert_eq!(widest_run(&[run(0, 20), run(50, 69)], turn), Some(run(0, 20)));
+        assert_eq!(widest_run(&[run(30, 49), run(55, 74)], turn), Some(run(55, 74)), "holds 0");
+        assert_eq!(widest_run(&[], turn), None);
+    }
 
     /// A run unwrapped past +180° or below −180° reads as the angles it leaves out, the same
     /// pair either way round; the others as intervals, symmetric ones as ± when asked.
