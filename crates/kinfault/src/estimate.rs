@@ -216,7 +216,9 @@ mod tests {
         let p = PreventionSettings::default();
         assert!((6.0..10.0).contains(&t(limits(&m, &release("ckpi:0.006"), &p, &ckpi))));
         assert!((2.0..3.5).contains(&t(limits(&m, &release("volume:1500"), &p, &Settings::default()))));
-        // The depth-2 map: measured 70–82 s; the whole job 84–105 s.
+        // The depth-2 map: measured 70–82 s when this was calibrated; the whole job 84–105 s.
+        // Measured since: the map 131–197 s, the job 160–265 s (docs/PERFORMANCE.md), which
+        // these estimates do not follow yet.
         let map = t(tolerance(&m, &release("ckpi:0.006"), &p, 2, &ckpi));
         assert!((50.0..110.0).contains(&map), "{map}");
         let all = t(paper(&m, &PaperOptions::default()));
