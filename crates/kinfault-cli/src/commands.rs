@@ -170,7 +170,8 @@ fn sweep_cmd(a: &SweepArgs) -> Result<()> {
         head.extend(ALL_SUB_INDICES.iter().map(|s| s.field().to_string()));
         head.extend(ALL_SUB_INDICES.iter().map(|s| format!("{}_se", s.field())));
         head.extend(
-            ["ckpi", "ckpi_normalized", "ckpi_se", "ckpi_normalized_se", "singular", "full_orientation_resolved"].map(String::from),
+            ["ckpi", "ckpi_normalized", "ckpi_se", "ckpi_normalized_se", "singular", "full_orientation_resolved", "ckpi_lower_bound"]
+                .map(String::from),
         );
         outln!("{}", head.join(","))?;
         let text = |v: f64| if v.is_finite() { v.to_string() } else { String::new() };
@@ -184,6 +185,8 @@ fn sweep_cmd(a: &SweepArgs) -> Result<()> {
             row.push(u8::from(sw.singularities.is_marked(j)).to_string());
             // Empty where IK did not decide W_OF.
             row.push(r.full_orientation_resolution.map_or(String::new(), |q| u8::from(q.resolved).to_string()));
+            // Empty where W_OF is resolved at every angle.
+            row.push(report.ckpi_at_full_orientation_lower_bound.as_ref().map_or(String::new(), |l| l.ci[j].to_string()));
             outln!("{}", row.join(","))?;
         }
         return Ok(());
@@ -242,6 +245,19 @@ fn sweep_cmd(a: &SweepArgs) -> Result<()> {
     let of_weight = CKPI_SUB_INDICES.iter().position(|&s| s == SubIndex::FullOrientationVolume).map(|k| c.weights[k]);
     if let Some(d) = sw.describe_unresolved(of_weight) {
         outln!("{d} (rows marked `W_OF unresolved`)")?;
+    }
+    if let Some(l) = &report.ckpi_at_full_orientation_lower_bound {
+        // Where each CKPI peaks: the angle nearest the range's start among equal maxima.
+        let peak = |ci: &[f64]| (0..ci.len()).fold(0, |b, j| if ci[j] > ci[b] { j } else { b });
+        let (a, b) = (peak(&c.ci), peak(&l.ci));
+        outln!(
+            "with W_OF at 0 at those angles the CKPI peaks at {}° (CI {:.6}; W_OF weighs {:.3}), as estimated at {}° (CI {:.6}); CSV column ckpi_lower_bound",
+            num(deg(sw.angles[b])),
+            l.ci[b],
+            CKPI_SUB_INDICES.iter().position(|&s| s == SubIndex::FullOrientationVolume).map_or(0.0, |k| l.weights[k]),
+            num(deg(sw.angles[a])),
+            c.ci[a]
+        )?;
     }
     let completions: Vec<_> = sw.results.iter().filter_map(|r| r.orientation_completion).collect();
     if !completions.is_empty() {

@@ -483,15 +483,25 @@ fn full_orientation_resolution_is_in_json_csv_and_text() {
     assert_eq!(r["full_orientation_resolution"]["resolved"], false, "{r}");
     assert!(r["full_orientation_volume_m3"].as_f64().unwrap() > 0.0);
     assert_eq!(r["bias_bound"]["full_orientation_volume_m3"], r["full_orientation_volume_m3"]);
+    // The CKPI with W_OF at 0 where it is not resolved: W_OF is then 0 at every angle (a
+    // resolved 0 at ±90°, where the arm is singular), so it weighs nothing.
+    let lower = &v["result"]["ckpi_at_full_orientation_lower_bound"];
+    assert_eq!(lower["ci"].as_array().unwrap().len(), angles.len());
+    assert_eq!(lower["weights"][1], 0.0, "{lower}");
+    assert_ne!(lower["ci"], v["result"]["ckpi"]["ci"]);
     let csv = String::from_utf8(kinfault(&[&base[..], &["--csv"]].concat()).stdout).unwrap();
-    let row = csv.lines().nth(1 + at0).unwrap();
-    assert!(row.starts_with("0,") && row.ends_with(",0"), "{row}");
+    let head: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let row: Vec<&str> = csv.lines().nth(1 + at0).unwrap().split(',').collect();
+    let col = |name: &str| row[head.iter().position(|h| *h == name).unwrap()];
+    assert_eq!((row[0], col("full_orientation_resolved")), ("0", "0"), "{row:?}");
+    assert_eq!(col("ckpi_lower_bound").parse::<f64>().unwrap(), lower["ci"][at0].as_f64().unwrap());
     let plain = String::from_utf8(kinfault(&["sweep", "--joint", "6", "--step", "90", "--samples", "2000", "--csv"]).stdout).unwrap();
     assert!(plain.lines().skip(1).all(|l| l.ends_with(',')), "{plain}");
     let text = String::from_utf8(kinfault(&base).stdout).unwrap();
     let row = text.lines().find(|l| l.trim_start().starts_with("0 ")).unwrap();
     assert!(row.ends_with("W_OF unresolved"), "{row}");
     assert!(text.contains("W_OF is not resolved in K at") && text.contains("the CKPI gives W_OF the weight"), "{text}");
+    assert!(text.contains("with W_OF at 0 at those angles the CKPI peaks at"), "{text}");
     let ws = kinfault(&["workspace", "--lock", "6=0", "--samples", "20000", "--orientation-ik"]);
     let text = String::from_utf8_lossy(&ws.stdout);
     assert!(text.contains("W_OF NOT resolved in K = "), "{text}");
@@ -572,8 +582,8 @@ fn singular_marks_and_the_ckpi_definition_are_in_json_csv_and_text() {
     assert_eq!(s["bands"].as_array().unwrap().len(), 2);
     let csv = String::from_utf8(kinfault(&[&base[..], &["--csv"]].concat()).stdout).unwrap();
     let mut lines = csv.lines();
-    assert!(lines.next().unwrap().ends_with(",singular,full_orientation_resolved"));
-    let flags: Vec<&str> = lines.map(|l| l.rsplit(',').nth(1).unwrap()).collect();
+    assert!(lines.next().unwrap().ends_with(",singular,full_orientation_resolved,ckpi_lower_bound"));
+    let flags: Vec<&str> = lines.map(|l| l.rsplit(',').nth(2).unwrap()).collect();
     assert_eq!(flags.iter().filter(|f| **f == "1").count(), 2);
     let text = String::from_utf8(kinfault(&base).stdout).unwrap();
     assert!(text.contains("CKPI fluctuation cv") && text.contains("structurally singular lock at"), "{text}");

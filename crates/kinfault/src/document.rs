@@ -111,6 +111,11 @@ pub struct SweepReport {
     pub sweep: Arc<Sweep>,
     /// CI and m·CI per angle, and the entropy weights.
     pub ckpi: Ckpi,
+    /// The same with W_OF at its lower bound, 0, where it is not resolved in K
+    /// ([`Sweep::with_unresolved_full_orientation_at_zero`]): with `ckpi`, the two ends of
+    /// what W_OF's unknown bias leaves open. `None` (null) where W_OF is resolved at every angle
+    /// or was not decided by IK.
+    pub ckpi_at_full_orientation_lower_bound: Option<Ckpi>,
 }
 
 impl SweepReport {
@@ -122,7 +127,8 @@ impl SweepReport {
         let angles = crate::sweep::sweep_angles(ranges[i], settings.step);
         let sweep = settings.sweep_at(model, ranges, joint, angles, &Criterion::CKPI)?;
         let ckpi = sweep.ckpi(settings.transform);
-        Ok(SweepReport { sweep, ckpi })
+        let ckpi_at_full_orientation_lower_bound = sweep.with_unresolved_full_orientation_at_zero().map(|l| l.ckpi(settings.transform));
+        Ok(SweepReport { sweep, ckpi, ckpi_at_full_orientation_lower_bound })
     }
 }
 
