@@ -55,6 +55,8 @@ const OURS: RGBColor = RGBColor(34, 34, 34);
 const PAPER: RGBColor = RGBColor(255, 127, 14);
 const GRAY: RGBColor = RGBColor(130, 130, 130);
 const SINGULAR: RGBColor = RGBColor(148, 103, 189);
+/// A criterion with W_OF at its lower bound where it is not resolved in K.
+const LOWER_BOUND: RGBColor = RGBColor(188, 189, 34);
 const PALETTE: [RGBColor; 6] = [
     RGBColor(31, 119, 180),
     RGBColor(255, 127, 14),
@@ -932,13 +934,21 @@ fn limits_body(r: &PaperResults, case: &LimitsCase, res: &LimitsResult) -> Strin
         "<p class=\"key\"><span><i class=\"sw\" style=\"border-color:{}\"></i>{} of the arm with the joint locked at the angle</span>\
          <span><i class=\"sw dash\" style=\"border-color:{}\"></i>threshold {}</span>\
          <span><i class=\"sw\" style=\"border-color:{}\"></i>± 2 jackknife standard errors</span>\
-         <span><i class=\"sw band\" style=\"background:{}\"></i>chosen limits (lighter: full range)</span></p>\n<div class=\"grid\">\n",
+         <span><i class=\"sw band\" style=\"background:{}\"></i>chosen limits (lighter: full range)</span>{}</p>\n<div class=\"grid\">\n",
         css_color(CURVE),
         esc(&y_desc),
         css_color(THRESHOLD),
         esc(&threshold),
         css_color(GRAY),
-        band_css(BAND, 0.22)
+        band_css(BAND, 0.22),
+        if res.joints.iter().any(|j| !j.lower_bound_values.is_empty()) {
+            format!(
+                "<span><i class=\"sw\" style=\"border-color:{}\"></i>the same with W_OF at 0 where it is not resolved in K</span>",
+                css_color(LOWER_BOUND)
+            )
+        } else {
+            String::new()
+        }
     );
     for j in &res.joints {
         out.push_str(&joint_chart(r, j, &y_desc, is_volume(&case.criterion)));
@@ -962,6 +972,10 @@ fn joint_chart(r: &PaperResults, j: &JointLimits, y_desc: &str, linear: bool) ->
             let off: Vec<f64> = j.values.iter().zip(&j.standard_errors).map(|(v, e)| v + sign * 2.0 * e).collect();
             chart = chart.curve("", degrees(&j.angles), off, GRAY);
         }
+    }
+    // With W_OF at 0 where it is not resolved in K: the other end of what its bias leaves open.
+    if j.lower_bound_values.len() == j.values.len() {
+        chart = chart.curve("", degrees(&j.angles), j.lower_bound_values.as_slice(), LOWER_BOUND);
     }
     let mut chart = chart
         .curve("", degrees(&j.angles), j.values.as_slice(), CURVE)
@@ -1780,6 +1794,7 @@ mod tests {
             singular_note: None,
             resolution_note: None,
             lower_bound_limits: None,
+            lower_bound_values: vec![],
             robust_to_unresolved_full_orientation: None,
         };
         assert_eq!(limit_text(&joint([-1.0, 215.0], [12.0, 215.0])), "[12°, 215°]");
@@ -1909,6 +1924,25 @@ mod tests {
             assert!(!s.contains("NaN") && !s.contains("inf"), "no NaN or infinity in SVG");
         }
         assert!(!paper_report(tiny()).contains("NaN"));
+    }
+
+    /// Limits judged on an unresolved W_OF draw the criterion with W_OF at 0 there beside it,
+    /// with its key; cases without it have neither.
+    #[test]
+    fn limits_draw_the_lower_bound_of_an_unresolved_full_orientation_volume() {
+        let key = "the same with W_OF at 0 where it is not resolved in K";
+        let plain = paper_report(tiny());
+        assert!(!plain.contains(key));
+        let mut r = tiny().clone();
+        let case = r.limit_cases.iter_mut().find(|c| c.figure == 8).expect("Fig. 8");
+        let j = &mut case.outcome.result.as_mut().expect("Fig. 8 is solved on the paper's arm").joints[4];
+        j.lower_bound_values = j.values.iter().map(|v| 0.5 * v).collect();
+        let page = paper_report(&r);
+        let fig8 = sections(&page, 8)[0];
+        assert!(fig8.contains(key));
+        let color = format!("#{:02X}{:02X}{:02X}", LOWER_BOUND.0, LOWER_BOUND.1, LOWER_BOUND.2);
+        assert_eq!(svgs(fig8).iter().filter(|s| s.to_uppercase().contains(&color)).count(), 1, "one chart draws it");
+        assert!(!sections(&page, 4)[0].contains(key));
     }
 
     /// The other definition's section names it, lists each difference the study found (or

@@ -114,6 +114,9 @@ pub struct JointLimits {
     /// would choose (`None`: no angle would meet the criterion, or no angle is unresolved).
     #[serde(rename = "lower_bound_limits_deg", serialize_with = "crate::units::option_range_deg")]
     pub lower_bound_limits: Option<JointRange>,
+    /// The criterion's value at each angle with W_OF at 0 there (empty when no angle is
+    /// unresolved or the criterion does not use W_OF).
+    pub lower_bound_values: Vec<f64>,
     /// Whether that limit is the one chosen: `None` where the criterion does not use W_OF or
     /// W_OF is resolved at every angle; `false` means the limit rests on W_OF figures whose
     /// bias is not known.
@@ -421,10 +424,12 @@ fn solve(
             let ends_within_noise =
                 if full_range { Vec::new() } else { ends_within_noise(&sw.angles, &within_noise, chosen, joint.limits.is_one_turn()) };
             // The same choice with W_OF at its lower bound where it is not resolved.
-            let lower = criterion.uses_full_orientation().then(|| sw.with_unresolved_full_orientation_at_zero()).flatten().map(|lower| {
-                let (v, _) = lower.values_with_replicates(criterion, settings.ckpi_definition());
-                choose_limit(criterion, threshold, &sw.angles, &v, joint.limits).2
-            });
+            let lower_bound_values = criterion
+                .uses_full_orientation()
+                .then(|| sw.with_unresolved_full_orientation_at_zero())
+                .flatten()
+                .map(|lower| lower.values_with_replicates(criterion, settings.ckpi_definition()).0);
+            let lower = lower_bound_values.as_ref().map(|v| choose_limit(criterion, threshold, &sw.angles, v, joint.limits).2);
             let (lower_bound_limits, robust) = (lower.flatten(), lower.map(|l| l == Some(chosen)));
             let resolution_note = sw.describe_unresolved(None).filter(|_| criterion.uses_full_orientation()).map(|t| {
                 let then = match (robust, lower_bound_limits) {
@@ -464,6 +469,7 @@ fn solve(
                 singular_note: singular_note(&sw.singularities, chosen, joint.number),
                 resolution_note,
                 lower_bound_limits,
+                lower_bound_values: lower_bound_values.unwrap_or_default(),
                 robust_to_unresolved_full_orientation: robust,
             });
         }
