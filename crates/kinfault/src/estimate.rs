@@ -151,11 +151,16 @@ pub fn cope(model: &Model, scenario: &Scenario, settings: &Settings) -> Work {
 }
 
 /// `kinfault tolerance`: the healthy arm's sweeps, and at depth 2 those of every state one
-/// failure leaves (two per joint), each run of the map; the cache shares release mode's.
+/// failure leaves, each run of the map; the cache shares release mode's. The map runs twice,
+/// with and without artificial limits: their free-swinging states are the same (the lock
+/// angle is the optimum over the physical range either way), their locked ones differ (the
+/// worst angle inside the limits in force, or over the whole range), so three states per
+/// joint. Counted so, the paper's map evaluates 89 sweeps; it reports 101 (the states whose
+/// failed joint was invariant keep one sweep more).
 pub fn tolerance(model: &Model, task: &Task, prevention: &PreventionSettings, depth: usize, settings: &Settings) -> Work {
     let crit = &task.criterion;
     let first = all_sweeps(model, settings, crit, 0);
-    let second = if depth >= 2 { all_sweeps(model, settings, crit, 1) * (2 * model.dof()) as f64 } else { Work::default() };
+    let second = if depth >= 2 { all_sweeps(model, settings, crit, 1) * (3 * model.dof()) as f64 } else { Work::default() };
     let runs = if task.mode == Mode::Release { 1.0 } else { 2.0 };
     (first + second) * (runs * passes(task, prevention))
 }
@@ -216,13 +221,13 @@ mod tests {
         let p = PreventionSettings::default();
         assert!((6.0..10.0).contains(&t(limits(&m, &release("ckpi:0.006"), &p, &ckpi))));
         assert!((2.0..3.5).contains(&t(limits(&m, &release("volume:1500"), &p, &Settings::default()))));
-        // The depth-2 map: measured 70–82 s when this was calibrated; the whole job 84–105 s.
-        // Measured since: the map 131–197 s, the job 160–265 s (docs/PERFORMANCE.md), which
-        // these estimates do not follow yet.
+        // The depth-2 map: measured 131–143 s on a quiet VM (2026-12-17; 184–197 s under
+        // load), the whole job 160–172 s (248–265 s under load); estimated 99 and 121 s,
+        // within the module's ±30 % of the quiet runs.
         let map = t(tolerance(&m, &release("ckpi:0.006"), &p, 2, &ckpi));
-        assert!((50.0..110.0).contains(&map), "{map}");
+        assert!((0.7 * 131.0..143.0).contains(&map), "{map}");
         let all = t(paper(&m, &PaperOptions::default()));
-        assert!((70.0..150.0).contains(&all), "{all}");
+        assert!((0.7 * 160.0..172.0).contains(&all), "{all}");
         let study = t(paper(&m, &PaperOptions { tolerance_depth: 0, ..Default::default() }));
         assert!((10.0..35.0).contains(&study), "{study}");
         // Fig. 8's CKPI limits with W_OF decided by IK: measured 1,032 s (J4's sweep, the
