@@ -35,7 +35,7 @@ th{background:#eef1f5}
 .grid{display:grid;grid-template-columns:repeat(auto-fill,minmax(370px,1fr));gap:10px 14px}
 .grid.wide{grid-template-columns:repeat(auto-fill,minmax(540px,1fr))}
 .chart h4{margin:6px 0 2px;font-size:.92em;font-weight:600}.chart svg{display:block;max-width:100%;height:auto}
-.note{color:#5f6670;font-size:.85em;margin:2px 0}.invariant{color:#8a5a00}.singular{color:#6a3d9a}
+.note{color:#5f6670;font-size:.85em;margin:2px 0}.invariant{color:#8a5a00}.singular{color:#6a3d9a}.unresolved{color:#6b6b00}
 .error-box{border:2px solid #c62828;background:#fdecea;color:#6d1313;padding:8px 14px;border-radius:4px;white-space:pre-wrap;overflow-wrap:anywhere}
 .pass{color:#1b7d2f;font-weight:700}.fail{color:#c62828;font-weight:700}.big{background:#fff3cd}
 .key{font-size:.85em;color:#3d434a;margin:2px 0}.key span{display:inline-block;margin-right:16px}
@@ -996,7 +996,7 @@ fn joint_chart(r: &PaperResults, j: &JointLimits, y_desc: &str, linear: bool) ->
         notes.push(format!("<span class=\"singular\">{}</span>", esc(n)));
     }
     if let Some(n) = &j.resolution_note {
-        notes.push(format!("<span class=\"singular\">{}</span>", esc(n)));
+        notes.push(format!("<span class=\"unresolved\">{}</span>", esc(n)));
     }
     chart_cell(&title, &notes, chart_html(&chart))
 }
@@ -1940,9 +1940,19 @@ mod tests {
         let page = paper_report(&r);
         let fig8 = sections(&page, 8)[0];
         assert!(fig8.contains(key));
+        resolution_notes_have_their_own_class(&r);
         let color = format!("#{:02X}{:02X}{:02X}", LOWER_BOUND.0, LOWER_BOUND.1, LOWER_BOUND.2);
         assert_eq!(svgs(fig8).iter().filter(|s| s.to_uppercase().contains(&color)).count(), 1, "one chart draws it");
         assert!(!sections(&page, 4)[0].contains(key));
+    }
+
+    /// A resolution note has its own class, not the singular notes'.
+    fn resolution_notes_have_their_own_class(r: &PaperResults) {
+        let mut r = r.clone();
+        let case = r.limit_cases.iter_mut().find(|c| c.figure == 8).expect("Fig. 8");
+        case.outcome.result.as_mut().expect("solved").joints[4].resolution_note = Some("W_OF is not resolved".into());
+        let fig8 = sections(&paper_report(&r), 8)[0].to_string();
+        assert!(fig8.contains("<span class=\"unresolved\">W_OF is not resolved</span>"));
     }
 
     /// The other definition's section names it, lists each difference the study found (or
