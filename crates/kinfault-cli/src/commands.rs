@@ -123,7 +123,7 @@ fn lower_bound_limits(m: &Model, joints: &[JointLimits]) -> Option<String> {
         .iter()
         .filter(|j| j.robust_to_unresolved_full_orientation == Some(false))
         .map(|j| {
-            let physical = m.joint(j.joint).map_or([-180.0, 180.0], |p| p.limits.degrees());
+            let physical = physical_deg(m, j.joint);
             let lower =
                 j.lower_bound_limits.map_or("no admissible angle".into(), |l| show_range(l.degrees(), physical, l.degrees() == physical));
             format!("J{} {lower}", j.joint)
@@ -134,10 +134,14 @@ fn lower_bound_limits(m: &Model, joints: &[JointLimits]) -> Option<String> {
     })
 }
 
+/// Joint `joint`'s physical range, degrees (one turn about 0 for a joint the model lacks).
+fn physical_deg(m: &Model, joint: kinfault::JointNumber) -> [f64; 2] {
+    m.joint(joint).map_or([-180.0, 180.0], |p| p.limits.degrees())
+}
+
 /// `j`'s limits as [`show_range`] prints them.
 fn shown_limits(m: &Model, j: &JointLimits) -> String {
-    let physical = m.joint(j.joint).map_or([-180.0, 180.0], |p| p.limits.degrees());
-    show_range(j.limits.degrees(), physical, j.full_range)
+    show_range(j.limits.degrees(), physical_deg(m, j.joint), j.full_range)
 }
 
 /// Angles for text output: rounded to 1e-9°, so a grid angle prints as it was meant.
@@ -242,8 +246,8 @@ fn sweep_cmd(a: &SweepArgs) -> Result<()> {
     if let Some(d) = sw.singularities.describe() {
         outln!("J{}: {d} (rows marked `singular`; docs/DEFINITIONS.md §18)", a.joint)?;
     }
-    let of_weight = CKPI_SUB_INDICES.iter().position(|&s| s == SubIndex::FullOrientationVolume).map(|k| c.weights[k]);
-    if let Some(d) = sw.describe_unresolved(of_weight) {
+    let of_position = CKPI_SUB_INDICES.iter().position(|&s| s == SubIndex::FullOrientationVolume);
+    if let Some(d) = sw.describe_unresolved(of_position.map(|k| c.weights[k])) {
         outln!("{d} (rows marked `W_OF unresolved`)")?;
     }
     if let Some(l) = &report.ckpi_at_full_orientation_lower_bound {
@@ -254,7 +258,7 @@ fn sweep_cmd(a: &SweepArgs) -> Result<()> {
             "with W_OF at 0 at those angles the CKPI peaks at {}° (CI {:.6}; W_OF weighs {:.3}), as estimated at {}° (CI {:.6}); CSV column ckpi_lower_bound",
             num(deg(sw.angles[b])),
             l.ci[b],
-            CKPI_SUB_INDICES.iter().position(|&s| s == SubIndex::FullOrientationVolume).map_or(0.0, |k| l.weights[k]),
+            of_position.map_or(0.0, |k| l.weights[k]),
             num(deg(sw.angles[a])),
             c.ci[a]
         )?;

@@ -1940,15 +1940,15 @@ mod tests {
         let page = paper_report(&r);
         let fig8 = sections(&page, 8)[0];
         assert!(fig8.contains(key));
-        resolution_notes_have_their_own_class(&r);
         let color = format!("#{:02X}{:02X}{:02X}", LOWER_BOUND.0, LOWER_BOUND.1, LOWER_BOUND.2);
         assert_eq!(svgs(fig8).iter().filter(|s| s.to_uppercase().contains(&color)).count(), 1, "one chart draws it");
         assert!(!sections(&page, 4)[0].contains(key));
     }
 
     /// A resolution note has its own class, not the singular notes'.
-    fn resolution_notes_have_their_own_class(r: &PaperResults) {
-        let mut r = r.clone();
+    #[test]
+    fn resolution_notes_have_their_own_class() {
+        let mut r = tiny().clone();
         let case = r.limit_cases.iter_mut().find(|c| c.figure == 8).expect("Fig. 8");
         case.outcome.result.as_mut().expect("solved").joints[4].resolution_note = Some("W_OF is not resolved".into());
         let fig8 = sections(&paper_report(&r), 8)[0].to_string();

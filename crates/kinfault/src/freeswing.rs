@@ -170,8 +170,7 @@ pub fn optimal_lock_angle(
         }
     });
     // The same rule with W_OF at its lower bound where it is not resolved.
-    let lower = criterion.uses_full_orientation().then(|| sw.with_unresolved_full_orientation_at_zero()).flatten().and_then(|lower| {
-        let (v, reps) = lower.values_with_replicates(criterion, settings.ckpi_definition());
+    let lower = sw.values_at_full_orientation_lower_bound(criterion, settings.ckpi_definition()).and_then(|(v, reps)| {
         choose_lock_angle(&sw.angles, (&v, reps.as_deref()), stop, criterion.is_cost(), settings.tie_tolerance, &mask)
     });
     Ok(FreeSwingResult {

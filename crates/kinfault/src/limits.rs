@@ -424,23 +424,17 @@ fn solve(
             let ends_within_noise =
                 if full_range { Vec::new() } else { ends_within_noise(&sw.angles, &within_noise, chosen, joint.limits.is_one_turn()) };
             // The same choice with W_OF at its lower bound where it is not resolved.
-            let lower_bound_values = criterion
-                .uses_full_orientation()
-                .then(|| sw.with_unresolved_full_orientation_at_zero())
-                .flatten()
-                .map(|lower| lower.values_with_replicates(criterion, settings.ckpi_definition()).0);
+            let lower_bound_values = sw.values_at_full_orientation_lower_bound(criterion, settings.ckpi_definition()).map(|(v, _)| v);
             let lower = lower_bound_values.as_ref().map(|v| choose_limit(criterion, threshold, &sw.angles, v, joint.limits).2);
             let (lower_bound_limits, robust) = (lower.flatten(), lower.map(|l| l == Some(chosen)));
-            let resolution_note = sw.describe_unresolved(None).filter(|_| criterion.uses_full_orientation()).map(|t| {
+            let resolution_note = lower.and_then(|_| sw.describe_unresolved(None)).map(|t| {
                 let then = match (robust, lower_bound_limits) {
                     (Some(true), _) => "the same limit".to_string(),
                     (_, Some(r)) => {
-                        let [lo, hi] = r.degrees();
-                        let wraps = r.min < joint.limits.min || r.max > joint.limits.max;
                         let text = if r == joint.limits {
                             "the physical range".to_string()
                         } else {
-                            LimitText::of([lo, hi], false, wraps).write(|x| format!("{x:.0}°"), false)
+                            LimitText::of(r.degrees(), false, inside(r, joint.limits).len() > 1).write(|x| format!("{x:.0}°"), false)
                         };
                         format!("{text} instead: this limit rests on W_OF figures whose bias is not known")
                     }

@@ -444,7 +444,6 @@ pub fn coping_step(state: &CopingState, event: &FailureEvent, task: &Task, setti
                 outcome.warnings.extend(r.sweep.singularities.describe().map(|d| format!("J{}: {d}", joint.number)));
             }
             outcome.warnings.extend(unresolved);
-
             outcome.angles = r.angles;
             outcome.values = r.values;
             outcome.singular = r.singular;

@@ -93,6 +93,10 @@ pub struct Sweep {
     pub singularities: Singularities,
 }
 
+/// A criterion's value per angle of a sweep, and the same values in each jackknife replicate
+/// (`[g][j]`) when the sweep has them ([`Sweep::values_with_replicates`]).
+pub type ValuesWithReplicates = (Vec<f64>, Option<Vec<Vec<f64>>>);
+
 impl Sweep {
     /// The six CKPI sub-indices per angle, the fluctuation ones as `fluctuation` defines them.
     pub fn sub_index_table(&self, fluctuation: Fluctuation) -> Vec<[f64; 6]> {
@@ -115,11 +119,7 @@ impl Sweep {
     /// evaluation has the replicates they need; `None` otherwise (a volume's replicates
     /// without `orientation_replicates`). The CKPI's are those of [`crate::ckpi::ckpi_of`],
     /// which hold a sub-index without replicates fixed. One CKPI table serves both.
-    pub fn values_with_replicates(
-        &self,
-        criterion: &Criterion,
-        definition: impl Into<CkpiDefinition>,
-    ) -> (Vec<f64>, Option<Vec<Vec<f64>>>) {
+    pub fn values_with_replicates(&self, criterion: &Criterion, definition: impl Into<CkpiDefinition>) -> ValuesWithReplicates {
         let blocks = self.results.iter().map(|r| r.replicates.len()).min().filter(|&b| b >= 2);
         match criterion.measure {
             Measure::Index(s) => {
@@ -168,6 +168,19 @@ impl Sweep {
             r.replicates.iter_mut().for_each(|g| g[h] = 0.0);
         }
         Some(lower)
+    }
+
+    /// [`Sweep::values_with_replicates`] on [`Sweep::with_unresolved_full_orientation_at_zero`]
+    /// where `criterion` uses W_OF: the other end of what W_OF's unknown bias leaves open for a
+    /// decision on this sweep. `None` where the criterion does not use W_OF or W_OF is resolved
+    /// at every angle.
+    pub fn values_at_full_orientation_lower_bound(
+        &self,
+        criterion: &Criterion,
+        definition: impl Into<CkpiDefinition>,
+    ) -> Option<ValuesWithReplicates> {
+        let lower = criterion.uses_full_orientation().then(|| self.with_unresolved_full_orientation_at_zero())??;
+        Some(lower.values_with_replicates(criterion, definition))
     }
 
     /// [`Sweep::unresolved_full_orientation`] in words (`None`: none), with W_OF's CKPI

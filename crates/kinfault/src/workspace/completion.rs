@@ -183,8 +183,8 @@ pub(super) const SEEDS: usize = 3;
 const RANDOM_STARTS: usize = 6;
 
 /// Random starts with which a pair of W_OF missed by the first try ([`RANDOM_STARTS`]) is tried
-/// again (not from its seeds: a solve is deterministic) before W_OF loses the cell: the first try's misses were IK's,
-/// not the arm's, often enough on a locked arm to matter. Measured on `ssrms-5m` at
+/// again (not from its seeds: a solve is deterministic) before W_OF loses the cell: the first
+/// try's misses were IK's, not the arm's, often enough on a locked arm to matter. Measured on `ssrms-5m` at
 /// N = 200,000 (2026-12-17; docs/ESTIMATORS.md, "Resolution in K"): 40 starts without giving
 /// up for every pair put W_OF at 3,672 m³ with J3 locked at −45° (3,518 without) and at
 /// 1,111 with J5 at −45° (931). Confirming the misses with 15 starts gives the same figures
