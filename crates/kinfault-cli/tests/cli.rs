@@ -507,7 +507,7 @@ fn full_orientation_resolution_is_in_json_csv_and_text() {
     assert!(text.contains("W_OF NOT resolved in K = "), "{text}");
     // A free-swinging J6 judged by W_OF: the largest W_OF, at 0°, is not resolved, and the
     // choice says so.
-    let fs = kinfault(&[
+    let fs_args = [
         "freeswing",
         "--joint",
         "6",
@@ -520,13 +520,18 @@ fn full_orientation_resolution_is_in_json_csv_and_text() {
         "--samples",
         "20000",
         "--orientation-ik",
-    ]);
+    ];
+    let fs = kinfault(&fs_args);
     assert!(fs.status.success(), "{}", String::from_utf8_lossy(&fs.stderr));
     let text = String::from_utf8_lossy(&fs.stdout);
     assert!(text.contains("lock at 0°") && text.contains("W_OF is not resolved in K at 2 of 8 angles"), "{text}");
-    // With W_OF at 0 at the two unresolved angles every W_OF is 0: all tie, 0° among them, so
-    // the choice loses nothing there (the rule would take 45°, nearest the stop).
-    assert!(text.contains("with W_OF at its lower bound, 0, at those angles 0.0° ties with the best there too"), "{text}");
+    // With W_OF at 0 at the two unresolved angles every W_OF is 0: all tie, so the bound
+    // cannot confirm 0°, which rests on the unresolved figures alone.
+    assert!(text.contains("with W_OF at its lower bound, 0, at those angles every angle ties, so nothing confirms"), "{text}");
+    let json = kinfault(&[&fs_args[..], &["--json"]].concat());
+    let v: serde_json::Value = serde_json::from_slice(&json.stdout).unwrap();
+    assert_eq!(v["result"]["robust_to_unresolved_full_orientation"], false, "{v}");
+    assert_eq!(v["result"]["lower_bound_lock_angle_deg"], 45.0, "the rule's choice when all tie: nearest the stop");
 }
 
 /// Limits whose criterion uses W_OF say whether they hold with W_OF at its lower bound, 0, at

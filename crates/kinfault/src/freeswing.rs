@@ -64,9 +64,14 @@ pub struct FreeSwingResult {
     /// every angle).
     #[serde(rename = "lower_bound_lock_angle_deg", serialize_with = "crate::units::option_deg")]
     pub lower_bound_lock_angle: Option<f64>,
-    /// Whether the lock angle is among the angles tied there: `false` means the choice rests
-    /// on W_OF figures whose bias is not known.
+    /// Whether the lock angle is among the angles tied there, and they are not every angle
+    /// the choice was made from (while the angles tied on the estimates are not): `false`
+    /// means the choice rests on W_OF figures whose bias is not known.
     pub robust_to_unresolved_full_orientation: Option<bool>,
+    /// With W_OF at its lower bound every angle ties (as when the criterion is W_OF itself
+    /// and every W_OF that is not 0 is unresolved): the lower bound cannot confirm the choice.
+    #[serde(skip)]
+    pub lower_bound_ties_everywhere: bool,
     /// The sweep the choice was made from.
     #[serde(skip)]
     pub sweep: Sweep,
@@ -80,6 +85,9 @@ impl FreeSwingResult {
         let robust = self.robust_to_unresolved_full_orientation?;
         let then = match (robust, self.lower_bound_lock_angle) {
             (true, _) => format!("{:.1}° ties with the best there too", self.lock_angle.to_degrees()),
+            (false, _) if self.lower_bound_ties_everywhere => {
+                "every angle ties, so nothing confirms this lock angle: it rests on W_OF figures whose bias is not known".to_string()
+            }
             (false, Some(a)) => {
                 format!("the rule chooses {:.1}° instead: this lock angle rests on W_OF figures whose bias is not known", a.to_degrees())
             }
@@ -169,7 +177,10 @@ pub fn optimal_lock_angle(
             reason: format!("the arm locked there is singular at every configuration or next to it: J{joint} {band}"),
         }
     });
-    // The same rule with W_OF at its lower bound where it is not resolved.
+    // The same rule with W_OF at its lower bound where it is not resolved. Where every angle
+    // left to choose from ties there, the bound says nothing about the choice.
+    let open = if mask.is_empty() { sw.angles.len() } else { mask.iter().filter(|&&m| !m).count() };
+    let everything = |set: &[usize]| set.len() == open;
     let lower = sw.values_at_full_orientation_lower_bound(criterion, settings.ckpi_definition()).and_then(|(v, reps)| {
         choose_lock_angle(&sw.angles, (&v, reps.as_deref()), stop, criterion.is_cost(), settings.tie_tolerance, &mask)
     });
@@ -187,7 +198,10 @@ pub fn optimal_lock_angle(
         excluded_optimum,
         singular_everywhere: everywhere,
         lower_bound_lock_angle: lower.as_ref().map(|(j, _)| sw.angles[*j]),
-        robust_to_unresolved_full_orientation: lower.as_ref().map(|(_, tied)| tied.contains(&chosen)),
+        robust_to_unresolved_full_orientation: lower
+            .as_ref()
+            .map(|(_, low)| low.contains(&chosen) && !(everything(low) && !everything(&tied))),
+        lower_bound_ties_everywhere: lower.as_ref().is_some_and(|(_, low)| everything(low)),
         sweep: (*sw).clone(),
     })
 }
