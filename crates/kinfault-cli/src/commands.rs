@@ -109,6 +109,17 @@ fn ckpi_label(s: &Settings) -> String {
     format!("CKPI fluctuation {}, cost transform {}", s.fluctuation.name(), s.transform.name())
 }
 
+/// How W_OF, on which the CKPI's recommendations lean, is estimated in a run, and what that
+/// means for them (docs/ESTIMATORS.md, "Orientation workspaces").
+fn full_orientation_label(ik: bool) -> &'static str {
+    if ik {
+        "W_OF decided by inverse kinematics at the cells' centres (--orientation-ik)"
+    } else {
+        "W_OF estimated from the forward samples (the closing): on a locked arm it can lie well above the volume reached in every \
+         orientation (docs/ESTIMATORS.md); --orientation-ik decides it by inverse kinematics (about 8× the time)"
+    }
+}
+
 /// Writes `bytes` to stdout, a failed write an error.
 fn write_stdout(bytes: &[u8]) -> Result<()> {
     use std::io::Write;
@@ -887,6 +898,7 @@ fn paper_cmd(a: &PaperArgs) -> Result<()> {
             outln!("study: {f}")?;
         }
         outln!("{}", ckpi_label(&o.settings))?;
+        outln!("{}", full_orientation_label(o.settings.eval.orientation_ik))?;
     }
     let bar = Progress::with_results("paper", show, o.phases(), summary.map(|s| move |p: &Progress, r: &dyn std::any::Any| s.line(p, r)));
     o.settings.progress = bar.sink();

@@ -127,6 +127,54 @@ fn paper_quick_writes_a_consistent_report() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+/// The summary says how W_OF was estimated, and under `--orientation-ik` names exactly the
+/// Fig. 8 limits that do not hold with W_OF at its lower bound where it is not resolved (the
+/// joints results.json flags), each with its limits then.
+#[test]
+fn paper_summary_names_the_full_orientation_estimate_and_the_limits_that_rest_on_it() {
+    for ik in [false, true] {
+        let dir = std::env::temp_dir().join(format!("kinfault-paper-summary-{ik}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let mut c = tiny_study("3000");
+        if ik {
+            c.arg("--orientation-ik");
+        }
+        let out = c.arg("--out").arg(&dir).output().unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let text = String::from_utf8(out.stdout).unwrap();
+        let estimate = if ik { "W_OF decided by inverse kinematics" } else { "W_OF estimated from the forward samples (the closing)" };
+        assert!(text.lines().nth(2).is_some_and(|l| l.starts_with(estimate)), "{text}");
+        let r: Value = serde_json::from_str(&std::fs::read_to_string(dir.join("results.json")).unwrap()).unwrap();
+        let fig8 = r["limit_cases"].as_array().unwrap().iter().find(|c| c["figure"] == 8).unwrap();
+        let shaky: Vec<(u64, Value)> = fig8["outcome"]["result"]["joints"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|j| j["robust_to_unresolved_full_orientation"] == false)
+            .map(|j| (j["joint"].as_u64().unwrap(), j["lower_bound_limits_deg"].clone()))
+            .collect();
+        let line = text.lines().find(|l| l.contains("rest on W_OF not resolved in K"));
+        assert_eq!(line.is_some(), !shaky.is_empty(), "{text}");
+        assert!(ik || shaky.is_empty(), "without IK W_OF has no resolution check");
+        if let Some(line) = line {
+            let named: Vec<&str> = line.split("would be ").nth(1).unwrap().split(", ").collect();
+            assert_eq!(named.len(), shaky.len(), "{line}");
+            for (said, (joint, limits)) in named.iter().zip(&shaky) {
+                let [lo, hi] = pair(limits);
+                let shown = if lo == -180.0 && hi == 180.0 {
+                    "full".to_string()
+                } else if lo == -hi {
+                    format!("±{hi}")
+                } else {
+                    format!("[{lo}, {hi}]")
+                };
+                assert_eq!(*said, format!("J{joint} {shown}"), "{line}");
+            }
+        }
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}
+
 /// `paper` at tiny settings: N samples, Δq = 30°, the depth-1 map.
 fn tiny_study(samples: &str) -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_kinfault"));
