@@ -1058,7 +1058,14 @@ fn show_range(l: [f64; 2], physical: [f64; 2], full: bool) -> String {
 
 fn threshold_cmd(a: &ThresholdArgs) -> Result<()> {
     let m = load_model(&a.model)?;
-    let reqs: Vec<Criterion> = a.requirements.iter().map(|r| Criterion::parse(r)).collect::<Result<_>>()?;
+    // A requirement is parsed as a criterion is, and its errors named by its own flag.
+    let as_requirement = |e| match e {
+        Error::Invalid { context, field, value, reason } if context == "criterion" => {
+            Error::Invalid { context: "threshold".into(), field, value, reason }
+        }
+        e => e,
+    };
+    let reqs: Vec<Criterion> = a.requirements.iter().map(|r| Criterion::parse(r).map_err(as_requirement)).collect::<Result<_>>()?;
     let bar = Progress::new("threshold", !a.json);
     let s = settings(&a.sampling, a.analysis.step_deg(&Criterion::CKPI), a.analysis.ckpi(), bar.sink())?;
     announce(estimate::threshold(&m, &s), a.json);

@@ -194,6 +194,12 @@ fn planning_commands_refuse_bad_requests() {
         &["no locked-failure condition", "volume:1000000000"],
     );
     fails_with(&["threshold", "--require", "ckpi:0.006", "--samples", "500"], &["--require", "single-aspect"]);
+    // A malformed requirement is the flag's error, not `--criterion`'s.
+    for spec in ["volume:abc", "bogus:1", "volume:-1"] {
+        let args = ["threshold", "--require", spec, "--samples", "500"];
+        fails_with(&args, &["--require", spec]);
+        assert!(!String::from_utf8_lossy(&kinfault(&args).stderr).contains("--criterion"));
+    }
     fails_with(&["tolerance", "--criterion", "volume:1500", "--mode", "release", "--depth", "3", "--samples", "500"], &["--depth", "3"]);
     fails_with(&["tolerance", "--criterion", "volume", "--mode", "release", "--samples", "500"], &["--criterion", "threshold"]);
 }
