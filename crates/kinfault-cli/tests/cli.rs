@@ -263,6 +263,8 @@ fn hostile_inputs_get_a_clear_error() {
             &["a", "b", "c", "d"],
         ),
     );
+    let rootless =
+        tmp("rootless.urdf", &urdf_chain(&format!("{}{}", revolute("j0", "a", "b", limit), revolute("j1", "b", "a", limit)), &["a", "b"]));
     let full = urdf_chain(&revolute("j", "a", "b", limit), &["a", "b"]);
     let truncated = tmp("cut.urdf", &full[..full.len() / 2]);
     let head = "criterion = \"volume:1500\"\nmode = \"release\"\n";
@@ -291,6 +293,7 @@ fn hostile_inputs_get_a_clear_error() {
         (vec!["model", "show", "--model", &three], vec!["three.toml", "limits", "[min, max]"]),
         (vec!["model", "show", "--model", &no_limit], vec!["nolimit.urdf", "<limit"]),
         (vec!["model", "show", "--model", &cycle, "--tip", "c"], vec!["cycle"]),
+        (vec!["model", "show", "--model", &rootless], vec!["rootless.urdf", "root link", "none (the joints form a cycle)"]),
         (vec!["model", "show", "--model", &truncated], vec!["cut.urdf", "truncated"]),
         (vec!["cope", "--scenario", &s720, "--samples", "1000"], vec!["s720.toml", "step"]),
         (vec!["cope", "--scenario", &tie, "--samples", "1000"], vec!["tie.toml", "tie_tolerance"]),

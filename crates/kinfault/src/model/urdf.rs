@@ -33,7 +33,9 @@ pub fn load_urdf_str(text: &str, path: &Path, tip: Option<&str>) -> Result<Model
     }
     let roots: Vec<&str> = links.iter().copied().filter(|l| !parent_of.contains_key(l)).collect();
     if roots.len() != 1 {
-        return Err(Error::invalid(file, "root link", roots.join(", "), "a URDF must have exactly one root link"));
+        // None: every link is some joint's child, so the joints form a cycle.
+        let found = if roots.is_empty() { "none (the joints form a cycle)".to_string() } else { roots.join(", ") };
+        return Err(Error::invalid(file, "root link", found, "a URDF must have exactly one root link"));
     }
     let parents: HashSet<&str> = robot.joints.iter().map(|j| j.parent.link.as_str()).collect();
     let tip = match tip {
