@@ -135,7 +135,9 @@ impl Settings {
         }
         let step = self.step.to_degrees();
         if !(step.is_finite() && (MIN_STEP_DEG..=360.0).contains(&step)) {
-            return Err(invalid("step", step, &format!("must be a number of degrees from {MIN_STEP_DEG} to 360")));
+            // Both units: the CLI takes degrees, Python radians.
+            let min = MIN_STEP_DEG.to_radians();
+            return Err(invalid("step", both_units(self.step), &format!("must be from {MIN_STEP_DEG}° to 360° ({min:.3e} to 2π rad)")));
         }
         if !(self.tie_tolerance.is_finite() && self.tie_tolerance >= 0.0) {
             return Err(invalid("tie_tolerance", self.tie_tolerance, "must be a non-negative number"));
@@ -434,12 +436,17 @@ impl Default for PreventionSettings {
     }
 }
 
+/// An angle given in radians, shown in degrees and radians: the CLI takes degrees, Python
+/// radians, and the library's messages serve both.
+fn both_units(rad: f64) -> String {
+    format!("{}° ({rad} rad)", crate::units::degrees(rad))
+}
+
 impl PreventionSettings {
     /// ν must be a non-negative angle and K_max at least 1.
     pub fn validate(&self) -> Result<()> {
-        let nu = self.tolerance.to_degrees();
-        if !(nu.is_finite() && nu >= 0.0) {
-            return Err(Error::invalid("prevention", "tolerance", nu, "must be a non-negative number of degrees"));
+        if !(self.tolerance.is_finite() && self.tolerance >= 0.0) {
+            return Err(Error::invalid("prevention", "tolerance", both_units(self.tolerance), "must be a non-negative angle"));
         }
         if self.max_iterations == 0 {
             return Err(Error::invalid("prevention", "max_iterations", 0, "must be at least 1"));
@@ -459,7 +466,7 @@ mod tests {
         let bad = [
             (Settings { samples: 10, ..Default::default() }, "samples = 10"),
             (Settings { step: 0.0, ..Default::default() }, "step = 0"),
-            (Settings { step: 1e-9f64.to_radians(), ..Default::default() }, "from 0.01 to 360"),
+            (Settings { step: 1e-9f64.to_radians(), ..Default::default() }, "from 0.01° to 360° (1.745e-4 to 2π rad)"),
             (Settings { samples: 1_000_000_000, ..Default::default() }, "GB of memory"),
             (Settings { samples: usize::MAX, ..Default::default() }, "use fewer samples"),
             (Settings { samples: 2_000_000, max_memory: Some(1_000_000_000), ..Default::default() }, "the memory allowed"),
