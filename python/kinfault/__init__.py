@@ -30,6 +30,7 @@ from ._kinfault import KinfaultError
 from ._results import (
     CopingResult,
     FreeswingResult,
+    IkResult,
     LimitsResult,
     PaperResult,
     Record,
@@ -54,6 +55,7 @@ __all__ = [
     "SweepResult",
     "LimitsResult",
     "FreeswingResult",
+    "IkResult",
     "CopingResult",
     "ThresholdResult",
     "ToleranceMapResult",
@@ -214,6 +216,31 @@ class Model:
         singularity), ``dexterity`` (1/k) and ``manipulability`` (w = ∏σ), each of shape
         ``()`` or ``(n,)``; ``length`` (metres) scales the Jacobian's linear rows by 1/L."""
         return self._native.indices(_real(q), length)
+
+    def ik(
+        self,
+        pose: Any,
+        q0: Any = None,
+        *,
+        position_only: bool = False,
+        starts: int = 8,
+        seed: int = 1,
+        distinct: float = math.radians(1.0),
+    ) -> "IkResult":
+        """Inverse kinematics of a tool pose (``kinfault ik``; docs/DEFINITIONS.md §17): ``pose``
+        a 4 × 4 homogeneous transform in the base frame, as :meth:`fk` returns it; ``q0`` a
+        first start (radians, one per moving joint, inside the limits), the other ``starts``
+        random from ``seed``; two solutions are distinct when their joint-space distance
+        exceeds ``distinct`` (radians); ``position_only`` for arms with fewer than 6 moving
+        joints. An unreachable pose is an answer (``success`` False, with the closest
+        attempt), not an error. ``to_dict()`` is ``kinfault ik --json``'s document."""
+        t = np.asarray(pose)
+        if t.dtype.kind not in "fiu" or t.shape != (4, 4):
+            raise KinfaultError(f"pose: shape {t.shape}, dtype {t.dtype}: expected a (4, 4) homogeneous transform of real numbers")
+        kw: Dict[str, Any] = dict(pose=t.astype(float).tolist(), position_only=bool(position_only), starts=starts, seed=seed, distinct=distinct)
+        if q0 is not None:
+            kw["q0"] = [float(x) for x in np.asarray(_real(q0), dtype=float).ravel()]
+        return IkResult(_run("ik", self, kw, False))
 
     def __repr__(self) -> str:
         return repr(self._native)

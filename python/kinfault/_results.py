@@ -185,6 +185,20 @@ class ToleranceMapResult(Result):
     __slots__ = ()
 
 
+class IkResult(Result):
+    """``Model.ik``: the best attempt (``success``, ``position_error_m``, ``orientation_error``
+    in radians, ``best_q``, ``stop``) and the distinct converged ``solutions``."""
+
+    __slots__ = ()
+
+    @property
+    def q(self) -> np.ndarray:
+        """The distinct solutions as rows, radians: shape ``(k, dof)``, ``k = 0`` when none converged."""
+        r = self._document["result"]
+        rows = [s["q_deg"] for s in r["solutions"]]
+        return np.radians(np.asarray(rows, dtype=float).reshape(len(rows), len(r["best_q_deg"])))
+
+
 class PaperResult(Result):
     """``paper``: the whole Section IV study, as ``results.json`` holds it."""
 

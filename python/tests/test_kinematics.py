@@ -301,3 +301,53 @@ def test_urdf_with_a_tip_matches_the_urdf_numbers(tmp_path):
         np.testing.assert_allclose(jacs[i], j, rtol=0, atol=1e-12)
     # The shorter chain to the camera: four joints.
     assert kinfault.Model.from_file(path, tip="camera").dof == 4
+
+
+def test_ik_round_trips_fk_and_matches_the_cli(cli, arm):
+    """Every solution of ``Model.ik`` of a pose ``fk`` gave puts the tool at that pose; the
+    solutions are those of ``kinfault ik`` for the same pose (the CLI's pose is fk's, printed
+    in degrees, so the solutions agree to the solver's tolerance, not bit for bit)."""
+    lo, hi = arm.limits[:, 0], arm.limits[:, 1]
+    for q in RNG.uniform(lo, hi, (3, arm.dof)):
+        target = arm.fk(q)
+        r = arm.ik(target)
+        assert r.success and r.command == "ik" and len(r.solutions) == r.q.shape[0] >= 1
+        assert r.position_error_m <= 1e-6 and r.orientation_error <= 1e-6
+        for qs in r.q:
+            assert np.all(qs >= lo - 1e-12) and np.all(qs <= hi + 1e-12)
+            assert np.abs(arm.fk(qs) - target).max() < 1e-5
+        fk = cli("fk", "--q", ",".join(repr(float(x)) for x in np.degrees(q)))
+        pose = ",".join(repr(float(x)) for x in fk["position_m"] + fk["rpy_deg"])
+        doc = cli("ik", f"--pose={pose}")
+        assert doc["result"]["success"] and len(doc["result"]["solutions"]) == len(r.solutions)
+        assert np.abs(np.radians([s["q_deg"] for s in doc["result"]["solutions"]]) - r.q).max() < 1e-5
+        np.testing.assert_allclose(r.target.rpy, np.radians(doc["result"]["target"]["rpy_deg"]), atol=1e-9)
+        assert r.to_dict()["result"].keys() == doc["result"].keys()
+
+
+def test_ik_from_a_start_unreachable_poses_and_bad_input(arm):
+    """A start near a solution converges from it; a pose out of reach is an answer with
+    ``success`` False; malformed poses and starts raise ``KinfaultError`` naming them."""
+    q = np.full(arm.dof, 0.3)
+    target = arm.fk(q)
+    r = arm.ik(target, q0=q + 0.01, starts=1)
+    assert r.success and r.starts == 1 and np.abs(r.best_q - q).max() < 0.05
+    far = target.copy()
+    far[0, 3] = 100.0
+    miss = arm.ik(far, starts=2)
+    assert not miss.success and miss.q.shape == (0, arm.dof) and miss.position_error_m > 80.0
+    scaled = target.copy()
+    scaled[:3, :3] *= 2.0
+    cases = [
+        (lambda: arm.ik(np.eye(3)), "pose: shape (3, 3)"),
+        (lambda: arm.ik(scaled), "must be a rotation"),
+        (lambda: arm.ik(np.full((4, 4), np.nan)), "must be finite"),
+        (lambda: arm.ik(target, q0=[0.0, 0.0]), "ik: q0 = 2"),
+        (lambda: arm.ik(target, q0=np.full(arm.dof, 4.0)), "outside the limits"),
+        (lambda: arm.ik(target, starts=0), "ik: starts = 0"),
+        (lambda: arm.ik(target, distinct=-1.0), "ik: distinct"),
+    ]
+    for call, needle in cases:
+        with pytest.raises(kinfault.KinfaultError) as e:
+            call()
+        assert needle in str(e.value), (needle, str(e.value))

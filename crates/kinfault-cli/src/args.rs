@@ -355,13 +355,13 @@ pub struct IkArgs {
     #[arg(long, allow_hyphen_values = true)]
     pub q0: Option<String>,
     /// Number of starts (up to this many distinct solutions).
-    #[arg(long, default_value_t = 8)]
+    #[arg(long, default_value_t = kinfault::document::DEFAULT_IK_STARTS)]
     pub starts: usize,
     /// Seed of the random starts (same seed, same solutions).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Two solutions are distinct when their joint-space distance exceeds this (degrees).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = kinfault::document::DEFAULT_IK_DISTINCT_DEG)]
     pub distinct: f64,
     /// Solve for the position only (needed by arms with fewer than 6 moving joints).
     #[arg(long)]

@@ -8,7 +8,7 @@ use crate::output::{announce, note, num, outln, print_json, Progress};
 use kinfault::ckpi::{Fluctuation, SubIndex, ALL_SUB_INDICES, CKPI_SUB_INDICES};
 use kinfault::control;
 use kinfault::criterion::{Criterion, Measure};
-use kinfault::document::{Document, FreeswingReport, SweepReport, WorkspaceReport};
+use kinfault::document::{Document, FreeswingReport, IkRequest, SweepReport, WorkspaceReport};
 use kinfault::error::{Error, Result};
 use kinfault::estimate;
 use kinfault::indices::{local_indices, scale_linear_rows, LocalIndices};
@@ -68,6 +68,9 @@ pub fn for_the_command_line(e: Error) -> Error {
         ("output folder", _) => "--out".into(),
         ("threshold", _) => "--require".into(),
         ("mode", _) => "--mode".into(),
+        // The pose's six values are one flag's: its field names which.
+        ("ik", "x" | "y" | "z" | "roll" | "pitch" | "yaw") => return Error::Invalid { context: "--pose".into(), field, value, reason },
+        ("ik", f) => format!("--{f}"),
         ("method", _) => "--method".into(),
         _ => return Error::Invalid { context, field, value, reason },
     };
@@ -677,127 +680,41 @@ fn fk(args: &FkArgs) -> Result<()> {
 }
 
 /// One IK solution as `ik --json` prints it.
-#[derive(Serialize)]
-struct IkSolutionRecord {
-    q_deg: Vec<f64>,
-    position_error_m: f64,
-    orientation_error_deg: f64,
-    iterations: usize,
-}
-
-/// `ik --json`'s result.
-#[derive(Serialize)]
-struct IkDocument {
-    target: IkTarget,
-    position_only: bool,
-    success: bool,
-    position_error_m: f64,
-    orientation_error_deg: f64,
-    best_q_deg: Vec<f64>,
-    stop: kinfault::ik::Stop,
-    starts: usize,
-    converged: usize,
-    seed: u64,
-    distinct_deg: f64,
-    position_tolerance_m: f64,
-    orientation_tolerance_deg: f64,
-    solutions: Vec<IkSolutionRecord>,
-}
-
-#[derive(Serialize)]
-struct IkTarget {
-    position_m: [f64; 3],
-    rpy_deg: [f64; 3],
-}
-
 fn ik_cmd(args: &IkArgs) -> Result<()> {
-    use kinfault::ik::{solve_many, IkOptions, IkScratch, Restarts};
-    use kinfault::kinematics::{Chain, Pose};
     let started = Instant::now();
     let m = load_model(&args.model)?;
     let v = parse_degrees(&args.pose, "--pose")?;
     if v.len() != 6 {
         return Err(Error::invalid("--pose", "values", v.len(), "expected 6: x,y,z (m),roll,pitch,yaw (degrees)"));
     }
-    if let Some(i) = (0..3).find(|&i| v[i].abs() > kinfault::model::MAX_LENGTH_M) {
-        return Err(Error::invalid("--pose", ["x", "y", "z"][i], v[i], format!("must be within ±{} m", kinfault::model::MAX_LENGTH_M)));
-    }
-    let ranges = m.physical_limits();
-    let q0 = match &args.q0 {
-        Some(text) => {
-            let q = joint_values(&m, text, "--q0")?;
-            for (i, (x, r)) in q.iter().zip(&ranges).enumerate() {
-                if !r.contains(*x) {
-                    let j = m.joints()[i].number;
-                    return Err(Error::invalid("--q0", format!("J{j}"), deg(*x), format!("outside the limits {:?}", r.degrees())));
-                }
-            }
-            Some(q)
-        }
-        None => None,
+    let q0 = args.q0.as_deref().map(|text| joint_values(&m, text, "--q0")).transpose()?;
+    let request = IkRequest {
+        position: [v[0], v[1], v[2]],
+        rpy: [v[3].to_radians(), v[4].to_radians(), v[5].to_radians()],
+        q0,
+        position_only: args.position_only,
+        starts: args.starts,
+        seed: args.seed,
+        distinct: args.distinct.to_radians(),
     };
-    if args.starts == 0 || args.starts > 10_000 {
-        return Err(Error::invalid("--starts", "value", args.starts, "must be from 1 to 10000"));
-    }
-    if !(args.distinct.is_finite() && args.distinct > 0.0) {
-        return Err(Error::invalid("--distinct", "value", args.distinct, "must be a positive number of degrees"));
-    }
-    let target = model::isometry_xyz_rpy([v[0], v[1], v[2]], [v[3].to_radians(), v[4].to_radians(), v[5].to_radians()]);
-    let chain = Chain::new(&m);
-    let opts = IkOptions { position_only: args.position_only, distinct_threshold: args.distinct.to_radians(), ..Default::default() };
-    let mut scratch = IkScratch::new(&chain);
-    let r = solve_many(
-        &chain,
-        &Pose::from_isometry(&target),
-        q0.as_deref(),
-        &ranges,
-        &opts,
-        Restarts { starts: args.starts, seed: args.seed },
-        &mut scratch,
-    );
-    let to_deg = |q: &[f64]| q.iter().map(|x| kinfault::units::degrees(*x)).collect::<Vec<f64>>();
+    let r = request.solve(&m)?;
     if args.json {
-        let doc = IkDocument {
-            target: IkTarget { position_m: [v[0], v[1], v[2]], rpy_deg: [v[3], v[4], v[5]] },
-            position_only: args.position_only,
-            success: r.best.success,
-            position_error_m: r.best.position_error,
-            orientation_error_deg: r.best.orientation_error.to_degrees(),
-            best_q_deg: to_deg(&r.best.q),
-            stop: r.best.stop,
-            starts: r.starts,
-            converged: r.converged,
-            seed: args.seed,
-            distinct_deg: args.distinct,
-            position_tolerance_m: opts.position_tolerance,
-            orientation_tolerance_deg: opts.orientation_tolerance.to_degrees(),
-            solutions: r
-                .solutions
-                .iter()
-                .map(|s| IkSolutionRecord {
-                    q_deg: to_deg(&s.q),
-                    position_error_m: s.position_error,
-                    orientation_error_deg: s.orientation_error.to_degrees(),
-                    iterations: s.iterations,
-                })
-                .collect(),
-        };
-        return print_document("ik", &m, None, started, &doc);
+        return print_document("ik", &m, None, started, &r);
     }
-    let joined = |q: &[f64]| q.iter().map(|x| num(x.to_degrees())).collect::<Vec<_>>().join(", ");
+    let joined = |q: &[f64]| q.iter().map(|&x| num(x)).collect::<Vec<_>>().join(", ");
     let what = if args.position_only { "position" } else { "pose" };
-    if r.best.success {
+    if r.success {
         outln!("{what} reached: {} distinct solution(s) from {} starts ({} converged)", r.solutions.len(), r.starts, r.converged)?;
     } else {
-        outln!("{what} not reached from {} starts: the closest attempt stopped ({:?})", r.starts, r.best.stop)?;
+        outln!("{what} not reached from {} starts: the closest attempt stopped ({:?})", r.starts, r.stop)?;
     }
-    outln!("residual: position {} m, orientation {}°", num(r.best.position_error), num(r.best.orientation_error.to_degrees()))?;
-    if r.best.success {
+    outln!("residual: position {} m, orientation {}°", num(r.position_error_m), num(r.orientation_error_deg))?;
+    if r.success {
         for (k, s) in r.solutions.iter().enumerate() {
-            outln!("solution {} (deg): [{}]", k + 1, joined(&s.q))?;
+            outln!("solution {} (deg): [{}]", k + 1, joined(&s.q_deg))?;
         }
     } else {
-        outln!("closest (deg): [{}]", joined(&r.best.q))?;
+        outln!("closest (deg): [{}]", joined(&r.best_q_deg))?;
     }
     Ok(())
 }

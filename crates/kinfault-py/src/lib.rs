@@ -496,6 +496,21 @@ fn run(
                 Ok(text)
             })
         }
+        "ik" => {
+            use kinfault::document::{IkRequest, DEFAULT_IK_DISTINCT_DEG, DEFAULT_IK_STARTS};
+            let m = m()?.clone();
+            let (position, rpy) = IkRequest::target_of(&kw.need::<[[f64; 4]; 4]>("pose")?).map_err(py_err)?;
+            let request = IkRequest {
+                position,
+                rpy,
+                q0: kw.get("q0")?,
+                position_only: kw.get("position_only")?.unwrap_or(false),
+                starts: kw.get("starts")?.unwrap_or(DEFAULT_IK_STARTS),
+                seed: kw.get("seed")?.unwrap_or(1),
+                distinct: kw.get("distinct")?.unwrap_or(DEFAULT_IK_DISTINCT_DEG.to_radians()),
+            };
+            run_study(py, progress, move |_, _| json(&Document::new("ik", &m, None, seconds(), request.solve(&m)?)))
+        }
         other => Err(KinfaultError::new_err(format!("unknown study `{other}`"))),
     }
 }

@@ -168,3 +168,210 @@ impl FreeswingReport {
         Ok(FreeswingReport { criterion: criterion.to_string(), treatment, threshold, pass })
     }
 }
+
+/// What `ik` is asked, in metres and radians (docs/DEFINITIONS.md §17): the CLI's flags and
+/// Python's `Model.ik` map onto it, and [`IkRequest::solve`] validates it before it solves.
+#[derive(Clone, Debug, PartialEq)]
+pub struct IkRequest {
+    /// The target tool point in the base frame, m.
+    pub position: [f64; 3],
+    /// The target orientation, URDF roll-pitch-yaw (as `fk` gives it), rad.
+    pub rpy: [f64; 3],
+    /// The first start, one angle per moving joint inside its limits (rad); the other starts
+    /// are random.
+    pub q0: Option<Vec<f64>>,
+    /// Solve for the position only (arms with fewer than 6 moving joints).
+    pub position_only: bool,
+    /// Starts, 1 to [`MAX_IK_STARTS`].
+    pub starts: usize,
+    /// Seed of the random starts.
+    pub seed: u64,
+    /// Two solutions are distinct when their joint-space distance exceeds this, rad.
+    pub distinct: f64,
+}
+
+/// Starts of an `ik` request unless told (the CLI's `--starts`, Python's `starts`).
+pub const DEFAULT_IK_STARTS: usize = 8;
+
+/// The distinctness threshold of an `ik` request unless told, degrees.
+pub const DEFAULT_IK_DISTINCT_DEG: f64 = 1.0;
+
+/// Most starts an `ik` request may ask for: each is a solve of up to 200 iterations, so this
+/// bounds a request to seconds.
+pub const MAX_IK_STARTS: usize = 10_000;
+
+impl IkRequest {
+    /// The position and roll-pitch-yaw (rad) of a homogeneous transform given as its rows (as
+    /// `fk` returns it): an error when it is not a rigid transform (finite, its last row
+    /// [0, 0, 0, 1], its rotation orthonormal with determinant +1 to 10⁻⁶).
+    pub fn target_of(t: &[[f64; 4]; 4]) -> Result<([f64; 3], [f64; 3])> {
+        let bad = |why: &str| Err(crate::Error::invalid("ik", "pose", format!("{t:?}"), why.to_string()));
+        if !t.iter().flatten().all(|x| x.is_finite()) {
+            return bad("must be finite");
+        }
+        if t[3] != [0.0, 0.0, 0.0, 1.0] {
+            return bad("the last row of a homogeneous transform is [0, 0, 0, 1]");
+        }
+        let r = nalgebra::Matrix3::from_fn(|i, j| t[i][j]);
+        if (r.transpose() * r - nalgebra::Matrix3::identity()).amax() > 1e-6 || (r.determinant() - 1.0).abs() > 1e-6 {
+            return bad("its upper-left 3×3 block must be a rotation (orthonormal, determinant +1)");
+        }
+        let (roll, pitch, yaw) = nalgebra::Rotation3::from_matrix(&r).euler_angles();
+        Ok(([t[0][3], t[1][3], t[2][3]], [roll, pitch, yaw]))
+    }
+
+    /// The solves of the request on `model`'s moving joints over their physical limits:
+    /// an error naming the field when the request is not valid (an unreachable pose is an
+    /// answer, `success: false`, not an error).
+    pub fn solve(&self, model: &Model) -> Result<IkReport> {
+        use crate::ik::{solve_many, IkOptions, IkScratch, Restarts};
+        use crate::kinematics::{Chain, Pose};
+        let bad = |field: &str, value: String, why: String| Err(crate::Error::invalid("ik", field, value, why));
+        for (&x, name) in self.position.iter().zip(["x", "y", "z"]) {
+            if !(x.is_finite() && x.abs() <= crate::model::MAX_LENGTH_M) {
+                return bad(name, format!("{x} m"), format!("must be a finite length within ±{} m", crate::model::MAX_LENGTH_M));
+            }
+        }
+        for (&a, name) in self.rpy.iter().zip(["roll", "pitch", "yaw"]) {
+            if !a.is_finite() {
+                return bad(name, crate::units::degrees_and_radians(a), "must be a finite angle".into());
+            }
+        }
+        let ranges = model.physical_limits();
+        if let Some(q) = &self.q0 {
+            if q.len() != ranges.len() {
+                return bad("q0", q.len().to_string(), format!("the model `{}` has {} moving joints", model.name(), ranges.len()));
+            }
+            for (j, (&x, r)) in q.iter().zip(&ranges).enumerate() {
+                if !(x.is_finite() && r.contains(x)) {
+                    let joint = model.joints()[j].number;
+                    return bad(
+                        "q0",
+                        format!("J{joint} = {}", crate::units::degrees_and_radians(x)),
+                        format!("outside the limits {:?}°", r.degrees()),
+                    );
+                }
+            }
+        }
+        if !(1..=MAX_IK_STARTS).contains(&self.starts) {
+            return bad("starts", self.starts.to_string(), format!("must be from 1 to {MAX_IK_STARTS}"));
+        }
+        if !(self.distinct.is_finite() && self.distinct > 0.0) {
+            return bad("distinct", crate::units::degrees_and_radians(self.distinct), "must be a positive angle".into());
+        }
+        let target = crate::model::isometry_xyz_rpy(self.position, self.rpy);
+        let chain = Chain::new(model);
+        let opts = IkOptions { position_only: self.position_only, distinct_threshold: self.distinct, ..Default::default() };
+        let mut scratch = IkScratch::new(&chain);
+        let restarts = Restarts { starts: self.starts, seed: self.seed };
+        let r = solve_many(&chain, &Pose::from_isometry(&target), self.q0.as_deref(), &ranges, &opts, restarts, &mut scratch);
+        let to_deg = |q: &[f64]| q.iter().map(|x| crate::units::degrees(*x)).collect::<Vec<f64>>();
+        Ok(IkReport {
+            target: IkTarget { position_m: self.position, rpy_deg: self.rpy.map(crate::units::degrees) },
+            position_only: self.position_only,
+            success: r.best.success,
+            position_error_m: r.best.position_error,
+            orientation_error_deg: r.best.orientation_error.to_degrees(),
+            best_q_deg: to_deg(&r.best.q),
+            stop: r.best.stop,
+            starts: r.starts,
+            converged: r.converged,
+            seed: self.seed,
+            distinct_deg: crate::units::degrees(self.distinct),
+            position_tolerance_m: opts.position_tolerance,
+            orientation_tolerance_deg: opts.orientation_tolerance.to_degrees(),
+            solutions: r
+                .solutions
+                .iter()
+                .map(|s| IkSolutionRecord {
+                    q_deg: to_deg(&s.q),
+                    position_error_m: s.position_error,
+                    orientation_error_deg: s.orientation_error.to_degrees(),
+                    iterations: s.iterations,
+                })
+                .collect(),
+        })
+    }
+}
+
+/// `ik`'s result (docs/RESULTS.md): the best attempt, and the distinct converged solutions.
+#[derive(Clone, Debug, Serialize)]
+pub struct IkReport {
+    /// The pose asked for.
+    pub target: IkTarget,
+    /// Whether only the position was solved for.
+    pub position_only: bool,
+    /// Whether the best attempt converged.
+    pub success: bool,
+    /// The best attempt's position error, m.
+    pub position_error_m: f64,
+    /// Its orientation error, degrees.
+    pub orientation_error_deg: f64,
+    /// Its joint angles, degrees.
+    pub best_q_deg: Vec<f64>,
+    /// Why it stopped.
+    pub stop: crate::ik::Stop,
+    /// Starts tried.
+    pub starts: usize,
+    /// Starts that converged (distinct or not).
+    pub converged: usize,
+    /// Seed of the random starts.
+    pub seed: u64,
+    /// The distinctness threshold, degrees.
+    pub distinct_deg: f64,
+    /// The solver's tolerances.
+    pub position_tolerance_m: f64,
+    /// See `position_tolerance_m`, degrees.
+    pub orientation_tolerance_deg: f64,
+    /// The distinct converged solutions, in the order of their starts.
+    pub solutions: Vec<IkSolutionRecord>,
+}
+
+/// The pose an `ik` request asked for.
+#[derive(Clone, Debug, Serialize)]
+pub struct IkTarget {
+    /// Tool point, m.
+    pub position_m: [f64; 3],
+    /// Roll-pitch-yaw, degrees.
+    pub rpy_deg: [f64; 3],
+}
+
+/// One distinct solution of an `ik` request.
+#[derive(Clone, Debug, Serialize)]
+pub struct IkSolutionRecord {
+    /// Joint angles of the moving joints, degrees.
+    pub q_deg: Vec<f64>,
+    /// Position error, m.
+    pub position_error_m: f64,
+    /// Orientation error, degrees.
+    pub orientation_error_deg: f64,
+    /// Iterations the solve took.
+    pub iterations: usize,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A transform built from a position and roll-pitch-yaw gives them back (away from
+    /// pitch ±90°, where roll and yaw share one axis); transforms that are not rigid are refused.
+    #[test]
+    fn ik_target_of_a_transform() {
+        for (xyz, rpy) in [([1.0, -2.0, 0.5], [0.3, -0.7, 2.9]), ([0.0, 0.0, 0.0], [-3.0, 1.2, -0.1])] {
+            let iso = crate::model::isometry_xyz_rpy(xyz, rpy);
+            let m = iso.to_homogeneous();
+            let t: [[f64; 4]; 4] = std::array::from_fn(|i| std::array::from_fn(|j| m[(i, j)]));
+            let (p, r) = IkRequest::target_of(&t).unwrap();
+            assert!((0..3).all(|i| (p[i] - xyz[i]).abs() < 1e-12 && (r[i] - rpy[i]).abs() < 1e-12), "{p:?} {r:?}");
+            let mut scaled = t;
+            scaled[0][0] *= 1.01;
+            let mut mirrored = t;
+            (0..3).for_each(|i| mirrored[i][2] = -mirrored[i][2]);
+            let mut last = t;
+            last[3][0] = 1e-3;
+            for bad in [scaled, mirrored, last] {
+                assert!(IkRequest::target_of(&bad).is_err(), "{bad:?}");
+            }
+        }
+    }
+}

@@ -200,7 +200,7 @@ pub fn optimal_lock_angle(
         lower_bound_lock_angle: lower.as_ref().map(|(j, _)| sw.angles[*j]),
         robust_to_unresolved_full_orientation: lower
             .as_ref()
-            .map(|(_, low)| low.contains(&chosen) && !(everything(low) && !everything(&tied))),
+            .map(|(_, low)| low.contains(&chosen) && (!everything(low) || everything(&tied))),
         lower_bound_ties_everywhere: lower.as_ref().is_some_and(|(_, low)| everything(low)),
         sweep: (*sw).clone(),
     })

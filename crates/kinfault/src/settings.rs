@@ -137,7 +137,11 @@ impl Settings {
         if !(step.is_finite() && (MIN_STEP_DEG..=360.0).contains(&step)) {
             // Both units: the CLI takes degrees, Python radians.
             let min = MIN_STEP_DEG.to_radians();
-            return Err(invalid("step", both_units(self.step), &format!("must be from {MIN_STEP_DEG}° to 360° ({min:.3e} to 2π rad)")));
+            return Err(invalid(
+                "step",
+                crate::units::degrees_and_radians(self.step),
+                &format!("must be from {MIN_STEP_DEG}° to 360° ({min:.3e} to 2π rad)"),
+            ));
         }
         if !(self.tie_tolerance.is_finite() && self.tie_tolerance >= 0.0) {
             return Err(invalid("tie_tolerance", self.tie_tolerance, "must be a non-negative number"));
@@ -436,17 +440,16 @@ impl Default for PreventionSettings {
     }
 }
 
-/// An angle given in radians, shown in degrees and radians: the CLI takes degrees, Python
-/// radians, and the library's messages serve both.
-fn both_units(rad: f64) -> String {
-    format!("{}° ({rad} rad)", crate::units::degrees(rad))
-}
-
 impl PreventionSettings {
     /// ν must be a non-negative angle and K_max at least 1.
     pub fn validate(&self) -> Result<()> {
         if !(self.tolerance.is_finite() && self.tolerance >= 0.0) {
-            return Err(Error::invalid("prevention", "tolerance", both_units(self.tolerance), "must be a non-negative angle"));
+            return Err(Error::invalid(
+                "prevention",
+                "tolerance",
+                crate::units::degrees_and_radians(self.tolerance),
+                "must be a non-negative angle",
+            ));
         }
         if self.max_iterations == 0 {
             return Err(Error::invalid("prevention", "max_iterations", 0, "must be at least 1"));

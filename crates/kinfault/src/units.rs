@@ -45,6 +45,12 @@ impl AngleUnit {
     }
 }
 
+/// An angle given in radians, shown in degrees and radians for a message: the CLI takes
+/// degrees, Python radians, and the library's messages serve both.
+pub fn degrees_and_radians(radians: f64) -> String {
+    format!("{}° ({radians} rad)", degrees(radians))
+}
+
 /// Radians in degrees as JSON writes them: rounded to 1e-9° (an angle of a 3° grid is 60, not
 /// 59.999999999999986; 1e-9° is 2·10⁻¹¹ rad, far below any figure's precision), −0 as 0.
 pub fn degrees(radians: f64) -> f64 {
