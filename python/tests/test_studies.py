@@ -3,6 +3,7 @@ in radians, the errors, progress and Ctrl-C."""
 
 import _thread
 import math
+import re
 import threading
 import time
 
@@ -182,7 +183,7 @@ def test_paper_writes_the_report(cli, tmp_path):
         (lambda m: kinfault.workspace(m, limits={2: (1.0, -1.0)}), r"limits\[2\]: limits = \[1, -1\]: need finite min ≤ max"),
         (lambda m: kinfault.workspace(m, limits={8: (0.0, 1.0)}), r"limits\[8\]: joint = 8"),
         (lambda m: kinfault.sweep(m, 9), "sweep: joint = 9: the model `ssrms-5m` has joints 1 to 7"),
-        (lambda m: kinfault.sweep(m, 4, step=0.0), "settings: step = 0° (0 rad): must be from 0.01° to 360° (1.745e-4 to 2π rad)"),
+        (lambda m: kinfault.sweep(m, 4, step=0.0), re.escape("settings: step = 0° (0 rad): must be from 0.01° to 360° (1.745e-4 to 2π rad)")),
         (lambda m: kinfault.sweep(m, 4, step=math.nan), "step = NaN"),
         (lambda m: kinfault.sweep(m, 4, cost_transform="cube"), "cube"),
         (lambda m: kinfault.artificial_limits(m, "volume:x", mode="release"), "volume:x"),
