@@ -321,7 +321,8 @@ class Sampling(TypedDict, total=False):
     machine's), ``orientation_error_bars`` error bars on W_OP and W_OF at every lock angle of a
     sweep too (False: their jackknife doubles to triples a sweep's time; single evaluations
     always have them), ``orientation_ik`` W_OF's boundary decided by inverse kinematics, and
-    W_OP's too where the answer uses W_OP (``workspace``, a criterion on W_OP) (False: 0.5–2.5 s
+    W_OP's too where the answer uses W_OP (``workspace``, a criterion on W_OP) (True for
+    ``workspace``, a single evaluation, as for the CLI; False elsewhere: 0.5–2.5 s
     per evaluation of ``ssrms-5m`` at N = 200,000 on 2 cores, 10–25 s with W_OP, against 0.1 s;
     ``orientation_completion`` of each workspace result says what it did, and
     ``full_orientation_resolution`` whether W_OF is resolved in K: whether twice the test
@@ -356,7 +357,9 @@ def workspace(
 ) -> WorkspaceResult:
     """W_P, W_OP, W_OF, s̄_G, ŝ_G, k̄_G, k̂_G and the estimator's convergence at N/4, N/2, N
     (``kinfault workspace``). ``limits``: ``{joint: (min, max)}`` in radians in place of the
-    physical limits; the sampling options are :class:`Sampling`'s."""
+    physical limits; the sampling options are :class:`Sampling`'s. W_OP and W_OF are decided by
+    inverse kinematics unless ``orientation_ik=False`` (the forward samples' closing alone,
+    which ``orientation_completion`` also reports beside IK's figures)."""
     kw = _sampling(sampling)
     return WorkspaceResult(_run("workspace", model, dict(kw, limits=_limits(limits)), progress))
 

@@ -54,7 +54,10 @@ def test_workspace_orientation_ik(cli):
     assert q.resolved and q.loss_interval[0] <= q.loss <= q.loss_interval[1]
     assert r.bias_bound.full_orientation_volume_m3 == pytest.approx(max(0.03, q.loss) * r.full_orientation_volume_m3)
     assert r.full_orientation_volume_m3 <= r.partial_orientation_volume_m3
-    assert kinfault.workspace(arm, samples=20000, seed=3, progress=False).orientation_completion is None
+    # IK is workspace's default, as for the CLI; orientation_ik=False is the closing alone.
+    assert without_timings(kinfault.workspace(arm, samples=20000, seed=3, progress=False).to_dict()["result"]) == mine
+    closing = kinfault.workspace(arm, orientation_ik=False, samples=20000, seed=3, progress=False)
+    assert closing.orientation_completion is None and closing.full_orientation_volume_m3 == c.closing_m3
 
 
 def test_sweep(cli, arm):

@@ -415,9 +415,32 @@ pub struct SampleArgs {
     /// Error bars on W_OP and W_OF at every lock angle of a sweep too (their jackknife doubles to triples a sweep's time); single evaluations always have them, and every other figure has them everywhere.
     #[arg(long)]
     pub orientation_error_bars: bool,
-    /// Decide W_OF's boundary cell by cell by inverse kinematics, each cell's centre against M test orientations, instead of trusting the window coverage (docs/ESTIMATORS.md): within 1 % of closed forms, at 0.5–2.5 s per evaluation of `ssrms-5m` at N = 200,000 on 2 cores against 0.1 s. W_OP's boundary too where the answer uses W_OP (`workspace`, a criterion on W_OP): 10–25 s per evaluation. W_OF's resolution is checked on twice the test orientations, and W_OF is marked unresolved where they drop more than its 3 % bias bound (its bias bound is then the whole estimate); limits and lock angles judged on W_OF are chosen again with W_OF at 0 there, and say whether they hold.
-    #[arg(long)]
+    /// How W_OP and W_OF are estimated (docs/ESTIMATORS.md). `ik`: their boundaries decided cell by cell by inverse kinematics, each cell's centre against M test orientations: within 1 % of closed forms, at 0.5–2.5 s per evaluation of `ssrms-5m` at N = 200,000 on 2 cores for W_OF, 10–25 s with W_OP (decided where the answer uses it: `workspace`, a criterion on W_OP); W_OF's resolution is checked on twice the test orientations, and W_OF is marked unresolved where they drop more than its 3 % bias bound (its bias bound is then the whole estimate); limits and lock angles judged on W_OF are chosen again with W_OF at 0 there, and say whether they hold. `closing`: the forward samples' window coverage alone (the paper's kind of estimate, 0.1 s per evaluation), which on a locked arm can lie well above the volume reached in every orientation [default: ik for `workspace`, a single evaluation; closing for the commands that evaluate many arms]
+    #[arg(long, value_enum, value_name = "ESTIMATOR")]
+    pub orientation_estimator: Option<OrientationEstimator>,
+    /// The same as `--orientation-estimator ik`.
+    #[arg(long, conflicts_with = "orientation_estimator")]
     pub orientation_ik: bool,
+}
+
+/// How W_OP and W_OF are estimated (`--orientation-estimator`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum OrientationEstimator {
+    /// The forward samples' window coverage alone.
+    Closing,
+    /// Boundaries decided by inverse kinematics.
+    Ik,
+}
+
+impl SampleArgs {
+    /// Whether W_OP's and W_OF's boundaries are decided by IK: as asked, else `default` (the
+    /// command's).
+    pub fn orientation_ik(&self, default: bool) -> bool {
+        match self.orientation_estimator {
+            Some(e) => e == OrientationEstimator::Ik,
+            None => self.orientation_ik || default,
+        }
+    }
 }
 
 #[derive(Args)]

@@ -94,7 +94,7 @@ fn settings(s: &SampleArgs, step_deg: f64, ckpi: (&str, &str), progress: control
         tau_partial: s.tau_partial,
         max_memory_gb: s.max_memory,
         orientation_error_bars: s.orientation_error_bars,
-        orientation_ik: s.orientation_ik,
+        orientation_ik: s.orientation_ik(false),
     };
     fluctuation_flag(ckpi.1)?;
     options.settings(step_deg.to_radians(), ckpi, progress)
@@ -486,7 +486,9 @@ fn workspace(args: &WorkspaceArgs) -> Result<()> {
     let m = load_model(&args.model)?;
     let ranges = joint_ranges(&m, &args.limits)?;
     let progress = Progress::new("workspace: every index", !args.json);
-    let s = settings(&args.sampling, kinfault::settings::DEFAULT_STEP_DEG, ("reciprocal", "spread"), progress.sink().phase("workspace"))?;
+    let mut s =
+        settings(&args.sampling, kinfault::settings::DEFAULT_STEP_DEG, ("reciprocal", "spread"), progress.sink().phase("workspace"))?;
+    s.eval.orientation_ik = args.sampling.orientation_ik(kinfault::document::WORKSPACE_ORIENTATION_IK);
     let started = Instant::now();
     let report = WorkspaceReport::evaluate(&m, &ranges, &s);
     progress.finish()?;

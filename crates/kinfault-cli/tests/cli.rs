@@ -113,8 +113,8 @@ fn indices_json_has_exactly_the_contract_fields() {
     assert_eq!(first["dexterity"], 0.0);
 }
 
-/// `workspace --orientation-ik` says what IK decided, in the table and in `--json`; without the
-/// flag the field is null.
+/// `workspace --orientation-ik` says what IK decided, in the table and in `--json`; IK is the
+/// command's default, and with `--orientation-estimator closing` the field is null.
 #[test]
 fn workspace_orientation_ik_reports_its_solves() {
     let model = format!("{}/../../examples/models/spherical-6r.toml", env!("CARGO_MANIFEST_DIR"));
@@ -147,12 +147,34 @@ fn workspace_orientation_ik_reports_its_solves() {
         c["cells"].as_u64().unwrap() > 0
             && c["closing_m3"].as_f64().unwrap() >= doc["result"]["full_orientation_volume_m3"].as_f64().unwrap() * 0.5
     );
-    let plain: serde_json::Value = serde_json::from_slice(&kinfault(&[&args[..], &["--json"]].concat()).stdout).unwrap();
+    let by_default: serde_json::Value = serde_json::from_slice(&kinfault(&[&args[..], &["--json"]].concat()).stdout).unwrap();
+    assert_eq!(without_seconds(&by_default["result"]), without_seconds(&doc["result"]));
+    let closing = kinfault(&[&args[..], &["--orientation-estimator", "closing", "--json"]].concat());
+    let plain: serde_json::Value = serde_json::from_slice(&closing.stdout).unwrap();
     assert!(plain["result"]["orientation_completion"].is_null());
+    assert_eq!(plain["result"]["full_orientation_volume_m3"], c["closing_m3"], "the closing alone is the figure IK started from");
+    let both = kinfault(&[&args[..], &["--orientation-estimator", "closing", "--orientation-ik"]].concat());
+    assert_eq!(both.status.code(), Some(2), "the two flags conflict");
+    // The many-evaluation commands keep the closing unless asked.
+    let sw: serde_json::Value =
+        serde_json::from_slice(&kinfault(&["sweep", "--joint", "4", "--step", "90", "--samples", "3000", "--json"]).stdout).unwrap();
+    assert!(sw["result"]["sweep"]["results"][0]["orientation_completion"].is_null());
     // A sweep decides every angle's arm.
     let out = kinfault(&["sweep", "--joint", "4", "--step", "90", "--samples", "3000", "--orientation-ik"]);
     let text = String::from_utf8(out.stdout).unwrap();
     assert!(out.status.success() && text.contains("W_OF: the boundary decided by IK at 4 angles"), "{text}");
+}
+
+/// A JSON value without its wall times (the fields named `…seconds`), which two runs of one
+/// analysis may differ in.
+fn without_seconds(v: &serde_json::Value) -> serde_json::Value {
+    match v {
+        serde_json::Value::Object(m) => {
+            m.iter().filter(|(k, _)| !k.ends_with("seconds")).map(|(k, x)| (k.clone(), without_seconds(x))).collect()
+        }
+        serde_json::Value::Array(a) => a.iter().map(without_seconds).collect(),
+        x => x.clone(),
+    }
 }
 
 #[test]
