@@ -93,7 +93,8 @@ fi
 rm -f "$out/kinfault_workspace.json"
 bin="${CARGO_TARGET_DIR:-$root/target}/release/kinfault"
 if [ -x "$bin" ]; then
-  "$bin" workspace --model ssrms-5m --samples "$n" --json >"$out/kinfault_workspace.json" 2>/dev/null \
+  # V_P only: the closing, not IK, decides the orientation sets (seconds saved, W_P the same).
+  "$bin" workspace --model ssrms-5m --samples "$n" --orientation-estimator closing --json >"$out/kinfault_workspace.json" 2>/dev/null \
     || { echo "kinfault workspace failed; no CLI V_P"; rm -f "$out/kinfault_workspace.json"; }
 fi
 
