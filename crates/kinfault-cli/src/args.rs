@@ -244,8 +244,11 @@ pub struct PaperArgs {
     #[arg(long)]
     pub orientation_error_bars: bool,
     /// Decide W_OF's boundary by inverse kinematics in every evaluation, as `sweep --orientation-ik` does, instead of the paper's forward-sampling estimate (docs/ESTIMATORS.md): the figures an engineer should trust for a locked arm's dexterous volume, at about 8 times the job's time (22 min at the default settings on 2 cores, against about 3 min; announced before it starts).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "orientation_estimator")]
     pub orientation_ik: bool,
+    /// `ik` as `--orientation-ik`; `closing` the forward samples' estimate [default: the study file's, else closing].
+    #[arg(long, value_enum, value_name = "ESTIMATOR")]
+    pub orientation_estimator: Option<OrientationEstimator>,
     /// Depth of the failure-tolerance map of the scenario's criterion (0: none, 1: single
     /// failures, 2: every ordered pair) [default: 2].
     #[arg(long)]

@@ -2,7 +2,7 @@
 
 use crate::args::{
     parse_degrees, parse_limits, parse_lock, Cli, Command, CopeArgs, FkArgs, FreeswingArgs, IkArgs, IndicesArgs, LimitsArgs, ModelAction,
-    ModelArgs, PaperArgs, SampleArgs, SweepArgs, ThresholdArgs, ToleranceArgs, WorkspaceArgs,
+    ModelArgs, OrientationEstimator, PaperArgs, SampleArgs, SweepArgs, ThresholdArgs, ToleranceArgs, WorkspaceArgs,
 };
 use crate::output::{announce, note, num, outln, print_json, Progress};
 use kinfault::ckpi::{Fluctuation, SubIndex, ALL_SUB_INDICES, CKPI_SUB_INDICES};
@@ -789,7 +789,7 @@ fn paper_cmd(a: &PaperArgs) -> Result<()> {
         fluctuation: a.fluctuation.clone(),
         max_memory_gb: a.max_memory,
         orientation_error_bars: a.orientation_error_bars.then_some(true),
-        orientation_ik: a.orientation_ik.then_some(true),
+        orientation_ik: a.orientation_estimator.map(|e| e == OrientationEstimator::Ik).or(a.orientation_ik.then_some(true)),
     };
     if let Some(f) = &a.fluctuation {
         fluctuation_flag(f)?;
