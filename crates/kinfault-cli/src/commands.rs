@@ -489,6 +489,7 @@ fn workspace(args: &WorkspaceArgs) -> Result<()> {
     let mut s =
         settings(&args.sampling, kinfault::settings::DEFAULT_STEP_DEG, ("reciprocal", "spread"), progress.sink().phase("workspace"))?;
     s.eval.orientation_ik = args.sampling.orientation_ik(kinfault::document::WORKSPACE_ORIENTATION_IK);
+    announce(estimate::workspace(&m, &s), args.json);
     let started = Instant::now();
     let report = WorkspaceReport::evaluate(&m, &ranges, &s);
     progress.finish()?;

@@ -109,6 +109,13 @@ pub fn sweep(model: &Model, i: usize, settings: &Settings, criterion: &Criterion
     Work::evaluations((angles * settings.samples) as f64, model.dof().saturating_sub(1), &eval)
 }
 
+/// `kinfault workspace`: one evaluation of every index at N, N/4 and N/2 (its convergence
+/// record), with W_OP decided by IK too when W_OF is (`eval.orientation_ik`).
+pub fn workspace(model: &Model, settings: &Settings) -> Work {
+    let eval = EvalOptions { partial_orientation_ik: true, ..Criterion::CKPI.eval_options(&settings.eval) };
+    Work::evaluations(1.75 * settings.samples as f64, model.dof(), &eval)
+}
+
 /// One sweep of every moving joint of `model` that is not invariant; with `locked` > 0, of an
 /// arm made from `model` by locking `locked` more of those joints (as many sweeps fewer, of
 /// `model`'s mean length, each with a Jacobian of as many columns fewer).
@@ -240,6 +247,12 @@ mod tests {
         let ik9 = Settings { step: 9f64.to_radians(), ..ik.clone() };
         let wop_sweep = t(sweep(&m, 3, &ik9, &wop));
         assert!((600.0..1200.0).contains(&wop_sweep), "{wop_sweep}");
+        // `workspace`, IK its default: measured 19.4 s healthy and 39.9 s with J4 locked at
+        // 90° (2026-12-18); the closing 0.1 s.
+        let ws = |eval: EvalOptions| t(workspace(&m, &Settings { eval, ..Default::default() }));
+        let by_ik = ws(EvalOptions { orientation_ik: true, ..Default::default() });
+        assert!((0.7 * 19.4..1.3 * 39.9).contains(&by_ik), "{by_ik}");
+        assert!(ws(EvalOptions::default()) < 0.5);
         // Linear in N.
         let big = PaperOptions { settings: Settings { samples: 2_000_000, ..Default::default() }, ..Default::default() };
         assert!((t(paper(&m, &big)) / all - 10.0).abs() < 0.1);
