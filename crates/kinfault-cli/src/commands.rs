@@ -113,15 +113,22 @@ fn ckpi_label(s: &Settings) -> String {
 }
 
 /// How W_OF, on which the CKPI's recommendations lean, is estimated in a run, and what that
-/// means for them (docs/ESTIMATORS.md, "Orientation workspaces").
-fn full_orientation_label(ik: bool) -> &'static str {
+/// means for them (docs/ESTIMATORS.md, "Orientation workspaces"); `cost`: what IK would cost
+/// instead, as measured for the command (docs/PERFORMANCE.md).
+fn full_orientation_label(ik: bool, cost: &str) -> String {
     if ik {
-        "W_OF decided by inverse kinematics at the cells' centres (--orientation-ik)"
+        "W_OF decided by inverse kinematics at the cells' centres (--orientation-ik)".to_string()
     } else {
-        "W_OF estimated from the forward samples (the closing): on a locked arm it can lie well above the volume reached in every \
-         orientation (docs/ESTIMATORS.md); --orientation-ik decides it by inverse kinematics (about 8× the time)"
+        format!(
+            "W_OF estimated from the forward samples (the closing): on a locked arm it can lie well above the volume reached in every \
+             orientation (docs/ESTIMATORS.md); --orientation-ik decides it by inverse kinematics ({cost})"
+        )
     }
 }
+
+/// What W_OF by IK costs a sweep against the closing: `sweep --joint 4 --step 3` 51 s
+/// against 3.8 s, J5's and J6's locks more (docs/PERFORMANCE.md).
+const SWEEP_IK_COST: &str = "10 to 60 times a sweep's time";
 
 /// Writes `bytes` to stdout, a failed write an error.
 fn write_stdout(bytes: &[u8]) -> Result<()> {
@@ -284,6 +291,8 @@ fn sweep_cmd(a: &SweepArgs) -> Result<()> {
             "W_OF: the boundary decided by IK at {} angles, {solves} solves ({seconds:.1} s summed over the angles); W_OP is the closing's, the CKPI does not use it (`workspace --orientation-ik` decides it too)",
             completions.len()
         )?;
+    } else if sw.results.iter().any(|r| r.degenerate.is_none()) {
+        outln!("{}", full_orientation_label(false, SWEEP_IK_COST))?;
     }
     outln!(
         "weights: {}",
@@ -324,6 +333,9 @@ fn limits_cmd(a: &LimitsArgs) -> Result<()> {
     )?;
     if task.criterion.measure == Measure::Ckpi {
         outln!("  {}", ckpi_label(&s))?;
+    }
+    if task.criterion.uses_full_orientation() && !s.eval.orientation_ik {
+        outln!("  {}", full_orientation_label(false, SWEEP_IK_COST))?;
     }
     for j in &r.joints {
         // A run across ±180° reads as the angles it leaves out, never past the physical range.
@@ -403,6 +415,9 @@ fn freeswing_cmd(a: &FreeswingArgs) -> Result<()> {
     }
     if let Some(d) = r.describe_unresolved() {
         outln!("  {d}")?;
+    }
+    if criterion.uses_full_orientation() && !s.eval.orientation_ik {
+        outln!("  {}", full_orientation_label(false, SWEEP_IK_COST))?;
     }
     if let (Some(t), Some(p)) = (threshold, pass) {
         outln!("  threshold {}: {}", num(t), if p { "pass" } else { "FAIL" })?;
@@ -818,7 +833,7 @@ fn paper_cmd(a: &PaperArgs) -> Result<()> {
             outln!("study: {f}")?;
         }
         outln!("{}", ckpi_label(&o.settings))?;
-        outln!("{}", full_orientation_label(o.settings.eval.orientation_ik))?;
+        outln!("{}", full_orientation_label(o.settings.eval.orientation_ik, "about 8× the time"))?;
     }
     let bar = Progress::with_results("paper", show, o.phases(), summary.map(|s| move |p: &Progress, r: &dyn std::any::Any| s.line(p, r)));
     o.settings.progress = bar.sink();

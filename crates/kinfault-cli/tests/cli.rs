@@ -159,10 +159,22 @@ fn workspace_orientation_ik_reports_its_solves() {
     let sw: serde_json::Value =
         serde_json::from_slice(&kinfault(&["sweep", "--joint", "4", "--step", "90", "--samples", "3000", "--json"]).stdout).unwrap();
     assert!(sw["result"]["sweep"]["results"][0]["orientation_completion"].is_null());
-    // A sweep decides every angle's arm.
+    // A sweep decides every angle's arm, and says which estimate its W_OF is.
+    let closing_line = "W_OF estimated from the forward samples (the closing)";
     let out = kinfault(&["sweep", "--joint", "4", "--step", "90", "--samples", "3000", "--orientation-ik"]);
     let text = String::from_utf8(out.stdout).unwrap();
     assert!(out.status.success() && text.contains("W_OF: the boundary decided by IK at 4 angles"), "{text}");
+    assert!(!text.contains(closing_line), "{text}");
+    for plain in [
+        &["sweep", "--joint", "4", "--step", "90", "--samples", "3000"][..],
+        &["limits", "--criterion", "ckpi:0.006", "--mode", "release", "--step", "90", "--samples", "3000"],
+        &["freeswing", "--joint", "6", "--stop", "30", "--step", "90", "--samples", "3000"],
+    ] {
+        let text = String::from_utf8(kinfault(plain).stdout).unwrap();
+        assert!(text.contains(closing_line), "{plain:?}: {text}");
+    }
+    let volume = kinfault(&["freeswing", "--joint", "6", "--stop", "30", "--step", "90", "--samples", "3000", "--criterion", "volume"]);
+    assert!(!String::from_utf8(volume.stdout).unwrap().contains(closing_line), "W_P alone: no W_OF to name");
 }
 
 /// A JSON value without its wall times (the fields named `…seconds`), which two runs of one
