@@ -126,9 +126,10 @@ fn full_orientation_label(ik: bool, cost: &str) -> String {
     }
 }
 
-/// What W_OF by IK costs a sweep against the closing: `sweep --joint 4 --step 3` 51 s
-/// against 3.8 s, J5's and J6's locks more (docs/PERFORMANCE.md).
-const SWEEP_IK_COST: &str = "10 to 60 times a sweep's time";
+/// What W_OF by IK costs a sweep against the closing (docs/PERFORMANCE.md): `ssrms-5m`,
+/// N = 200,000, Δq = 15°, 24 angles in 0.7 s by the closing, 18–62 s by IK (J4 the cheapest,
+/// J5 the dearest); at Δq = 3°, J4's 51 s against 3.8 s.
+const SWEEP_IK_COST: &str = "10 to 90 times a sweep's time";
 
 /// Writes `bytes` to stdout, a failed write an error.
 fn write_stdout(bytes: &[u8]) -> Result<()> {
