@@ -55,12 +55,12 @@ impl<T: Serialize> Document<T> {
 
 /// Whether the `workspace` command (and Python's `workspace`) decides W_OP's and W_OF's
 /// boundaries by inverse kinematics unless told otherwise. A single evaluation can afford it
-/// (4–76 s at N = 200,000 on 2 cores, against 1–4 s), and the forward samples' closing is far
+/// (the command 11–75 s at N = 200,000 on 2 cores, against 0.1 s), and the forward samples' closing is far
 /// off on locked arms (`ssrms-5m` with J4 locked: W_OF 188 m³ where IK and a point-wise
 /// reference find none; W_OP +24 %) and on 3-D grids (the KUKA iiwa's W_OP: 3.07 m³ against
 /// 1.85); docs/ESTIMATORS.md. The commands that evaluate many arms (`sweep`, `limits`, `paper`,
 /// …) keep the closing by default: at hundreds to thousands of evaluations IK multiplies their
-/// time by 8–15.
+/// time by 8 (`paper`) to 90 (a sweep of `ssrms-5m`'s J5; docs/PERFORMANCE.md).
 pub const WORKSPACE_ORIENTATION_IK: bool = true;
 
 /// A workspace evaluation computing every index, with its convergence record.
