@@ -698,7 +698,7 @@ fn fk(args: &FkArgs) -> Result<()> {
     Ok(())
 }
 
-/// One IK solution as `ik --json` prints it.
+/// `kinfault ik`: the flags mapped onto the library's request, which validates and solves it.
 fn ik_cmd(args: &IkArgs) -> Result<()> {
     let started = Instant::now();
     let m = load_model(&args.model)?;
