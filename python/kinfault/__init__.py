@@ -226,21 +226,39 @@ class Model:
         starts: int = 8,
         seed: int = 1,
         distinct: float = math.radians(1.0),
-    ) -> "IkResult":
+    ) -> Union["IkResult", List["IkResult"]]:
         """Inverse kinematics of a tool pose (``kinfault ik``; docs/DEFINITIONS.md §17): ``pose``
         a 4 × 4 homogeneous transform in the base frame, as :meth:`fk` returns it; ``q0`` a
         first start (radians, one per moving joint, inside the limits), the other ``starts``
         random from ``seed``; two solutions are distinct when their joint-space distance
         exceeds ``distinct`` (radians); ``position_only`` for arms with fewer than 6 moving
         joints. An unreachable pose is an answer (``success`` False, with the closest
-        attempt), not an error. ``to_dict()`` is ``kinfault ik --json``'s document."""
+        attempt), not an error. ``to_dict()`` is ``kinfault ik --json``'s document.
+
+        A path, ``pose`` of shape ``(n, 4, 4)``, gives a list of n results, each pose's first
+        start the previous pose's solution when it had one (else ``q0``), so that consecutive
+        solutions stay on one branch where the path allows it."""
         t = np.asarray(pose)
-        if t.dtype.kind not in "fiu" or t.shape != (4, 4):
-            raise KinfaultError(f"pose: shape {t.shape}, dtype {t.dtype}: expected a (4, 4) homogeneous transform of real numbers")
-        kw: Dict[str, Any] = dict(pose=t.astype(float).tolist(), position_only=bool(position_only), starts=starts, seed=seed, distinct=distinct)
-        if q0 is not None:
-            kw["q0"] = [float(x) for x in np.asarray(_real(q0), dtype=float).ravel()]
-        return IkResult(_run("ik", self, kw, False))
+        if t.dtype.kind not in "fiu" or t.shape[-2:] != (4, 4) or t.ndim not in (2, 3):
+            raise KinfaultError(
+                f"pose: shape {t.shape}, dtype {t.dtype}: expected a (4, 4) homogeneous transform of real numbers, or (n, 4, 4) for a path"
+            )
+        start = None if q0 is None else [float(x) for x in np.asarray(_real(q0), dtype=float).ravel()]
+
+        def solve(one: np.ndarray, first: Optional[List[float]]) -> IkResult:
+            kw: Dict[str, Any] = dict(pose=one.astype(float).tolist(), position_only=bool(position_only), starts=starts, seed=seed, distinct=distinct)
+            if first is not None:
+                kw["q0"] = first
+            return IkResult(_run("ik", self, kw, False))
+
+        if t.ndim == 2:
+            return solve(t, start)
+        path: List[IkResult] = []
+        for one in t:
+            path.append(solve(one, start))
+            if path[-1].success:
+                start = [float(x) for x in path[-1].best_q]
+        return path  # type: ignore[return-value]
 
     def __repr__(self) -> str:
         return repr(self._native)

@@ -351,3 +351,19 @@ def test_ik_from_a_start_unreachable_poses_and_bad_input(arm):
         with pytest.raises(kinfault.KinfaultError) as e:
             call()
         assert needle in str(e.value), (needle, str(e.value))
+
+
+def test_ik_along_a_path_stays_on_one_branch(arm):
+    """A path of poses from a smooth joint path: each pose is solved first from the previous
+    solution, so the solutions follow the joint path's branch (they step as little as the
+    joint path does), and each one's FK is its pose."""
+    q_path = np.linspace(np.full(arm.dof, 0.2), np.full(arm.dof, 0.5), 6)
+    poses = arm.fk(q_path)
+    path = arm.ik(poses, q0=q_path[0], starts=1)
+    assert len(path) == 6 and all(r.success for r in path)
+    q = np.array([r.best_q for r in path])
+    assert np.abs(arm.fk(q) - poses).max() < 1e-5
+    steps = np.abs(np.diff(q, axis=0)).max()
+    assert steps < 3 * np.abs(np.diff(q_path, axis=0)).max(), steps
+    with pytest.raises(kinfault.KinfaultError, match="for a path"):
+        arm.ik(np.zeros((2, 3, 4, 4)))
