@@ -111,6 +111,8 @@ pub struct IkResult {
 #[derive(Clone, Debug)]
 pub struct IkScratch {
     data: Data,
+    /// The trial step's pose and Jacobian, swapped into `data` when the step is accepted.
+    trial_data: Data,
     q: Vec<f64>,
     trial: Vec<f64>,
     dq: Vec<f64>,
@@ -121,7 +123,14 @@ impl IkScratch {
     /// Scratch for `chain`.
     pub fn new(chain: &Chain) -> IkScratch {
         let n = chain.dof();
-        IkScratch { data: Data::new(chain), q: vec![0.0; n], trial: vec![0.0; n], dq: vec![0.0; n], frozen: vec![false; n] }
+        IkScratch {
+            data: Data::new(chain),
+            trial_data: Data::new(chain),
+            q: vec![0.0; n],
+            trial: vec![0.0; n],
+            dq: vec![0.0; n],
+            frozen: vec![false; n],
+        }
     }
 }
 
@@ -208,7 +217,7 @@ pub fn solve(chain: &Chain, target: &Pose, q0: &[f64], ranges: &[JointRange], op
     let n = chain.dof();
     assert!(q0.len() == n && ranges.len() == n, "ik::solve: q0 and ranges need one entry per moving joint");
     let inv_l = 1.0 / opts.length_scale.unwrap_or_else(|| chain_length(chain));
-    let IkScratch { data, q, trial, dq, frozen } = scratch;
+    let IkScratch { data, trial_data, q, trial, dq, frozen } = scratch;
     for i in 0..n {
         q[i] = project(q0[i], &ranges[i]);
     }
@@ -268,12 +277,15 @@ pub fn solve(chain: &Chain, target: &Pose, q0: &[f64], ranges: &[JointRange], op
         for i in 0..n {
             trial[i] = project(q[i] + dq[i], &ranges[i]);
         }
-        let trial_pose = chain.forward(trial);
+        // The trial's Jacobian with its pose: most steps are accepted, and the pose is the
+        // same arithmetic either way, so computing both once beats the pose now and pose and
+        // Jacobian again on acceptance (docs/PERFORMANCE.md).
+        let trial_pose = chain.jacobian_from(&Pose::IDENTITY, trial, trial_data);
         let (te, tpe, toe) = pose_error(target, &trial_pose, inv_l, opts.position_only);
         let trial_energy = 0.5 * te.norm_squared();
         if trial_energy < energy {
             q.copy_from_slice(trial);
-            chain.jacobian_from(&Pose::IDENTITY, q, data);
+            std::mem::swap(data, trial_data);
             (e, pe, oe, energy) = (te, tpe, toe, trial_energy);
             mu = (mu * 0.1).max(1.0);
         } else {
