@@ -551,7 +551,7 @@ def paper(
     W_OP and W_OF in Fig. 10's sweep only; ``True`` puts them in every sweep, so in every CKPI
     error bar; Fig. 8 then took a third longer at the paper's settings); ``orientation_ik``
     decides W_OF by inverse kinematics in every evaluation (``paper --orientation-ik``: about
-    8 times the job's time)."""
+    6 times the job's time)."""
     kw = dict(
         study=None if study is None else os.fspath(study),
         model=model,

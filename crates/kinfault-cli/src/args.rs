@@ -243,7 +243,7 @@ pub struct PaperArgs {
     /// third longer) [default: the study file's, else off].
     #[arg(long)]
     pub orientation_error_bars: bool,
-    /// Decide W_OF's boundary by inverse kinematics in every evaluation, as `sweep --orientation-ik` does, instead of the paper's forward-sampling estimate (docs/ESTIMATORS.md): the figures an engineer should trust for a locked arm's dexterous volume, at about 8 times the job's time (22 min at the default settings on 2 cores, against about 3 min; announced before it starts).
+    /// Decide W_OF's boundary by inverse kinematics in every evaluation, as `sweep --orientation-ik` does, instead of the paper's forward-sampling estimate (docs/ESTIMATORS.md): the figures an engineer should trust for a locked arm's dexterous volume, at about 6 times the job's time (16 min at the default settings on 2 cores, against about 3 min; announced before it starts).
     #[arg(long, conflicts_with = "orientation_estimator")]
     pub orientation_ik: bool,
     /// `ik` as `--orientation-ik`; `closing` the forward samples' estimate [default: the study file's, else closing].

@@ -834,7 +834,7 @@ fn paper_cmd(a: &PaperArgs) -> Result<()> {
             outln!("study: {f}")?;
         }
         outln!("{}", ckpi_label(&o.settings))?;
-        outln!("{}", full_orientation_label(o.settings.eval.orientation_ik, "about 8× the time"))?;
+        outln!("{}", full_orientation_label(o.settings.eval.orientation_ik, "about 6× the time"))?;
     }
     let bar = Progress::with_results("paper", show, o.phases(), summary.map(|s| move |p: &Progress, r: &dyn std::any::Any| s.line(p, r)));
     o.settings.progress = bar.sink();

@@ -60,7 +60,7 @@ impl<T: Serialize> Document<T> {
 /// reference find none; W_OP +24 %) and on 3-D grids (the KUKA iiwa's W_OP: 3.07 m³ against
 /// 1.85); docs/ESTIMATORS.md. The commands that evaluate many arms (`sweep`, `limits`, `paper`,
 /// …) keep the closing by default: at hundreds to thousands of evaluations IK multiplies their
-/// time by 8 (`paper`) to 90 (a sweep of `ssrms-5m`'s J5; docs/PERFORMANCE.md).
+/// time by 6 (`paper`) to 90 (a sweep of `ssrms-5m`'s J5; docs/PERFORMANCE.md).
 pub const WORKSPACE_ORIENTATION_IK: bool = true;
 
 /// A workspace evaluation computing every index, with its convergence record.

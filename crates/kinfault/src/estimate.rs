@@ -34,15 +34,18 @@ pub const NS_PER_ORIENTATION_EVALUATION: f64 = 15.0;
 /// user time without and 9.2 s with them (docs/PERFORMANCE.md).
 pub const ORIENTATION_REPLICATES_FACTOR: f64 = 2.2;
 /// What deciding W_OF's boundary by IK (`EvalOptions::orientation_ik`) adds to an
-/// evaluation, nanoseconds: Fig. 8's CKPI limits of `paper --orientation-ik` (sweeps of J2–J6,
-/// 600 lock angles) took 1,032 s on 2 cores at N = 200,000 with W_OF's misses confirmed and
-/// its resolution checked (598 s before, 8 s without IK; docs/PERFORMANCE.md),
-/// 2 × 1,032 s / (600 × 200,000) ≈ 17,200, less the rest of the evaluation. The locks differ:
-/// `sweep --joint 4 --step 9 --orientation-ik` takes 32.7 s, 8,200 per evaluation.
-pub const NS_PER_IK_EVALUATION: f64 = 17_000.0;
+/// evaluation, nanoseconds: Fig. 8's CKPI limits (`limits --criterion ckpi:0.006 --mode
+/// release --step 3 --orientation-ik`, sweeps of J2–J6, 600 lock angles) took 797 s on 2 cores
+/// at N = 200,000 once a trial step's pose and Jacobian were computed once (2026-12-18; 1,032 s
+/// inside `paper --orientation-ik` before; 8 s without IK; docs/PERFORMANCE.md),
+/// 2 × 797 s / (600 × 200,000) ≈ 13,300, less the rest of the evaluation. The locks differ:
+/// `sweep --joint 4 --step 9 --orientation-ik` took 32.7 s before the change, 8,200 per
+/// evaluation.
+pub const NS_PER_IK_EVALUATION: f64 = 13_200.0;
 /// What deciding W_OP's boundary by IK too (`EvalOptions::partial_orientation_ik`) adds,
 /// nanoseconds: `sweep --joint 4 --step 9` with both decided at N = 200,000 took 846 s on 2
-/// cores, 2 × 846 s / (40 × 200,000) = 211,000, less W_OF's part.
+/// cores, 2 × 846 s / (40 × 200,000) = 211,000, less W_OF's part (measured before a trial
+/// step's pose and Jacobian were computed once, which took a fifth of IK's instructions off).
 pub const NS_PER_PARTIAL_IK_EVALUATION: f64 = 207_000.0;
 /// Passes' worth of sweeps a maintain-mode iteration is assumed to take (the paper's Fig. 7
 /// takes 3 passes, Fig. 6 stops in its second; both take about two passes' time, their later
@@ -237,12 +240,12 @@ mod tests {
         assert!((0.7 * 160.0..172.0).contains(&all), "{all}");
         let study = t(paper(&m, &PaperOptions { tolerance_depth: 0, ..Default::default() }));
         assert!((10.0..35.0).contains(&study), "{study}");
-        // Fig. 8's CKPI limits with W_OF decided by IK: measured 1,032 s (J4's sweep, the
-        // cheapest lock, 32.7 s at Δq = 9°); with W_OP too (a criterion on W_OP), J4 at
-        // Δq = 9°: 846 s before W_OF's misses were confirmed.
+        // Fig. 8's CKPI limits with W_OF decided by IK: measured 797 s (2026-12-18; J4's
+        // sweep, the cheapest lock, 32.7 s at Δq = 9° before); with W_OP too (a criterion on
+        // W_OP), J4 at Δq = 9°: 846 s before W_OF's misses were confirmed.
         let ik = Settings { eval: EvalOptions { orientation_ik: true, ..ckpi.eval.clone() }, ..ckpi.clone() };
         let ik_limits = t(limits(&m, &release("ckpi:0.006"), &p, &ik));
-        assert!((800.0..1400.0).contains(&ik_limits), "{ik_limits}");
+        assert!((0.7 * 797.0..1.3 * 797.0).contains(&ik_limits), "{ik_limits}");
         let wop = Criterion::parse("partial-orientation-volume:1000").unwrap();
         let ik9 = Settings { step: 9f64.to_radians(), ..ik.clone() };
         let wop_sweep = t(sweep(&m, 3, &ik9, &wop));

@@ -154,7 +154,7 @@ pub struct PaperRequest {
     /// about a third longer); `None`: the study file's, else only Fig. 10's sweep.
     pub orientation_error_bars: Option<bool>,
     /// W_OF decided by inverse kinematics in every evaluation
-    /// ([`crate::workspace::EvalOptions::orientation_ik`]; about 8 times the job's time);
+    /// ([`crate::workspace::EvalOptions::orientation_ik`]; about 6 times the job's time);
     /// `None`: off, the paper's forward-sampling estimate.
     pub orientation_ik: Option<bool>,
 }
