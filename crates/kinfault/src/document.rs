@@ -55,7 +55,7 @@ impl<T: Serialize> Document<T> {
 
 /// Whether the `workspace` command (and Python's `workspace`) decides W_OP's and W_OF's
 /// boundaries by inverse kinematics unless told otherwise. A single evaluation can afford it
-/// (the command 11–75 s at N = 200,000 on 2 cores, against 0.1 s), and the forward samples' closing is far
+/// (the command 10–61 s at N = 200,000 on 2 cores, against 0.1 s), and the forward samples' closing is far
 /// off on locked arms (`ssrms-5m` with J4 locked: W_OF 188 m³ where IK and a point-wise
 /// reference find none; W_OP +24 %) and on 3-D grids (the KUKA iiwa's W_OP: 3.07 m³ against
 /// 1.85); docs/ESTIMATORS.md. The commands that evaluate many arms (`sweep`, `limits`, `paper`,

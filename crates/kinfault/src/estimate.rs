@@ -250,11 +250,11 @@ mod tests {
         let ik9 = Settings { step: 9f64.to_radians(), ..ik.clone() };
         let wop_sweep = t(sweep(&m, 3, &ik9, &wop));
         assert!((600.0..1200.0).contains(&wop_sweep), "{wop_sweep}");
-        // `workspace`, IK its default: measured 19.4 s healthy and 39.9 s with J4 locked at
+        // `workspace`, IK its default: measured 13.1 s healthy and 32.2 s with J4 locked at
         // 90° (2026-12-18); the closing 0.1 s.
         let ws = |eval: EvalOptions| t(workspace(&m, &Settings { eval, ..Default::default() }));
         let by_ik = ws(EvalOptions { orientation_ik: true, ..Default::default() });
-        assert!((0.7 * 19.4..1.3 * 39.9).contains(&by_ik), "{by_ik}");
+        assert!((0.7 * 13.1..1.3 * 32.2).contains(&by_ik), "{by_ik}");
         assert!(ws(EvalOptions::default()) < 0.5);
         // Linear in N.
         let big = PaperOptions { settings: Settings { samples: 2_000_000, ..Default::default() }, ..Default::default() };
