@@ -435,14 +435,19 @@ pub enum OrientationEstimator {
     Ik,
 }
 
+impl OrientationEstimator {
+    /// Whether `--orientation-estimator` (`estimator`) or `--orientation-ik` (`ik`, the two
+    /// conflicting) ask for IK: `None` when neither was given.
+    pub fn asked(estimator: Option<OrientationEstimator>, ik: bool) -> Option<bool> {
+        estimator.map(|e| e == OrientationEstimator::Ik).or(ik.then_some(true))
+    }
+}
+
 impl SampleArgs {
     /// Whether W_OP's and W_OF's boundaries are decided by IK: as asked, else `default` (the
     /// command's).
     pub fn orientation_ik(&self, default: bool) -> bool {
-        match self.orientation_estimator {
-            Some(e) => e == OrientationEstimator::Ik,
-            None => self.orientation_ik || default,
-        }
+        OrientationEstimator::asked(self.orientation_estimator, self.orientation_ik).unwrap_or(default)
     }
 }
 

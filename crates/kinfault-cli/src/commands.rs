@@ -806,7 +806,7 @@ fn paper_cmd(a: &PaperArgs) -> Result<()> {
         fluctuation: a.fluctuation.clone(),
         max_memory_gb: a.max_memory,
         orientation_error_bars: a.orientation_error_bars.then_some(true),
-        orientation_ik: a.orientation_estimator.map(|e| e == OrientationEstimator::Ik).or(a.orientation_ik.then_some(true)),
+        orientation_ik: OrientationEstimator::asked(a.orientation_estimator, a.orientation_ik),
     };
     if let Some(f) = &a.fluctuation {
         fluctuation_flag(f)?;

@@ -83,11 +83,16 @@ pub struct WorkspaceReport {
 }
 
 impl WorkspaceReport {
+    /// What each of its evaluations computes: every index, and every figure reported, so W_OP
+    /// decided by IK too with `orientation_ik` (also what [`crate::estimate::workspace`] costs).
+    pub fn eval_options(settings: &Settings) -> EvalOptions {
+        EvalOptions { partial_orientation_ik: true, ..Criterion::CKPI.eval_options(&settings.eval).single() }
+    }
+
     /// Evaluates `model` with its moving joints over `ranges`, every index computed (as the
     /// CKPI needs them), then at N/4, N/2 and N.
     pub fn evaluate(model: &Model, ranges: &[JointRange], settings: &Settings) -> WorkspaceReport {
-        // Every figure is reported: W_OP decided by IK too, with `orientation_ik`.
-        let opts = EvalOptions { partial_orientation_ik: true, ..Criterion::CKPI.eval_options(&settings.eval).single() };
+        let opts = Self::eval_options(settings);
         let samples = settings.joint_samples(model);
         let started = std::time::Instant::now();
         let workspace = Evaluator::new().evaluate(model, ranges, &samples, &opts);

@@ -112,11 +112,11 @@ pub fn sweep(model: &Model, i: usize, settings: &Settings, criterion: &Criterion
     Work::evaluations((angles * settings.samples) as f64, model.dof().saturating_sub(1), &eval)
 }
 
-/// `kinfault workspace`: one evaluation of every index at N, N/4 and N/2 (its convergence
-/// record), with W_OP decided by IK too when W_OF is (`eval.orientation_ik`).
+/// `kinfault workspace`: one evaluation at N, N/4 and N/2 (its convergence record), computing
+/// what [`crate::document::WorkspaceReport::eval_options`] asks (W_OP decided by IK too when
+/// W_OF is).
 pub fn workspace(model: &Model, settings: &Settings) -> Work {
-    let eval = EvalOptions { partial_orientation_ik: true, ..Criterion::CKPI.eval_options(&settings.eval) };
-    Work::evaluations(1.75 * settings.samples as f64, model.dof(), &eval)
+    Work::evaluations(1.75 * settings.samples as f64, model.dof(), &crate::document::WorkspaceReport::eval_options(settings))
 }
 
 /// One sweep of every moving joint of `model` that is not invariant; with `locked` > 0, of an
