@@ -339,9 +339,10 @@ class Sampling(TypedDict, total=False):
     machine's), ``orientation_error_bars`` error bars on W_OP and W_OF at every lock angle of a
     sweep too (False: their jackknife doubles to triples a sweep's time; single evaluations
     always have them), ``orientation_ik`` W_OF's boundary decided by inverse kinematics, and
-    W_OP's too where the answer uses W_OP (``workspace``, a criterion on W_OP) (True for
-    ``workspace``, a single evaluation, as for the CLI; False elsewhere: 0.5–2.5 s
-    per evaluation of ``ssrms-5m`` at N = 200,000 on 2 cores, 10–25 s with W_OP, against 0.1 s;
+    W_OP's too where the answer uses W_OP (``workspace``, a criterion on W_OP) (True, as for
+    the CLI; False: the forward samples' closing alone, far off on locked arms but 26–90 times
+    faster in a sweep; IK takes 0.5–2.5 s per evaluation of ``ssrms-5m`` at N = 200,000 on 2
+    cores, 10–25 s with W_OP, against 0.1 s;
     ``orientation_completion`` of each workspace result says what it did, and
     ``full_orientation_resolution`` whether W_OF is resolved in K: whether twice the test
     orientations drop more of it than its 3 % bias bound; limits and free-swinging results say
@@ -550,8 +551,9 @@ def paper(
     the study file's) settings (the paper's: ``"reciprocal"``, ``"spread"`` and error bars on
     W_OP and W_OF in Fig. 10's sweep only; ``True`` puts them in every sweep, so in every CKPI
     error bar; Fig. 8 then took a third longer at the paper's settings); ``orientation_ik``
-    decides W_OF by inverse kinematics in every evaluation (``paper --orientation-ik``: about
-    6 times the job's time)."""
+    whether W_OF is decided by inverse kinematics in every evaluation (default: the study
+    file's ``orientation_estimator``, else True; False, the forward samples' closing alone,
+    takes about a sixth of the time)."""
     kw = dict(
         study=None if study is None else os.fspath(study),
         model=model,

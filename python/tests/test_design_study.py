@@ -35,6 +35,7 @@ max_retries = 2
 [study]
 samples = 2000
 seed = 5
+orientation_estimator = "closing"
 step = 15.0
 ckpi_step = 15.0
 tolerance = 15.0
@@ -95,12 +96,14 @@ def test_spec_and_designs(spec_file, tmp_path):
 
 
 def test_study_sets_the_ckpi_definition(spec_file):
-    """The `[study]` table's `fluctuation` and `cost_transform` reach the run, which names them."""
+    """The `[study]` table's `fluctuation`, `cost_transform` and `orientation_estimator` reach the
+    run, which names them."""
     spec_file.write_text(SPEC.replace("seed = 5", 'seed = 5\nfluctuation = "cv"\ncost_transform = "flip"').replace("tolerance_depth = 1", "tolerance_depth = 0"))
     from kinfault.study._evaluate import evaluate
 
     row, doc = evaluate(study.load(spec_file), 0)
     assert (doc["settings"]["fluctuation"], doc["settings"]["cost_transform"]) == ("cv", "flip")
+    assert doc["settings"]["orientation_ik"] is False, "the spec's orientation_estimator reaches the run"
     assert row["design"] == 0
 
 

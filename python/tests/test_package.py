@@ -50,7 +50,9 @@ def test_fig10_sweep_is_the_papers_lock_analysis(tmp_path):
     step = math.radians(30)
     paper = kinfault.paper(out=tmp_path, quick=True, samples=400, step=step, ckpi_step=step, tolerance_depth=0, progress=False)
     analysis = paper.lock_analysis.result
-    r = kinfault.sweep(kinfault.Model.preset("ssrms-5m"), 4, step=step, samples=400, seed=paper.settings.seed, progress=False)
+    # --quick estimates W_OF by the closing.
+    assert not paper.settings.orientation_ik
+    r = kinfault.sweep(kinfault.Model.preset("ssrms-5m"), 4, step=step, samples=400, seed=paper.settings.seed, orientation_ik=False, progress=False)
     np.testing.assert_array_equal(r.ckpi.ci, analysis.ckpi)
     np.testing.assert_array_equal(r.sweep.angles, analysis.angles)
     with pytest.raises(AttributeError):

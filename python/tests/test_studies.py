@@ -14,8 +14,10 @@ from conftest import ROOT, without_timings
 import kinfault
 
 N = 400
-SAMPLING = dict(samples=N, seed=3, progress=False)
-CLI_SAMPLING = ("--samples", N, "--seed", 3)
+# The forward samples' closing where IK is not what a test is about: IK, the default, makes
+# these studies 10 times as long (test_workspace compares the defaults).
+SAMPLING = dict(samples=N, seed=3, progress=False, orientation_ik=False)
+CLI_SAMPLING = ("--samples", N, "--seed", 3, "--orientation-estimator", "closing")
 STEP = 30.0  # degrees: 12 lock angles a turn
 
 
@@ -25,8 +27,10 @@ def same_document(result, cli_doc):
 
 
 def test_workspace(cli, arm):
-    r = kinfault.workspace(arm, limits={2: (math.radians(-60), math.radians(60))}, **SAMPLING)
-    same_document(r, cli("workspace", "--limits", "2=-60:60", *CLI_SAMPLING))
+    # The defaults, IK among them, are the CLI's.
+    r = kinfault.workspace(arm, limits={2: (math.radians(-60), math.radians(60))}, samples=N, seed=3, progress=False)
+    same_document(r, cli("workspace", "--limits", "2=-60:60", "--samples", N, "--seed", 3))
+    assert r.to_dict()["orientation_estimator"] == "ik"
     assert isinstance(r, kinfault.WorkspaceResult) and r.samples == N and r.command == "workspace"
     assert r.reachable_volume_m3 == r.to_dict()["result"]["reachable_volume_m3"] > 0
     assert r.limits[1].limits == pytest.approx([-math.pi / 3, math.pi / 3], abs=1e-11)
@@ -54,7 +58,7 @@ def test_workspace_orientation_ik(cli):
     assert q.resolved and q.loss_interval[0] <= q.loss <= q.loss_interval[1]
     assert r.bias_bound.full_orientation_volume_m3 == pytest.approx(max(0.03, q.loss) * r.full_orientation_volume_m3)
     assert r.full_orientation_volume_m3 <= r.partial_orientation_volume_m3
-    # IK is workspace's default, as for the CLI; orientation_ik=False is the closing alone.
+    # IK is the default, as for the CLI; orientation_ik=False is the closing alone.
     assert without_timings(kinfault.workspace(arm, samples=20000, seed=3, progress=False).to_dict()["result"]) == mine
     closing = kinfault.workspace(arm, orientation_ik=False, samples=20000, seed=3, progress=False)
     assert closing.orientation_completion is None and closing.full_orientation_volume_m3 == c.closing_m3
@@ -75,11 +79,14 @@ def test_every_figure_carries_its_jackknife_error(cli, arm):
     ws = kinfault.workspace(arm, samples=4000, seed=3, progress=False).to_dict()["result"]
     assert set(ws["standard_error"]) >= {"reachable_volume_m3", "full_orientation_volume_m3", "condition_number_mean"}
     assert all(v is not None and v > 0 for v in ws["standard_error"].values())
-    plain = kinfault.sweep(arm, 4, step=math.radians(90), samples=4000, seed=3, progress=False).to_dict()["result"]
+    # The closing, whose W_OF with J4 locked is not 0 (IK's is).
+    kw = dict(step=math.radians(90), samples=4000, seed=3, orientation_ik=False, progress=False)
+    plain = kinfault.sweep(arm, 4, **kw).to_dict()["result"]
     assert plain["sweep"]["results"][0]["standard_error"]["full_orientation_volume_m3"] is None
     assert plain["ckpi"]["error_leaves_out"] == ["W_OF"]
-    full = kinfault.sweep(arm, 4, step=math.radians(90), samples=4000, seed=3, orientation_error_bars=True, progress=False)
-    same_document(full, cli("sweep", "--joint", 4, "--step", 90, "--samples", 4000, "--seed", 3, "--orientation-error-bars"))
+    full = kinfault.sweep(arm, 4, orientation_error_bars=True, **kw)
+    args = ("--step", 90, "--samples", 4000, "--seed", 3, "--orientation-estimator", "closing", "--orientation-error-bars")
+    same_document(full, cli("sweep", "--joint", 4, *args))
     d = full.to_dict()["result"]
     assert d["sweep"]["results"][0]["standard_error"]["full_orientation_volume_m3"] > 0
     assert d["ckpi"]["error_leaves_out"] == [] and len(d["ckpi"]["standard_error"]) == 4
@@ -216,7 +223,7 @@ def test_bad_settings_raise_the_librarys_message(arm, call, message):
 
 def test_progress_reaches_a_callback_in_order(arm):
     reports = []
-    kinfault.sweep(arm, 4, step=math.radians(1.0), samples=20_000, progress=reports.append)
+    kinfault.sweep(arm, 4, step=math.radians(1.0), samples=20_000, orientation_ik=False, progress=reports.append)
     angles = [r for r in reports if r.unit == "angles"]
     assert angles, reports
     assert all(isinstance(r, kinfault.Progress) and 0 <= r.done <= r.total == 360 for r in angles)
@@ -276,7 +283,8 @@ def test_studies_from_several_threads_at_once(arm):
     from concurrent.futures import ThreadPoolExecutor
 
     def one(seed):
-        return kinfault.sweep(arm, 4, step=math.radians(STEP), samples=N, seed=seed, progress=False).to_dict()["result"]
+        # IK (the default) too is the same whatever else runs beside it; its wall times are not.
+        return without_timings(kinfault.sweep(arm, 4, step=math.radians(STEP), samples=N, seed=seed, progress=False).to_dict()["result"])
 
     serial = [one(s) for s in range(4)]
     with ThreadPoolExecutor(4) as pool:

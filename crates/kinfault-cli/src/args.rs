@@ -243,10 +243,10 @@ pub struct PaperArgs {
     /// third longer) [default: the study file's, else off].
     #[arg(long)]
     pub orientation_error_bars: bool,
-    /// Decide W_OF's boundary by inverse kinematics in every evaluation, as `sweep --orientation-ik` does, instead of the paper's forward-sampling estimate (docs/ESTIMATORS.md): the figures an engineer should trust for a locked arm's dexterous volume, at about 6 times the job's time (16 min at the default settings on 2 cores, against about 3 min; announced before it starts).
+    /// The same as `--orientation-estimator ik`.
     #[arg(long, conflicts_with = "orientation_estimator")]
     pub orientation_ik: bool,
-    /// `ik` as `--orientation-ik`; `closing` the forward samples' estimate [default: the study file's, else closing].
+    /// How W_OF is estimated in every evaluation (docs/ESTIMATORS.md). `ik`: its boundary decided by inverse kinematics, the figures to trust for a locked arm's dexterous volume (16 min at the default settings on 2 cores; announced before it starts). `closing`: the forward samples' estimate alone (about 3 min), which on a locked arm can lie far above the volume reached in every orientation [default: the study file's `orientation_estimator`, else ik].
     #[arg(long, value_enum, value_name = "ESTIMATOR")]
     pub orientation_estimator: Option<OrientationEstimator>,
     /// Depth of the failure-tolerance map of the scenario's criterion (0: none, 1: single
@@ -418,7 +418,7 @@ pub struct SampleArgs {
     /// Error bars on W_OP and W_OF at every lock angle of a sweep too (their jackknife doubles to triples a sweep's time); single evaluations always have them, and every other figure has them everywhere.
     #[arg(long)]
     pub orientation_error_bars: bool,
-    /// How W_OP and W_OF are estimated (docs/ESTIMATORS.md). `ik`: their boundaries decided cell by cell by inverse kinematics, each cell's centre against M test orientations: within 1 % of closed forms, at 0.5–2.5 s per evaluation of `ssrms-5m` at N = 200,000 on 2 cores for W_OF, 10–25 s with W_OP (decided where the answer uses it: `workspace`, a criterion on W_OP); W_OF's resolution is checked on twice the test orientations, and W_OF is marked unresolved where they drop more than its 3 % bias bound (its bias bound is then the whole estimate); limits and lock angles judged on W_OF are chosen again with W_OF at 0 there, and say whether they hold. `closing`: the forward samples' window coverage alone (the paper's kind of estimate, 0.1 s per evaluation), which on a locked arm can lie well above the volume reached in every orientation [default: ik for `workspace`, a single evaluation; closing for the commands that evaluate many arms]
+    /// How W_OP and W_OF are estimated (docs/ESTIMATORS.md). `ik`: their boundaries decided cell by cell by inverse kinematics, each cell's centre against M test orientations: within 1 % of closed forms, at 0.5–2.5 s per evaluation of `ssrms-5m` at N = 200,000 on 2 cores for W_OF, 10–25 s with W_OP (decided where the answer uses it: `workspace`, a criterion on W_OP); W_OF's resolution is checked on twice the test orientations, and W_OF is marked unresolved where they drop more than its 3 % bias bound (its bias bound is then the whole estimate); limits and lock angles judged on W_OF are chosen again with W_OF at 0 there, and say whether they hold. `closing`: the forward samples' window coverage alone (the paper's kind of estimate, 0.1 s per evaluation), which on a locked arm can lie well above the volume reached in every orientation; a sweep with it takes 1/26 to 1/90 of IK's time [default: ik]
     #[arg(long, value_enum, value_name = "ESTIMATOR")]
     pub orientation_estimator: Option<OrientationEstimator>,
     /// The same as `--orientation-estimator ik`.
@@ -444,10 +444,9 @@ impl OrientationEstimator {
 }
 
 impl SampleArgs {
-    /// Whether W_OP's and W_OF's boundaries are decided by IK: as asked, else `default` (the
-    /// command's).
-    pub fn orientation_ik(&self, default: bool) -> bool {
-        OrientationEstimator::asked(self.orientation_estimator, self.orientation_ik).unwrap_or(default)
+    /// Whether W_OP's and W_OF's boundaries are decided by IK: as asked, else by default.
+    pub fn orientation_ik(&self) -> bool {
+        OrientationEstimator::asked(self.orientation_estimator, self.orientation_ik).unwrap_or(kinfault::settings::DEFAULT_ORIENTATION_IK)
     }
 }
 

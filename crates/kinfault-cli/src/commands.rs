@@ -94,7 +94,7 @@ fn settings(s: &SampleArgs, step_deg: f64, ckpi: (&str, &str), progress: control
         tau_partial: s.tau_partial,
         max_memory_gb: s.max_memory,
         orientation_error_bars: s.orientation_error_bars,
-        orientation_ik: s.orientation_ik(false),
+        orientation_ik: s.orientation_ik(),
     };
     fluctuation_flag(ckpi.1)?;
     options.settings(step_deg.to_radians(), ckpi, progress)
@@ -117,11 +117,11 @@ fn ckpi_label(s: &Settings) -> String {
 /// instead, as measured for the command (docs/PERFORMANCE.md).
 fn full_orientation_label(ik: bool, cost: &str) -> String {
     if ik {
-        "W_OF decided by inverse kinematics at the cells' centres (--orientation-ik)".to_string()
+        "W_OF decided by inverse kinematics at the cells' centres (--orientation-estimator ik)".to_string()
     } else {
         format!(
             "W_OF estimated from the forward samples (the closing): on a locked arm it can lie well above the volume reached in every \
-             orientation (docs/ESTIMATORS.md); --orientation-ik decides it by inverse kinematics ({cost})"
+             orientation (docs/ESTIMATORS.md); --orientation-estimator ik decides it by inverse kinematics ({cost})"
         )
     }
 }
@@ -289,7 +289,7 @@ fn sweep_cmd(a: &SweepArgs) -> Result<()> {
     if !completions.is_empty() {
         let (solves, seconds) = completions.iter().fold((0, 0.0), |(n, t), c| (n + c.solves, t + c.seconds));
         outln!(
-            "W_OF: the boundary decided by IK at {} angles, {solves} solves ({seconds:.1} s summed over the angles); W_OP is the closing's, the CKPI does not use it (`workspace --orientation-ik` decides it too)",
+            "W_OF: the boundary decided by IK at {} angles, {solves} solves ({seconds:.1} s summed over the angles); W_OP is the closing's, the CKPI does not use it (`workspace` decides it too)",
             completions.len()
         )?;
     } else if sw.results.iter().any(|r| r.degenerate.is_none()) {
@@ -502,9 +502,7 @@ fn workspace(args: &WorkspaceArgs) -> Result<()> {
     let m = load_model(&args.model)?;
     let ranges = joint_ranges(&m, &args.limits)?;
     let progress = Progress::new("workspace: every index", !args.json);
-    let mut s =
-        settings(&args.sampling, kinfault::settings::DEFAULT_STEP_DEG, ("reciprocal", "spread"), progress.sink().phase("workspace"))?;
-    s.eval.orientation_ik = args.sampling.orientation_ik(kinfault::document::WORKSPACE_ORIENTATION_IK);
+    let s = settings(&args.sampling, kinfault::settings::DEFAULT_STEP_DEG, ("reciprocal", "spread"), progress.sink().phase("workspace"))?;
     announce(estimate::workspace(&m, &s), args.json);
     let started = Instant::now();
     let report = WorkspaceReport::evaluate(&m, &ranges, &s);

@@ -155,23 +155,27 @@ fn workspace_orientation_ik_reports_its_solves() {
     assert_eq!(plain["result"]["full_orientation_volume_m3"], c["closing_m3"], "the closing alone is the figure IK started from");
     let both = kinfault(&[&args[..], &["--orientation-estimator", "closing", "--orientation-ik"]].concat());
     assert_eq!(both.status.code(), Some(2), "the two flags conflict");
-    // The many-evaluation commands keep the closing unless asked.
-    let sw: serde_json::Value =
-        serde_json::from_slice(&kinfault(&["sweep", "--joint", "4", "--step", "90", "--samples", "3000", "--json"]).stdout).unwrap();
-    assert!(sw["result"]["sweep"]["results"][0]["orientation_completion"].is_null());
-    // A sweep decides every angle's arm, and says which estimate its W_OF is.
+    // Every command decides by IK unless told otherwise: a sweep decides every angle's arm,
+    // and says which estimate its W_OF is.
+    let sweep = ["sweep", "--joint", "4", "--step", "90", "--samples", "3000"];
+    let sw: serde_json::Value = serde_json::from_slice(&kinfault(&[&sweep[..], &["--json"]].concat()).stdout).unwrap();
+    assert!(sw["result"]["sweep"]["results"][0]["orientation_completion"].is_object(), "{sw}");
+    assert_eq!(sw["orientation_estimator"], "ik");
     let closing_line = "W_OF estimated from the forward samples (the closing)";
-    let out = kinfault(&["sweep", "--joint", "4", "--step", "90", "--samples", "3000", "--orientation-ik"]);
+    let out = kinfault(&sweep);
     let text = String::from_utf8(out.stdout).unwrap();
     assert!(out.status.success() && text.contains("W_OF: the boundary decided by IK at 4 angles"), "{text}");
     assert!(!text.contains(closing_line), "{text}");
-    for plain in [
-        &["sweep", "--joint", "4", "--step", "90", "--samples", "3000"][..],
+    for closing in [
+        &sweep[..],
         &["limits", "--criterion", "ckpi:0.006", "--mode", "release", "--step", "90", "--samples", "3000"],
         &["freeswing", "--joint", "6", "--stop", "30", "--step", "90", "--samples", "3000"],
     ] {
-        let text = String::from_utf8(kinfault(plain).stdout).unwrap();
-        assert!(text.contains(closing_line), "{plain:?}: {text}");
+        let out = kinfault(&[closing, &["--orientation-estimator", "closing", "--json"]].concat());
+        let doc: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(doc["orientation_estimator"], "closing", "{closing:?}");
+        let text = String::from_utf8(kinfault(&[closing, &["--orientation-estimator", "closing"]].concat()).stdout).unwrap();
+        assert!(text.contains(closing_line), "{closing:?}: {text}");
     }
     let volume = kinfault(&["freeswing", "--joint", "6", "--stop", "30", "--step", "90", "--samples", "3000", "--criterion", "volume"]);
     assert!(!String::from_utf8(volume.stdout).unwrap().contains(closing_line), "W_P alone: no W_OF to name");
@@ -396,7 +400,7 @@ fn quiet_silences_notes_and_a_long_run_is_announced() {
         assert!(out.status.success() && out.stderr.is_empty(), "{}", String::from_utf8_lossy(&out.stderr));
     }
     // 7,200 lock angles × 10⁶ samples: the note, then (on a pipe) nothing while it runs.
-    let long = ["sweep", "--joint", "4", "--step", "0.05", "--samples", "1000000"];
+    let long = ["sweep", "--joint", "4", "--step", "0.05", "--samples", "1000000", "--orientation-estimator", "closing"];
     for (extra, expect_note) in [(&[][..], true), (&["--json"][..], false), (&["--quiet"][..], false)] {
         let mut child = Command::new(env!("CARGO_BIN_EXE_kinfault"))
             .args(long)
@@ -538,7 +542,8 @@ fn full_orientation_resolution_is_in_json_csv_and_text() {
     let col = |name: &str| row[head.iter().position(|h| *h == name).unwrap()];
     assert_eq!((row[0], col("full_orientation_resolved")), ("0", "0"), "{row:?}");
     assert_eq!(col("ckpi_lower_bound").parse::<f64>().unwrap(), lower["ci"][at0].as_f64().unwrap());
-    let plain = String::from_utf8(kinfault(&["sweep", "--joint", "6", "--step", "90", "--samples", "2000", "--csv"]).stdout).unwrap();
+    let plain = kinfault(&["sweep", "--joint", "6", "--step", "90", "--samples", "2000", "--orientation-estimator", "closing", "--csv"]);
+    let plain = String::from_utf8(plain.stdout).unwrap();
     assert!(plain.lines().skip(1).all(|l| l.ends_with(',')), "{plain}");
     let text = String::from_utf8(kinfault(&base).stdout).unwrap();
     let row = text.lines().find(|l| l.trim_start().starts_with("0 ")).unwrap();

@@ -382,10 +382,6 @@ fn run(
         "workspace" => {
             let m = m()?.clone();
             let ranges = kw.ranges(&m)?;
-            let sampling = SamplingOptions {
-                orientation_ik: kw.get("orientation_ik")?.unwrap_or(kinfault::document::WORKSPACE_ORIENTATION_IK),
-                ..sampling
-            };
             run_study(py, progress, move |p, c| {
                 let s = Settings {
                     cancel: c,

@@ -1295,13 +1295,13 @@ fn lock_figure(r: &PaperResults) -> String {
     let joint = o.ok().map(|a| a.joint).unwrap_or(JointNumber(4));
     let title = format!("CKPI and its sub-indices against J{joint}'s lock angle");
     let w_of = if r.settings.orientation_ik {
-        "W_OF is decided by inverse kinematics at the cells' centres in this run (<code>--orientation-ik</code>), not by the paper's \
-         forward-sampling estimate."
+        "W_OF is decided by inverse kinematics at the cells' centres in this run (the default), not by a forward-sampling estimate \
+         (<code>--orientation-estimator closing</code>)."
             .to_string()
     } else {
         format!(
             "W_OF is estimated from the forward samples (the closing), which for a locked arm can lie well above the volume it reaches in \
-             every orientation; <code>kinfault sweep --joint {joint} --orientation-ik</code> (or <code>paper --orientation-ik</code>) \
+             every orientation; <code>kinfault sweep --joint {joint}</code> (and <code>paper</code> without <code>--quick</code>) \
              decides W_OF's boundary by inverse kinematics instead (about 0.5 s per angle)."
         )
     };

@@ -31,6 +31,9 @@ pub struct Document<T: Serialize> {
     pub seed: Option<u64>,
     /// The CKPI definition in force (cost transform, fluctuation sub-indices).
     pub ckpi_definition: Option<CkpiDefinition>,
+    /// How W_OP and W_OF were estimated: `"ik"` (their boundaries decided by inverse
+    /// kinematics) or `"closing"` (the forward samples' alone).
+    pub orientation_estimator: Option<&'static str>,
     /// Wall time of the analysis.
     pub seconds: f64,
     /// The result.
@@ -47,21 +50,12 @@ impl<T: Serialize> Document<T> {
             samples: settings.map(|s| s.samples),
             seed: settings.map(|s| s.seed),
             ckpi_definition: settings.map(|s| s.ckpi_definition()),
+            orientation_estimator: settings.map(|s| if s.eval.orientation_ik { "ik" } else { "closing" }),
             seconds,
             result,
         }
     }
 }
-
-/// Whether the `workspace` command (and Python's `workspace`) decides W_OP's and W_OF's
-/// boundaries by inverse kinematics unless told otherwise. A single evaluation can afford it
-/// (the command 10–61 s at N = 200,000 on 2 cores, against 0.1 s), and the forward samples' closing is far
-/// off on locked arms (`ssrms-5m` with J4 locked: W_OF 188 m³ where IK and a point-wise
-/// reference find none; W_OP +24 %) and on 3-D grids (the KUKA iiwa's W_OP: 3.07 m³ against
-/// 1.85); docs/ESTIMATORS.md. The commands that evaluate many arms (`sweep`, `limits`, `paper`,
-/// …) keep the closing by default: at hundreds to thousands of evaluations IK multiplies their
-/// time by 6 (`paper`) to 90 (a sweep of `ssrms-5m`'s J5; docs/PERFORMANCE.md).
-pub const WORKSPACE_ORIENTATION_IK: bool = true;
 
 /// A workspace evaluation computing every index, with its convergence record.
 #[derive(Clone, Debug, Serialize)]

@@ -13,12 +13,12 @@ use crate::error::{Error, Result};
 use crate::limits::{artificial_limits_traced, LimitsResult, UnsolvedLimits};
 use crate::model::{JointNumber, Model, ModelSummary};
 use crate::planning::{tolerance_map, ToleranceMap};
-use crate::settings::{Mode, PreventionSettings, Settings, Task, DEFAULT_CKPI_STEP_DEG, DEFAULT_STEP_DEG};
+use crate::settings::{Mode, PreventionSettings, Settings, Task, DEFAULT_CKPI_STEP_DEG, DEFAULT_ORIENTATION_IK, DEFAULT_STEP_DEG};
 use crate::singular::SingularBand;
 use crate::strategy::{cope, CopingReport, FailureEvent, Scenario};
 use crate::sweep::Sweep;
 use crate::units::{deg, deg_opt, deg_vec, SCHEMA_VERSION};
-use crate::workspace::WorkspaceResult;
+use crate::workspace::{EvalOptions, WorkspaceResult};
 use serde::Serialize;
 use std::time::Instant;
 pub use study::{LockAt, Study, StudyEvent, StudySettings};
@@ -51,10 +51,15 @@ pub struct PaperOptions {
 }
 
 impl Default for PaperOptions {
-    /// The paper's settings: N = 200,000, Δq = 1° (3° for the CKPI), ν = 1°.
+    /// The paper's settings: N = 200,000, Δq = 1° (3° for the CKPI), ν = 1°; W_OF decided by IK
+    /// ([`DEFAULT_ORIENTATION_IK`]).
     fn default() -> Self {
         PaperOptions {
-            settings: Settings { step: DEFAULT_STEP_DEG.to_radians(), ..Default::default() },
+            settings: Settings {
+                step: DEFAULT_STEP_DEG.to_radians(),
+                eval: EvalOptions { orientation_ik: DEFAULT_ORIENTATION_IK, ..Default::default() },
+                ..Default::default()
+            },
             ckpi_step: DEFAULT_CKPI_STEP_DEG.to_radians(),
             prevention: PreventionSettings::default(),
             tolerance_depth: 2,
@@ -85,14 +90,18 @@ impl PaperOptions {
         self.settings.transform = s.cost_transform.unwrap_or(self.settings.transform);
         self.settings.fluctuation = s.fluctuation.unwrap_or(self.settings.fluctuation);
         self.settings.eval.orientation_replicates = s.orientation_error_bars.unwrap_or(self.settings.eval.orientation_replicates);
+        self.settings.eval.orientation_ik = s.orientation_ik.unwrap_or(self.settings.eval.orientation_ik);
         self
     }
 
     /// These options at the `--quick` settings (N, Δq and ν as [`PaperOptions::quick`]).
+    /// A preview, so W_OF from the forward samples' closing (11 s on 2 cores; IK, which a
+    /// request may still ask for, takes 3 min at these settings).
     pub fn quickened(self) -> Self {
         let step = 5f64.to_radians();
+        let eval = EvalOptions { orientation_ik: false, ..self.settings.eval.clone() };
         PaperOptions {
-            settings: Settings { samples: 20_000, step, ..self.settings },
+            settings: Settings { samples: 20_000, step, eval, ..self.settings },
             prevention: PreventionSettings { tolerance: step, ..self.prevention },
             quick: true,
             ..self
@@ -154,8 +163,9 @@ pub struct PaperRequest {
     /// about a third longer); `None`: the study file's, else only Fig. 10's sweep.
     pub orientation_error_bars: Option<bool>,
     /// W_OF decided by inverse kinematics in every evaluation
-    /// ([`crate::workspace::EvalOptions::orientation_ik`]; about 6 times the job's time);
-    /// `None`: off, the paper's forward-sampling estimate.
+    /// ([`crate::workspace::EvalOptions::orientation_ik`]; about 6 times the closing's time);
+    /// `None`: the study file's `orientation_estimator`, else IK
+    /// ([`DEFAULT_ORIENTATION_IK`]); `Some(false)`: the forward samples' closing alone.
     pub orientation_ik: Option<bool>,
 }
 
@@ -187,7 +197,8 @@ impl PaperRequest {
             o.settings.fluctuation = Fluctuation::parse(f)?;
         }
         o.settings.eval.orientation_replicates = self.orientation_error_bars.unwrap_or(o.settings.eval.orientation_replicates);
-        o.settings.eval.orientation_ik = self.orientation_ik.unwrap_or(o.settings.eval.orientation_ik);
+        // The request's estimator, else the study file's (even under --quick), else the default.
+        o.settings.eval.orientation_ik = self.orientation_ik.or(from_file.orientation_ik).unwrap_or(o.settings.eval.orientation_ik);
         o.settings.max_memory = crate::settings::max_memory_bytes(self.max_memory_gb)?;
         o.validate()?;
         // The arm and the study's joints, before anything runs ([`run`] checks them too).
@@ -886,7 +897,8 @@ fn scenario_event(study: &Study, cases: &[LimitsCase], e: &StudyEvent) -> Result
 mod tests {
     use super::*;
 
-    /// The paper's study on its arm at tiny settings, under `fluctuation`, without the map.
+    /// The paper's study on its arm at tiny settings, under `fluctuation`, without the map,
+    /// W_OF from the forward samples' closing (these tests are of the pipeline, not of IK).
     fn tiny(fluctuation: Fluctuation) -> PaperResults {
         run(&crate::model::preset(PAPER_ARM).unwrap(), &tiny_options(fluctuation)).unwrap()
     }
@@ -895,7 +907,13 @@ mod tests {
         let step = 30f64.to_radians();
         let q = PaperOptions::quick();
         PaperOptions {
-            settings: Settings { samples: 2000, step, fluctuation, ..q.settings.clone() },
+            settings: Settings {
+                samples: 2000,
+                step,
+                fluctuation,
+                eval: EvalOptions { orientation_ik: false, ..q.settings.eval.clone() },
+                ..q.settings.clone()
+            },
             ckpi_step: step,
             prevention: PreventionSettings { tolerance: step, ..q.prevention },
             tolerance_depth: 0,
@@ -903,13 +921,24 @@ mod tests {
         }
     }
 
-    /// `paper --orientation-ik` reaches every evaluation: the request sets it, the record says
-    /// so, and Fig. 10's W_OF is IK's (not the closing's) at some angle.
+    /// IK is `paper`'s default (not `--quick`'s) and reaches every evaluation: the request and
+    /// a study file set it, the record says so, and Fig. 10's W_OF is IK's (not the closing's) at some angle.
     #[test]
     fn orientation_ik_reaches_the_study() {
-        let request = PaperRequest { quick: true, orientation_ik: Some(true), ..Default::default() };
-        assert!(request.resolve().unwrap().1.settings.eval.orientation_ik);
-        assert!(!PaperRequest { quick: true, ..Default::default() }.resolve().unwrap().1.settings.eval.orientation_ik);
+        let resolved = |r: PaperRequest| r.resolve().unwrap().1.settings.eval.orientation_ik;
+        assert!(resolved(PaperRequest::default()) && !resolved(PaperRequest { quick: true, ..Default::default() }));
+        assert!(resolved(PaperRequest { quick: true, orientation_ik: Some(true), ..Default::default() }));
+        assert!(!resolved(PaperRequest { orientation_ik: Some(false), ..Default::default() }));
+        let dir = std::env::temp_dir().join(format!("kinfault-study-estimator-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("estimator.toml");
+        std::fs::write(&file, "orientation_estimator = \"closing\"\n").unwrap();
+        let study = Some(file.display().to_string());
+        assert!(!resolved(PaperRequest { study: study.clone(), ..Default::default() }));
+        std::fs::write(&file, "orientation_estimator = \"ik\"\n").unwrap();
+        assert!(resolved(PaperRequest { study: study.clone(), quick: true, ..Default::default() }), "the file wins over --quick");
+        assert!(!resolved(PaperRequest { study, orientation_ik: Some(false), ..Default::default() }), "the request wins over the file");
+        std::fs::remove_dir_all(&dir).unwrap();
         let mut o = tiny_options(Fluctuation::Spread);
         o.settings.eval.orientation_ik = true;
         let model = crate::model::preset(PAPER_ARM).unwrap();

@@ -56,6 +56,18 @@ pub const DEFAULT_MAX_ITERATIONS: usize = 10;
 /// Relative tolerance within which a lock angle's value ties with the best (eq. 32).
 pub const DEFAULT_TIE_TOLERANCE: f64 = 1e-3;
 
+/// Whether W_OF's boundary (and W_OP's, where the answer uses it) is decided by inverse
+/// kinematics unless the user says otherwise: in every command and Python function, and in
+/// `paper` (the front ends' default, [`SamplingOptions::default`]; the library's
+/// [`EvalOptions::default`] keeps the forward samples' closing, which its tests choose).
+/// Accuracy was chosen over time (issue 19): the closing is far off on locked arms
+/// (`ssrms-5m` with J4 locked: W_OF 188 m³ where IK and a point-wise reference find none;
+/// W_OP +24 %) and on 3-D grids, while IK is within 1 % of closed forms. It costs: `paper`
+/// 16 min against 3 on 2 cores, a sweep 26–90 times the closing's (docs/PERFORMANCE.md);
+/// `--orientation-estimator closing` (Python `orientation_ik=False`, a study file's
+/// `orientation_estimator = "closing"`) gives the fast estimate.
+pub const DEFAULT_ORIENTATION_IK: bool = true;
+
 /// How every evaluation of a study is made, and the handles of the run.
 #[derive(Clone, Debug)]
 pub struct Settings {
@@ -280,7 +292,7 @@ impl Default for SamplingOptions {
             tau_partial: e.tau_partial,
             max_memory_gb: None,
             orientation_error_bars: e.orientation_replicates,
-            orientation_ik: e.orientation_ik,
+            orientation_ik: DEFAULT_ORIENTATION_IK,
         }
     }
 }

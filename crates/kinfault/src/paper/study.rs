@@ -81,6 +81,9 @@ pub struct StudySettings {
     pub fluctuation: Option<Fluctuation>,
     /// W_OP's and W_OF's error bars at every lock angle of every sweep (not only Fig. 10's).
     pub orientation_error_bars: Option<bool>,
+    /// `orientation_estimator`: W_OF's boundary decided by inverse kinematics (`"ik"`) or the
+    /// forward samples' closing alone (`"closing"`).
+    pub orientation_ik: Option<bool>,
 }
 
 #[derive(Deserialize)]
@@ -97,6 +100,7 @@ struct RawStudy {
     cost_transform: Option<String>,
     fluctuation: Option<String>,
     orientation_error_bars: Option<bool>,
+    orientation_estimator: Option<String>,
     #[serde(default)]
     limits: Vec<RawTask>,
     scenario: Option<RawScenario>,
@@ -222,6 +226,12 @@ impl Study {
             cost_transform: raw.cost_transform.as_deref().map(CostTransform::parse).transpose().map_err(|e| e.in_context(&file))?,
             fluctuation: raw.fluctuation.as_deref().map(Fluctuation::parse).transpose().map_err(|e| e.in_context(&file))?,
             orientation_error_bars: raw.orientation_error_bars,
+            orientation_ik: match raw.orientation_estimator.as_deref() {
+                None => None,
+                Some("ik") => Some(true),
+                Some("closing") => Some(false),
+                Some(other) => return Err(Error::invalid(&file, "orientation_estimator", other, "expected \"ik\" or \"closing\"")),
+            },
         };
         let model = raw.model.map(|m| resolve(&m, path));
         Ok((Study { model, limit_cases, scenario, events, analysis_joint }, settings))
@@ -376,6 +386,7 @@ step = 2
 fluctuation = "cv"
 cost_transform = "flip"
 orientation_error_bars = true
+orientation_estimator = "closing"
 [[limits]]
 criterion = "volume-ratio:0.5"
 mode = "maintain"
@@ -403,7 +414,7 @@ joint = 2
         assert_eq!(s.analysis_joint, JointNumber(2));
         assert_eq!((set.samples, set.step), (Some(5000), Some(2f64.to_radians())));
         assert_eq!((set.fluctuation, set.cost_transform), (Some(Fluctuation::Cv), Some(CostTransform::Flip)));
-        assert_eq!(set.orientation_error_bars, Some(true));
+        assert_eq!((set.orientation_error_bars, set.orientation_ik), (Some(true), Some(false)));
         assert_eq!(s.scenario_case(), None);
     }
 
@@ -417,6 +428,7 @@ joint = 2
             ("fluctuation = \"range\"", "fluctuation = range"),
             ("cost_transform = \"log\"", "cost_transform"),
             ("orientation_error_bars = \"yes\"", "orientation_error_bars"),
+            ("orientation_estimator = \"coverage\"", "orientation_estimator = coverage"),
             (
                 "[scenario]\ncriterion = \"ckpi:0.006\"\nmode = \"release\"\n[[scenario.events]]\nkind = \"locked\"\njoint = 2\nangle = \"best\"",
                 "\"best\"",

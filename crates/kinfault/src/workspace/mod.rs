@@ -99,8 +99,8 @@ pub struct EvalOptions {
     pub orientation_replicates: bool,
     /// Decide the cells on W_OF's boundary by inverse kinematics, cell by cell against test
     /// orientations (docs/DEFINITIONS.md §6): W_OF without the window's leniency, at 1–2 s
-    /// per evaluation of `ssrms-5m` at N = 200,000 on 2 cores (against 0.1 s), so off by
-    /// default.
+    /// per evaluation of `ssrms-5m` at N = 200,000 on 2 cores (against 0.1 s). Off here, on
+    /// in the front ends' defaults ([`crate::settings::DEFAULT_ORIENTATION_IK`]).
     pub orientation_ik: bool,
     /// With `orientation_ik`, decide W_OP's boundary by IK too, first: 10–25 s per
     /// evaluation. On where the answer uses W_OP: a single evaluation's report
