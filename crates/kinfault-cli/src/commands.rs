@@ -113,15 +113,15 @@ fn ckpi_label(s: &Settings) -> String {
 }
 
 /// How W_OF, on which the CKPI's recommendations lean, is estimated in a run, and what that
-/// means for them (docs/ESTIMATORS.md, "Orientation workspaces"); `cost`: what IK would cost
-/// instead, as measured for the command (docs/PERFORMANCE.md).
+/// means for them (docs/ESTIMATORS.md, "Orientation workspaces"); `cost`: IK's time against
+/// the closing's, as measured for the command (docs/PERFORMANCE.md).
 fn full_orientation_label(ik: bool, cost: &str) -> String {
     if ik {
-        "W_OF decided by inverse kinematics at the cells' centres (--orientation-estimator ik)".to_string()
+        format!("W_OF decided by inverse kinematics at the cells' centres ({cost} the time of --orientation-estimator closing, the forward samples' estimate)")
     } else {
         format!(
             "W_OF estimated from the forward samples (the closing): on a locked arm it can lie well above the volume reached in every \
-             orientation (docs/ESTIMATORS.md); --orientation-estimator ik decides it by inverse kinematics ({cost})"
+             orientation (docs/ESTIMATORS.md); --orientation-estimator ik decides it by inverse kinematics ({cost} the time)"
         )
     }
 }
@@ -129,7 +129,7 @@ fn full_orientation_label(ik: bool, cost: &str) -> String {
 /// What W_OF by IK costs a sweep against the closing (docs/PERFORMANCE.md): `ssrms-5m`,
 /// N = 200,000, Δq = 15°, 24 angles in 0.7 s by the closing, 18–62 s by IK (J4 the cheapest,
 /// J5 the dearest); at Δq = 3°, J4's 51 s against 3.8 s.
-const SWEEP_IK_COST: &str = "10 to 90 times a sweep's time";
+const SWEEP_IK_COST: &str = "10 to 90 times";
 
 /// Writes `bytes` to stdout, a failed write an error.
 fn write_stdout(bytes: &[u8]) -> Result<()> {
@@ -832,7 +832,8 @@ fn paper_cmd(a: &PaperArgs) -> Result<()> {
             outln!("study: {f}")?;
         }
         outln!("{}", ckpi_label(&o.settings))?;
-        outln!("{}", full_orientation_label(o.settings.eval.orientation_ik, "about 6× the time"))?;
+        // Measured (docs/PERFORMANCE.md): 970 s against 160–172 s, at --quick 191 s against 11 s.
+        outln!("{}", full_orientation_label(o.settings.eval.orientation_ik, if o.quick { "about 18 times" } else { "about 6 times" }))?;
     }
     let bar = Progress::with_results("paper", show, o.phases(), summary.map(|s| move |p: &Progress, r: &dyn std::any::Any| s.line(p, r)));
     o.settings.progress = bar.sink();
