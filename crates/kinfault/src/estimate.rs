@@ -236,10 +236,16 @@ mod tests {
         // within the module's ±30 % of the quiet runs.
         let map = t(tolerance(&m, &release("ckpi:0.006"), &p, 2, &ckpi));
         assert!((0.7 * 131.0..143.0).contains(&map), "{map}");
-        let all = t(paper(&m, &PaperOptions::default()));
+        let closing =
+            PaperOptions { settings: Settings { eval: EvalOptions::default(), ..PaperOptions::default().settings }, ..Default::default() };
+        assert!(!closing.settings.eval.orientation_ik);
+        let all = t(paper(&m, &closing));
         assert!((0.7 * 160.0..172.0).contains(&all), "{all}");
-        let study = t(paper(&m, &PaperOptions { tolerance_depth: 0, ..Default::default() }));
+        let study = t(paper(&m, &PaperOptions { tolerance_depth: 0, ..closing.clone() }));
         assert!((10.0..35.0).contains(&study), "{study}");
+        // The default job, W_OF by IK: measured 970 s (2026-12-18) and 755 s (2026-12-25).
+        let by_ik = t(paper(&m, &PaperOptions::default()));
+        assert!((0.7 * 755.0..1.3 * 970.0).contains(&by_ik), "{by_ik}");
         // Fig. 8's CKPI limits with W_OF decided by IK: measured 797 s (2026-12-18; J4's
         // sweep, the cheapest lock, 32.7 s at Δq = 9° before); with W_OP too (a criterion on
         // W_OP), J4 at Δq = 9°: 846 s before W_OF's misses were confirmed.
@@ -257,7 +263,7 @@ mod tests {
         assert!((0.7 * 13.1..1.3 * 32.2).contains(&by_ik), "{by_ik}");
         assert!(ws(EvalOptions::default()) < 0.5);
         // Linear in N.
-        let big = PaperOptions { settings: Settings { samples: 2_000_000, ..Default::default() }, ..Default::default() };
+        let big = PaperOptions { settings: Settings { samples: 2_000_000, ..closing.settings.clone() }, ..closing };
         assert!((t(paper(&m, &big)) / all - 10.0).abs() < 0.1);
     }
 }

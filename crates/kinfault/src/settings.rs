@@ -509,14 +509,16 @@ mod tests {
         assert!(e.contains("cube"), "{e}");
         let e = SamplingOptions::default().settings(0.1, ("reciprocal", "variance"), Progress::default()).unwrap_err().to_string();
         assert!(e.contains("fluctuation") && e.contains("variance"), "{e}");
-        // The defaults are the paper's settings, as `Settings::default` has them.
+        // The defaults are the paper's settings, as `Settings::default` has them, but for W_OF
+        // by IK, the front ends' default and not the library's.
         let s = SamplingOptions::default().settings(DEFAULT_STEP_DEG.to_radians(), ("reciprocal", "spread"), Progress::default()).unwrap();
         let d = Settings::default();
         assert_eq!(
             (s.samples, s.seed, s.step, s.transform, s.fluctuation, s.max_memory),
             (d.samples, d.seed, d.step, d.transform, d.fluctuation, d.max_memory)
         );
-        assert_eq!(format!("{:?}", s.eval), format!("{:?}", d.eval));
+        assert!(s.eval.orientation_ik == DEFAULT_ORIENTATION_IK && !d.eval.orientation_ik);
+        assert_eq!(format!("{:?}", EvalOptions { orientation_ik: false, ..s.eval }), format!("{:?}", d.eval));
         assert_eq!(max_memory_bytes(Some(1.5)).unwrap(), Some(1_500_000_000));
         let e = PreventionSettings { max_iterations: 0, ..Default::default() }.validate().unwrap_err().to_string();
         assert!(e.contains("max_iterations = 0"), "{e}");
