@@ -3,7 +3,7 @@
 //! covers the mean of the seeds' estimates, and how the standard errors compare with the
 //! seeds' spread.
 
-use kinfault::ckpi::{CkpiDefinition, CostTransform, Fluctuation, ALL_SUB_INDICES};
+use kinfault::ckpi::{CkpiDefinition, CostTransform, Fluctuation, SubIndex, ALL_SUB_INDICES};
 use kinfault::control::CancelToken;
 use kinfault::model::{load, Model};
 use kinfault::sampling::JointSamples;
@@ -91,4 +91,34 @@ fn the_intervals_of_the_ckpi_cover_the_mean_of_many_seeds() {
     let apart: f64 = ckpis.iter().map(|c| (c.standard_error[a].powi(2) + c.standard_error[b].powi(2)).sqrt()).sum();
     assert!(errors.iter().sum::<f64>() < apart, "the difference's error is not below the unpaired one");
     assert!(ckpis.iter().all(|c| c.error_leaves_out.is_empty()));
+}
+
+/// W_OP and W_OF decided by IK, the front ends' default: their standard errors (the closing's
+/// jackknife with the variance of the midpoint rule at IK's boundary cells) against the spread
+/// of the seeds, on the healthy arm, whose dexterous set is not empty (with J4 locked IK's
+/// W_OF is 0 at every seed). Conservative as the closing's: measured coverage 99.5–100 %,
+/// standard errors 1.45–1.60 times the seeds' spread (docs/ESTIMATORS.md, "Error bars").
+#[test]
+fn the_intervals_of_the_volumes_by_ik_cover_the_mean_of_many_seeds() {
+    let model = load("ssrms-5m", None).unwrap();
+    let ranges = model.physical_limits();
+    let opts = EvalOptions { orientation_ik: true, partial_orientation_ik: true, ..EvalOptions::default().single() };
+    let mut ev = Evaluator::new();
+    let runs: Vec<_> =
+        (0..SEEDS).map(|s| ev.evaluate(&model, &ranges, &JointSamples::new(model.chain_len(), 5000, 3000 + s), &opts)).collect();
+    assert!(runs.iter().all(|r| r.orientation_completion.is_some_and(|c| c.cells > 0)), "IK decided every seed's W_OF");
+    assert!(runs.iter().all(
+        |r| r.full_orientation_volume_m3 <= r.partial_orientation_volume_m3 && r.partial_orientation_volume_m3 <= r.reachable_volume_m3
+    ));
+    for sub in [SubIndex::ReachableVolume, SubIndex::PartialOrientationVolume, SubIndex::FullOrientationVolume] {
+        let values: Vec<f64> = runs.iter().map(|r| sub.value(r)).collect();
+        let errors: Vec<f64> = runs.iter().map(|r| sub.standard_error(r)).collect();
+        let (cov, ratio) = coverage(&values, &errors);
+        assert!(
+            cov >= 0.92 && ratio > 0.9 && ratio < 2.2,
+            "{}: coverage {:.1} %, standard error / spread {ratio:.2}",
+            sub.symbol(),
+            100.0 * cov
+        );
+    }
 }
