@@ -546,14 +546,15 @@ def paper(
     """The paper's Section IV (``kinfault paper``): every case, written to ``out``
     (report.html, results.json, a CSV file per curve). ``study``: a study file; ``model``: a
     preset or model file (default the study's, else ``ssrms-5m``); ``quick``: the small
-    settings; ``samples``, ``seed``, ``step``, ``ckpi_step`` (radians), ``tolerance_depth``,
+    settings, and W_OF by the closing unless ``orientation_ik`` or the study file says
+    otherwise; ``samples``, ``seed``, ``step``, ``ckpi_step`` (radians), ``tolerance_depth``,
     ``cost_transform``, ``fluctuation`` and ``orientation_error_bars`` override the paper's (or
     the study file's) settings (the paper's: ``"reciprocal"``, ``"spread"`` and error bars on
     W_OP and W_OF in Fig. 10's sweep only; ``True`` puts them in every sweep, so in every CKPI
     error bar; Fig. 8 then took a third longer at the paper's settings); ``orientation_ik``
     whether W_OF is decided by inverse kinematics in every evaluation (default: the study
-    file's ``orientation_estimator``, else True; False, the forward samples' closing alone,
-    takes about a sixth of the time)."""
+    file's ``orientation_estimator``, else True but with ``quick``; False, the forward
+    samples' closing alone, takes about a sixth of the time)."""
     kw = dict(
         study=None if study is None else os.fspath(study),
         model=model,

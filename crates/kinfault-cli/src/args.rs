@@ -211,7 +211,7 @@ pub struct PaperArgs {
     /// URDF only: the chain's end link.
     #[arg(long)]
     pub tip: Option<String>,
-    /// Small settings (N = 20,000, Δq = 5°, CKPI Δq = 3°): the same pipeline in seconds.
+    /// Small settings (N = 20,000, Δq = 5°, CKPI Δq = 3°) and W_OF from the forward samples' closing unless `--orientation-estimator` or the study file says otherwise: a preview of the pipeline in seconds (11 s here; 3 min with IK).
     #[arg(long)]
     pub quick: bool,
     /// Monte Carlo samples N [default: 200000, or 20000 with --quick].
