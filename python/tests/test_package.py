@@ -1,6 +1,7 @@
 """The installed package: its typing files, docstrings, and the Fig. 10 example."""
 
 import importlib.resources
+import inspect
 import math
 import subprocess
 import sys
@@ -65,5 +66,9 @@ def test_the_documented_defaults_are_the_librarys():
     for key, shown in [("samples", f"{d['samples']:,}"), ("seed", d["seed"]), ("condition_cap", f"{d['condition_cap']:g}")]:
         assert f"``{key}``" in doc and f"({shown})" in doc, key
     assert f"``tau_full`` ({d['tau_full']:g}) and ``tau_partial`` ({d['tau_partial']:g})" in doc
+    assert d["orientation_ik"] is True and "(True, as for" in doc
+    # Model.ik's signature repeats the library's defaults; they must agree.
+    ik = inspect.signature(kinfault.Model.ik).parameters
+    assert (ik["starts"].default, ik["distinct"].default) == (d["ik_starts"], pytest.approx(d["ik_distinct"]))
     with pytest.raises(TypeError, match="unexpected keyword argument 'sample'"):
         kinfault.workspace(kinfault.Model.preset("ssrms-5m"), sample=100)

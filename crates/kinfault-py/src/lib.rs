@@ -556,6 +556,9 @@ fn defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     d.set_item("tolerance", p.tolerance)?;
     d.set_item("max_iterations", p.max_iterations)?;
     d.set_item("tie_tolerance", kinfault::settings::DEFAULT_TIE_TOLERANCE)?;
+    d.set_item("orientation_ik", s.orientation_ik)?;
+    d.set_item("ik_starts", kinfault::document::DEFAULT_IK_STARTS)?;
+    d.set_item("ik_distinct", kinfault::document::DEFAULT_IK_DISTINCT_DEG.to_radians())?;
     d.set_item("schema_version", kinfault::units::SCHEMA_VERSION)?;
     Ok(d)
 }
