@@ -246,7 +246,7 @@ pub struct PaperArgs {
     /// The same as `--orientation-estimator ik`.
     #[arg(long, conflicts_with = "orientation_estimator")]
     pub orientation_ik: bool,
-    /// How W_OF is estimated in every evaluation (docs/ESTIMATORS.md). `ik`: its boundary decided by inverse kinematics, the figures to trust for a locked arm's dexterous volume (16 min at the default settings on 2 cores; announced before it starts). `closing`: the forward samples' estimate alone (about 3 min), which on a locked arm can lie far above the volume reached in every orientation [default: the study file's `orientation_estimator`, else ik].
+    /// How W_OF is estimated in every evaluation (docs/ESTIMATORS.md). `ik`: its boundary decided by inverse kinematics, the figures to trust for a locked arm's dexterous volume (13–16 min at the default settings on 2 cores; announced before it starts). `closing`: the forward samples' estimate alone (about 3 min), which on a locked arm can lie far above the volume reached in every orientation [default: the study file's `orientation_estimator`, else ik, or closing with --quick].
     #[arg(long, value_enum, value_name = "ESTIMATOR")]
     pub orientation_estimator: Option<OrientationEstimator>,
     /// Depth of the failure-tolerance map of the scenario's criterion (0: none, 1: single

@@ -63,7 +63,7 @@ pub const DEFAULT_TIE_TOLERANCE: f64 = 1e-3;
 /// Accuracy was chosen over time (issue 19): the closing is far off on locked arms
 /// (`ssrms-5m` with J4 locked: W_OF 188 m³ where IK and a point-wise reference find none;
 /// W_OP +24 %) and on 3-D grids, while IK is within 1 % of closed forms. It costs: `paper`
-/// 16 min against 3 on 2 cores, a sweep 26–90 times the closing's (docs/PERFORMANCE.md);
+/// 13–16 min against 3 on 2 cores, a sweep 26–90 times the closing's (docs/PERFORMANCE.md);
 /// `--orientation-estimator closing` (Python `orientation_ik=False`, a study file's
 /// `orientation_estimator = "closing"`) gives the fast estimate.
 pub const DEFAULT_ORIENTATION_IK: bool = true;
