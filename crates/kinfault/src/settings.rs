@@ -58,7 +58,7 @@ pub const DEFAULT_TIE_TOLERANCE: f64 = 1e-3;
 
 /// Whether W_OF's boundary (and W_OP's, where the answer uses it) is decided by inverse
 /// kinematics unless the user says otherwise: in every command and Python function, and in
-/// `paper` (the front ends' default, [`SamplingOptions::default`]; the library's
+/// `paper` but for `--quick` (the front ends' default, [`SamplingOptions::default`]; the library's
 /// [`EvalOptions::default`] keeps the forward samples' closing, which its tests choose).
 /// Accuracy was chosen over time (issue 19): the closing is far off on locked arms
 /// (`ssrms-5m` with J4 locked: W_OF 188 m³ where IK and a point-wise reference find none;
