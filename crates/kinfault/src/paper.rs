@@ -898,7 +898,8 @@ mod tests {
     use super::*;
 
     /// The paper's study on its arm at tiny settings, under `fluctuation`, without the map,
-    /// W_OF from the forward samples' closing (these tests are of the pipeline, not of IK).
+    /// W_OF from the forward samples' closing as `--quick` has it (these tests are of the
+    /// pipeline, not of IK).
     fn tiny(fluctuation: Fluctuation) -> PaperResults {
         run(&crate::model::preset(PAPER_ARM).unwrap(), &tiny_options(fluctuation)).unwrap()
     }
@@ -907,13 +908,7 @@ mod tests {
         let step = 30f64.to_radians();
         let q = PaperOptions::quick();
         PaperOptions {
-            settings: Settings {
-                samples: 2000,
-                step,
-                fluctuation,
-                eval: EvalOptions { orientation_ik: false, ..q.settings.eval.clone() },
-                ..q.settings.clone()
-            },
+            settings: Settings { samples: 2000, step, fluctuation, ..q.settings.clone() },
             ckpi_step: step,
             prevention: PreventionSettings { tolerance: step, ..q.prevention },
             tolerance_depth: 0,
