@@ -545,7 +545,7 @@ fn workspace(args: &WorkspaceArgs) -> Result<()> {
         outln!("  {:<38} {:>14}", name, num(v))?;
     }
     outln!(
-        "  (standard errors: jackknife over {} sample blocks; a 95 % interval is ±{} of them, widened for W_P, W_OP and W_OF by the bias bound measured against closed forms: docs/ESTIMATORS.md)",
+        "  (standard errors: jackknife over {} sample blocks; a 95 % interval is ±{} of them, widened by each figure's bias bound, measured against closed forms and longer runs: docs/ESTIMATORS.md)",
         kinfault::workspace::jackknife::BLOCKS,
         kinfault::workspace::jackknife::T_95
     )?;

@@ -167,38 +167,45 @@ impl SubIndex {
         r.standard_error[self.position()]
     }
 
-    /// A bound on its estimator's bias at the default N, as a fraction of the estimate, for
-    /// the figures whose bias was measured larger than their noise (docs/ESTIMATORS.md,
-    /// "Bias"): the largest |bias| measured against closed forms and 16× reference runs,
-    /// rounded up. W_P: +0.1 to +0.8 % on closed-form shells, but −3.4 ± 0.7 % (`ssrms-5m`),
+    /// A bound on its estimator's bias at the default N, as a fraction of the estimate (every
+    /// figure's was measured larger than its noise there) (docs/ESTIMATORS.md,
+    /// "Bias"): the largest |bias| measured against closed forms, point-wise references and
+    /// 16× or 64× reference runs, rounded up. W_P: +0.1 to +0.8 % on closed-form shells, but −3.4 ± 0.7 % (`ssrms-5m`),
     /// −3.1 ± 1.9 % (KUKA iiwa 14) and −5.2 ± 1.9 % (Franka Panda) against the point-wise IK
     /// reference on arms with joint limits, converging from below; W_OP: +24 ± 4 % (`ssrms-5m`
     /// with J4 at 90°, against a point-wise IK reference; +18.5 % against 16× N); W_OF: +9.2 % (the 6R
     /// shell), +11 % (`ssrms-5m` with J4 at 9°, against 16× N), −9 % (a synthetic ball).
-    /// `None` for the global indices, whose bias was not measured. A bound from those cases,
-    /// not a guarantee for every arm. W_OP and W_OF decided by inverse kinematics have their
-    /// own, [`PARTIAL_ORIENTATION_IK_BIAS_BOUND`] and [`FULL_ORIENTATION_IK_BIAS_BOUND`].
-    pub fn relative_bias_bound(self) -> Option<f64> {
+    /// The global indices, against 64× N with the tail beyond it extrapolated from the last
+    /// two quadruplings (nine arms and locks, 2026-12-25; their bias is 2–20 standard errors):
+    /// s̄_G up to 4.1 %, ŝ_G 2.8 %, k̄_G 12.8 %, k̂_G 15.8 %, the mean dexterity 3.9 % and the
+    /// mean manipulability 3.7 %: cells near W_P's boundary, where the joint-space density is
+    /// low and the arm near singular, fill in as N grows, as W_P does. A bound from those
+    /// cases, not a guarantee for every arm. W_OP and W_OF decided by inverse kinematics have
+    /// their own, [`PARTIAL_ORIENTATION_IK_BIAS_BOUND`] and [`FULL_ORIENTATION_IK_BIAS_BOUND`].
+    pub fn relative_bias_bound(self) -> f64 {
         match self {
-            SubIndex::ReachableVolume => Some(0.06),
-            SubIndex::PartialOrientationVolume => Some(0.30),
-            SubIndex::FullOrientationVolume => Some(0.12),
-            _ => None,
+            SubIndex::ReachableVolume => 0.06,
+            SubIndex::PartialOrientationVolume => 0.30,
+            SubIndex::FullOrientationVolume => 0.12,
+            SubIndex::MinSingularValueMean | SubIndex::DexterityMean | SubIndex::ManipulabilityMean => 0.05,
+            SubIndex::MinSingularValueStd => 0.03,
+            SubIndex::ConditionNumberMean => 0.15,
+            SubIndex::ConditionNumberStd => 0.20,
         }
     }
 
     /// Its bias bound in `r` ([`SubIndex::relative_bias_bound`], or
     /// [`PARTIAL_ORIENTATION_IK_BIAS_BOUND`] and [`FULL_ORIENTATION_IK_BIAS_BOUND`] for W_OP
     /// and W_OF decided by IK), as a fraction of the estimate.
-    pub fn relative_bias_bound_in(self, r: &WorkspaceResult) -> Option<f64> {
+    pub fn relative_bias_bound_in(self, r: &WorkspaceResult) -> f64 {
         match self {
-            SubIndex::PartialOrientationVolume if r.orientation_completion.is_some() => Some(PARTIAL_ORIENTATION_IK_BIAS_BOUND),
-            SubIndex::FullOrientationVolume if r.orientation_completion.is_some() => Some(match r.full_orientation_resolution {
+            SubIndex::PartialOrientationVolume if r.orientation_completion.is_some() => PARTIAL_ORIENTATION_IK_BIAS_BOUND,
+            SubIndex::FullOrientationVolume if r.orientation_completion.is_some() => match r.full_orientation_resolution {
                 // Not resolved in K: an upper bound whose bias is not known.
                 Some(res) if !res.resolved => 1.0,
                 Some(res) => res.loss.max(FULL_ORIENTATION_IK_BIAS_BOUND),
                 None => FULL_ORIENTATION_IK_BIAS_BOUND,
-            }),
+            },
             _ => self.relative_bias_bound(),
         }
     }

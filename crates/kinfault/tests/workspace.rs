@@ -398,3 +398,33 @@ fn orientation_volumes_nest_in_the_reachable_volume() {
         }
     }
 }
+
+/// The global indices' bias bounds (docs/ESTIMATORS.md, "Bias"): at the default N their
+/// estimates are still moving, by several standard errors, on the way to 16 N, and only the
+/// bounds cover that. Each bound is about twice the largest change to 64 N measured, the tail
+/// beyond 64 N being about as large again, so half of it must cover the change to 16 N.
+#[test]
+fn the_global_indices_bias_bounds_cover_their_change_to_sixteen_times_n() {
+    use kinfault::ckpi::ALL_SUB_INDICES;
+    use kinfault::workspace::jackknife::T_95;
+    for m in [preset("ssrms-5m").unwrap(), example("franka-panda.toml")] {
+        let opts = EvalOptions { orientation: false, ..EvalOptions::default() };
+        let r = evaluate(&m, &JointSamples::new(m.chain_len(), 200_000, 1), &opts);
+        let reference = evaluate(&m, &JointSamples::new(m.chain_len(), 3_200_000, 1), &opts);
+        let mut beyond_noise = false;
+        for sub in ALL_SUB_INDICES.into_iter().filter(|s| s.needs().0) {
+            let k = sub.position();
+            let change = (sub.value(&r) - sub.value(&reference)).abs();
+            assert!(
+                change <= 0.5 * r.bias_bound[k],
+                "{}: {} at 200,000, {} at 3,200,000, bias bound {}",
+                sub.symbol(),
+                sub.value(&r),
+                sub.value(&reference),
+                r.bias_bound[k]
+            );
+            beyond_noise |= change > T_95 * r.standard_error[k];
+        }
+        assert!(beyond_noise, "{}: every index within its noise of 16 N", m.name());
+    }
+}

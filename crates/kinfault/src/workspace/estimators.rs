@@ -109,8 +109,9 @@ pub fn estimate_degenerate(points: &Points, opts: &EvalOptions, why: String) -> 
     let n = points.len();
     let mut out = WorkspaceResult { samples: n, axisymmetric: points.axisymmetric, degenerate: Some(why), ..Default::default() };
     out.standard_error = [f64::NAN; FIGURES];
-    // The volumes are 0 by definition, so their bounds are 0.
-    out.bias_bound = super::bias_bounds(&out);
+    // The volumes are 0 by definition and the indices plain means over the samples (no cells
+    // to fill in): no bias, so every bound is 0.
+    out.bias_bound = [0.0; FIGURES];
     if n == 0 {
         return out;
     }

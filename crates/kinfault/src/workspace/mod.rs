@@ -195,7 +195,7 @@ pub struct WorkspaceResult {
     #[serde(serialize_with = "crate::ckpi::by_field")]
     pub standard_error: [f64; FIGURES],
     /// A bound on each figure's bias, in its units ([`crate::ckpi::SubIndex::relative_bias_bound_in`] times
-    /// the estimate; NaN, written null, where none was measured): the part of the uncertainty
+    /// the estimate; NaN, written null, for a figure not computed): the part of the uncertainty
     /// the jackknife cannot see. A 95 % interval is the estimate ± (t₉,0.975 standard errors +
     /// this) ([`crate::ckpi::SubIndex::interval_95`]).
     #[serde(serialize_with = "crate::ckpi::by_field")]
@@ -212,7 +212,7 @@ pub const FIGURES: usize = 9;
 
 /// [`WorkspaceResult::bias_bound`] of `r`'s figures.
 pub(crate) fn bias_bounds(r: &WorkspaceResult) -> [f64; FIGURES] {
-    crate::ckpi::ALL_SUB_INDICES.map(|s| s.relative_bias_bound_in(r).map_or(f64::NAN, |b| b * s.value(r).abs()))
+    crate::ckpi::ALL_SUB_INDICES.map(|s| s.relative_bias_bound_in(r) * s.value(r).abs())
 }
 
 /// Plain means and spreads over the joint samples, beside the workspace-integrated ones.
