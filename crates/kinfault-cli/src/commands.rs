@@ -196,8 +196,17 @@ fn sweep_cmd(a: &SweepArgs) -> Result<()> {
         head.extend(ALL_SUB_INDICES.iter().map(|s| s.field().to_string()));
         head.extend(ALL_SUB_INDICES.iter().map(|s| format!("{}_se", s.field())));
         head.extend(
-            ["ckpi", "ckpi_normalized", "ckpi_se", "ckpi_normalized_se", "singular", "full_orientation_resolved", "ckpi_lower_bound"]
-                .map(String::from),
+            [
+                "ckpi",
+                "ckpi_normalized",
+                "ckpi_se",
+                "ckpi_normalized_se",
+                "singular",
+                "full_orientation_resolved",
+                "ckpi_lower_bound",
+                "ckpi_bias_bound",
+            ]
+            .map(String::from),
         );
         outln!("{}", head.join(","))?;
         let text = |v: f64| if v.is_finite() { v.to_string() } else { String::new() };
@@ -213,6 +222,7 @@ fn sweep_cmd(a: &SweepArgs) -> Result<()> {
             row.push(r.full_orientation_resolution.map_or(String::new(), |q| u8::from(q.resolved).to_string()));
             // Empty where W_OF is resolved at every angle.
             row.push(report.ckpi_at_full_orientation_lower_bound.as_ref().map_or(String::new(), |l| l.ci[j].to_string()));
+            row.push(text(c.bias_bound[j]));
             outln!("{}", row.join(","))?;
         }
         return Ok(());
@@ -263,7 +273,16 @@ fn sweep_cmd(a: &SweepArgs) -> Result<()> {
         } else {
             format!("; the noise of {} left out (--orientation-error-bars adds it)", c.error_leaves_out.join(", "))
         };
-        outln!("± s.e.: jackknife standard error of m·CI over {} sample blocks{left_out}", kinfault::workspace::jackknife::BLOCKS)?;
+        let t = kinfault::workspace::jackknife::T_95;
+        let interval = if c.bias_bound.iter().any(|b| b.is_nan()) {
+            format!("±{t} s.e., with no bias bound (the closing's W_OF has none)")
+        } else {
+            format!("±({t} s.e. + a bias bound of {} % of the value)", 100.0 * kinfault::ckpi::CKPI_RELATIVE_BIAS_BOUND)
+        };
+        outln!(
+            "± s.e.: jackknife standard error of m·CI over {} sample blocks{left_out}; a 95 % interval is {interval} (docs/ESTIMATORS.md, \"Bias\")",
+            kinfault::workspace::jackknife::BLOCKS,
+        )?;
     }
     if let Some(d) = sw.singularities.describe() {
         outln!("J{}: {d} (rows marked `singular`; docs/DEFINITIONS.md §18)", a.joint)?;

@@ -635,8 +635,8 @@ fn singular_marks_and_the_ckpi_definition_are_in_json_csv_and_text() {
     assert_eq!(s["bands"].as_array().unwrap().len(), 2);
     let csv = String::from_utf8(kinfault(&[&base[..], &["--csv"]].concat()).stdout).unwrap();
     let mut lines = csv.lines();
-    assert!(lines.next().unwrap().ends_with(",singular,full_orientation_resolved,ckpi_lower_bound"));
-    let flags: Vec<&str> = lines.map(|l| l.rsplit(',').nth(2).unwrap()).collect();
+    assert!(lines.next().unwrap().ends_with(",singular,full_orientation_resolved,ckpi_lower_bound,ckpi_bias_bound"));
+    let flags: Vec<&str> = lines.map(|l| l.rsplit(',').nth(3).unwrap()).collect();
     assert_eq!(flags.iter().filter(|f| **f == "1").count(), 2);
     let text = String::from_utf8(kinfault(&base).stdout).unwrap();
     assert!(text.contains("CKPI fluctuation cv") && text.contains("structurally singular lock at"), "{text}");

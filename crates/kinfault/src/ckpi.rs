@@ -349,6 +349,12 @@ pub struct Ckpi {
     /// all) recomputed from each replicate's sub-indices (empty when the evaluations have no
     /// replicates; scale by m, or m/120, for `normalized` and `paper_scale`).
     pub standard_error: Vec<f64>,
+    /// A bound on each CI_j's bias, [`CKPI_RELATIVE_BIAS_BOUND`] × CI_j (scale like
+    /// `standard_error`): what the sub-indices' biases that vary with the lock angle can do to
+    /// it (a bias common to every angle cancels in P_jh). A 95 % interval is CI_j ±
+    /// (t₉,0.975 standard errors + this). NaN (written null) where the closing estimated W_OF,
+    /// whose bias is not bounded; empty for a table not computed from evaluations.
+    pub bias_bound: Vec<f64>,
     /// The CKPI sub-indices whose noise the error bars leave out, the evaluations having no
     /// replicates of them (W_OF without `--orientation-error-bars`): held at their estimates.
     pub error_leaves_out: Vec<&'static str>,
@@ -356,6 +362,15 @@ pub struct Ckpi {
     #[serde(skip)]
     pub replicates: Vec<Vec<f64>>,
 }
+
+/// A bound on CI_j's bias at the default N, as a fraction of CI_j, with W_OF decided by IK
+/// (docs/ESTIMATORS.md, "Bias"). A bias common to every lock angle cancels in the proportions
+/// P_jh (eq. 17), so only the part that varies with the angle moves CI_j. Measured 2026-12-25
+/// on `ssrms-5m`'s sweeps of J2 and J4 (Δq = 15°) from N = 200,000 to 16 N: CI_j moved by up
+/// to 0.43 % (J2) and 0.72 % (J4), up to 4.7 standard errors; twice the largest, for the part
+/// beyond 16 N, rounded up. Where W_OF is not resolved in K, the CKPI with W_OF at 0 there
+/// brackets CI_j instead (docs/DEFINITIONS.md §6).
+pub const CKPI_RELATIVE_BIAS_BOUND: f64 = 0.015;
 
 /// The paper's number of lock angles per sweep (Δq = 3° over one turn). Σ_j CI_j = 1, so a
 /// raw CKPI threshold only means something at the m it was set for: `ckpi:X` is read as
@@ -420,6 +435,7 @@ pub fn ckpi(x: &[[f64; 6]], transform: CostTransform) -> Ckpi {
         ci,
         normalized,
         paper_scale,
+        bias_bound: Vec::new(),
         standard_error: Vec::new(),
         error_leaves_out: Vec::new(),
         replicates: Vec::new(),
@@ -437,6 +453,9 @@ pub fn ckpi_of(results: &[WorkspaceResult], definition: CkpiDefinition) -> Ckpi 
         results.iter().map(|r| definition.fluctuation.apply(CKPI_SUB_INDICES.map(|s| value(r, s)))).collect()
     };
     let mut c = ckpi(&table(&|r, s| s.value(r)), definition.transform);
+    // The closing's W_OF has a bias that varies with the angle by up to its whole value.
+    let closing = results.iter().any(|r| r.orientation_bins > 0 && r.orientation_completion.is_none());
+    c.bias_bound = c.ci.iter().map(|x| if closing { f64::NAN } else { CKPI_RELATIVE_BIAS_BOUND * x }).collect();
     let blocks = results.iter().map(|r| r.replicates.len()).min().unwrap_or(0);
     if blocks < 2 {
         return c;

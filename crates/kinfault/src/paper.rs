@@ -453,6 +453,8 @@ pub struct LockAnalysis {
     pub excluded_peak_ckpi: Option<f64>,
     /// The jackknife standard error of each CI_j (docs/ESTIMATORS.md, "Error bars").
     pub ckpi_standard_error: Vec<f64>,
+    /// The bound on each CI_j's bias (docs/ESTIMATORS.md, "Bias").
+    pub ckpi_bias_bound: Vec<f64>,
     /// The sub-indices whose noise those errors leave out.
     pub ckpi_error_leaves_out: Vec<&'static str>,
     /// Every angle outside the bands whose CI_j is within two standard errors of its difference
@@ -765,6 +767,7 @@ fn lock_analysis_of(sw: &Sweep, definition: CkpiDefinition, joint: JointNumber) 
         singular_bands: sw.singularities.bands.clone(),
         excluded_peak_ckpi: (overall > peak).then_some(overall),
         ckpi_standard_error: c.standard_error.clone(),
+        ckpi_bias_bound: c.bias_bound.clone(),
         ckpi_error_leaves_out: c.error_leaves_out.clone(),
         peak_within_noise,
     }

@@ -91,6 +91,8 @@ fn the_intervals_of_the_ckpi_cover_the_mean_of_many_seeds() {
     let apart: f64 = ckpis.iter().map(|c| (c.standard_error[a].powi(2) + c.standard_error[b].powi(2)).sqrt()).sum();
     assert!(errors.iter().sum::<f64>() < apart, "the difference's error is not below the unpaired one");
     assert!(ckpis.iter().all(|c| c.error_leaves_out.is_empty()));
+    // The closing's W_OF has no bias bound, so neither has its CKPI.
+    assert!(ckpis.iter().all(|c| c.bias_bound.len() == angles.len() && c.bias_bound.iter().all(|b| b.is_nan())));
 }
 
 /// W_OP and W_OF decided by IK, the front ends' default: their standard errors (the closing's
@@ -120,5 +122,30 @@ fn the_intervals_of_the_volumes_by_ik_cover_the_mean_of_many_seeds() {
             sub.symbol(),
             100.0 * cov
         );
+    }
+}
+
+/// The CKPI's bias bound (docs/ESTIMATORS.md, "Bias"): on the way from the default N to 16 N,
+/// CI_j of `ssrms-5m`'s J4 sweep moves by less than the bound at every angle (by up to 0.7 %,
+/// 2.3 standard errors, measured). Without orientation figures, as under IK on this sweep
+/// (W_OF is 0 at every angle there, so W_P and the indices are all the CKPI has).
+#[test]
+fn the_ckpi_bias_bound_covers_its_change_to_sixteen_times_n() {
+    use kinfault::ckpi::CKPI_RELATIVE_BIAS_BOUND;
+    let model = load("ssrms-5m", None).unwrap();
+    let ranges = model.physical_limits();
+    let opts = EvalOptions { orientation: false, ..Default::default() };
+    let angles: Vec<f64> = (0..24).map(|j| (-180.0 + 15.0 * j as f64).to_radians()).collect();
+    let cancel = CancelToken::new();
+    let ckpi_at = |n: usize| {
+        let samples = JointSamples::new(model.chain_len(), n, 1);
+        let q = SweepQuery { model: &model, ranges: &ranges, joint: JointNumber(4), samples: &samples, eval: &opts };
+        sweep_at(&q, angles.clone(), &cancel).unwrap().ckpi(CkpiDefinition::from(CostTransform::Reciprocal))
+    };
+    let (c, reference) = (ckpi_at(200_000), ckpi_at(3_200_000));
+    for j in 0..angles.len() {
+        let change = (c.ci[j] - reference.ci[j]).abs();
+        assert_eq!(c.bias_bound[j], CKPI_RELATIVE_BIAS_BOUND * c.ci[j]);
+        assert!(change <= c.bias_bound[j], "CI_{j}: {} at N, {} at 16 N, bias bound {}", c.ci[j], reference.ci[j], c.bias_bound[j]);
     }
 }
