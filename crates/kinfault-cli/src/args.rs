@@ -514,3 +514,20 @@ impl AnalysisArgs {
         self.step.unwrap_or_else(|| kinfault::settings::default_step_deg(criterion))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::OrientationEstimator;
+    use clap::ValueEnum;
+
+    /// The flag's values are the library's names, which study files and JSON use.
+    #[test]
+    fn the_estimators_flag_values_are_the_librarys_names() {
+        for e in OrientationEstimator::value_variants() {
+            let ik = *e == OrientationEstimator::Ik;
+            assert_eq!(e.to_possible_value().unwrap().get_name(), kinfault::settings::orientation_estimator_name(ik));
+            assert_eq!(kinfault::settings::parse_orientation_estimator(kinfault::settings::orientation_estimator_name(ik)), Some(ik));
+        }
+        assert_eq!(kinfault::settings::parse_orientation_estimator("IK"), None);
+    }
+}

@@ -50,7 +50,7 @@ impl<T: Serialize> Document<T> {
             samples: settings.map(|s| s.samples),
             seed: settings.map(|s| s.seed),
             ckpi_definition: settings.map(|s| s.ckpi_definition()),
-            orientation_estimator: settings.map(|s| if s.eval.orientation_ik { "ik" } else { "closing" }),
+            orientation_estimator: settings.map(|s| crate::settings::orientation_estimator_name(s.eval.orientation_ik)),
             seconds,
             result,
         }

@@ -68,6 +68,23 @@ pub const DEFAULT_TIE_TOLERANCE: f64 = 1e-3;
 /// `orientation_estimator = "closing"`) gives the fast estimate.
 pub const DEFAULT_ORIENTATION_IK: bool = true;
 
+/// The name of W_OF's estimator as study files (`orientation_estimator`), JSON documents and
+/// `--orientation-estimator` spell it: `"ik"` for inverse kinematics (`ik` true), `"closing"`
+/// for the forward samples' closing alone.
+pub fn orientation_estimator_name(ik: bool) -> &'static str {
+    if ik {
+        "ik"
+    } else {
+        "closing"
+    }
+}
+
+/// Whether `name` ([`orientation_estimator_name`]) asks for inverse kinematics; `None` for a
+/// name of neither estimator.
+pub fn parse_orientation_estimator(name: &str) -> Option<bool> {
+    [true, false].into_iter().find(|&ik| orientation_estimator_name(ik) == name)
+}
+
 /// How every evaluation of a study is made, and the handles of the run.
 #[derive(Clone, Debug)]
 pub struct Settings {

@@ -228,9 +228,10 @@ impl Study {
             orientation_error_bars: raw.orientation_error_bars,
             orientation_ik: match raw.orientation_estimator.as_deref() {
                 None => None,
-                Some("ik") => Some(true),
-                Some("closing") => Some(false),
-                Some(other) => return Err(Error::invalid(&file, "orientation_estimator", other, "expected \"ik\" or \"closing\"")),
+                Some(name) => Some(
+                    crate::settings::parse_orientation_estimator(name)
+                        .ok_or_else(|| Error::invalid(&file, "orientation_estimator", name, "expected \"ik\" or \"closing\""))?,
+                ),
             },
         };
         let model = raw.model.map(|m| resolve(&m, path));
