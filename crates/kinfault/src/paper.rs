@@ -78,7 +78,9 @@ impl PaperOptions {
         PaperOptions::default().quickened()
     }
 
-    /// These options with the settings a study file sets, the others kept.
+    /// These options with the settings a study file sets, the others kept; all but W_OF's
+    /// estimator, which [`PaperRequest::resolve`] sets last, so that a file's choice holds
+    /// under `--quick` too, whose default is the closing.
     pub fn with_study_settings(mut self, s: &StudySettings) -> Self {
         self.settings.samples = s.samples.unwrap_or(self.settings.samples);
         self.settings.seed = s.seed.unwrap_or(self.settings.seed);
@@ -90,7 +92,6 @@ impl PaperOptions {
         self.settings.transform = s.cost_transform.unwrap_or(self.settings.transform);
         self.settings.fluctuation = s.fluctuation.unwrap_or(self.settings.fluctuation);
         self.settings.eval.orientation_replicates = s.orientation_error_bars.unwrap_or(self.settings.eval.orientation_replicates);
-        self.settings.eval.orientation_ik = s.orientation_ik.unwrap_or(self.settings.eval.orientation_ik);
         self
     }
 
