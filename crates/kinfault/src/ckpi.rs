@@ -167,10 +167,11 @@ impl SubIndex {
         r.standard_error[self.position()]
     }
 
-    /// A bound on its estimator's bias at the default N, as a fraction of the estimate (every
-    /// figure's was measured larger than its noise there) (docs/ESTIMATORS.md,
-    /// "Bias"): the largest |bias| measured against closed forms, point-wise references and
-    /// 16× or 64× reference runs, rounded up. W_P: +0.1 to +0.8 % on closed-form shells, but −3.4 ± 0.7 % (`ssrms-5m`),
+    /// A bound on its estimator's bias at the default N, as a fraction of the estimate
+    /// (docs/ESTIMATORS.md, "Bias"; each figure's bias was measured larger than its noise
+    /// there on some arm): the largest |bias| measured against closed forms, point-wise
+    /// references and 16× or 64× reference runs, rounded up. W_P: +0.1 to +0.8 % on
+    /// closed-form shells, but −3.4 ± 0.7 % (`ssrms-5m`),
     /// −3.1 ± 1.9 % (KUKA iiwa 14) and −5.2 ± 1.9 % (Franka Panda) against the point-wise IK
     /// reference on arms with joint limits, converging from below; W_OP: +24 ± 4 % (`ssrms-5m`
     /// with J4 at 90°, against a point-wise IK reference; +18.5 % against 16× N); W_OF: +9.2 % (the 6R
