@@ -75,15 +75,22 @@ def test_sweep(cli, arm):
 
 def test_every_figure_carries_its_jackknife_error(cli, arm):
     """Standard errors beside every figure; W_OP's and W_OF's in a sweep only when asked for,
-    at the CLI's flag too; the CKPI's errors say which sub-index's noise they leave out."""
+    at the CLI's flag too; the CKPI's errors say which sub-index's noise they leave out. Bias
+    bounds beside every figure, and beside CI_j where IK decided W_OF (none with the closing)."""
     ws = kinfault.workspace(arm, samples=4000, seed=3, progress=False).to_dict()["result"]
     assert set(ws["standard_error"]) >= {"reachable_volume_m3", "full_orientation_volume_m3", "condition_number_mean"}
     assert all(v is not None and v > 0 for v in ws["standard_error"].values())
+    assert set(ws["bias_bound"]) == set(ws["standard_error"])
+    assert ws["bias_bound"]["condition_number_mean"] == pytest.approx(0.15 * ws["condition_number_mean"])
+    assert ws["bias_bound"]["min_singular_value_mean"] == pytest.approx(0.05 * ws["min_singular_value_mean"])
+    ik = kinfault.sweep(arm, 4, step=math.radians(90), samples=4000, seed=3, progress=False).ckpi
+    np.testing.assert_allclose(ik.bias_bound, 0.015 * ik.ci)
     # The closing, whose W_OF with J4 locked is not 0 (IK's is).
     kw = dict(step=math.radians(90), samples=4000, seed=3, orientation_ik=False, progress=False)
     plain = kinfault.sweep(arm, 4, **kw).to_dict()["result"]
     assert plain["sweep"]["results"][0]["standard_error"]["full_orientation_volume_m3"] is None
     assert plain["ckpi"]["error_leaves_out"] == ["W_OF"]
+    assert plain["ckpi"]["bias_bound"] == [None] * 4
     full = kinfault.sweep(arm, 4, orientation_error_bars=True, **kw)
     args = ("--step", 90, "--samples", 4000, "--seed", 3, "--orientation-estimator", "closing", "--orientation-error-bars")
     same_document(full, cli("sweep", "--joint", 4, *args))
