@@ -1380,7 +1380,17 @@ fn lock_body(r: &PaperResults, a: &LockAnalysis) -> String {
         );
     }
     out.push_str(&chart_cell("The six sub-indices, each divided by its maximum", &[], chart_html(&subs)));
-    out.push_str(&chart_cell(&format!("CI against J{}'s lock angle", a.joint), &[], chart_html(&ckpi)));
+    // The bias bound is a fraction of CI at every angle; not drawn (a bias smooth in the angle
+    // moves neighbouring angles together, and decisions use the noise of differences).
+    let bias_note = match a.ckpi_bias_bound.first() {
+        Some(b) if b.is_finite() => Some(format!(
+            "CI also carries a bias bound of {} % of its value at every angle (not drawn): docs/ESTIMATORS.md, \"The CKPI's bias\".",
+            num(100.0 * kinfault::ckpi::CKPI_RELATIVE_BIAS_BOUND)
+        )),
+        Some(_) => Some("CI carries no bias bound: the closing's W_OF has none (docs/ESTIMATORS.md, \"The CKPI's bias\").".to_string()),
+        None => None,
+    };
+    out.push_str(&chart_cell(&format!("CI against J{}'s lock angle", a.joint), bias_note.as_slice(), chart_html(&ckpi)));
     out.push_str("</div>\n<h3>Entropy weights</h3>\n");
     let rows: Vec<Vec<String>> = (0..6)
         .map(|k| {
@@ -1862,6 +1872,18 @@ mod tests {
         }
         assert!(page.starts_with("<!DOCTYPE html>") && page.ends_with("</html>\n"));
         assert!(page.contains("<style>") && !page.contains("<script"));
+    }
+
+    /// Fig. 10 says whether CI carries a bias bound: none with the closing's W_OF (the tiny
+    /// study's), the library's fraction with IK's.
+    #[test]
+    fn fig10_says_whether_ci_carries_a_bias_bound() {
+        let fig10 = |r: &PaperResults| sections(&paper_report(r), 10)[0].to_string();
+        assert!(fig10(tiny()).contains("CI carries no bias bound"));
+        let mut ik = tiny().clone();
+        let a = ik.lock_analysis.result.as_mut().expect("the tiny study's lock analysis");
+        a.ckpi_bias_bound = a.ckpi.iter().map(|c| kinfault::ckpi::CKPI_RELATIVE_BIAS_BOUND * c).collect();
+        assert!(fig10(&ik).contains("a bias bound of 1.5 % of its value"));
     }
 
     #[test]
