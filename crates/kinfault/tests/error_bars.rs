@@ -149,3 +149,30 @@ fn the_ckpi_bias_bound_covers_its_change_to_sixteen_times_n() {
         assert!(change <= c.bias_bound[j], "CI_{j}: {} at N, {} at 16 N, bias bound {}", c.ci[j], reference.ci[j], c.bias_bound[j]);
     }
 }
+
+/// CI_j with W_OF decided by IK, the front ends' default, on a sweep where W_OF weighs (J2
+/// of the healthy arm; with J4 locked IK's W_OF is 0): conservative as the closing's.
+/// Measured on 8 angles and 200 seeds: coverage 99.5–100 %, standard errors 1.8–2.0 times
+/// the seeds' spread (docs/ESTIMATORS.md, "Error bars"); here 4 of those angles, 100 seeds.
+#[test]
+fn the_intervals_of_the_ckpi_by_ik_cover_the_mean_of_many_seeds() {
+    let model = load("ssrms-5m", None).unwrap();
+    let ranges = model.physical_limits();
+    let opts = EvalOptions { orientation_replicates: true, orientation_ik: true, ..Default::default() };
+    let angles: Vec<f64> = [-157.5f64, -67.5, 22.5, 112.5].iter().map(|a| a.to_radians()).collect();
+    let cancel = CancelToken::new();
+    let ckpis: Vec<_> = (0..SEEDS / 2)
+        .map(|s| {
+            let samples = JointSamples::new(model.chain_len(), 3000, 2000 + s);
+            let q = SweepQuery { model: &model, ranges: &ranges, joint: JointNumber(2), samples: &samples, eval: &opts };
+            sweep_at(&q, angles.clone(), &cancel).unwrap().ckpi(CkpiDefinition::from(CostTransform::Reciprocal))
+        })
+        .collect();
+    assert!(ckpis.iter().all(|c| c.error_leaves_out.is_empty() && c.bias_bound.iter().all(|b| b.is_finite())));
+    for j in 0..angles.len() {
+        let values: Vec<f64> = ckpis.iter().map(|c| c.ci[j]).collect();
+        let errors: Vec<f64> = ckpis.iter().map(|c| c.standard_error[j]).collect();
+        let (cov, ratio) = coverage(&values, &errors);
+        assert!(cov >= 0.92 && ratio > 0.9 && ratio < 2.6, "CI_{j}: coverage {:.1} %, standard error / spread {ratio:.2}", 100.0 * cov);
+    }
+}
