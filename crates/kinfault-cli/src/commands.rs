@@ -292,8 +292,8 @@ fn sweep_cmd(a: &SweepArgs) -> Result<()> {
         outln!("{d} (rows marked `W_OF unresolved`)")?;
     }
     if let Some(l) = &report.ckpi_at_full_orientation_lower_bound {
-        // Where each CKPI peaks: the angle nearest the range's start among equal maxima.
-        let peak = |ci: &[f64]| (0..ci.len()).fold(0, |b, j| if ci[j] > ci[b] { j } else { b });
+        // Where each CKPI peaks, outside the structural-singularity bands as Fig. 10's peak.
+        let peak = |ci: &[f64]| sw.singularities.peak(ci).unwrap_or(0);
         let (a, b) = (peak(&c.ci), peak(&l.ci));
         outln!(
             "with W_OF at 0 at those angles the CKPI peaks at {}° (CI {:.6}; W_OF weighs {:.3}), as estimated at {}° (CI {:.6}); CSV column ckpi_lower_bound",

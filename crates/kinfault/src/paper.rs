@@ -741,9 +741,8 @@ fn coping_of(
 /// outside the structural-singularity bands and the angles within noise of it.
 fn lock_analysis_of(sw: &Sweep, definition: CkpiDefinition, joint: JointNumber) -> LockAnalysis {
     let c = sw.ckpi(definition);
-    let marks = &sw.singularities.marked;
-    let open = |j: usize| !marks[j] || marks.iter().all(|&m| m);
-    let top = (0..c.ci.len()).filter(|&j| open(j)).max_by(|&a, &b| c.ci[a].total_cmp(&c.ci[b]));
+    let open = |j: usize| sw.singularities.is_open(j);
+    let top = sw.singularities.peak(&c.ci);
     let peak = top.map_or(f64::NEG_INFINITY, |j| c.ci[j]);
     let peak_ckpi_se = top.and_then(|j| c.standard_error.get(j).copied()).unwrap_or(f64::NAN);
     let peak_angles = (0..c.ci.len()).filter(|&j| open(j) && c.ci[j] >= peak * (1.0 - 1e-9)).map(|j| sw.angles[j]).collect();
@@ -764,7 +763,7 @@ fn lock_analysis_of(sw: &Sweep, definition: CkpiDefinition, joint: JointNumber) 
         peak_ckpi: peak,
         peak_ckpi_se,
         peak_angles,
-        singular: marks.clone(),
+        singular: sw.singularities.marked.clone(),
         singular_bands: sw.singularities.bands.clone(),
         excluded_peak_ckpi: (overall > peak).then_some(overall),
         ckpi_standard_error: c.standard_error.clone(),

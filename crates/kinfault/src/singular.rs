@@ -207,6 +207,19 @@ impl Singularities {
         self.marked.get(j).copied().unwrap_or(false)
     }
 
+    /// Whether sweep angle `j` may be taken as the sweep's peak (Fig. 10's rule; the
+    /// free-swinging choice has its own, `freeswing`): it lies outside the bands, or every
+    /// angle is marked and there is nothing else to choose from.
+    pub fn is_open(&self, j: usize) -> bool {
+        !self.is_marked(j) || self.marked.iter().all(|&m| m)
+    }
+
+    /// The sweep angle (its index) of the largest of `values` among those that may be chosen
+    /// ([`Singularities::is_open`]), the last of equal maxima; `None` without angles.
+    pub fn peak(&self, values: &[f64]) -> Option<usize> {
+        (0..values.len()).filter(|&j| self.is_open(j)).max_by(|&a, &b| values[a].total_cmp(&values[b]))
+    }
+
     /// The band holding sweep angle `a`, if any.
     pub fn band_of(&self, a: f64) -> Option<&SingularBand> {
         self.bands.iter().find(|b| b.contains(a))
@@ -334,6 +347,17 @@ mod tests {
     use super::*;
     use crate::model::{load, preset, Joint};
     use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+
+    /// The peak skips marked angles, unless every angle is marked.
+    #[test]
+    fn the_peak_lies_outside_the_bands() {
+        let values = [1.0, 5.0, 2.0, 2.0];
+        let marked = |m: Vec<bool>| Singularities { marked: m, ..Default::default() };
+        assert_eq!(marked(vec![false, true, false, false]).peak(&values), Some(3), "the last of equal maxima");
+        assert_eq!(marked(vec![false; 4]).peak(&values), Some(1));
+        assert_eq!(marked(vec![true; 4]).peak(&values), Some(1));
+        assert_eq!(marked(Vec::new()).peak(&[]), None);
+    }
 
     fn scan_joint(m: &Model, j: usize, step_deg: f64, offset_deg: f64) -> (Vec<f64>, Singularities) {
         let r = m.joints[j - 1].limits;
