@@ -191,10 +191,12 @@ fn sweep_cmd(a: &SweepArgs) -> Result<()> {
         return print_document("sweep", &m, Some(&s), started, &report);
     }
     if a.csv {
-        // Each figure, then its jackknife standard error (empty where it has none).
+        // Each figure, then its jackknife standard error (empty where it has none), then its
+        // bias bound.
         let mut head: Vec<String> = vec!["angle_deg".into()];
         head.extend(ALL_SUB_INDICES.iter().map(|s| s.field().to_string()));
         head.extend(ALL_SUB_INDICES.iter().map(|s| format!("{}_se", s.field())));
+        head.extend(ALL_SUB_INDICES.iter().map(|s| format!("{}_bias_bound", s.field())));
         head.extend(
             [
                 "ckpi",
@@ -215,6 +217,7 @@ fn sweep_cmd(a: &SweepArgs) -> Result<()> {
             let mut row = vec![deg(sw.angles[j]).to_string()];
             row.extend(ALL_SUB_INDICES.iter().map(|s| s.value(r).to_string()));
             row.extend(ALL_SUB_INDICES.iter().map(|s| text(s.standard_error(r))));
+            row.extend(r.bias_bound.iter().map(|&b| text(b)));
             let se = c.standard_error.get(j).copied().unwrap_or(f64::NAN);
             row.extend([c.ci[j].to_string(), c.normalized[j].to_string(), text(se), text(m * se)]);
             row.push(u8::from(sw.singularities.is_marked(j)).to_string());

@@ -542,6 +542,10 @@ fn full_orientation_resolution_is_in_json_csv_and_text() {
     let col = |name: &str| row[head.iter().position(|h| *h == name).unwrap()];
     assert_eq!((row[0], col("full_orientation_resolved")), ("0", "0"), "{row:?}");
     assert_eq!(col("ckpi_lower_bound").parse::<f64>().unwrap(), lower["ci"][at0].as_f64().unwrap());
+    let at = &v["result"]["sweep"]["results"][at0];
+    let number = |name: &str| col(name).parse::<f64>().unwrap();
+    assert_eq!(number("full_orientation_volume_m3_bias_bound"), at["bias_bound"]["full_orientation_volume_m3"].as_f64().unwrap());
+    assert_eq!(number("ckpi_bias_bound"), v["result"]["ckpi"]["bias_bound"][at0].as_f64().unwrap());
     let plain = kinfault(&["sweep", "--joint", "6", "--step", "90", "--samples", "2000", "--orientation-estimator", "closing", "--csv"]);
     let plain = String::from_utf8(plain.stdout).unwrap();
     assert!(plain.lines().skip(1).all(|l| l.ends_with(',')), "{plain}");
