@@ -162,8 +162,7 @@ pub fn optimal_lock_angle(
     let singular = sing.marked.clone();
     // Every angle marked: choose among those outside the bands (or all), and say so.
     let everywhere = sing.everywhere();
-    let mask: Vec<bool> = if everywhere { sw.angles.iter().map(|&a| sing.band_of(a).is_some()).collect() } else { singular.clone() };
-    let mask = if mask.iter().all(|&m| m) { Vec::new() } else { mask };
+    let mask = sing.closed(&sw.angles);
     let choose = |mask: &[bool]| {
         choose_lock_angle(&sw.angles, (&values, replicates.as_deref()), stop, criterion.is_cost(), settings.tie_tolerance, mask)
     };

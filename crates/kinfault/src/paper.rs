@@ -741,13 +741,13 @@ fn coping_of(
 /// outside the structural-singularity bands and the angles within noise of it.
 fn lock_analysis_of(sw: &Sweep, definition: CkpiDefinition, joint: JointNumber) -> LockAnalysis {
     let c = sw.ckpi(definition);
-    let open = |j: usize| sw.singularities.is_open(j);
-    let top = sw.singularities.peak(&c.ci);
+    let closed = sw.singularities.closed(&sw.angles);
+    let open = |j: usize| !closed.get(j).copied().unwrap_or(false);
+    let top = sw.singularities.peak(&sw.angles, &c.ci);
     let peak = top.map_or(f64::NEG_INFINITY, |j| c.ci[j]);
     let peak_ckpi_se = top.and_then(|j| c.standard_error.get(j).copied()).unwrap_or(f64::NAN);
     let peak_angles = (0..c.ci.len()).filter(|&j| open(j) && c.ci[j] >= peak * (1.0 - 1e-9)).map(|j| sw.angles[j]).collect();
     let overall = c.ci.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    let closed: Vec<bool> = (0..c.ci.len()).map(|j| !open(j)).collect();
     let replicates = (!c.replicates.is_empty()).then_some(c.replicates.as_slice());
     let peak_within_noise = crate::freeswing::choose_lock_angle(&sw.angles, (&c.ci, replicates), 0.0, false, 1e-9, &closed)
         .map_or_else(Vec::new, |(_, tied)| tied.iter().map(|&j| sw.angles[j]).collect());

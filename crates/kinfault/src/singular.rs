@@ -207,17 +207,25 @@ impl Singularities {
         self.marked.get(j).copied().unwrap_or(false)
     }
 
-    /// Whether sweep angle `j` may be taken as the sweep's peak (Fig. 10's rule; the
-    /// free-swinging choice has its own, `freeswing`): it lies outside the bands, or every
-    /// angle is marked and there is nothing else to choose from.
-    pub fn is_open(&self, j: usize) -> bool {
-        !self.is_marked(j) || self.marked.iter().all(|&m| m)
+    /// The sweep angles (`angles`, the sweep's) a lock angle or a peak is not chosen from
+    /// (docs/DEFINITIONS.md §18): those in a band; where every lock angle leaves an arm
+    /// singular at every configuration ([`Singularities::everywhere`]), those where the rank
+    /// drops further (the bands). Empty when that would leave nothing to choose from.
+    pub fn closed(&self, angles: &[f64]) -> Vec<bool> {
+        let closed: Vec<bool> =
+            if self.everywhere() { angles.iter().map(|&a| self.band_of(a).is_some()).collect() } else { self.marked.clone() };
+        if closed.iter().all(|&c| c) {
+            Vec::new()
+        } else {
+            closed
+        }
     }
 
-    /// The sweep angle (its index) of the largest of `values` among those that may be chosen
-    /// ([`Singularities::is_open`]), the last of equal maxima; `None` without angles.
-    pub fn peak(&self, values: &[f64]) -> Option<usize> {
-        (0..values.len()).filter(|&j| self.is_open(j)).max_by(|&a, &b| values[a].total_cmp(&values[b]))
+    /// The sweep angle (its index) of the largest of `values` outside
+    /// [`Singularities::closed`], the last of equal maxima; `None` without angles.
+    pub fn peak(&self, angles: &[f64], values: &[f64]) -> Option<usize> {
+        let closed = self.closed(angles);
+        (0..values.len()).filter(|&j| !closed.get(j).copied().unwrap_or(false)).max_by(|&a, &b| values[a].total_cmp(&values[b]))
     }
 
     /// The band holding sweep angle `a`, if any.
@@ -348,15 +356,20 @@ mod tests {
     use crate::model::{load, preset, Joint};
     use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
-    /// The peak skips marked angles, unless every angle is marked.
+    /// The peak skips marked angles, unless every angle is marked; on an arm singular at every
+    /// lock angle, it skips the bands where the rank drops further.
     #[test]
     fn the_peak_lies_outside_the_bands() {
-        let values = [1.0, 5.0, 2.0, 2.0];
+        let (angles, values) = ([0.0, 1.0, 2.0, 3.0], [1.0, 5.0, 2.0, 2.0]);
         let marked = |m: Vec<bool>| Singularities { marked: m, ..Default::default() };
-        assert_eq!(marked(vec![false, true, false, false]).peak(&values), Some(3), "the last of equal maxima");
-        assert_eq!(marked(vec![false; 4]).peak(&values), Some(1));
-        assert_eq!(marked(vec![true; 4]).peak(&values), Some(1));
-        assert_eq!(marked(Vec::new()).peak(&[]), None);
+        assert_eq!(marked(vec![false, true, false, false]).peak(&angles, &values), Some(3), "the last of equal maxima");
+        assert_eq!(marked(vec![false; 4]).peak(&angles, &values), Some(1));
+        assert_eq!(marked(vec![true; 4]).peak(&angles, &values), Some(1));
+        assert_eq!(marked(Vec::new()).peak(&[], &[]), None);
+        let band = SingularBand { singular_angle: Some(1.0), from: 0.5, to: 1.5, rank_measure: 0.0 };
+        let everywhere = Singularities { bands: vec![band], marked: vec![true; 4], generic_rank: 5, full_rank: 6, ..Default::default() };
+        assert_eq!(everywhere.closed(&angles), [false, true, false, false]);
+        assert_eq!(everywhere.peak(&angles, &values), Some(3));
     }
 
     fn scan_joint(m: &Model, j: usize, step_deg: f64, offset_deg: f64) -> (Vec<f64>, Singularities) {
