@@ -296,7 +296,8 @@ fn sweep_cmd(a: &SweepArgs) -> Result<()> {
     }
     if let Some(l) = &report.ckpi_at_full_orientation_lower_bound {
         // Where each CKPI peaks, outside the structural-singularity bands as Fig. 10's peak.
-        let peak = |ci: &[f64]| sw.singularities.peak(&sw.angles, ci).unwrap_or(0);
+        let closed = sw.singularities.closed(&sw.angles);
+        let peak = |ci: &[f64]| kinfault::singular::peak_outside(&closed, ci).unwrap_or(0);
         let (a, b) = (peak(&c.ci), peak(&l.ci));
         outln!(
             "with W_OF at 0 at those angles the CKPI peaks at {}° (CI {:.6}; W_OF weighs {:.3}), as estimated at {}° (CI {:.6}); CSV column ckpi_lower_bound",

@@ -743,7 +743,7 @@ fn lock_analysis_of(sw: &Sweep, definition: CkpiDefinition, joint: JointNumber) 
     let c = sw.ckpi(definition);
     let closed = sw.singularities.closed(&sw.angles);
     let open = |j: usize| !closed.get(j).copied().unwrap_or(false);
-    let top = sw.singularities.peak(&sw.angles, &c.ci);
+    let top = crate::singular::peak_outside(&closed, &c.ci);
     let peak = top.map_or(f64::NEG_INFINITY, |j| c.ci[j]);
     let peak_ckpi_se = top.and_then(|j| c.standard_error.get(j).copied()).unwrap_or(f64::NAN);
     let peak_angles = (0..c.ci.len()).filter(|&j| open(j) && c.ci[j] >= peak * (1.0 - 1e-9)).map(|j| sw.angles[j]).collect();

@@ -147,6 +147,13 @@ impl SingularBand {
     }
 }
 
+/// The sweep angle (its index) of the largest of `values` outside `closed`
+/// ([`Singularities::closed`]: empty for none), the last of equal maxima; `None` without
+/// angles.
+pub fn peak_outside(closed: &[bool], values: &[f64]) -> Option<usize> {
+    (0..values.len()).filter(|&j| !closed.get(j).copied().unwrap_or(false)).max_by(|&a, &b| values[a].total_cmp(&values[b]))
+}
+
 /// The structural singularities of one sweep (docs/DEFINITIONS.md §18).
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct Singularities {
@@ -219,13 +226,6 @@ impl Singularities {
         } else {
             closed
         }
-    }
-
-    /// The sweep angle (its index) of the largest of `values` outside
-    /// [`Singularities::closed`], the last of equal maxima; `None` without angles.
-    pub fn peak(&self, angles: &[f64], values: &[f64]) -> Option<usize> {
-        let closed = self.closed(angles);
-        (0..values.len()).filter(|&j| !closed.get(j).copied().unwrap_or(false)).max_by(|&a, &b| values[a].total_cmp(&values[b]))
     }
 
     /// The band holding sweep angle `a`, if any.
@@ -361,15 +361,16 @@ mod tests {
     #[test]
     fn the_peak_lies_outside_the_bands() {
         let (angles, values) = ([0.0, 1.0, 2.0, 3.0], [1.0, 5.0, 2.0, 2.0]);
+        let peak = |s: &Singularities, angles: &[f64], values: &[f64]| peak_outside(&s.closed(angles), values);
         let marked = |m: Vec<bool>| Singularities { marked: m, ..Default::default() };
-        assert_eq!(marked(vec![false, true, false, false]).peak(&angles, &values), Some(3), "the last of equal maxima");
-        assert_eq!(marked(vec![false; 4]).peak(&angles, &values), Some(1));
-        assert_eq!(marked(vec![true; 4]).peak(&angles, &values), Some(1));
-        assert_eq!(marked(Vec::new()).peak(&[], &[]), None);
+        assert_eq!(peak(&marked(vec![false, true, false, false]), &angles, &values), Some(3), "the last of equal maxima");
+        assert_eq!(peak(&marked(vec![false; 4]), &angles, &values), Some(1));
+        assert_eq!(peak(&marked(vec![true; 4]), &angles, &values), Some(1));
+        assert_eq!(peak(&marked(Vec::new()), &[], &[]), None);
         let band = SingularBand { singular_angle: Some(1.0), from: 0.5, to: 1.5, rank_measure: 0.0 };
         let everywhere = Singularities { bands: vec![band], marked: vec![true; 4], generic_rank: 5, full_rank: 6, ..Default::default() };
         assert_eq!(everywhere.closed(&angles), [false, true, false, false]);
-        assert_eq!(everywhere.peak(&angles, &values), Some(3));
+        assert_eq!(peak(&everywhere, &angles, &values), Some(3));
     }
 
     fn scan_joint(m: &Model, j: usize, step_deg: f64, offset_deg: f64) -> (Vec<f64>, Singularities) {
