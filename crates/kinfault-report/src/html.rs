@@ -639,7 +639,7 @@ fn run_box(r: &PaperResults) -> String {
     rows.push(("model", esc(&s.model)));
     rows.push(("seed", s.seed.to_string()));
     rows.push(("samples N", s.samples.to_string()));
-    rows.push(("W_OF estimate", esc(orientation_estimator_name(s.orientation_ik))));
+    rows.push(("W_OF estimate", esc(orientation_estimator_description(s.orientation_ik))));
     rows.push((
         "Δq",
         esc(format!(
@@ -1412,7 +1412,7 @@ fn lock_body(r: &PaperResults, a: &LockAnalysis) -> String {
 }
 
 /// How the run estimated W_OF (and W_OP), as the record and the settings table name it.
-fn orientation_estimator_name(ik: bool) -> &'static str {
+fn orientation_estimator_description(ik: bool) -> &'static str {
     if ik {
         "its boundary decided by inverse kinematics at the cells' centres"
     } else {
@@ -1444,7 +1444,7 @@ fn settings_section(r: &PaperResults) -> String {
             }
             .into(),
         ),
-        ("W_OF estimate", orientation_estimator_name(s.orientation_ik).into()),
+        ("W_OF estimate", orientation_estimator_description(s.orientation_ik).into()),
         ("free-swinging stop", opt(s.free_swing_stop.map(f64::to_degrees), deg)),
         ("quick settings", yes_no(s.quick).to_string()),
         ("threads", s.threads.to_string()),
@@ -2028,9 +2028,10 @@ mod tests {
         let run = section(&page, "run");
         assert!(run.contains("<dd>4242</dd>") && run.contains(&format!("<dd>{}</dd>", r.settings.samples)), "seed and N");
         assert!(run.contains("not recorded"), "the library alone records no command line");
-        let estimate = |r: &PaperResults| section(&paper_report(r), "run").contains(orientation_estimator_name(r.settings.orientation_ik));
+        let estimate =
+            |r: &PaperResults| section(&paper_report(r), "run").contains(orientation_estimator_description(r.settings.orientation_ik));
         r.settings.orientation_ik = true;
-        assert!(estimate(&r) && run.contains(orientation_estimator_name(false)), "the W_OF estimate is named");
+        assert!(estimate(&r) && run.contains(orientation_estimator_description(false)), "the W_OF estimate is named");
         r.settings.orientation_ik = false;
         r.settings.invocation = Some(Invocation {
             command_line: "kinfault paper --seed 4242 --out '/tmp/a b'".into(),
