@@ -3,7 +3,7 @@
 //! covers the mean of the seeds' estimates, and how the standard errors compare with the
 //! seeds' spread.
 
-use kinfault::ckpi::{CkpiDefinition, CostTransform, Fluctuation, SubIndex, ALL_SUB_INDICES};
+use kinfault::ckpi::{Ckpi, CkpiDefinition, CostTransform, Fluctuation, SubIndex, ALL_SUB_INDICES};
 use kinfault::control::CancelToken;
 use kinfault::model::{load, Model};
 use kinfault::sampling::JointSamples;
@@ -26,6 +26,31 @@ fn coverage(values: &[f64], errors: &[f64]) -> (f64, f64) {
 
 fn arm() -> Model {
     load("ssrms-5m", None).unwrap().locked_at(JointNumber(4), 90f64.to_radians()).unwrap()
+}
+
+/// The CKPI under `definition` of the healthy `ssrms-5m`'s sweep of `joint` at `angles`
+/// (degrees), on `n` samples of `seed`.
+fn sweep_ckpi(joint: usize, angles: &[f64], (n, seed): (usize, u64), eval: &EvalOptions, definition: CkpiDefinition) -> Ckpi {
+    let model = load("ssrms-5m", None).unwrap();
+    let ranges = model.physical_limits();
+    let samples = JointSamples::new(model.chain_len(), n, seed);
+    let q = SweepQuery { model: &model, ranges: &ranges, joint: JointNumber(joint), samples: &samples, eval };
+    sweep_at(&q, angles.iter().map(|a| a.to_radians()).collect(), &CancelToken::new()).unwrap().ckpi(definition)
+}
+
+/// Every CI_j's interval of `ckpis` (one per seed) covers the seeds' mean at least 92 % of the
+/// time, with a mean standard error between 0.9 and `ratio_hi` times the seeds' spread.
+fn assert_ckpi_covers(ckpis: &[Ckpi], ratio_hi: f64) {
+    for j in 0..ckpis[0].ci.len() {
+        let values: Vec<f64> = ckpis.iter().map(|c| c.ci[j]).collect();
+        let errors: Vec<f64> = ckpis.iter().map(|c| c.standard_error[j]).collect();
+        let (cov, ratio) = coverage(&values, &errors);
+        assert!(
+            cov >= 0.92 && ratio > 0.9 && ratio < ratio_hi,
+            "CI_{j}: coverage {:.1} %, standard error / spread {ratio:.2}",
+            100.0 * cov
+        );
+    }
 }
 
 /// Every figure of one evaluation. The global indices' intervals are calibrated (92–98 %).
@@ -58,25 +83,11 @@ fn the_intervals_of_every_figure_cover_the_mean_of_many_seeds() {
 /// times the seeds' spread.
 #[test]
 fn the_intervals_of_the_ckpi_cover_the_mean_of_many_seeds() {
-    let model = load("ssrms-5m", None).unwrap();
-    let ranges = model.physical_limits();
     let opts = EvalOptions { orientation_replicates: true, ..Default::default() };
-    let angles: Vec<f64> = (0..8).map(|j| (-180.0 + 45.0 * j as f64).to_radians()).collect();
+    let angles: Vec<f64> = (0..8).map(|j| -180.0 + 45.0 * j as f64).collect();
     let definition = CkpiDefinition { transform: CostTransform::Reciprocal, fluctuation: Fluctuation::Cv };
-    let cancel = CancelToken::new();
-    let ckpis: Vec<_> = (0..SEEDS)
-        .map(|s| {
-            let samples = JointSamples::new(model.chain_len(), 3000, 2000 + s);
-            let q = SweepQuery { model: &model, ranges: &ranges, joint: JointNumber(4), samples: &samples, eval: &opts };
-            sweep_at(&q, angles.clone(), &cancel).unwrap().ckpi(definition)
-        })
-        .collect();
-    for j in 0..angles.len() {
-        let values: Vec<f64> = ckpis.iter().map(|c| c.ci[j]).collect();
-        let errors: Vec<f64> = ckpis.iter().map(|c| c.standard_error[j]).collect();
-        let (cov, ratio) = coverage(&values, &errors);
-        assert!(cov >= 0.92 && ratio > 0.9 && ratio < 2.2, "CI_{j}: coverage {:.1} %, standard error / spread {ratio:.2}", 100.0 * cov);
-    }
+    let ckpis: Vec<_> = (0..SEEDS).map(|s| sweep_ckpi(4, &angles, (3000, 2000 + s), &opts, definition)).collect();
+    assert_ckpi_covers(&ckpis, 2.2);
     let (a, b) = (1, 2);
     let values: Vec<f64> = ckpis.iter().map(|c| c.ci[a] - c.ci[b]).collect();
     let errors: Vec<f64> =
@@ -132,16 +143,9 @@ fn the_intervals_of_the_volumes_by_ik_cover_the_mean_of_many_seeds() {
 #[test]
 fn the_ckpi_bias_bound_covers_its_change_to_sixteen_times_n() {
     use kinfault::ckpi::CKPI_RELATIVE_BIAS_BOUND;
-    let model = load("ssrms-5m", None).unwrap();
-    let ranges = model.physical_limits();
     let opts = EvalOptions { orientation: false, ..Default::default() };
-    let angles: Vec<f64> = (0..24).map(|j| (-180.0 + 15.0 * j as f64).to_radians()).collect();
-    let cancel = CancelToken::new();
-    let ckpi_at = |n: usize| {
-        let samples = JointSamples::new(model.chain_len(), n, 1);
-        let q = SweepQuery { model: &model, ranges: &ranges, joint: JointNumber(4), samples: &samples, eval: &opts };
-        sweep_at(&q, angles.clone(), &cancel).unwrap().ckpi(CkpiDefinition::from(CostTransform::Reciprocal))
-    };
+    let angles: Vec<f64> = (0..24).map(|j| -180.0 + 15.0 * j as f64).collect();
+    let ckpi_at = |n: usize| sweep_ckpi(4, &angles, (n, 1), &opts, CkpiDefinition::from(CostTransform::Reciprocal));
     let (c, reference) = (ckpi_at(200_000), ckpi_at(3_200_000));
     for j in 0..angles.len() {
         let change = (c.ci[j] - reference.ci[j]).abs();
@@ -156,23 +160,10 @@ fn the_ckpi_bias_bound_covers_its_change_to_sixteen_times_n() {
 /// the seeds' spread (docs/ESTIMATORS.md, "Error bars"); here 4 of those angles, 100 seeds.
 #[test]
 fn the_intervals_of_the_ckpi_by_ik_cover_the_mean_of_many_seeds() {
-    let model = load("ssrms-5m", None).unwrap();
-    let ranges = model.physical_limits();
     let opts = EvalOptions { orientation_replicates: true, orientation_ik: true, ..Default::default() };
-    let angles: Vec<f64> = [-157.5f64, -67.5, 22.5, 112.5].iter().map(|a| a.to_radians()).collect();
-    let cancel = CancelToken::new();
-    let ckpis: Vec<_> = (0..SEEDS / 2)
-        .map(|s| {
-            let samples = JointSamples::new(model.chain_len(), 3000, 2000 + s);
-            let q = SweepQuery { model: &model, ranges: &ranges, joint: JointNumber(2), samples: &samples, eval: &opts };
-            sweep_at(&q, angles.clone(), &cancel).unwrap().ckpi(CkpiDefinition::from(CostTransform::Reciprocal))
-        })
-        .collect();
+    let angles = [-157.5, -67.5, 22.5, 112.5];
+    let definition = CkpiDefinition::from(CostTransform::Reciprocal);
+    let ckpis: Vec<_> = (0..SEEDS / 2).map(|s| sweep_ckpi(2, &angles, (3000, 2000 + s), &opts, definition)).collect();
     assert!(ckpis.iter().all(|c| c.error_leaves_out.is_empty() && c.bias_bound.iter().all(|b| b.is_finite())));
-    for j in 0..angles.len() {
-        let values: Vec<f64> = ckpis.iter().map(|c| c.ci[j]).collect();
-        let errors: Vec<f64> = ckpis.iter().map(|c| c.standard_error[j]).collect();
-        let (cov, ratio) = coverage(&values, &errors);
-        assert!(cov >= 0.92 && ratio > 0.9 && ratio < 2.6, "CI_{j}: coverage {:.1} %, standard error / spread {ratio:.2}", 100.0 * cov);
-    }
+    assert_ckpi_covers(&ckpis, 2.6);
 }
