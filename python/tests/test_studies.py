@@ -56,7 +56,9 @@ def test_workspace_orientation_ik(cli):
     q = r.full_orientation_resolution
     assert q.test_orientations == 2 * r.orientation_bins and q.missed <= q.cells <= q.full_cells
     assert q.resolved and q.loss_interval[0] <= q.loss <= q.loss_interval[1]
-    assert r.bias_bound.full_orientation_volume_m3 == pytest.approx(max(0.03, q.loss) * r.full_orientation_volume_m3)
+    # The 3 % bound is IK's at the default N, scaled as (200,000 / N)^(1/3) below it.
+    scale = (200000 / 20000) ** (1 / 3)
+    assert r.bias_bound.full_orientation_volume_m3 == pytest.approx(max(0.03 * scale, q.loss) * r.full_orientation_volume_m3)
     assert r.full_orientation_volume_m3 <= r.partial_orientation_volume_m3
     # IK is the default, as for the CLI; orientation_ik=False is the closing alone.
     assert without_timings(kinfault.workspace(arm, samples=20000, seed=3, progress=False).to_dict()["result"]) == mine
@@ -81,10 +83,12 @@ def test_every_figure_carries_its_jackknife_error(cli, arm):
     assert set(ws["standard_error"]) >= {"reachable_volume_m3", "full_orientation_volume_m3", "condition_number_mean"}
     assert all(v is not None and v > 0 for v in ws["standard_error"].values())
     assert set(ws["bias_bound"]) == set(ws["standard_error"])
-    assert ws["bias_bound"]["condition_number_mean"] == pytest.approx(0.15 * ws["condition_number_mean"])
-    assert ws["bias_bound"]["min_singular_value_mean"] == pytest.approx(0.05 * ws["min_singular_value_mean"])
+    # The bounds at the default N, scaled as (200,000 / N)^(1/3) below it.
+    scale = (200000 / 4000) ** (1 / 3)
+    assert ws["bias_bound"]["condition_number_mean"] == pytest.approx(0.15 * scale * ws["condition_number_mean"])
+    assert ws["bias_bound"]["min_singular_value_mean"] == pytest.approx(0.05 * scale * ws["min_singular_value_mean"])
     ik = kinfault.sweep(arm, 4, step=math.radians(90), samples=4000, seed=3, progress=False).ckpi
-    np.testing.assert_allclose(ik.bias_bound, 0.015 * ik.ci)
+    np.testing.assert_allclose(ik.bias_bound, 0.015 * scale * ik.ci)
     # The closing, whose W_OF with J4 locked is not 0 (IK's is).
     kw = dict(step=math.radians(90), samples=4000, seed=3, orientation_ik=False, progress=False)
     plain = kinfault.sweep(arm, 4, **kw).to_dict()["result"]

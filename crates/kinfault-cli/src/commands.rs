@@ -280,7 +280,7 @@ fn sweep_cmd(a: &SweepArgs) -> Result<()> {
         let interval = if c.bias_bound.iter().any(|b| b.is_nan()) {
             format!("±{t} s.e., with no bias bound (the closing's W_OF has none)")
         } else {
-            format!("±({t} s.e. + a bias bound of {} % of the value)", 100.0 * kinfault::ckpi::CKPI_RELATIVE_BIAS_BOUND)
+            format!("±({t} s.e. + a bias bound of {} % of the value)", num(100.0 * kinfault::ckpi::ckpi_relative_bias_bound(s.samples)))
         };
         outln!(
             "± s.e.: jackknife standard error of m·CI over {} sample blocks{left_out}; a 95 % interval is {interval} (docs/ESTIMATORS.md, \"Bias\")",
@@ -567,8 +567,10 @@ fn workspace(args: &WorkspaceArgs) -> Result<()> {
     {
         outln!("  {:<38} {:>14}", name, num(v))?;
     }
+    let scale = kinfault::ckpi::bias_bound_scale(r.samples);
+    let scaled = if scale > 1.0 { format!(", {} times the default N's at this N", num(scale)) } else { String::new() };
     outln!(
-        "  (standard errors: jackknife over {} sample blocks; a 95 % interval is ±{} of them, widened by each figure's bias bound, measured against closed forms and longer runs: docs/ESTIMATORS.md)",
+        "  (standard errors: jackknife over {} sample blocks; a 95 % interval is ±{} of them, widened by each figure's bias bound, measured against closed forms and longer runs{scaled}: docs/ESTIMATORS.md)",
         kinfault::workspace::jackknife::BLOCKS,
         kinfault::workspace::jackknife::T_95
     )?;

@@ -8,8 +8,10 @@ fn kinfault(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_kinfault")).args(args).output().unwrap()
 }
 
+/// `text` in a file of this run's scratch folder, under Cargo's target directory (which
+/// `cargo clean` empties), not in the system's temporary folder, where every run left one.
 fn tmp(name: &str, text: &str) -> String {
-    let dir = std::env::temp_dir().join(format!("kinfault-cli-{}", std::process::id()));
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("kinfault-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let p = dir.join(name);
     std::fs::write(&p, text).unwrap();
@@ -123,6 +125,8 @@ fn workspace_orientation_ik_reports_its_solves() {
     assert!(out.status.success());
     let text = String::from_utf8(out.stdout).unwrap();
     assert!(text.contains("W_OP's and W_OF's boundaries decided by IK:") && text.contains("the closing alone"), "{text}");
+    // Below the default N the bias bounds are scaled, (200,000 / 20,000)^(1/3) = 2.154435.
+    assert!(text.contains("longer runs, 2.154435 times the default N's at this N"), "{text}");
     let doc: serde_json::Value = serde_json::from_slice(&kinfault(&[&args[..], &["--orientation-ik", "--json"]].concat()).stdout).unwrap();
     let c = &doc["result"]["orientation_completion"];
     for k in [

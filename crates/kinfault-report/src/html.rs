@@ -1385,7 +1385,7 @@ fn lock_body(r: &PaperResults, a: &LockAnalysis) -> String {
     let bias_note = match a.ckpi_bias_bound.first() {
         Some(b) if b.is_finite() => Some(format!(
             "CI also carries a bias bound of {} % of its value at every angle (not drawn): docs/ESTIMATORS.md, \"The CKPI's bias\".",
-            num(100.0 * kinfault::ckpi::CKPI_RELATIVE_BIAS_BOUND)
+            num(100.0 * kinfault::ckpi::ckpi_relative_bias_bound(r.settings.samples))
         )),
         Some(_) => Some("CI carries no bias bound: the closing's W_OF has none (docs/ESTIMATORS.md, \"The CKPI's bias\").".to_string()),
         None => None,
@@ -1875,15 +1875,19 @@ mod tests {
     }
 
     /// Fig. 10 says whether CI carries a bias bound: none with the closing's W_OF (the tiny
-    /// study's), the library's fraction with IK's.
+    /// study's), the library's fraction at the study's N with IK's (larger than at the
+    /// default N, the tiny study's N being smaller).
     #[test]
     fn fig10_says_whether_ci_carries_a_bias_bound() {
+        use kinfault::ckpi::{ckpi_relative_bias_bound, CKPI_RELATIVE_BIAS_BOUND};
         let fig10 = |r: &PaperResults| sections(&paper_report(r), 10)[0].to_string();
         assert!(fig10(tiny()).contains("CI carries no bias bound"));
         let mut ik = tiny().clone();
+        let relative = ckpi_relative_bias_bound(ik.settings.samples);
+        assert!(relative > CKPI_RELATIVE_BIAS_BOUND, "N = {}", ik.settings.samples);
         let a = ik.lock_analysis.result.as_mut().expect("the tiny study's lock analysis");
-        a.ckpi_bias_bound = a.ckpi.iter().map(|c| kinfault::ckpi::CKPI_RELATIVE_BIAS_BOUND * c).collect();
-        assert!(fig10(&ik).contains("a bias bound of 1.5 % of its value"));
+        a.ckpi_bias_bound = a.ckpi.iter().map(|c| relative * c).collect();
+        assert!(fig10(&ik).contains(&format!("a bias bound of {} % of its value", num(100.0 * relative))));
     }
 
     #[test]

@@ -167,13 +167,15 @@ impl SubIndex {
         r.standard_error[self.position()]
     }
 
-    /// A bound on its estimator's bias at the default N, as a fraction of the estimate
-    /// (docs/ESTIMATORS.md, "Bias"; each figure's bias was measured larger than its noise
-    /// there on some arm): the largest |bias| measured against closed forms, point-wise
-    /// references and 16× or 64× reference runs, rounded up. W_P: +0.1 to +0.8 % on
-    /// closed-form shells, but −3.4 ± 0.7 % (`ssrms-5m`),
-    /// −3.1 ± 1.9 % (KUKA iiwa 14) and −5.2 ± 1.9 % (Franka Panda) against the point-wise IK
-    /// reference on arms with joint limits, converging from below; W_OP: +24 ± 4 % (`ssrms-5m`
+    /// A bound on its estimator's bias at the default N, [`BIAS_BOUND_SAMPLES`], as a fraction
+    /// of the estimate (docs/ESTIMATORS.md, "Bias"; each figure's bias was measured larger than
+    /// its noise there on some arm): the largest |bias| measured against closed forms,
+    /// point-wise references and 16× or 64× reference runs, rounded up. At other N it is
+    /// scaled by [`bias_bound_scale`] ([`SubIndex::relative_bias_bound_in`]). W_P: +0.1 to
+    /// +0.8 % on closed-form shells, but −3.4 ± 0.7 % (`ssrms-5m`), −3.1 ± 1.9 % (KUKA iiwa
+    /// 14) and −5.2 ± 1.9 % (Franka Panda) against the point-wise IK reference on arms with
+    /// joint limits, converging from below, and −6.4 % (`ssrms`) and −6.3 % (the Panda)
+    /// against 64× N with the tail extrapolated; W_OP: +24 ± 4 % (`ssrms-5m`
     /// with J4 at 90°, against a point-wise IK reference; +18.5 % against 16× N); W_OF: +9.2 % (the 6R
     /// shell), +11 % (`ssrms-5m` with J4 at 9°, against 16× N), −9 % (a synthetic ball).
     /// The global indices, against 64× N with the tail beyond it extrapolated from the last
@@ -185,7 +187,7 @@ impl SubIndex {
     /// their own, [`PARTIAL_ORIENTATION_IK_BIAS_BOUND`] and [`FULL_ORIENTATION_IK_BIAS_BOUND`].
     pub fn relative_bias_bound(self) -> f64 {
         match self {
-            SubIndex::ReachableVolume => 0.06,
+            SubIndex::ReachableVolume => 0.07,
             SubIndex::PartialOrientationVolume => 0.30,
             SubIndex::FullOrientationVolume => 0.12,
             SubIndex::MinSingularValueMean | SubIndex::DexterityMean | SubIndex::ManipulabilityMean => 0.05,
@@ -197,17 +199,20 @@ impl SubIndex {
 
     /// Its bias bound in `r` ([`SubIndex::relative_bias_bound`], or
     /// [`PARTIAL_ORIENTATION_IK_BIAS_BOUND`] and [`FULL_ORIENTATION_IK_BIAS_BOUND`] for W_OP
-    /// and W_OF decided by IK), as a fraction of the estimate.
+    /// and W_OF decided by IK), scaled to `r`'s N by [`bias_bound_scale`], as a fraction of
+    /// the estimate.
     pub fn relative_bias_bound_in(self, r: &WorkspaceResult) -> f64 {
+        let scale = bias_bound_scale(r.samples);
         match self {
-            SubIndex::PartialOrientationVolume if r.orientation_completion.is_some() => PARTIAL_ORIENTATION_IK_BIAS_BOUND,
+            SubIndex::PartialOrientationVolume if r.orientation_completion.is_some() => scale * PARTIAL_ORIENTATION_IK_BIAS_BOUND,
             SubIndex::FullOrientationVolume if r.orientation_completion.is_some() => match r.full_orientation_resolution {
                 // Not resolved in K: an upper bound whose bias is not known.
                 Some(res) if !res.resolved => 1.0,
-                Some(res) => res.loss.max(FULL_ORIENTATION_IK_BIAS_BOUND),
-                None => FULL_ORIENTATION_IK_BIAS_BOUND,
+                // The share lost at 2K is measured at this N; the constant is not.
+                Some(res) => res.loss.max(scale * FULL_ORIENTATION_IK_BIAS_BOUND),
+                None => scale * FULL_ORIENTATION_IK_BIAS_BOUND,
             },
-            _ => self.relative_bias_bound(),
+            _ => scale * self.relative_bias_bound(),
         }
     }
 
@@ -350,7 +355,7 @@ pub struct Ckpi {
     /// all) recomputed from each replicate's sub-indices (empty when the evaluations have no
     /// replicates; scale by m, or m/120, for `normalized` and `paper_scale`).
     pub standard_error: Vec<f64>,
-    /// A bound on each CI_j's bias, [`CKPI_RELATIVE_BIAS_BOUND`] × CI_j (scale like
+    /// A bound on each CI_j's bias, [`ckpi_relative_bias_bound`] × CI_j (scale like
     /// `standard_error`): what the sub-indices' biases that vary with the lock angle can do to
     /// it (a bias common to every angle cancels in P_jh). A 95 % interval is CI_j ±
     /// (t₉,0.975 standard errors + this). NaN (written null) where the closing estimated W_OF,
@@ -362,6 +367,27 @@ pub struct Ckpi {
     /// CI_j of each jackknife replicate (for the errors of differences between angles).
     #[serde(skip)]
     pub replicates: Vec<Vec<f64>>,
+}
+
+/// The N at which the bias bounds were measured: the default N.
+pub const BIAS_BOUND_SAMPLES: usize = crate::settings::DEFAULT_SAMPLES;
+
+/// The factor that carries a bias bound measured at N₀ = [`BIAS_BOUND_SAMPLES`] to a run of
+/// `samples` = N (docs/ESTIMATORS.md, "Bias"): (N₀/N)^(1/3) below N₀, as the cells' size
+/// grows (the 2-D grid's cells, N^(−1/3); the 3-D grid's grow more slowly), 1 above, where
+/// a bias that converges more slowly than the cells shrink (some tails fall by only 10 % per
+/// quadrupling of N) is not bounded by a smaller figure. Measured 2026-12-25 on nine arms and
+/// locks: at N₀/10 the bias is up to 2.2 times its value at N₀ for W_P (`ssrms`, −13.0 %
+/// against −6.4 %), up to 1.2 times the N₀ bound for the global indices.
+pub fn bias_bound_scale(samples: usize) -> f64 {
+    let ratio = BIAS_BOUND_SAMPLES as f64 / samples.max(1) as f64;
+    ratio.cbrt().max(1.0)
+}
+
+/// CI_j's bias bound in a sweep of `samples` per angle, as a fraction of CI_j:
+/// [`CKPI_RELATIVE_BIAS_BOUND`] scaled by [`bias_bound_scale`].
+pub fn ckpi_relative_bias_bound(samples: usize) -> f64 {
+    bias_bound_scale(samples) * CKPI_RELATIVE_BIAS_BOUND
 }
 
 /// A bound on CI_j's bias at the default N, as a fraction of CI_j, with W_OF decided by IK
@@ -456,7 +482,8 @@ pub fn ckpi_of(results: &[WorkspaceResult], definition: CkpiDefinition) -> Ckpi 
     let mut c = ckpi(&table(&|r, s| s.value(r)), definition.transform);
     // The closing's W_OF has a bias that varies with the angle by up to its whole value.
     let closing = results.iter().any(|r| r.orientation_bins > 0 && r.orientation_completion.is_none());
-    c.bias_bound = c.ci.iter().map(|x| if closing { f64::NAN } else { CKPI_RELATIVE_BIAS_BOUND * x }).collect();
+    let relative = ckpi_relative_bias_bound(results.first().map_or(BIAS_BOUND_SAMPLES, |r| r.samples));
+    c.bias_bound = c.ci.iter().map(|x| if closing { f64::NAN } else { relative * x }).collect();
     let blocks = results.iter().map(|r| r.replicates.len()).min().unwrap_or(0);
     if blocks < 2 {
         return c;

@@ -146,11 +146,16 @@ fn the_ckpi_bias_bound_covers_its_change_to_sixteen_times_n() {
     let opts = EvalOptions { orientation: false, ..Default::default() };
     let angles: Vec<f64> = (0..24).map(|j| -180.0 + 15.0 * j as f64).collect();
     let ckpi_at = |n: usize| sweep_ckpi(4, &angles, (n, 1), &opts, CkpiDefinition::from(CostTransform::Reciprocal));
-    let (c, reference) = (ckpi_at(200_000), ckpi_at(3_200_000));
-    for j in 0..angles.len() {
-        let change = (c.ci[j] - reference.ci[j]).abs();
-        assert_eq!(c.bias_bound[j], CKPI_RELATIVE_BIAS_BOUND * c.ci[j]);
-        assert!(change <= c.bias_bound[j], "CI_{j}: {} at N, {} at 16 N, bias bound {}", c.ci[j], reference.ci[j], c.bias_bound[j]);
+    let reference = ckpi_at(3_200_000);
+    // At N/10 the bound is scaled by (10)^(1/3) (`bias_bound_scale`) and covers the change to
+    // 160 N.
+    for (n, scale) in [(200_000, 1.0), (20_000, 10f64.cbrt())] {
+        let c = ckpi_at(n);
+        for j in 0..angles.len() {
+            let change = (c.ci[j] - reference.ci[j]).abs();
+            assert!((c.bias_bound[j] / (scale * CKPI_RELATIVE_BIAS_BOUND * c.ci[j]) - 1.0).abs() < 1e-12, "N {n}: {}", c.bias_bound[j]);
+            assert!(change <= c.bias_bound[j], "CI_{j}: {} at {n}, {} at 3.2 M, bias bound {}", c.ci[j], reference.ci[j], c.bias_bound[j]);
+        }
     }
 }
 

@@ -428,3 +428,40 @@ fn the_global_indices_bias_bounds_cover_their_change_to_sixteen_times_n() {
         assert!(beyond_noise, "{}: every index within its noise of 16 N", m.name());
     }
 }
+
+/// Below the default N the bias bounds grow as the cells do (`bias_bound_scale`): at N/10
+/// the change of W_P and of every global index from N/10 to 160 N is within the scaled bound,
+/// where on `ssrms` W_P's change exceeds the default N's bound (−13 % to the extrapolated
+/// limit at 20,000 samples, docs/ESTIMATORS.md, "Bias"). Above the default N they are not
+/// scaled.
+#[test]
+fn the_bias_bounds_grow_below_the_default_n() {
+    use kinfault::ckpi::{bias_bound_scale, SubIndex, ALL_SUB_INDICES, BIAS_BOUND_SAMPLES};
+    assert_eq!(bias_bound_scale(BIAS_BOUND_SAMPLES), 1.0);
+    assert_eq!(bias_bound_scale(16 * BIAS_BOUND_SAMPLES), 1.0);
+    assert!((bias_bound_scale(BIAS_BOUND_SAMPLES / 8) - 2.0).abs() < 1e-12);
+    assert!(bias_bound_scale(0).is_finite());
+    let opts = EvalOptions { orientation: false, ..EvalOptions::default() };
+    for (m, beyond) in [(preset("ssrms").unwrap(), true), (example("franka-panda.toml"), false)] {
+        let r = evaluate(&m, &JointSamples::new(m.chain_len(), 20_000, 1), &opts);
+        let reference = evaluate(&m, &JointSamples::new(m.chain_len(), 3_200_000, 1), &opts);
+        for sub in ALL_SUB_INDICES.into_iter().filter(|s| *s == SubIndex::ReachableVolume || s.needs().0) {
+            let k = sub.position();
+            let unscaled = sub.relative_bias_bound() * sub.value(&r).abs();
+            assert!((r.bias_bound[k] / (10f64.cbrt() * unscaled) - 1.0).abs() < 1e-12, "{}: {}", sub.symbol(), r.bias_bound[k]);
+            let change = (sub.value(&r) - sub.value(&reference)).abs();
+            assert!(
+                change <= r.bias_bound[k],
+                "{} on {}: {} at 20,000, {} at 3,200,000, bias bound {}",
+                sub.symbol(),
+                m.name(),
+                sub.value(&r),
+                sub.value(&reference),
+                r.bias_bound[k]
+            );
+            if beyond && sub == SubIndex::ReachableVolume {
+                assert!(change > unscaled, "W_P on {}: change {change}, unscaled bound {unscaled}", m.name());
+            }
+        }
+    }
+}
