@@ -722,21 +722,39 @@ fn model_section(r: &PaperResults) -> String {
 }
 
 fn normal_section(r: &PaperResults) -> String {
+    use kinfault::ckpi::{SubIndex, ALL_SUB_INDICES};
     let n = &r.normal;
-    let rows = [
-        ("reachable volume V_P (m³)", num(n.reachable_volume_m3)),
-        ("partial-orientation volume (m³)", num(n.partial_orientation_volume_m3)),
-        ("full-orientation volume W_OF (m³)", num(n.full_orientation_volume_m3)),
-        ("mean minimum singular value s̄_G", num(n.min_singular_value_mean)),
-        ("its fluctuation ŝ_G", num(n.min_singular_value_std)),
-        ("mean condition number k̄_G", num(n.condition_number_mean)),
-        ("its fluctuation k̂_G", num(n.condition_number_std)),
-        ("mean dexterity 1/k", num(n.dexterity_mean)),
-        ("mean manipulability w", num(n.manipulability_mean)),
-        ("samples whose k was capped", format!("{} %", num(100.0 * n.condition_clamped_fraction))),
-    ];
+    let label = |s: SubIndex| match s {
+        SubIndex::ReachableVolume => "reachable volume V_P (m³)",
+        SubIndex::PartialOrientationVolume => "partial-orientation volume (m³)",
+        SubIndex::FullOrientationVolume => "full-orientation volume W_OF (m³)",
+        SubIndex::MinSingularValueMean => "mean minimum singular value s̄_G",
+        SubIndex::MinSingularValueStd => "its fluctuation ŝ_G",
+        SubIndex::ConditionNumberMean => "mean condition number k̄_G",
+        SubIndex::ConditionNumberStd => "its fluctuation k̂_G",
+        SubIndex::DexterityMean => "mean dexterity 1/k",
+        SubIndex::ManipulabilityMean => "mean manipulability w",
+    };
+    let or_dash = |x: f64, text: String| if x.is_finite() { text } else { "—".to_string() };
+    let mut rows: Vec<Vec<String>> = ALL_SUB_INDICES
+        .iter()
+        .map(|&s| {
+            let (se, [lo, hi]) = (s.standard_error(n), s.interval_95(n));
+            vec![esc(label(s)), num(s.value(n)), or_dash(se, num(se)), or_dash(lo, format!("[{}, {}]", num(lo), num(hi)))]
+        })
+        .collect();
+    let capped = format!("{} %", num(100.0 * n.condition_clamped_fraction));
+    rows.push(vec!["samples whose k was capped".to_string(), capped, String::new(), String::new()]);
+    let scale = kinfault::ckpi::bias_bound_scale(n.samples);
+    let scaled = if scale > 1.0 { format!(", {} times the default N's at this N", num(scale)) } else { String::new() };
+    let errors = format!(
+        "<p class=\"note\">Standard errors: jackknife over {} sample blocks. A 95 % interval is ±{} of them, widened by the \
+         figure's bias bound, measured against closed forms and longer runs{scaled} (docs/ESTIMATORS.md, \"Error bars\" and \"Bias\").</p>\n",
+        kinfault::workspace::jackknife::BLOCKS,
+        kinfault::workspace::jackknife::T_95
+    );
     format!(
-        "<section id=\"normal\"><h2>The healthy arm</h2>\n{}{}</section>\n",
+        "<section id=\"normal\"><h2>The healthy arm</h2>\n{}{}{errors}</section>\n",
         lead(&format!(
             "The arm before any failure, every joint free over its physical limits, estimated from N = {} random joint configurations. \
              V_P is the volume the tool point reaches, W_OF the part of it reached in (almost) every orientation; s̄_G, k̄_G and their \
@@ -744,7 +762,7 @@ fn normal_section(r: &PaperResults) -> String {
              These six are the sub-indices of the CKPI; each failure case below compares the degraded arm with them.",
             n.samples
         )),
-        kv_table(&rows)
+        table("kv", &["quantity", "value", "standard error", "95 % interval"], &rows)
     )
 }
 
@@ -1872,6 +1890,31 @@ mod tests {
         }
         assert!(page.starts_with("<!DOCTYPE html>") && page.ends_with("</html>\n"));
         assert!(page.contains("<style>") && !page.contains("<script"));
+    }
+
+    /// The healthy arm's figures carry their standard errors and 95 % intervals (bias bound
+    /// included, scaled at the tiny study's small N).
+    #[test]
+    fn the_healthy_arm_carries_its_error_bars() {
+        use kinfault::ckpi::SubIndex;
+        let r = tiny();
+        let page = paper_report(r);
+        let at = page.find("<section id=\"normal\">").unwrap();
+        let section = &page[at..at + page[at..].find("</section>").unwrap()];
+        assert!(section.contains("<th>standard error</th><th>95 % interval</th>"), "{section}");
+        for s in [SubIndex::ReachableVolume, SubIndex::ConditionNumberStd] {
+            let [lo, hi] = s.interval_95(&r.normal);
+            let row = format!(
+                "<td>{}</td><td>{}</td><td>[{}, {}]</td>",
+                num(s.value(&r.normal)),
+                num(s.standard_error(&r.normal)),
+                num(lo),
+                num(hi)
+            );
+            assert!(section.contains(&row), "{row} not in {section}");
+        }
+        let scale = kinfault::ckpi::bias_bound_scale(r.normal.samples);
+        assert!(scale > 1.0 && section.contains(&format!("{} times the default N's at this N", num(scale))), "{section}");
     }
 
     /// Fig. 10 says whether CI carries a bias bound: none with the closing's W_OF (the tiny

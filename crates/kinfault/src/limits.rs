@@ -317,19 +317,31 @@ fn widest_run(runs: &[[f64; 2]], physical: JointRange) -> Option<[f64; 2]> {
 }
 
 /// What a limit `chosen` of joint `joint` has to do with the sweep's structural singularities:
-/// the band it reaches into (a lock there leaves an arm singular at every configuration, or
+/// every band it reaches into (a lock there leaves an arm singular at every configuration, or
 /// next to it), or that every lock angle does.
 fn singular_note(s: &Singularities, chosen: JointRange, joint: JointNumber) -> Option<String> {
     if s.everywhere() {
         return s.describe().map(|d| format!("J{joint}: {d}"));
     }
-    let wrap = |k: f64| s.touches(chosen.min + k, chosen.max + k);
-    let band = wrap(0.0).or_else(|| wrap(-TAU)).or_else(|| wrap(TAU))?;
+    // A limit of a full-turn joint may be written a turn away from the swept angles.
+    let mut bands: Vec<&SingularBand> = Vec::new();
+    for k in [0.0, -TAU, TAU] {
+        for b in s.touching(chosen.min + k, chosen.max + k) {
+            if !bands.contains(&b) {
+                bands.push(b);
+            }
+        }
+    }
+    if bands.is_empty() {
+        return None;
+    }
+    bands.sort_by(|a, b| a.from.total_cmp(&b.from));
     Some(format!(
-        "J{joint}'s limit [{:.1}°, {:.1}°] reaches into a structural-singularity band: {}",
+        "J{joint}'s limit [{:.1}°, {:.1}°] reaches into {}: {}",
         chosen.degrees()[0],
         chosen.degrees()[1],
-        band.describe()
+        if bands.len() == 1 { "a structural-singularity band" } else { "structural-singularity bands" },
+        bands.iter().map(|b| b.describe()).collect::<Vec<_>>().join(", ")
     ))
 }
 

@@ -233,9 +233,9 @@ impl Singularities {
         self.bands.iter().find(|b| b.contains(a))
     }
 
-    /// Whether any angle of `[from, to]` (radians) lies in a band.
-    pub fn touches(&self, from: f64, to: f64) -> Option<&SingularBand> {
-        self.bands.iter().find(|b| b.from <= to + 1e-9 && b.to >= from - 1e-9)
+    /// The bands an angle of `[from, to]` (radians) lies in, in sweep order.
+    pub fn touching(&self, from: f64, to: f64) -> impl Iterator<Item = &SingularBand> {
+        self.bands.iter().filter(move |b| b.from <= to + 1e-9 && b.to >= from - 1e-9)
     }
 }
 

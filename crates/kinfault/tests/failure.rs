@@ -203,6 +203,13 @@ fn volume_limits_on_ssrms_5m() {
         assert!(l.width() < std::f64::consts::TAU * 0.9);
         assert!((l.min + l.max).abs() <= 2.0 * 3f64.to_radians() + 1e-9, "J{n}: {:?}", l.degrees());
     }
+    // J6 keeps its full range, which holds both of its structurally singular locks (±90°,
+    // four parallel pitch axes): the note names both bands. J2's and J4's limits stop short
+    // of theirs.
+    let note = |n: usize| r.joints[n - 1].singular_note.clone();
+    let j6 = note(6).expect("J6's note");
+    assert!(j6.contains("bands") && j6.contains("-90.0000°") && j6.contains(" 90.0000°"), "{j6}");
+    assert_eq!((note(2), note(4)), (None, None));
     // Where Table 3 says one pass is exact, the iteration agrees with it.
     let it = limits(&m, "volume:1500", Mode::Release, Method::Iterative, 3.0, 30_000, 3).unwrap();
     assert_eq!(it.limits, r.limits);
