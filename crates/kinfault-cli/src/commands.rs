@@ -467,9 +467,12 @@ fn cope_cmd(a: &CopeArgs) -> Result<()> {
     let show_limits = |s: &StateSummary| {
         s.limits
             .iter()
-            .map(|l| format!("J{} [{}, {}]", l.joint, num(deg(l.limits.min)), num(deg(l.limits.max))))
+            .map(|l| {
+                let physical = physical_deg(&m, l.joint);
+                format!("J{} {}", l.joint, show_range(l.limits.degrees(), physical, l.limits.degrees() == physical))
+            })
             .collect::<Vec<_>>()
-            .join(" ")
+            .join(", ")
     };
     let kind = |s: &StateSummary| if s.artificial_limits { "artificial" } else { "physical" };
     outln!("coping with {} events on {} for {} ({} mode; {})", r.events.len(), m.name(), sc.task.criterion, sc.task.mode, ckpi_label(&s))?;
@@ -488,7 +491,12 @@ fn cope_cmd(a: &CopeArgs) -> Result<()> {
                 num(deg(o.lock_angle))
             ),
         };
-        outln!("{what}: value {} vs threshold {} -> {}", num(o.value), num(o.threshold), if o.pass { "pass" } else { "FAIL" })?;
+        outln!(
+            "{what}: value {} vs threshold {} -> {}",
+            with_noise(o.value, o.standard_error),
+            num(o.threshold),
+            verdict(o.pass, o.within_noise)
+        )?;
         if let (Some(wi), Some(wa)) = (o.worst_within_limits, o.worst_without_limits) {
             outln!("  worst case inside the limits in force {}; without artificial limits {}", num(wi), num(wa))?;
         }
@@ -498,6 +506,26 @@ fn cope_cmd(a: &CopeArgs) -> Result<()> {
         outln!("  now D_f = {}, {} limits: {}", step.after.moving_joints, kind(&step.after), show_limits(&step.after))?;
     }
     Ok(())
+}
+
+/// A verdict's value and its noise, "0.006244 ± 4.1e-5 (2 s.e.)" (the value alone without a
+/// standard error).
+fn with_noise(value: f64, standard_error: f64) -> String {
+    if standard_error.is_finite() {
+        format!("{} ± {} (2 s.e.)", num(value), num(2.0 * standard_error))
+    } else {
+        num(value)
+    }
+}
+
+/// "pass" or "FAIL", and whether the value lies within two standard errors of the threshold.
+fn verdict(pass: bool, within_noise: bool) -> String {
+    let v = if pass { "pass" } else { "FAIL" };
+    if within_noise {
+        format!("{v} (within noise of the threshold)")
+    } else {
+        v.to_string()
+    }
 }
 
 /// Checks `--length`: a characteristic length must be a positive number of metres.
@@ -946,8 +974,12 @@ impl PaperSummary {
                         } else {
                             format!("J{joint} swings free (stopped at {at}°), locked at {lock}°")
                         };
-                        let verdict = if e.pass { "pass" } else { "FAIL" };
-                        p.println(&format!("coping: {what}: CKPI {} vs {} -> {verdict}{extra}", num(e.value), num(e.threshold)));
+                        let verdict = verdict(e.pass, e.within_noise);
+                        p.println(&format!(
+                            "coping: {what}: CKPI {} vs {} -> {verdict}{extra}",
+                            with_noise(e.value, e.standard_error),
+                            num(e.threshold)
+                        ));
                     }
                 }
                 (None, err) => p.println(&format!("coping: error: {}", err.as_deref().unwrap_or(""))),
@@ -1130,15 +1162,14 @@ fn print_tolerance(r: &ToleranceMap, model: &str, seconds: f64) -> Result<()> {
     outln!("{:<22} {:>10} {:>12} {:>12} {:>6}", "single failure", "lock (°)", "value", "± 2 s.e.", "")?;
     for sq in r.with_limits.sequences.iter().filter(|s| s.failures.len() == 1) {
         let f = &sq.failures[0];
-        let verdict = if f.pass { "pass" } else { "FAIL" };
         outln!(
-            "J{} {:<19} {:>10} {:>12} {:>12} {verdict}{}",
+            "J{} {:<19} {:>10} {:>12} {:>12} {}",
             f.joint,
             kind(f.kind),
             num(deg(f.lock_angle)),
             num(f.value),
             if f.standard_error.is_finite() { num(2.0 * f.standard_error) } else { "—".into() },
-            if f.within_noise { " (within noise of the threshold)" } else { "" }
+            verdict(f.pass, f.within_noise)
         )?;
     }
     outln!("{} sweeps evaluated, {} reused; {seconds:.1} s", r.sweeps_evaluated, r.sweeps_reused)

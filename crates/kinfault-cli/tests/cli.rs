@@ -115,6 +115,30 @@ fn indices_json_has_exactly_the_contract_fields() {
     assert_eq!(first["dexterity"], 0.0);
 }
 
+/// `cope` prints each verdict with its noise (± 2 standard errors, as the JSON has them) and
+/// says when it lies within noise of the threshold; wrapping limits as `paper` prints them.
+#[test]
+fn cope_prints_each_verdict_with_its_noise() {
+    let scenario = format!("{}/../../examples/scenarios/paper.toml", env!("CARGO_MANIFEST_DIR"));
+    let args = ["cope", "--scenario", &scenario, "--samples", "4000", "--orientation-estimator", "closing"];
+    let out = kinfault(&args);
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    let doc: serde_json::Value = serde_json::from_slice(&kinfault(&[&args[..], &["--json"]].concat()).stdout).unwrap();
+    let events = doc["result"]["events"].as_array().unwrap();
+    assert_eq!(events.len(), 2);
+    let lines: Vec<&str> = text.lines().filter(|l| l.contains(" vs threshold ")).collect();
+    assert_eq!(lines.len(), 2, "{text}");
+    for (line, e) in lines.iter().zip(events) {
+        let o = e;
+        let two_se = 2.0 * o["standard_error"].as_f64().unwrap();
+        let shown: f64 = line.split(" ± ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
+        assert!((shown / two_se - 1.0).abs() < 1e-4, "{line}: 2 s.e. {two_se}");
+        assert_eq!(line.ends_with("(within noise of the threshold)"), o["within_noise"].as_bool().unwrap(), "{line}");
+    }
+    assert!(text.contains("J3 all but (") && text.contains("J1 full, J2 ±"), "{text}");
+}
+
 /// `workspace --orientation-ik` says what IK decided, in the table and in `--json`; IK is the
 /// command's default, and with `--orientation-estimator closing` the field is null.
 #[test]

@@ -238,6 +238,16 @@ fn chart_cell(title: &str, notes: &[String], svg_html: String) -> String {
     format!("<div class=\"chart\"><h4>{}</h4>{svg_html}{notes}</div>\n", esc(title))
 }
 
+/// A verdict's value and its noise, "0.006244 ± 4.1e-5": ± two jackknife standard errors
+/// (the value alone without one).
+fn with_noise(value: f64, standard_error: f64) -> String {
+    if standard_error.is_finite() {
+        format!("{} ± {}", num(value), num(2.0 * standard_error))
+    } else {
+        num(value)
+    }
+}
+
 fn pass_fail(pass: bool) -> &'static str {
     if pass {
         "<span class=\"pass\">pass</span>"
@@ -1178,7 +1188,7 @@ fn timeline(r: &PaperResults, c: &CopingReport) -> String {
         "joint",
         "event angle",
         "lock angle",
-        "value vs threshold",
+        "value (± 2 s.e.) vs threshold",
         "result",
         "D_f after",
         "limits after",
@@ -1224,8 +1234,12 @@ fn timeline(r: &PaperResults, c: &CopingReport) -> String {
             format!("J{}", e.event.joint()),
             esc(deg(e.event.angle().to_degrees())),
             esc(deg(e.lock_angle.to_degrees())),
-            esc(format!("{} {cmp} {}", num(e.value), num(e.threshold))),
-            pass_fail(e.pass).into(),
+            esc(format!("{} {cmp} {}", with_noise(e.value, e.standard_error), num(e.threshold))),
+            if e.within_noise {
+                format!("{}<br><span class=\"note\">within two standard errors of the threshold</span>", pass_fail(e.pass))
+            } else {
+                pass_fail(e.pass).into()
+            },
             step.after.moving_joints.to_string(),
             format!("<b>{kind_of_limits}</b><br>{}", esc(limits_list(r, &step.after.limits))),
             esc(opt(e.worst_within_limits, num)),
@@ -1890,6 +1904,21 @@ mod tests {
         }
         assert!(page.starts_with("<!DOCTYPE html>") && page.ends_with("</html>\n"));
         assert!(page.contains("<style>") && !page.contains("<script"));
+    }
+
+    /// Fig. 9's timeline gives each verdict's value with ± 2 standard errors, and says when it
+    /// lies within noise of the threshold.
+    #[test]
+    fn the_coping_timeline_carries_each_verdicts_noise() {
+        let mut r = tiny().clone();
+        let c = r.coping.result.as_mut().expect("the tiny study's coping");
+        let e = &mut c.events[0].outcome;
+        assert!(e.standard_error.is_finite() && e.standard_error > 0.0, "{}", e.standard_error);
+        let shown = format!("{} ± {}", num(e.value), num(2.0 * e.standard_error));
+        e.within_noise = true;
+        let fig9 = sections(&paper_report(&r), 9)[0].to_string();
+        assert!(fig9.contains("<th>value (± 2 s.e.) vs threshold</th>") && fig9.contains(&shown), "{shown} not in {fig9}");
+        assert!(fig9.contains("within two standard errors of the threshold"), "{fig9}");
     }
 
     /// The healthy arm's figures carry their standard errors and 95 % intervals (bias bound
