@@ -416,14 +416,14 @@ fn freeswing_cmd(a: &FreeswingArgs) -> Result<()> {
     if a.json {
         return print_document("freeswing", &m, Some(&s), started, &report);
     }
-    let (r, threshold, pass) = (&report.treatment, report.threshold, report.pass);
+    let (r, threshold, pass) = (&report.treatment, report.threshold, report.pass.zip(report.within_noise));
     outln!(
         "J{} free-swinging, stopped at {}°: lock at {}° ({} = {}{})",
         a.joint,
         num(a.stop),
         num(deg(r.lock_angle)),
         criterion,
-        num(r.value),
+        with_noise(r.value, r.standard_error),
         if criterion.measure == Measure::Ckpi { format!("; {}", ckpi_label(&s)) } else { String::new() }
     )?;
     outln!(
@@ -443,8 +443,8 @@ fn freeswing_cmd(a: &FreeswingArgs) -> Result<()> {
     if criterion.uses_full_orientation() && !s.eval.orientation_ik {
         outln!("  {}", full_orientation_label(false, SWEEP_IK_COST))?;
     }
-    if let (Some(t), Some(p)) = (threshold, pass) {
-        outln!("  threshold {}: {}", num(t), if p { "pass" } else { "FAIL" })?;
+    if let (Some(t), Some((p, within_noise))) = (threshold, pass) {
+        outln!("  threshold {}: {}", num(t), verdict(p, within_noise))?;
     }
     Ok(())
 }

@@ -139,6 +139,39 @@ fn cope_prints_each_verdict_with_its_noise() {
     assert!(text.contains("J3 all but (") && text.contains("J1 full, J2 ±"), "{text}");
 }
 
+/// `freeswing` gives the lock angle's value ± 2 standard errors, and with a threshold at that
+/// value says its verdict is within noise (text and JSON `within_noise`).
+#[test]
+fn freeswing_says_when_its_verdict_is_within_noise() {
+    let run = |threshold: &str| {
+        let criterion = format!("ckpi:{threshold}");
+        let args = [
+            "freeswing",
+            "--joint",
+            "6",
+            "--stop",
+            "30",
+            "--criterion",
+            &criterion,
+            "--samples",
+            "4000",
+            "--orientation-estimator",
+            "closing",
+        ];
+        let doc: serde_json::Value = serde_json::from_slice(&kinfault(&[&args[..], &["--json"]].concat()).stdout).unwrap();
+        (String::from_utf8(kinfault(&args).stdout).unwrap(), doc["result"].clone())
+    };
+    let (text, r) = run("0.006");
+    let (value, se) = (r["value"].as_f64().unwrap(), r["standard_error"].as_f64().unwrap());
+    let shown: f64 = text.split(" ± ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
+    assert!((shown / (2.0 * se) - 1.0).abs() < 1e-4 && text.contains(" (2 s.e.)"), "{text}");
+    assert_eq!((r["pass"].as_bool(), r["within_noise"].as_bool()), (Some(true), Some(false)), "{r}");
+    assert!(text.contains("threshold 0.006: pass\n"), "{text}");
+    let (text, r) = run(&format!("{value}"));
+    assert_eq!(r["within_noise"].as_bool(), Some(true), "{r}");
+    assert!(text.contains(": pass (within noise of the threshold)"), "{text}");
+}
+
 /// `workspace --orientation-ik` says what IK decided, in the table and in `--json`; IK is the
 /// command's default, and with `--orientation-estimator closing` the field is null.
 #[test]

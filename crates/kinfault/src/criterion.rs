@@ -95,6 +95,13 @@ impl Criterion {
         matches!(self.measure, Measure::Index(s) if s.is_cost())
     }
 
+    /// Whether a verdict on `value` against `threshold` is within noise: the value lies within
+    /// two of its jackknife standard errors of the threshold, so another seed may give the
+    /// other verdict (docs/DEFINITIONS.md §11). False without a standard error (NaN).
+    pub fn within_noise(value: f64, threshold: f64, standard_error: f64) -> bool {
+        (value - threshold).abs() <= 2.0 * standard_error
+    }
+
     /// Does `value` meet `threshold`?
     pub fn satisfied(&self, value: f64, threshold: f64) -> bool {
         if self.is_cost() {

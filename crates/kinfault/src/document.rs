@@ -156,8 +156,10 @@ pub struct FreeswingReport {
     pub treatment: FreeSwingResult,
     /// The criterion's threshold for the arm, when it has one.
     pub threshold: Option<f64>,
-    /// Whether the value at the lock angle meets it.
+    /// Whether the value at the lock angle meets it…
     pub pass: Option<bool>,
+    /// …and whether that verdict is within noise ([`Criterion::within_noise`]).
+    pub within_noise: Option<bool>,
 }
 
 impl FreeswingReport {
@@ -174,7 +176,8 @@ impl FreeswingReport {
         let treatment = optimal_lock_angle(model, &physical, joint, stop, criterion, settings)?;
         let threshold = criterion.threshold.is_some().then(|| settings.threshold(model, &physical, criterion)).transpose()?;
         let pass = threshold.map(|t| criterion.satisfied(treatment.value, t));
-        Ok(FreeswingReport { criterion: criterion.to_string(), treatment, threshold, pass })
+        let within_noise = threshold.map(|t| Criterion::within_noise(treatment.value, t, treatment.standard_error));
+        Ok(FreeswingReport { criterion: criterion.to_string(), treatment, threshold, pass, within_noise })
     }
 }
 

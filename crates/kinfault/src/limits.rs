@@ -432,7 +432,8 @@ fn solve(
                 Some(r) => crate::workspace::jackknife::column_errors(&r, values.len()),
                 None => vec![f64::NAN; values.len()],
             };
-            let within_noise: Vec<bool> = values.iter().zip(&standard_errors).map(|(v, e)| (v - threshold).abs() <= 2.0 * e).collect();
+            let within_noise: Vec<bool> =
+                values.iter().zip(&standard_errors).map(|(&v, &e)| Criterion::within_noise(v, threshold, e)).collect();
             let ends_within_noise =
                 if full_range { Vec::new() } else { ends_within_noise(&sw.angles, &within_noise, chosen, joint.limits.is_one_turn()) };
             // The same choice with W_OF at its lower bound where it is not resolved.

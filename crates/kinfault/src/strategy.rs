@@ -451,7 +451,7 @@ pub fn coping_step(state: &CopingState, event: &FailureEvent, task: &Task, setti
         }
     }
     outcome.pass = crit.satisfied(outcome.value, threshold);
-    outcome.within_noise = (outcome.value - threshold).abs() <= 2.0 * outcome.standard_error;
+    outcome.within_noise = Criterion::within_noise(outcome.value, threshold, outcome.standard_error);
     let next = CopingState::new(current.locked_at(joint.number, outcome.lock_angle)?, task, state.strategy, settings)?;
     if let Some(n) = &next.note {
         outcome.warnings.push(format!("the artificial limits could not be solved; the arm runs on its physical limits: {n}"));
