@@ -169,6 +169,10 @@ def test_threshold(cli, arm):
     r = kinfault.threshold(arm, ["volume-ratio:0.4"], step=math.radians(STEP), **SAMPLING)
     same_document(r, cli("threshold", "--require", "volume-ratio:0.4", "--step", STEP, *CLI_SAMPLING))
     assert r.ckpi_threshold > 0 and r.attained_at.joint in range(1, 8)
+    # Its error bar, CI_j's at the condition that attains it, and each requirement's there.
+    assert r.ckpi_threshold_standard_error > 0 and r.ckpi_threshold_standard_error == r.attained_at.ckpi_standard_error
+    assert len(r.attained_at.standard_errors) == 1 and r.attained_at.standard_errors[0] > 0
+    assert 0 <= r.within_noise <= r.conditions
 
 
 def test_tolerance_map_writes_its_files(cli, arm, tmp_path):

@@ -1076,20 +1076,35 @@ fn threshold_cmd(a: &ThresholdArgs) -> Result<()> {
         s.samples,
         ckpi_label(&s)
     )?;
+    let left_out = if r.ckpi_error_leaves_out.is_empty() {
+        String::new()
+    } else {
+        format!(", the noise of {} left out (--orientation-error-bars adds it)", r.ckpi_error_leaves_out.join(", "))
+    };
     outln!(
-        "  --criterion ckpi:{}   (normalised m·CI_j ≥ {}; ckpi:X reads as m·CI_j ≥ 120·X, the paper's CI_j ≥ X at its m = 120)",
+        "  --criterion ckpi:{}   (± {} at 2 standard errors{left_out}; normalised m·CI_j ≥ {}; ckpi:X reads as m·CI_j ≥ 120·X, the paper's CI_j ≥ X at its m = 120)",
         num(r.ckpi_threshold),
+        num(2.0 * r.ckpi_threshold_standard_error),
         num(r.normalized_threshold)
     )?;
     outln!(
-        "  attained with J{} locked at {}° ({} of {} locked-failure conditions meet every requirement)",
+        "  attained with J{} locked at {}° ({} of {} locked-failure conditions meet every requirement; {} verdicts within noise of a requirement)",
         r.attained_at.joint,
         num(deg(r.attained_at.angle)),
         r.qualified,
-        r.conditions
+        r.conditions,
+        r.within_noise
     )?;
-    for (req, (t, v)) in r.requirements.iter().zip(r.thresholds.iter().zip(&r.attained_at.values)) {
-        outln!("  {req}: threshold {}, value there {}", num(*t), num(*v))?;
+    let there = r.requirements.iter().zip(&r.thresholds).zip(r.attained_at.values.iter().zip(&r.attained_at.standard_errors));
+    for ((req, t), (v, se)) in there {
+        let noise = if Criterion::within_noise(*v, *t, *se) {
+            " (within noise of the threshold)"
+        } else if se.is_nan() {
+            " (no error bar: --orientation-error-bars adds W_OP's and W_OF's)"
+        } else {
+            ""
+        };
+        outln!("  {req}: threshold {}, value there {}{noise}", num(*t), with_noise(*v, *se))?;
     }
     if let Some(x) = &r.excluded_minimum {
         outln!(

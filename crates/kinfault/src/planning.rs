@@ -34,8 +34,18 @@ pub struct Condition {
     pub ckpi: f64,
     /// m·CI_j.
     pub normalized_ckpi: f64,
-    /// Each requirement's value, in the order given.
+    /// The jackknife standard error of `ckpi`, on its scale (NaN, written null, without
+    /// replicates).
+    pub ckpi_standard_error: f64,
+    /// Each requirement's value, in the order given…
     pub values: Vec<f64>,
+    /// …its jackknife standard error (NaN, written null, without replicates: W_OP and W_OF
+    /// without `--orientation-error-bars`)…
+    pub standard_errors: Vec<f64>,
+    /// …and whether any of them lies within two standard errors of its requirement's
+    /// threshold ([`Criterion::within_noise`]): whether this condition qualifies is not
+    /// settled at this N.
+    pub within_noise: bool,
     /// In the band of a structural singularity (docs/DEFINITIONS.md §18): never the condition
     /// that attains the threshold.
     pub singular: bool,
@@ -66,6 +76,12 @@ pub struct ThresholdResult {
     /// The derived threshold: the minimum CKPI over the qualifying conditions, on the paper's
     /// scale (the X of `ckpi:X`)…
     pub ckpi_threshold: f64,
+    /// …its jackknife standard error, that of CI_j at the condition that attains it (NaN,
+    /// written null, without replicates)…
+    pub ckpi_threshold_standard_error: f64,
+    /// …and the sub-indices whose noise that error leaves out ([`crate::ckpi::Ckpi::error_leaves_out`]:
+    /// W_OF without `--orientation-error-bars`)…
+    pub ckpi_error_leaves_out: Vec<&'static str>,
     /// …and its m·CI_j.
     pub normalized_threshold: f64,
     /// The condition that attains the minimum (outside every structural-singularity band, and
@@ -74,8 +90,11 @@ pub struct ThresholdResult {
     /// The minimum over every qualifying condition, when it is flagged ([`Condition::flagged`])
     /// and was left out.
     pub excluded_minimum: Option<Condition>,
-    /// Conditions that meet every requirement.
+    /// Conditions that meet every requirement…
     pub qualified: usize,
+    /// …and the conditions, qualifying or not, whose verdict on some requirement is within
+    /// noise ([`Condition::within_noise`]).
+    pub within_noise: usize,
     /// Conditions in all.
     pub conditions: usize,
     /// Lock angles per sweep.
@@ -130,20 +149,35 @@ pub fn derive_ckpi_threshold(model: &Model, requirements: &[Criterion], settings
     let ckpi = Criterion::CKPI;
     let mut table = Vec::new();
     let mut per_sweep = Vec::new();
+    let mut leaves_out = Vec::new();
     for joint in &model.joints {
         settings.progress.step(&format!("J{}", joint.number));
         let sw = settings.sweep(model, &physical, joint.number, &ckpi)?;
         let c = sw.ckpi(settings.ckpi_definition());
-        let req: Vec<Vec<f64>> = requirements.iter().map(|r| sw.values(r, settings.ckpi_definition())).collect();
         let m = sw.angles.len();
+        // Each criterion's values at the sweep's angles and their standard errors.
+        let with_errors = |r: &Criterion| {
+            let (values, replicates) = sw.values_with_replicates(r, settings.ckpi_definition());
+            let errors = replicates.map_or(vec![f64::NAN; m], |reps| crate::workspace::jackknife::column_errors(&reps, m));
+            (values, errors)
+        };
+        let (_, ckpi_errors) = with_errors(&ckpi);
+        let req: Vec<(Vec<f64>, Vec<f64>)> = requirements.iter().map(with_errors).collect();
         per_sweep.push(SweepSize { joint: joint.number, angles: m });
-        for j in 0..m {
+        leaves_out.push(c.error_leaves_out.clone());
+        for (j, &ckpi_standard_error) in ckpi_errors.iter().enumerate() {
+            let values: Vec<f64> = req.iter().map(|r| r.0[j]).collect();
+            let standard_errors: Vec<f64> = req.iter().map(|r| r.1[j]).collect();
+            let within_noise = (0..requirements.len()).any(|h| Criterion::within_noise(values[h], thresholds[h], standard_errors[h]));
             table.push(Condition {
                 joint: joint.number,
                 angle: sw.angles[j],
                 ckpi: c.paper_scale[j],
                 normalized_ckpi: c.normalized[j],
-                values: req.iter().map(|r| r[j]).collect(),
+                ckpi_standard_error,
+                values,
+                standard_errors,
+                within_noise,
                 singular: sw.singularities.is_marked(j),
                 full_orientation_unresolved: sw.results[j].full_orientation_resolution.is_some_and(|q| !q.resolved),
             });
@@ -178,10 +212,13 @@ pub fn derive_ckpi_threshold(model: &Model, requirements: &[Criterion], settings
         requirements: requirements.iter().map(|r| r.to_string()).collect(),
         thresholds,
         ckpi_threshold: table[best].ckpi,
+        ckpi_threshold_standard_error: table[best].ckpi_standard_error,
+        ckpi_error_leaves_out: leaves_out[per_sweep.iter().position(|w| w.joint == table[best].joint).unwrap_or(0)].clone(),
         normalized_threshold: table[best].normalized_ckpi,
         attained_at: table[best].clone(),
         excluded_minimum,
         qualified,
+        within_noise: table.iter().filter(|c| c.within_noise).count(),
         conditions: table.len(),
         angles_per_sweep: per_sweep,
         table,

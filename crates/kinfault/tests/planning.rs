@@ -14,7 +14,10 @@ fn cond(joint: usize, angle: f64, ckpi: f64, values: &[f64]) -> Condition {
         angle: angle.to_radians(),
         ckpi,
         normalized_ckpi: ckpi * 4.0,
+        ckpi_standard_error: f64::NAN,
         values: values.to_vec(),
+        standard_errors: vec![f64::NAN; values.len()],
+        within_noise: false,
         singular: false,
         full_orientation_unresolved: false,
     }
@@ -67,6 +70,10 @@ fn a_structurally_singular_lock_never_attains_the_threshold() {
         "{:?}",
         r.table.iter().filter(|c| c.singular && !beside(c)).map(|c| (c.joint, c.angle.to_degrees())).collect::<Vec<_>>()
     );
+    // At Δq = 3° the sweeps of J2 and J4 cross 1500 m³ between angles a few standard errors
+    // apart: some verdicts are within noise, a few of the 840.
+    assert_eq!(r.within_noise, r.table.iter().filter(|c| c.within_noise).count());
+    assert!(r.within_noise > 0 && r.within_noise < r.conditions / 10, "{}", r.within_noise);
     let v = serde_json::to_value(&r).unwrap();
     assert_eq!(v["attained_at"]["singular"], false);
     assert!(v["excluded_minimum"]["angle_deg"].is_number());
@@ -89,6 +96,19 @@ fn threshold_command_matches_its_sweeps_and_refuses_impossible_requirements() {
     let min = qualifying.iter().map(|c| c.ckpi).fold(f64::INFINITY, f64::min);
     assert_eq!(r.ckpi_threshold, min);
     assert!(r.attained_at.values[0] >= 1500.0);
+    // Error bars: the threshold's is CI_j's at the condition that attains it, each
+    // requirement's value has its own, and the verdicts within noise are counted.
+    assert!(r.ckpi_threshold_standard_error > 0.0 && r.ckpi_threshold_standard_error == r.attained_at.ckpi_standard_error);
+    let sw = s.sweep(&m, &m.physical_limits(), r.attained_at.joint, &Criterion::CKPI).unwrap();
+    let (values, replicates) = sw.values_with_replicates(&Criterion::CKPI, s.ckpi_definition());
+    let j = sw.angles.iter().position(|&a| a == r.attained_at.angle).unwrap();
+    assert_eq!(values[j], r.ckpi_threshold);
+    assert_eq!(kinfault::workspace::jackknife::column_error(&replicates.unwrap(), j), r.ckpi_threshold_standard_error);
+    for c in &r.table {
+        assert!(c.standard_errors[0] > 0.0, "{c:?}");
+        assert_eq!(c.within_noise, (c.values[0] - 1500.0).abs() <= 2.0 * c.standard_errors[0], "{c:?}");
+    }
+    assert_eq!(r.within_noise, r.table.iter().filter(|c| c.within_noise).count());
     let err = derive_ckpi_threshold(&m, &[Criterion::parse("volume:1e9").unwrap()], &s).unwrap_err().to_string();
     assert!(err.contains("volume:1000000000"), "{err}");
 }
