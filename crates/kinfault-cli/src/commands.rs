@@ -508,6 +508,18 @@ fn cope_cmd(a: &CopeArgs) -> Result<()> {
     Ok(())
 }
 
+/// Sweep angles `members` of `angles` (radians) as runs in degrees: "-48°…30°, 36°…42°".
+fn angle_runs_text(members: &[f64], angles: &[f64]) -> String {
+    let run = |r: [f64; 2]| {
+        if r[0] == r[1] {
+            format!("{}°", num(deg(r[0])))
+        } else {
+            format!("{}°…{}°", num(deg(r[0])), num(deg(r[1])))
+        }
+    };
+    kinfault::limits::angle_runs(members, angles).into_iter().map(run).collect::<Vec<_>>().join(", ")
+}
+
 /// A verdict's value and its noise, "0.006244 ± 4.1e-5 (2 s.e.)" (the value alone without a
 /// standard error).
 fn with_noise(value: f64, standard_error: f64) -> String {
@@ -986,13 +998,21 @@ impl PaperSummary {
             }
         } else if let Some(o) = r.downcast_ref::<paper::Outcome<paper::LockAnalysis>>() {
             match (o.ok(), &o.error) {
-                (Some(l), _) => p.println(&format!(
-                    "J{} analysis: CKPI peaks at {} with J{} at {}°",
-                    l.joint,
-                    num(l.peak_ckpi),
-                    l.joint,
-                    l.peak_angles.iter().map(|a| num(deg(*a))).collect::<Vec<_>>().join("°, ")
-                )),
+                (Some(l), _) => {
+                    let angles = |a: &[f64]| a.iter().map(|a| num(deg(*a))).collect::<Vec<_>>().join("°, ");
+                    let tied = if l.peak_within_noise.len() > l.peak_angles.len() {
+                        format!("; within noise of it: {}", angle_runs_text(&l.peak_within_noise, &l.angles))
+                    } else {
+                        String::new()
+                    };
+                    p.println(&format!(
+                        "J{} analysis: CKPI peaks at {} with J{} at {}°{tied}",
+                        l.joint,
+                        with_noise(l.peak_ckpi, l.peak_ckpi_se),
+                        l.joint,
+                        angles(&l.peak_angles)
+                    ))
+                }
                 (None, err) => p.println(&format!("lock-angle analysis: error: {}", err.as_deref().unwrap_or(""))),
             }
         } else if let Some(o) = r.downcast_ref::<paper::OtherDefinition>() {

@@ -343,6 +343,11 @@ fn the_summary_comes_in_study_order_and_a_pipe_gets_no_progress() {
         let found = stdout.lines().skip(at).position(|l| l.starts_with(s)).unwrap_or_else(|| panic!("no `{s}` after line {at}:\n{stdout}"));
         at += found + 1;
     }
+    // The coping verdicts and Fig. 10's peak carry their noise (± 2 standard errors).
+    for prefix in ["coping:", "J4 analysis: CKPI peaks at"] {
+        let line = stdout.lines().find(|l| l.starts_with(prefix)).unwrap();
+        assert!(line.contains(" ± ") && line.contains(" (2 s.e.)"), "{line}");
+    }
     std::fs::remove_dir_all(&dir).ok();
 }
 

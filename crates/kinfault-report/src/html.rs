@@ -1316,10 +1316,17 @@ fn lock_figure(r: &PaperResults) -> String {
         facts.push(("joint", format!("J{}", a.joint)));
         facts.push(("angles", a.angles.len().to_string()));
         let at: Vec<String> = a.peak_angles.iter().map(|&x| deg(x.to_degrees())).collect();
-        facts.push(("peak CI", format!("{} at {}", num(a.peak_ckpi), at.join(", "))));
+        facts.push(("peak CI", format!("{} at {}", with_noise(a.peak_ckpi, a.peak_ckpi_se), at.join(", "))));
         facts.push(("peak m·CI", num(a.peak_ckpi * a.angles.len() as f64)));
         if a.peak_within_noise.len() > 1 {
-            let tied: Vec<String> = a.peak_within_noise.iter().map(|&x| deg(x.to_degrees())).collect();
+            let run = |r: [f64; 2]| {
+                if r[0] == r[1] {
+                    deg(r[0].to_degrees())
+                } else {
+                    format!("{}…{}", deg(r[0].to_degrees()), deg(r[1].to_degrees()))
+                }
+            };
+            let tied: Vec<String> = kinfault::limits::angle_runs(&a.peak_within_noise, &a.angles).into_iter().map(run).collect();
             facts.push(("within noise of the peak", tied.join(", ")));
         }
     }
@@ -1919,6 +1926,20 @@ mod tests {
         let fig9 = sections(&paper_report(&r), 9)[0].to_string();
         assert!(fig9.contains("<th>value (± 2 s.e.) vs threshold</th>") && fig9.contains(&shown), "{shown} not in {fig9}");
         assert!(fig9.contains("within two standard errors of the threshold"), "{fig9}");
+    }
+
+    /// Fig. 10 gives its peak CI ± 2 standard errors and the angles within noise of it as runs.
+    #[test]
+    fn fig10_gives_the_peak_with_its_noise_and_its_ties_as_runs() {
+        let mut r = tiny().clone();
+        let a = r.lock_analysis.result.as_mut().expect("the tiny study's lock analysis");
+        assert!(a.peak_ckpi_se.is_finite() && a.angles.len() >= 5, "{} angles", a.angles.len());
+        a.peak_within_noise = vec![a.angles[0], a.angles[1], a.angles[2], a.angles[4]];
+        let (first, third, fifth) = (deg(a.angles[0].to_degrees()), deg(a.angles[2].to_degrees()), deg(a.angles[4].to_degrees()));
+        let peak = format!("{} ± {}", num(a.peak_ckpi), num(2.0 * a.peak_ckpi_se));
+        let fig10 = sections(&paper_report(&r), 10)[0].to_string();
+        assert!(fig10.contains(&peak), "{peak} not in {fig10}");
+        assert!(fig10.contains(&format!("{first}…{third}, {fifth}")), "{fig10}");
     }
 
     /// The healthy arm's figures carry their standard errors and 95 % intervals (bias bound

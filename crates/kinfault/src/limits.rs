@@ -225,6 +225,13 @@ pub fn admissible_runs(ok: &[bool], wrap: bool) -> Vec<(usize, usize)> {
     runs
 }
 
+/// The runs of consecutive sweep angles that `members` (some of `angles`, radians) hold, as
+/// `[first, last]` angle pairs in sweep order: a set of tied angles in a few words.
+pub fn angle_runs(members: &[f64], angles: &[f64]) -> Vec<[f64; 2]> {
+    let held: Vec<bool> = angles.iter().map(|a| members.iter().any(|m| (m - a).abs() < 1e-9)).collect();
+    admissible_runs(&held, false).into_iter().map(|(start, len)| [angles[start], angles[start + len - 1]]).collect()
+}
+
 /// The angle interval of a run (unwrapped past the end for a circular run: one turn on, since
 /// a grid of multiples of Δq need not close the turn in whole steps).
 fn run_interval(angles: &[f64], run: (usize, usize)) -> [f64; 2] {
@@ -521,6 +528,17 @@ fn solve(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn angle_runs_gather_consecutive_sweep_angles() {
+        let angles: Vec<f64> = (-3..=3).map(|k| (3.0 * k as f64).to_radians()).collect();
+        let at = |d: &[f64]| d.iter().map(|x: &f64| x.to_radians()).collect::<Vec<_>>();
+        let runs = angle_runs(&at(&[-9.0, -6.0, -3.0, 3.0, 6.0]), &angles);
+        assert_eq!(runs, vec![[angles[0], angles[2]], [angles[4], angles[5]]]);
+        assert_eq!(angle_runs(&at(&[9.0]), &angles), vec![[angles[6], angles[6]]]);
+        assert!(angle_runs(&[], &angles).is_empty());
+        assert_eq!(angle_runs(&angles, &angles), vec![[angles[0], angles[6]]]);
+    }
     use std::f64::consts::PI;
 
     /// The widest run wins; then the one holding 0; then the one whose middle is nearest the
