@@ -429,7 +429,7 @@ fn freeswing_cmd(a: &FreeswingArgs) -> Result<()> {
     outln!(
         "  tied angles{}: {}",
         if r.ties_within_noise { " (within two standard errors of their difference from the best)" } else { "" },
-        r.tied.iter().map(|x| format!("{}°", num(deg(*x)))).collect::<Vec<_>>().join(", ")
+        angle_runs_text(&r.tied, &r.angles)
     )?;
     if let Some(x) = &r.excluded_optimum {
         outln!("  not {}° ({} = {}): {}", num(deg(x.lock_angle)), criterion, num(x.value), x.reason)?;

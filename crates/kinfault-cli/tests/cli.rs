@@ -170,6 +170,10 @@ fn freeswing_says_when_its_verdict_is_within_noise() {
     let (text, r) = run(&format!("{value}"));
     assert_eq!(r["within_noise"].as_bool(), Some(true), "{r}");
     assert!(text.contains(": pass (within noise of the threshold)"), "{text}");
+    // Tied angles come as runs: the base roll ties at every angle of its turn.
+    let out = kinfault(&["freeswing", "--joint", "1", "--stop", "37", "--criterion", "volume", "--samples", "2000"]);
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.contains("difference from the best): -180°…179°\n"), "{text}");
 }
 
 /// `workspace --orientation-ik` says what IK decided, in the table and in `--json`; IK is the

@@ -238,6 +238,19 @@ fn chart_cell(title: &str, notes: &[String], svg_html: String) -> String {
     format!("<div class=\"chart\"><h4>{}</h4>{svg_html}{notes}</div>\n", esc(title))
 }
 
+/// Sweep angles `members` of `angles` (radians) as runs in degrees, "-48°…30°, 36°" (not
+/// escaped).
+fn angle_runs_text(members: &[f64], angles: &[f64]) -> String {
+    let run = |r: [f64; 2]| {
+        if r[0] == r[1] {
+            deg(r[0].to_degrees())
+        } else {
+            format!("{}…{}", deg(r[0].to_degrees()), deg(r[1].to_degrees()))
+        }
+    };
+    kinfault::limits::angle_runs(members, angles).into_iter().map(run).collect::<Vec<_>>().join(", ")
+}
+
 /// A verdict's value and its noise, "0.006244 ± 4.1e-5": ± two jackknife standard errors
 /// (the value alone without one).
 fn with_noise(value: f64, standard_error: f64) -> String {
@@ -1319,15 +1332,7 @@ fn lock_figure(r: &PaperResults) -> String {
         facts.push(("peak CI", format!("{} at {}", with_noise(a.peak_ckpi, a.peak_ckpi_se), at.join(", "))));
         facts.push(("peak m·CI", num(a.peak_ckpi * a.angles.len() as f64)));
         if a.peak_within_noise.len() > 1 {
-            let run = |r: [f64; 2]| {
-                if r[0] == r[1] {
-                    deg(r[0].to_degrees())
-                } else {
-                    format!("{}…{}", deg(r[0].to_degrees()), deg(r[1].to_degrees()))
-                }
-            };
-            let tied: Vec<String> = kinfault::limits::angle_runs(&a.peak_within_noise, &a.angles).into_iter().map(run).collect();
-            facts.push(("within noise of the peak", tied.join(", ")));
+            facts.push(("within noise of the peak", angle_runs_text(&a.peak_within_noise, &a.angles)));
         }
     }
     facts.push(("Δq", deg(r.settings.ckpi_step.to_degrees())));
@@ -1660,12 +1665,7 @@ fn if_it_fails(r: &PaperResults, joint: JointNumber, kind: FailureKind) -> Optio
                 format!("after {}", before.join(", "))
             };
             let what = if kind == FailureKind::Locked { "locked at" } else { "lock it at" };
-            let tied = if e.tied.len() > 1 {
-                let t: Vec<String> = e.tied.iter().map(|a| deg(a.to_degrees())).collect();
-                format!(" (tied: {})", t.join(", "))
-            } else {
-                String::new()
-            };
+            let tied = if e.tied.len() > 1 { format!(" (tied: {})", angle_runs_text(&e.tied, &e.angles)) } else { String::new() };
             parts.push(format!(
                 "Fig. 9, {}: {what} {}{}, {}. Left: {} joints.",
                 esc(context),

@@ -225,11 +225,17 @@ pub fn admissible_runs(ok: &[bool], wrap: bool) -> Vec<(usize, usize)> {
     runs
 }
 
-/// The runs of consecutive sweep angles that `members` (some of `angles`, radians) hold, as
-/// `[first, last]` angle pairs in sweep order: a set of tied angles in a few words.
+/// The runs of consecutive sweep angles that `members` (radians) hold, as `[first, last]`
+/// angle pairs in order of angle: a set of tied angles in a few words. A member that is not
+/// one of `angles` (an invariant joint's stop) is a run of its own.
 pub fn angle_runs(members: &[f64], angles: &[f64]) -> Vec<[f64; 2]> {
+    let on_grid = |m: &f64| angles.iter().any(|a| (m - a).abs() < 1e-9);
     let held: Vec<bool> = angles.iter().map(|a| members.iter().any(|m| (m - a).abs() < 1e-9)).collect();
-    admissible_runs(&held, false).into_iter().map(|(start, len)| [angles[start], angles[start + len - 1]]).collect()
+    let mut runs: Vec<[f64; 2]> =
+        admissible_runs(&held, false).into_iter().map(|(start, len)| [angles[start], angles[start + len - 1]]).collect();
+    runs.extend(members.iter().filter(|m| !on_grid(m)).map(|&m| [m, m]));
+    runs.sort_by(|a, b| a[0].total_cmp(&b[0]));
+    runs
 }
 
 /// The angle interval of a run (unwrapped past the end for a circular run: one turn on, since
@@ -538,6 +544,9 @@ mod tests {
         assert_eq!(angle_runs(&at(&[9.0]), &angles), vec![[angles[6], angles[6]]]);
         assert!(angle_runs(&[], &angles).is_empty());
         assert_eq!(angle_runs(&angles, &angles), vec![[angles[0], angles[6]]]);
+        // Off the grid: a run of its own, in order.
+        let off = 1f64.to_radians();
+        assert_eq!(angle_runs(&[angles[3], off, angles[5]], &angles), vec![[angles[3], angles[3]], [off, off], [angles[5], angles[5]]]);
     }
     use std::f64::consts::PI;
 
