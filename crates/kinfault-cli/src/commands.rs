@@ -510,14 +510,7 @@ fn cope_cmd(a: &CopeArgs) -> Result<()> {
 
 /// Sweep angles `members` of `angles` (radians) as runs in degrees: "-48°…30°, 36°…42°".
 fn angle_runs_text(members: &[f64], angles: &[f64]) -> String {
-    let run = |r: [f64; 2]| {
-        if r[0] == r[1] {
-            format!("{}°", num(deg(r[0])))
-        } else {
-            format!("{}°…{}°", num(deg(r[0])), num(deg(r[1])))
-        }
-    };
-    kinfault::limits::angle_runs(members, angles).into_iter().map(run).collect::<Vec<_>>().join(", ")
+    kinfault::limits::angle_runs_text(members, angles, |d| format!("{}°", num(d)))
 }
 
 /// A verdict's value and its noise, "0.006244 ± 4.1e-5 (2 s.e.)" (the value alone without a

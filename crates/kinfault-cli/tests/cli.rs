@@ -144,20 +144,8 @@ fn cope_prints_each_verdict_with_its_noise() {
 #[test]
 fn freeswing_says_when_its_verdict_is_within_noise() {
     let run = |threshold: &str| {
-        let criterion = format!("ckpi:{threshold}");
-        let args = [
-            "freeswing",
-            "--joint",
-            "6",
-            "--stop",
-            "30",
-            "--criterion",
-            &criterion,
-            "--samples",
-            "4000",
-            "--orientation-estimator",
-            "closing",
-        ];
+        let line = format!("freeswing --joint 6 --stop 30 --criterion ckpi:{threshold} --samples 4000 --orientation-estimator closing");
+        let args: Vec<&str> = line.split_whitespace().collect();
         let doc: serde_json::Value = serde_json::from_slice(&kinfault(&[&args[..], &["--json"]].concat()).stdout).unwrap();
         (String::from_utf8(kinfault(&args).stdout).unwrap(), doc["result"].clone())
     };

@@ -238,6 +238,20 @@ pub fn angle_runs(members: &[f64], angles: &[f64]) -> Vec<[f64; 2]> {
     runs
 }
 
+/// [`angle_runs`] in words: each run "first…last", or its one angle, in degrees as `write`
+/// writes them, joined by ", ".
+pub fn angle_runs_text(members: &[f64], angles: &[f64], write: impl Fn(f64) -> String) -> String {
+    let run = |r: [f64; 2]| {
+        let [a, b] = r.map(f64::to_degrees);
+        if r[0] == r[1] {
+            write(a)
+        } else {
+            format!("{}…{}", write(a), write(b))
+        }
+    };
+    angle_runs(members, angles).into_iter().map(run).collect::<Vec<_>>().join(", ")
+}
+
 /// The angle interval of a run (unwrapped past the end for a circular run: one turn on, since
 /// a grid of multiples of Δq need not close the turn in whole steps).
 fn run_interval(angles: &[f64], run: (usize, usize)) -> [f64; 2] {
@@ -543,6 +557,8 @@ mod tests {
         assert_eq!(runs, vec![[angles[0], angles[2]], [angles[4], angles[5]]]);
         assert_eq!(angle_runs(&at(&[9.0]), &angles), vec![[angles[6], angles[6]]]);
         assert!(angle_runs(&[], &angles).is_empty());
+        let text = angle_runs_text(&at(&[-9.0, -6.0, -3.0, 3.0]), &angles, |d| format!("{d:.0}°"));
+        assert_eq!(text, "-9°…-3°, 3°");
         assert_eq!(angle_runs(&angles, &angles), vec![[angles[0], angles[6]]]);
         // Off the grid: a run of its own, in order.
         let off = 1f64.to_radians();
