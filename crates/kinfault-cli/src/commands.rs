@@ -287,6 +287,7 @@ fn sweep_cmd(a: &SweepArgs) -> Result<()> {
             kinfault::workspace::jackknife::BLOCKS,
         )?;
     }
+    outln!("every figure's standard error and bias bound at every angle: --csv (<figure>_se, <figure>_bias_bound) or --json")?;
     if let Some(d) = sw.singularities.describe() {
         outln!("J{}: {d} (rows marked `singular`; docs/DEFINITIONS.md §18)", a.joint)?;
     }

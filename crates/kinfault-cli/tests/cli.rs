@@ -697,6 +697,7 @@ fn singular_marks_and_the_ckpi_definition_are_in_json_csv_and_text() {
     assert_eq!(flags.iter().filter(|f| **f == "1").count(), 2);
     let text = String::from_utf8(kinfault(&base).stdout).unwrap();
     assert!(text.contains("CKPI fluctuation cv") && text.contains("structurally singular lock at"), "{text}");
+    assert!(text.contains("every figure's standard error and bias bound at every angle: --csv"), "{text}");
     let fs = kinfault(&[
         "freeswing",
         "--joint",
