@@ -1109,6 +1109,20 @@ fn threshold_cmd(a: &ThresholdArgs) -> Result<()> {
         r.conditions,
         r.within_noise
     )?;
+    if r.full_orientation_unresolved > 0 {
+        let then = match &r.lower_bound_attained_at {
+            Some(c) if c.joint == r.attained_at.joint && c.angle == r.attained_at.angle => {
+                format!("ckpi:{}, attained at the same condition", num(c.ckpi))
+            }
+            Some(c) => format!("ckpi:{}, attained with J{} locked at {}°", num(c.ckpi), c.joint, num(deg(c.angle))),
+            None => "no condition meets every requirement".to_string(),
+        };
+        outln!(
+            "  W_OF is not resolved in K at {} condition{} (left out; docs/ESTIMATORS.md, \"Resolution in K\"); with W_OF at 0 there, its lower bound, which reweighs those sweeps' CKPI: {then}",
+            r.full_orientation_unresolved,
+            if r.full_orientation_unresolved == 1 { "" } else { "s" }
+        )?;
+    }
     let there = r.requirements.iter().zip(&r.thresholds).zip(r.attained_at.values.iter().zip(&r.attained_at.standard_errors));
     for ((req, t), (v, se)) in there {
         let noise = if Criterion::within_noise(*v, *t, *se) {

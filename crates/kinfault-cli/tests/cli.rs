@@ -639,6 +639,20 @@ fn full_orientation_resolution_is_in_json_csv_and_text() {
     assert_eq!(v["result"]["lower_bound_lock_angle_deg"], 45.0, "the rule's choice when all tie: nearest the stop");
 }
 
+/// `threshold` with W_OF not resolved in K at some conditions (many at this small N) derives
+/// the threshold again with W_OF at 0 there, and says so.
+#[test]
+fn threshold_is_bracketed_where_full_orientation_is_not_resolved() {
+    let args = ["threshold", "--require", "volume:1500", "--samples", "2000", "--step", "90"];
+    let doc: serde_json::Value = serde_json::from_slice(&kinfault(&[&args[..], &["--json"]].concat()).stdout).unwrap();
+    let r = &doc["result"];
+    assert!(r["full_orientation_unresolved"].as_u64().unwrap() > 0, "{r}");
+    let lower = r["lower_bound_ckpi_threshold"].as_f64().unwrap();
+    assert_eq!(r["lower_bound_attained_at"]["ckpi"].as_f64(), Some(lower));
+    let text = String::from_utf8(kinfault(&args).stdout).unwrap();
+    assert!(text.contains("W_OF is not resolved in K at ") && text.contains("with W_OF at 0 there, its lower bound"), "{text}");
+}
+
 /// Limits whose criterion uses W_OF say whether they hold with W_OF at its lower bound, 0, at
 /// the angles where it is not resolved: checked against the sweep of the same joint.
 #[test]

@@ -90,6 +90,15 @@ pub struct ThresholdResult {
     /// The minimum over every qualifying condition, when it is flagged ([`Condition::flagged`])
     /// and was left out.
     pub excluded_minimum: Option<Condition>,
+    /// With W_OF decided by IK and not resolved in K at some condition: the threshold derived
+    /// again with W_OF at 0 there (its lower bound; the CKPI of those sweeps reweighed), the
+    /// other end of what W_OF's unknown bias leaves open; `None` when W_OF is resolved
+    /// everywhere, or no condition then qualifies.
+    pub lower_bound_ckpi_threshold: Option<f64>,
+    /// …and the condition that attains it.
+    pub lower_bound_attained_at: Option<Condition>,
+    /// Conditions where W_OF, decided by IK, is not resolved in K.
+    pub full_orientation_unresolved: usize,
     /// Conditions that meet every requirement…
     pub qualified: usize,
     /// …and the conditions, qualifying or not, whose verdict on some requirement is within
@@ -148,6 +157,9 @@ pub fn derive_ckpi_threshold(model: &Model, requirements: &[Criterion], settings
     // The CKPI needs every index: one sweep per joint serves it and every requirement.
     let ckpi = Criterion::CKPI;
     let mut table = Vec::new();
+    // The same conditions with W_OF at 0 where it is not resolved in K.
+    let mut lower_table = Vec::new();
+    let mut any_unresolved = false;
     let mut per_sweep = Vec::new();
     let mut leaves_out = Vec::new();
     for joint in &model.joints {
@@ -165,6 +177,11 @@ pub fn derive_ckpi_threshold(model: &Model, requirements: &[Criterion], settings
         let req: Vec<(Vec<f64>, Vec<f64>)> = requirements.iter().map(with_errors).collect();
         per_sweep.push(SweepSize { joint: joint.number, angles: m });
         leaves_out.push(c.error_leaves_out.clone());
+        let lower = |r: &Criterion| sw.values_at_full_orientation_lower_bound(r, settings.ckpi_definition()).map(|(v, _)| v);
+        let lower_ckpi = lower(&ckpi);
+        any_unresolved |= lower_ckpi.is_some();
+        let lower_req: Vec<Option<Vec<f64>>> = requirements.iter().map(lower).collect();
+        let first = table.len();
         for (j, &ckpi_standard_error) in ckpi_errors.iter().enumerate() {
             let values: Vec<f64> = req.iter().map(|r| r.0[j]).collect();
             let standard_errors: Vec<f64> = req.iter().map(|r| r.1[j]).collect();
@@ -181,6 +198,19 @@ pub fn derive_ckpi_threshold(model: &Model, requirements: &[Criterion], settings
                 singular: sw.singularities.is_marked(j),
                 full_orientation_unresolved: sw.results[j].full_orientation_resolution.is_some_and(|q| !q.resolved),
             });
+        }
+        for (j, c) in table[first..].iter().enumerate() {
+            let mut low = c.clone();
+            if let Some(v) = &lower_ckpi {
+                low.ckpi = v[j];
+                low.normalized_ckpi = v[j] * crate::ckpi::PAPER_ANGLES;
+            }
+            for (h, l) in lower_req.iter().enumerate() {
+                if let Some(l) = l {
+                    low.values[h] = l[j];
+                }
+            }
+            lower_table.push(low);
         }
     }
     let excluded_minimum =
@@ -207,6 +237,11 @@ pub fn derive_ckpi_threshold(model: &Model, requirements: &[Criterion], settings
         };
         Error::Unreachable(format!("no locked-failure condition meets every requirement{singular}: {}", worst.join("; ")))
     })?;
+    let lower_bound = if any_unresolved {
+        qualifying_minimum(&lower_table, requirements, &thresholds, false).map(|(j, _)| lower_table[j].clone())
+    } else {
+        None
+    };
     Ok(ThresholdResult {
         schema_version: SCHEMA_VERSION,
         requirements: requirements.iter().map(|r| r.to_string()).collect(),
@@ -217,6 +252,9 @@ pub fn derive_ckpi_threshold(model: &Model, requirements: &[Criterion], settings
         normalized_threshold: table[best].normalized_ckpi,
         attained_at: table[best].clone(),
         excluded_minimum,
+        lower_bound_ckpi_threshold: lower_bound.as_ref().map(|c| c.ckpi),
+        lower_bound_attained_at: lower_bound,
+        full_orientation_unresolved: table.iter().filter(|c| c.full_orientation_unresolved).count(),
         qualified,
         within_noise: table.iter().filter(|c| c.within_noise).count(),
         conditions: table.len(),

@@ -79,6 +79,37 @@ fn a_structurally_singular_lock_never_attains_the_threshold() {
     assert!(v["excluded_minimum"]["angle_deg"].is_number());
 }
 
+/// With W_OF decided by IK and not resolved in K at some conditions (many, at this small N),
+/// the threshold is derived again with W_OF at 0 there: the minimum over the qualifying
+/// conditions of the CKPI of sweeps reweighed so, computed here from each sweep's lower bound.
+#[test]
+fn the_threshold_is_bracketed_where_full_orientation_is_not_resolved() {
+    use kinfault::workspace::EvalOptions;
+    let m = load("ssrms-5m", None).unwrap();
+    let s = Settings { eval: EvalOptions { orientation_ik: true, ..EvalOptions::default() }, ..settings(3000, 60.0) };
+    let reqs = [Criterion::parse("volume:1500").unwrap()];
+    let r = derive_ckpi_threshold(&m, &reqs, &s).unwrap();
+    assert_eq!(r.full_orientation_unresolved, r.table.iter().filter(|c| c.full_orientation_unresolved).count());
+    assert!(r.full_orientation_unresolved > 0);
+    let mut lowest = f64::INFINITY;
+    for joint in m.joints() {
+        let sw = s.sweep(&m, &m.physical_limits(), joint.number, &Criterion::CKPI).unwrap();
+        let ckpi = sw
+            .values_at_full_orientation_lower_bound(&Criterion::CKPI, s.ckpi_definition())
+            .map_or_else(|| sw.values(&Criterion::CKPI, s.ckpi_definition()), |(v, _)| v);
+        for (j, c) in r.table.iter().filter(|c| c.joint == joint.number).enumerate() {
+            if c.values[0] >= 1500.0 && !c.flagged() {
+                lowest = lowest.min(ckpi[j]);
+            }
+        }
+    }
+    assert_eq!(r.lower_bound_ckpi_threshold, Some(lowest));
+    let at = r.lower_bound_attained_at.as_ref().unwrap();
+    assert!(at.ckpi == lowest && !at.flagged() && at.values[0] >= 1500.0, "{at:?}");
+    // The bracket moves the threshold here.
+    assert_ne!(lowest, r.ckpi_threshold);
+}
+
 fn settings(samples: usize, step_deg: f64) -> Settings {
     Settings { samples, seed: 5, step: step_deg.to_radians(), ..Default::default() }
 }
@@ -90,6 +121,8 @@ fn threshold_command_matches_its_sweeps_and_refuses_impossible_requirements() {
     let reqs = [Criterion::parse("volume:1500").unwrap()];
     let r = derive_ckpi_threshold(&m, &reqs, &s).unwrap();
     assert_eq!(r.conditions, 7 * 12);
+    // The closing's W_OF (the library's default) has no resolution check: nothing to bracket.
+    assert_eq!((r.full_orientation_unresolved, r.lower_bound_ckpi_threshold), (0, None));
     // Conditions in a structural-singularity band never attain it (docs/DEFINITIONS.md §18).
     let qualifying: Vec<&Condition> = r.table.iter().filter(|c| c.values[0] >= 1500.0 && !c.singular).collect();
     assert_eq!(r.qualified, qualifying.len());
