@@ -511,7 +511,7 @@ fn cope_cmd(a: &CopeArgs) -> Result<()> {
 
 /// Sweep angles `members` of `angles` (radians) as runs in degrees: "-48°…30°, 36°…42°".
 fn angle_runs_text(members: &[f64], angles: &[f64]) -> String {
-    kinfault::limits::angle_runs_text(members, angles, |d| format!("{}°", num(d)))
+    kinfault::sweep::angle_runs_text(members, angles, |d| format!("{}°", num(d)))
 }
 
 /// A verdict's value and its noise, "0.006244 ± 4.1e-5 (2 s.e.)" (the value alone without a

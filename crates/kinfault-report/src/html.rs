@@ -241,7 +241,7 @@ fn chart_cell(title: &str, notes: &[String], svg_html: String) -> String {
 /// Sweep angles `members` of `angles` (radians) as runs in degrees, "-48°…30°, 36°" (not
 /// escaped).
 fn angle_runs_text(members: &[f64], angles: &[f64]) -> String {
-    kinfault::limits::angle_runs_text(members, angles, deg)
+    kinfault::sweep::angle_runs_text(members, angles, deg)
 }
 
 /// A verdict's value and its noise, "0.006244 ± 4.1e-5": ± two jackknife standard errors

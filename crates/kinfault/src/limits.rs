@@ -225,33 +225,6 @@ pub fn admissible_runs(ok: &[bool], wrap: bool) -> Vec<(usize, usize)> {
     runs
 }
 
-/// The runs of consecutive sweep angles that `members` (radians) hold, as `[first, last]`
-/// angle pairs in order of angle: a set of tied angles in a few words. A member that is not
-/// one of `angles` (an invariant joint's stop) is a run of its own.
-pub fn angle_runs(members: &[f64], angles: &[f64]) -> Vec<[f64; 2]> {
-    let on_grid = |m: &f64| angles.iter().any(|a| (m - a).abs() < 1e-9);
-    let held: Vec<bool> = angles.iter().map(|a| members.iter().any(|m| (m - a).abs() < 1e-9)).collect();
-    let mut runs: Vec<[f64; 2]> =
-        admissible_runs(&held, false).into_iter().map(|(start, len)| [angles[start], angles[start + len - 1]]).collect();
-    runs.extend(members.iter().filter(|m| !on_grid(m)).map(|&m| [m, m]));
-    runs.sort_by(|a, b| a[0].total_cmp(&b[0]));
-    runs
-}
-
-/// [`angle_runs`] in words: each run "first…last", or its one angle, in degrees as `write`
-/// writes them, joined by ", ".
-pub fn angle_runs_text(members: &[f64], angles: &[f64], write: impl Fn(f64) -> String) -> String {
-    let run = |r: [f64; 2]| {
-        let [a, b] = r.map(f64::to_degrees);
-        if r[0] == r[1] {
-            write(a)
-        } else {
-            format!("{}…{}", write(a), write(b))
-        }
-    };
-    angle_runs(members, angles).into_iter().map(run).collect::<Vec<_>>().join(", ")
-}
-
 /// The angle interval of a run (unwrapped past the end for a circular run: one turn on, since
 /// a grid of multiples of Δq need not close the turn in whole steps).
 fn run_interval(angles: &[f64], run: (usize, usize)) -> [f64; 2] {
@@ -549,21 +522,6 @@ fn solve(
 mod tests {
     use super::*;
 
-    #[test]
-    fn angle_runs_gather_consecutive_sweep_angles() {
-        let angles: Vec<f64> = (-3..=3).map(|k| (3.0 * k as f64).to_radians()).collect();
-        let at = |d: &[f64]| d.iter().map(|x: &f64| x.to_radians()).collect::<Vec<_>>();
-        let runs = angle_runs(&at(&[-9.0, -6.0, -3.0, 3.0, 6.0]), &angles);
-        assert_eq!(runs, vec![[angles[0], angles[2]], [angles[4], angles[5]]]);
-        assert_eq!(angle_runs(&at(&[9.0]), &angles), vec![[angles[6], angles[6]]]);
-        assert!(angle_runs(&[], &angles).is_empty());
-        let text = angle_runs_text(&at(&[-9.0, -6.0, -3.0, 3.0]), &angles, |d| format!("{d:.0}°"));
-        assert_eq!(text, "-9°…-3°, 3°");
-        assert_eq!(angle_runs(&angles, &angles), vec![[angles[0], angles[6]]]);
-        // Off the grid: a run of its own, in order.
-        let off = 1f64.to_radians();
-        assert_eq!(angle_runs(&[angles[3], off, angles[5]], &angles), vec![[angles[3], angles[3]], [off, off], [angles[5], angles[5]]]);
-    }
     use std::f64::consts::PI;
 
     /// The widest run wins; then the one holding 0; then the one whose middle is nearest the

@@ -190,29 +190,54 @@ impl Sweep {
         if at.is_empty() {
             return None;
         }
-        // Runs of neighbouring angles as ranges: "-180.0°…-93.0°, 93.0°…180.0°".
-        let mut runs: Vec<(usize, usize)> = Vec::new();
-        for &j in &at {
-            match runs.last_mut() {
-                Some(run) if run.1 + 1 == j => run.1 = j,
-                _ => runs.push((j, j)),
-            }
-        }
-        let deg = |j: usize| format!("{:.1}°", self.angles[j].to_degrees());
-        let angles: Vec<String> = runs.iter().map(|&(a, b)| if a == b { deg(a) } else { format!("{}…{}", deg(a), deg(b)) }).collect();
+        let members: Vec<f64> = at.iter().map(|&j| self.angles[j]).collect();
         let mut t = format!(
             "W_OF is not resolved in K at {} of {} angles (J{} = {}): there twice the test orientations drop more of it than its bias \
              bound, and it is an upper bound whose bias is not known (docs/ESTIMATORS.md, \"Resolution in K\")",
             at.len(),
             self.results.len(),
             self.joint,
-            angles.join(", ")
+            angle_runs_text(&members, &self.angles, |d| format!("{d:.1}°"))
         );
         if let Some(w) = weight {
             t += &format!("; the CKPI gives W_OF the weight {w:.3}");
         }
         Some(t)
     }
+}
+
+/// The runs of consecutive sweep angles that `members` (radians) hold, as `[first, last]`
+/// angle pairs in order of angle: a set of tied angles in a few words. A member that is not
+/// one of `angles` (an invariant joint's stop) is a run of its own.
+pub fn angle_runs(members: &[f64], angles: &[f64]) -> Vec<[f64; 2]> {
+    let held = |a: &f64| members.iter().any(|m| (m - a).abs() < 1e-9);
+    let mut runs: Vec<[f64; 2]> = Vec::new();
+    let mut open = false;
+    for a in angles {
+        match (held(a), runs.last_mut()) {
+            (true, Some(run)) if open => run[1] = *a,
+            (true, _) => runs.push([*a, *a]),
+            (false, _) => {}
+        }
+        open = held(a);
+    }
+    runs.extend(members.iter().filter(|m| !angles.iter().any(|a| (*m - a).abs() < 1e-9)).map(|&m| [m, m]));
+    runs.sort_by(|a, b| a[0].total_cmp(&b[0]));
+    runs
+}
+
+/// [`angle_runs`] in words: each run "first…last", or its one angle, in degrees as `write`
+/// writes them, joined by ", ".
+pub fn angle_runs_text(members: &[f64], angles: &[f64], write: impl Fn(f64) -> String) -> String {
+    let run = |r: [f64; 2]| {
+        let [a, b] = r.map(f64::to_degrees);
+        if r[0] == r[1] {
+            write(a)
+        } else {
+            format!("{}…{}", write(a), write(b))
+        }
+    };
+    angle_runs(members, angles).into_iter().map(run).collect::<Vec<_>>().join(", ")
 }
 
 impl Invariance {
@@ -444,6 +469,22 @@ impl std::fmt::Debug for SweepCache {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn angle_runs_gather_consecutive_sweep_angles() {
+        let angles: Vec<f64> = (-3..=3).map(|k| (3.0 * k as f64).to_radians()).collect();
+        let at = |d: &[f64]| d.iter().map(|x: &f64| x.to_radians()).collect::<Vec<_>>();
+        let runs = angle_runs(&at(&[-9.0, -6.0, -3.0, 3.0, 6.0]), &angles);
+        assert_eq!(runs, vec![[angles[0], angles[2]], [angles[4], angles[5]]]);
+        assert_eq!(angle_runs(&at(&[9.0]), &angles), vec![[angles[6], angles[6]]]);
+        assert!(angle_runs(&[], &angles).is_empty());
+        let text = angle_runs_text(&at(&[-9.0, -6.0, -3.0, 3.0]), &angles, |d| format!("{d:.0}°"));
+        assert_eq!(text, "-9°…-3°, 3°");
+        assert_eq!(angle_runs(&angles, &angles), vec![[angles[0], angles[6]]]);
+        // Off the grid: a run of its own, in order.
+        let off = 1f64.to_radians();
+        assert_eq!(angle_runs(&[angles[3], off, angles[5]], &angles), vec![[angles[3], angles[3]], [off, off], [angles[5], angles[5]]]);
+    }
     use crate::model::preset;
 
     /// The unresolved angles in words: runs of neighbouring angles as ranges, and none when
