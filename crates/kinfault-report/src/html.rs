@@ -1588,7 +1588,9 @@ fn recommended_case(r: &PaperResults) -> Option<&LimitsCase> {
 }
 
 /// `0.0123 > 0.006 ✓` (HTML), in the criterion's direction.
-fn meets(value: f64, threshold: f64, pass: bool) -> String {
+/// A verdict in words (HTML): the value ± 2 standard errors against the threshold, and
+/// whether it lies within noise of it.
+fn meets(value: f64, standard_error: f64, threshold: f64, pass: bool, within_noise: bool) -> String {
     let op = if value < threshold {
         "&lt;"
     } else if value > threshold {
@@ -1597,7 +1599,8 @@ fn meets(value: f64, threshold: f64, pass: bool) -> String {
         "="
     };
     let verdict = if pass { "<span class=\"pass\">✓ meets it</span>" } else { "<span class=\"fail\">✗ misses it</span>" };
-    format!("CI {} {op} {} {verdict}", esc(num(value)), esc(num(threshold)))
+    let noise = if within_noise { " (within two standard errors of it: another sample may say otherwise)" } else { "" };
+    format!("CI {} {op} {} {verdict}{noise}", esc(with_noise(value, standard_error)), esc(num(threshold)))
 }
 
 /// A joint's limits as a reader sets them: `[-69°, 66°]`, or `all but (87°, 96°)` for limits
@@ -1628,8 +1631,15 @@ fn if_it_fails(r: &PaperResults, joint: JointNumber, kind: FailureKind) -> Optio
         if let Some(f) = single.map(|s| &s.failures[0]) {
             let angle = esc(deg(f.lock_angle.to_degrees()));
             let mut text = match kind {
-                FailureKind::Locked => format!("Worst lock inside its limits: {angle}, {}.", meets(f.value, f.threshold, f.pass)),
-                FailureKind::FreeSwinging => format!("Lock it at {angle}: {}.", meets(f.value, f.threshold, f.pass)),
+                FailureKind::Locked => {
+                    format!(
+                        "Worst lock inside its limits: {angle}, {}.",
+                        meets(f.value, f.standard_error, f.threshold, f.pass, f.within_noise)
+                    )
+                }
+                FailureKind::FreeSwinging => {
+                    format!("Lock it at {angle}: {}.", meets(f.value, f.standard_error, f.threshold, f.pass, f.within_noise))
+                }
             };
             let left = r.model.dof.saturating_sub(1);
             let limits = if f.artificial_after { "artificial limits solved again" } else { "the others on their physical limits" };
@@ -1664,7 +1674,7 @@ fn if_it_fails(r: &PaperResults, joint: JointNumber, kind: FailureKind) -> Optio
                 esc(context),
                 esc(deg(e.lock_angle.to_degrees())),
                 esc(tied),
-                meets(e.value, e.threshold, e.pass),
+                meets(e.value, e.standard_error, e.threshold, e.pass, e.within_noise),
                 step.after.moving_joints
             ));
         }
@@ -2324,6 +2334,23 @@ mod tests {
         let (joint, at) = (j.joint, deg(j.limits.min.to_degrees()));
         let rec = section(&paper_report(&r), "recommendations").to_string();
         assert!(rec.contains("Within noise") && rec.contains(&esc(format!("J{joint} at {at}"))), "{rec}");
+        // Each verdict gives its value ± 2 standard errors and says when it is within noise.
+        let said = |r: &PaperResults| {
+            section(&paper_report(r), "recommendations")
+                .matches("within two standard errors of it: another sample may say otherwise")
+                .count()
+        };
+        let mut r = tiny().clone();
+        let before = said(&r);
+        let map = r.tolerance.as_mut().and_then(|t| t.result.as_mut()).expect("the tiny study's map");
+        let single = map.with_limits.sequences.iter_mut().filter(|s| s.failures.len() == 1);
+        let f = &mut single.flat_map(|s| s.failures.iter_mut()).find(|f| !f.within_noise).expect("a verdict outside noise");
+        assert!(f.standard_error.is_finite());
+        f.within_noise = true;
+        let shown = esc(with_noise(f.value, f.standard_error));
+        let rec = section(&paper_report(&r), "recommendations").to_string();
+        assert!(rec.contains(&format!("CI {shown} ")), "{shown} not in {rec}");
+        assert_eq!(said(&r), before + 1, "{rec}");
     }
 
     /// Writes the page of a `--quick` study for a person to look at:
