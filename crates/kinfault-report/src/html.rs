@@ -1682,7 +1682,7 @@ fn if_it_fails(r: &PaperResults, joint: JointNumber, kind: FailureKind) -> Optio
     if kind == FailureKind::FreeSwinging {
         if let Some(a) = r.lock_analysis.ok().filter(|a| a.joint == joint) {
             let at: Vec<String> = a.peak_angles.iter().map(|x| deg(x.to_degrees())).collect();
-            parts.push(format!("Fig. 10: its CI peaks at {} (CI {}).", esc(at.join(", ")), esc(num(a.peak_ckpi))));
+            parts.push(format!("Fig. 10: its CI peaks at {} (CI {}).", esc(at.join(", ")), esc(with_noise(a.peak_ckpi, a.peak_ckpi_se))));
         }
     }
     (!parts.is_empty()).then(|| parts.join("<br>"))
@@ -2326,6 +2326,8 @@ mod tests {
         assert_eq!(row(2).matches("not covered").count(), 1, "J2's lock is the scenario's first event");
         assert_eq!(row(4).matches("not covered").count(), 1, "J4 swinging free is Fig. 10's peak");
         assert!(row(4).contains("Fig. 10"));
+        let a = r.lock_analysis.ok().unwrap();
+        assert!(row(4).contains(&esc(with_noise(a.peak_ckpi, a.peak_ckpi_se))), "{}", row(4));
         // An end of a recommended limit within noise is said beside the limits.
         let mut r = r.clone();
         let case = r.limit_cases.iter_mut().find(|c| c.figure == 8).and_then(|c| c.outcome.result.as_mut()).unwrap();
