@@ -47,6 +47,13 @@ pub const NS_PER_IK_EVALUATION: f64 = 13_200.0;
 /// cores, 2 × 846 s / (40 × 200,000) = 211,000, less W_OF's part (measured before a trial
 /// step's pose and Jacobian were computed once, which took a fifth of IK's instructions off).
 pub const NS_PER_PARTIAL_IK_EVALUATION: f64 = 207_000.0;
+/// The N at which the IK figures above were measured. IK decides cells, not samples: the grid
+/// keeps about 2.5·N^(2/3) cells occupied (docs/ESTIMATORS.md, "Reachable volume"), so IK's
+/// work per sample scales as (N₀/N)^(1/3). Measured 2026-12-25: `sweep --joint J --step 45
+/// --samples 20000` for J = 2…6 took 22.2 s of CPU, 27.8 µs per evaluation (2 quiet cores);
+/// at N₀ the same sweeps took 84.2 s, 10.5 µs per evaluation: 2.6 times less (10^(1/3) =
+/// 2.15).
+pub const IK_REFERENCE_SAMPLES: f64 = 200_000.0;
 /// Passes' worth of sweeps a maintain-mode iteration is assumed to take (the paper's Fig. 7
 /// takes 3 passes, Fig. 6 stops in its second; both take about two passes' time, their later
 /// sweeps over narrower ranges).
@@ -83,8 +90,9 @@ impl std::ops::Mul<f64> for Work {
 }
 
 impl Work {
-    /// `evaluations` evaluations of an arm of `dof` moving joints computing what `eval` asks.
-    pub fn evaluations(evaluations: f64, dof: usize, eval: &EvalOptions) -> Work {
+    /// `evaluations` evaluations, on `samples` joint samples each, of an arm of `dof` moving
+    /// joints computing what `eval` asks.
+    pub fn evaluations(evaluations: f64, samples: usize, dof: usize, eval: &EvalOptions) -> Work {
         let ns = if eval.indices {
             NS_PER_INDEXED_EVALUATION * (dof as f64 / 6.0).powi(2)
         } else {
@@ -92,8 +100,9 @@ impl Work {
         };
         let ns = if eval.orientation && eval.orientation_replicates { ns * ORIENTATION_REPLICATES_FACTOR } else { ns };
         let ik = eval.orientation && eval.orientation_ik && dof >= 6;
-        let ns = if ik { ns + NS_PER_IK_EVALUATION } else { ns };
-        let ns = if ik && eval.partial_orientation_ik { ns + NS_PER_PARTIAL_IK_EVALUATION } else { ns };
+        let per_cell = (IK_REFERENCE_SAMPLES / samples.max(1) as f64).cbrt();
+        let ns = if ik { ns + per_cell * NS_PER_IK_EVALUATION } else { ns };
+        let ns = if ik && eval.partial_orientation_ik { ns + per_cell * NS_PER_PARTIAL_IK_EVALUATION } else { ns };
         Work { evaluations, core_ns: evaluations * ns }
     }
 
@@ -109,14 +118,19 @@ pub fn sweep(model: &Model, i: usize, settings: &Settings, criterion: &Criterion
     let angles = sweep_angles(model.joints[i].limits, settings.step).len();
     let angles = if invariance(model, i) == Invariance::None { angles } else { 1 };
     let eval = criterion.eval_options(&settings.eval);
-    Work::evaluations((angles * settings.samples) as f64, model.dof().saturating_sub(1), &eval)
+    Work::evaluations((angles * settings.samples) as f64, settings.samples, model.dof().saturating_sub(1), &eval)
 }
 
 /// `kinfault workspace`: one evaluation at N, N/4 and N/2 (its convergence record), computing
 /// what [`crate::document::WorkspaceReport::eval_options`] asks (W_OP decided by IK too when
 /// W_OF is).
 pub fn workspace(model: &Model, settings: &Settings) -> Work {
-    Work::evaluations(1.75 * settings.samples as f64, model.dof(), &crate::document::WorkspaceReport::eval_options(settings))
+    Work::evaluations(
+        1.75 * settings.samples as f64,
+        settings.samples,
+        model.dof(),
+        &crate::document::WorkspaceReport::eval_options(settings),
+    )
 }
 
 /// One sweep of every moving joint of `model` that is not invariant; with `locked` > 0, of an
@@ -129,7 +143,7 @@ fn all_sweeps(model: &Model, settings: &Settings, criterion: &Criterion, locked:
     }
     let angles = swept.iter().map(|&i| sweep_angles(model.joints[i].limits, settings.step).len()).sum::<usize>() / swept.len();
     let dof = model.dof().saturating_sub(1 + locked);
-    let one = Work::evaluations((angles * settings.samples) as f64, dof, &criterion.eval_options(&settings.eval));
+    let one = Work::evaluations((angles * settings.samples) as f64, settings.samples, dof, &criterion.eval_options(&settings.eval));
     one * swept.len().saturating_sub(locked) as f64
 }
 
@@ -181,7 +195,7 @@ pub fn tolerance(model: &Model, task: &Task, prevention: &PreventionSettings, de
 /// volume thresholds scaled to the arm do not change the count.
 pub fn paper(model: &Model, o: &PaperOptions) -> Work {
     let ckpi = o.settings.with_step(o.ckpi_step);
-    let mut w = Work::evaluations(o.settings.samples as f64, model.dof(), &o.settings.eval);
+    let mut w = Work::evaluations(o.settings.samples as f64, o.settings.samples, model.dof(), &o.settings.eval);
     let mut release = Vec::new();
     for &Task { criterion, mode } in &o.study.limit_cases {
         let settings = if criterion.measure == Measure::Ckpi { &ckpi } else { &o.settings };
@@ -262,6 +276,21 @@ mod tests {
         let by_ik = ws(EvalOptions { orientation_ik: true, ..Default::default() });
         assert!((0.7 * 13.1..1.3 * 32.2).contains(&by_ik), "{by_ik}");
         assert!(ws(EvalOptions::default()) < 0.5);
+        // IK's cost per sample grows as N falls: `sweep --joint J --step 45` for J = 2…6 took
+        // 22.2 s of CPU at N = 20,000 and 84.2 s at 200,000 (2026-12-25).
+        let ik45 = |samples: usize| {
+            let s = Settings {
+                samples,
+                step: 45f64.to_radians(),
+                eval: EvalOptions { orientation_ik: true, ..Default::default() },
+                ..Default::default()
+            };
+            (1..6).map(|i| sweep(&m, i, &s, &Criterion::CKPI).seconds(1)).sum::<f64>()
+        };
+        for (samples, cpu) in [(20_000, 22.2), (200_000, 84.2)] {
+            let e = ik45(samples);
+            assert!((0.7 * cpu..1.3 * cpu).contains(&e), "N {samples}: {e} s against {cpu} s");
+        }
         // Linear in N.
         let big = PaperOptions { settings: Settings { samples: 2_000_000, ..closing.settings.clone() }, ..closing };
         assert!((t(paper(&m, &big)) / all - 10.0).abs() < 0.1);
