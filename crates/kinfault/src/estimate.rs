@@ -100,9 +100,9 @@ impl Work {
         };
         let ns = if eval.orientation && eval.orientation_replicates { ns * ORIENTATION_REPLICATES_FACTOR } else { ns };
         let ik = eval.orientation && eval.orientation_ik && dof >= 6;
-        let per_cell = (IK_REFERENCE_SAMPLES / samples.max(1) as f64).cbrt();
-        let ns = if ik { ns + per_cell * NS_PER_IK_EVALUATION } else { ns };
-        let ns = if ik && eval.partial_orientation_ik { ns + per_cell * NS_PER_PARTIAL_IK_EVALUATION } else { ns };
+        let ik_per_sample = (IK_REFERENCE_SAMPLES / samples.max(1) as f64).cbrt();
+        let ns = if ik { ns + ik_per_sample * NS_PER_IK_EVALUATION } else { ns };
+        let ns = if ik && eval.partial_orientation_ik { ns + ik_per_sample * NS_PER_PARTIAL_IK_EVALUATION } else { ns };
         Work { evaluations, core_ns: evaluations * ns }
     }
 
