@@ -417,7 +417,7 @@ fn freeswing_cmd(a: &FreeswingArgs) -> Result<()> {
     if a.json {
         return print_document("freeswing", &m, Some(&s), started, &report);
     }
-    let (r, threshold, pass) = (&report.treatment, report.threshold, report.pass.zip(report.within_noise));
+    let r = &report.treatment;
     outln!(
         "J{} free-swinging, stopped at {}°: lock at {}° ({} = {}{})",
         a.joint,
@@ -444,8 +444,8 @@ fn freeswing_cmd(a: &FreeswingArgs) -> Result<()> {
     if criterion.uses_full_orientation() && !s.eval.orientation_ik {
         outln!("  {}", full_orientation_label(false, SWEEP_IK_COST))?;
     }
-    if let (Some(t), Some((p, within_noise))) = (threshold, pass) {
-        outln!("  threshold {}: {}", num(t), verdict(p, within_noise))?;
+    if let (Some(t), Some(pass), Some(within_noise)) = (report.threshold, report.pass, report.within_noise) {
+        outln!("  threshold {}: {}", num(t), verdict(pass, within_noise))?;
     }
     Ok(())
 }
@@ -980,11 +980,11 @@ impl PaperSummary {
                         } else {
                             format!("J{joint} swings free (stopped at {at}°), locked at {lock}°")
                         };
-                        let verdict = verdict(e.pass, e.within_noise);
                         p.println(&format!(
-                            "coping: {what}: CKPI {} vs {} -> {verdict}{extra}",
+                            "coping: {what}: CKPI {} vs {} -> {}{extra}",
                             with_noise(e.value, e.standard_error),
-                            num(e.threshold)
+                            num(e.threshold),
+                            verdict(e.pass, e.within_noise)
                         ));
                     }
                 }

@@ -521,7 +521,6 @@ fn solve(
 #[cfg(test)]
 mod tests {
     use super::*;
-
     use std::f64::consts::PI;
 
     /// The widest run wins; then the one holding 0; then the one whose middle is nearest the

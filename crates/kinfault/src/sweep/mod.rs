@@ -214,12 +214,13 @@ pub fn angle_runs(members: &[f64], angles: &[f64]) -> Vec<[f64; 2]> {
     let mut runs: Vec<[f64; 2]> = Vec::new();
     let mut open = false;
     for a in angles {
-        match (held(a), runs.last_mut()) {
-            (true, Some(run)) if open => run[1] = *a,
-            (true, _) => runs.push([*a, *a]),
-            (false, _) => {}
+        let now = held(a);
+        match runs.last_mut() {
+            Some(run) if now && open => run[1] = *a,
+            _ if now => runs.push([*a, *a]),
+            _ => {}
         }
-        open = held(a);
+        open = now;
     }
     runs.extend(members.iter().filter(|m| !angles.iter().any(|a| (*m - a).abs() < 1e-9)).map(|&m| [m, m]));
     runs.sort_by(|a, b| a[0].total_cmp(&b[0]));
